@@ -1,0 +1,48 @@
+"""Package exceptions. Every message is one line and names the file or the choice at fault."""
+
+from __future__ import annotations
+
+
+class WmmError(Exception):
+    """Base class of every error wmm_qp raises on purpose."""
+
+
+class RobotFileError(WmmError):
+    """A robot model or parameter file is missing, unreadable or inconsistent."""
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = str(path)
+        self.reason = _one_line(reason)
+        super().__init__(f"{self.path}: {self.reason}")
+
+
+class TaskFileError(WmmError):
+    """A task file is missing, malformed or fails validation.
+
+    The message names the file and the offending key (dotted path)."""
+
+    def __init__(self, path: object, key: str | None, reason: str) -> None:
+        self.path = str(path)
+        self.key = key
+        self.reason = _one_line(reason)
+        where = f"{self.path}: {key}" if key else self.path
+        super().__init__(f"{where}: {self.reason}")
+
+
+class UnknownChoiceError(WmmError, ValueError):
+    """A name (controller, solver, observer, ...) that is not one of the valid choices."""
+
+    def __init__(self, kind: str, name: str, choices: list[str] | tuple[str, ...]) -> None:
+        self.kind = kind
+        self.name = name
+        self.choices = sorted(choices)
+        super().__init__(f"unknown {kind} {name!r}; valid choices: {', '.join(self.choices)}")
+
+
+class SolverError(WmmError):
+    """A QP backend failed or raised; the original exception is chained."""
+
+
+def _one_line(text: str) -> str:
+    lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
+    return " ".join(lines[:3]) if lines else "error"
