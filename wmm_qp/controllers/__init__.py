@@ -1,0 +1,1 @@
+"""Redundancy resolution: the pseudoinverse baseline (eq. 2) and the QP controllers."""

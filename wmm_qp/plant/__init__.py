@@ -1,0 +1,1 @@
+"""The simulated robot (MuJoCo) behind a read-state / send-command interface."""
