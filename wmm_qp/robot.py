@@ -50,7 +50,7 @@ class RobotParams:
     l1_m: float
     l2_m: float
     wheel_speed_max_rad_s: float
-    extra: dict = field(default_factory=dict)
+    configurations: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
     def load(cls, path: str | Path = DEFAULT_ROBOT) -> RobotParams:
@@ -63,6 +63,10 @@ class RobotParams:
             raise RobotFileError(path, f"not valid TOML: {exc}") from exc
         try:
             model, arm, base = data["model"], data["arm"], data["base"]
+            configurations = {
+                name: np.asarray(value, dtype=float)
+                for name, value in data.get("configurations", {}).items()
+            }
             params = cls(
                 path=path,
                 mjcf_path=(path.parent / model["mjcf"]).resolve(),
@@ -70,7 +74,7 @@ class RobotParams:
                 handle_body=str(model["handle_body"]),
                 base_joints=tuple(model["base_joints"]),
                 arm_joints=tuple(model["arm_joints"]),
-                q0=np.asarray(model["q0"], dtype=float),
+                q0=configurations["q0"],
                 tau_lim_nm=np.asarray(arm["tau_lim_nm"], dtype=float),
                 tau_lim_hw_nm=np.asarray(arm["tau_lim_hw_nm"], dtype=float),
                 w_tau=np.asarray(arm["w_tau"], dtype=float),
@@ -79,17 +83,28 @@ class RobotParams:
                 l1_m=float(base["l1_m"]),
                 l2_m=float(base["l2_m"]),
                 wheel_speed_max_rad_s=float(base["wheel_speed_max_rad_s"]),
+                configurations=configurations,
             )
         except KeyError as exc:
             raise RobotFileError(path, f"missing key {exc.args[0]!r}") from exc
+        except AttributeError as exc:
+            raise RobotFileError(path, f"malformed table: {exc}") from exc
         except (TypeError, ValueError) as exc:
             raise RobotFileError(path, f"bad value: {exc}") from exc
         params._validate()
         return params
 
+    def configuration(self, name: str) -> np.ndarray:
+        """A named configuration of the robot file (a copy)."""
+        if name not in self.configurations:
+            from wmm_qp.errors import UnknownChoiceError
+
+            raise UnknownChoiceError("configuration", name, list(self.configurations))
+        return self.configurations[name].copy()
+
     def _validate(self) -> None:
         shapes = {
-            "model.q0": (self.q0, N_BASE + N_ARM),
+            **{f"configurations.{k}": (v, N_BASE + N_ARM) for k, v in self.configurations.items()},
             "arm.tau_lim_nm": (self.tau_lim_nm, N_ARM),
             "arm.tau_lim_hw_nm": (self.tau_lim_hw_nm, N_ARM),
             "arm.w_tau": (self.w_tau, N_ARM),
