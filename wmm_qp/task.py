@@ -1,0 +1,218 @@
+"""Task files: what the robot is asked to do, with which forces, gains and controller.
+
+A task file is TOML (documented in tasks/README.md). Top-level keys:
+
+    name, description            strings (name defaults to the file's stem)
+    mode                         "closed_loop" (default) | "kinematic" | "hold"
+    robot                        robot TOML, relative to the task file (default: the project's)
+    q0                           10 numbers, or the name of a robot-file configuration
+    duration_s, control_dt_s     positive numbers (s)
+
+Tables ``[controller] [feae] [admittance] [observer] [plant] [realism]`` hold exactly the
+options of their config classes; ``[[forces]]`` is a list of force segments. Every error
+is a one-line :class:`TaskFileError` naming the file and the dotted key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wmm_qp import _toml
+from wmm_qp.admittance import AdmittanceConfig
+from wmm_qp.config import coerce, from_table
+from wmm_qp.controllers.config import ControllerConfig
+from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError
+from wmm_qp.feae import FeaeConfig
+from wmm_qp.forces import FORCE_KINDS, ForceSchedule, ForceSegment
+from wmm_qp.observers.config import ObserverConfig
+from wmm_qp.plant.config import PlantConfig, RealismConfig
+from wmm_qp.robot import DEFAULT_ROBOT, RobotParams
+
+MODES = ("closed_loop", "kinematic", "hold")
+SECTIONS: dict[str, type] = {
+    "controller": ControllerConfig,
+    "feae": FeaeConfig,
+    "admittance": AdmittanceConfig,
+    "observer": ObserverConfig,
+    "plant": PlantConfig,
+    "realism": RealismConfig,
+}
+TOP_LEVEL = ("name", "description", "mode", "robot", "q0", "duration_s", "control_dt_s", "forces")
+_FORCE_KEYS = {
+    "start_s": 0.0,
+    "end_s": 0.0,
+    "ramp_s": 0.0,
+    "kind": "user",
+    "force_world_n": (0.0, 0.0, 0.0),
+}
+
+
+@dataclass(frozen=True)
+class Task:
+    """A validated task file."""
+
+    name: str
+    path: Path | None
+    robot_file: Path
+    q0: np.ndarray
+    duration_s: float
+    control_dt_s: float
+    mode: str = "closed_loop"
+    description: str = ""
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    feae: FeaeConfig = field(default_factory=FeaeConfig)
+    admittance: AdmittanceConfig = field(default_factory=AdmittanceConfig)
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    realism: RealismConfig = field(default_factory=RealismConfig)
+    forces: ForceSchedule = field(default_factory=ForceSchedule)
+
+    @property
+    def n_ticks(self) -> int:
+        return int(round(self.duration_s / self.control_dt_s))
+
+    def with_overrides(self, **sections: dict[str, Any] | Any) -> Task:
+        """A copy with top-level fields replaced, or section options updated from a dict:
+        ``task.with_overrides(controller={"kind": "pinv"}, duration_s=5.0)``. Section
+        values are validated like the file's."""
+        changes: dict[str, Any] = {}
+        where = self.path or "<overrides>"
+        for key, value in sections.items():
+            if key in SECTIONS and isinstance(value, dict):
+                current = dataclasses.asdict(getattr(self, key))
+                table = {k: list(v) if isinstance(v, tuple) else v for k, v in current.items()}
+                table.update(value)
+                changes[key] = from_table(SECTIONS[key], table, path=where, prefix=key)
+            elif key in {f.name for f in dataclasses.fields(self)}:
+                changes[key] = value
+            else:
+                raise TaskFileError(where, key, "unknown override")
+        return dataclasses.replace(self, **changes)
+
+
+def _number(data: dict, key: str, path: Path, default: float, positive: bool = True) -> float:
+    value = data.get(key, default)
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise TaskFileError(path, key, f"must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise TaskFileError(path, key, f"must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise TaskFileError(path, key, f"must be positive, got {value!r}")
+    return float(value)
+
+
+def _string(data: dict, key: str, path: Path, default: str) -> str:
+    value = data.get(key, default)
+    if not isinstance(value, str):
+        raise TaskFileError(path, key, f"must be a string, got {value!r}")
+    return value
+
+
+def _forces(raw: Any, path: Path) -> ForceSchedule:
+    if raw is None:
+        return ForceSchedule()
+    if not isinstance(raw, list):
+        raise TaskFileError(path, "forces", "must be an array of tables ([[forces]])")
+    segments = []
+    for i, entry in enumerate(raw):
+        prefix = f"forces[{i}]"
+        if not isinstance(entry, dict):
+            raise TaskFileError(path, prefix, "must be a table")
+        for key in entry:
+            if key not in _FORCE_KEYS:
+                valid = ", ".join(_FORCE_KEYS)
+                raise TaskFileError(path, f"{prefix}.{key}", f"unknown key; valid keys: {valid}")
+        for key in ("start_s", "end_s", "force_world_n"):
+            if key not in entry:
+                raise TaskFileError(path, f"{prefix}.{key}", "missing")
+        values = {}
+        for key, default in _FORCE_KEYS.items():
+            if key not in entry:
+                continue
+
+            def fail(reason: str, where: str = f"{prefix}.{key}") -> None:
+                raise TaskFileError(path, where, reason)
+
+            meta = {
+                "length": 3,
+                "nonnegative": key in ("start_s", "ramp_s", "end_s"),
+                "choices": FORCE_KINDS if key == "kind" else None,
+            }
+            values[key] = coerce(entry[key], default, meta, fail)
+        ramp = values.get("ramp_s", min(0.5, (values["end_s"] - values["start_s"]) / 2))
+        values["ramp_s"] = ramp
+        seg = ForceSegment(**values)
+        try:
+            seg.validate()
+        except ValueError as exc:
+            key, _, reason = str(exc).partition(": ")
+            raise TaskFileError(path, f"{prefix}.{key}", reason) from exc
+        segments.append(seg)
+    return ForceSchedule(segments)
+
+
+def load_task(path: str | Path) -> Task:
+    """Read and validate a task file."""
+    path = Path(path)
+    if not path.is_file():
+        raise TaskFileError(path, None, "task file not found")
+    try:
+        data = _toml.loads(path.read_text())
+    except UnicodeDecodeError as exc:
+        raise TaskFileError(path, None, "not a text file") from exc
+    except _toml.TOMLDecodeError as exc:
+        raise TaskFileError(path, None, f"not valid TOML: {exc}") from exc
+    for key in data:
+        if key not in TOP_LEVEL and key not in SECTIONS:
+            valid = ", ".join(sorted(TOP_LEVEL + tuple(SECTIONS)))
+            raise TaskFileError(path, key, f"unknown key; valid keys: {valid}")
+
+    robot_rel = _string(data, "robot", path, "")
+    robot_file = (path.parent / robot_rel).resolve() if robot_rel else DEFAULT_ROBOT
+    try:
+        robot_params = RobotParams.load(robot_file)
+    except RobotFileError as exc:
+        raise TaskFileError(path, "robot", str(exc)) from exc
+
+    q0_raw = data.get("q0", "q0")
+    if isinstance(q0_raw, str):
+        try:
+            q0 = robot_params.configuration(q0_raw)
+        except UnknownChoiceError as exc:
+            raise TaskFileError(path, "q0", str(exc)) from exc
+    else:
+
+        def fail(reason: str) -> None:
+            raise TaskFileError(path, "q0", reason)
+
+        q0 = np.asarray(coerce(q0_raw, (0.0,) * 10, {"length": 10}, fail))
+
+    mode = _string(data, "mode", path, "closed_loop")
+    if mode not in MODES:
+        raise TaskFileError(path, "mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
+    sections = {
+        name: from_table(cls, data.get(name), path=path, prefix=name)
+        for name, cls in SECTIONS.items()
+    }
+    duration = _number(data, "duration_s", path, 10.0)
+    control_dt = _number(data, "control_dt_s", path, 0.01)
+    if control_dt > duration:
+        raise TaskFileError(path, "control_dt_s", "must not exceed duration_s")
+    return Task(
+        name=_string(data, "name", path, path.stem),
+        description=_string(data, "description", path, ""),
+        path=path,
+        robot_file=robot_file,
+        q0=q0,
+        duration_s=duration,
+        control_dt_s=control_dt,
+        mode=mode,
+        forces=_forces(data.get("forces"), path),
+        **sections,
+    )
