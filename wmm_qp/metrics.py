@@ -1,0 +1,172 @@
+"""The run metrics of DESIGN.md sec. 7, computed in one place from a :class:`RunLog`.
+
+The live run and ``wmm-qp inspect`` (from a recording) both call :func:`compute_metrics`,
+so the two cannot drift apart. A metric that does not apply to a run is ``None``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from wmm_qp.runlog import STATUS_CODES, RunLog
+
+METRIC_KEYS = (
+    "task",
+    "controller",
+    "solver",
+    "duration_s",
+    "force_error_max_n",
+    "force_error_rms_n",
+    "stiffness_z_n_per_m",
+    "stiffness_z_error_pct",
+    "feae_h_start",
+    "feae_h_end",
+    "tau_w_norm_start",
+    "tau_w_norm_end",
+    "torque_saturation_ticks",
+    "max_torque_ratio",
+    "joint_limit_violations",
+    "ee_drift_max_m",
+    "primary_task_stuck_ticks",
+    "qp_failures",
+    "fallback_ticks",
+    "nan_commands",
+    "tick_time_median_us",
+    "tick_time_p99_us",
+)
+JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
+SETTLE_FRACTION = 0.5  # of a segment's hold window: the part counted as steady
+
+
+def _finite(x: np.ndarray) -> bool:
+    return x.size > 0 and bool(np.all(np.isfinite(x)))
+
+
+def _float(x: Any) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _first_last(col: np.ndarray) -> tuple[float | None, float | None]:
+    ok = np.isfinite(col)
+    if not ok.any():
+        return None, None
+    vals = col[ok]
+    return _float(vals[0]), _float(vals[-1])
+
+
+def _steady_window(seg: dict, t: np.ndarray) -> np.ndarray:
+    """Mask of the ticks in the last part of a segment's constant-force window."""
+    hold_start = seg["start_s"] + seg["ramp_s"]
+    hold_end = seg["end_s"] - seg["ramp_s"]
+    t0 = hold_start + SETTLE_FRACTION * (hold_end - hold_start)
+    return (t >= t0) & (t <= hold_end)
+
+
+def segment_summaries(log: RunLog) -> list[dict[str, Any]]:
+    """Per force segment: its steady end-effector velocity (m/s) and z offset (m)."""
+    t = log["t_s"]
+    x = log["x_ee_m"]
+    out = []
+    if log.n < 2:
+        return out
+    for seg in log.meta.get("forces", []):
+        mask = _steady_window(seg, t)
+        entry: dict[str, Any] = {
+            "kind": seg["kind"],
+            "start_s": seg["start_s"],
+            "end_s": seg["end_s"],
+            "force_world_n": list(seg["force_world_n"]),
+            "steady_velocity_m_s": None,
+            "steady_dz_m": None,
+        }
+        idx = np.flatnonzero(mask)
+        if idx.size >= 2 and t[idx[-1]] > t[idx[0]]:
+            v = (x[idx[-1]] - x[idx[0]]) / (t[idx[-1]] - t[idx[0]])
+            entry["steady_velocity_m_s"] = [float(c) for c in v]
+            entry["steady_dz_m"] = float(np.mean(x[idx, 2]) - x[0, 2])
+        out.append(entry)
+    return out
+
+
+def fit_stiffness_z(log: RunLog) -> float | None:
+    """K_z (N/m) from the payload segments: least squares of F_z = -K dz through the
+    origin over the steady part of each payload hold, dz from the start position."""
+    t = log["t_s"]
+    payloads = [s for s in log.meta.get("forces", []) if s["kind"] == "payload"]
+    if not payloads or log.n < 2:
+        return None
+    mask = np.zeros(log.n, dtype=bool)
+    for seg in payloads:
+        if abs(seg["force_world_n"][2]) > 0:
+            mask |= _steady_window(seg, t)
+    if mask.sum() < 2:
+        return None
+    f_z = log["f_true_world_n"][mask, 2]
+    dz = log["x_ee_m"][mask, 2] - log["x_ee_m"][0, 2]
+    den = float(dz @ dz)
+    if den <= 0 or not np.isfinite(den):
+        return None
+    return _float(-(f_z @ dz) / den)
+
+
+def compute_metrics(log: RunLog) -> dict[str, Any]:
+    """Every metric of DESIGN.md sec. 7 (plus ``segments`` and ``interrupted``)."""
+    meta = log.meta
+    n = log.n
+    m: dict[str, Any] = dict.fromkeys(METRIC_KEYS)
+    m["task"] = meta.get("task")
+    m["controller"] = meta.get("controller")
+    m["solver"] = meta.get("solver")
+    m["duration_s"] = float(n * meta.get("control_dt_s", 0.0))
+    m["interrupted"] = bool(meta.get("interrupted", False))
+    if n == 0:
+        m["segments"] = []
+        return m
+
+    f_est, f_true = log["f_est_world_n"], log["f_true_world_n"]
+    if meta.get("observer") and _finite(f_est) and _finite(f_true):
+        err = f_est - f_true
+        m["force_error_max_n"] = [float(v) for v in np.max(np.abs(err), axis=0)]
+        m["force_error_rms_n"] = [float(v) for v in np.sqrt(np.mean(err**2, axis=0))]
+
+    k_z = fit_stiffness_z(log)
+    k_d = meta.get("K_d")
+    if k_z is not None:
+        m["stiffness_z_n_per_m"] = k_z
+        if k_d and k_d[2] > 0:
+            m["stiffness_z_error_pct"] = float(100.0 * abs(k_z - k_d[2]) / k_d[2])
+
+    m["feae_h_start"], m["feae_h_end"] = _first_last(log["feae_h"])
+    m["tau_w_norm_start"], m["tau_w_norm_end"] = _first_last(log["tau_w_norm"])
+
+    tau = log["tau_applied_nm"]
+    if _finite(tau):
+        tau_lim = np.asarray(meta["tau_lim_nm"], dtype=float)
+        m["torque_saturation_ticks"] = int(np.any(log["saturated"] > 0.5, axis=1).sum())
+        m["max_torque_ratio"] = float(np.max(np.abs(tau) / tau_lim))
+
+    q = log["q"]
+    lo = np.asarray(meta["q_lower"], dtype=float) - JOINT_LIMIT_TOL
+    hi = np.asarray(meta["q_upper"], dtype=float) + JOINT_LIMIT_TOL
+    m["joint_limit_violations"] = int(np.any((q < lo) | (q > hi), axis=1).sum())
+
+    drift = np.linalg.norm(log["x_ee_m"] - log["x_d_m"], axis=1)
+    if np.isfinite(drift).any():
+        m["ee_drift_max_m"] = _float(np.nanmax(drift))
+
+    status = log["status"]
+    m["primary_task_stuck_ticks"] = int(np.sum(status == STATUS_CODES["primary_stuck"]))
+    m["fallback_ticks"] = int(np.sum(status == STATUS_CODES["fallback"]))
+    m["qp_failures"] = int(np.sum(status == STATUS_CODES["qp_failed"])) + m["fallback_ticks"]
+    m["nan_commands"] = int(np.sum(log["nan_command"] > 0.5))
+
+    tick = log["tick_time_us"]
+    tick = tick[np.isfinite(tick)]
+    if tick.size:
+        m["tick_time_median_us"] = float(np.median(tick))
+        m["tick_time_p99_us"] = float(np.percentile(tick, 99))
+    m["segments"] = segment_summaries(log)
+    return m
