@@ -1,10 +1,39 @@
-"""Force exertion ability enhancement (paper eq. 22-30). Stub: the config only."""
+"""Force exertion ability enhancement, FEAE (paper eq. 22-30), and the force ellipsoid.
+
+Notation (paper sec. 3.3, Table 1):
+
+- J_m (3x7): world-frame translational Jacobian of the arm at the end effector.
+- tau_g (7, Nm): generalized gravity force of the arm (tau = M ddq + C dq + g).
+- Static analysis, eq. 23: tau_m = J_m^T f_e + tau_g, where f_e (N) is the force the
+  end effector EXERTS on its surroundings. The force the surroundings (the user, a
+  payload) apply ON the robot is f_ext = -f_e, so tau_m = tau_g - J_m^T f_ext: the
+  controllers' torque bound uses that second form (see wmm_qp.limits.torque).
+- G_q = pinv(J_m^T) tau_g (N), so that tau_g = J_m^T G_q on the range of J_m^T.
+- W_tau = diag(w_tau), a = K_c delta, dx_g = K_c^-1 G_q (eq. 26, m).
+- H1 = [a^T J_m W_tau^2 J_m^T a]^-1 (eq. 27), H2 = dx_g^T dx_g / alpha (eq. 28),
+  H = w1 H1 - w2 H2 (eq. 29), dq_N = k_N [0_3; grad_qm H] (eq. 30, rad/s).
+
+The gradient is analytic: the second derivatives of the end-effector position enter as
+c^T (dJ_m/dq_k) v, which is the q-derivative of the end-effector velocity c^T J_m v for
+a fixed joint velocity v (pinocchio's forward-kinematics derivatives, three calls), and
+dtau_g/dq comes from pinocchio's gravity derivatives.
+
+By default tau_g is the bare arm's (the handle's weight left out): that reproduces the
+paper's value at q0 (ours 0.00981, the paper's 0.978e-2; with the 1.7 kg handle counted
+it is 0.00991). ``FeaeConfig.include_handle_weight`` counts it.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
+import numpy as np
+import pinocchio as pin
+
 from wmm_qp.config import option
+
+N_BASE = 3
 
 
 @dataclass(frozen=True)
@@ -18,3 +47,174 @@ class FeaeConfig:
     alpha: float = option(10000.0, "gravity effect gain of eq. 28", positive=True)
     w1: float = option(0.9, "weight of H1", nonnegative=True)
     w2: float = option(0.1, "weight of H2", nonnegative=True)
+    include_handle_weight: bool = option(
+        False, "count the handle's weight in tau_g of eq. 23 (the paper's H at q0 leaves it out)"
+    )
+
+
+@dataclass
+class FeaeValue:
+    """FEAE at one configuration: H and its parts, the gradient, and G_q."""
+
+    h: float
+    h1: float
+    h2: float
+    grad_qm: np.ndarray  # dH/dq_m (7, 1/rad)
+    g_q_n: np.ndarray  # G_q = pinv(J_m^T) tau_g (3, N, world)
+    tau_g_nm: np.ndarray  # tau_g (7, Nm)
+
+
+def _skew(x: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+def _bare_arm_model(robot) -> pin.Model:
+    """A copy of the robot's pinocchio model whose last link carries no handle.
+
+    The MJCF handle body is rigidly fixed to the bracelet, so pinocchio merged its
+    inertia into joint_7's; here joint_7 gets the bracelet link's own inertia back,
+    read from MuJoCo (same file)."""
+    model = pin.Model(robot.pin_model)
+    mj = robot.mj_model
+    last_joint = robot.params.arm_joints[-1]
+    body = mj.body(int(mj.joint(last_joint).bodyid[0]))
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, body.iquat)
+    rot = rot.reshape(3, 3)
+    inertia = rot @ np.diag(body.inertia) @ rot.T
+    # the joint frame is the bracelet body frame (the MJCF joint sits at the body origin)
+    jid = model.getJointId(last_joint)
+    model.inertias[jid] = pin.Inertia(float(body.mass[0]), np.array(body.ipos), inertia)
+    return model
+
+
+class Feae:
+    """H (eq. 29) and its analytic gradient on a robot model.
+
+    Works on its own pinocchio data (and, by default, a bare-arm copy of the model),
+    so it never disturbs ``robot.pin_data``.
+    """
+
+    def __init__(self, robot, cfg: FeaeConfig | None = None) -> None:
+        cfg = cfg or FeaeConfig()
+        k_c = np.asarray(cfg.K_c, dtype=float)
+        delta = np.asarray(cfg.delta, dtype=float)
+        if k_c.shape != (3,) or np.any(k_c <= 0):
+            raise ValueError("FeaeConfig.K_c must be 3 positive numbers")
+        if delta.shape != (3,) or not np.any(delta > 0):
+            raise ValueError("FeaeConfig.delta must be 3 numbers, not all zero")
+        self.cfg = cfg
+        self.robot = robot
+        self.model = robot.pin_model if cfg.include_handle_weight else _bare_arm_model(robot)
+        self.data = self.model.createData()
+        self.frame_id = robot.ee_frame_id
+        self.nv = self.model.nv
+        self.a = k_c * delta  # K_c delta
+        self.k_c_inv2 = 1.0 / k_c**2
+        self.w2_tau = np.asarray(robot.params.w_tau, dtype=float) ** 2
+        self._v = np.zeros(self.nv)
+        self._zero = np.zeros(self.nv)
+
+    # c^T (dJ_m/dq_k) v for all arm joints k, with c (3) and v (7) held fixed
+    def _dj_contract(self, q: np.ndarray, c: np.ndarray, v: np.ndarray) -> np.ndarray:
+        self._v[N_BASE:] = v
+        pin.computeForwardKinematicsDerivatives(self.model, self.data, q, self._v, self._zero)
+        dv_dq_local, _ = pin.getFrameVelocityDerivatives(
+            self.model, self.data, self.frame_id, pin.LOCAL
+        )
+        # world linear velocity = R v_local; d(R v_local)/dq adds -[R v_local]x J_ang
+        rot = self.data.oMf[self.frame_id].rotation
+        v_world = self._j6[:3, N_BASE:] @ v
+        dv = rot @ dv_dq_local[:3, N_BASE:] - _skew(v_world) @ self._j6[3:, N_BASE:]
+        return c @ dv
+
+    def evaluate(self, q: np.ndarray, gradient: bool = True) -> FeaeValue:
+        """H, H1, H2 (eq. 27-29), G_q and (if asked) dH/dq_m at the configuration q (10)."""
+        q = np.asarray(q, dtype=float)
+        m, d, cfg = self.model, self.data, self.cfg
+        self._j6 = pin.computeFrameJacobian(m, d, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        jm = self._j6[:3, N_BASE:]
+        tau_g = pin.computeGeneralizedGravity(m, d, q)[N_BASE:].copy()
+        u = jm.T @ self.a  # J_m^T K_c delta
+        s = float(u @ (self.w2_tau * u))
+        h1 = 1.0 / s
+        a_mat = jm @ jm.T
+        g_q = np.linalg.solve(a_mat, jm @ tau_g)  # pinv(J_m^T) tau_g, J_m full row rank
+        dx_g = g_q / np.asarray(cfg.K_c)
+        h2 = float(dx_g @ dx_g) / cfg.alpha
+        h = cfg.w1 * h1 - cfg.w2 * h2
+        grad = np.zeros(7)
+        if gradient:
+            # dH1/dq_k = -H1^2 * 2 a^T dJ_k W^2 J^T a
+            grad_h1 = -2.0 * h1 * h1 * self._dj_contract(q, self.a, self.w2_tau * u)
+            # dH2/dq_k = 2/alpha [b^T dJ_k (g - J^T G) + (J^T b)^T dg_k - G^T dJ_k J^T b],
+            # b = (J J^T)^-1 K_c^-2 G_q
+            b = np.linalg.solve(a_mat, self.k_c_inv2 * g_q)
+            jtb = jm.T @ b
+            dg = pin.computeGeneralizedGravityDerivatives(m, d, q)[N_BASE:, N_BASE:]
+            grad_h2 = (2.0 / cfg.alpha) * (
+                self._dj_contract(q, b, tau_g - jm.T @ g_q)
+                + jtb @ dg
+                - self._dj_contract(q, g_q, jtb)
+            )
+            grad = cfg.w1 * grad_h1 - cfg.w2 * grad_h2
+        return FeaeValue(h=h, h1=h1, h2=h2, grad_qm=grad, g_q_n=g_q, tau_g_nm=tau_g)
+
+    def value(self, q: np.ndarray) -> float:
+        """H (eq. 29) at q, no gradient."""
+        return self.evaluate(q, gradient=False).h
+
+    def null_space_velocity(self, q: np.ndarray) -> np.ndarray:
+        """dq_N = k_N [0_3; grad_qm H] (eq. 30, 10 entries, rad/s); zero when disabled."""
+        dq_n = np.zeros(self.nv)
+        if self.cfg.enabled and self.cfg.k_N > 0:
+            dq_n[N_BASE:] = self.cfg.k_N * self.evaluate(q).grad_qm
+        return dq_n
+
+    def gravity_torque_norm(self, q: np.ndarray) -> float:
+        """||W_tau tau_g|| (Nm), tau_g of this FEAE model (the paper's Fig. 6b at zero load)."""
+        tau_g = pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, float))
+        return float(np.linalg.norm(np.sqrt(self.w2_tau) * tau_g[N_BASE:]))
+
+
+@dataclass(frozen=True)
+class ForceEllipsoid:
+    """The end effector's force manipulability ellipsoid in the world frame.
+
+    The set {f_e : ||diag(1/tau_lim) (J_m^T f_e + tau_g)|| <= 1} (eq. 23-24 with the
+    torque limits as the scaling): centre -G_q (the force at which the arm's motors
+    carry no load; zero when gravity is left out), principal axes the columns of
+    ``axes_world`` (unit vectors), ``radii_n`` the semi-axis lengths in N along them,
+    in ascending order.
+    """
+
+    center_n: np.ndarray
+    radii_n: np.ndarray
+    axes_world: np.ndarray
+
+
+def force_ellipsoid(
+    robot,
+    q: np.ndarray,
+    tau_lim_nm: np.ndarray | None = None,
+    include_gravity: bool = True,
+) -> ForceEllipsoid:
+    """Force manipulability ellipsoid (Yoshikawa) of the end effector at q (10).
+
+    With W = diag(1 / tau_lim) (Nm^-1), f_e^T J_m W^2 J_m^T f_e <= 1 gives radii
+    1/sqrt(lambda_i) (N) along the eigenvectors of J_m W^2 J_m^T. ``tau_lim_nm``
+    defaults to the robot's (virtual) torque limits. The gravity centre uses the
+    robot model's full gravity (handle included: that is what the motors carry).
+    """
+    q = np.asarray(q, dtype=float)
+    lim = np.asarray(robot.params.tau_lim_nm if tau_lim_nm is None else tau_lim_nm, float)
+    jm = robot.jacobian(q)[:3, N_BASE:]
+    mat = jm @ np.diag(1.0 / lim**2) @ jm.T
+    lam, vec = np.linalg.eigh(mat)
+    radii = 1.0 / np.sqrt(np.maximum(lam, 1e-300))
+    order = np.argsort(radii)
+    center = np.zeros(3)
+    if include_gravity:
+        tau_g = robot.gravity(q[N_BASE:])
+        center = -np.linalg.lstsq(jm.T, tau_g, rcond=None)[0]
+    return ForceEllipsoid(center_n=center, radii_n=radii[order], axes_world=vec[:, order])

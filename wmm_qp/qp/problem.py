@@ -1,0 +1,62 @@
+"""A dense QP and a least-squares level of a hierarchy, in one notation for every backend.
+
+QP:  min_x 1/2 x^T P x + c^T x   s.t.  G x <= h,  A x = b,  lb <= x <= ub.
+
+Any of (G, h), (A, b), (lb, ub) may be None. Entries of lb / ub may be +-inf.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class QpProblem:
+    """A dense convex QP (P symmetric positive semidefinite)."""
+
+    P: np.ndarray
+    c: np.ndarray
+    G: np.ndarray | None = None
+    h: np.ndarray | None = None
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+    lb: np.ndarray | None = None
+    ub: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return self.c.shape[0]
+
+    def violation(self, x: np.ndarray) -> float:
+        """The largest constraint violation of x (0 when x is feasible)."""
+        worst = 0.0
+        if self.G is not None and self.G.shape[0]:
+            worst = max(worst, float(np.max(self.G @ x - self.h, initial=0.0)))
+        if self.A is not None and self.A.shape[0]:
+            worst = max(worst, float(np.max(np.abs(self.A @ x - self.b), initial=0.0)))
+        if self.lb is not None:
+            worst = max(worst, float(np.max(self.lb - x, initial=0.0)))
+        if self.ub is not None:
+            worst = max(worst, float(np.max(x - self.ub, initial=0.0)))
+        return worst
+
+
+@dataclass
+class LeastSquaresLevel:
+    """One level of a lexicographic hierarchy: minimise ||A x - b||^2 (A: k x n)."""
+
+    A: np.ndarray
+    b: np.ndarray
+    name: str = ""
+
+
+@dataclass
+class HardConstraints:
+    """The bounds every level keeps: G x <= h and lb <= x <= ub (either may be None)."""
+
+    G: np.ndarray | None = None
+    h: np.ndarray | None = None
+    lb: np.ndarray | None = None
+    ub: np.ndarray | None = None
