@@ -1,0 +1,118 @@
+"""The force-observer interface, and what every observer shares: the arm's dynamics
+terms from the observer's own model, friction compensation, the force map and deadband."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from wmm_qp.observers.config import ObserverConfig
+from wmm_qp.plant.friction import FrictionParams
+from wmm_qp.plant.interface import SensorReading
+from wmm_qp.robot import N_ARM, N_BASE, RobotModel
+
+
+@dataclass(frozen=True)
+class ForceEstimate:
+    """An observer's output at time ``t_s`` (s).
+
+    tau_d_nm (7): estimated external joint torque, tau_ext = J_m^T F_e (the torque of the
+    force ON the robot, sign of eq. 6). f_world_n (3): F_e = pinv(J_m^T) tau_d, the force
+    on the robot at the end effector, world frame (N), raw. f_deadbanded_n: each axis
+    set to 0 where |f| < deadband_n (sec. 4.3).
+    """
+
+    t_s: float
+    f_world_n: np.ndarray
+    f_deadbanded_n: np.ndarray
+    tau_d_nm: np.ndarray
+
+
+def deadband(f: np.ndarray, width: float) -> np.ndarray:
+    """The paper's deadband (sec. 4.3): an axis below ``width`` in magnitude is zero."""
+    return np.where(np.abs(f) < width, 0.0, f)
+
+
+class ForceObserver(ABC):
+    """Estimates the external force at the handle from q, dq and tau_m only.
+
+    Its model is ``robot_est`` (the controller's, possibly wrong) and its friction model
+    ``friction_est``; it never sees the plant's true parameters or force. The arm dynamics
+    are of the arm on a base at rest (Assumption 1).
+
+    Why a 3x7 J_m: the user's hand pushes the handle; it transmits no meaningful moment
+    and the paper's f_e (eq. 21) is the force part. With a 6x7 Jacobian, pinv(J^T) would
+    spread model and friction errors of the wrist joints (short lever arms) into a moment
+    estimate and, through the coupling of the least-squares fit, back into the force.
+    With 3x7 the 7 torques are fit by a pure force at the handle origin, in least squares:
+    F_e = (J_m J_m^T)^-1 J_m tau_d.
+    """
+
+    def __init__(
+        self,
+        cfg: ObserverConfig,
+        robot_est: RobotModel,
+        dt_s: float,
+        friction_est: FrictionParams | None = None,
+    ) -> None:
+        if not (np.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be positive, got {dt_s!r}")
+        self.cfg = cfg
+        self.robot = robot_est
+        self.dt_s = float(dt_s)
+        self.friction = friction_est if cfg.friction_compensation else None
+        self._q = np.zeros(N_BASE + N_ARM)
+        self._v = np.zeros(N_BASE + N_ARM)
+        self._t_last: float | None = None
+
+    # ---- interface -------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the state; the next reading starts the observer from tau_d = 0."""
+        self._t_last = None
+        self._reset()
+
+    def update(self, r: SensorReading) -> ForceEstimate:
+        """One observer step with the reading of this tick; returns the estimate."""
+        dt = self.dt_s
+        if self._t_last is not None and r.t_s > self._t_last:
+            dt = r.t_s - self._t_last  # the tick's real length (jitter)
+        first = self._t_last is None
+        self._t_last = r.t_s
+        q_m, dq_m = r.q[N_BASE:], r.dq[N_BASE:]
+        tau_d = self._update(q_m, dq_m, np.asarray(r.tau_m_nm, dtype=float), dt, first)
+        f = self.force_from_torque(r.q, tau_d)
+        return ForceEstimate(r.t_s, f, deadband(f, self.cfg.deadband_n), tau_d.copy())
+
+    @abstractmethod
+    def _reset(self) -> None: ...
+
+    @abstractmethod
+    def _update(
+        self, q_m: np.ndarray, dq_m: np.ndarray, tau_m: np.ndarray, dt: float, first: bool
+    ) -> np.ndarray:
+        """Advance the state; return tau_d (7, Nm)."""
+
+    # ---- shared pieces ---------------------------------------------------------------
+    def _dynamics(self, q_m: np.ndarray, dq_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """M_hat(q_m) (7x7) and C_hat dq + g_hat (7) of the observer's model."""
+        self._q[N_BASE:] = q_m
+        self._v[N_BASE:] = dq_m
+        m, d = self.robot.pin_model, self.robot.pin_data
+        M = pin.crba(m, d, self._q)[N_BASE:, N_BASE:]
+        M = np.triu(M) + np.triu(M, 1).T
+        nle = pin.nonLinearEffects(m, d, self._q, self._v)[N_BASE:]
+        return M, nle.copy()
+
+    def _friction(self, dq_m: np.ndarray) -> np.ndarray:
+        if self.friction is None:
+            return np.zeros(N_ARM)
+        return self.friction.torque_nm(dq_m, self.cfg.friction_sign_velocity_rad_s)
+
+    def force_from_torque(self, q: np.ndarray, tau_d: np.ndarray) -> np.ndarray:
+        """F_e = pinv(J_m^T) tau_d (eq. 21 made dimensionally right), J_m the 3x7
+        translational world-frame Jacobian of the arm at the end effector (N)."""
+        J_m = self.robot.jacobian(q)[:3, N_BASE:]
+        return np.linalg.solve(J_m @ J_m.T, J_m @ tau_d)

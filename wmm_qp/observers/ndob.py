@@ -1,0 +1,88 @@
+"""The nonlinear disturbance observer of paper sec. 3.2 (eq. 16-19, 21)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmm_qp.observers.base import ForceObserver
+from wmm_qp.robot import N_ARM
+
+
+def ndob_poles(M_hat: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Eigenvalues (1/s, ascending) of L = X^-1 M_hat^-1 (eq. 18): the error dynamics
+    d(tau_d - tau_d_hat)/dt = -L (tau_d - tau_d_hat) (eq. 17, constant disturbance)."""
+    L = np.linalg.solve(X, np.linalg.inv(M_hat))
+    return np.sort(np.linalg.eigvals(L).real)
+
+
+class Ndob(ForceObserver):
+    """NDOB (eq. 16, 18, 19):
+
+        dz/dt    = -L z + L (N_hat(q, dq) - tau_m - p),   L = X^-1 M_hat(q)^-1
+        tau_d    = z + p,                                  p = X^-1 dq
+        N_hat    = C_hat dq + g_hat + F_hat(dq)  (eq. 7, F_hat the observer's eq. 8)
+
+    which gives d tau_d/dt = L (tau_d_true - tau_d) without measuring ddq.
+
+    Discretization: implicit (backward) Euler in z,
+    (I + dt L_k) z_k = z_{k-1} + dt L_k w_k, w = N_hat - tau_m - p, solved as
+    (M_hat X + dt I) z_k = M_hat X z_{k-1} + dt w_k: no inverse, and every eigenvalue of
+    (I + dt L)^-1 lies in (0, 1) for any dt and any L with positive eigenvalues, so the
+    observer is stable at every control rate however fast its poles.
+
+    The choice of X (DESIGN.md sec. 2). Table 1's X = 100 I gives, on our Gen3 model,
+    poles of L between 0.0044 and 8.1 1/s at q0 (slowest time constant ~230 s; measured
+    by ``ndob_poles``): the estimate would take minutes to converge. A scalar X large
+    enough to make the slowest pole ~20 1/s puts the fastest at ~3.7e4 1/s (M's condition
+    number is ~1900), which passes velocity noise straight into the estimate (p = X^-1 dq).
+    Default (x_kind = "inverse_mass"): X = (lambda M_hat(q_s))^-1, with q_s the first
+    reading's configuration and lambda = pole_1_s = 20 1/s, so that L = lambda I at the
+    start (settles to 2% in 4 / lambda = 0.2 s) and L = lambda M_hat(q_s) M_hat(q)^-1
+    elsewhere (real, positive eigenvalues: a product of two SPD matrices). Condition (20),
+    X + X^T >= X^T dM/dt X, holds whenever ||dM/dt|| <= 2 lambda ||M_hat(q_s)|| ~ 90 kg m^2/s,
+    far above anything the slow cane motions produce. Measured poles (1/s), X built at q0:
+    at q0 all 20.0; at the FEAE configuration see the report of issue 4.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.X: np.ndarray | None = None
+        self.X_inv: np.ndarray | None = None
+        if self.cfg.x_kind == "scalar":
+            self.set_X(self.cfg.x_scalar * np.eye(N_ARM))
+        self._z = np.zeros(N_ARM)
+        self._tau_d = np.zeros(N_ARM)
+        self._eye = np.eye(N_ARM)
+
+    def set_X(self, X: np.ndarray) -> None:
+        """Fix the constant gain matrix X (7x7, invertible)."""
+        X = np.asarray(X, dtype=float)
+        if X.shape != (N_ARM, N_ARM) or not np.all(np.isfinite(X)):
+            raise ValueError(f"X must be a finite {N_ARM}x{N_ARM} matrix")
+        self.X = X
+        self.X_inv = np.linalg.inv(X)
+
+    def poles(self, q_m: np.ndarray) -> np.ndarray:
+        """Poles of L at q_m with the current X (1/s)."""
+        M, _ = self._dynamics(np.asarray(q_m, dtype=float), np.zeros(N_ARM))
+        return ndob_poles(M, self.X)
+
+    def _reset(self) -> None:
+        if self.cfg.x_kind == "inverse_mass":
+            self.X = self.X_inv = None
+        self._z[:] = 0.0
+        self._tau_d[:] = 0.0
+
+    def _update(self, q_m, dq_m, tau_m, dt, first):
+        M, nle = self._dynamics(q_m, dq_m)
+        if self.X is None:
+            self.set_X(np.linalg.inv(self.cfg.pole_1_s * M))
+        p = self.X_inv @ dq_m
+        if first:
+            self._z[:] = -p  # tau_d starts at 0
+        else:
+            w = nle + self._friction(dq_m) - tau_m - p
+            A = M @ self.X
+            self._z[:] = np.linalg.solve(A + dt * self._eye, A @ self._z + dt * w)
+        self._tau_d[:] = self._z + p
+        return self._tau_d

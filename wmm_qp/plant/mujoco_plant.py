@@ -1,0 +1,200 @@
+"""The simulated robot: MuJoCo arm under a joint-velocity servo, kinematic mecanum base."""
+
+from __future__ import annotations
+
+import copy
+
+import mujoco
+import numpy as np
+
+from wmm_qp.forces import ForceSchedule
+from wmm_qp.plant.config import PlantConfig, RealismConfig
+from wmm_qp.plant.friction import FrictionParams
+from wmm_qp.plant.interface import Plant, PlantTruth, SensorReading
+from wmm_qp.plant.realism import STREAM_JITTER, STREAM_SENSORS, realism_rng
+from wmm_qp.robot import N_ARM, N_BASE, N_WHEELS, RobotModel
+
+# The base dofs get this armature so that the arm's reaction cannot move them inside a
+# physics step (Assumption 1: base dynamics separated); their state is set each step.
+_BASE_ARMATURE = 1e6
+
+
+class MujocoPlant(Plant):
+    """The WMM in MuJoCo, standing in for the real robot.
+
+    Arm: per physics step (``physics_dt_s``) the Gen3-like servo integrates the commanded
+    joint rates into a reference q_ref and applies
+
+        tau = sat( g(q) + K_p (q_ref - q) + K_d (dq_cmd - dq) ),   |tau_i| <= tau_lim_i
+
+    (g the plant's own true gravity; sat clips at robot.params.tau_lim_nm and flags the
+    joint). Friction per eq. 8 with the true parameters acts in the joints: the viscous
+    part as MuJoCo joint damping (implicit), the dry part as MuJoCo friction loss whose
+    magnitude f_c + (f_s - f_c) exp(-|dq/v_s|^2) is updated every physics step, so that a
+    joint at rest sticks until the load exceeds f_s (MuJoCo solves the sign).
+
+    Base: kinematic, dq_b = P(theta_b) u_b (eq. 31, pure rolling), integrated with the
+    heading at mid-step. External forces: ``forces.force_at(t)`` at the handle body's origin
+    (world frame), applied through ``xfrc_applied`` with the moment about the body's COM.
+
+    Sensors: q, dq and the actuator torque tau_m, each with Gaussian noise of the
+    ``[realism]`` sigmas (arm joints; the base state is odometry, exact).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        q0: np.ndarray,
+        plant_cfg: PlantConfig | None = None,
+        realism_cfg: RealismConfig | None = None,
+        forces: ForceSchedule | None = None,
+        control_dt_s: float = 0.01,
+    ) -> None:
+        self.robot = robot
+        self.cfg = plant_cfg or PlantConfig()
+        self.cfg.validate()
+        self.realism = realism_cfg or RealismConfig()
+        self.forces = forces or ForceSchedule()
+        if not (np.isfinite(control_dt_s) and control_dt_s > 0):
+            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        self.control_dt_s = float(control_dt_s)
+        self.physics_dt_s = float(self.cfg.physics_dt_s)
+        self.substeps = max(1, int(round(self.control_dt_s / self.physics_dt_s)))
+
+        self.model = copy.deepcopy(robot.mj_model)  # our own: we edit friction and armature
+        self.model.opt.timestep = self.physics_dt_s
+        self.model.dof_armature[:N_BASE] = _BASE_ARMATURE
+        self._fv = (
+            np.asarray(self.cfg.friction_fv_nm_s_rad) if self.cfg.friction else np.zeros(N_ARM)
+        )
+        self.data = mujoco.MjData(self.model)
+        self.friction = FrictionParams.from_config(self.cfg) if self.cfg.friction else None
+
+        self.kp = np.asarray(self.cfg.servo_kp_nm_rad, dtype=float)
+        self.kd = np.asarray(self.cfg.servo_kd_nm_s_rad, dtype=float)
+        self.tau_lim_nm = np.asarray(robot.params.tau_lim_nm, dtype=float)
+        handle = robot.params.handle_body
+        self._handle_id = self.model.body(handle).id
+
+        self._u = np.zeros(N_WHEELS + N_ARM)
+        self._q_ref = np.zeros(N_ARM)
+        self._tau = np.zeros(N_ARM)
+        self._sat_tick = np.zeros(N_ARM, dtype=bool)
+        self._f_ext = np.zeros(3)
+        self._xfrc = np.zeros(6)
+        self.saturation_ticks = np.zeros(N_ARM, dtype=int)
+        self.ticks = 0
+        self.t_s = 0.0
+        self.reset(q0)
+
+    # ---- Plant interface -----------------------------------------------------------
+    def reset(self, q0: np.ndarray) -> None:
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (N_BASE + N_ARM,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"q0 must be 10 finite numbers, got shape {q0.shape}")
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = q0
+        mujoco.mj_forward(self.model, self.data)
+        self._q_ref[:] = q0[N_BASE:]
+        self._u[:] = 0.0
+        self._tau[:] = self._servo_torque()[0]
+        self._sat_tick[:] = False
+        self.saturation_ticks[:] = 0
+        self.ticks = 0
+        self.t_s = 0.0
+        self._rng = realism_rng(self.realism, STREAM_SENSORS)
+        self._jitter_rng = realism_rng(self.realism, STREAM_JITTER)
+        self._apply_force(0.0)
+
+    def read(self) -> SensorReading:
+        r, d = self.realism, self.data
+        q, dq = d.qpos.copy(), d.qvel.copy()
+        tau = self._tau.copy()
+        if r.q_noise_rad > 0:
+            q[N_BASE:] += self._rng.normal(0.0, r.q_noise_rad, N_ARM)
+        if r.dq_noise_rad_s > 0:
+            dq[N_BASE:] += self._rng.normal(0.0, r.dq_noise_rad_s, N_ARM)
+        if r.tau_noise_nm > 0:
+            tau += self._rng.normal(0.0, r.tau_noise_nm, N_ARM)
+        return SensorReading(t_s=self.t_s, q=q, dq=dq, tau_m_nm=tau)
+
+    def command(self, u: np.ndarray) -> None:
+        u = np.asarray(u, dtype=float)
+        if u.shape != (N_WHEELS + N_ARM,):
+            raise ValueError(f"command must have {N_WHEELS + N_ARM} entries, got {u.shape}")
+        if not np.all(np.isfinite(u)):
+            raise ValueError("command must be finite")
+        self._u[:] = u
+
+    def step(self) -> None:
+        n = self.substeps
+        if self.realism.jitter_s > 0:
+            # stochastic rounding keeps the mean period at control_dt_s
+            period = self.control_dt_s + self._jitter_rng.normal(0.0, self.realism.jitter_s)
+            n = max(1, int(np.floor(period / self.physics_dt_s + self._jitter_rng.random())))
+        self._sat_tick[:] = False
+        for _ in range(n):
+            self._physics_step()
+        self.saturation_ticks += self._sat_tick
+        self.ticks += 1
+
+    def truth(self) -> PlantTruth:
+        d = self.data
+        return PlantTruth(
+            t_s=self.t_s,
+            q=d.qpos.copy(),
+            dq=d.qvel.copy(),
+            f_ext_world_n=self._f_ext.copy(),
+            f_user_world_n=self.forces.force_at(self.t_s, "user"),
+            f_payload_world_n=self.forces.force_at(self.t_s, "payload"),
+            tau_applied_nm=self._tau.copy(),
+            saturated=self._sat_tick.copy(),
+            tau_friction_nm=d.qfrc_constraint[N_BASE:] - self._fv * d.qvel[N_BASE:],
+        )
+
+    # ---- internals -------------------------------------------------------------------
+    def _servo_torque(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self.data
+        q_m, dq_m = d.qpos[N_BASE:], d.qvel[N_BASE:]
+        tau = self.kp * (self._q_ref - q_m) + self.kd * (self._u[N_WHEELS:] - dq_m)
+        if self.cfg.servo_gravity_ff:
+            tau += self.robot.gravity(q_m)
+        sat = np.abs(tau) > self.tau_lim_nm
+        return np.clip(tau, -self.tau_lim_nm, self.tau_lim_nm), sat
+
+    def _apply_force(self, t_s: float) -> None:
+        d = self.data
+        self._f_ext[:] = self.forces.force_at(t_s) if len(self.forces) else 0.0
+        # force at the handle origin = same force at the COM plus its moment about the COM
+        lever = d.xpos[self._handle_id] - d.xipos[self._handle_id]
+        self._xfrc[:3] = self._f_ext
+        self._xfrc[3:] = np.cross(lever, self._f_ext)
+        d.xfrc_applied[self._handle_id] = self._xfrc
+
+    def _physics_step(self) -> None:
+        d, dt = self.data, self.physics_dt_s
+        # base: kinematic, P(theta at mid-step) u_b
+        theta = d.qpos[2]
+        dq_b = self.robot.base.base_velocity(self._u[:N_WHEELS], theta)
+        dq_b = self.robot.base.base_velocity(self._u[:N_WHEELS], theta + 0.5 * dt * dq_b[2])
+        q_b_next = d.qpos[:N_BASE] + dt * dq_b
+        d.qvel[:N_BASE] = dq_b
+        # arm: servo reference, torque, saturation
+        self._q_ref += dt * self._u[N_WHEELS:]
+        tau, sat = self._servo_torque()
+        self._tau[:] = tau
+        self._sat_tick |= sat
+        # The servo's -K_d dq part goes to MuJoCo's implicit joint damping: explicit, it
+        # is unstable at 1 ms (max eig of M^-1 K_d dt is ~4 at q0). A saturated joint's
+        # torque is constant, so it has no damping part.
+        kd_implicit = np.where(sat, 0.0, self.kd)
+        self.model.dof_damping[N_BASE:] = self._fv + kd_implicit
+        d.qfrc_applied[N_BASE:] = tau + kd_implicit * d.qvel[N_BASE:]
+        d.qfrc_applied[:N_BASE] = 0.0
+        if self.friction is not None:
+            self.model.dof_frictionloss[N_BASE:] = self.friction.magnitude_nm(d.qvel[N_BASE:])
+        self._apply_force(self.t_s)
+        mujoco.mj_step(self.model, self.data)
+        d.qpos[:N_BASE] = q_b_next
+        d.qvel[:N_BASE] = dq_b
+        self.t_s += dt
