@@ -46,3 +46,12 @@ class SolverError(WmmError):
 def _one_line(text: str) -> str:
     lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
     return " ".join(lines[:3]) if lines else "error"
+
+
+class RecordingError(WmmError):
+    """A file is not a readable wmm_qp recording (empty, not an .rrd, truncated, other kind)."""
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = str(path)
+        self.reason = _one_line(reason)
+        super().__init__(f"{self.path}: {self.reason}")
