@@ -1,0 +1,17 @@
+"""Velocity-level limits (mink ``Limit`` subclasses): joint position, joint speed,
+wheel speed, joint torque."""
+
+from wmm_qp.limits.joint_position import JointPositionLimit
+from wmm_qp.limits.joint_speed import JointSpeedLimit
+from wmm_qp.limits.limit import BoxLimit, VelocityLimit
+from wmm_qp.limits.torque import TorqueLimit
+from wmm_qp.limits.wheel_speed import WheelSpeedLimit
+
+__all__ = [
+    "BoxLimit",
+    "JointPositionLimit",
+    "JointSpeedLimit",
+    "TorqueLimit",
+    "VelocityLimit",
+    "WheelSpeedLimit",
+]

@@ -1,0 +1,7 @@
+"""mink-style tasks of the redundancy resolution, on a shared per-tick configuration."""
+
+from wmm_qp.tasks_qp.configuration import WmmConfiguration
+from wmm_qp.tasks_qp.end_effector_velocity import EndEffectorVelocityTask
+from wmm_qp.tasks_qp.feae_task import FeaeTask
+
+__all__ = ["EndEffectorVelocityTask", "FeaeTask", "WmmConfiguration"]

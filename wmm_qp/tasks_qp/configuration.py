@@ -1,0 +1,90 @@
+"""The robot state the QP tasks and limits read: a mink Configuration plus one tick's
+pinocchio quantities, computed once per ``update`` and shared by every task and limit.
+
+mink's part (MuJoCo data, ``q``) stays in sync with q, so mink's own tasks and limits
+can be mixed with ours; the end-effector Jacobian, the static torque and its
+derivative, and FEAE come from pinocchio (the same numbers the ``pinv`` baseline uses).
+"""
+
+from __future__ import annotations
+
+import mink
+import numpy as np
+import pinocchio as pin
+
+from wmm_qp.feae import Feae, FeaeValue
+
+N_BASE = 3
+
+
+def _skew(x: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+class WmmConfiguration(mink.Configuration):
+    """mink Configuration on the robot's MuJoCo model, with per-tick caches:
+
+    - ``J`` (6x10): world-aligned end-effector Jacobian [lin; ang], dx = J dq.
+    - ``tau_s_nm`` (7): quasi-static arm torque tau_s = g(q) - J_m^T f_ext, with f_ext
+      (N, world) the force acting ON the robot at the end effector.
+    - ``dtau_s_dq`` (7x10): d tau_s / dq, f_ext held fixed in the world frame.
+    - ``feae`` (FeaeValue or None) and ``dq_n`` (10, rad/s): eq. 29-30.
+    """
+
+    def __init__(self, robot, feae: Feae | None = None) -> None:
+        self.robot = robot
+        self.feae_model = feae
+        self.pin_model = robot.pin_model
+        self.pin_data = robot.pin_model.createData()
+        self.frame_id = robot.ee_frame_id
+        self.joint_id = robot.pin_model.frames[self.frame_id].parentJoint
+        self.f_ext_world_n = np.zeros(3)
+        self._fext = [pin.Force.Zero() for _ in range(robot.pin_model.njoints)]
+        self.J = np.zeros((6, robot.nq))
+        self.tau_s_nm = np.zeros(robot.n_arm)
+        self.dtau_s_dq = np.zeros((robot.n_arm, robot.nq))
+        self.feae: FeaeValue | None = None
+        self.dq_n = np.zeros(robot.nq)
+        self.q_now = robot.q0.copy()
+        self._with_torque = True
+        super().__init__(robot.mj_model, robot.q0.copy())
+
+    def update(
+        self,
+        q: np.ndarray | None = None,
+        f_ext_world_n: np.ndarray | None = None,
+        torque: bool = True,
+        feae: bool = True,
+    ) -> None:
+        """Run mink's forward kinematics and recompute this tick's quantities at q."""
+        super().update(q)
+        if not hasattr(self, "robot"):  # mink's constructor calls update first
+            return
+        q = np.array(self.data.qpos, dtype=float)
+        self.q_now = q
+        if f_ext_world_n is not None:
+            self.f_ext_world_n = np.asarray(f_ext_world_n, dtype=float)
+        m, d = self.pin_model, self.pin_data
+        self.J = pin.computeFrameJacobian(m, d, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        if torque:
+            self._static_torque(q)
+        if feae and self.feae_model is not None:
+            self.feae = self.feae_model.evaluate(q)
+            self.dq_n = np.zeros(self.robot.nq)
+            cfg = self.feae_model.cfg
+            if cfg.enabled and cfg.k_N > 0:
+                self.dq_n[N_BASE:] = cfg.k_N * self.feae.grad_qm
+
+    def _static_torque(self, q: np.ndarray) -> None:
+        m, d, f = self.pin_model, self.pin_data, self.f_ext_world_n
+        jl = self.J[:3]
+        g = pin.computeGeneralizedGravity(m, d, q)
+        self.tau_s_nm = (g - jl.T @ f)[N_BASE:]
+        # pinocchio's static-torque derivative holds f fixed in the joint's local frame;
+        # a world-fixed f adds -J_lin^T [f]x J_ang (the force does not turn with the link)
+        p = d.oMf[self.frame_id].translation
+        jid = self.joint_id
+        self._fext[jid] = d.oMi[jid].actInv(pin.Force(f, np.cross(p, f)))
+        dtau = pin.computeStaticTorqueDerivatives(m, d, q, self._fext)
+        self.dtau_s_dq = (dtau - jl.T @ _skew(f) @ self.J[3:])[N_BASE:]
+        self._fext[jid] = pin.Force.Zero()
