@@ -149,8 +149,8 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         m["max_torque_ratio"] = float(np.max(np.abs(tau) / tau_lim))
 
     q = log["q"]
-    lo = np.asarray(meta["q_lower"], dtype=float) - JOINT_LIMIT_TOL
-    hi = np.asarray(meta["q_upper"], dtype=float) + JOINT_LIMIT_TOL
+    lo = np.array([-np.inf if v is None else v for v in meta["q_lower"]]) - JOINT_LIMIT_TOL
+    hi = np.array([np.inf if v is None else v for v in meta["q_upper"]]) + JOINT_LIMIT_TOL
     m["joint_limit_violations"] = int(np.any((q < lo) | (q > hi), axis=1).sum())
 
     drift = np.linalg.norm(log["x_ee_m"] - log["x_d_m"], axis=1)

@@ -1,0 +1,270 @@
+"""The closed loop: plant -> observer -> deadband -> admittance -> reference -> controller.
+
+One control tick (paper Fig. 3, DESIGN.md sec. 1):
+
+    r      = plant.read()                         q, dq, tau_m (sensors only)
+    F_e    = observer.update(r)                   eq. 16-21, deadbanded (sec. 4.3)
+    dx_e   = admittance.step(F_e)                 eq. 4
+    dx_d   = dx_user + dx_e,  x_d = x_d0 + ...    eq. 5
+    dx_r   = dx_d + K_x (x_d - x)  (+ orientation hold)   eq. 3
+    u      = controller.step(q, dx_r, F_e)        eq. 2 or the QP
+    plant.command(u); plant.step()
+
+Modes (task ``mode``): ``closed_loop`` as above; ``kinematic`` integrates q with the
+command on the controller's model (no plant, no forces: the FEAE reconfiguration of
+sec. 4.2); ``hold`` runs the plant and the observer with a zero command (the arm holds
+its position: the force-estimation experiment of sec. 4.3).
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from collections.abc import Callable
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wmm_qp.admittance import AdmittanceFilter
+from wmm_qp.metrics import compute_metrics
+from wmm_qp.robot import RobotModel
+from wmm_qp.runlog import RunLog, status_code
+from wmm_qp.task import Task
+
+FLUSH_PERIOD_S = 0.25  # simulated time between recording batches (crash safety)
+
+
+class RunInterruptedError(Exception):
+    """SIGTERM during a run: handled like Ctrl-C (the recording is closed cleanly)."""
+
+
+@dataclass
+class RunResult:
+    log: RunLog
+    metrics: dict[str, Any]
+    rrd_path: Path | None = None
+    interrupted: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@contextmanager
+def _sigterm_as_interrupt():
+    def handler(signum, frame):  # noqa: ARG001
+        raise RunInterruptedError(f"signal {signum}")
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _limits_json(a: np.ndarray) -> list[float | None]:
+    return [None if not np.isfinite(v) else float(v) for v in a]
+
+
+def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[str, Any]:
+    """What the metrics need besides the columns; JSON-serialisable."""
+    return {
+        "task": task.name,
+        "task_path": str(task.path) if task.path else None,
+        "mode": task.mode,
+        "controller": task.controller.kind if task.mode != "hold" else None,
+        "solver": task.controller.solver if task.mode != "hold" else None,
+        "observer": observer_kind,
+        "control_dt_s": task.control_dt_s,
+        "duration_s": task.duration_s,
+        "tau_lim_nm": robot.params.tau_lim_nm.tolist(),
+        "w_tau": robot.params.w_tau.tolist(),
+        "q_lower": _limits_json(robot.q_lower),
+        "q_upper": _limits_json(robot.q_upper),
+        "K_d": list(task.admittance.K_d) if task.admittance.enabled else None,
+        "forces": [
+            {
+                "start_s": s.start_s,
+                "end_s": s.end_s,
+                "ramp_s": s.ramp_s,
+                "kind": s.kind,
+                "force_world_n": list(s.force_world_n),
+            }
+            for s in task.forces.segments
+        ],
+        "interrupted": False,
+    }
+
+
+class _Pipeline:
+    """The per-run objects, built once; ``tick`` is the control step."""
+
+    def __init__(self, task: Task, robot_true: RobotModel) -> None:
+        from wmm_qp.controllers import make_controller
+        from wmm_qp.feae import Feae
+        from wmm_qp.observers import make_observer
+        from wmm_qp.plant import make_plant
+        from wmm_qp.plant.friction import FrictionParams
+        from wmm_qp.plant.realism import perturbed_friction, perturbed_robot
+        from wmm_qp.reference import EndEffectorReference
+
+        self.task = task
+        dt = task.control_dt_s
+        self.robot_true = robot_true
+        # The controller and the observer only ever see this (possibly wrong) model.
+        self.robot = (
+            perturbed_robot(robot_true, task.realism) if task.mode != "kinematic" else robot_true
+        )
+        self.plant = None
+        self.observer = None
+        self.controller = None
+        if task.mode in ("closed_loop", "hold"):
+            self.plant = make_plant(task, robot=robot_true)
+            friction_true = FrictionParams.from_config(task.plant) if task.plant.friction else None
+            friction_est = (
+                perturbed_friction(friction_true, task.realism)
+                if friction_true is not None
+                else None
+            )
+            self.observer = make_observer(task.observer, self.robot, dt, friction_est)
+        if task.mode in ("closed_loop", "kinematic"):
+            self.controller = make_controller(task.controller, task.feae, self.robot, dt)
+        self.feae = Feae(self.robot, task.feae)
+        self.admittance = AdmittanceFilter(task.admittance, dt)
+        self.reference = EndEffectorReference(
+            self.robot, task.controller.K_x, task.controller.K_rot
+        )
+        self.q = np.asarray(task.q0, dtype=float).copy()  # kinematic mode's state
+        self.x_d0, _ = self.robot.fk(self.q)
+        self.reference.reset(self.q)
+        self.dx_user = np.asarray(task.admittance.user_velocity_m_s, dtype=float)
+        self.u_zero = np.zeros(robot_true.n_wheels + robot_true.n_arm)
+        self.f_zero = np.zeros(3)
+
+    def tick(self, i: int, log: RunLog) -> None:
+        task, dt = self.task, self.task.control_dt_s
+        d = log.data
+        t = i * dt
+        t0 = time.perf_counter()
+        if self.plant is not None:
+            r = self.plant.read()
+            q_meas = r.q
+            est = self.observer.update(r)
+            f_est, f_adm = est.f_world_n, est.f_deadbanded_n
+        else:
+            q_meas = self.q
+            f_est, f_adm = None, self.f_zero
+        if not task.admittance.enabled:
+            f_adm = self.f_zero
+        x_e, dx_e = self.admittance.step(f_adm)
+        x_d = self.x_d0 + self.dx_user * t + x_e
+        dx_d = self.dx_user + dx_e
+        status, n_active, solve_us, h, tau_w = "ok", 0, np.nan, np.nan, np.nan
+        nan_cmd = False
+        if self.controller is not None:
+            dx_r = self.reference.twist(q_meas, x_d, dx_d)
+            out = self.controller.step(q_meas, dx_r, f_adm)
+            u = out.u
+            if not np.all(np.isfinite(u)):  # never send NaN: hold still instead
+                u, nan_cmd = self.u_zero, True
+            status, solve_us = out.status, out.solve_time_s * 1e6
+            n_active = (
+                out.active_bounds if isinstance(out.active_bounds, int) else len(out.active_bounds)
+            )
+            h, tau_w = out.feae_h, out.tau_w_norm
+        else:
+            dx_r = np.zeros(6)
+            u = self.u_zero
+        if self.plant is not None:
+            self.plant.command(u)
+        tick_us = (time.perf_counter() - t0) * 1e6
+
+        # ---- log (before the plant moves: the row is the state the tick saw) ----------
+        d["t_s"][i] = t
+        d["q_meas"][i] = q_meas
+        d["x_d_m"][i] = x_d
+        d["dx_r"][i] = dx_r
+        d["u_cmd"][i] = u
+        d["status"][i] = status_code(status)
+        d["active_bounds"][i] = n_active
+        d["solve_time_us"][i] = solve_us
+        d["tick_time_us"][i] = tick_us
+        d["nan_command"][i] = nan_cmd
+        if self.plant is not None:
+            tr = self.plant.truth()
+            q_true = tr.q
+            d["dq"][i] = tr.dq
+            d["tau_m_nm"][i] = r.tau_m_nm
+            d["tau_applied_nm"][i] = tr.tau_applied_nm
+            d["saturated"][i] = tr.saturated
+            d["f_true_world_n"][i] = tr.f_ext_world_n
+            d["f_payload_world_n"][i] = tr.f_payload_world_n
+            d["f_est_world_n"][i] = f_est
+            d["f_adm_world_n"][i] = f_adm
+        else:
+            q_true = self.q
+        d["q"][i] = q_true
+        d["x_ee_m"][i] = self.robot_true.fk(q_true)[0]
+        if not np.isfinite(h):  # the controller did not evaluate FEAE: the log still shows it
+            h = self.feae.value(q_true)
+        d["feae_h"][i] = h
+        d["tau_w_norm"][i] = tau_w if np.isfinite(tau_w) else self.feae.gravity_torque_norm(q_true)
+        log.commit()
+
+        # ---- advance ------------------------------------------------------------------
+        if self.plant is not None:
+            self.plant.step()
+        else:
+            dq = self.robot.wheel_to_joint_velocity(u, self.q)
+            self.q = self.q + dq * dt
+            d["dq"][i] = dq
+
+
+def run_task(
+    task: Task,
+    *,
+    rrd_path: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    robot: RobotModel | None = None,
+) -> RunResult:
+    """Run a task to the end (or to Ctrl-C / SIGTERM), recording if ``rrd_path`` is set.
+
+    Interruption is not an error: the log and the recording hold what ran, and the
+    metrics say ``interrupted: true``.
+    """
+    robot = robot or RobotModel(task.robot_file)
+    pipe = _Pipeline(task, robot)
+    observer_kind = task.observer.kind if pipe.observer is not None else None
+    log = RunLog(capacity=task.n_ticks, meta=run_meta(task, robot, observer_kind))
+    recorder = None
+    if rrd_path is not None:
+        from wmm_qp.recording import Recorder
+
+        rrd_path = Path(rrd_path)
+        rrd_path.parent.mkdir(parents=True, exist_ok=True)
+        recorder = Recorder(rrd_path, robot, log.meta)
+    flush_every = max(1, int(round(FLUSH_PERIOD_S / task.control_dt_s)))
+    flushed = 0
+    interrupted = False
+    try:
+        with _sigterm_as_interrupt():
+            for i in range(task.n_ticks):
+                pipe.tick(i, log)
+                if recorder is not None and log.n - flushed >= flush_every:
+                    recorder.append(log, flushed, log.n)
+                    flushed = log.n
+                if progress is not None:
+                    progress(i + 1, task.n_ticks)
+    except (KeyboardInterrupt, RunInterruptedError):
+        interrupted = True
+    log.meta["interrupted"] = interrupted
+    metrics = compute_metrics(log)
+    if recorder is not None:
+        if log.n > flushed:
+            recorder.append(log, flushed, log.n)
+        recorder.close(metrics, interrupted=interrupted)
+    return RunResult(log=log, metrics=metrics, rrd_path=rrd_path, interrupted=interrupted)
