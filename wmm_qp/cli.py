@@ -5,13 +5,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
 from wmm_qp.errors import WmmError
 
-EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+LOGS_DIR = Path("logs")
 
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
@@ -40,6 +43,145 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
         print(f"handle mass    {out['handle_mass_kg']:.3f} kg")
         print(f"rank J_u       {out['J_u_rank']} (6 x 11)")
     return EXIT_OK
+
+
+def _default_rrd(task_name: str, controller: str | None) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return LOGS_DIR / f"{task_name}_{controller or 'hold'}_{stamp}.rrd"
+
+
+def _load_task_with_overrides(args: argparse.Namespace):
+    from wmm_qp.task import load_task
+
+    task = load_task(args.task)
+    controller: dict = {}
+    if getattr(args, "controller", None):
+        controller["kind"] = args.controller
+    if getattr(args, "solver", None):
+        controller["solver"] = args.solver
+    overrides: dict = {"controller": controller} if controller else {}
+    if getattr(args, "duration", None) is not None:
+        if not np.isfinite(args.duration) or args.duration <= 0:
+            raise WmmError(f"--duration must be a positive number of seconds, got {args.duration}")
+        overrides["duration_s"] = float(args.duration)
+    return task.with_overrides(**overrides) if overrides else task
+
+
+def _progress_bar(description: str, quiet: bool):
+    """A rich progress bar on stderr; ``None`` when quiet or not a terminal."""
+    if quiet:
+        return None, None
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    bar = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>5.1f}%  sim {task.fields[sim]:.1f} s"),
+        TimeRemainingColumn(),
+        console=_stderr_console(),
+        transient=True,
+    )
+    job = bar.add_task(description, total=1, sim=0.0)
+    return bar, job
+
+
+def _stderr_console():
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def _summary_table(metrics: dict, title: str):
+    from rich.table import Table
+
+    table = Table(title=title, show_header=True, header_style="bold")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key, value in metrics.items():
+        if key == "segments":
+            continue
+        table.add_row(key, _fmt(value))
+    return table
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    return str(value)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from wmm_qp.loop import run_task
+
+    task = _load_task_with_overrides(args)
+    rrd = None
+    if not args.no_rrd:
+        controller = task.controller.kind if task.mode != "hold" else None
+        rrd = Path(args.rrd) if args.rrd else _default_rrd(task.name, controller)
+    bar, job = _progress_bar(task.name, args.quiet)
+
+    def progress(i: int, n: int) -> None:
+        if bar is not None and (i % 50 == 0 or i == n):
+            bar.update(job, completed=i / n, sim=i * task.control_dt_s)
+
+    if bar is not None:
+        bar.start()
+    try:
+        result = run_task(task, rrd_path=rrd, progress=progress)
+    finally:
+        if bar is not None:
+            bar.stop()
+    metrics = result.metrics
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        from rich.console import Console
+
+        console = Console()
+        console.print(_summary_table(metrics, f"{task.name} ({metrics['controller']})"))
+        for seg in metrics.get("segments", []):
+            console.print(
+                f"  {seg['kind']:8s} {seg['start_s']:6.1f}-{seg['end_s']:6.1f} s "
+                f"F={_fmt(seg['force_world_n'])} N  "
+                f"v={_fmt(seg['steady_velocity_m_s'])} m/s  dz={_fmt(seg['steady_dz_m'])} m"
+            )
+    if rrd is not None:
+        print(f"recording: {rrd}  (open with: rerun {rrd})", file=sys.stderr)
+    if result.interrupted:
+        print("run interrupted: the recording and metrics hold what ran", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_OK
+
+
+def _run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", help="task file (TOML), e.g. tasks/admittance_feae.toml")
+    p.add_argument("--controller", help="override the task's controller: pinv, hqp or wqp")
+    p.add_argument("--solver", help="override the QP backend (see `wmm-qp solvers`)")
+    p.add_argument("--duration", type=float, help="override the task's duration (s)")
+    p.add_argument("--rrd", help="recording path (default: logs/<task>_<controller>_<time>.rrd)")
+    p.add_argument("--no-rrd", action="store_true", help="do not record")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _cmd_solvers(args: argparse.Namespace) -> int:
+    from wmm_qp.qp import available_solvers
+
+    names = available_solvers()
+    if args.json:
+        print(json.dumps(names))
+    else:
+        for name in names:
+            print(name)
+    return EXIT_OK
+
+
+def _solvers_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print a JSON list")
 
 
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable]] = {}
