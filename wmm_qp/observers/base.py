@@ -67,11 +67,20 @@ class ForceObserver(ABC):
         self._q = np.zeros(N_BASE + N_ARM)
         self._v = np.zeros(N_BASE + N_ARM)
         self._t_last: float | None = None
+        self._t_first = 0.0
+        self._tare_sum = np.zeros(N_ARM)
+        self._tare_n = 0
+        self.tau_offset_nm = np.zeros(N_ARM)  # the tare, once taken
+        self.tared = False
 
     # ---- interface -------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the state; the next reading starts the observer from tau_d = 0."""
         self._t_last = None
+        self._tare_sum[:] = 0.0
+        self._tare_n = 0
+        self.tau_offset_nm[:] = 0.0
+        self.tared = False
         self._reset()
 
     def update(self, r: SensorReading) -> ForceEstimate:
@@ -80,11 +89,25 @@ class ForceObserver(ABC):
         if self._t_last is not None and r.t_s > self._t_last:
             dt = r.t_s - self._t_last  # the tick's real length (jitter)
         first = self._t_last is None
+        if first:
+            self._t_first = r.t_s
         self._t_last = r.t_s
         q_m, dq_m = r.q[N_BASE:], r.dq[N_BASE:]
         tau_d = self._update(q_m, dq_m, np.asarray(r.tau_m_nm, dtype=float), dt, first)
+        if self.cfg.tare_s > 0 and not self.tared:
+            self._tare(r.t_s - self._t_first, tau_d)
+        tau_d = tau_d - self.tau_offset_nm
         f = self.force_from_torque(r.q, tau_d)
         return ForceEstimate(r.t_s, f, deadband(f, self.cfg.deadband_n), tau_d.copy())
+
+    def _tare(self, elapsed_s: float, tau_d: np.ndarray) -> None:
+        # the first half of the window lets the observer converge from tau_d = 0
+        if elapsed_s >= 0.5 * self.cfg.tare_s:
+            self._tare_sum += tau_d
+            self._tare_n += 1
+        if elapsed_s >= self.cfg.tare_s and self._tare_n:
+            self.tau_offset_nm[:] = self._tare_sum / self._tare_n
+            self.tared = True
 
     @abstractmethod
     def _reset(self) -> None: ...

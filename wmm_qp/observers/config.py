@@ -40,3 +40,11 @@ class ObserverConfig:
         unit="rad/s",
         nonnegative=True,
     )
+    tare_s: float = option(
+        0.0,
+        "zero the estimate at start: the mean tau_d over the second half of the first tare_s"
+        " seconds (nobody may touch the handle then) is subtracted from then on; removes the"
+        " static bias of the model error at the start configuration; 0 = off",
+        unit="s",
+        nonnegative=True,
+    )

@@ -49,7 +49,7 @@ class PlantConfig:
 
     def validate(self) -> None:
         """Cross-field rule (from_table calls it; so does the plant): f_s >= f_c >= 0."""
-        for i, (c, s) in enumerate(zip(self.friction_fc_nm, self.friction_fs_nm)):
+        for i, (c, s) in enumerate(zip(self.friction_fc_nm, self.friction_fs_nm, strict=True)):
             if c < 0:
                 raise ValueError(f"friction_fc_nm: entry {i} must not be negative, got {c}")
             if s < c:

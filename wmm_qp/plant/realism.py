@@ -65,7 +65,7 @@ def perturbed_robot(robot: RobotModel, cfg: RealismConfig) -> RobotModel:
     signs = rng.choice((-1.0, 1.0), size=len(bodies))
     dirs = rng.normal(size=(len(bodies), 3))
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    for b, s, d in zip(bodies, signs, dirs):
+    for b, s, d in zip(bodies, signs, dirs, strict=True):
         name = mj.body(b).name
         factor = 1.0 + s * cfg.mass_error
         mass, com = float(mj.body_mass[b]), mj.body_ipos[b].copy()
@@ -89,7 +89,7 @@ def perturbed_robot(robot: RobotModel, cfg: RealismConfig) -> RobotModel:
     est.pin_data = pm.createData()
     est._arm_q = np.zeros(robot.nq)  # per-instance work buffers, not shared with robot
     est._arm_dq = np.zeros(robot.nq)
-    est.mass_signs = dict(zip((mj.body(b).name for b in bodies), signs))
+    est.mass_signs = dict(zip((mj.body(b).name for b in bodies), signs, strict=True))
     return est
 
 
