@@ -15,3 +15,26 @@ class ControllerConfig:
     solver: str = option("proxsuite", "QP backend (see `wmm-qp solvers`)")
     K_x: float = option(10.0, "closed-loop gain of eq. 3, position", unit="1/s", positive=True)
     K_rot: float = option(10.0, "orientation hold gain", unit="1/s", positive=True)
+    joint_limit_margin_rad: float = option(
+        0.1, "joints stay this far inside their position limits (QP controllers)",
+        unit="rad", nonnegative=True,
+    )  # fmt: skip
+    joint_limit_gain: float = option(
+        0.5, "fraction of the distance to a position bound one tick may use", lo=1e-6, hi=1.0
+    )
+    torque_margin: float = option(0.95, "torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0)
+    torque_bound: bool = option(True, "bound the linearised static joint torque")
+    speed_scale: float = option(
+        1.0, "joint and wheel speed bounds as a fraction of the robot's", lo=1e-6, hi=1.0
+    )
+    regularisation: float = option(
+        1e-10, "damping added to every QP level's Hessian (keeps it positive definite)",
+        positive=True,
+    )  # fmt: skip
+    wqp_task_weight: float = option(
+        1e4, "wqp: weight of the end-effector task against the FEAE level's 1", positive=True
+    )
+    stuck_tol: float = option(
+        1e-4, "primary-task residual ||J dq - dx_r|| above which a tick is 'primary_stuck'",
+        positive=True,
+    )  # fmt: skip

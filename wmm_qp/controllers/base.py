@@ -1,0 +1,157 @@
+"""The controller interface and what every redundancy-resolution controller shares:
+the per-tick configuration (J, static torque, FEAE), the bounds, the output."""
+
+from __future__ import annotations
+
+import abc
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmm_qp.controllers.config import ControllerConfig
+from wmm_qp.controllers.status import FALLBACK, ControlOutput
+from wmm_qp.feae import Feae, FeaeConfig
+from wmm_qp.limits import JointPositionLimit, JointSpeedLimit, TorqueLimit, WheelSpeedLimit
+from wmm_qp.tasks_qp import WmmConfiguration
+
+_ACTIVE_TOL = 1e-7
+
+
+@dataclass
+class Bounds:
+    """This tick's hard bounds on dq: lb <= dq <= ub, G dq <= h (velocity units).
+
+    ``h`` is already softened where q violates a torque bound; ``h_raw`` is not.
+    ``torque_rows`` is the slice of G holding the torque rows (empty without them)."""
+
+    lb: np.ndarray
+    ub: np.ndarray
+    G: np.ndarray
+    h: np.ndarray
+    h_raw: np.ndarray
+    box_from_position: np.ndarray  # per entry: the position bound is the tighter one
+    row_names: list[str]
+    torque_rows: slice
+    violated_rows: np.ndarray  # indices into G
+
+    def active(self, dq: np.ndarray, names: list[str], pos_names, speed_names) -> tuple:
+        out = []
+        tol_u = _ACTIVE_TOL * np.maximum(1.0, np.abs(self.ub))
+        tol_l = _ACTIVE_TOL * np.maximum(1.0, np.abs(self.lb))
+        for i in np.flatnonzero(np.isfinite(self.ub) & (dq >= self.ub - tol_u)):
+            out.append((pos_names if self.box_from_position[i] else speed_names)[i] + "_upper")
+        for i in np.flatnonzero(np.isfinite(self.lb) & (dq <= self.lb + tol_l)):
+            out.append((pos_names if self.box_from_position[i] else speed_names)[i] + "_lower")
+        slack = self.G @ dq - self.h
+        for i in np.flatnonzero(slack >= -_ACTIVE_TOL * np.maximum(1.0, np.abs(self.h))):
+            out.append(self.row_names[i])
+        return tuple(out)
+
+    def violations(self, dq: np.ndarray, tol: float = 1e-9) -> list[int]:
+        """Indices of the G rows that dq breaks against the unsoftened bounds."""
+        return list(np.flatnonzero(self.G @ dq - self.h_raw > tol))
+
+
+class Controller(abc.ABC):
+    """u = step(q, dx_r, f_ext): one tick of redundancy resolution.
+
+    Args:
+        cfg: the [controller] table.
+        feae: the [feae] table (FEAE's dq_N, eq. 30, is the secondary objective).
+        robot: the controller's RobotModel (may differ from the plant's).
+        dt_s: control period (s); position bounds are velocity bounds over it.
+    """
+
+    kind = ""
+
+    def __init__(self, cfg: ControllerConfig, feae: FeaeConfig, robot, dt_s: float) -> None:
+        if not (np.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be positive and finite, got {dt_s!r}")
+        self.cfg, self.feae_cfg, self.robot, self.dt_s = cfg, feae, robot, float(dt_s)
+        self.feae = Feae(robot, feae)
+        self.configuration = WmmConfiguration(robot, self.feae)
+        self.position_limit = JointPositionLimit(
+            robot, cfg.joint_limit_margin_rad, cfg.joint_limit_gain
+        )
+        self.speed_limit = JointSpeedLimit(robot, cfg.speed_scale)
+        self.wheel_limit = WheelSpeedLimit(robot, cfg.speed_scale)
+        self.torque_limit = TorqueLimit(robot, cfg.torque_margin) if cfg.torque_bound else None
+        self.w_tau = np.asarray(robot.params.w_tau, dtype=float)
+        self._pos_names = [n.removesuffix("_position") + "_position" for n in
+                           self.position_limit.variable_names()]  # fmt: skip
+        self._speed_names = self.speed_limit.variable_names()
+        self.counts: Counter = Counter()  # status -> ticks
+        self.last_bounds: Bounds | None = None
+
+    # ---- per tick ------------------------------------------------------------------
+    def step(self, q: np.ndarray, dx_r: np.ndarray, f_ext_world_n: np.ndarray) -> ControlOutput:
+        """The command for this tick; always finite (see status.py for the statuses)."""
+        t0 = time.perf_counter()
+        q = np.asarray(q, dtype=float)
+        dx_r = np.asarray(dx_r, dtype=float)
+        f = np.asarray(f_ext_world_n, dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dx_r)) and np.all(np.isfinite(f))):
+            out = self._output(np.zeros(self.robot.nq), q if np.all(np.isfinite(q)) else
+                               self.robot.q0, FALLBACK, (), t0, qp_failed=False)  # fmt: skip
+            return out
+        self.configuration.update(q, f)
+        bounds = self.bounds()
+        self.last_bounds = bounds
+        dq, status, active, failed = self._solve(dx_r, bounds)
+        return self._output(dq, q, status, active, t0, failed, dx_r)
+
+    @abc.abstractmethod
+    def _solve(self, dx_r: np.ndarray, bounds: Bounds) -> tuple[np.ndarray, str, tuple, bool]:
+        """(dq, status, active bound names, qp_failed) at the updated configuration."""
+
+    def reset(self) -> None:
+        """Forget warm starts and counters."""
+        self.counts.clear()
+
+    # ---- shared helpers ------------------------------------------------------------
+    def bounds(self) -> Bounds:
+        c, dt = self.configuration, self.dt_s
+        lb_p, ub_p = self.position_limit.compute_bounds(c, dt)
+        lb_s, ub_s = self.speed_limit.compute_bounds(c, dt)
+        lb, ub = np.maximum(lb_p, lb_s), np.minimum(ub_p, ub_s)
+        from_pos = (ub_p < ub_s) | (lb_p > lb_s)
+        G_w, h_w = self.wheel_limit.compute_rows(c, dt)
+        names = self.wheel_limit.row_names()
+        if self.torque_limit is None:
+            G, h, h_raw = G_w.copy(), h_w.copy(), h_w.copy()
+            torque_rows, violated = slice(0, 0), np.zeros(0, dtype=int)
+        else:
+            G_t, h_t = self.torque_limit.compute_rows(c, dt)
+            G = np.vstack([G_w, G_t])
+            h = np.concatenate([h_w, h_t])
+            h_raw = np.concatenate([h_w, self.torque_limit.h_raw])
+            names = names + self.torque_limit.row_names()
+            n_w = G_w.shape[0]
+            torque_rows = slice(n_w, n_w + G_t.shape[0])
+            violated = n_w + np.flatnonzero(self.torque_limit.violated)
+        return Bounds(lb, ub, G, h, h_raw, from_pos, names, torque_rows, violated)
+
+    def _output(self, dq, q, status, active, t0, qp_failed, dx_r=None) -> ControlOutput:
+        c = self.configuration
+        u = self.robot.joint_to_wheel_velocity(dq, q)
+        residual = 0.0 if dx_r is None else float(np.linalg.norm(c.J @ dq - dx_r))
+        self.counts[status] += 1
+        if qp_failed:
+            self.counts["qp_failures"] += 1
+        return ControlOutput(
+            u=u,
+            dq=dq,
+            status=status,
+            active_bounds=active,
+            solve_time_s=time.perf_counter() - t0,
+            feae_h=c.feae.h if c.feae is not None else float("nan"),
+            tau_w_norm=float(np.linalg.norm(self.w_tau * c.tau_s_nm)),
+            qp_failed=qp_failed,
+            primary_residual=residual,
+            tau_s_nm=c.tau_s_nm.copy(),
+        )
+
+    def _active(self, dq: np.ndarray, bounds: Bounds) -> tuple:
+        return bounds.active(dq, bounds.row_names, self._pos_names, self._speed_names)

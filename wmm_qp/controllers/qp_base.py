@@ -1,0 +1,84 @@
+"""What the QP controllers share: the backend, the torque-recovery level, the checks."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmm_qp.controllers.base import Bounds, Controller
+from wmm_qp.controllers.status import (
+    FALLBACK,
+    OK,
+    PRIMARY_STUCK,
+    RECOVERING,
+    SECONDARY_FAILED,
+)
+from wmm_qp.errors import SolverError
+from wmm_qp.qp import HardConstraints, QpProblem, make_backend
+
+_FEASIBILITY_TOL = 1e-6  # rad/s on the box rows, rad/s or Nm on the others
+
+
+class QpController(Controller):
+    """Base of hqp and wqp. Each tick:
+
+    0. recovery (only when q already violates a torque bound): minimise the violated
+       rows' distance to their bound, subject to every other bound; those rows are
+       then bounded by what this level reached (so later levels keep it);
+    1. the controller's own levels (``_levels``) under the hard bounds;
+    2. checks: finite, inside every bound (box clipped; a row broken by more than
+       1e-6 means failure). On failure the safe command is sent: level 0's solution
+       if there was one, else zero velocity.
+    """
+
+    def __init__(self, cfg, feae, robot, dt_s: float) -> None:
+        super().__init__(cfg, feae, robot, dt_s)
+        self.backend = make_backend(cfg.solver)
+
+    def reset(self) -> None:
+        super().reset()
+        self.backend = make_backend(self.cfg.solver)
+
+    def _solve(self, dx_r: np.ndarray, bounds: Bounds):
+        n = self.robot.nq
+        safe = np.zeros(n)
+        recovering = bounds.violated_rows.size > 0
+        h = bounds.h.copy()
+        if recovering:
+            try:
+                safe = self._recover(bounds, h)
+            except SolverError:
+                return np.zeros(n), FALLBACK, (), True
+        hard = HardConstraints(bounds.G, h, bounds.lb, bounds.ub)
+        try:
+            dq, secondary_ok = self._levels(dx_r, hard)
+        except SolverError:
+            return safe, FALLBACK, (), True
+        dq = np.clip(dq, bounds.lb, bounds.ub)
+        if np.max(bounds.G @ dq - h, initial=0.0) > _FEASIBILITY_TOL:
+            return safe, FALLBACK, (), True
+        residual = float(np.linalg.norm(self.configuration.J @ dq - dx_r))
+        if residual > self.cfg.stuck_tol:
+            status = PRIMARY_STUCK
+        elif recovering:
+            status = RECOVERING
+        elif not secondary_ok:
+            status = SECONDARY_FAILED
+        else:
+            status = OK
+        bounds.h = h
+        return dq, status, self._active(dq, bounds), False
+
+    def _recover(self, bounds: Bounds, h: np.ndarray) -> np.ndarray:
+        """Level 0: bring the violated torque rows back toward their bounds."""
+        rows = bounds.violated_rows
+        A0 = bounds.G[rows]
+        b0 = bounds.h_raw[rows]
+        P = A0.T @ A0 + self.cfg.regularisation * np.eye(self.robot.nq)
+        problem = QpProblem(P, -(A0.T @ b0), bounds.G, h, None, None, bounds.lb, bounds.ub)
+        x0 = self.backend.solve(problem, slot="recovery")
+        h[rows] = np.maximum(A0 @ x0, b0) + 1e-9
+        return np.clip(x0, bounds.lb, bounds.ub)
+
+    def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:
+        """(dq, whether the secondary objective was solved)."""
+        raise NotImplementedError

@@ -1,0 +1,29 @@
+"""Weighted QP: one problem, the same tasks with weights (mink's way).
+
+    min  w ||J dq - dx_r||^2 + ||dq - dq_N||^2   s.t. bounds      (w = wqp_task_weight)
+
+With no bound active the minimiser is (w J^T J + I)^-1 (w J^T dx_r + dq_N): it tends
+to eq. 2 as w grows; its end-effector error is J dq - dx_r = -(I + w J J^T)^-1 (dx_r -
+J dq_N), of order 1/(w sigma_min^2) relative (sigma_min: J's smallest singular value).
+With w = 1e4 that is about 1e-4..1e-3 here: the strict hqp has no such error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmm_qp.controllers.qp_base import QpController
+from wmm_qp.qp import HardConstraints, QpProblem
+
+
+class WqpController(QpController):
+    kind = "wqp"
+
+    def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:
+        c = self.configuration
+        w = self.cfg.wqp_task_weight
+        n = self.robot.nq
+        P = w * (c.J.T @ c.J) + (1.0 + self.cfg.regularisation) * np.eye(n)
+        q = -(w * (c.J.T @ dx_r) + c.dq_n)
+        problem = QpProblem(P, q, hard.G, hard.h, None, None, hard.lb, hard.ub)
+        return self.backend.solve(problem, slot="wqp"), True
