@@ -34,4 +34,9 @@ def load_recording(path: str | Path) -> RecordingContents:
 def inspect_recording(path: str | Path) -> tuple[RunLog, dict[str, Any]]:
     """The RunLog of a recording and its metrics (DESIGN.md sec. 7), from the file alone."""
     contents = load_recording(path)
-    return contents.runlog, compute_metrics(contents.runlog)
+    runlog = contents.runlog
+    # the meta was logged when the run started; whether it ended cleanly is known only
+    # from close() (or its absence: a killed process, a truncated file)
+    if contents.interrupted:
+        runlog.meta["interrupted"] = True
+    return runlog, compute_metrics(runlog)

@@ -13,8 +13,11 @@ versions; rerun-sdk 0.41 is the pinned one). A recording is an ``.rrd`` file hol
   A recording without ``/run/summary`` was not closed (the process died or it was cut).
 - ``/plots/...``: display-only series (per-axis estimated vs true force, torque limit
   lines) and ``/world/...``: the 3-D scene (robot geometry posed at ``VIS_RATE_HZ``, the
-  end-effector frame, force arrows, the force manipulability ellipsoid, the FEAE
-  direction). Arrows and the ellipsoid are drawn at ``FORCE_M_PER_N`` metres per newton.
+  end-effector frame, true and estimated force arrows at the handle, the force
+  manipulability ellipsoid of :func:`wmm_qp.feae.force_ellipsoid` (torque-limit scaled,
+  centred on the gravity load) drawn for the external force on the handle, so a force
+  arrow whose tip leaves it loads a joint beyond its limit in the 2-norm sense, and the
+  FEAE direction delta). Arrows and ellipsoid share the scale ``FORCE_M_PER_N`` (m/N).
 
 Files are written through rerun's file sink and flushed after every :meth:`append`, so a
 killed process leaves a file that reads back up to its last flushed batch.
@@ -34,6 +37,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from wmm_qp.errors import RecordingError
+from wmm_qp.feae import force_ellipsoid
 from wmm_qp.runlog import COLUMNS, STATUS_CODES, RunLog
 
 if TYPE_CHECKING:
@@ -47,7 +51,7 @@ RUNLOG = "/runlog"
 META_PATH = "/run/meta"
 SUMMARY_PATH = "/run/summary"
 VIS_RATE_HZ = 30.0
-FORCE_M_PER_N = 0.01  # arrows and ellipsoid: 10 N is drawn 10 cm long
+FORCE_M_PER_N = 0.005  # arrows and ellipsoid: 10 N is drawn 5 cm long
 FEAE_ARROW_M = 0.15
 _SCALARS = "Scalars:scalars"
 _SOLID = rr.components.FillMode.Solid
@@ -85,21 +89,6 @@ def _dumps(obj: Any) -> str:
 def _quat_xyzw(q_wxyz: np.ndarray) -> np.ndarray:
     """MuJoCo quaternions are (w, x, y, z); rerun's are (x, y, z, w)."""
     return np.asarray(q_wxyz)[..., [1, 2, 3, 0]]
-
-
-def force_ellipsoid(j_m: np.ndarray, w_tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Force manipulability ellipsoid {f : f^T (J_m W_tau^2 J_m^T) f <= 1} (f in N).
-
-    ``j_m`` is the 3x7 world-frame translational arm Jacobian (m/rad), ``w_tau`` the
-    diagonal of W_tau (1/Nm, Table 1). Returns the half-axes (N, ascending) and the
-    rotation matrix whose columns are the axes (a proper rotation, det = +1).
-    """
-    jw = j_m * np.asarray(w_tau)[None, :]
-    eigval, eigvec = np.linalg.eigh(jw @ jw.T)
-    half_axes_n = 1.0 / np.sqrt(np.maximum(eigval, 1e-12))
-    if np.linalg.det(eigvec) < 0.0:
-        eigvec[:, 0] = -eigvec[:, 0]
-    return half_axes_n, eigvec
 
 
 def _rotation_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
@@ -157,7 +146,7 @@ def blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(origin="/world", name="robot (arrows: 1 cm per N)"),
+                rrb.Spatial3DView(origin="/world", name="robot (forces and ellipsoid: 5 mm per N)"),
                 rrb.Tabs(
                     rrb.TimeSeriesView(
                         origin=f"{RUNLOG}/status",
@@ -207,8 +196,6 @@ class Recorder:
         self._handle_body = self._model.body(robot.params.handle_body).id
         self._w_tau = np.asarray(robot.params.w_tau, dtype=float)
         self._tau_lim = np.asarray(robot.params.tau_lim_nm, dtype=float)
-        self._jacp = np.zeros((3, self._model.nv))
-        self._arm_dofs = np.arange(robot.n_base, robot.nq)
         feae = meta.get("feae") if isinstance(meta.get("feae"), dict) else {}
         delta = np.asarray(feae.get("delta", meta.get("feae_delta", (0.0, 0.0, 1.0))), dtype=float)
         self._delta = delta / np.linalg.norm(delta) if np.linalg.norm(delta) > 0 else None
@@ -385,18 +372,22 @@ class Recorder:
         pos = np.empty((rows.size, len(bodies), 3))
         quat = np.empty((rows.size, len(bodies), 4))
         ell_half = np.empty((rows.size, 3))
+        ell_center = np.empty((rows.size, 3))
         ell_quat = np.empty((rows.size, 4))
         handle = np.empty((rows.size, 3))
         for k, r in enumerate(rows):
             d.qpos[:] = q[r]
             mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)  # cdof, needed by mj_jac
             pos[k] = d.xpos[bodies]
             quat[k] = d.xquat[bodies]
             handle[k] = d.xpos[self._handle_body]
-            mujoco.mj_jac(m, d, self._jacp, None, handle[k], self._handle_body)
-            half_n, axes = force_ellipsoid(self._jacp[:, self._arm_dofs], self._w_tau)
-            ell_half[k] = half_n * FORCE_M_PER_N
+            # drawn for the external force f_ext = -f_e: centre +G_q, same axes
+            ell = force_ellipsoid(self.robot, q[r])
+            axes = ell.axes_world.copy()
+            if np.linalg.det(axes) < 0.0:
+                axes[:, 0] = -axes[:, 0]
+            ell_center[k] = handle[k] - ell.center_n * FORCE_M_PER_N
+            ell_half[k] = ell.radii_n * FORCE_M_PER_N
             ell_quat[k] = _rotation_to_quat_xyzw(axes)
         quat = _quat_xyzw(quat)
         idx = [
@@ -427,7 +418,7 @@ class Recorder:
             "/world/force_ellipsoid",
             indexes=idx,
             columns=[
-                col("Ellipsoids3D:centers", handle),
+                col("Ellipsoids3D:centers", ell_center),
                 col("Ellipsoids3D:half_sizes", ell_half),
                 col("Ellipsoids3D:quaternions", ell_quat),
             ],
@@ -587,7 +578,11 @@ def read_recording_contents(path: str | Path) -> RecordingContents:
             if meta_text is None:
                 raise RecordingError(path, "a rerun recording, but not a wmm_qp run (no /run/meta)")
             summary_text = _text_cell(static, SUMMARY_PATH)
-            ticks = dataset.filter_contents([f"{RUNLOG}/**"]).reader(index=TICK).to_arrow_table()
+            if TICK in {c.name for c in dataset.schema().index_columns()}:
+                reader = dataset.filter_contents([f"{RUNLOG}/**"]).reader(index=TICK)
+                ticks = reader.to_arrow_table()
+            else:  # opened and closed without a single appended tick
+                ticks = pa.table({TICK: pa.array([], pa.int64())})
     except RecordingError:
         raise
     except Exception as exc:  # rerun / datafusion raise their own types for unreadable data
