@@ -38,11 +38,14 @@ class Bounds:
 
     def active(self, dq: np.ndarray, names: list[str], pos_names, speed_names) -> tuple:
         out = []
-        tol_u = _ACTIVE_TOL * np.maximum(1.0, np.abs(self.ub))
-        tol_l = _ACTIVE_TOL * np.maximum(1.0, np.abs(self.lb))
-        for i in np.flatnonzero(np.isfinite(self.ub) & (dq >= self.ub - tol_u)):
+        fin_u, fin_l = np.isfinite(self.ub), np.isfinite(self.lb)
+        ub = np.where(fin_u, self.ub, 0.0)
+        lb = np.where(fin_l, self.lb, 0.0)
+        tol_u = _ACTIVE_TOL * np.maximum(1.0, np.abs(ub))
+        tol_l = _ACTIVE_TOL * np.maximum(1.0, np.abs(lb))
+        for i in np.flatnonzero(fin_u & (dq >= ub - tol_u)):
             out.append((pos_names if self.box_from_position[i] else speed_names)[i] + "_upper")
-        for i in np.flatnonzero(np.isfinite(self.lb) & (dq <= self.lb + tol_l)):
+        for i in np.flatnonzero(fin_l & (dq <= lb + tol_l)):
             out.append((pos_names if self.box_from_position[i] else speed_names)[i] + "_lower")
         slack = self.G @ dq - self.h
         for i in np.flatnonzero(slack >= -_ACTIVE_TOL * np.maximum(1.0, np.abs(self.h))):

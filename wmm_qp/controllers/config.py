@@ -16,7 +16,7 @@ class ControllerConfig:
     K_x: float = option(10.0, "closed-loop gain of eq. 3, position", unit="1/s", positive=True)
     K_rot: float = option(10.0, "orientation hold gain", unit="1/s", positive=True)
     joint_limit_margin_rad: float = option(
-        0.1, "joints stay this far inside their position limits (QP controllers)",
+        0.08, "joints stay this far inside their position limits (QP controllers)",
         unit="rad", nonnegative=True,
     )  # fmt: skip
     joint_limit_gain: float = option(

@@ -18,7 +18,7 @@ class JointPositionLimit(BoxLimit):
     and zero velocity stays feasible. Continuous joints and the base are unbounded.
     """
 
-    def __init__(self, robot, margin_rad: float = 0.1, gain: float = 0.5) -> None:
+    def __init__(self, robot, margin_rad: float = 0.08, gain: float = 0.5) -> None:
         if not (np.isfinite(margin_rad) and margin_rad >= 0):
             raise ValueError(f"margin_rad must be >= 0, got {margin_rad!r}")
         if not 0 < gain <= 1:

@@ -25,7 +25,7 @@ class DaqpHierarchicalBackend(QpBackend):
 
     name = "daqp-hier"
 
-    def __init__(self, rho_soft: float = 1e-12) -> None:
+    def __init__(self, rho_soft: float = 1e-9) -> None:
         self.rho_soft = rho_soft
 
     def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
