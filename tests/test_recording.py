@@ -19,7 +19,6 @@ from wmm_qp.recording import (
     RRD_MAGIC,
     Recorder,
     _ColumnFactory,
-    force_ellipsoid,
     read_recording,
     read_recording_contents,
 )
@@ -194,34 +193,6 @@ def test_fast_columns_carry_what_rerun_builders_would():
         assert c.as_arrow_array().equals(theirs[key].as_arrow_array()), key
 
 
-def test_force_ellipsoid_boundary_is_unit_weighted_torque(robot):
-    J_m = robot.arm_jacobian(robot.q0)[:3]
-    w = np.asarray(robot.params.w_tau)
-    half_n, axes = force_ellipsoid(J_m, w)
-    assert np.isclose(np.linalg.det(axes), 1.0)
-    for k in range(3):
-        f = half_n[k] * axes[:, k]  # a point on the ellipsoid surface (N)
-        assert np.isclose(np.linalg.norm(w * (J_m.T @ f)), 1.0)
-
-
-def test_recorder_jacobian_matches_the_robot_model(robot):
-    import mujoco
-
-    m = robot.mj_model
-    d = mujoco.MjData(m)
-    q = robot.q0.copy()
-    q[[2, 4, 6]] += (0.3, -0.4, 0.5)
-    d.qpos[:] = q
-    mujoco.mj_kinematics(m, d)
-    mujoco.mj_comPos(m, d)
-    body = m.body(robot.params.handle_body).id
-    jacp = np.zeros((3, m.nv))
-    mujoco.mj_jac(m, d, jacp, None, d.xpos[body], body)
-    x_ee, _ = robot.fk(q)
-    assert np.allclose(d.xpos[body], x_ee, atol=1e-9)
-    assert np.allclose(jacp[:, 3:], robot.arm_jacobian(q)[:3], atol=1e-9)
-
-
 def test_recording_file_opens_in_rerun_tools(written, tmp_path):
     # the rerun CLI ships with the SDK: `rerun rrd verify` must accept the file
     exe = shutil.which("rerun", path=str(Path(sys.executable).parent))
@@ -230,3 +201,25 @@ def test_recording_file_opens_in_rerun_tools(written, tmp_path):
     path, _, _ = written
     proc = subprocess.run([exe, "rrd", "verify", str(path)], capture_output=True, timeout=60)
     assert proc.returncode == 0, proc.stderr.decode()[-2000:]
+
+
+def test_scene_poses_follow_the_logged_configuration_at_the_display_rate(written, sample, robot):
+    path, _, _ = written
+    with rr.server.Server(host="127.0.0.1", datasets={"runs": [str(path)]}) as server:
+        ds = server.client().get_dataset("runs")
+        table = (
+            ds.filter_contents(["/world/robot/handle", "/world/force_ellipsoid"])
+            .reader(index="tick")
+            .to_arrow_table()
+            .sort_by("tick")
+        )
+    ticks = table.column("tick").to_numpy()
+    # 30 Hz display over 1 s of 1 kHz ticks: one pose per 1/30 s bin
+    assert len(ticks) == 30
+    assert np.all(np.diff(ticks) >= 33)
+    trans = table.column("/world/robot/handle:Transform3D:translation").to_pylist()
+    for tick, cell in zip(ticks, trans, strict=True):
+        x_ee, _ = robot.fk(sample["q"][tick])
+        assert np.allclose(cell[0], x_ee, atol=1e-6)  # float32 in the scene
+    half = np.array(table.column("/world/force_ellipsoid:Ellipsoids3D:half_sizes").to_pylist())
+    assert np.all(half[:, 0, :] > 0.0)

@@ -26,6 +26,7 @@ killed process leaves a file that reads back up to its last flushed batch.
 from __future__ import annotations
 
 import json
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -204,8 +205,13 @@ class Recorder:
         self._closed = False
         self._col = _ColumnFactory()
 
-        self.rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
+        # an explicit id: rerun's default is one id per process, which would merge the
+        # recordings of a `compare` run into one when opened together
+        self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()))
         self.rec.save(str(self.path), default_blueprint=blueprint())
+        name = " / ".join(str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k))
+        if name:
+            self.rec.send_recording_name(name)
         self._log_static(meta)
         self.rec.flush()
 
