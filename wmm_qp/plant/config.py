@@ -36,6 +36,12 @@ class PlantConfig:
     servo_kd_nm_s_rad: tuple = option(
         _KD, "joint-servo velocity gain", unit="Nm s/rad", nonnegative=True
     )
+    servo_ki_nm_rad_s: tuple = option(
+        tuple(10.0 * k for k in _KP),
+        "joint-servo integral gain (removes the friction's steady error; frozen while saturated)",
+        unit="Nm/(rad s)",
+        nonnegative=True,
+    )
     servo_gravity_ff: bool = option(True, "servo adds the plant's own gravity torque")
     friction_fc_nm: tuple = option(_FC, "true Coulomb friction f_c (eq. 8)", unit="Nm")
     friction_fs_nm: tuple = option(_FS, "true static friction f_s (eq. 8)", unit="Nm")

@@ -25,7 +25,9 @@ class MujocoPlant(Plant):
     Arm: per physics step (``physics_dt_s``) the Gen3-like servo integrates the commanded
     joint rates into a reference q_ref and applies
 
-        tau = sat( g(q) + K_p (q_ref - q) + K_d (dq_cmd - dq) ),   |tau_i| <= tau_lim_i
+        tau = sat( g(q) + K_p e + K_i int(e) + K_d (dq_cmd - dq) ),  e = q_ref - q,
+
+    |tau_i| <= tau_lim_i
 
     (g the plant's own true gravity; sat clips at robot.params.tau_lim_nm and flags the
     joint). Friction per eq. 8 with the true parameters acts in the joints: the viscous
@@ -72,6 +74,8 @@ class MujocoPlant(Plant):
 
         self.kp = np.asarray(self.cfg.servo_kp_nm_rad, dtype=float)
         self.kd = np.asarray(self.cfg.servo_kd_nm_s_rad, dtype=float)
+        self.ki = np.asarray(self.cfg.servo_ki_nm_rad_s, dtype=float)
+        self._e_int = np.zeros(N_ARM)
         self.tau_lim_nm = np.asarray(robot.params.tau_lim_nm, dtype=float)
         handle = robot.params.handle_body
         self._handle_id = self.model.body(handle).id
@@ -96,6 +100,7 @@ class MujocoPlant(Plant):
         self.data.qpos[:] = q0
         mujoco.mj_forward(self.model, self.data)
         self._q_ref[:] = q0[N_BASE:]
+        self._e_int[:] = 0.0
         self._u[:] = 0.0
         self._tau[:] = self._servo_torque()[0]
         self._sat_tick[:] = False
@@ -156,7 +161,8 @@ class MujocoPlant(Plant):
     def _servo_torque(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.data
         q_m, dq_m = d.qpos[N_BASE:], d.qvel[N_BASE:]
-        tau = self.kp * (self._q_ref - q_m) + self.kd * (self._u[N_WHEELS:] - dq_m)
+        e = self._q_ref - q_m
+        tau = self.kp * e + self.ki * self._e_int + self.kd * (self._u[N_WHEELS:] - dq_m)
         if self.cfg.servo_gravity_ff:
             tau += self.robot.gravity(q_m)
         sat = np.abs(tau) > self.tau_lim_nm
@@ -184,6 +190,8 @@ class MujocoPlant(Plant):
         tau, sat = self._servo_torque()
         self._tau[:] = tau
         self._sat_tick |= sat
+        # conditional integration (anti-windup): a saturated joint's integral is frozen
+        self._e_int += np.where(sat, 0.0, dt * (self._q_ref - d.qpos[N_BASE:]))
         # The servo's -K_d dq part goes to MuJoCo's implicit joint damping: explicit, it
         # is unstable at 1 ms (max eig of M^-1 K_d dt is ~4 at q0). A saturated joint's
         # torque is constant, so it has no damping part.
@@ -196,5 +204,5 @@ class MujocoPlant(Plant):
         self._apply_force(self.t_s)
         mujoco.mj_step(self.model, self.data)
         d.qpos[:N_BASE] = q_b_next
-        d.qvel[:N_BASE] = dq_b
+        d.qvel[:N_BASE] = self.robot.base.base_velocity(self._u[:N_WHEELS], q_b_next[2])
         self.t_s += dt

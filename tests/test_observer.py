@@ -1,0 +1,123 @@
+"""Force observers: convergence, the choice of X, stability, deadband, tare."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from wmm_qp.errors import UnknownChoiceError
+from wmm_qp.forces import ForceSchedule, ForceSegment
+from wmm_qp.observers import ObserverConfig, deadband, make_observer, ndob_poles
+from wmm_qp.plant import FrictionParams, PlantConfig, RealismConfig, make_plant
+from wmm_qp.plant.realism import perturbed_robot
+
+CLEAN = RealismConfig().perfect()
+F_CONST = np.array([8.0, -12.0, 15.0])  # within the torque limits at q0
+
+
+def _run(robot, cfg, duration_s, forces, realism=CLEAN, dt=0.01, friction=False):
+    plant = make_plant(
+        robot=robot,
+        plant_cfg=PlantConfig(friction=friction),
+        realism_cfg=realism,
+        forces=forces,
+        control_dt_s=dt,
+    )
+    obs = make_observer(cfg, perturbed_robot(robot, realism), dt, FrictionParams.zero())
+    out = []
+    for _ in range(int(round(duration_s / dt))):
+        r = plant.read()
+        out.append((r.t_s, obs.update(r), plant.truth().f_ext_world_n))
+        plant.command(np.zeros(11))
+        plant.step()
+    return out, obs
+
+
+@pytest.mark.parametrize("kind", ["ndob", "momentum"])
+def test_both_observers_converge_to_a_constant_handle_force_within_2pct_after_half_a_second(
+    robot, kind
+):
+    forces = ForceSchedule([ForceSegment(0.2, 10.0, tuple(F_CONST), ramp_s=0.0)])
+    out, _ = _run(robot, ObserverConfig(kind=kind), 1.5, forces)
+    late = [e.f_world_n for t, e, _ in out if t >= 0.7]
+    err = np.max([np.linalg.norm(f - F_CONST) for f in late])
+    assert err < 0.02 * np.linalg.norm(F_CONST)
+    early = [e.f_world_n for t, e, _ in out if 0.2 < t < 0.25]
+    assert np.linalg.norm(early[0] - F_CONST) > 0.5 * np.linalg.norm(F_CONST)  # a real lag
+
+
+def test_ndob_with_table1_X_has_not_converged_after_half_a_second(robot):
+    forces = ForceSchedule([ForceSegment(0.2, 10.0, tuple(F_CONST), ramp_s=0.0)])
+    cfg = ObserverConfig(x_kind="scalar", x_scalar=100.0)
+    out, _ = _run(robot, cfg, 0.7, forces)
+    assert np.linalg.norm(out[-1][1].f_world_n - F_CONST) > 0.2 * np.linalg.norm(F_CONST)
+
+
+def test_table1_X_has_a_slowest_pole_far_below_1_per_second_and_inverse_mass_X_puts_all_at_20(
+    robot,
+):
+    q_m = robot.q0[3:]
+    M = robot.mass_matrix(q_m)
+    poles_table1 = ndob_poles(M, 100.0 * np.eye(7))
+    assert poles_table1[0] < 0.01 and poles_table1[-1] > 5.0
+    poles = ndob_poles(M, np.linalg.inv(20.0 * M))
+    np.testing.assert_allclose(poles, 20.0, rtol=1e-9)
+
+
+def test_implicit_ndob_is_stable_with_poles_far_beyond_the_control_rate(robot):
+    # X = 1e-3 I: poles up to ~8e5 1/s, 8000 times the 100 Hz control rate
+    forces = ForceSchedule([ForceSegment(0.1, 10.0, tuple(F_CONST), ramp_s=0.0)])
+    cfg = ObserverConfig(x_kind="scalar", x_scalar=1e-3)
+    out, obs = _run(robot, cfg, 0.5, forces)
+    assert obs.poles(robot.q0[3:])[-1] * 0.01 > 1000
+    f = np.array([e.f_world_n for _, e, _ in out])
+    assert np.all(np.isfinite(f))
+    assert np.linalg.norm(f[-1] - F_CONST) < 0.02 * np.linalg.norm(F_CONST)
+
+
+def test_observers_estimate_the_force_on_the_robot_with_the_schedules_sign(robot):
+    forces = ForceSchedule([ForceSegment(0.0, 10.0, (0.0, 0.0, 15.0), ramp_s=0.1)])
+    out, _ = _run(robot, ObserverConfig(), 1.0, forces)
+    assert out[-1][1].f_world_n[2] == pytest.approx(15.0, rel=0.02)
+
+
+def test_deadband_zeroes_each_axis_below_3N_and_keeps_the_others_unchanged():
+    f = np.array([2.99, -3.5, -1.0])
+    np.testing.assert_array_equal(deadband(f, 3.0), [0.0, -3.5, 0.0])
+
+
+def test_tare_removes_the_static_bias_of_a_wrong_model(robot):
+    real = dataclasses.replace(CLEAN, mass_error=0.2, seed=1)
+    raw, _ = _run(robot, ObserverConfig(), 2.0, ForceSchedule(), realism=real)
+    tared, obs = _run(robot, ObserverConfig(tare_s=1.0), 2.0, ForceSchedule(), realism=real)
+    assert obs.tared
+    bias = np.linalg.norm(raw[-1][1].f_world_n)
+    assert bias > 1.0
+    assert np.linalg.norm(tared[-1][1].f_world_n) < 0.02 * bias
+
+
+def test_friction_compensation_uses_the_observers_own_parameters(robot):
+    fr = FrictionParams(np.full(7, 0.5), np.full(7, 0.7), np.full(7, 0.3), np.full(7, 0.02))
+    obs = make_observer(ObserverConfig(friction_sign_velocity_rad_s=0.0), robot, 0.01, fr)
+    dq = np.array([0.1, -0.2, 0.0, 0.05, -0.01, 0.3, -0.5])
+    np.testing.assert_allclose(obs._friction(dq), fr.torque_nm(dq))
+    off = make_observer(ObserverConfig(friction_compensation=False), robot, 0.01, fr)
+    np.testing.assert_array_equal(off._friction(dq), np.zeros(7))
+
+
+def test_unknown_observer_kind_names_the_valid_choices(robot):
+    cfg = dataclasses.replace(ObserverConfig(), kind="kalman")
+    with pytest.raises(UnknownChoiceError, match="momentum, ndob"):
+        make_observer(cfg, robot, 0.01)
+
+
+def test_a_shortened_force_estimation_experiment_tracks_the_first_push(robot):
+    from wmm_qp.experiments.force_estimation import run_force_estimation
+
+    res = run_force_estimation(duration_s=6.0, robot=robot)
+    assert res["observer"] == "ndob" and res["force_true_max_n"][2] > 15.0
+    assert all(len(res[k]) == 3 for k in ("force_error_max_n", "force_error_rms_n"))
+    # the estimate follows the z push: its error is a small part of the push
+    assert res["force_error_max_n"][2] < 0.25 * res["force_true_max_n"][2]
