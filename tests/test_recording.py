@@ -136,7 +136,7 @@ def test_random_binary_is_refused_with_a_one_line_error(tmp_path):
 def test_garbage_behind_an_rrd_header_is_refused_with_a_one_line_error(tmp_path):
     path = tmp_path / "fake.rrd"
     path.write_bytes(RRD_MAGIC + np.random.default_rng(4).bytes(4096))
-    with pytest.raises(RecordingError) as err:
+    with pytest.raises(RecordingError, match="corrupt") as err:
         read_recording(path)
     assert "\n" not in str(err.value)
 

@@ -26,6 +26,7 @@ killed process leaves a file that reads back up to its last flushed batch.
 from __future__ import annotations
 
 import json
+import os
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,12 +35,18 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 import pyarrow as pa
-import rerun as rr
-import rerun.blueprint as rrb
 
-from wmm_qp.errors import RecordingError
-from wmm_qp.feae import force_ellipsoid
-from wmm_qp.runlog import COLUMNS, STATUS_CODES, RunLog
+# The local reading server logs a multi-line WARN for every file it cannot load; we turn
+# that into one RecordingError line instead. Read by rerun at import, so set before it;
+# a user's own RUST_LOG wins.
+os.environ.setdefault("RUST_LOG", "warn,re_server=error")
+
+import rerun as rr  # noqa: E402
+import rerun.blueprint as rrb  # noqa: E402
+
+from wmm_qp.errors import RecordingError  # noqa: E402
+from wmm_qp.feae import force_ellipsoid  # noqa: E402
+from wmm_qp.runlog import COLUMNS, STATUS_CODES, RunLog  # noqa: E402
 
 if TYPE_CHECKING:
     from wmm_qp.robot import RobotModel
@@ -579,10 +586,14 @@ def read_recording_contents(path: str | Path) -> RecordingContents:
     try:
         with rr.server.Server(host="127.0.0.1", datasets={"runs": [str(path)]}) as server:
             dataset = server.client().get_dataset("runs")
+            if not dataset.segment_ids():
+                raise RecordingError(path, "corrupt .rrd: rerun could not load any data from it")
             static = dataset.filter_contents(["/run/**"]).reader(index=None).to_arrow_table()
             meta_text = _text_cell(static, META_PATH)
             if meta_text is None:
-                raise RecordingError(path, "a rerun recording, but not a wmm_qp run (no /run/meta)")
+                raise RecordingError(
+                    path, "a rerun recording, but not a wmm_qp run (no /run/meta; or cut before it)"
+                )
             summary_text = _text_cell(static, SUMMARY_PATH)
             if TICK in {c.name for c in dataset.schema().index_columns()}:
                 reader = dataset.filter_contents([f"{RUNLOG}/**"]).reader(index=TICK)
