@@ -30,18 +30,22 @@ class Ndob(ForceObserver):
     (I + dt L)^-1 lies in (0, 1) for any dt and any L with positive eigenvalues, so the
     observer is stable at every control rate however fast its poles.
 
-    The choice of X (DESIGN.md sec. 2). Table 1's X = 100 I gives, on our Gen3 model,
-    poles of L between 0.0044 and 8.1 1/s at q0 (slowest time constant ~230 s; measured
-    by ``ndob_poles``): the estimate would take minutes to converge. A scalar X large
-    enough to make the slowest pole ~20 1/s puts the fastest at ~3.7e4 1/s (M's condition
-    number is ~1900), which passes velocity noise straight into the estimate (p = X^-1 dq).
-    Default (x_kind = "inverse_mass"): X = (lambda M_hat(q_s))^-1, with q_s the first
-    reading's configuration and lambda = pole_1_s = 20 1/s, so that L = lambda I at the
-    start (settles to 2% in 4 / lambda = 0.2 s) and L = lambda M_hat(q_s) M_hat(q)^-1
-    elsewhere (real, positive eigenvalues: a product of two SPD matrices). Condition (20),
-    X + X^T >= X^T dM/dt X, holds whenever ||dM/dt|| <= 2 lambda ||M_hat(q_s)|| ~ 90 kg m^2/s,
-    far above anything the slow cane motions produce. Measured poles (1/s), X built at q0:
-    at q0 all 20.0; at the FEAE configuration see the report of issue 4.
+    The choice of X (DESIGN.md sec. 2). Measured poles of L (1/s, ``ndob_poles``, our
+    Gen3 model with handle):
+
+    - X = 100 I (Table 1): at q0 0.0044 ... 8.1; at q_feae 0.010 ... 7.0. The slowest
+      time constant is 100-230 s: the estimate would take minutes to converge.
+    - a scalar X with the slowest pole at 20 (X = 0.0218 I at q0) puts the fastest at
+      3.7e4 (M's condition number is ~1900): velocity noise goes straight into tau_d.
+    - default (x_kind = "inverse_mass"): X = (lambda M_hat(q_s))^-1, q_s the first
+      reading's configuration, lambda = pole_1_s = 20: all seven poles are 20.0 at q_s
+      (2% settling in 4 / lambda = 0.2 s). Elsewhere L = lambda M_hat(q_s) M_hat(q)^-1
+      (real positive eigenvalues, a product of two SPD matrices): X built at q0 and used
+      at q_feae gives 6.1 ... 490; built at q_feae and used at q0, 0.82 ... 65. Built at
+      q_feae (the force-estimation task), used there: all 20.0. After a large
+      reconfiguration the momentum observer (poles K_O everywhere) or a reset keeps the
+      bandwidth. Condition (20), X + X^T >= X^T dM/dt X, holds while
+      ||dM/dt|| <= 2 lambda lambda_min(M_hat(q_s)), met by the slow cane motions.
     """
 
     def __init__(self, *args, **kwargs) -> None:
