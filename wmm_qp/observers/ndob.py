@@ -44,8 +44,10 @@ class Ndob(ForceObserver):
       at q_feae gives 6.1 ... 490; built at q_feae and used at q0, 0.82 ... 65. Built at
       q_feae (the force-estimation task), used there: all 20.0. After a large
       reconfiguration the momentum observer (poles K_O everywhere) or a reset keeps the
-      bandwidth. Condition (20), X + X^T >= X^T dM/dt X, holds while
-      ||dM/dt|| <= 2 lambda lambda_min(M_hat(q_s)), met by the slow cane motions.
+      bandwidth. Condition (20), X + X^T >= X^T dM/dt X, is sufficient, not necessary;
+      with this X it reads dM/dt <= 2 lambda M_hat(q_s), i.e. ||dM/dt|| <= 2 lambda
+      lambda_min(M_hat(q_s)) ~ 0.05 kg m^2/s: met while the arm holds (the force-
+      estimation experiment), not guaranteed during fast reconfiguration.
     """
 
     def __init__(self, *args, **kwargs) -> None:
