@@ -223,3 +223,15 @@ def test_scene_poses_follow_the_logged_configuration_at_the_display_rate(written
         assert np.allclose(cell[0], x_ee, atol=1e-6)  # float32 in the scene
     half = np.array(table.column("/world/force_ellipsoid:Ellipsoids3D:half_sizes").to_pylist())
     assert np.all(half[:, 0, :] > 0.0)
+
+
+def test_meta_completed_by_the_loop_before_close_is_what_reads_back(robot, tmp_path):
+    log = kinematic_runlog(robot, n_ticks=300, seed=11)
+    rec = Recorder(tmp_path / "m.rrd", robot, log.meta)
+    rec.append(log, 0, log.n)
+    log.meta["interrupted"] = True  # the loop learns this only at the end
+    rec.close({"ok": False}, interrupted=True)
+    contents = read_recording_contents(tmp_path / "m.rrd")
+    assert contents.complete and contents.interrupted
+    assert contents.runlog.meta["interrupted"] is True
+    assert contents.runlog.n == 300

@@ -9,7 +9,8 @@ versions; rerun-sdk 0.41 is the pinned one). A recording is an ``.rrd`` file hol
   the data of record: :func:`read_recording` rebuilds the :class:`RunLog` from them bit
   for bit, so ``inspect`` computes the same metrics as the live run.
 - ``/run/meta`` (static, JSON text): ``{"format": FORMAT, "meta": runlog meta, "robot":
-  limits}``; ``/run/summary`` (static, JSON text) written by :meth:`Recorder.close`.
+  limits}``; ``/run/summary`` (static, JSON text: the summary, ``interrupted`` and the
+  meta as it stood at the end), written by :meth:`Recorder.close`.
   A recording without ``/run/summary`` was not closed (the process died or it was cut).
 - ``/plots/...``: display-only series (per-axis estimated vs true force, torque limit
   lines) and ``/world/...``: the 3-D scene (robot geometry posed at ``VIS_RATE_HZ``, the
@@ -219,6 +220,9 @@ class Recorder:
         name = " / ".join(str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k))
         if name:
             self.rec.send_recording_name(name)
+        # kept by reference: the loop may complete the meta (e.g. "interrupted") before
+        # close(), which logs it again; the reader prefers that final version
+        self._meta = meta
         self._log_static(meta)
         self.rec.flush()
 
@@ -449,7 +453,7 @@ class Recorder:
         """Log the final metrics (JSON) and close the file. Safe to call twice."""
         if self._closed:
             return
-        doc = {"summary": summary, "interrupted": bool(interrupted)}
+        doc = {"summary": summary, "interrupted": bool(interrupted), "meta": self._meta}
         self.rec.log(
             SUMMARY_PATH, rr.TextDocument(_dumps(doc), media_type="text/plain"), static=True
         )
@@ -637,9 +641,13 @@ def read_recording_contents(path: str | Path) -> RecordingContents:
     }
     if n == 0:
         cols = {name: np.zeros((0,) if w == 1 else (0, w)) for name, (w, _, _) in COLUMNS.items()}
-    runlog = RunLog.from_columns(cols, doc.get("meta", {}))
-    summary_doc = json.loads(summary_text) if summary_text else None
+    try:
+        summary_doc = json.loads(summary_text) if summary_text else None
+    except json.JSONDecodeError as exc:
+        raise RecordingError(path, f"/run/summary is not JSON: {exc}") from exc
     complete = summary_doc is not None
+    meta = summary_doc.get("meta") if complete and "meta" in summary_doc else doc.get("meta")
+    runlog = RunLog.from_columns(cols, meta or {})
     return RecordingContents(
         runlog=runlog,
         summary=summary_doc.get("summary") if complete else None,
