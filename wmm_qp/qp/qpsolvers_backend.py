@@ -12,7 +12,7 @@ from wmm_qp.qp.problem import QpProblem
 
 # our name -> (qpsolvers name, settings for tight, comparable solutions)
 QPSOLVERS_BACKENDS: dict[str, tuple[str, dict]] = {
-    "proxsuite": ("proxqp", {"eps_abs": 1e-9, "eps_rel": 0.0}),
+    "proxsuite": ("proxqp", {"eps_abs": 1e-11, "eps_rel": 0.0}),
     "osqp": (
         "osqp",
         {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 50000},
