@@ -199,6 +199,8 @@ def _kinematics_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+_register("run", "run a task file (an experiment) and record it", _run_args, _cmd_run)
+_register("solvers", "list the installed QP backends and direct paths", _solvers_args, _cmd_solvers)
 _register(
     "kinematics",
     "forward kinematics, gravity and Jacobian rank at a configuration",

@@ -1,7 +1,9 @@
 """External forces at the handle: the user's hand and payloads, as scheduled segments.
 
-A segment ramps linearly from zero to its force over ``ramp_s``, holds, and ramps back
-to zero over the last ``ramp_s`` before ``end_s``. Forces are in the world frame (N),
+A ``trapezoid`` segment (the default) ramps linearly from zero to its force over
+``ramp_s``, holds, and ramps back to zero over the last ``ramp_s`` before ``end_s``. A
+``bump`` segment is a raised cosine, sin^2(pi (t - start_s) / (end_s - start_s)): a smooth
+push that peaks at its force halfway (``ramp_s`` is ignored). Forces are in the world frame (N),
 applied at the handle; their sum is the ground truth an F/T sensor would measure.
 """
 
@@ -12,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 FORCE_KINDS = ("user", "payload")
+FORCE_SHAPES = ("trapezoid", "bump")
 
 
 @dataclass(frozen=True)
@@ -23,19 +26,24 @@ class ForceSegment:
     force_world_n: tuple[float, float, float]
     ramp_s: float = 0.5
     kind: str = "user"
+    shape: str = "trapezoid"
 
     def validate(self) -> None:
         if self.kind not in FORCE_KINDS:
             raise ValueError(f"kind: must be one of {', '.join(FORCE_KINDS)}, got {self.kind!r}")
+        if self.shape not in FORCE_SHAPES:
+            raise ValueError(f"shape: must be one of {', '.join(FORCE_SHAPES)}, got {self.shape!r}")
         if self.end_s <= self.start_s:
             raise ValueError(f"end_s: must be after start_s ({self.start_s}), got {self.end_s}")
-        if 2.0 * self.ramp_s > self.end_s - self.start_s:
+        if self.shape == "trapezoid" and 2.0 * self.ramp_s > self.end_s - self.start_s:
             raise ValueError("ramp_s: two ramps must fit between start_s and end_s")
 
     def profile(self, t_s: float) -> float:
         """Scale in [0, 1] of the segment's force at time t_s."""
         if t_s <= self.start_s or t_s >= self.end_s:
             return 0.0
+        if self.shape == "bump":
+            return float(np.sin(np.pi * (t_s - self.start_s) / (self.end_s - self.start_s)) ** 2)
         if self.ramp_s <= 0.0:
             return 1.0
         return float(min(1.0, (t_s - self.start_s) / self.ramp_s, (self.end_s - t_s) / self.ramp_s))

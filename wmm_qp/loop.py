@@ -92,6 +92,7 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
                 "end_s": s.end_s,
                 "ramp_s": s.ramp_s,
                 "kind": s.kind,
+                "shape": s.shape,
                 "force_world_n": list(s.force_world_n),
             }
             for s in task.forces.segments
@@ -158,8 +159,8 @@ class _Pipeline:
         else:
             q_meas = self.q
             f_est, f_adm = None, self.f_zero
-        if not task.admittance.enabled:
-            f_adm = self.f_zero
+        if not task.admittance.enabled or self.controller is None:
+            f_adm = self.f_zero  # hold mode: nothing follows the admittance
         x_e, dx_e = self.admittance.step(f_adm)
         x_d = self.x_d0 + self.dx_user * t + x_e
         dx_d = self.dx_user + dx_e

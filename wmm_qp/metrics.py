@@ -58,7 +58,10 @@ def _first_last(col: np.ndarray) -> tuple[float | None, float | None]:
 
 
 def _steady_window(seg: dict, t: np.ndarray) -> np.ndarray:
-    """Mask of the ticks in the last part of a segment's constant-force window."""
+    """Mask of the ticks in the last part of a segment's constant-force window (none for
+    a bump, which never holds)."""
+    if seg.get("shape", "trapezoid") != "trapezoid":
+        return np.zeros(t.shape, dtype=bool)
     hold_start = seg["start_s"] + seg["ramp_s"]
     hold_end = seg["end_s"] - seg["ramp_s"]
     t0 = hold_start + SETTLE_FRACTION * (hold_end - hold_start)

@@ -29,7 +29,7 @@ from wmm_qp.config import coerce, from_table
 from wmm_qp.controllers.config import ControllerConfig
 from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError
 from wmm_qp.feae import FeaeConfig
-from wmm_qp.forces import FORCE_KINDS, ForceSchedule, ForceSegment
+from wmm_qp.forces import FORCE_KINDS, FORCE_SHAPES, ForceSchedule, ForceSegment
 from wmm_qp.observers.config import ObserverConfig
 from wmm_qp.plant.config import PlantConfig, RealismConfig
 from wmm_qp.robot import DEFAULT_ROBOT, RobotParams
@@ -49,6 +49,7 @@ _FORCE_KEYS = {
     "end_s": 0.0,
     "ramp_s": 0.0,
     "kind": "user",
+    "shape": "trapezoid",
     "force_world_n": (0.0, 0.0, 0.0),
 }
 
@@ -142,7 +143,7 @@ def _forces(raw: Any, path: Path) -> ForceSchedule:
             meta = {
                 "length": 3,
                 "nonnegative": key in ("start_s", "ramp_s", "end_s"),
-                "choices": FORCE_KINDS if key == "kind" else None,
+                "choices": {"kind": FORCE_KINDS, "shape": FORCE_SHAPES}.get(key),
             }
             values[key] = coerce(entry[key], default, meta, fail)
         ramp = values.get("ramp_s", min(0.5, (values["end_s"] - values["start_s"]) / 2))
