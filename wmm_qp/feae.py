@@ -137,8 +137,8 @@ class Feae:
         tau_g = pin.computeGeneralizedGravity(m, d, q)[N_BASE:].copy()
         u = jm.T @ self.a  # J_m^T K_c delta
         s = float(u @ (self.w2_tau * u))
-        h1 = 1.0 / s
-        a_mat = jm @ jm.T
+        h1 = 1.0 / max(s, 1e-12)  # s = 0 only where J_m^T K_c delta = 0 (a singularity)
+        a_mat = jm @ jm.T + 1e-12 * np.eye(3)  # keeps the solve defined at a singularity
         g_q = np.linalg.solve(a_mat, jm @ tau_g)  # pinv(J_m^T) tau_g, J_m full row rank
         dx_g = g_q / np.asarray(cfg.K_c)
         h2 = float(dx_g @ dx_g) / cfg.alpha

@@ -76,7 +76,8 @@ class QpController(Controller):
         P = A0.T @ A0 + self.cfg.regularisation * np.eye(self.robot.nq)
         problem = QpProblem(P, -(A0.T @ b0), bounds.G, h, None, None, bounds.lb, bounds.ub)
         x0 = self.backend.solve(problem, slot="recovery")
-        h[rows] = np.maximum(A0 @ x0, b0) + 1e-9
+        # a little room (1e-4 Nm) so the later levels are not pinned to a single point
+        h[rows] = np.maximum(A0 @ x0, b0) + 1e-4
         return np.clip(x0, bounds.lb, bounds.ub)
 
     def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:

@@ -12,7 +12,7 @@ from wmm_qp.qp.problem import QpProblem
 
 # our name -> (qpsolvers name, settings for tight, comparable solutions)
 QPSOLVERS_BACKENDS: dict[str, tuple[str, dict]] = {
-    "proxsuite": ("proxqp", {"eps_abs": 1e-11, "eps_rel": 0.0}),
+    "proxsuite": ("proxqp", {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 100000}),
     "osqp": (
         "osqp",
         {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 50000},
@@ -41,10 +41,13 @@ class QpsolversBackend(QpBackend):
             G = None if G is None else sp.csc_matrix(G)
             A = None if A is None else sp.csc_matrix(A)
         qp = qpsolvers.Problem(P, problem.c, G, problem.h, A, problem.b, problem.lb, problem.ub)
-        try:
-            result = qpsolvers.solve_problem(qp, solver=self.solver, **self.settings)
-        except Exception as exc:  # each backend raises its own types
-            raise SolverError(f"{self.name}: {exc}") from exc
-        if not result.found:
-            raise SolverError(f"{self.name}: no solution found")
-        return checked(result.x, self.name)
+        # tight settings first (backends agree to 1e-5); on a nearly degenerate problem
+        # some report a false infeasibility there, so retry once with their defaults
+        for settings in (self.settings, {}):
+            try:
+                result = qpsolvers.solve_problem(qp, solver=self.solver, **settings)
+            except Exception as exc:  # each backend raises its own types
+                raise SolverError(f"{self.name}: {exc}") from exc
+            if result.found and result.x is not None and np.all(np.isfinite(result.x)):
+                return checked(result.x, self.name)
+        raise SolverError(f"{self.name}: no solution found")

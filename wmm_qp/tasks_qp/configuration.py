@@ -74,6 +74,8 @@ class WmmConfiguration(mink.Configuration):
             cfg = self.feae_model.cfg
             if cfg.enabled and cfg.k_N > 0:
                 self.dq_n[N_BASE:] = cfg.k_N * self.feae.grad_qm
+                if not np.all(np.isfinite(self.dq_n)):  # at a singularity: no FEAE this tick
+                    self.dq_n[:] = 0.0
 
     def _static_torque(self, q: np.ndarray) -> None:
         m, d, f = self.pin_model, self.pin_data, self.f_ext_world_n

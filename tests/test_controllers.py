@@ -1,0 +1,221 @@
+"""pinv (eq. 2), hqp and wqp: equal when no bound is active, bounds held when one is."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from wmm_qp.controllers import STATUSES, ControllerConfig, make_controller
+from wmm_qp.errors import UnknownChoiceError
+from wmm_qp.feae import FeaeConfig
+
+DT = 0.01
+
+
+def _ctrl(robot, kind, **kw):
+    return make_controller(ControllerConfig(kind=kind, **kw), FeaeConfig(), robot, DT)
+
+
+@pytest.fixture(scope="module")
+def trio(robot):
+    return {k: _ctrl(robot, k, solver="proxsuite-warm") for k in ("pinv", "hqp", "wqp")}
+
+
+def _inside_q(robot, draw):
+    """A configuration well inside the joint limits (no position bound near)."""
+    q = np.zeros(robot.nq)
+    for i in range(robot.nq):
+        lo, hi = robot.q_lower[i], robot.q_upper[i]
+        lo = -np.pi if not np.isfinite(lo) else lo + 0.4
+        hi = np.pi if not np.isfinite(hi) else hi - 0.4
+        q[i] = draw(st.floats(lo, hi))
+    return q
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.data())
+def test_strict_qp_equals_pseudoinverse_when_no_bound_is_active(robot, trio, data):
+    q = _inside_q(robot, data.draw)
+    # eq. 2 is itself ill-posed near a singularity: keep J well conditioned
+    assume(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1] > 0.05)
+    dx_r = np.array([data.draw(st.floats(-0.05, 0.05)) for _ in range(6)])
+    pinv = trio["pinv"].step(q, dx_r, np.zeros(3))
+    if pinv.status != "ok":  # eq. 2 breaks a bound here: not this property's case
+        return
+    hqp = trio["hqp"].step(q, dx_r, np.zeros(3))
+    assert hqp.status == "ok"
+    np.testing.assert_allclose(hqp.dq, pinv.dq, atol=1e-6)
+
+
+def test_weighted_qp_is_close_to_strict_without_bounds(robot, trio):
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        q = robot.q0 + rng.normal(0, 0.2, robot.nq)
+        dx_r = rng.uniform(-0.05, 0.05, 6)
+        pinv = trio["pinv"].step(q, dx_r, np.zeros(3))
+        wqp = trio["wqp"].step(q, dx_r, np.zeros(3))
+        assert wqp.primary_residual < 1e-2 * np.linalg.norm(dx_r)
+        assert np.linalg.norm(wqp.dq - pinv.dq) < 1e-2 * np.linalg.norm(pinv.dq)
+
+
+def test_controller_output_is_eq2_by_hand_at_q0(robot, trio):
+    dx_r = np.array([0.01, -0.02, 0.0, 0.0, 0.05, 0.0])
+    out = trio["pinv"].step(robot.q0, dx_r, np.zeros(3))
+    J = robot.jacobian(robot.q0)
+    dq_n = trio["pinv"].feae.null_space_velocity(robot.q0)
+    Jp = np.linalg.pinv(J)
+    np.testing.assert_allclose(out.dq, Jp @ dx_r + (np.eye(10) - Jp @ J) @ dq_n, atol=1e-12)
+    np.testing.assert_allclose(out.u, robot.joint_to_wheel_velocity(out.dq, robot.q0))
+    assert out.u.shape == (11,) and out.status in STATUSES
+
+
+def test_joint_near_its_limit_qp_stays_inside_while_pinv_crosses(robot):
+    q = robot.q0.copy()
+    q[6] = robot.q_upper[6] - 0.004  # joint_4, 2.566 rad
+    e4 = np.zeros(robot.nq)
+    e4[6] = 2.0
+    dx_r = robot.jacobian(q) @ e4  # the twist of joint 4 turning up at 2 rad/s
+    pinv = _ctrl(robot, "pinv").step(q, dx_r, np.zeros(3))
+    assert q[6] + pinv.dq[6] * DT > robot.q_upper[6]
+    for kind in ("hqp", "wqp"):
+        out = _ctrl(robot, kind).step(q, dx_r, np.zeros(3))
+        assert q[6] + out.dq[6] * DT <= robot.q_upper[6]
+        assert out.dq[6] <= 1e-9  # inside the margin band: no further up
+        assert "joint_4_position_upper" in out.active_bounds
+
+
+def test_speed_caps_hold_for_qp_while_pinv_exceeds_them(robot):
+    q = robot.q0.copy()
+    dx_r = np.array([1.5, 1.0, -0.8, 0.0, 1.0, 0.5])
+    w_max = robot.params.wheel_speed_max_rad_s
+    dq_max = robot.params.dq_max_rad_s
+    pinv = _ctrl(robot, "pinv").step(q, dx_r, np.zeros(3))
+    assert np.any(np.abs(pinv.u[4:]) > dq_max) or np.any(np.abs(pinv.u[:4]) > w_max)
+    for kind in ("hqp", "wqp"):
+        out = _ctrl(robot, kind).step(q, dx_r, np.zeros(3))
+        assert np.all(np.abs(out.u[:4]) <= w_max + 1e-6)
+        assert np.all(np.abs(out.u[4:]) <= dq_max + 1e-6)
+        assert out.status == "primary_stuck"
+        assert np.all(np.isfinite(out.u))
+
+
+def _payload_near_torque_limit(robot, q):
+    """A downward payload force (N) that puts the most loaded joint at 99.5% of its bound."""
+    ctrl = _ctrl(robot, "hqp")
+    lim = 0.95 * robot.params.tau_lim_nm
+    lo, hi = 0.0, 200.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        ctrl.configuration.update(q, np.array([0.0, 0.0, -mid]))
+        ratio = np.max(np.abs(ctrl.configuration.tau_s_nm) / lim)
+        lo, hi = (mid, hi) if ratio < 0.995 else (lo, mid)
+    return np.array([0.0, 0.0, -lo])
+
+
+def test_torque_cap_holds_for_qp_while_pinv_exceeds_it(robot):
+    q = robot.q0.copy()
+    f_ext = _payload_near_torque_limit(robot, q)
+    probe = _ctrl(robot, "hqp")
+    probe.configuration.update(q, f_ext)
+    c = probe.configuration
+    lim = 0.95 * robot.params.tau_lim_nm
+    i = int(np.argmax(np.abs(c.tau_s_nm) / lim))
+    # move along the gradient of that joint's torque magnitude
+    direction = np.sign(c.tau_s_nm[i]) * c.dtau_s_dq[i]
+    dx_r = c.J @ (direction / np.linalg.norm(direction) * 3.0)
+
+    def tau_next(dq):
+        probe.configuration.update(q + dq * DT, f_ext)
+        return probe.configuration.tau_s_nm
+
+    pinv = _ctrl(robot, "pinv").step(q, dx_r, f_ext)
+    assert abs(tau_next(pinv.dq)[i]) > lim[i]
+    assert any("torque" in name for name in pinv.active_bounds)
+    for kind in ("hqp", "wqp"):
+        out = _ctrl(robot, kind).step(q, dx_r, f_ext)
+        assert np.all(np.abs(tau_next(out.dq)) <= lim + 1e-3)  # linearisation error only
+        assert out.status != "fallback"
+
+
+def test_torque_already_over_its_bound_is_reported_and_reduced(robot):
+    q = robot.q0.copy()
+    f_ext = np.array([0.0, 0.0, -60.0])  # joint 2 well past 0.95 * 40 Nm
+    ctrl = _ctrl(robot, "hqp")
+    ctrl.configuration.update(q, f_ext)
+    tau0 = ctrl.configuration.tau_s_nm.copy()
+    lim = 0.95 * robot.params.tau_lim_nm
+    assert np.any(np.abs(tau0) > lim)
+    out = ctrl.step(q, np.zeros(6), f_ext)
+    assert out.status in ("recovering", "primary_stuck")
+    ctrl.configuration.update(q + out.dq * DT, f_ext)
+    over0 = np.max(np.abs(tau0) - lim)
+    over1 = np.max(np.abs(ctrl.configuration.tau_s_nm) - lim)
+    assert over1 < over0
+
+
+def test_non_finite_input_gives_the_safe_zero_command(robot):
+    for kind in ("pinv", "hqp", "wqp"):
+        out = _ctrl(robot, kind).step(robot.q0, np.full(6, np.nan), np.zeros(3))
+        assert out.status == "fallback"
+        np.testing.assert_array_equal(out.u, 0.0)
+
+
+def test_unknown_controller_and_solver_names_list_the_choices(robot):
+    import dataclasses
+
+    with pytest.raises(UnknownChoiceError, match="hqp"):
+        make_controller(
+            dataclasses.replace(ControllerConfig(), kind="nope"), FeaeConfig(), robot, DT
+        )
+    with pytest.raises(UnknownChoiceError, match="proxsuite"):
+        _ctrl(robot, "hqp", solver="nope")
+
+
+def test_static_torque_is_gravity_minus_jt_f_ext_and_its_derivative_matches_fd(robot):
+    ctrl = _ctrl(robot, "hqp")
+    c = ctrl.configuration
+    rng = np.random.default_rng(11)
+    q = robot.q0 + rng.normal(0, 0.3, robot.nq)
+    f = np.array([5.0, -3.0, -20.0])
+    c.update(q, f)
+    J = robot.jacobian(q)
+    np.testing.assert_allclose(c.tau_s_nm, robot.gravity(q[3:]) - J[:3, 3:].T @ f, atol=1e-10)
+    # eq. 23's form: tau_m = J_m^T f_e + tau_g with f_e = -f_ext, the force the EE exerts
+    np.testing.assert_allclose(c.tau_s_nm, J[:3, 3:].T @ (-f) + robot.gravity(q[3:]), atol=1e-10)
+    D = c.dtau_s_dq.copy()
+    fd = np.zeros_like(D)
+    for k in range(robot.nq):
+        e = np.zeros(robot.nq)
+        e[k] = 1e-6
+        c.update(q + e, f)
+        tp = c.tau_s_nm.copy()
+        c.update(q - e, f)
+        fd[:, k] = (tp - c.tau_s_nm) / 2e-6
+    np.testing.assert_allclose(D, fd, atol=1e-6)
+    c.update(q, f)
+    # the sign against pinocchio's own rnea with the force in the last joint's frame
+    m, d = robot.pin_model, robot.pin_model.createData()
+    pin.forwardKinematics(m, d, q)
+    pin.updateFramePlacements(m, d)
+    jid = m.frames[robot.ee_frame_id].parentJoint
+    p = d.oMf[robot.ee_frame_id].translation
+    fext = [pin.Force.Zero() for _ in range(m.njoints)]
+    fext[jid] = d.oMi[jid].actInv(pin.Force(f, np.cross(p, f)))
+    tau = pin.rnea(m, d, q, np.zeros(robot.nq), np.zeros(robot.nq), fext)
+    np.testing.assert_allclose(c.tau_s_nm, tau[3:], atol=1e-10)
+
+
+def test_feae_reconfiguration_short_run_raises_h_and_holds_the_end_effector():
+    from wmm_qp.experiments import run_feae_reconfiguration
+
+    for kind in ("pinv", "hqp"):
+        res = run_feae_reconfiguration(None, controller=kind, duration_s=3.0)
+        assert res["feae_h_end"] > res["feae_h_start"] + 5e-4
+        assert res["ee_drift_max_m"] < 1e-3
+        assert res["joint_limit_violations"] == 0
+        assert res["tau_w_norm_arm_end"] < res["tau_w_norm_arm_start"]
