@@ -24,6 +24,10 @@ class ControllerConfig:
     )
     torque_margin: float = option(0.95, "torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0)
     torque_bound: bool = option(True, "bound the linearised static joint torque")
+    torque_recovery_gain: float = option(
+        1.0, "fraction of a torque bound's violation the recovery level removes per tick",
+        lo=1e-6, hi=1.0,
+    )  # fmt: skip
     speed_scale: float = option(
         1.0, "joint and wheel speed bounds as a fraction of the robot's", lo=1e-6, hi=1.0
     )

@@ -22,7 +22,8 @@ class QpController(Controller):
     """Base of hqp and wqp. Each tick:
 
     0. recovery (only when q already violates a torque bound): minimise the violated
-       rows' distance to their bound, subject to every other bound; those rows are
+       rows' distance to torque_recovery_gain x their violation (the part to remove this
+       tick), subject to every other bound; those rows are
        then bounded by what this level reached (so later levels keep it);
     1. the controller's own levels (``_levels``) under the hard bounds;
     2. checks: finite, inside every bound (box clipped; a row broken by more than
@@ -72,7 +73,9 @@ class QpController(Controller):
         """Level 0: bring the violated torque rows back toward their bounds."""
         rows = bounds.violated_rows
         A0 = bounds.G[rows]
-        b0 = bounds.h_raw[rows]
+        # remove a fraction of the violation per tick: a full step in one tick would
+        # ask the arm for a fast, torque-hungry motion exactly when it has no torque left
+        b0 = self.cfg.torque_recovery_gain * bounds.h_raw[rows]
         P = A0.T @ A0 + self.cfg.regularisation * np.eye(self.robot.nq)
         problem = QpProblem(P, -(A0.T @ b0), bounds.G, h, None, None, bounds.lb, bounds.ub)
         x0 = self.backend.solve(problem, slot="recovery")
