@@ -51,7 +51,7 @@ def test_unclosed_recording_is_reported_interrupted(robot, tmp_path):
     path = tmp_path / "unclosed.rrd"
     rec = Recorder(path, robot, log.meta)
     rec.append(log, 0, 400)
-    rec.rec.flush()  # the file as a killed process would leave it: no close()
+    rec.flush()  # the file as a killed process would leave it: no close()
     _, metrics = inspect_recording(path)
     assert metrics["interrupted"] is True
     assert compute_metrics(log)["interrupted"] is False

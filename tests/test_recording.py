@@ -28,7 +28,8 @@ BATCH = 250  # ticks per append: 0.25 s at 1 kHz, as the loop sends them
 
 
 def _write(path: Path, robot, log, summary=None, close=True) -> Path:
-    rec = Recorder(path, robot, log.meta)
+    # send_interval_s=0: every append goes to disk, as batches of a slow (wall-clock) run
+    rec = Recorder(path, robot, log.meta, send_interval_s=0.0)
     for start in range(0, log.n, BATCH):
         rec.append(log, start, min(log.n, start + BATCH))
     if close:
@@ -104,7 +105,7 @@ def test_killed_process_leaves_a_readable_recording_up_to_its_last_batch(tmp_pat
         from wmm_qp.robot import RobotModel
         robot = RobotModel()
         log = kinematic_runlog(robot, n_ticks=600)
-        rec = Recorder({str(path)!r}, robot, log.meta)
+        rec = Recorder({str(path)!r}, robot, log.meta, send_interval_s=0.0)
         rec.append(log, 0, 250)
         rec.append(log, 250, 500)
         os.kill(os.getpid(), signal.SIGKILL)
@@ -221,8 +222,10 @@ def test_scene_poses_follow_the_logged_configuration_at_the_display_rate(written
     for tick, cell in zip(ticks, trans, strict=True):
         x_ee, _ = robot.fk(sample["q"][tick])
         assert np.allclose(cell[0], x_ee, atol=1e-6)  # float32 in the scene
-    half = np.array(table.column("/world/force_ellipsoid:Ellipsoids3D:half_sizes").to_pylist())
-    assert np.all(half[:, 0, :] > 0.0)
+    cells = table.column("/world/force_ellipsoid:Ellipsoids3D:half_sizes").to_pylist()
+    half = np.array([c[0] for c in cells if c is not None])
+    assert len(half) == 10  # the ellipsoid at a third of the display rate
+    assert np.all(half > 0.0)
 
 
 def test_meta_completed_by_the_loop_before_close_is_what_reads_back(robot, tmp_path):
@@ -235,3 +238,24 @@ def test_meta_completed_by_the_loop_before_close_is_what_reads_back(robot, tmp_p
     assert contents.complete and contents.interrupted
     assert contents.runlog.meta["interrupted"] is True
     assert contents.runlog.n == 300
+
+
+def test_appends_within_the_send_interval_reach_the_disk_together(robot, tmp_path):
+    log = kinematic_runlog(robot, n_ticks=600, seed=12)
+    path = tmp_path / "deferred.rrd"
+    rec = Recorder(path, robot, log.meta, send_interval_s=3600.0)
+    rec.append(log, 0, 200)
+    rec.append(log, 200, 400)
+    size_pending = path.stat().st_size
+    rec.flush()
+    assert path.stat().st_size > size_pending  # the 400 rows were held, now written
+    rec.append(log, 400, 600)
+    rec.close(None)
+    back = read_recording(path)
+    assert back.n == 600
+    assert np.array_equal(back["q"], log["q"])
+
+
+def test_recorder_refuses_a_negative_send_interval(robot, tmp_path):
+    with pytest.raises(ValueError, match="send_interval_s"):
+        Recorder(tmp_path / "x.rrd", robot, {}, send_interval_s=-1.0)

@@ -20,14 +20,16 @@ versions; rerun-sdk 0.41 is the pinned one). A recording is an ``.rrd`` file hol
   arrow whose tip leaves it loads a joint beyond its limit in the 2-norm sense, and the
   FEAE direction delta). Arrows and ellipsoid share the scale ``FORCE_M_PER_N`` (m/N).
 
-Files are written through rerun's file sink and flushed after every :meth:`append`, so a
-killed process leaves a file that reads back up to its last flushed batch.
+Files are written through rerun's file sink and flushed after every batch sent (at most
+``send_interval_s`` of wall time apart), so a killed process leaves a file that reads back
+up to its last flushed batch.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import time
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +62,7 @@ RUNLOG = "/runlog"
 META_PATH = "/run/meta"
 SUMMARY_PATH = "/run/summary"
 VIS_RATE_HZ = 30.0
+ELLIPSOID_EVERY = 3  # display frames per force-ellipsoid update (10 Hz)
 FORCE_M_PER_N = 0.005  # arrows and ellipsoid: 10 N is drawn 5 cm long
 FEAE_ARROW_M = 0.15
 _SCALARS = "Scalars:scalars"
@@ -187,12 +190,33 @@ class Recorder:
     """Streams a :class:`RunLog` into an ``.rrd`` file, batch by batch.
 
     ``Recorder(path, robot, meta)`` opens the file and logs the static scene and styling;
-    ``append(runlog, start, stop)`` sends rows ``[start, stop)`` as columns and flushes;
-    ``close(summary)`` logs the final metrics and closes the file. Nothing is done per
+    ``append(runlog, start, stop)`` hands over rows ``[start, stop)``; ``close(summary)``
+    sends what is pending, logs the final metrics and closes the file. Nothing is done per
     tick: the loop only writes into the RunLog's preallocated arrays.
+
+    Sending costs a roughly fixed ~5-10 ms per batch (about 45 entities), whatever its
+    length, so appended rows are sent together once ``send_interval_s`` of wall time has
+    passed since the last send (or ``max_batch_rows`` are pending), then flushed to disk.
+    A killed process thus loses at most the last ``send_interval_s`` of wall time; 0 sends
+    and flushes on every append. :meth:`flush` sends at once.
     """
 
-    def __init__(self, path: str | Path, robot: RobotModel, meta: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        robot: RobotModel,
+        meta: dict[str, Any],
+        send_interval_s: float = 0.5,
+        max_batch_rows: int = 20_000,
+    ) -> None:
+        if not send_interval_s >= 0.0:
+            raise ValueError(f"send_interval_s must be >= 0, got {send_interval_s!r}")
+        if max_batch_rows < 1:
+            raise ValueError(f"max_batch_rows must be >= 1, got {max_batch_rows!r}")
+        self.send_interval_s = float(send_interval_s)
+        self.max_batch_rows = int(max_batch_rows)
+        self._pending: tuple[RunLog, int, int] | None = None
+        self._last_send = time.monotonic()
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.robot = robot
@@ -209,6 +233,7 @@ class Recorder:
         delta = np.asarray(feae.get("delta", meta.get("feae_delta", (0.0, 0.0, 1.0))), dtype=float)
         self._delta = delta / np.linalg.norm(delta) if np.linalg.norm(delta) > 0 else None
         self._vis_dt = 1.0 / VIS_RATE_HZ
+        self._vis_frame = 0
         self._last_vis_k: int | None = None
         self._closed = False
         self._col = _ColumnFactory()
@@ -333,11 +358,34 @@ class Recorder:
 
     # ---- per batch -----------------------------------------------------------------
     def append(self, runlog: RunLog, start: int, stop: int) -> None:
-        """Send rows ``[start, stop)`` of ``runlog`` and flush them to disk."""
+        """Hand over rows ``[start, stop)`` of ``runlog`` (complete ticks, not changed later).
+
+        Consecutive ranges of one log are sent together (see the class docstring)."""
         if self._closed:
             raise RecordingError(self.path, "recording already closed")
         if not 0 <= start <= stop <= runlog.n:
             raise ValueError(f"rows [{start}, {stop}) outside the filled log (n = {runlog.n})")
+        if stop == start:
+            return
+        pending = self._pending
+        if pending is not None and (pending[0] is not runlog or pending[2] != start):
+            self.flush()  # not a continuation: send what is pending first
+            pending = None
+        self._pending = (runlog, start, stop) if pending is None else (runlog, pending[1], stop)
+        due = time.monotonic() - self._last_send >= self.send_interval_s
+        if due or self._pending[2] - self._pending[1] >= self.max_batch_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the pending rows now and flush the file."""
+        if self._pending is not None:
+            runlog, start, stop = self._pending
+            self._pending = None
+            self._send(runlog, start, stop)
+        self.rec.flush()
+        self._last_send = time.monotonic()
+
+    def _send(self, runlog: RunLog, start: int, stop: int) -> None:
         m = stop - start
         if m == 0:
             return
@@ -365,7 +413,6 @@ class Recorder:
         ]
         send("/plots/tau_limit_nm", indexes=lim_idx, columns=[col(_SCALARS, lim, lim.shape[1])])
         self._append_scene(runlog, start, stop)
-        self.rec.flush()
 
     def _vis_rows(self, t_s: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Rows where the 30 Hz display clock ticks (the first row of each 1/30 s bin)."""
@@ -392,12 +439,17 @@ class Recorder:
         ell_center = np.empty((rows.size, 3))
         ell_quat = np.empty((rows.size, 4))
         handle = np.empty((rows.size, 3))
+        # the ellipsoid changes slowly and costs ~0.1 ms: every ELLIPSOID_EVERY-th frame
+        ell_rows = (self._vis_frame + np.arange(rows.size)) % ELLIPSOID_EVERY == 0
+        self._vis_frame += rows.size
         for k, r in enumerate(rows):
             d.qpos[:] = q[r]
             mujoco.mj_kinematics(m, d)
             pos[k] = d.xpos[bodies]
             quat[k] = d.xquat[bodies]
             handle[k] = d.xpos[self._handle_body]
+            if not ell_rows[k]:
+                continue
             # drawn for the external force f_ext = -f_e: centre +G_q, same axes
             ell = force_ellipsoid(self.robot, q[r])
             axes = ell.axes_world.copy()
@@ -431,15 +483,20 @@ class Recorder:
                 indexes=idx,
                 columns=[col("Arrows3D:origins", handle), col("Arrows3D:vectors", vec)],
             )
-        send(
-            "/world/force_ellipsoid",
-            indexes=idx,
-            columns=[
-                col("Ellipsoids3D:centers", ell_center),
-                col("Ellipsoids3D:half_sizes", ell_half),
-                col("Ellipsoids3D:quaternions", ell_quat),
-            ],
-        )
+        if ell_rows.any():
+            ell_idx = [
+                rr.TimeColumn(SIM_TIME, duration=t_s[rows][ell_rows]),
+                rr.TimeColumn(TICK, sequence=(start + rows)[ell_rows].astype(np.int64)),
+            ]
+            send(
+                "/world/force_ellipsoid",
+                indexes=ell_idx,
+                columns=[
+                    col("Ellipsoids3D:centers", ell_center[ell_rows]),
+                    col("Ellipsoids3D:half_sizes", ell_half[ell_rows]),
+                    col("Ellipsoids3D:quaternions", ell_quat[ell_rows]),
+                ],
+            )
         if self._delta is not None:
             vec = np.tile(self._delta * FEAE_ARROW_M, (rows.size, 1))
             send(
@@ -453,6 +510,8 @@ class Recorder:
         """Log the final metrics (JSON) and close the file. Safe to call twice."""
         if self._closed:
             return
+        if self._pending is not None:
+            self.flush()
         doc = {"summary": summary, "interrupted": bool(interrupted), "meta": self._meta}
         self.rec.log(
             SUMMARY_PATH, rr.TextDocument(_dumps(doc), media_type="text/plain"), static=True
