@@ -95,8 +95,9 @@ def segment_summaries(log: RunLog) -> list[dict[str, Any]]:
 
 
 def fit_stiffness_z(log: RunLog) -> float | None:
-    """K_z (N/m) from the payload segments: least squares of F_z = -K dz through the
-    origin over the steady part of each payload hold, dz from the start position."""
+    """K_z (N/m) from the payload segments: least squares of F_z = K dz through the
+    origin over the steady part of each payload hold, dz from the start position (a
+    payload pushing down, F_z < 0, sinks the handle, dz < 0)."""
     t = log["t_s"]
     payloads = [s for s in log.meta.get("forces", []) if s["kind"] == "payload"]
     if not payloads or log.n < 2:
@@ -112,7 +113,7 @@ def fit_stiffness_z(log: RunLog) -> float | None:
     den = float(dz @ dz)
     if den <= 0 or not np.isfinite(den):
         return None
-    return _float(-(f_z @ dz) / den)
+    return _float((f_z @ dz) / den)
 
 
 def compute_metrics(log: RunLog) -> dict[str, Any]:

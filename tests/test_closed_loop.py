@@ -1,0 +1,66 @@
+"""The closed loop on the real MuJoCo plant: guidance speed, payload stiffness, saturation.
+
+Shortened versions of the paper's sec. 4.3 experiments (the full ones are task files)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmm_qp.forces import ForceSchedule, ForceSegment
+from wmm_qp.loop import run_task
+from wmm_qp.task import load_task
+
+TASKS = Path(__file__).resolve().parent.parent / "tasks"
+
+
+def _task(name: str, duration_s: float, *segments: ForceSegment, **overrides):
+    task = load_task(TASKS / name)
+    return task.with_overrides(duration_s=duration_s, forces=ForceSchedule(segments), **overrides)
+
+
+@pytest.mark.parametrize(("axis", "force_n"), [(0, 14.0), (1, 10.9)])
+def test_a_steady_horizontal_push_gives_the_speed_force_over_damping(axis, force_n):
+    f = [0.0, 0.0, 0.0]
+    f[axis] = force_n
+    task = _task("admittance_feae.toml", 7.0, ForceSegment(0.5, 7.0, tuple(f), ramp_s=0.5))
+    m = run_task(task).metrics
+    v = m["segments"][0]["steady_velocity_m_s"]
+    assert v[axis] == pytest.approx(force_n / 200.0, rel=0.05)
+    assert m["nan_commands"] == 0 and m["joint_limit_violations"] == 0
+
+
+def test_without_feae_a_10n_payload_sinks_the_handle_about_force_over_stiffness():
+    task = _task("admittance_no_feae.toml", 8.0, ForceSegment(0.5, 8.0, (0, 0, -10.0), 0.5, "payload"))
+    m = run_task(task).metrics
+    dz = m["segments"][0]["steady_dz_m"]
+    assert dz == pytest.approx(-10.0 / 1500.0, rel=0.10)  # paper: 0.69 cm
+    assert m["torque_saturation_ticks"] == 0
+
+
+def test_without_feae_a_30n_payload_saturates_joint_2():
+    task = _task("admittance_no_feae.toml", 6.0, ForceSegment(0.5, 6.0, (0, 0, -30.0), 0.5, "payload"))
+    result = run_task(task)
+    saturated = result.log["saturated"]
+    assert result.metrics["torque_saturation_ticks"] > 0
+    assert saturated[:, 1].sum() > 0  # joint 2, as in the paper's Fig. 11a
+
+
+def test_with_feae_a_31n_payload_gives_the_desired_stiffness_without_saturation():
+    task = _task("admittance_feae.toml", 9.0, ForceSegment(0.5, 9.0, (0, 0, -31.0), 0.5, "payload"))
+    m = run_task(task).metrics
+    assert m["torque_saturation_ticks"] == 0
+    assert m["stiffness_z_error_pct"] < 5.0
+    assert m["segments"][0]["steady_dz_m"] == pytest.approx(-31.0 / 1500.0, rel=0.07)
+
+
+def test_a_30n_payload_from_q0_stays_within_torque_limits_with_hqp_but_not_pinv():
+    task = load_task(TASKS / "payload_30n_from_q0.toml").with_overrides(duration_s=10.0)
+    hqp = run_task(task).metrics
+    pinv = run_task(task.with_overrides(controller={"kind": "pinv"})).metrics
+    assert hqp["torque_saturation_ticks"] == 0
+    assert hqp["max_torque_ratio"] < 1.0
+    assert pinv["torque_saturation_ticks"] > 0
+    assert np.isfinite(hqp["ee_drift_max_m"])
