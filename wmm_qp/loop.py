@@ -164,7 +164,7 @@ class _Pipeline:
         x_e, dx_e = self.admittance.step(f_adm)
         x_d = self.x_d0 + self.dx_user * t + x_e
         dx_d = self.dx_user + dx_e
-        status, n_active, solve_us, h, tau_w = "ok", 0, np.nan, np.nan, np.nan
+        status, n_active, solve_us, h = "ok", 0, np.nan, np.nan
         nan_cmd = False
         if self.controller is not None:
             dx_r = self.reference.twist(q_meas, x_d, dx_d)
@@ -176,7 +176,7 @@ class _Pipeline:
             n_active = (
                 out.active_bounds if isinstance(out.active_bounds, int) else len(out.active_bounds)
             )
-            h, tau_w = out.feae_h, out.tau_w_norm
+            h = out.feae_h
         else:
             dx_r = np.zeros(6)
             u = self.u_zero
@@ -213,7 +213,8 @@ class _Pipeline:
         if not np.isfinite(h):  # the controller did not evaluate FEAE: the log still shows it
             h = self.feae.value(q_true)
         d["feae_h"][i] = h
-        d["tau_w_norm"][i] = tau_w if np.isfinite(tau_w) else self.feae.gravity_torque_norm(q_true)
+        # gravity-related ||W_tau g|| on FEAE's own model (Fig. 6b), not the loaded torque
+        d["tau_w_norm"][i] = self.feae.gravity_torque_norm(q_true)
         log.commit()
 
         # ---- advance ------------------------------------------------------------------
