@@ -184,6 +184,115 @@ def _solvers_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON list")
 
 
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from wmm_qp.inspection import inspect_recording
+
+    log, metrics = inspect_recording(args.recording)
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        from rich.console import Console
+
+        Console().print(_summary_table(metrics, f"{args.recording} ({log.n} ticks)"))
+    if args.plot:
+        from wmm_qp.plots import render_figures
+
+        figures = render_figures(log, args.plot)
+        for path in figures.written:
+            print(f"figure: {path}", file=sys.stderr)
+        for name, why in figures.skipped.items():
+            print(f"skipped {name}: {why}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _inspect_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("recording", help="a .rrd file written by `wmm-qp run`")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.add_argument("--plot", metavar="DIR", help="write the paper's figures as PNG files to DIR")
+
+
+COMPARE_KEYS = (
+    "force_error_max_n",
+    "force_error_rms_n",
+    "stiffness_z_n_per_m",
+    "feae_h_start",
+    "feae_h_end",
+    "tau_w_norm_end",
+    "torque_saturation_ticks",
+    "max_torque_ratio",
+    "joint_limit_violations",
+    "ee_drift_max_m",
+    "primary_task_stuck_ticks",
+    "qp_failures",
+    "fallback_ticks",
+    "nan_commands",
+    "tick_time_median_us",
+    "tick_time_p99_us",
+)
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from wmm_qp.loop import run_task
+
+    base = _load_task_with_overrides(args)
+    controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    solvers = [s.strip() for s in args.solvers.split(",")] if args.solvers else [None]
+    out_dir = (
+        Path(args.out)
+        if args.out
+        else LOGS_DIR / f"compare_{base.name}_{time.strftime('%Y%m%d-%H%M%S')}"
+    )
+    runs = []
+    for controller in controllers:
+        for solver in solvers if controller != "pinv" else [None]:
+            overrides = {"kind": controller} | ({"solver": solver} if solver else {})
+            task = base.with_overrides(controller=overrides)
+            label = controller + (f"/{task.controller.solver}" if controller != "pinv" else "")
+            rrd = None if args.no_rrd else out_dir / f"{label.replace('/', '_')}.rrd"
+            bar, job = _progress_bar(f"{base.name} {label}", args.quiet)
+
+            def progress(i: int, n: int, bar=bar, job=job, task=task) -> None:
+                if bar is not None and (i % 50 == 0 or i == n):
+                    bar.update(job, completed=i / n, sim=i * task.control_dt_s)
+
+            if bar is not None:
+                bar.start()
+            try:
+                result = run_task(task, rrd_path=rrd, progress=progress)
+            finally:
+                if bar is not None:
+                    bar.stop()
+            runs.append((label, result.metrics, rrd))
+    if args.json:
+        print(json.dumps({label: m | {"rrd": str(r) if r else None} for label, m, r in runs}))
+        return EXIT_OK
+    table = Table(title=f"{base.name}: side by side", header_style="bold")
+    table.add_column("metric")
+    for label, _, _ in runs:
+        table.add_column(label, justify="right")
+    for key in COMPARE_KEYS:
+        table.add_row(key, *[_fmt(m.get(key)) for _, m, _ in runs])
+    Console().print(table)
+    for label, _, rrd in runs:
+        if rrd is not None:
+            print(f"recording {label}: {rrd}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _compare_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", help="task file (TOML)")
+    p.add_argument("--controllers", default="pinv,hqp", help="comma-separated, e.g. pinv,hqp,wqp")
+    p.add_argument("--solvers", help="comma-separated QP backends for the QP controllers")
+    p.add_argument("--duration", type=float, help="override the task's duration (s)")
+    p.add_argument("--out", help="folder for the recordings (default logs/compare_<task>_<time>)")
+    p.add_argument("--no-rrd", action="store_true", help="do not record")
+    p.add_argument("--json", action="store_true", help="print {run label: metrics} as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable]] = {}
 
 
@@ -200,6 +309,13 @@ def _kinematics_args(p: argparse.ArgumentParser) -> None:
 
 
 _register("run", "run a task file (an experiment) and record it", _run_args, _cmd_run)
+_register("inspect", "metrics and figures from a recording alone", _inspect_args, _cmd_inspect)
+_register(
+    "compare",
+    "run a task with several controllers / solvers, side by side",
+    _compare_args,
+    _cmd_compare,
+)
 _register("solvers", "list the installed QP backends and direct paths", _solvers_args, _cmd_solvers)
 _register(
     "kinematics",

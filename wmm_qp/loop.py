@@ -86,6 +86,7 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
         "q_lower": _limits_json(robot.q_lower),
         "q_upper": _limits_json(robot.q_upper),
         "K_d": list(task.admittance.K_d) if task.admittance.enabled else None,
+        "feae": {"enabled": task.feae.enabled, "delta": list(task.feae.delta)},
         "forces": [
             {
                 "start_s": s.start_s,
