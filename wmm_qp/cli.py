@@ -293,6 +293,42 @@ def _compare_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from wmm_qp.reproduce import EXPERIMENTS, reproduce
+
+    bar, job = _progress_bar("reproduce", args.quiet)
+    done: dict[str, float] = {}
+
+    def progress(key: str, i: int, n: int) -> None:
+        done[key] = i / n
+        if bar is not None and (i % 100 == 0 or i == n):
+            bar.update(
+                job,
+                completed=sum(done.values()) / len(EXPERIMENTS),
+                sim=0.0,
+                description=f"reproduce: {key}",
+            )
+
+    if bar is not None:
+        bar.start()
+    try:
+        rows, report = reproduce(args.out, args.report, progress=progress)
+    finally:
+        if bar is not None:
+            bar.stop()
+    missed = [r for r in rows if r.ok is False]
+    print(f"{report}: {len(rows)} rows, {len(rows) - len(missed)} reproduced, {len(missed)} not")
+    for r in missed:
+        print(f"  not reproduced: {r.experiment}: {r.quantity} ({r.why})")
+    return EXIT_OK
+
+
+def _reproduce_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", default="logs/reproduce", help="folder for recordings and figures")
+    p.add_argument("--report", default="REPRODUCTION.md", help="the generated table")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable]] = {}
 
 
@@ -315,6 +351,12 @@ _register(
     "run a task with several controllers / solvers, side by side",
     _compare_args,
     _cmd_compare,
+)
+_register(
+    "reproduce",
+    "run every paper experiment and write REPRODUCTION.md",
+    _reproduce_args,
+    _cmd_reproduce,
 )
 _register("solvers", "list the installed QP backends and direct paths", _solvers_args, _cmd_solvers)
 _register(
