@@ -38,6 +38,7 @@ METRIC_KEYS = (
 )
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
 SETTLE_FRACTION = 0.5  # of a segment's hold window: the part counted as steady
+BASELINE_S = 0.5  # s before a segment: its unloaded reference
 
 
 def _finite(x: np.ndarray) -> bool:
@@ -68,6 +69,15 @@ def _steady_window(seg: dict, t: np.ndarray) -> np.ndarray:
     return (t >= t0) & (t <= hold_end)
 
 
+def _z_before(log: RunLog, seg: dict) -> float:
+    """End-effector height (m) over the 0.5 s before a segment starts (its unloaded
+    reference; earlier pushes may have moved it), or at the first tick."""
+    t = log["t_s"]
+    mask = (t >= seg["start_s"] - BASELINE_S) & (t < seg["start_s"])
+    z = log["x_ee_m"][:, 2]
+    return float(np.mean(z[mask])) if mask.any() else float(z[0])
+
+
 def segment_summaries(log: RunLog) -> list[dict[str, Any]]:
     """Per force segment: its steady end-effector velocity (m/s) and z offset (m)."""
     t = log["t_s"]
@@ -89,27 +99,29 @@ def segment_summaries(log: RunLog) -> list[dict[str, Any]]:
         if idx.size >= 2 and t[idx[-1]] > t[idx[0]]:
             v = (x[idx[-1]] - x[idx[0]]) / (t[idx[-1]] - t[idx[0]])
             entry["steady_velocity_m_s"] = [float(c) for c in v]
-            entry["steady_dz_m"] = float(np.mean(x[idx, 2]) - x[0, 2])
+            entry["steady_dz_m"] = float(np.mean(x[idx, 2]) - _z_before(log, seg))
         out.append(entry)
     return out
 
 
 def fit_stiffness_z(log: RunLog) -> float | None:
     """K_z (N/m) from the payload segments: least squares of F_z = K dz through the
-    origin over the steady part of each payload hold, dz from the start position (a
+    origin over the steady part of each payload hold, dz from the height just before
+    that payload (a
     payload pushing down, F_z < 0, sinks the handle, dz < 0)."""
     t = log["t_s"]
     payloads = [s for s in log.meta.get("forces", []) if s["kind"] == "payload"]
     if not payloads or log.n < 2:
         return None
-    mask = np.zeros(log.n, dtype=bool)
+    f_parts, dz_parts = [], []
     for seg in payloads:
         if abs(seg["force_world_n"][2]) > 0:
-            mask |= _steady_window(seg, t)
-    if mask.sum() < 2:
+            mask = _steady_window(seg, t)
+            f_parts.append(log["f_true_world_n"][mask, 2])
+            dz_parts.append(log["x_ee_m"][mask, 2] - _z_before(log, seg))
+    if sum(p.size for p in f_parts) < 2:
         return None
-    f_z = log["f_true_world_n"][mask, 2]
-    dz = log["x_ee_m"][mask, 2] - log["x_ee_m"][0, 2]
+    f_z, dz = np.concatenate(f_parts), np.concatenate(dz_parts)
     den = float(dz @ dz)
     if den <= 0 or not np.isfinite(den):
         return None

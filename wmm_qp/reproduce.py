@@ -419,10 +419,17 @@ def render_markdown(
     ]
     for r in rows:
         verdict = {True: "yes", False: "**no**", None: "n/a"}[r.ok]
-        lines.append(
-            f"| {r.experiment} | {r.quantity} | {_fmt(r.paper)} | {_fmt(r.ours)} | "
-            f"{_fmt(r.diff)} | {r.unit} | {r.rule} | {verdict} |"
+        cells = (
+            r.experiment,
+            r.quantity,
+            _fmt(r.paper),
+            _fmt(r.ours),
+            _fmt(r.diff),
+            r.unit,
+            r.rule,
+            verdict,
         )
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     misses = [r for r in rows if r.ok is False]
     lines += ["", "## Not reproduced, and why", ""]
     if not misses:

@@ -8,7 +8,7 @@ A task file is TOML (documented in tasks/README.md). Top-level keys:
     q0                           10 numbers, or the name of a robot-file configuration
     duration_s, control_dt_s     positive numbers (s)
 
-Tables ``[controller] [feae] [admittance] [observer] [plant] [realism]`` hold exactly the
+Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults]`` hold exactly the
 options of their config classes; ``[[forces]]`` is a list of force segments. Every error
 is a one-line :class:`TaskFileError` naming the file and the dotted key.
 """
@@ -28,6 +28,7 @@ from wmm_qp.admittance import AdmittanceConfig
 from wmm_qp.config import coerce, from_table
 from wmm_qp.controllers.config import ControllerConfig
 from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError
+from wmm_qp.faults.config import FaultConfig
 from wmm_qp.feae import FeaeConfig
 from wmm_qp.forces import FORCE_KINDS, FORCE_SHAPES, ForceSchedule, ForceSegment
 from wmm_qp.observers.config import ObserverConfig
@@ -42,6 +43,7 @@ SECTIONS: dict[str, type] = {
     "observer": ObserverConfig,
     "plant": PlantConfig,
     "realism": RealismConfig,
+    "faults": FaultConfig,
 }
 TOP_LEVEL = ("name", "description", "mode", "robot", "q0", "duration_s", "control_dt_s", "forces")
 _FORCE_KEYS = {
@@ -72,6 +74,7 @@ class Task:
     observer: ObserverConfig = field(default_factory=ObserverConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     realism: RealismConfig = field(default_factory=RealismConfig)
+    faults: FaultConfig = field(default_factory=FaultConfig)
     forces: ForceSchedule = field(default_factory=ForceSchedule)
 
     @property
@@ -90,11 +93,24 @@ class Task:
                 table = {k: list(v) if isinstance(v, tuple) else v for k, v in current.items()}
                 table.update(value)
                 changes[key] = from_table(SECTIONS[key], table, path=where, prefix=key)
+                if key == "controller":
+                    _check_solver(changes[key].solver, where)
             elif key in {f.name for f in dataclasses.fields(self)}:
                 changes[key] = value
             else:
                 raise TaskFileError(where, key, "unknown override")
         return dataclasses.replace(self, **changes)
+
+
+def _check_solver(name: str, path: object) -> None:
+    """The ``[controller] solver`` must be an installed backend (``wmm-qp solvers``)."""
+    from wmm_qp.qp import available_solvers
+
+    choices = available_solvers()
+    if name not in choices:
+        valid = ", ".join(choices)
+        reason = f"unknown QP solver {name!r}; valid choices: {valid}"
+        raise TaskFileError(path, "controller.solver", reason)
 
 
 def _number(data: dict, key: str, path: Path, default: float, positive: bool = True) -> float:
@@ -201,6 +217,7 @@ def load_task(path: str | Path) -> Task:
         name: from_table(cls, data.get(name), path=path, prefix=name)
         for name, cls in SECTIONS.items()
     }
+    _check_solver(sections["controller"].solver, path)
     duration = _number(data, "duration_s", path, 10.0)
     control_dt = _number(data, "control_dt_s", path, 0.01)
     if control_dt > duration:
@@ -217,3 +234,27 @@ def load_task(path: str | Path) -> Task:
         forces=_forces(data.get("forces"), path),
         **sections,
     )
+
+
+def options_markdown() -> str:
+    """The option tables of every task-file section, as Markdown (for tasks/README.md)."""
+    from wmm_qp.config import describe
+
+    out = []
+    for name, cls in SECTIONS.items():
+        out += [f"### `[{name}]`", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
+        for key, default, unit, doc in describe(cls):
+            if isinstance(default, tuple):
+                default = "[" + ", ".join(f"{v:g}" for v in default) + "]"
+            elif isinstance(default, bool):
+                default = str(default).lower()
+            elif isinstance(default, str):
+                default = f'"{default}"'
+            doc = " ".join(str(doc).split()).replace("|", "\\|")
+            out.append(f"| `{key}` | `{default}` | {unit} | {doc} |")
+        out.append("")
+    return "\n".join(out)
+
+
+if __name__ == "__main__":  # python -m wmm_qp.task: print the option tables
+    print(options_markdown())
