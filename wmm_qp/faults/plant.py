@@ -1,0 +1,66 @@
+"""A plant wrapper whose sensors fail on schedule: stale, NaN, a torque spike."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmm_qp.faults.injector import NAN, STALE, TAU_SPIKE, FaultInjector
+from wmm_qp.plant.interface import Plant, PlantTruth, SensorReading
+
+
+class FaultyPlant(Plant):
+    """``inner`` with corrupted readings; commands, physics and truth are untouched.
+
+    read() at the inner plant's time t (s):
+
+    - stale: the last reading returned before the window, again (same t_s and values;
+      the first reading of the run if the window starts at 0);
+    - NaN: q, dq and tau_m of the arm joints are NaN (the base odometry too: q, dq);
+    - torque spike: tau_m[j - 1] += tau_spike_nm (Nm).
+    """
+
+    def __init__(self, inner: Plant, injector: FaultInjector) -> None:
+        self.inner = inner
+        self.injector = injector
+        cfg = injector.cfg
+        self._spike_joint = cfg.tau_spike_joint - 1
+        self._spike_nm = cfg.tau_spike_nm
+        self._last: SensorReading | None = None
+        self._frozen: SensorReading | None = None
+
+    @property
+    def saturation_ticks(self) -> np.ndarray:  # type: ignore[override]
+        return self.inner.saturation_ticks
+
+    def reset(self, q0: np.ndarray) -> None:
+        self.inner.reset(q0)
+        self._last = self._frozen = None
+
+    def read(self) -> SensorReading:
+        r = self.inner.read()
+        mask = self.injector.mask(r.t_s)
+        if mask & STALE:
+            if self._frozen is None:
+                self._frozen = self._last if self._last is not None else r
+            return self._frozen
+        self._frozen = None
+        if mask & NAN:
+            q, dq = r.q.copy(), r.dq.copy()
+            q[:] = np.nan
+            dq[:] = np.nan
+            r = SensorReading(r.t_s, q, dq, np.full_like(r.tau_m_nm, np.nan))
+        elif mask & TAU_SPIKE:
+            tau = r.tau_m_nm.copy()
+            tau[self._spike_joint] += self._spike_nm
+            r = SensorReading(r.t_s, r.q, r.dq, tau)
+        self._last = r
+        return r
+
+    def command(self, u: np.ndarray) -> None:
+        self.inner.command(u)
+
+    def step(self) -> None:
+        self.inner.step()
+
+    def truth(self) -> PlantTruth:
+        return self.inner.truth()
