@@ -91,3 +91,10 @@ def test_every_shipped_task_file_loads():
     files = sorted(TASKS.glob("*.toml"))
     for f in files:
         load_task(f)
+
+
+def test_tasks_readme_documents_every_option_as_the_code_defines_it():
+    from wmm_qp.task import options_markdown
+
+    readme = (TASKS / "README.md").read_text()
+    assert options_markdown() in readme, "regenerate: python -m wmm_qp.task"
