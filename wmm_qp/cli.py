@@ -359,6 +359,22 @@ _register(
     _cmd_reproduce,
 )
 _register("solvers", "list the installed QP backends and direct paths", _solvers_args, _cmd_solvers)
+
+
+def _bench_args(p: argparse.ArgumentParser) -> None:
+    from wmm_qp.bench import add_bench_args  # light: numpy only
+
+    add_bench_args(p)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from wmm_qp.bench import cmd_bench
+
+    return cmd_bench(args)
+
+
+_register("bench", "per-tick latency benchmark against pinv and mink (BENCHMARKS.md)",
+          _bench_args, _cmd_bench)  # fmt: skip
 _register(
     "kinematics",
     "forward kinematics, gravity and Jacobian rank at a configuration",
