@@ -14,6 +14,28 @@ Modes (task ``mode``): ``closed_loop`` as above; ``kinematic`` integrates q with
 command on the controller's model (no plant, no forces: the FEAE reconfiguration of
 sec. 4.2); ``hold`` runs the plant and the observer with a zero command (the arm holds
 its position: the force-estimation experiment of sec. 4.3).
+
+Faults (issue 8). Every reading goes through :class:`~wmm_qp.faults.SensorGuard` first;
+a ``[faults]`` table wraps the plant and the QP backend (:mod:`wmm_qp.faults`). What the
+loop does, and whether the run goes on:
+
+- reading refused (NaN/inf, stale, implausible torque): the tick sends the zero command
+  (the arm servo holds its position, the base stops) and skips the observer, the
+  admittance and the controller, so no NaN and no stale state reaches them; the desired
+  pose is frozen too (the reference time only advances on good ticks), so when good
+  readings come back the loop resumes where it stopped, without a jump. The run goes on.
+- the controller raises (anything, e.g. a solver exception nobody planned for): the
+  zero command for that tick, status ``fallback``; the run goes on.
+- the QP solver fails or the QP is infeasible: the controller's own fallback (its
+  safe command, see :mod:`wmm_qp.controllers.status`); the run goes on.
+- a non-finite command: replaced by zero (``nan_command``); the run goes on.
+- anything else that escapes the tick (a bug, the plant failing): the run stops; the
+  recording is closed with what ran and marked interrupted, and the exception is raised.
+
+Zero velocity is inside every bound by construction (position bounds allow 0 at or past
+a limit, torque rows are softened to "no worse than now"), so every fallback above is a
+bounded command. Each event is logged per tick (``fault_injected``, ``fault_handled``,
+``bound_excess``) and counted in the metrics.
 """
 
 from __future__ import annotations
@@ -29,6 +51,7 @@ from typing import Any
 import numpy as np
 
 from wmm_qp.admittance import AdmittanceFilter
+from wmm_qp.faults.guard import CONTROLLER_RAISED, SensorGuard
 from wmm_qp.metrics import compute_metrics
 from wmm_qp.robot import RobotModel
 from wmm_qp.runlog import RunLog, status_code
@@ -66,6 +89,21 @@ def _sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+@contextmanager
+def _signals_deferred():
+    """Ignore SIGINT and SIGTERM for the duration (main thread only)."""
+    try:
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
 def _limits_json(a: np.ndarray) -> list[float | None]:
     return [None if not np.isfinite(v) else float(v) for v in a]
 
@@ -98,6 +136,7 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
             }
             for s in task.forces.segments
         ],
+        "faults": task.faults.as_table() if task.faults.any else None,
         "interrupted": False,
     }
 
@@ -146,41 +185,94 @@ class _Pipeline:
         self.dx_user = np.asarray(task.admittance.user_velocity_m_s, dtype=float)
         self.u_zero = np.zeros(robot_true.n_wheels + robot_true.n_arm)
         self.f_zero = np.zeros(3)
+        self.guard = SensorGuard(robot_true.params.tau_lim_nm)
+        self.good_ticks = 0  # ticks with an accepted reading: the reference's clock
+        self.x_d = self.x_d0.copy()
+        self.f_est_last = np.zeros(3)
+        self.injector = None
+        if task.faults.any:
+            self._install_faults()
+
+    def _install_faults(self) -> None:
+        from wmm_qp.faults import FaultInjector, FaultyBackend, FaultyPlant
+
+        self.injector = FaultInjector(self.task.faults)
+        if self.plant is not None and self.task.faults.sensor_faults:
+            self.plant = FaultyPlant(self.plant, self.injector)
+        backend = getattr(self.controller, "backend", None)  # pinv has none
+        if backend is not None and self.task.faults.solver_faults:
+            self.controller.backend = FaultyBackend(backend, self.injector)
+
+    def _bound_excess(self, dq: np.ndarray) -> float:
+        """How far dq breaks the controller's bounds of this tick (0 inside them): the
+        largest of lb - dq, dq - ub (rad/s, m/s) and G dq - h (rad/s on the wheel rows, Nm
+        on the torque rows; h softened where q already violates a torque bound)."""
+        b = getattr(self.controller, "last_bounds", None)
+        if b is None:
+            return np.nan
+        with np.errstate(invalid="ignore"):  # inf - inf never happens; inf bounds give -inf
+            worst = max(np.max(b.lb - dq), np.max(dq - b.ub), 0.0)
+        if b.G.shape[0]:
+            worst = max(worst, float(np.max(b.G @ dq - b.h)))
+        return float(worst)
 
     def tick(self, i: int, log: RunLog) -> None:
         task, dt = self.task, self.task.control_dt_s
         d = log.data
         t = i * dt
         t0 = time.perf_counter()
+        injected = 0
+        if self.injector is not None:
+            self.injector.now(t)
+            injected = self.injector.mask(t)
+        handled = 0
+        f_est, f_adm = None, self.f_zero
         if self.plant is not None:
             r = self.plant.read()
             q_meas = r.q
-            est = self.observer.update(r)
-            f_est, f_adm = est.f_world_n, est.f_deadbanded_n
+            handled = self.guard.check(r)
+            if not handled:
+                est = self.observer.update(r)
+                f_est, f_adm = est.f_world_n, est.f_deadbanded_n
+                self.f_est_last = f_est
+            else:
+                f_est = self.f_est_last  # the log shows the estimate as it was held
         else:
             q_meas = self.q
-            f_est, f_adm = None, self.f_zero
         if not task.admittance.enabled or self.controller is None:
             f_adm = self.f_zero  # hold mode: nothing follows the admittance
-        x_e, dx_e = self.admittance.step(f_adm)
-        x_d = self.x_d0 + self.dx_user * t + x_e
-        dx_d = self.dx_user + dx_e
-        status, n_active, solve_us, h = "ok", 0, np.nan, np.nan
+        status, n_active, solve_us, h, excess = "ok", 0, np.nan, np.nan, np.nan
         nan_cmd = False
-        if self.controller is not None:
-            dx_r = self.reference.twist(q_meas, x_d, dx_d)
-            out = self.controller.step(q_meas, dx_r, f_adm)
-            u = out.u
-            if not np.all(np.isfinite(u)):  # never send NaN: hold still instead
-                u, nan_cmd = self.u_zero, True
-            status, solve_us = out.status, out.solve_time_s * 1e6
-            n_active = (
-                out.active_bounds if isinstance(out.active_bounds, int) else len(out.active_bounds)
-            )
-            h = out.feae_h
+        u = self.u_zero
+        dx_r = np.zeros(6)
+        if handled:  # refused reading: hold still, freeze the reference (module docstring)
+            x_d = self.x_d
+            status = "fallback" if self.controller is not None else status
+            excess = 0.0 if self.controller is not None else np.nan
         else:
-            dx_r = np.zeros(6)
-            u = self.u_zero
+            x_e, dx_e = self.admittance.step(f_adm)
+            x_d = self.x_d0 + self.dx_user * (self.good_ticks * dt) + x_e
+            self.x_d = x_d
+            self.good_ticks += 1
+            if self.controller is not None:
+                dx_d = self.dx_user + dx_e
+                dx_r = self.reference.twist(q_meas, x_d, dx_d)
+                try:
+                    out = self.controller.step(q_meas, dx_r, f_adm)
+                except Exception:  # noqa: BLE001 - any controller failure: hold still
+                    out = None
+                    handled, status, excess = CONTROLLER_RAISED, "fallback", 0.0
+                if out is not None:
+                    u = out.u
+                    if not np.all(np.isfinite(u)):  # never send NaN: hold still instead
+                        u, nan_cmd = self.u_zero, True
+                        excess = 0.0
+                    else:
+                        excess = self._bound_excess(out.dq)
+                    status, solve_us = out.status, out.solve_time_s * 1e6
+                    active = out.active_bounds
+                    n_active = active if isinstance(active, int) else len(active)
+                    h = out.feae_h
         if self.plant is not None:
             self.plant.command(u)
         tick_us = (time.perf_counter() - t0) * 1e6
@@ -196,6 +288,9 @@ class _Pipeline:
         d["solve_time_us"][i] = solve_us
         d["tick_time_us"][i] = tick_us
         d["nan_command"][i] = nan_cmd
+        d["fault_injected"][i] = injected
+        d["fault_handled"][i] = handled
+        d["bound_excess"][i] = excess
         if self.plant is not None:
             tr = self.plant.truth()
             q_true = tr.q
@@ -237,24 +332,28 @@ def run_task(
     """Run a task to the end (or to Ctrl-C / SIGTERM), recording if ``rrd_path`` is set.
 
     Interruption is not an error: the log and the recording hold what ran, and the
-    metrics say ``interrupted: true``.
+    metrics say ``interrupted: true``. Any other exception out of the loop stops the run
+    the same way (the recording is closed, marked interrupted, with the error in its
+    meta), then propagates. Nothing is written before the pipeline is built, so a bad
+    task (unknown solver, ...) leaves no file behind.
     """
     robot = robot or RobotModel(task.robot_file)
     pipe = _Pipeline(task, robot)
     observer_kind = task.observer.kind if pipe.observer is not None else None
     log = RunLog(capacity=task.n_ticks, meta=run_meta(task, robot, observer_kind))
     recorder = None
-    if rrd_path is not None:
-        from wmm_qp.recording import Recorder
-
-        rrd_path = Path(rrd_path)
-        rrd_path.parent.mkdir(parents=True, exist_ok=True)
-        recorder = Recorder(rrd_path, robot, log.meta)
     flush_every = max(1, int(round(FLUSH_PERIOD_S / task.control_dt_s)))
     flushed = 0
     interrupted = False
+    failure: Exception | None = None
     try:
         with _sigterm_as_interrupt():
+            if rrd_path is not None:
+                from wmm_qp.recording import Recorder
+
+                rrd_path = Path(rrd_path)
+                rrd_path.parent.mkdir(parents=True, exist_ok=True)
+                recorder = Recorder(rrd_path, robot, log.meta)
             for i in range(task.n_ticks):
                 pipe.tick(i, log)
                 if recorder is not None and log.n - flushed >= flush_every:
@@ -264,10 +363,16 @@ def run_task(
                     progress(i + 1, task.n_ticks)
     except (KeyboardInterrupt, RunInterruptedError):
         interrupted = True
+    except Exception as exc:  # noqa: BLE001 - closed like an interruption, then re-raised
+        interrupted, failure = True, exc
+        log.meta["error"] = f"{type(exc).__name__}: {exc}"
     log.meta["interrupted"] = interrupted
-    metrics = compute_metrics(log)
-    if recorder is not None:
-        if log.n > flushed:
-            recorder.append(log, flushed, log.n)
-        recorder.close(metrics, interrupted=interrupted)
+    with _signals_deferred():  # a second Ctrl-C must not cut the closing of the file
+        metrics = compute_metrics(log)
+        if recorder is not None:
+            if log.n > flushed:
+                recorder.append(log, flushed, log.n)
+            recorder.close(metrics, interrupted=interrupted)
+    if failure is not None:
+        raise failure
     return RunResult(log=log, metrics=metrics, rrd_path=rrd_path, interrupted=interrupted)

@@ -35,7 +35,13 @@ METRIC_KEYS = (
     "nan_commands",
     "tick_time_median_us",
     "tick_time_p99_us",
+    "fault_ticks",
+    "readings_refused",
+    "controller_exceptions",
+    "command_bound_violations",
+    "max_bound_excess",
 )
+BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
 SETTLE_FRACTION = 0.5  # of a segment's hold window: the part counted as steady
 BASELINE_S = 0.5  # s before a segment: its unloaded reference
@@ -178,6 +184,16 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     m["fallback_ticks"] = int(np.sum(status == STATUS_CODES["fallback"]))
     m["qp_failures"] = int(np.sum(status == STATUS_CODES["qp_failed"])) + m["fallback_ticks"]
     m["nan_commands"] = int(np.sum(log["nan_command"] > 0.5))
+
+    # faults (issue 8); absent columns (older recordings) read as NaN and count nothing
+    m["fault_ticks"] = int(np.sum(log["fault_injected"] > 0.5))
+    handled = np.nan_to_num(log["fault_handled"], nan=0.0).astype(int)
+    m["readings_refused"] = int(np.sum((handled & 7) > 0))
+    m["controller_exceptions"] = int(np.sum((handled & 8) > 0))
+    excess = log["bound_excess"]
+    if np.isfinite(excess).any():
+        m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))
+        m["max_bound_excess"] = _float(np.nanmax(excess))
 
     tick = log["tick_time_us"]
     tick = tick[np.isfinite(tick)]

@@ -39,6 +39,18 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     "solve_time_us": (1, "us", "QP solve time (all levels)"),
     "tick_time_us": (1, "us", "wall time of the whole control tick"),
     "nan_command": (1, "bool", "the controller produced a non-finite command (replaced)"),
+    "fault_injected": (1, "bits", "[faults] active this tick (wmm_qp.faults.FAULT_BITS)"),
+    "fault_handled": (
+        1,
+        "bits",
+        "the loop's reaction: reading refused (1 non-finite, 2 stale, 4 implausible torque)"
+        " or 8 the controller raised; the zero command was sent",
+    ),
+    "bound_excess": (
+        1,
+        "rad/s|Nm",
+        "how far the command breaks the controller's bounds of the tick (0 inside)",
+    ),
 }
 
 STATUS_CODES: dict[str, int] = {
