@@ -21,9 +21,8 @@ loop does, and whether the run goes on:
 
 - reading refused (NaN/inf, stale, implausible torque): the tick sends the zero command
   (the arm servo holds its position, the base stops) and skips the observer, the
-  admittance and the controller, so no NaN and no stale state reaches them; the desired
-  pose is frozen too (the reference time only advances on good ticks), so when good
-  readings come back the loop resumes where it stopped, without a jump. The run goes on.
+  admittance and the controller, so no NaN and no stale state reaches them. The run
+  goes on.
 - the controller raises (anything, e.g. a solver exception nobody planned for): the
   zero command for that tick, status ``fallback``; the run goes on.
 - the QP solver fails or the QP is infeasible: the controller's own fallback (its
@@ -31,6 +30,10 @@ loop does, and whether the run goes on:
 - a non-finite command: replaced by zero (``nan_command``); the run goes on.
 - anything else that escapes the tick (a bug, the plant failing): the run stops; the
   recording is closed with what ran and marked interrupted, and the exception is raised.
+
+On every tick that holds still (any of the above), the desired pose is frozen too: the
+admittance state is rolled back and the reference time only advances on good ticks, so
+when the loop comes back it resumes where it stopped, without a catch-up jump.
 
 Zero velocity is inside every bound by construction (position bounds allow 0 at or past
 a limit, torque rows are softened to "no worse than now"), so every fallback above is a
@@ -189,6 +192,7 @@ class _Pipeline:
         self.good_ticks = 0  # ticks with an accepted reading: the reference's clock
         self.x_d = self.x_d0.copy()
         self.f_est_last = np.zeros(3)
+        self._adm_state = np.zeros((2, 3))  # admittance (x_e, dx_e) before this tick's step
         self.injector = None
         if task.faults.any:
             self._install_faults()
@@ -250,10 +254,11 @@ class _Pipeline:
             status = "fallback" if self.controller is not None else status
             excess = 0.0 if self.controller is not None else np.nan
         else:
-            x_e, dx_e = self.admittance.step(f_adm)
+            adm = self.admittance
+            self._adm_state[0] = adm.x_e_m
+            self._adm_state[1] = adm.dx_e_m_s
+            x_e, dx_e = adm.step(f_adm)
             x_d = self.x_d0 + self.dx_user * (self.good_ticks * dt) + x_e
-            self.x_d = x_d
-            self.good_ticks += 1
             if self.controller is not None:
                 dx_d = self.dx_user + dx_e
                 dx_r = self.reference.twist(q_meas, x_d, dx_d)
@@ -273,6 +278,15 @@ class _Pipeline:
                     active = out.active_bounds
                     n_active = active if isinstance(active, int) else len(active)
                     h = out.feae_h
+            if status == "fallback" or nan_cmd:
+                # the robot holds still this tick: so does the desired motion (no catch-up
+                # jump when the controller is back)
+                adm.x_e_m[:] = self._adm_state[0]
+                adm.dx_e_m_s[:] = self._adm_state[1]
+                x_d = self.x_d
+            else:
+                self.x_d = x_d.copy()
+                self.good_ticks += 1
         if self.plant is not None:
             self.plant.command(u)
         tick_us = (time.perf_counter() - t0) * 1e6

@@ -11,7 +11,7 @@ from wmm_qp.plant.interface import Plant, PlantTruth, SensorReading
 class FaultyPlant(Plant):
     """``inner`` with corrupted readings; commands, physics and truth are untouched.
 
-    read() at the inner plant's time t (s):
+    read() at the injector's time t (s; the loop sets it each tick with ``now``):
 
     - stale: the last reading returned before the window, again (same t_s and values;
       the first reading of the run if the window starts at 0);
@@ -38,7 +38,7 @@ class FaultyPlant(Plant):
 
     def read(self) -> SensorReading:
         r = self.inner.read()
-        mask = self.injector.mask(r.t_s)
+        mask = self.injector.mask()  # the loop's clock: the plant's own drifts with jitter
         if mask & STALE:
             if self._frozen is None:
                 self._frozen = self._last if self._last is not None else r
