@@ -23,6 +23,9 @@ loop does, and whether the run goes on:
   (the arm servo holds its position, the base stops) and skips the observer, the
   admittance and the controller, so no NaN and no stale state reaches them. The run
   goes on.
+- implausible force estimate (beyond 400 N, e.g. near a singularity of the arm, and for
+  0.5 s after one): the admittance gets zero force, the controller still runs (holding
+  the handle's pose). The run goes on.
 - the controller raises (anything, e.g. a solver exception nobody planned for): the
   zero command for that tick, status ``fallback``; the run goes on.
 - the QP solver fails or the QP is infeasible: the controller's own fallback (its
@@ -54,7 +57,7 @@ from typing import Any
 import numpy as np
 
 from wmm_qp.admittance import AdmittanceFilter
-from wmm_qp.faults.guard import CONTROLLER_RAISED, SensorGuard
+from wmm_qp.faults.guard import CONTROLLER_RAISED, FORCE_IMPLAUSIBLE, SensorGuard
 from wmm_qp.metrics import compute_metrics
 from wmm_qp.robot import RobotModel
 from wmm_qp.runlog import RunLog, status_code
@@ -229,16 +232,18 @@ class _Pipeline:
         if self.injector is not None:
             self.injector.now(t)
             injected = self.injector.mask(t)
-        handled = 0
+        refused = handled = 0
         f_est, f_adm = None, self.f_zero
         if self.plant is not None:
             r = self.plant.read()
             q_meas = r.q
-            handled = self.guard.check(r)
-            if not handled:
+            refused = handled = self.guard.check(r)
+            if not refused:
                 est = self.observer.update(r)
                 f_est, f_adm = est.f_world_n, est.f_deadbanded_n
                 self.f_est_last = f_est
+                if self.guard.check_estimate(f_est, t):
+                    handled, f_adm = FORCE_IMPLAUSIBLE, self.f_zero
             else:
                 f_est = self.f_est_last  # the log shows the estimate as it was held
         else:
@@ -249,7 +254,7 @@ class _Pipeline:
         nan_cmd = False
         u = self.u_zero
         dx_r = np.zeros(6)
-        if handled:  # refused reading: hold still, freeze the reference (module docstring)
+        if refused:  # refused reading: hold still, freeze the reference (module docstring)
             x_d = self.x_d
             status = "fallback" if self.controller is not None else status
             excess = 0.0 if self.controller is not None else np.nan

@@ -37,6 +37,7 @@ METRIC_KEYS = (
     "tick_time_p99_us",
     "fault_ticks",
     "readings_refused",
+    "estimates_withheld",
     "controller_exceptions",
     "command_bound_violations",
     "max_bound_excess",
@@ -190,6 +191,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     handled = np.nan_to_num(log["fault_handled"], nan=0.0).astype(int)
     m["readings_refused"] = int(np.sum((handled & 7) > 0))
     m["controller_exceptions"] = int(np.sum((handled & 8) > 0))
+    m["estimates_withheld"] = int(np.sum((handled & 16) > 0))
     excess = log["bound_excess"]
     if np.isfinite(excess).any():
         m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))

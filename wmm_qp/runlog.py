@@ -44,7 +44,8 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
         1,
         "bits",
         "the loop's reaction: reading refused (1 non-finite, 2 stale, 4 implausible torque)"
-        " or 8 the controller raised; the zero command was sent",
+        " or 8 the controller raised (the zero command was sent); 16 force estimate"
+        " implausible (withheld from the admittance)",
     ),
     "bound_excess": (
         1,

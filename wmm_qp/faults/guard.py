@@ -13,6 +13,13 @@ NaN). What the loop does then is in :mod:`wmm_qp.loop`: it holds still (zero vel
 command) until a good reading comes. A torque spike below the plausibility bound is not
 detectable from one reading; it passes into the observer, and the admittance's inertia
 (M_d, 100 kg) turns a one-tick spike into a millimetre-per-second velocity.
+
+The observer's estimate is checked too (``check_estimate``): a force beyond
+``F_EST_PLAUSIBLE_N`` on any axis (or not finite), and every estimate for
+``ESTIMATE_HOLDOFF_S`` after one, is withheld from the admittance, which gets zero force
+(the handle holds its pose); the controller still runs. At the stretched-arm singularity
+the estimate keeps swinging past the bound, so the robot holds still there: it cannot
+sense the user's force, so it does not follow it.
 """
 
 from __future__ import annotations
@@ -25,7 +32,16 @@ from wmm_qp.plant.interface import SensorReading
 
 NONFINITE, STALE, IMPLAUSIBLE = 1, 2, 4
 CONTROLLER_RAISED = 8  # not a reading check: the loop's bit when controller.step raised
+FORCE_IMPLAUSIBLE = 16  # the observer's estimate, not the reading
 TAU_PLAUSIBLE = 1.25  # x tau_lim
+# Twice the largest user force the issue asks us to survive (200 N). Near a singularity
+# of the arm (stretched), the observer's force map pinv(J_m^T) amplifies sensor noise
+# into estimates of 10^3..10^4 N along the singular direction; such an estimate is
+# withheld from the admittance.
+F_EST_PLAUSIBLE_N = 400.0
+# After an implausible estimate the next ones are withheld for this long (s): close to
+# the singularity the estimate swings through plausible values between implausible ones.
+ESTIMATE_HOLDOFF_S = 0.5
 
 
 class SensorGuard:
@@ -34,7 +50,8 @@ class SensorGuard:
     def __init__(self, tau_lim_nm: np.ndarray) -> None:
         self.tau_max_nm = TAU_PLAUSIBLE * np.asarray(tau_lim_nm, dtype=float)
         self.t_last_s = -math.inf
-        self.refused = {NONFINITE: 0, STALE: 0, IMPLAUSIBLE: 0}
+        self.t_implausible_s = -math.inf
+        self.refused = {NONFINITE: 0, STALE: 0, IMPLAUSIBLE: 0, FORCE_IMPLAUSIBLE: 0}
 
     def check(self, r: SensorReading) -> int:
         # one sum per array: NaN and inf both make it non-finite, and it is cheaper than
@@ -55,3 +72,13 @@ class SensorGuard:
             return 0
         self.refused[code] += 1
         return code
+
+    def check_estimate(self, f_world_n: np.ndarray, t_s: float) -> int:
+        """0, or FORCE_IMPLAUSIBLE for a force estimate (N) beyond F_EST_PLAUSIBLE_N or
+        within ESTIMATE_HOLDOFF_S (s) of one that was."""
+        if not np.max(np.abs(f_world_n)) <= F_EST_PLAUSIBLE_N:  # NaN lands here too
+            self.t_implausible_s = t_s
+        elif t_s - self.t_implausible_s >= ESTIMATE_HOLDOFF_S:
+            return 0
+        self.refused[FORCE_IMPLAUSIBLE] += 1
+        return FORCE_IMPLAUSIBLE
