@@ -1,0 +1,192 @@
+"""Faults injected from the task file: every command finite and inside every bound, the
+event recorded and counted, the run goes on (issue 8). Real plant, real solvers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmm_qp.errors import TaskFileError
+from wmm_qp.faults import FAULT_BITS, FaultConfig, FaultInjector
+from wmm_qp.faults.guard import (
+    CONTROLLER_RAISED,
+    FORCE_IMPLAUSIBLE,
+    IMPLAUSIBLE,
+    NONFINITE,
+    STALE,
+)
+from wmm_qp.forces import ForceSchedule, ForceSegment
+from wmm_qp.loop import run_task
+from wmm_qp.metrics import BOUND_TOL
+from wmm_qp.task import load_task
+
+TASKS = Path(__file__).resolve().parent.parent / "tasks"
+DURATION_S = 1.2
+WINDOW = [0.4, 0.7]
+PUSH = ForceSchedule([ForceSegment(0.1, DURATION_S, (0.0, 12.0, 0.0), ramp_s=0.2)])
+
+
+@pytest.fixture(scope="module")
+def base():
+    return load_task(TASKS / "admittance_feae.toml").with_overrides(
+        duration_s=DURATION_S, forces=PUSH
+    )
+
+
+def _run(task, robot):
+    result = run_task(task, robot=robot)
+    log = result.log
+    assert log.n == task.n_ticks and not result.interrupted  # the run went on to the end
+    assert np.all(np.isfinite(log["u_cmd"]))
+    return result
+
+
+def _assert_bounded(result):
+    log, m = result.log, result.metrics
+    assert m["nan_commands"] == 0
+    assert m["command_bound_violations"] == 0
+    assert np.nanmax(log["bound_excess"]) <= BOUND_TOL
+    assert m["joint_limit_violations"] == 0
+
+
+def _window_ticks(task):
+    t = np.arange(task.n_ticks) * task.control_dt_s
+    return (t >= WINDOW[0]) & (t < WINDOW[1])
+
+
+@pytest.mark.parametrize(
+    ("faults", "bit", "code"),
+    [({"stale_s": WINDOW}, "stale", STALE), ({"nan_s": WINDOW}, "nan", NONFINITE)],
+)
+def test_stale_and_nan_readings_are_refused_and_the_robot_holds_still(
+    base, robot, faults, bit, code
+):
+    task = base.with_overrides(faults=faults)
+    result = _run(task, robot)
+    log, m = result.log, result.metrics
+    _assert_bounded(result)
+    window = _window_ticks(task)
+    injected = log["fault_injected"].astype(int)
+    np.testing.assert_array_equal((injected & FAULT_BITS[bit]) > 0, window)
+    handled = log["fault_handled"].astype(int)
+    np.testing.assert_array_equal(handled == code, window)
+    assert m["fault_ticks"] == m["readings_refused"] == window.sum()
+    np.testing.assert_array_equal(log["u_cmd"][window], 0.0)  # held still
+    assert np.all(np.isfinite(log["f_adm_world_n"]))  # nothing NaN reached the admittance
+    # the desired pose is frozen while held, and the loop resumes after the window
+    x_d = log["x_d_m"]
+    np.testing.assert_array_equal(
+        x_d[window], np.broadcast_to(x_d[np.argmax(window) - 1], x_d[window].shape)
+    )
+    after = np.flatnonzero(~window & (np.arange(log.n) > np.flatnonzero(window)[-1]))
+    assert np.any(np.abs(log["u_cmd"][after]) > 1e-3)  # moving again with the push
+    assert m["ee_drift_max_m"] < 5e-3  # no catch-up jump
+
+
+def test_a_torque_spike_beyond_the_actuators_reach_is_refused(base, robot):
+    task = base.with_overrides(faults={"tau_spike_at_s": 0.5, "tau_spike_nm": 60.0})
+    result = _run(task, robot)
+    _assert_bounded(result)
+    handled = result.log["fault_handled"].astype(int)
+    assert result.metrics["fault_ticks"] == 1
+    assert np.flatnonzero(handled == IMPLAUSIBLE).tolist() == [50]
+
+
+def test_a_plausible_torque_spike_reaches_the_observer_and_the_command_stays_bounded(base, robot):
+    task = base.with_overrides(faults={"tau_spike_at_s": 0.5, "tau_spike_nm": 20.0})
+    clean = _run(base, robot).log
+    result = _run(task, robot)
+    _assert_bounded(result)
+    log = result.log
+    assert result.metrics["readings_refused"] == 0
+    jump = np.abs(log["f_est_world_n"][50] - clean["f_est_world_n"][50]).max()
+    assert jump > 5.0  # the spike is visible in the estimate ...
+    dx_d = np.abs(log["x_d_m"][50:60] - clean["x_d_m"][50:60]).max()
+    assert dx_d < 1e-3  # ... but the admittance's inertia moves the handle's goal < 1 mm
+
+
+@pytest.mark.parametrize("solver", ["proxsuite", "proxsuite-warm", "daqp-hier"])
+@pytest.mark.parametrize(
+    "faults",
+    [{"solver_raises_s": WINDOW}, {"infeasible_s": WINDOW}],
+    ids=["solver_raises", "infeasible"],
+)
+def test_a_failing_or_infeasible_qp_gives_the_safe_fallback(base, robot, solver, faults):
+    task = base.with_overrides(faults=faults, controller={"solver": solver})
+    result = _run(task, robot)
+    _assert_bounded(result)
+    m = result.metrics
+    window = _window_ticks(task)
+    assert m["fault_ticks"] == window.sum()
+    assert m["fallback_ticks"] == window.sum()  # counted, one per faulty tick
+    assert m["ee_drift_max_m"] < 5e-3
+
+
+def test_an_unexpected_solver_exception_is_caught_and_the_robot_holds_still(base, robot):
+    faults = {"solver_raises_s": WINDOW, "solver_exception": "unexpected"}
+    task = base.with_overrides(faults=faults, controller={"kind": "wqp"})
+    result = _run(task, robot)
+    _assert_bounded(result)
+    window = _window_ticks(task)
+    handled = result.log["fault_handled"].astype(int)
+    np.testing.assert_array_equal(handled == CONTROLLER_RAISED, window)
+    assert result.metrics["controller_exceptions"] == window.sum()
+    np.testing.assert_array_equal(result.log["u_cmd"][window], 0.0)
+
+
+def test_at_the_stretched_singularity_the_estimate_is_withheld_and_the_arm_holds(base, robot):
+    task = base.with_overrides(q0=np.zeros(10))  # Gen3 straight up: joints 1, 3, 5, 7 aligned
+    result = _run(task, robot)
+    _assert_bounded(result)
+    m = result.metrics
+    assert m["estimates_withheld"] > 0.9 * task.n_ticks
+    assert np.all((result.log["fault_handled"].astype(int) & ~FORCE_IMPLAUSIBLE) == 0)
+    assert m["torque_saturation_ticks"] == 0
+    assert np.abs(result.log["u_cmd"]).max() < 0.05  # no sudden motion
+
+
+def test_joints_at_their_limits_stay_inside_them_with_qp_controllers(base, robot):
+    q0 = base.q0.copy()
+    limited = np.flatnonzero(np.isfinite(robot.q_upper))
+    for j in limited:  # every limited arm joint 0.01 rad inside its nearer limit
+        q0[j] = robot.q_upper[j] - 0.01 if q0[j] > 0 else robot.q_lower[j] + 0.01
+    for kind in ("hqp", "wqp"):
+        result = _run(base.with_overrides(q0=q0, controller={"kind": kind}), robot)
+        _assert_bounded(result)
+        q = result.log["q"][:, limited]
+        assert np.all(q <= robot.q_upper[limited]) and np.all(q >= robot.q_lower[limited])
+
+
+def test_a_200n_push_is_followed_within_every_bound(base, robot):
+    task = base.with_overrides(
+        forces=ForceSchedule([ForceSegment(0.1, DURATION_S, (0.0, 200.0, 0.0), ramp_s=0.2)])
+    )
+    result = _run(task, robot)
+    log, m = result.log, result.metrics
+    assert m["nan_commands"] == 0 and m["command_bound_violations"] == 0
+    w_max = robot.params.wheel_speed_max_rad_s
+    assert np.abs(log["u_cmd"][:, :4]).max() <= w_max + 1e-6
+    assert np.all(np.abs(log["u_cmd"][:, 4:]) <= np.asarray(robot.params.dq_max_rad_s) + 1e-6)
+    # 200 N at the handle is beyond what the joints can hold: the plant saturates (counted)
+    assert m["torque_saturation_ticks"] > 0
+
+
+def test_fault_windows_are_validated_with_the_file_and_key(tmp_path):
+    path = tmp_path / "t.toml"
+    path.write_text("duration_s = 1.0\n[faults]\nstale_s = [0.8, 0.2]\n")
+    with pytest.raises(TaskFileError, match=r"t\.toml: faults\.stale_s: must end after"):
+        load_task(path)
+    path.write_text('duration_s = 1.0\n[faults]\nsolver_exception = "boom"\n')
+    with pytest.raises(TaskFileError, match="faults.solver_exception: must be one of"):
+        load_task(path)
+
+
+def test_the_injector_mask_follows_the_windows():
+    inj = FaultInjector(FaultConfig(stale_s=(0.1, 0.2), tau_spike_at_s=0.15, tau_spike_nm=3.0))
+    assert inj.mask(0.05) == 0
+    assert inj.mask(0.1) == FAULT_BITS["stale"]
+    assert inj.mask(0.155) == FAULT_BITS["stale"] | FAULT_BITS["tau_spike"]
+    assert inj.mask(0.2) == 0
+    assert not FaultConfig().any and FaultConfig(nan_s=(0.0, 1.0)).any
