@@ -100,10 +100,16 @@ class Sample:
 
 
 def make_samples(robot, task, n: int, seed: int = 0) -> list[Sample]:
-    """``n`` configurations, alternately near q0 and near q_feae (arm joints +-0.05
-    rad, base +-5 cm / 0.05 rad), each with a reference as in the closed loop (x_d 1 cm
-    off, 5 cm/s, orientation 2 degrees off) and a force estimate taken in turn from the
-    task's force segments and zero (force ON the robot, world, N)."""
+    """``n`` configurations in two runs of n/2, the first near q0, the second near
+    q_feae, each run a short random walk as the closed loop would visit it.
+
+    A run starts at its centre plus a random offset (arm joints and base +-0.05, std)
+    and moves 0.002 rad (m) per tick along a random direction (2 rad/s at 1 kHz), so
+    that warm-started backends see the temporal coherence of a real loop except at the
+    two jumps between runs per round. Each run holds its reference as in the closed
+    loop: x_d 1 cm off the end effector, 5 cm/s desired velocity, orientation held 2
+    degrees off; the force estimate (ON the robot, world, N) changes every 4 ticks,
+    taken in turn from zero and the task's force segments."""
     import pinocchio as pin
 
     rng = np.random.default_rng(seed)
@@ -116,17 +122,23 @@ def make_samples(robot, task, n: int, seed: int = 0) -> list[Sample]:
     lo = np.where(np.isfinite(robot.q_lower), robot.q_lower + 0.1, -np.inf)
     hi = np.where(np.isfinite(robot.q_upper), robot.q_upper - 0.1, np.inf)
     out = []
+    run_len = max(1, -(-n // len(centres)))
     for k in range(n):
-        q = centres[k % len(centres)] + rng.normal(0.0, 0.05, robot.nq)
-        q = np.clip(q, lo, hi)
-        dq = rng.normal(0.0, 0.02, robot.nq)
-        f = forces[k % len(forces)]
+        j = k % run_len
+        if j == 0:  # a new run
+            start = centres[(k // run_len) % len(centres)] + rng.normal(0.0, 0.05, robot.nq)
+            direction = rng.normal(size=robot.nq)
+            direction *= 0.002 / np.linalg.norm(direction)
+            x_off = rng.normal(0.0, 0.01, 3)
+            dx_d = rng.normal(0.0, 0.05, 3)
+            rot_off = pin.exp3(rng.normal(0.0, np.deg2rad(2.0), 3))
+        q = np.clip(start + j * direction, lo, hi)
+        dq = direction / 0.001
+        f = forces[(k // 4) % len(forces)]
         J = robot.jacobian(q)
         tau = robot.gravity(q[N_BASE:]) - J[:3, N_BASE:].T @ f
         x, R = robot.fk(q)
-        x_d = x + rng.normal(0.0, 0.01, 3)
-        R_d = pin.exp3(rng.normal(0.0, np.deg2rad(2.0), 3)) @ R
-        out.append(Sample(q, dq, tau, x_d, rng.normal(0.0, 0.05, 3), R_d, f.copy()))
+        out.append(Sample(q, dq, tau, x + x_off, dx_d.copy(), rot_off @ R, f.copy()))
     return out
 
 
@@ -139,6 +151,7 @@ class Candidate:
         self.name, self.group = name, group
         self.samples_ns: list[int] = []
         self.error: str | None = None
+        self.truncated = False
 
     def block_start(self) -> None:
         pass
@@ -386,18 +399,21 @@ def time_rounds(
     n_samples: int,
     n_ticks: int,
     progress: Callable[[str], None] | None = None,
+    budget_s: float = 20.0,
 ) -> None:
     """Run every candidate over all samples per round, A B C ... A B C, until each has
     ``n_ticks`` timed ticks; one untimed warm-up round first. A candidate that raises
-    is dropped (its error kept)."""
+    is dropped (its error kept); one whose timed ticks add up to more than
+    ``budget_s`` stops early (``truncated``: its statistics have fewer ticks)."""
     clock = time.perf_counter_ns
+    budget_ns = budget_s * 1e9
     n_rounds = max(1, -(-n_ticks // n_samples))
     for r in range(n_rounds + 1):
         timed = r > 0
         if progress is not None and (r % 20 == 0 or r == n_rounds):
             progress(f"round {r}/{n_rounds}")
         for c in candidates:
-            if c.error is not None:
+            if c.error is not None or c.truncated:
                 continue
             c.block_start()
             gc.collect()
@@ -414,6 +430,8 @@ def time_rounds(
                 c.error = f"{type(exc).__name__}: {exc}"
             finally:
                 gc.enable()
+            if timed and sum(c.samples_ns) > budget_ns:
+                c.truncated = True
         if r == 0:  # forget the warm-up's side effects on the counters
             for c in candidates:
                 for attr in ("statuses", "phase_ns"):
@@ -524,6 +542,29 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def _git() -> dict[str, Any]:
+    """The commit and the uncommitted package files the run measured (if in a git tree)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "wmm_qp"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.split("\n")
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    return {"commit": head, "uncommitted": [d[3:] for d in dirty if d.strip()]}
+
+
 def _blas() -> list[dict[str, Any]]:
     try:
         from threadpoolctl import threadpool_info
@@ -540,7 +581,8 @@ def run_bench(
     long_ticks_n: int = 10000,
     rtf_seconds: float = 6.0,
     rtf_repeats: int = 2,
-    n_samples: int = 16,
+    n_samples: int = 32,
+    budget_s: float = 20.0,
     seed: int = 0,
     task_path: str | Path = DEFAULT_TASK,
     solvers: list[str] | None = None,
@@ -603,7 +645,7 @@ def run_bench(
     candidates = full + probed + single
     say(f"{len(candidates)} candidates x {ticks} ticks on {n_samples} configurations")
     t_start = time.perf_counter()
-    time_rounds(candidates, n_samples, ticks, progress=say)
+    time_rounds(candidates, n_samples, ticks, progress=say, budget_s=budget_s)
     timed_s = time.perf_counter() - t_start
 
     def section(group: str) -> dict[str, Any]:
@@ -614,6 +656,8 @@ def run_bench(
                 entry.update(c.extra())
                 if c.error:
                     entry["error"] = c.error
+                if c.truncated:
+                    entry["truncated"] = True
                 out[c.name] = entry
         return out
 
@@ -632,6 +676,7 @@ def run_bench(
                 k: os.environ.get(k) for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
             },
             "blas": _blas(),
+            "git": _git(),
             "versions": _versions(),
             "date": time.strftime("%Y-%m-%d %H:%M:%S"),
         },
@@ -781,6 +826,8 @@ def format_table(result: dict[str, Any]) -> str:
     def row(name: str, e: dict, ratio: str = "", note: str = "") -> str:
         if e.get("error"):
             return f"  {name:<24} error: {e['error']}"
+        if e.get("truncated"):
+            note = f"(stopped after {e['n']} ticks: time budget) " + note
         return (
             f"  {name:<24} {e['median_us']:9.1f} {e['p99_us']:9.1f} {e['max_us']:9.1f}"
             f"  {ratio:<24} {note}"
@@ -873,7 +920,13 @@ def add_bench_args(p) -> None:
         help="simulated seconds per real-time-factor run (0: skip)",
     )
     p.add_argument("--rtf-repeats", type=int, default=2, help="runs per recording setting")
-    p.add_argument("--configs", type=int, default=16, help="number of configurations")
+    p.add_argument("--configs", type=int, default=32, help="number of configurations")
+    p.add_argument(
+        "--budget-s",
+        type=float,
+        default=20.0,
+        help="timed seconds after which a slow candidate stops",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the configurations")
     p.add_argument("--task", default=str(DEFAULT_TASK), help="task file of the RTF runs")
     p.add_argument("--solvers", help="comma-separated backends (default: every installed one)")
@@ -912,6 +965,7 @@ def cmd_bench(args) -> int:
         rtf_repeats=args.rtf_repeats,
         n_samples=args.configs,
         seed=args.seed,
+        budget_s=args.budget_s,
         task_path=args.task,
         solvers=solvers,
         long_solver=args.long_solver,
