@@ -375,6 +375,22 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 _register("bench", "per-tick latency benchmark against pinv and mink (BENCHMARKS.md)",
           _bench_args, _cmd_bench)  # fmt: skip
+
+
+def _campaign_args(p: argparse.ArgumentParser) -> None:
+    from wmm_qp.campaign import add_campaign_args
+
+    add_campaign_args(p)
+
+
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from wmm_qp.campaign import cmd_campaign
+
+    return cmd_campaign(args)
+
+
+_register("campaign", "randomized safety scenarios in parallel, and a table of what broke",
+          _campaign_args, _cmd_campaign)  # fmt: skip
 _register(
     "kinematics",
     "forward kinematics, gravity and Jacobian rank at a configuration",
