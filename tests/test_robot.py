@@ -159,3 +159,61 @@ def test_cli_kinematics_reports_x0_and_refuses_a_missing_robot(capsys, tmp_path)
     assert main(["kinematics", "--robot", str(tmp_path / "x.toml")]) == 2
     err = capsys.readouterr().err
     assert "x.toml" in err and err.count("\n") == 1
+
+
+def test_kinematics_cache_returns_bit_identical_fresh_copies(robot):
+    # robot.py keeps the last configuration's fk and Jacobian (bench: issue 7)
+    rng = np.random.default_rng(7)
+    data = robot.pin_model.createData()
+    qs = [random_configuration(robot, rng) for _ in range(4)]
+    for q in qs + qs[::-1] + qs:
+        p, R = robot.fk(q)
+        J = robot.jacobian(q)
+        pin.forwardKinematics(robot.pin_model, data, q)
+        pin.updateFramePlacement(robot.pin_model, data, robot.ee_frame_id)
+        np.testing.assert_array_equal(p, data.oMf[robot.ee_frame_id].translation)
+        np.testing.assert_array_equal(R, data.oMf[robot.ee_frame_id].rotation)
+        J_fresh = pin.computeFrameJacobian(
+            robot.pin_model, data, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        np.testing.assert_array_equal(J, J_fresh)
+        p[:] = 0.0  # the caller owns what it got: the next hit is unchanged
+        J[:] = 0.0
+        assert np.any(robot.fk(q)[0] != 0.0) and np.any(robot.jacobian(q) != 0.0)
+
+
+def test_a_shallow_copy_with_its_own_model_does_not_share_the_kinematics_cache(robot):
+    import copy
+
+    q = robot.q0.copy()
+    p_robot, _ = robot.fk(q)
+    est = copy.copy(robot)  # what plant.realism.perturbed_robot starts from
+    est.pin_model = pin.Model(robot.pin_model)
+    est.pin_model.jointPlacements[1] = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.5]))
+    est.pin_data = est.pin_model.createData()
+    p_est, _ = est.fk(q)
+    np.testing.assert_allclose(p_est - p_robot, [0.0, 0.0, 0.5], atol=1e-12)
+    np.testing.assert_array_equal(robot.fk(q)[0], p_robot)
+
+
+def test_fk_after_a_jacobian_at_the_same_q_is_bit_identical_to_plain_fk(robot):
+    rng = np.random.default_rng(8)
+    data = robot.pin_model.createData()
+    for _ in range(20):
+        q = random_configuration(robot, rng)
+        robot.jacobian(q)  # fills the fk cache from the Jacobian's forward pass
+        p, R = robot.fk(q)
+        pin.forwardKinematics(robot.pin_model, data, q)
+        pin.updateFramePlacement(robot.pin_model, data, robot.ee_frame_id)
+        assert p.tobytes() == data.oMf[robot.ee_frame_id].translation.tobytes()
+        assert R.tobytes() == data.oMf[robot.ee_frame_id].rotation.tobytes()
+
+
+def test_mass_matrix_is_the_symmetrised_crba_block_to_the_bit(robot):
+    rng = np.random.default_rng(9)
+    data = robot.pin_model.createData()
+    for _ in range(20):
+        q = random_configuration(robot, rng)
+        M = pin.crba(robot.pin_model, data, np.concatenate([np.zeros(3), q[3:]]))
+        expected = (np.triu(M) + np.triu(M, 1).T)[3:, 3:]
+        assert robot.mass_matrix(q[3:]).tobytes() == expected.tobytes()

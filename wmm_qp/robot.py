@@ -156,6 +156,8 @@ class RobotModel:
         self.q_lower, self.q_upper = self._joint_limits()
         self._arm_q = np.zeros(self.nq)
         self._arm_dq = np.zeros(self.nq)
+        self._kin = _KinematicsCache(self)
+        self._lower = np.tril_indices(N_ARM, -1)
 
     # ---- loading -------------------------------------------------------------------
     def _check_consistency(self) -> None:
@@ -186,22 +188,47 @@ class RobotModel:
         return lo, hi
 
     # ---- kinematics (full q, 10) ---------------------------------------------------
+    # The last configuration's results are kept (_KinematicsCache): in one control tick
+    # the reference, the observer and the log ask for the same q. A hit returns copies
+    # of exactly the numbers the computation gave, so results are bit-identical.
+    def _cache(self) -> _KinematicsCache:
+        c = self._kin
+        # a shallow copy (plant.realism.perturbed_robot) or a swapped model gets its own
+        if c.owner is not self or c.model is not self.pin_model:
+            c = self._kin = _KinematicsCache(self)
+        return c
+
     def _fk_update(self, q: np.ndarray) -> None:
         pin.forwardKinematics(self.pin_model, self.pin_data, q)
         pin.updateFramePlacement(self.pin_model, self.pin_data, self.ee_frame_id)
 
     def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """End-effector position (m, world) and rotation matrix (world <- ee)."""
-        self._fk_update(np.asarray(q, dtype=float))
-        pose = self.pin_data.oMf[self.ee_frame_id]
-        return pose.translation.copy(), pose.rotation.copy()
+        q = np.asarray(q, dtype=float)
+        c = self._cache()
+        key = q.tobytes()
+        if key != c.fk_key:
+            self._fk_update(q)
+            pose = self.pin_data.oMf[self.ee_frame_id]
+            c.pos, c.rot, c.fk_key = pose.translation.copy(), pose.rotation.copy(), key
+        return c.pos.copy(), c.rot.copy()
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """The generalized Jacobian J(q) (6x10), world-aligned at the end effector."""
         q = np.asarray(q, dtype=float)
-        return pin.computeFrameJacobian(
-            self.pin_model, self.pin_data, q, self.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
-        ).copy()
+        c = self._cache()
+        key = q.tobytes()
+        if key != c.jac_key:
+            c.J = pin.computeFrameJacobian(
+                self.pin_model, self.pin_data, q, self.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
+            ).copy()
+            c.jac_key = key
+            if key != c.fk_key:
+                # the same forward pass placed the frame: fk(q) is known too (the very
+                # numbers forwardKinematics + updateFramePlacement give; test_robot.py)
+                pose = self.pin_data.oMf[self.ee_frame_id]
+                c.pos, c.rot, c.fk_key = pose.translation.copy(), pose.rotation.copy(), key
+        return c.J.copy()
 
     def base_constraint(self, q: np.ndarray) -> np.ndarray:
         """P(q_b) = J_I(theta_b) J_B (3x4), eq. 31."""
@@ -238,9 +265,11 @@ class RobotModel:
     def mass_matrix(self, q_m: np.ndarray) -> np.ndarray:
         """M(q_m) (7x7, kg m^2) of the arm."""
         q, _ = self._arm_state(q_m)
-        M = pin.crba(self.pin_model, self.pin_data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        return M[N_BASE:, N_BASE:].copy()
+        M = pin.crba(self.pin_model, self.pin_data, q)[N_BASE:, N_BASE:]
+        # crba fills the upper triangle; mirror it (the + 0.0 of np.triu(M) +
+        # np.triu(M, 1).T kept, so the result is the same to the bit, -0.0 included)
+        M[self._lower] = M.T[self._lower]
+        return M + 0.0
 
     def gravity(self, q_m: np.ndarray) -> np.ndarray:
         """g(q_m) (7, Nm): generalized gravity force, tau = M ddq + C dq + g."""
@@ -263,6 +292,17 @@ class RobotModel:
     def handle_mass_kg(self) -> float:
         """Mass of the handle body (F/T sensor + grip), read from the MJCF."""
         return float(self.mj_model.body(self.params.handle_body).mass[0])
+
+
+class _KinematicsCache:
+    """The last fk and Jacobian results of one RobotModel, keyed by q's bytes."""
+
+    __slots__ = ("owner", "model", "fk_key", "pos", "rot", "jac_key", "J")
+
+    def __init__(self, owner: RobotModel) -> None:
+        self.owner, self.model = owner, owner.pin_model
+        self.fk_key = self.jac_key = None
+        self.pos = self.rot = self.J = None
 
 
 def load_robot(robot_file: str | Path = DEFAULT_ROBOT) -> RobotModel:
