@@ -285,7 +285,7 @@ def summarize(rows: list[dict], spec: CampaignSpec | None = None) -> dict[str, A
     }
     counts = {}
     for label, key in COUNT_ROWS:
-        values = [int(r[key] or 0) for r in ok]
+        values = [int(r.get(key) or 0) for r in ok]
         worst = int(np.argmax(values)) if values else None
         counts[key] = {
             "label": label,
