@@ -107,7 +107,7 @@ def test_a_plausible_torque_spike_reaches_the_observer_and_the_command_stays_bou
     assert dx_d < 1e-3  # ... but the admittance's inertia moves the handle's goal < 1 mm
 
 
-@pytest.mark.parametrize("solver", ["proxsuite", "proxsuite-warm", "daqp-hier"])
+@pytest.mark.parametrize("solver", ["proxsuite", "daqp-hier"])  # default and own hierarchy
 @pytest.mark.parametrize(
     "faults",
     [{"solver_raises_s": WINDOW}, {"infeasible_s": WINDOW}],
