@@ -268,7 +268,11 @@ class _Pipeline:
                 dx_d = self.dx_user + dx_e
                 dx_r = self.reference.twist(q_meas, x_d, dx_d)
                 try:
-                    out = self.controller.step(q_meas, dx_r, f_adm)
+                    # the torque bounds need the load the arm carries, deadband or not (the
+                    # deadband is the admittance's, sec. 4.3): the raw estimate unless refused
+                    raw_ok = f_est is not None and handled != FORCE_IMPLAUSIBLE
+                    f_ctrl = f_est if raw_ok else f_adm
+                    out = self.controller.step(q_meas, dx_r, f_ctrl)
                 except Exception:  # noqa: BLE001 - any controller failure: hold still
                     out = None
                     handled, status, excess = CONTROLLER_RAISED, "fallback", 0.0
