@@ -44,23 +44,41 @@ def test_strict_qp_equals_pseudoinverse_when_no_bound_is_active(robot, trio, dat
     # eq. 2 is itself ill-posed near a singularity: keep J well conditioned
     assume(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1] > 0.05)
     dx_r = np.array([data.draw(st.floats(-0.05, 0.05)) for _ in range(6)])
+    prev = trio["pinv"].dq_prev.copy()  # both start from the same previous command
     pinv = trio["pinv"].step(q, dx_r, np.zeros(3))
     if pinv.status != "ok":  # eq. 2 breaks a bound here: not this property's case
         return
-    hqp = trio["hqp"].step(q, dx_r, np.zeros(3))
+    hqp_ctrl = trio["hqp"]
+    hqp_ctrl.configuration.update(q, np.zeros(3))
+    if hqp_ctrl.headroom_task.rows(hqp_ctrl.configuration)[0].shape[0]:
+        return  # a joint near its torque bound: the headroom task is active, not this case
+    hqp_ctrl.dq_prev = prev
+    hqp = hqp_ctrl.step(q, dx_r, np.zeros(3))
     assert hqp.status == "ok"
     np.testing.assert_allclose(hqp.dq, pinv.dq, atol=1e-6)
 
 
 def test_weighted_qp_is_close_to_strict_without_bounds(robot, trio):
     rng = np.random.default_rng(5)
+    checked = 0
     for _ in range(10):
         q = robot.q0 + rng.normal(0, 0.2, robot.nq)
         dx_r = rng.uniform(-0.05, 0.05, 6)
+        # steady motion: both already move at eq. 2's command (no acceleration torque)
+        probe = trio["pinv"].step(q, dx_r, np.zeros(3))
+        trio["pinv"].reset(probe.dq)
+        trio["wqp"].reset(probe.dq)
+        trio["wqp"].configuration.update(q, np.zeros(3))
+        if trio["wqp"].headroom_task.rows(trio["wqp"].configuration)[0].shape[0]:
+            continue  # a joint near its torque bound: the headroom term is on, not this case
         pinv = trio["pinv"].step(q, dx_r, np.zeros(3))
         wqp = trio["wqp"].step(q, dx_r, np.zeros(3))
+        if pinv.status != "ok":  # a bound (e.g. the acceleration torque) is active
+            continue
+        checked += 1
         assert wqp.primary_residual < 1e-2 * np.linalg.norm(dx_r)
         assert np.linalg.norm(wqp.dq - pinv.dq) < 1e-2 * np.linalg.norm(pinv.dq)
+    assert checked >= 5
 
 
 def test_controller_output_is_eq2_by_hand_at_q0(robot, trio):

@@ -13,7 +13,13 @@ import numpy as np
 from wmm_qp.controllers.config import ControllerConfig
 from wmm_qp.controllers.status import FALLBACK, ControlOutput
 from wmm_qp.feae import Feae, FeaeConfig
-from wmm_qp.limits import JointPositionLimit, JointSpeedLimit, TorqueLimit, WheelSpeedLimit
+from wmm_qp.limits import (
+    AccelerationTorqueLimit,
+    JointPositionLimit,
+    JointSpeedLimit,
+    TorqueLimit,
+    WheelSpeedLimit,
+)
 from wmm_qp.tasks_qp import WmmConfiguration
 
 _ACTIVE_TOL = 1e-7
@@ -57,6 +63,36 @@ class Bounds:
         return list(np.flatnonzero(self.G @ dq - self.h_raw > tol))
 
 
+class LoadRate:
+    """df/dt of the external-force estimate (N/s, world) as a filtered derivative,
+
+        r(s) = s / (tau s + 1) f(s);  backward Euler:
+        r_k = (tau r_(k-1) + f_k - f_(k-1)) / (tau + dt)
+
+    (tau = ``filter_s``): the observer's estimate is noisy, a raw difference over one
+    tick is not a rate. The first call gives 0."""
+
+    def __init__(self, filter_s: float, dt_s: float) -> None:
+        if not (np.isfinite(filter_s) and filter_s > 0):
+            raise ValueError(f"filter_s must be positive, got {filter_s!r}")
+        self.filter_s, self.dt_s = float(filter_s), float(dt_s)
+        self.rate_n_s = np.zeros(3)
+        self._f_last: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.rate_n_s = np.zeros(3)
+        self._f_last = None
+
+    def update(self, f_world_n: np.ndarray) -> np.ndarray:
+        if self._f_last is None:
+            self._f_last = np.array(f_world_n, dtype=float)
+            return self.rate_n_s
+        tau = self.filter_s
+        self.rate_n_s = (tau * self.rate_n_s + (f_world_n - self._f_last)) / (tau + self.dt_s)
+        self._f_last[:] = f_world_n
+        return self.rate_n_s
+
+
 class Controller(abc.ABC):
     """u = step(q, dx_r, f_ext): one tick of redundancy resolution.
 
@@ -80,7 +116,19 @@ class Controller(abc.ABC):
         )
         self.speed_limit = JointSpeedLimit(robot, cfg.speed_scale)
         self.wheel_limit = WheelSpeedLimit(robot, cfg.speed_scale)
-        self.torque_limit = TorqueLimit(robot, cfg.torque_margin) if cfg.torque_bound else None
+        self.torque_limit = (
+            TorqueLimit(robot, cfg.torque_margin, cfg.torque_horizon_s)
+            if cfg.torque_bound
+            else None
+        )
+        self.load_rate = LoadRate(cfg.torque_load_rate_filter_s, self.dt_s)
+        self.accel_limit = (
+            AccelerationTorqueLimit(robot, cfg.accel_torque_margin, cfg.accel_torque_time_s)
+            if cfg.accel_torque_time_s > 0
+            else None
+        )
+        self.dq_prev = np.zeros(robot.nq)  # the previous command (rest at start)
+        self._needs_rate = cfg.torque_load_rate or (cfg.headroom_task and cfg.kind != "pinv")
         self.w_tau = np.asarray(robot.params.w_tau, dtype=float)
         self._pos_names = [n.removesuffix("_position") + "_position" for n in
                            self.position_limit.variable_names()]  # fmt: skip
@@ -99,7 +147,10 @@ class Controller(abc.ABC):
             out = self._output(np.zeros(self.robot.nq), q if np.all(np.isfinite(q)) else
                                self.robot.q0, FALLBACK, (), t0, qp_failed=False)  # fmt: skip
             return out
-        self.configuration.update(q, f)
+        rate = self.load_rate.update(f) if self._needs_rate else None
+        c = self.configuration
+        c.dq_prev = self.dq_prev
+        c.update(q, f, f_rate_world_n_s=rate)
         bounds = self.bounds()
         self.last_bounds = bounds
         dq, status, active, failed = self._solve(dx_r, bounds)
@@ -109,9 +160,12 @@ class Controller(abc.ABC):
     def _solve(self, dx_r: np.ndarray, bounds: Bounds) -> tuple[np.ndarray, str, tuple, bool]:
         """(dq, status, active bound names, qp_failed) at the updated configuration."""
 
-    def reset(self) -> None:
-        """Forget warm starts and counters."""
+    def reset(self, dq_prev: np.ndarray | None = None) -> None:
+        """Forget warm starts, counters and the load-rate filter; the previous command
+        becomes ``dq_prev`` (10; default: at rest)."""
         self.counts.clear()
+        self.load_rate.reset()
+        self.dq_prev = np.zeros(self.robot.nq) if dq_prev is None else np.array(dq_prev, float)
 
     # ---- shared helpers ------------------------------------------------------------
     def bounds(self) -> Bounds:
@@ -134,10 +188,27 @@ class Controller(abc.ABC):
             n_w = G_w.shape[0]
             torque_rows = slice(n_w, n_w + G_t.shape[0])
             violated = n_w + np.flatnonzero(self.torque_limit.violated)
+        if self.accel_limit is not None:
+            # a box (K_v is diagonal), softened to admit the reachable previous command
+            lo_a, hi_a = self.accel_limit.compute_box(c)
+            d_ref = self._reachable_previous(lb, ub, G, h)
+            lb = np.minimum(np.maximum(lb, lo_a), d_ref)
+            ub = np.maximum(np.minimum(ub, hi_a), d_ref)
         return Bounds(lb, ub, G, h, h_raw, from_pos, names, torque_rows, violated)
+
+    def _reachable_previous(self, lb, ub, G, h) -> np.ndarray:
+        """The point of the segment [0, clip(dq_prev)] nearest dq_prev that every other
+        bound allows (0 always is: h >= 0). The acceleration-torque rows are softened to
+        admit it, so they can slow a change of command but never make the QP infeasible."""
+        d = np.clip(self.dq_prev, lb, ub)
+        g = G @ d
+        over = g > h
+        alpha = float(np.min(h[over] / g[over])) if np.any(over) else 1.0
+        return max(0.0, min(1.0, alpha)) * d
 
     def _output(self, dq, q, status, active, t0, qp_failed, dx_r=None) -> ControlOutput:
         c = self.configuration
+        self.dq_prev = np.array(dq, dtype=float)
         u = self.robot.joint_to_wheel_velocity(dq, q)
         residual = 0.0 if dx_r is None else float(np.linalg.norm(c.J @ dq - dx_r))
         self.counts[status] += 1

@@ -24,6 +24,41 @@ class ControllerConfig:
     )
     torque_margin: float = option(0.95, "torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0)
     torque_bound: bool = option(True, "bound the linearised static joint torque")
+    torque_horizon_s: float = option(
+        0.0, "look-ahead T of the torque bound, tau_s(q + dq T, f + df T) (limits/torque.py);"
+        " below one control tick it is one tick (the one-tick bound of DESIGN.md sec. 3)",
+        unit="s", nonnegative=True,
+    )  # fmt: skip
+    torque_load_rate: bool = option(
+        False, "the hard torque bound also extrapolates the load at its estimated rate"
+    )
+    headroom_task: bool = option(
+        True,
+        "hqp/wqp: the torque-headroom task between the end-effector task and FEAE"
+        " (tasks_qp/torque_headroom.py)",
+    )
+    headroom_margin: float = option(
+        0.85, "headroom task: predicted torque kept below this fraction of tau_lim", lo=1e-6, hi=1.0
+    )
+    headroom_horizon_s: float = option(
+        0.5, "headroom task: prediction horizon T (load extrapolated at its rate)",
+        unit="s", positive=True,
+    )  # fmt: skip
+    wqp_headroom_weight: float = option(
+        1e2, "wqp: weight of the headroom task (Nm^-2 s^2 against FEAE's 1)", positive=True
+    )
+    torque_load_rate_filter_s: float = option(
+        0.3, "time constant of the filtered derivative that estimates df_ext/dt",
+        unit="s", positive=True,
+    )  # fmt: skip
+    accel_torque_time_s: float = option(
+        0.011, "velocity time constant T_a of the arm's low-level loop: a command change costs"
+        " M_a (dq - dq_prev) / T_a of torque (limits/acceleration_torque.py); 0 = no such bound",
+        unit="s", nonnegative=True,
+    )  # fmt: skip
+    accel_torque_margin: float = option(
+        1.0, "acceleration-torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0
+    )
     torque_recovery_gain: float = option(
         1.0, "fraction of a torque bound's violation the recovery level removes per tick",
         lo=1e-6, hi=1.0,

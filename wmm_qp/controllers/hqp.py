@@ -1,6 +1,8 @@
 """Strict (lexicographic) QP: the end-effector task first, FEAE second, hard bounds on both.
 
     level 1:  min ||J dq - dx_r||^2                      s.t. bounds
+    (level 1b: the torque-headroom task, tasks_qp/torque_headroom.py, only on ticks
+     where a joint's predicted torque is past its headroom margin; J dq = J dq_1* kept)
     level 2:  min ||dq - dq_N||^2  s.t. J dq = J dq_1*,  bounds
 
 (plus ``regularisation`` ||dq||^2 on each level). With no bound active and J of full
@@ -17,7 +19,7 @@ import numpy as np
 from wmm_qp.controllers.qp_base import QpController
 from wmm_qp.errors import SolverError
 from wmm_qp.qp import HardConstraints, LeastSquaresLevel
-from wmm_qp.tasks_qp import EndEffectorVelocityTask, FeaeTask
+from wmm_qp.tasks_qp import EndEffectorVelocityTask, FeaeTask, TorqueHeadroomTask
 
 
 class HqpController(QpController):
@@ -27,6 +29,11 @@ class HqpController(QpController):
         super().__init__(cfg, feae, robot, dt_s)
         self.ee_task = EndEffectorVelocityTask(dt_s)
         self.feae_task = FeaeTask(robot.nq, dt_s)
+        self.headroom_task = (
+            TorqueHeadroomTask(robot, cfg.headroom_margin, cfg.headroom_horizon_s)
+            if cfg.headroom_task
+            else None
+        )
 
     def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:
         c, dt = self.configuration, self.dt_s
@@ -38,9 +45,15 @@ class HqpController(QpController):
         level2 = LeastSquaresLevel(
             self.feae_task.compute_jacobian(c), -self.feae_task.compute_error(c) / dt, "feae"
         )
+        levels = [level1]
+        if self.headroom_task is not None:
+            A, b = self.headroom_task.rows(c)
+            if A.shape[0]:
+                levels.append(LeastSquaresLevel(A, b, "torque_headroom"))
+        levels.append(level2)
         reg = self.cfg.regularisation
         try:
-            return self.backend.solve_hierarchy([level1, level2], hard, reg)[-1], True
+            return self.backend.solve_hierarchy(levels, hard, reg)[-1], True
         except SolverError:
             # level 2 may fail alone: send level 1's optimum (status secondary_failed)
             return self.backend.solve_hierarchy([level1], hard, reg)[-1], False

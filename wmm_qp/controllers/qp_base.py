@@ -35,8 +35,8 @@ class QpController(Controller):
         super().__init__(cfg, feae, robot, dt_s)
         self.backend = make_backend(cfg.solver)
 
-    def reset(self) -> None:
-        super().reset()
+    def reset(self, dq_prev: np.ndarray | None = None) -> None:
+        super().reset(dq_prev)
         self.backend = make_backend(self.cfg.solver)
 
     def _solve(self, dx_r: np.ndarray, bounds: Bounds):

@@ -2,6 +2,9 @@
 
     min  w ||J dq - dx_r||^2 + ||dq - dq_N||^2   s.t. bounds      (w = wqp_task_weight)
 
+(plus w_h ||A dq - b||^2, the torque-headroom task, on ticks where it has rows;
+w_h = wqp_headroom_weight.)
+
 With no bound active the minimiser is (w J^T J + I)^-1 (w J^T dx_r + dq_N): it tends
 to eq. 2 as w grows; its end-effector error is J dq - dx_r = -(I + w J J^T)^-1 (dx_r -
 J dq_N), of order 1/(w sigma_min^2) relative (sigma_min: J's smallest singular value).
@@ -14,10 +17,19 @@ import numpy as np
 
 from wmm_qp.controllers.qp_base import QpController
 from wmm_qp.qp import HardConstraints, QpProblem
+from wmm_qp.tasks_qp import TorqueHeadroomTask
 
 
 class WqpController(QpController):
     kind = "wqp"
+
+    def __init__(self, cfg, feae, robot, dt_s: float) -> None:
+        super().__init__(cfg, feae, robot, dt_s)
+        self.headroom_task = (
+            TorqueHeadroomTask(robot, cfg.headroom_margin, cfg.headroom_horizon_s)
+            if cfg.headroom_task
+            else None
+        )
 
     def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:
         c = self.configuration
@@ -25,5 +37,11 @@ class WqpController(QpController):
         n = self.robot.nq
         P = w * (c.J.T @ c.J) + (1.0 + self.cfg.regularisation) * np.eye(n)
         q = -(w * (c.J.T @ dx_r) + c.dq_n)
+        if self.headroom_task is not None:
+            A, b = self.headroom_task.rows(c)
+            if A.shape[0]:
+                w_h = self.cfg.wqp_headroom_weight
+                P = P + w_h * (A.T @ A)
+                q = q - w_h * (A.T @ b)
         problem = QpProblem(P, q, hard.G, hard.h, None, None, hard.lb, hard.ub)
         return self.backend.solve(problem, slot="wqp"), True

@@ -2,18 +2,31 @@
 
 tau_s(q) = g(q) - J_m^T f_ext is the torque the arm's motors supply to hold still
 against gravity and the force f_ext (N, world) acting ON the robot at the end effector
-(tau = M ddq + C dq + g - J^T f_ext at rest). After one tick at velocity dq,
+(tau = M ddq + C dq + g - J^T f_ext at rest). After a horizon T at velocity dq, with the
+load changing at its current rate r = d tau_s/dt|_f = -J_m^T df_ext/dt,
 
-    tau_s(q + dq dt) ~ tau_s(q) + (d tau_s/dq) dq dt,
+    tau_s(q + dq T, f + df T) ~ tau_s(q) + (d tau_s/dq) dq T + r T,
 
 which must lie in [-s tau_lim, s tau_lim] (s = ``margin``, tau_lim = robot.params.tau_lim_nm):
 
-    +(d tau_s/dq) dt dq <=  s tau_lim - tau_s(q)
-    -(d tau_s/dq) dt dq <=  s tau_lim + tau_s(q)
+    +(d tau_s/dq) T dq <=  s tau_lim - tau_s(q) - max(r, 0) T
+    -(d tau_s/dq) T dq <=  s tau_lim + tau_s(q) + min(r, 0) T
 
-A row whose right side is negative is already violated at q; ``compute_rows`` then
-softens it to 0 (no worse than now) and reports it in ``violated`` (the controllers
-add a recovery level that brings it back as fast as the other bounds allow).
+Only the part of r that tightens a row is used (a load that is going away never
+licenses a motion that loads the joint more). T = max(``horizon_s``, dt). With T = dt
+and r = 0 this is the one-tick bound of DESIGN.md sec. 3. Why a longer horizon: with
+T = dt the bound is inactive until the torque is one tick from the limit, and a load
+that keeps growing then asks the whole reconfiguration speed of the robot within one
+tick (a velocity step: the acceleration torque saturates the joints the bound was
+protecting). With T the bound acts as a velocity damper: the torque approaches the
+limit no faster than (limit - torque) / T, and the robot's counter-motion against a
+growing load builds up over about T. The load rate r makes that approach end at the
+limit, not r T past it.
+
+A row whose right side is negative is already violated (or predicted to be within
+T); ``compute_rows`` then softens it to 0 (no worse than now) and reports it in
+``violated`` (the controllers add a recovery level that brings it back as fast as the
+other bounds allow).
 """
 
 from __future__ import annotations
@@ -26,10 +39,13 @@ from wmm_qp.limits.limit import VelocityLimit
 class TorqueLimit(VelocityLimit):
     """Linearised static-torque bound on the seven arm joints (14 rows)."""
 
-    def __init__(self, robot, margin: float = 0.95) -> None:
+    def __init__(self, robot, margin: float = 0.95, horizon_s: float = 0.0) -> None:
         if not 0 < margin <= 1:
             raise ValueError(f"margin must be in (0, 1], got {margin!r}")
+        if not (np.isfinite(horizon_s) and horizon_s >= 0):
+            raise ValueError(f"horizon_s must be >= 0 and finite, got {horizon_s!r}")
         self.margin = float(margin)
+        self.horizon_s = float(horizon_s)
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
         self._names = list(robot.params.arm_joints)
         n_arm = len(self._names)
@@ -44,11 +60,13 @@ class TorqueLimit(VelocityLimit):
 
     def compute_rows(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
         n = len(self._names)
-        D = configuration.dtau_s_dq * dt
+        T = max(self.horizon_s, dt)
+        D = configuration.dtau_s_dq * T
         tau = configuration.tau_s_nm
+        rate_t = configuration.tau_s_rate_nm_s * T
         self._G[:n] = D
         self._G[n:] = -D
-        self.h_raw[:n] = self.tau_max_nm - tau
-        self.h_raw[n:] = self.tau_max_nm + tau
+        self.h_raw[:n] = self.tau_max_nm - tau - np.maximum(rate_t, 0.0)
+        self.h_raw[n:] = self.tau_max_nm + tau + np.minimum(rate_t, 0.0)
         self.violated = self.h_raw < 0.0
         return self._G, np.maximum(self.h_raw, 0.0)

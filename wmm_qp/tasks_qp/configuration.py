@@ -28,6 +28,11 @@ class WmmConfiguration(mink.Configuration):
     - ``tau_s_nm`` (7): quasi-static arm torque tau_s = g(q) - J_m^T f_ext, with f_ext
       (N, world) the force acting ON the robot at the end effector.
     - ``dtau_s_dq`` (7x10): d tau_s / dq, f_ext held fixed in the world frame.
+    - ``tau_s_rate_nm_s`` (7): d tau_s / dt at fixed q from the load's rate,
+      -J_m^T df_ext/dt (Nm/s; zero unless ``update`` is given ``f_rate_world_n_s``).
+    - ``M_arm`` (7x7, kg m^2): the arm's inertia block (only with ``mass=True``).
+    - ``dq_prev`` (10): the previous command, set by the controller (the acceleration-
+      torque limit reads it).
     - ``feae`` (FeaeValue or None) and ``dq_n`` (10, rad/s): eq. 29-30.
     """
 
@@ -43,6 +48,10 @@ class WmmConfiguration(mink.Configuration):
         self.J = np.zeros((6, robot.nq))
         self.tau_s_nm = np.zeros(robot.n_arm)
         self.dtau_s_dq = np.zeros((robot.n_arm, robot.nq))
+        self.f_rate_world_n_s = np.zeros(3)
+        self.tau_s_rate_nm_s = np.zeros(robot.n_arm)
+        self.M_arm = np.zeros((robot.n_arm, robot.n_arm))
+        self.dq_prev = np.zeros(robot.nq)
         self.feae: FeaeValue | None = None
         self.dq_n = np.zeros(robot.nq)
         self.q_now = robot.q0.copy()
@@ -55,6 +64,8 @@ class WmmConfiguration(mink.Configuration):
         f_ext_world_n: np.ndarray | None = None,
         torque: bool = True,
         feae: bool = True,
+        f_rate_world_n_s: np.ndarray | None = None,
+        mass: bool = False,
     ) -> None:
         """Run mink's forward kinematics and recompute this tick's quantities at q."""
         super().update(q)
@@ -64,10 +75,15 @@ class WmmConfiguration(mink.Configuration):
         self.q_now = q
         if f_ext_world_n is not None:
             self.f_ext_world_n = np.asarray(f_ext_world_n, dtype=float)
+        if f_rate_world_n_s is not None:
+            self.f_rate_world_n_s = np.asarray(f_rate_world_n_s, dtype=float)
         m, d = self.pin_model, self.pin_data
         self.J = pin.computeFrameJacobian(m, d, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
         if torque:
             self._static_torque(q)
+        if mass:
+            M = pin.crba(m, d, q)[N_BASE:, N_BASE:]
+            self.M_arm = np.triu(M) + np.triu(M, 1).T
         if feae and self.feae_model is not None:
             self.feae = self.feae_model.evaluate(q)
             self.dq_n = np.zeros(self.robot.nq)
@@ -82,6 +98,7 @@ class WmmConfiguration(mink.Configuration):
         jl = self.J[:3]
         g = pin.computeGeneralizedGravity(m, d, q)
         self.tau_s_nm = (g - jl.T @ f)[N_BASE:]
+        self.tau_s_rate_nm_s = -(jl.T @ self.f_rate_world_n_s)[N_BASE:]
         # pinocchio's static-torque derivative holds f fixed in the joint's local frame;
         # a world-fixed f adds -J_lin^T [f]x J_ang (the force does not turn with the link)
         p = d.oMf[self.frame_id].translation
