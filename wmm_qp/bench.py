@@ -672,6 +672,7 @@ def run_bench(
             "timed_rounds_s": timed_s,
             "machine": platform.machine(),
             "cpus": os.cpu_count(),
+            "loadavg_start": list(os.getloadavg()),
             "openblas_env": {
                 k: os.environ.get(k) for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
             },
@@ -726,6 +727,7 @@ def run_bench(
                 "tick_median_us": float(np.median([r["tick_median_us"] for r in runs])),
             }
     result["rtf"] = rtf
+    result["meta"]["loadavg_end"] = list(os.getloadavg())
     result["ratios"] = ratios(result)
     result["targets"] = targets(result)
     return result
