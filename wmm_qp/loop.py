@@ -25,7 +25,8 @@ loop does, and whether the run goes on:
   goes on.
 - implausible force estimate (beyond 400 N, e.g. near a singularity of the arm, and for
   0.5 s after one): the admittance gets zero force, the controller still runs (holding
-  the handle's pose). The run goes on.
+  the handle's pose). The observer raising (its force map is singular at an exactly
+  stretched arm) is handled the same way. The run goes on.
 - the controller raises (anything, e.g. a solver exception nobody planned for): the
   zero command for that tick, status ``fallback``; the run goes on.
 - the QP solver fails or the QP is infeasible: the controller's own fallback (its
@@ -57,7 +58,12 @@ from typing import Any
 import numpy as np
 
 from wmm_qp.admittance import AdmittanceFilter
-from wmm_qp.faults.guard import CONTROLLER_RAISED, FORCE_IMPLAUSIBLE, SensorGuard
+from wmm_qp.faults.guard import (
+    CONTROLLER_RAISED,
+    FORCE_IMPLAUSIBLE,
+    OBSERVER_RAISED,
+    SensorGuard,
+)
 from wmm_qp.metrics import compute_metrics
 from wmm_qp.robot import RobotModel
 from wmm_qp.runlog import RunLog, status_code
@@ -195,6 +201,8 @@ class _Pipeline:
         self.good_ticks = 0  # ticks with an accepted reading: the reference's clock
         self.x_d = self.x_d0.copy()
         self.f_est_last = np.zeros(3)
+        self._f_nan = np.full(3, np.nan)
+        self._dq_zero = np.zeros(robot_true.nq)
         self._adm_state = np.zeros((2, 3))  # admittance (x_e, dx_e) before this tick's step
         self.injector = None
         if task.faults.any:
@@ -239,11 +247,19 @@ class _Pipeline:
             q_meas = r.q
             refused = handled = self.guard.check(r)
             if not refused:
-                est = self.observer.update(r)
-                f_est, f_adm = est.f_world_n, est.f_deadbanded_n
-                self.f_est_last = f_est
-                if self.guard.check_estimate(f_est, t):
-                    handled, f_adm = FORCE_IMPLAUSIBLE, self.f_zero
+                try:
+                    est = self.observer.update(r)
+                except Exception:  # noqa: BLE001 - e.g. a singular force map: no estimate
+                    est = None
+                if est is None:
+                    self.guard.check_estimate(self._f_nan, t)  # starts the hold-off
+                    f_est, f_adm = self.f_est_last, self.f_zero
+                    handled = FORCE_IMPLAUSIBLE | OBSERVER_RAISED
+                else:
+                    f_est, f_adm = est.f_world_n, est.f_deadbanded_n
+                    self.f_est_last = f_est
+                    if self.guard.check_estimate(f_est, t):
+                        handled, f_adm = FORCE_IMPLAUSIBLE, self.f_zero
             else:
                 f_est = self.f_est_last  # the log shows the estimate as it was held
         else:
@@ -257,7 +273,7 @@ class _Pipeline:
         if refused:  # refused reading: hold still, freeze the reference (module docstring)
             x_d = self.x_d
             status = "fallback" if self.controller is not None else status
-            excess = 0.0 if self.controller is not None else np.nan
+            excess = self._bound_excess(self._dq_zero)  # against the last tick's bounds
         else:
             adm = self.admittance
             self._adm_state[0] = adm.x_e_m
@@ -270,12 +286,13 @@ class _Pipeline:
                 try:
                     # the torque bounds need the load the arm carries, deadband or not (the
                     # deadband is the admittance's, sec. 4.3): the raw estimate unless refused
-                    raw_ok = f_est is not None and handled != FORCE_IMPLAUSIBLE
+                    raw_ok = f_est is not None and not handled & FORCE_IMPLAUSIBLE
                     f_ctrl = f_est if raw_ok else f_adm
                     out = self.controller.step(q_meas, dx_r, f_ctrl)
                 except Exception:  # noqa: BLE001 - any controller failure: hold still
                     out = None
-                    handled, status, excess = CONTROLLER_RAISED, "fallback", 0.0
+                    handled, status = handled | CONTROLLER_RAISED, "fallback"
+                    excess = self._bound_excess(self._dq_zero)
                 if out is not None:
                     u = out.u
                     if not np.all(np.isfinite(u)):  # never send NaN: hold still instead

@@ -39,6 +39,7 @@ METRIC_KEYS = (
     "readings_refused",
     "estimates_withheld",
     "controller_exceptions",
+    "observer_exceptions",
     "command_bound_violations",
     "max_bound_excess",
 )
@@ -192,6 +193,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     m["readings_refused"] = int(np.sum((handled & 7) > 0))
     m["controller_exceptions"] = int(np.sum((handled & 8) > 0))
     m["estimates_withheld"] = int(np.sum((handled & 16) > 0))
+    m["observer_exceptions"] = int(np.sum((handled & 32) > 0))
     excess = log["bound_excess"]
     if np.isfinite(excess).any():
         m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))

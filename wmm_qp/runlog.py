@@ -45,7 +45,7 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
         "bits",
         "the loop's reaction: reading refused (1 non-finite, 2 stale, 4 implausible torque)"
         " or 8 the controller raised (the zero command was sent); 16 force estimate"
-        " implausible (withheld from the admittance)",
+        " implausible (withheld from the admittance), 32 the observer raised",
     ),
     "bound_excess": (
         1,

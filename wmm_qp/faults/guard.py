@@ -33,6 +33,7 @@ from wmm_qp.plant.interface import SensorReading
 NONFINITE, STALE, IMPLAUSIBLE = 1, 2, 4
 CONTROLLER_RAISED = 8  # not a reading check: the loop's bit when controller.step raised
 FORCE_IMPLAUSIBLE = 16  # the observer's estimate, not the reading
+OBSERVER_RAISED = 32  # the observer's update raised (with FORCE_IMPLAUSIBLE: withheld)
 TAU_PLAUSIBLE = 1.25  # x tau_lim
 # Twice the largest user force the issue asks us to survive (200 N). Near a singularity
 # of the arm (stretched), the observer's force map pinv(J_m^T) amplifies sensor noise
