@@ -147,6 +147,17 @@ def test_at_the_stretched_singularity_the_estimate_is_withheld_and_the_arm_holds
     assert np.abs(result.log["u_cmd"]).max() < 0.05  # no sudden motion
 
 
+def test_an_observer_that_raises_at_the_exact_singularity_does_not_end_the_run(base, robot):
+    task = base.with_overrides(q0=np.zeros(10))
+    task = task.with_overrides(realism=task.realism.perfect())  # noise-free: J_m J_m^T singular
+    result = _run(task, robot)
+    _assert_bounded(result)
+    m = result.metrics
+    assert m["observer_exceptions"] > 0
+    assert m["estimates_withheld"] >= m["observer_exceptions"]
+    assert np.abs(result.log["u_cmd"]).max() < 0.05
+
+
 def test_joints_at_their_limits_stay_inside_them_with_qp_controllers(base, robot):
     q0 = base.q0.copy()
     limited = np.flatnonzero(np.isfinite(robot.q_upper))
