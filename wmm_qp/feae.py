@@ -47,6 +47,20 @@ class FeaeConfig:
     alpha: float = option(10000.0, "gravity effect gain of eq. 28", positive=True)
     w1: float = option(0.9, "weight of H1", nonnegative=True)
     w2: float = option(0.1, "weight of H2", nonnegative=True)
+    converged_rate_per_s: float = option(
+        0.0,
+        "FEAE idles (dq_N = 0, no gradient computed) once the commanded motion raises H"
+        " by less than this fraction of H per second for converged_hold_s, and resumes when"
+        " H falls resume_drop below where it idled; 0 = never idles (the paper's eq. 30)",
+        unit="1/s",
+        nonnegative=True,
+    )
+    converged_hold_s: float = option(
+        1.0, "how long the slow climb must last before FEAE idles", unit="s", nonnegative=True
+    )
+    resume_drop: float = option(
+        0.01, "relative fall of H below its idling value that wakes FEAE", nonnegative=True
+    )
     include_handle_weight: bool = option(
         False, "count the handle's weight in tau_g of eq. 23 (the paper's H at q0 leaves it out)"
     )

@@ -128,8 +128,12 @@ class Controller(abc.ABC):
             else None
         )
         self.dq_prev = np.zeros(robot.nq)  # the previous command (rest at start)
+        self.feae_idle, self._slow_s, self._h_idle, self._rate_f = False, 0.0, np.nan, 0.0
         self._needs_rate = cfg.torque_load_rate or (cfg.headroom_task and cfg.kind != "pinv")
         self.w_tau = np.asarray(robot.params.w_tau, dtype=float)
+        # joint-velocity weights of the secondary level: base 1, arm arm_velocity_weight
+        self.joint_weight = np.ones(robot.nq)
+        self.joint_weight[robot.n_base :] = cfg.arm_velocity_weight
         self._pos_names = [n.removesuffix("_position") + "_position" for n in
                            self.position_limit.variable_names()]  # fmt: skip
         self._speed_names = self.speed_limit.variable_names()
@@ -150,11 +154,33 @@ class Controller(abc.ABC):
         rate = self.load_rate.update(f) if self._needs_rate else None
         c = self.configuration
         c.dq_prev = self.dq_prev
-        c.update(q, f, f_rate_world_n_s=rate)
+        c.update(q, f, f_rate_world_n_s=rate, feae_gradient=not self.feae_idle)
         bounds = self.bounds()
         self.last_bounds = bounds
         dq, status, active, failed = self._solve(dx_r, bounds)
+        self._track_feae_convergence(dq)
         return self._output(dq, q, status, active, t0, failed, dx_r)
+
+    def _track_feae_convergence(self, dq: np.ndarray) -> None:
+        """FEAE idles once the command raises H by less than ``converged_rate_per_s`` of H
+        per second, low-passed over ``converged_hold_s`` (its constrained optimum: the arm
+        then stays still instead of creeping, and the gradient is saved), and wakes when H
+        falls ``resume_drop`` below where it idled. Off when converged_rate_per_s = 0."""
+        cfg, c = self.feae_cfg, self.configuration
+        if cfg.converged_rate_per_s <= 0 or not cfg.enabled or c.feae is None:
+            return
+        h = c.feae.h
+        if self.feae_idle:
+            if h < self._h_idle * (1.0 - cfg.resume_drop):
+                self.feae_idle, self._slow_s = False, 0.0
+            return
+        rate = float(c.feae.grad_qm @ dq[self.robot.n_base :]) / max(abs(h), 1e-12)
+        # the per-tick rate is noisy (sensor noise moves dq): low-pass it over the hold time
+        a = self.dt_s / (cfg.converged_hold_s + self.dt_s)
+        self._rate_f = rate if self._slow_s == 0.0 else self._rate_f + a * (rate - self._rate_f)
+        self._slow_s += self.dt_s
+        if self._slow_s >= cfg.converged_hold_s and self._rate_f < cfg.converged_rate_per_s:
+            self.feae_idle, self._h_idle = True, h
 
     @abc.abstractmethod
     def _solve(self, dx_r: np.ndarray, bounds: Bounds) -> tuple[np.ndarray, str, tuple, bool]:
@@ -165,6 +191,7 @@ class Controller(abc.ABC):
         becomes ``dq_prev`` (10; default: at rest)."""
         self.counts.clear()
         self.load_rate.reset()
+        self.feae_idle, self._slow_s, self._h_idle, self._rate_f = False, 0.0, np.nan, 0.0
         self.dq_prev = np.zeros(self.robot.nq) if dq_prev is None else np.array(dq_prev, float)
 
     # ---- shared helpers ------------------------------------------------------------

@@ -66,6 +66,13 @@ class ControllerConfig:
     speed_scale: float = option(
         1.0, "joint and wheel speed bounds as a fraction of the robot's", lo=1e-6, hi=1.0
     )
+    arm_velocity_weight: float = option(
+        1.0,
+        "weight of the arm joints' velocities against the base's in the secondary level"
+        " (and in eq. 2 as a weighted pseudoinverse): > 1 puts the end effector's motion on"
+        " the base, so the arm does not creep while the user leads; 1 is the paper's eq. 2",
+        positive=True,
+    )
     regularisation: float = option(
         1e-10, "damping added to every QP level's Hessian (keeps it positive definite)",
         positive=True,

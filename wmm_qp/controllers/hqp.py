@@ -3,7 +3,8 @@
     level 1:  min ||J dq - dx_r||^2                      s.t. bounds
     (level 1b: the torque-headroom task, tasks_qp/torque_headroom.py, only on ticks
      where a joint's predicted torque is past its headroom margin; J dq = J dq_1* kept)
-    level 2:  min ||dq - dq_N||^2  s.t. J dq = J dq_1*,  bounds
+    level 2:  min (dq - dq_N)^T W (dq - dq_N)  s.t. J dq = J dq_1*,  bounds
+              (W = diag(1, 1, 1, arm_velocity_weight, ...), identity by default)
 
 (plus ``regularisation`` ||dq||^2 on each level). With no bound active and J of full
 row rank, level 1 gives J dq = dx_r and level 2 is the least-distance problem whose
@@ -28,7 +29,7 @@ class HqpController(QpController):
     def __init__(self, cfg, feae, robot, dt_s: float) -> None:
         super().__init__(cfg, feae, robot, dt_s)
         self.ee_task = EndEffectorVelocityTask(dt_s)
-        self.feae_task = FeaeTask(robot.nq, dt_s)
+        self.feae_task = FeaeTask(robot.nq, dt_s, joint_weight=self.joint_weight)
         self.headroom_task = (
             TorqueHeadroomTask(robot, cfg.headroom_margin, cfg.headroom_horizon_s)
             if cfg.headroom_task

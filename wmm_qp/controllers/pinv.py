@@ -1,4 +1,9 @@
-"""The baseline: eq. 2, dq = J+ dx_r + (I - J+ J) dq_N, with dq_N from eq. 30."""
+"""The baseline: eq. 2, dq = J+ dx_r + (I - J+ J) dq_N, with dq_N from eq. 30.
+
+With ``arm_velocity_weight`` w != 1 the pseudoinverse is the weighted one,
+J+_W = W^-1 J^T (J W^-1 J^T)^-1, W = diag(1, 1, 1, w, ..., w): the minimiser of
+(dq - dq_N)^T W (dq - dq_N) subject to J dq = dx_r, as in the QP controllers.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +23,11 @@ class PinvController(Controller):
     def _solve(self, dx_r: np.ndarray, bounds: Bounds):
         J = self.configuration.J
         dq_n = self.configuration.dq_n
-        J_pinv = np.linalg.pinv(J)
+        if self.cfg.arm_velocity_weight == 1.0:
+            J_pinv = np.linalg.pinv(J)
+        else:
+            JWi = J / self.joint_weight  # J W^-1
+            J_pinv = JWi.T @ np.linalg.pinv(JWi @ J.T)
         dq = J_pinv @ (dx_r - J @ dq_n) + dq_n  # = J+ dx_r + (I - J+ J) dq_N
         broken = []
         tol = 1e-9

@@ -1,6 +1,7 @@
 """Weighted QP: one problem, the same tasks with weights (mink's way).
 
-    min  w ||J dq - dx_r||^2 + ||dq - dq_N||^2   s.t. bounds      (w = wqp_task_weight)
+    min  w ||J dq - dx_r||^2 + (dq - dq_N)^T W (dq - dq_N)   s.t. bounds
+    (w = wqp_task_weight; W the joint-velocity weight, identity by default)
 
 (plus w_h ||A dq - b||^2, the torque-headroom task, on ticks where it has rows;
 w_h = wqp_headroom_weight.)
@@ -34,9 +35,9 @@ class WqpController(QpController):
     def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:
         c = self.configuration
         w = self.cfg.wqp_task_weight
-        n = self.robot.nq
-        P = w * (c.J.T @ c.J) + (1.0 + self.cfg.regularisation) * np.eye(n)
-        q = -(w * (c.J.T @ dx_r) + c.dq_n)
+        W = self.joint_weight
+        P = w * (c.J.T @ c.J) + np.diag(W + self.cfg.regularisation)
+        q = -(w * (c.J.T @ dx_r) + W * c.dq_n)
         if self.headroom_task is not None:
             A, b = self.headroom_task.rows(c)
             if A.shape[0]:

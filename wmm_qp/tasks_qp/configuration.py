@@ -66,8 +66,10 @@ class WmmConfiguration(mink.Configuration):
         feae: bool = True,
         f_rate_world_n_s: np.ndarray | None = None,
         mass: bool = False,
+        feae_gradient: bool = True,
     ) -> None:
-        """Run mink's forward kinematics and recompute this tick's quantities at q."""
+        """Run mink's forward kinematics and recompute this tick's quantities at q.
+        ``feae_gradient=False`` evaluates H only and sets dq_N = 0 (FEAE idle)."""
         super().update(q)
         if not hasattr(self, "robot"):  # mink's constructor calls update first
             return
@@ -85,10 +87,10 @@ class WmmConfiguration(mink.Configuration):
             M = pin.crba(m, d, q)[N_BASE:, N_BASE:]
             self.M_arm = np.triu(M) + np.triu(M, 1).T
         if feae and self.feae_model is not None:
-            self.feae = self.feae_model.evaluate(q)
+            self.feae = self.feae_model.evaluate(q, gradient=feae_gradient)
             self.dq_n = np.zeros(self.robot.nq)
             cfg = self.feae_model.cfg
-            if cfg.enabled and cfg.k_N > 0:
+            if feae_gradient and cfg.enabled and cfg.k_N > 0:
                 self.dq_n[N_BASE:] = cfg.k_N * self.feae.grad_qm
                 if not np.all(np.isfinite(self.dq_n)):  # at a singularity: no FEAE this tick
                     self.dq_n[:] = 0.0

@@ -15,15 +15,23 @@ from wmm_qp.tasks_qp.configuration import WmmConfiguration
 
 
 class FeaeTask(mink.Task):
-    """dq = dq_N (10 rows) in mink's displacement form: identity Jacobian, e = -dq_N dt."""
+    """sqrt(W) dq = sqrt(W) dq_N (10 rows) in mink's displacement form: Jacobian sqrt(W),
+    e = -sqrt(W) dq_N dt, so the level minimises (dq - dq_N)^T W (dq - dq_N). W is the
+    joint-velocity weight (identity by default: eq. 2)."""
 
-    def __init__(self, nv: int, dt_s: float, cost: float = 1.0) -> None:
+    def __init__(
+        self, nv: int, dt_s: float, cost: float = 1.0, joint_weight: np.ndarray | None = None
+    ) -> None:
         super().__init__(cost=np.full(nv, float(cost)))
         self.dt_s = float(dt_s)
-        self._eye = np.eye(nv)
+        w = np.ones(nv) if joint_weight is None else np.asarray(joint_weight, dtype=float)
+        if w.shape != (nv,) or np.any(w <= 0):
+            raise ValueError(f"joint_weight must be {nv} positive numbers")
+        self._sqrt_w = np.sqrt(w)
+        self._jac = np.diag(self._sqrt_w)
 
     def compute_error(self, configuration: WmmConfiguration) -> np.ndarray:
-        return -configuration.dq_n * self.dt_s
+        return -self._sqrt_w * configuration.dq_n * self.dt_s
 
     def compute_jacobian(self, configuration: WmmConfiguration) -> np.ndarray:
-        return self._eye
+        return self._jac
