@@ -596,9 +596,8 @@ def run_bench(
     from wmm_qp.task import load_task
 
     say = progress or (lambda msg: None)
-    task = load_task(task_path).with_overrides(
-        control_dt_s=CONTROL_DT_S, plant={"physics_dt_s": CONTROL_DT_S}
-    )
+    task_file = load_task(task_path)  # read once: the file may change during a long run
+    task = task_file.with_overrides(control_dt_s=CONTROL_DT_S, plant={"physics_dt_s": CONTROL_DT_S})
     robot = RobotModel(task.robot_file)
     samples = make_samples(robot, task, n_samples, seed)
     installed = available_solvers()
@@ -713,14 +712,18 @@ def run_bench(
     # closed-loop real-time factor, recording on and off alternately
     rtf: dict[str, Any] = {"task": str(task_path), "seconds": rtf_seconds, "runs": []}
     if rtf_seconds > 0:
-        for rep in range(rtf_repeats):
-            for recording in (True, False):
-                say(f"RTF {rtf_seconds} s, recording {'on' if recording else 'off'} ({rep + 1})")
-                rtf["runs"].append(
-                    real_time_factor(load_task(task_path), rtf_seconds, recording, robot)
-                )
+        try:
+            for rep in range(rtf_repeats):
+                for recording in (True, False):
+                    on = "on" if recording else "off"
+                    say(f"RTF {rtf_seconds} s, recording {on} ({rep + 1})")
+                    rtf["runs"].append(real_time_factor(task_file, rtf_seconds, recording, robot))
+        except Exception as exc:  # keep the tick timings of a long run whatever happens here
+            rtf["error"] = f"{type(exc).__name__}: {exc}"
         for recording, key in ((True, "recording_on"), (False, "recording_off")):
             runs = [r for r in rtf["runs"] if r["recording"] is recording]
+            if not runs:
+                continue
             rtf[key] = {
                 "rtf": float(np.median([r["rtf"] for r in runs])),
                 "rtf_loop": float(np.median([r["rtf_loop"] for r in runs])),
