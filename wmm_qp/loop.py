@@ -23,7 +23,7 @@ loop does, and whether the run goes on:
   (the arm servo holds its position, the base stops) and skips the observer, the
   admittance and the controller, so no NaN and no stale state reaches them. The run
   goes on.
-- implausible force estimate (beyond 400 N, e.g. near a singularity of the arm, and for
+- implausible force estimate (norm beyond 400 N, e.g. near a singularity of the arm, and for
   0.5 s after one): the admittance gets zero force, the controller still runs (holding
   the handle's pose). The observer raising (its force map is singular at an exactly
   stretched arm) is handled the same way. The run goes on.
@@ -225,11 +225,11 @@ class _Pipeline:
         b = getattr(self.controller, "last_bounds", None)
         if b is None:
             return np.nan
-        with np.errstate(invalid="ignore"):  # inf - inf never happens; inf bounds give -inf
-            worst = max(np.max(b.lb - dq), np.max(dq - b.ub), 0.0)
+        # dq is finite here, so an infinite bound gives -inf, never NaN
+        worst = max(float((b.lb - dq).max()), float((dq - b.ub).max()), 0.0)
         if b.G.shape[0]:
-            worst = max(worst, float(np.max(b.G @ dq - b.h)))
-        return float(worst)
+            worst = max(worst, float((b.G @ dq - b.h).max()))
+        return worst
 
     def tick(self, i: int, log: RunLog) -> None:
         task, dt = self.task, self.task.control_dt_s

@@ -15,7 +15,7 @@ detectable from one reading; it passes into the observer, and the admittance's i
 (M_d, 100 kg) turns a one-tick spike into a millimetre-per-second velocity.
 
 The observer's estimate is checked too (``check_estimate``): a force beyond
-``F_EST_PLAUSIBLE_N`` on any axis (or not finite), and every estimate for
+``F_EST_PLAUSIBLE_N`` in norm (or not finite), and every estimate for
 ``ESTIMATE_HOLDOFF_S`` after one, is withheld from the admittance, which gets zero force
 (the handle holds its pose); the controller still runs. At the stretched-arm singularity
 the estimate keeps swinging past the bound, so the robot holds still there: it cannot
@@ -50,23 +50,26 @@ class SensorGuard:
 
     def __init__(self, tau_lim_nm: np.ndarray) -> None:
         self.tau_max_nm = TAU_PLAUSIBLE * np.asarray(tau_lim_nm, dtype=float)
+        self._f_max2 = F_EST_PLAUSIBLE_N**2
+        self._ones: dict[int, np.ndarray] = {}
+        self._abs = np.zeros_like(self.tau_max_nm)
         self.t_last_s = -math.inf
         self.t_implausible_s = -math.inf
         self.refused = {NONFINITE: 0, STALE: 0, IMPLAUSIBLE: 0, FORCE_IMPLAUSIBLE: 0}
 
     def check(self, r: SensorReading) -> int:
-        # one sum per array: NaN and inf both make it non-finite, and it is cheaper than
-        # np.isfinite(...).all() on arrays this small
+        # a dot product with ones per array: NaN and inf make it non-finite, and on arrays
+        # this small it costs a fraction of np.isfinite(...).all()
         if not (
             math.isfinite(r.t_s)
-            and math.isfinite(r.q.sum())
-            and math.isfinite(r.dq.sum())
-            and math.isfinite(r.tau_m_nm.sum())
+            and math.isfinite(r.q @ self._one(r.q.size))
+            and math.isfinite(r.dq @ self._one(r.dq.size))
+            and math.isfinite(r.tau_m_nm @ self._one(r.tau_m_nm.size))
         ):
             code = NONFINITE
         elif r.t_s <= self.t_last_s:
             code = STALE
-        elif np.any(np.abs(r.tau_m_nm) > self.tau_max_nm):
+        elif np.greater(np.abs(r.tau_m_nm, out=self._abs), self.tau_max_nm).any():
             code = IMPLAUSIBLE
         else:
             self.t_last_s = r.t_s
@@ -74,10 +77,15 @@ class SensorGuard:
         self.refused[code] += 1
         return code
 
+    def _one(self, n: int) -> np.ndarray:
+        if n not in self._ones:
+            self._ones[n] = np.ones(n)
+        return self._ones[n]
+
     def check_estimate(self, f_world_n: np.ndarray, t_s: float) -> int:
-        """0, or FORCE_IMPLAUSIBLE for a force estimate (N) beyond F_EST_PLAUSIBLE_N or
-        within ESTIMATE_HOLDOFF_S (s) of one that was."""
-        if not np.max(np.abs(f_world_n)) <= F_EST_PLAUSIBLE_N:  # NaN lands here too
+        """0, or FORCE_IMPLAUSIBLE for a force estimate (N) whose norm is beyond
+        F_EST_PLAUSIBLE_N, or within ESTIMATE_HOLDOFF_S (s) of one that was."""
+        if not f_world_n @ f_world_n <= self._f_max2:  # NaN lands here too
             self.t_implausible_s = t_s
         elif t_s - self.t_implausible_s >= ESTIMATE_HOLDOFF_S:
             return 0
