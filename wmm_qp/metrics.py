@@ -184,7 +184,8 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     status = log["status"]
     m["primary_task_stuck_ticks"] = int(np.sum(status == STATUS_CODES["primary_stuck"]))
     m["fallback_ticks"] = int(np.sum(status == STATUS_CODES["fallback"]))
-    m["qp_failures"] = int(np.sum(status == STATUS_CODES["qp_failed"])) + m["fallback_ticks"]
+    # a QP failed: the whole hierarchy (fallback sent) or its secondary level alone
+    m["qp_failures"] = int(np.sum(status == STATUS_CODES["secondary_failed"])) + m["fallback_ticks"]
     m["nan_commands"] = int(np.sum(log["nan_command"] > 0.5))
 
     # faults (issue 8); absent columns (older recordings) read as NaN and count nothing

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from wmm_qp.controllers.status import STATUSES
+
 # name -> (width, unit, description). Width 1 columns are stored 1-D.
 COLUMNS: dict[str, tuple[int, str, str]] = {
     "t_s": (1, "s", "simulation time at the start of the tick"),
@@ -54,12 +56,8 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     ),
 }
 
-STATUS_CODES: dict[str, int] = {
-    "ok": 0,
-    "primary_stuck": 1,
-    "fallback": 2,
-    "qp_failed": 3,
-}
+# One code per controller status (wmm_qp.controllers.status.STATUSES, in its order).
+STATUS_CODES: dict[str, int] = {name: code for code, name in enumerate(STATUSES)}
 
 
 def status_code(status: str) -> int:
