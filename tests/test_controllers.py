@@ -44,7 +44,11 @@ def test_strict_qp_equals_pseudoinverse_when_no_bound_is_active(robot, trio, dat
     # eq. 2 is itself ill-posed near a singularity: keep J well conditioned
     assume(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1] > 0.05)
     dx_r = np.array([data.draw(st.floats(-0.05, 0.05)) for _ in range(6)])
-    prev = trio["pinv"].dq_prev.copy()  # both start from the same previous command
+    # steady motion: both already move at eq. 2's command (the acceleration bounds, on
+    # the arm's torque and the wheels, are not active)
+    trio["pinv"].reset()
+    probe = trio["pinv"].step(q, dx_r, np.zeros(3))
+    trio["pinv"].reset(probe.dq)
     pinv = trio["pinv"].step(q, dx_r, np.zeros(3))
     if pinv.status != "ok":  # eq. 2 breaks a bound here: not this property's case
         return
@@ -52,7 +56,7 @@ def test_strict_qp_equals_pseudoinverse_when_no_bound_is_active(robot, trio, dat
     hqp_ctrl.configuration.update(q, np.zeros(3))
     if hqp_ctrl.headroom_task.rows(hqp_ctrl.configuration)[0].shape[0]:
         return  # a joint near its torque bound: the headroom task is active, not this case
-    hqp_ctrl.dq_prev = prev
+    hqp_ctrl.reset(probe.dq)
     hqp = hqp_ctrl.step(q, dx_r, np.zeros(3))
     assert hqp.status == "ok"
     np.testing.assert_allclose(hqp.dq, pinv.dq, atol=1e-6)

@@ -19,16 +19,26 @@ def _run(plant, u, n_ticks):
 
 def test_base_follows_wheel_commands_through_P_along_the_exact_arc(robot):
     plant = make_plant(robot=robot, realism_cfg=CLEAN, control_dt_s=0.01)
+    a_max = robot.params.wheel_accel_max_rad_s2
     u = np.zeros(11)
     u[:4] = [2.0, 3.0, -1.0, 0.5]
-    _run(plant, u, 100)  # 1 s
-    # constant wheel speeds: constant body-frame twist (v_x, v_y, w) = J_B u
+    # the wheels ramp toward the command at a_max: after one tick each is a_max dt closer
+    _run(plant, u, 1)
+    u_ramp = np.clip(u[:4], -a_max * 0.01, a_max * 0.01)
+    q = plant.truth().q
+    np.testing.assert_allclose(plant.read().dq[:3], robot.base_constraint(q) @ u_ramp, atol=1e-12)
+    _run(plant, u, 29)  # 0.3 s: every wheel has reached its command (3 rad/s at 15 rad/s^2)
+    q1, t1 = plant.truth().q, plant.truth().t_s
+    _run(plant, u, 100)  # 1 s more
+    # constant wheel speeds: constant body-frame twist (v_x, v_y, w) = J_B u, from q1
     vx, vy, w = robot.base.J_B @ u[:4]
-    T = plant.truth().t_s
+    T = plant.truth().t_s - t1
     x = (vx * np.sin(w * T) + vy * (np.cos(w * T) - 1.0)) / w
     y = (vx * (1.0 - np.cos(w * T)) + vy * np.sin(w * T)) / w
+    c, s = np.cos(q1[2]), np.sin(q1[2])
     q = plant.truth().q
-    np.testing.assert_allclose(q[:3], [x, y, w * T], atol=1e-6)
+    expected = q1[:3] + [c * x - s * y, s * x + c * y, w * T]
+    np.testing.assert_allclose(q[:3], expected, atol=1e-6)
     np.testing.assert_allclose(plant.read().dq[:3], robot.base_constraint(q) @ u[:4], atol=1e-12)
     # the arm did not feel the base move (Assumption 1): it holds q0
     assert np.max(np.abs(q[3:] - robot.q0[3:])) < 1e-4

@@ -50,6 +50,7 @@ class RobotParams:
     l1_m: float
     l2_m: float
     wheel_speed_max_rad_s: float
+    wheel_accel_max_rad_s2: float
     configurations: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
@@ -83,6 +84,7 @@ class RobotParams:
                 l1_m=float(base["l1_m"]),
                 l2_m=float(base["l2_m"]),
                 wheel_speed_max_rad_s=float(base["wheel_speed_max_rad_s"]),
+                wheel_accel_max_rad_s2=float(base["wheel_accel_max_rad_s2"]),
                 configurations=configurations,
             )
         except KeyError as exc:
@@ -120,7 +122,8 @@ class RobotParams:
                 raise RobotFileError(self.path, f"{key} must be positive")
         if len(self.base_joints) != N_BASE or len(self.arm_joints) != N_ARM:
             raise RobotFileError(self.path, "model needs 3 base joints and 7 arm joints")
-        for key in ("wheel_radius_m", "l1_m", "l2_m", "wheel_speed_max_rad_s"):
+        positive = ("wheel_radius_m", "l1_m", "l2_m", "wheel_speed_max_rad_s")
+        for key in (*positive, "wheel_accel_max_rad_s2"):
             value = getattr(self, key)
             if not np.isfinite(value) or value <= 0:
                 raise RobotFileError(self.path, f"base.{key} must be positive and finite")

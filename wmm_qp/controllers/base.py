@@ -18,6 +18,7 @@ from wmm_qp.limits import (
     JointPositionLimit,
     JointSpeedLimit,
     TorqueLimit,
+    WheelAccelerationLimit,
     WheelSpeedLimit,
 )
 from wmm_qp.tasks_qp import WmmConfiguration
@@ -127,7 +128,10 @@ class Controller(abc.ABC):
             if cfg.accel_torque_time_s > 0
             else None
         )
+        self.wheel_accel_limit = WheelAccelerationLimit(robot) if cfg.wheel_accel_bound else None
         self.dq_prev = np.zeros(robot.nq)  # the previous command (rest at start)
+        # the previous command's wheel speeds; None: derive them from dq_prev at this q
+        self._u_wheels_prev: np.ndarray | None = np.zeros(robot.n_wheels)
         self.feae_idle, self._slow_s, self._h_idle, self._rate_f = False, 0.0, np.nan, 0.0
         self._needs_rate = cfg.torque_load_rate or (cfg.headroom_task and cfg.kind != "pinv")
         self.w_tau = np.asarray(robot.params.w_tau, dtype=float)
@@ -193,6 +197,7 @@ class Controller(abc.ABC):
         self.load_rate.reset()
         self.feae_idle, self._slow_s, self._h_idle, self._rate_f = False, 0.0, np.nan, 0.0
         self.dq_prev = np.zeros(self.robot.nq) if dq_prev is None else np.array(dq_prev, float)
+        self._u_wheels_prev = None
 
     # ---- shared helpers ------------------------------------------------------------
     def bounds(self) -> Bounds:
@@ -215,12 +220,24 @@ class Controller(abc.ABC):
             n_w = G_w.shape[0]
             torque_rows = slice(n_w, n_w + G_t.shape[0])
             violated = n_w + np.flatnonzero(self.torque_limit.violated)
+        if self.accel_limit is not None or self.wheel_accel_limit is not None:
+            d_ref = self._reachable_previous(lb, ub, G, h)
         if self.accel_limit is not None:
             # a box (K_v is diagonal), softened to admit the reachable previous command
             lo_a, hi_a = self.accel_limit.compute_box(c)
-            d_ref = self._reachable_previous(lb, ub, G, h)
             lb = np.minimum(np.maximum(lb, lo_a), d_ref)
             ub = np.maximum(np.minimum(ub, hi_a), d_ref)
+        if self.wheel_accel_limit is not None:
+            # rows around the previous wheel speeds, widened to admit the same point
+            if self._u_wheels_prev is None:
+                B = self.wheel_accel_limit.wheel_matrix(float(c.q_now[2]))
+                self._u_wheels_prev = B @ self.dq_prev[: self.robot.n_base]
+            c.wheel_speed_prev_rad_s = self._u_wheels_prev
+            G_a, h_a = self.wheel_accel_limit.compute_rows(c, dt)
+            G = np.vstack([G, G_a])
+            h = np.concatenate([h, np.maximum(h_a, G_a @ d_ref)])
+            h_raw = np.concatenate([h_raw, h_a])
+            names = names + self.wheel_accel_limit.row_names()
         return Bounds(lb, ub, G, h, h_raw, from_pos, names, torque_rows, violated)
 
     def _reachable_previous(self, lb, ub, G, h) -> np.ndarray:
@@ -237,6 +254,7 @@ class Controller(abc.ABC):
         c = self.configuration
         self.dq_prev = np.array(dq, dtype=float)
         u = self.robot.joint_to_wheel_velocity(dq, q)
+        self._u_wheels_prev = u[: self.robot.n_wheels].copy()
         residual = 0.0 if dx_r is None else float(np.linalg.norm(c.J @ dq - dx_r))
         self.counts[status] += 1
         if qp_failed:

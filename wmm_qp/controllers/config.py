@@ -44,6 +44,11 @@ class ControllerConfig:
         0.5, "headroom task: prediction horizon T (load extrapolated at its rate)",
         unit="s", positive=True,
     )  # fmt: skip
+    headroom_damping: float = option(
+        1.0, "hqp: damping mu of the headroom level, min ||A dq - b||^2 + mu (dq - dq_N)^T W"
+        " (dq - dq_N) (tasks_qp/torque_headroom.py); 0 = an undamped level of its own",
+        unit="Nm^2 s^2/rad^2", nonnegative=True,
+    )  # fmt: skip
     wqp_headroom_weight: float = option(
         1e2, "wqp: weight of the headroom task (Nm^-2 s^2 against FEAE's 1)", positive=True
     )
@@ -59,6 +64,10 @@ class ControllerConfig:
     accel_torque_margin: float = option(
         1.0, "acceleration-torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0
     )
+    wheel_accel_bound: bool = option(
+        True, "bound the change of the commanded wheel speeds per tick by the robot file's"
+        " [base] wheel_accel_max_rad_s2 (limits/wheel_acceleration.py; QP controllers)",
+    )  # fmt: skip
     torque_recovery_gain: float = option(
         1.0, "fraction of a torque bound's violation the recovery level removes per tick",
         lo=1e-6, hi=1.0,

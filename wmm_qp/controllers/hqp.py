@@ -1,10 +1,23 @@
 """Strict (lexicographic) QP: the end-effector task first, FEAE second, hard bounds on both.
 
     level 1:  min ||J dq - dx_r||^2                      s.t. bounds
-    (level 1b: the torque-headroom task, tasks_qp/torque_headroom.py, only on ticks
-     where a joint's predicted torque is past its headroom margin; J dq = J dq_1* kept)
     level 2:  min (dq - dq_N)^T W (dq - dq_N)  s.t. J dq = J dq_1*,  bounds
               (W = diag(1, 1, 1, arm_velocity_weight, ...), identity by default)
+
+On ticks where a joint's predicted torque is past its headroom margin, the torque-
+headroom task (tasks_qp/torque_headroom.py) A dq = b joins level 2 as its main term,
+damped by FEAE's (mu = ``headroom_damping``):
+
+    level 2': min ||A dq - b||^2 + mu (dq - dq_N)^T W (dq - dq_N)  s.t. J dq = J dq_1*, bounds
+
+Why damped: b often cannot be reached within the bounds (the load grows faster than the
+acceleration-torque box lets the arm fold). An undamped level then maximises A dq over
+the bounds' polytope: a vertex, where every joint with any leverage on the torque,
+however small (joint 1 and 3, the base's yaw), runs at its bound, and the end-effector
+task's null space turns that into a base spin. mu makes a joint move in proportion to its
+leverage (damped least squares), and the levels below have nothing left to decide: the
+damped level's minimiser is also FEAE's under its optimum, so it is the last level.
+With ``headroom_damping = 0`` the task is an undamped level of its own between the two.
 
 (plus ``regularisation`` ||dq||^2 on each level). With no bound active and J of full
 row rank, level 1 gives J dq = dx_r and level 2 is the least-distance problem whose
@@ -46,15 +59,23 @@ class HqpController(QpController):
         level2 = LeastSquaresLevel(
             self.feae_task.compute_jacobian(c), -self.feae_task.compute_error(c) / dt, "feae"
         )
-        levels = [level1]
+        levels = [level1, level2]
         if self.headroom_task is not None:
             A, b = self.headroom_task.rows(c)
             if A.shape[0]:
-                levels.append(LeastSquaresLevel(A, b, "torque_headroom"))
-        levels.append(level2)
+                levels[1:] = self._headroom_levels(A, b, level2)
         reg = self.cfg.regularisation
         try:
             return self.backend.solve_hierarchy(levels, hard, reg)[-1], True
         except SolverError:
             # level 2 may fail alone: send level 1's optimum (status secondary_failed)
             return self.backend.solve_hierarchy([level1], hard, reg)[-1], False
+
+    def _headroom_levels(self, A, b, feae_level) -> list[LeastSquaresLevel]:
+        mu = self.cfg.headroom_damping
+        if mu == 0.0:
+            return [LeastSquaresLevel(A, b, "torque_headroom"), feae_level]
+        s = np.sqrt(mu)
+        A2 = np.vstack([A, s * feae_level.A])
+        b2 = np.concatenate([b, s * feae_level.b])
+        return [LeastSquaresLevel(A2, b2, "torque_headroom+feae")]

@@ -36,7 +36,11 @@ class MujocoPlant(Plant):
     joint at rest sticks until the load exceeds f_s (MuJoCo solves the sign).
 
     Base: kinematic, dq_b = P(theta_b) u_b (eq. 31, pure rolling), integrated with the
-    heading at mid-step. External forces: ``forces.force_at(t)`` at the handle body's origin
+    heading at mid-step; the wheels' speeds follow the command at most at the robot file's
+    ``[base] wheel_accel_max_rad_s2`` (a velocity step of the kinematic base would shake the
+    arm with unbounded inertial force; the QP controllers bound the command's change by the
+    same number, limits/wheel_acceleration.py).
+    External forces: ``forces.force_at(t)`` at the handle body's origin
     (world frame), applied through ``xfrc_applied`` with the moment about the body's COM.
 
     Sensors: q, dq and the actuator torque tau_m, each with Gaussian noise of the
@@ -81,6 +85,8 @@ class MujocoPlant(Plant):
         self._handle_id = self.model.body(handle).id
 
         self._u = np.zeros(N_WHEELS + N_ARM)
+        self._u_wheels = np.zeros(N_WHEELS)  # the wheels' actual speeds (rad/s)
+        self._wheel_accel = float(robot.params.wheel_accel_max_rad_s2)
         self._q_ref = np.zeros(N_ARM)
         self._tau = np.zeros(N_ARM)
         self._sat_tick = np.zeros(N_ARM, dtype=bool)
@@ -102,6 +108,7 @@ class MujocoPlant(Plant):
         self._q_ref[:] = q0[N_BASE:]
         self._e_int[:] = 0.0
         self._u[:] = 0.0
+        self._u_wheels[:] = 0.0
         self._tau[:] = self._servo_torque()[0]
         self._sat_tick[:] = False
         self.saturation_ticks[:] = 0
@@ -179,10 +186,12 @@ class MujocoPlant(Plant):
 
     def _physics_step(self) -> None:
         d, dt = self.data, self.physics_dt_s
-        # base: kinematic, P(theta at mid-step) u_b
+        # base: kinematic, P(theta at mid-step) u_b, the wheels rate-limited toward the command
+        step = self._wheel_accel * dt
+        self._u_wheels += np.clip(self._u[:N_WHEELS] - self._u_wheels, -step, step)
         theta = d.qpos[2]
-        dq_b = self.robot.base.base_velocity(self._u[:N_WHEELS], theta)
-        dq_b = self.robot.base.base_velocity(self._u[:N_WHEELS], theta + 0.5 * dt * dq_b[2])
+        dq_b = self.robot.base.base_velocity(self._u_wheels, theta)
+        dq_b = self.robot.base.base_velocity(self._u_wheels, theta + 0.5 * dt * dq_b[2])
         q_b_next = d.qpos[:N_BASE] + dt * dq_b
         d.qvel[:N_BASE] = dq_b
         # arm: servo reference, torque, saturation
@@ -204,5 +213,5 @@ class MujocoPlant(Plant):
         self._apply_force(self.t_s)
         mujoco.mj_step(self.model, self.data)
         d.qpos[:N_BASE] = q_b_next
-        d.qvel[:N_BASE] = self.robot.base.base_velocity(self._u[:N_WHEELS], q_b_next[2])
+        d.qvel[:N_BASE] = self.robot.base.base_velocity(self._u_wheels, q_b_next[2])
         self.t_s += dt

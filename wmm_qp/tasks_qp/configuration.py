@@ -33,6 +33,8 @@ class WmmConfiguration(mink.Configuration):
     - ``M_arm`` (7x7, kg m^2): the arm's inertia block (only with ``mass=True``).
     - ``dq_prev`` (10): the previous command, set by the controller (the acceleration-
       torque limit reads it).
+    - ``wheel_speed_prev_rad_s`` (4): the previous command's wheel speeds, set by the
+      controller (the wheel-acceleration limit reads it).
     - ``feae`` (FeaeValue or None) and ``dq_n`` (10, rad/s): eq. 29-30.
     """
 
@@ -52,6 +54,7 @@ class WmmConfiguration(mink.Configuration):
         self.tau_s_rate_nm_s = np.zeros(robot.n_arm)
         self.M_arm = np.zeros((robot.n_arm, robot.n_arm))
         self.dq_prev = np.zeros(robot.nq)
+        self.wheel_speed_prev_rad_s = np.zeros(robot.n_wheels)
         self.feae: FeaeValue | None = None
         self.dq_n = np.zeros(robot.nq)
         self.q_now = robot.q0.copy()
