@@ -20,6 +20,7 @@ from wmm_qp.task import load_task
 TASKS = Path(__file__).resolve().parent.parent / "tasks"
 SIGNALS = {"SIGINT": signal.SIGINT, "SIGTERM": signal.SIGTERM, "SIGKILL": signal.SIGKILL}
 WAIT_S = 120.0  # generous: the machine may be loaded; the test waits, it does not time
+DURATION_S = 600  # far longer than the test: every run is stopped by its signal
 
 
 def _default_sigint() -> None:
@@ -29,24 +30,21 @@ def _default_sigint() -> None:
 
 def _start(rrd: Path) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "wmm_qp.cli", "run", str(TASKS / "admittance_feae.toml"),
-           "--rrd", str(rrd), "--json", "--quiet", "--duration", "60"]  # fmt: skip
+           "--rrd", str(rrd), "--json", "--quiet", "--duration", str(DURATION_S)]  # fmt: skip
     return subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint
     )
 
 
-def _wait_for_ticks(proc: subprocess.Popen, rrd: Path) -> int:
-    """Block until the growing recording already holds a complete tick; its tick count."""
-    deadline = time.monotonic() + WAIT_S
-    while time.monotonic() < deadline:
-        assert proc.poll() is None, proc.stderr.read()
-        if rrd.is_file() and rrd.stat().st_size > 0:
-            try:
-                return load_recording(rrd).runlog.n
-            except RecordingError:
-                pass  # not a tick flushed yet
-        time.sleep(0.2)
-    raise AssertionError("the run wrote no tick in time")
+def _ticks_so_far(proc: subprocess.Popen, rrd: Path) -> int:
+    """Complete ticks the growing recording holds now (0 before the first flush)."""
+    assert proc.poll() is None, proc.stderr.read()
+    if not (rrd.is_file() and rrd.stat().st_size > 0):
+        return 0
+    try:
+        return load_recording(rrd).runlog.n
+    except RecordingError:
+        return 0  # not a tick flushed yet
 
 
 @pytest.fixture(scope="module")
@@ -54,13 +52,19 @@ def killed_runs(tmp_path_factory):
     """Three real runs started together, each stopped by its signal once it has ticks."""
     d = tmp_path_factory.mktemp("crash")
     procs = {name: (_start(d / f"{name}.rrd"), d / f"{name}.rrd") for name in SIGNALS}
-    out = {}
+    out, seen = {}, {}
     try:
+        deadline = time.monotonic() + WAIT_S
+        while len(seen) < len(procs):  # each run gets its signal once it has ticks
+            assert time.monotonic() < deadline, "a run wrote no tick in time"
+            for name, (proc, rrd) in procs.items():
+                if name not in seen and (n := _ticks_so_far(proc, rrd)) > 0:
+                    proc.send_signal(SIGNALS[name])
+                    seen[name] = n
+            time.sleep(0.1)
         for name, (proc, rrd) in procs.items():
-            seen = _wait_for_ticks(proc, rrd)
-            proc.send_signal(SIGNALS[name])
             stdout, stderr = proc.communicate(timeout=WAIT_S)
-            out[name] = (proc.returncode, stdout, stderr, rrd, seen)
+            out[name] = (proc.returncode, stdout, stderr, rrd, seen[name])
     finally:
         for proc, _ in procs.values():
             if proc.poll() is None:
@@ -79,7 +83,7 @@ def test_a_run_stopped_by_a_signal_closes_a_valid_recording_marked_interrupted(k
     assert contents.complete  # close() ran: the summary is in the file
     log, metrics = inspect_recording(rrd)
     assert metrics["interrupted"] is True
-    assert seen <= log.n < 6000  # what ran before the signal, not the whole 60 s
+    assert seen <= log.n < 100 * DURATION_S  # what ran before the signal, not the whole run
     assert metrics["duration_s"] == pytest.approx(live["duration_s"])
     inspected = subprocess.run(
         [sys.executable, "-m", "wmm_qp.cli", "inspect", str(rrd), "--json"],

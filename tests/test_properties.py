@@ -18,6 +18,9 @@ from wmm_qp.feae import FeaeConfig
 
 DT = 0.01
 TOL = 1e-6
+# the QP controllers give an already-violated torque row this much room (Nm) after their
+# recovery level, so that later levels are not pinned to a point (controllers/qp_base.py)
+RECOVERY_ROOM_NM = 1e-4
 SETTINGS = settings(
     max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
@@ -82,11 +85,15 @@ def test_qp_commands_are_finite_and_inside_every_bound(robot, data, kind):
     tau = _static_torque(robot, q, f_ext)
     np.testing.assert_allclose(ctrl.configuration.tau_s_nm, tau, atol=1e-9)
     tau_next = tau + ctrl.configuration.dtau_s_dq @ dq * DT
-    allowed = np.maximum(lim, np.abs(tau))
+    allowed = np.where(np.abs(tau) > lim, np.abs(tau) + RECOVERY_ROOM_NM, lim)
     assert np.all(np.abs(tau_next) <= allowed + TOL), (out.status, tau, tau_next, lim)
 
 
-@SETTINGS
+@settings(
+    max_examples=25,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.filter_too_much],
+)
 @given(data=st.data())
 def test_weighted_qp_approaches_eq2_within_its_weight_bound_when_nothing_is_active(robot, data):
     """Unbounded, wqp's end-effector error is -(I + w J J^T)^-1 (dx_r - J dq_N): its norm
@@ -99,7 +106,7 @@ def test_weighted_qp_approaches_eq2_within_its_weight_bound_when_nothing_is_acti
     J = robot.jacobian(q)
     sigma = np.linalg.svd(J, compute_uv=False)[-1]
     assume(sigma > 0.05)
-    dx_r = _vector(draw, 6, 0.05)
+    dx_r = _vector(draw, 6, 0.01)  # small: from rest, the per-tick change bounds stay idle
     out = ctrl.step(q, dx_r, np.zeros(3))
     assume(out.status == "ok" and not out.active_bounds)
     dq_n = ctrl.configuration.dq_n
