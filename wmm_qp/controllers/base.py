@@ -42,6 +42,8 @@ class Bounds:
     row_names: list[str]
     torque_rows: slice
     violated_rows: np.ndarray  # indices into G
+    # the reachable previous command (inside every bound; None without acceleration bounds)
+    d_ref: np.ndarray | None = None
 
     def active(self, dq: np.ndarray, names: list[str], pos_names, speed_names) -> tuple:
         out = []
@@ -58,6 +60,25 @@ class Bounds:
         for i in np.flatnonzero(slack >= -_ACTIVE_TOL * np.maximum(1.0, np.abs(self.h))):
             out.append(self.row_names[i])
         return tuple(out)
+
+    def braking_command(self) -> np.ndarray:
+        """The safe command: t* d_ref with the smallest t in [0, 1] that every bound
+        allows (zero when they allow it). The bounds are convex and hold at d_ref, so they
+        hold on an interval [t*, 1] of the segment; t* > 0 only where an acceleration
+        bound forbids stopping within one tick: every joint and wheel then slows down
+        along its previous command as fast as the tightest of them allows."""
+        d = self.d_ref
+        if d is None:
+            return np.zeros_like(self.lb)
+        t = 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # t d_i >= lb_i with lb_i > 0 (so d_i > 0), t d_i <= ub_i with ub_i < 0
+            t = max(t, float(np.max(np.where(self.lb > 0, self.lb / d, 0.0), initial=0.0)))
+            t = max(t, float(np.max(np.where(self.ub < 0, self.ub / d, 0.0), initial=0.0)))
+            # t g_k <= h_k with h_k < 0 (so g_k <= h_k < 0)
+            g = self.G @ d
+            t = max(t, float(np.max(np.where(self.h < 0, self.h / g, 0.0), initial=0.0)))
+        return min(t, 1.0) * d
 
     def violations(self, dq: np.ndarray, tol: float = 1e-9) -> list[int]:
         """Indices of the G rows that dq breaks against the unsoftened bounds."""
@@ -220,6 +241,7 @@ class Controller(abc.ABC):
             n_w = G_w.shape[0]
             torque_rows = slice(n_w, n_w + G_t.shape[0])
             violated = n_w + np.flatnonzero(self.torque_limit.violated)
+        d_ref = None
         if self.accel_limit is not None or self.wheel_accel_limit is not None:
             d_ref = self._reachable_previous(lb, ub, G, h)
         if self.accel_limit is not None:
@@ -238,7 +260,7 @@ class Controller(abc.ABC):
             h = np.concatenate([h, np.maximum(h_a, G_a @ d_ref)])
             h_raw = np.concatenate([h_raw, h_a])
             names = names + self.wheel_accel_limit.row_names()
-        return Bounds(lb, ub, G, h, h_raw, from_pos, names, torque_rows, violated)
+        return Bounds(lb, ub, G, h, h_raw, from_pos, names, torque_rows, violated, d_ref)
 
     def _reachable_previous(self, lb, ub, G, h) -> np.ndarray:
         """The point of the segment [0, clip(dq_prev)] nearest dq_prev that every other

@@ -48,6 +48,7 @@ class HqpController(QpController):
             if cfg.headroom_task
             else None
         )
+        self._level1_solution: np.ndarray | None = None
 
     def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:
         c, dt = self.configuration, self.dt_s
@@ -65,11 +66,19 @@ class HqpController(QpController):
             if A.shape[0]:
                 levels[1:] = self._headroom_levels(A, b, level2)
         reg = self.cfg.regularisation
+        self._level1_solution = None
         try:
-            return self.backend.solve_hierarchy(levels, hard, reg)[-1], True
+            solutions = self.backend.solve_hierarchy(levels, hard, reg)
         except SolverError:
             # level 2 may fail alone: send level 1's optimum (status secondary_failed)
             return self.backend.solve_hierarchy([level1], hard, reg)[-1], False
+        # where level 1 is held at a vertex of the bounds (the end-effector task cannot
+        # be met), level 2's feasible set is that point and its solve may end inexact
+        self._level1_solution = solutions[0]
+        return solutions[-1], True
+
+    def _alternative(self) -> np.ndarray | None:
+        return self._level1_solution
 
     def _headroom_levels(self, A, b, feae_level) -> list[LeastSquaresLevel]:
         mu = self.cfg.headroom_damping

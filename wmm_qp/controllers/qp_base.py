@@ -27,8 +27,11 @@ class QpController(Controller):
        then bounded by what this level reached (so later levels keep it);
     1. the controller's own levels (``_levels``) under the hard bounds;
     2. checks: finite, inside every bound (box clipped; a row broken by more than
-       1e-6 means failure). On failure the safe command is sent: level 0's solution
-       if there was one, else zero velocity.
+       1e-6 means failure). A solution that fails them is replaced by the controller's
+       alternative if it passes (``_alternative``: hqp's level-1 optimum, status
+       secondary_failed); else the safe command is sent: level 0's solution if there
+       was one, else the braking command (``Bounds.braking_command``: zero velocity
+       unless an acceleration bound forbids stopping within one tick).
     """
 
     def __init__(self, cfg, feae, robot, dt_s: float) -> None:
@@ -40,15 +43,14 @@ class QpController(Controller):
         self.backend = make_backend(self.cfg.solver)
 
     def _solve(self, dx_r: np.ndarray, bounds: Bounds):
-        n = self.robot.nq
-        safe = np.zeros(n)
+        safe = bounds.braking_command()
         recovering = bounds.violated_rows.size > 0
         h = bounds.h.copy()
         if recovering:
             try:
                 safe = self._recover(bounds, h)
             except SolverError:
-                return np.zeros(n), FALLBACK, (), True
+                return safe, FALLBACK, (), True
         hard = HardConstraints(bounds.G, h, bounds.lb, bounds.ub)
         try:
             dq, secondary_ok = self._levels(dx_r, hard)
@@ -56,7 +58,12 @@ class QpController(Controller):
             return safe, FALLBACK, (), True
         dq = np.clip(dq, bounds.lb, bounds.ub)
         if np.max(bounds.G @ dq - h, initial=0.0) > _FEASIBILITY_TOL:
-            return safe, FALLBACK, (), True
+            alt = self._alternative()
+            if alt is None:
+                return safe, FALLBACK, (), True
+            dq, secondary_ok = np.clip(alt, bounds.lb, bounds.ub), False
+            if np.max(bounds.G @ dq - h, initial=0.0) > _FEASIBILITY_TOL:
+                return safe, FALLBACK, (), True
         residual = float(np.linalg.norm(self.configuration.J @ dq - dx_r))
         if residual > self.cfg.stuck_tol:
             status = PRIMARY_STUCK
@@ -86,3 +93,8 @@ class QpController(Controller):
     def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:
         """(dq, whether the secondary objective was solved)."""
         raise NotImplementedError
+
+    def _alternative(self) -> np.ndarray | None:
+        """A second candidate of this tick's ``_levels`` call, tried when its solution
+        breaks a bound (None: there is none)."""
+        return None

@@ -3,8 +3,10 @@
 Statuses (``ControlOutput.status``), by precedence:
 
 - ``fallback``: the QP failed (or the input was not finite); the safe command was sent:
-  the recovery level's solution if one was computed this tick, else zero velocity
-  (finite, and inside every bound: the bounds are built so that dq = 0 is feasible).
+  the recovery level's solution if one was computed this tick, else the braking command
+  (``Bounds.braking_command``): zero velocity where the bounds allow it, else the previous
+  command slowed down as fast as the acceleration bounds (arm torque, wheels) allow.
+  Finite and inside every bound. For a non-finite input: zero velocity.
 - ``primary_stuck``: the bounds won: ||J dq - dx_r|| > stuck_tol.
 - ``recovering``: a torque bound was already violated at q; the command moves back
   toward the allowed set as fast as the other bounds allow.
