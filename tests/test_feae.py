@@ -45,6 +45,29 @@ def test_analytic_gradient_matches_central_finite_differences(robot, feae):
         assert np.linalg.norm(grad - fd) <= 1e-6 * np.linalg.norm(fd)
 
 
+def test_closed_form_second_derivatives_equal_pinocchios_kinematic_derivatives(robot):
+    # the Gen3 is a serial chain of revolute joints: the closed form applies, and must
+    # give what pinocchio's forward-kinematics derivatives give, for any (c, v)
+    rng = np.random.default_rng(5)
+    for cfg in (FeaeConfig(), FeaeConfig(include_handle_weight=True)):
+        fast = Feae(robot, cfg)
+        assert fast._closed_form
+        for _ in range(6):
+            q = random_configuration(robot, rng)
+            fast.evaluate(q)  # sets the Jacobian the contractions read
+            c, v = rng.normal(size=(3, 3)), rng.normal(size=(3, 7))
+            ref = np.array(
+                [fast._dj_contract_pinocchio(q, ci, vi) for ci, vi in zip(c, v, strict=True)]
+            )
+            np.testing.assert_allclose(fast._dj_contract_many(c, v), ref, rtol=1e-10, atol=1e-12)
+        slow = Feae(robot, cfg)
+        slow._closed_form = False  # the general path: the same gradient
+        q = random_configuration(robot, rng)
+        np.testing.assert_allclose(
+            fast.evaluate(q).grad_qm, slow.evaluate(q).grad_qm, rtol=1e-10, atol=1e-14
+        )
+
+
 def test_null_space_velocity_is_eq30_on_the_arm_only(robot, feae):
     dq_n = feae.null_space_velocity(robot.q0)
     np.testing.assert_array_equal(dq_n[:3], 0.0)

@@ -15,8 +15,10 @@ Notation (paper sec. 3.3, Table 1):
 
 The gradient is analytic: the second derivatives of the end-effector position enter as
 c^T (dJ_m/dq_k) v, which is the q-derivative of the end-effector velocity c^T J_m v for
-a fixed joint velocity v (pinocchio's forward-kinematics derivatives, three calls), and
-dtau_g/dq comes from pinocchio's gravity derivatives.
+a fixed joint velocity v. For the Gen3 (a serial chain of revolute joints) that is a
+closed form in the columns of J itself (``Feae._dj_contract_many``); for any other arm,
+pinocchio's forward-kinematics derivatives, three calls. dtau_g/dq comes from
+pinocchio's gravity derivatives.
 
 By default tau_g is the bare arm's (the handle's weight left out): that reproduces the
 paper's value at q0 (ours 0.00981, the paper's 0.978e-2; with the 1.7 kg handle counted
@@ -30,10 +32,19 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import get_lapack_funcs
 
 from wmm_qp.config import option
 
 N_BASE = 3
+N_ARM = 7
+# [c]x = c @ _EPS reshaped 3x3 (Levi-Civita: [c]x[a, b] = eps[a, r, b] c_r)
+_EPS = np.zeros((3, 9))
+for _r, _a, _b, _sgn in ((2, 1, 0, 1.0), (1, 0, 2, 1.0), (0, 2, 1, 1.0)):
+    _EPS[_r, 3 * _a + _b], _EPS[_r, 3 * _b + _a] = _sgn, -_sgn
+_I_MAX = np.maximum.outer(np.arange(N_ARM), np.arange(N_ARM))
+_I_MIN = np.minimum.outer(np.arange(N_ARM), np.arange(N_ARM))
+_dpotrf, _dpotrs = get_lapack_funcs(("potrf", "potrs"), (np.zeros(1),))
 
 
 @dataclass(frozen=True)
@@ -82,6 +93,27 @@ def _skew(x: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
 
 
+def _revolute_serial_arm(model: pin.Model, frame_id: int) -> bool:
+    """Whether the last N_ARM joints form a serial chain of 1-dof revolute joints ending
+    at the frame's joint, with velocity indices N_BASE.. in chain order (the condition of
+    ``Feae._dj_contract_many``'s closed form)."""
+    frame_joint = model.frames[frame_id].parentJoint
+    arm = list(range(model.njoints - N_ARM, model.njoints))
+    if arm[-1] != frame_joint or arm[0] < 1:
+        return False
+    for k, jid in enumerate(arm):
+        joint = model.joints[jid]
+        name = joint.shortname()
+        revolute = name in ("JointModelRX", "JointModelRY", "JointModelRZ") or name.startswith(
+            ("JointModelRevoluteUnaligned", "JointModelRUB")
+        )
+        if not revolute or joint.nv != 1 or joint.idx_v != N_BASE + k:
+            return False
+        if k > 0 and model.parents[jid] != arm[k - 1]:
+            return False
+    return True
+
+
 def _bare_arm_model(robot) -> pin.Model:
     """A copy of the robot's pinocchio model whose last link carries no handle.
 
@@ -126,11 +158,19 @@ class Feae:
         self.a = k_c * delta  # K_c delta
         self.k_c_inv2 = 1.0 / k_c**2
         self.w2_tau = np.asarray(robot.params.w_tau, dtype=float) ** 2
+        self.k_c_inv = 1.0 / k_c
         self._v = np.zeros(self.nv)
         self._zero = np.zeros(self.nv)
+        self._eps_eye = 1e-12 * np.eye(3)
+        self._c_rows = np.zeros((3, 3))  # the three (c, v) pairs of the gradient
+        self._v_rows = np.zeros((3, N_ARM))
+        self._a_mat = self._chol = None
+        self._closed_form = _revolute_serial_arm(self.model, self.frame_id)
 
-    # c^T (dJ_m/dq_k) v for all arm joints k, with c (3) and v (7) held fixed
-    def _dj_contract(self, q: np.ndarray, c: np.ndarray, v: np.ndarray) -> np.ndarray:
+    # c^T (dJ_m/dq_k) v for all arm joints k, with c (3) and v (7) held fixed: pinocchio's
+    # forward-kinematics derivatives (any joint types; the reference the closed form is
+    # tested against, tests/test_feae.py)
+    def _dj_contract_pinocchio(self, q: np.ndarray, c: np.ndarray, v: np.ndarray) -> np.ndarray:
         self._v[N_BASE:] = v
         pin.computeForwardKinematicsDerivatives(self.model, self.data, q, self._v, self._zero)
         dv_dq_local, _ = pin.getFrameVelocityDerivatives(
@@ -142,6 +182,35 @@ class Feae:
         dv = rot @ dv_dq_local[:3, N_BASE:] - _skew(v_world) @ self._j6[3:, N_BASE:]
         return c @ dv
 
+    def _dj_contract_many(self, c: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """c_p^T (dJ_m/dq_k) v_p (p pairs x 7) for the rows c (p x 3) and v (p x 7).
+
+        Closed form for a serial chain of revolute joints, from the Jacobian alone: with
+        J_i = z_i x (p_e - p_i) (linear column) and z_i (axis, both world), turning joint
+        k rotates everything after it, so dJ_i/dq_k = z_k x J_i for k <= i and
+        z_i x J_k for k > i. Summed against v:
+
+            c^T (dJ/dq_k) v = c . (z_k x S_k + T_k x J_k),
+            S_k = sum_{i >= k} v_i J_i,   T_k = sum_{i < k} v_i z_i.
+
+        Exact (the same second derivatives pinocchio's kinematic derivatives give), at
+        the cost of a few 3x7 array operations instead of three derivative passes."""
+        jl, z = self._j6[:3, N_BASE:], self._j6[3:, N_BASE:]
+        # c . (z_k x S_k) = sum_{i >= k} v_i Q[i, k] and c . (T_k x J_k) = sum_{i < k}
+        # v_i Q[k, i] with Q[i, k] = J_i . (c x z_k) = (J^T [c]x Z)[i, k]: both sums are
+        # v^T R, R[i, k] = Q[max(i, k), min(i, k)] (Q's lower triangle, mirrored)
+        cx = (c @ _EPS).reshape(-1, 3, 3)  # [c_p]x
+        q_mat = jl.T @ cx @ z  # (p, 7, 7)
+        r_mat = q_mat[:, _I_MAX, _I_MIN]
+        return (v[:, None, :] @ r_mat)[:, 0, :]
+
+    def _solve_a(self, rhs: np.ndarray) -> np.ndarray:
+        """a_mat^-1 rhs with the Cholesky factor of this evaluation's a_mat."""
+        if self._chol is None:
+            return np.linalg.solve(self._a_mat, rhs)
+        x, _ = _dpotrs(self._chol, rhs)
+        return x
+
     def evaluate(self, q: np.ndarray, gradient: bool = True) -> FeaeValue:
         """H, H1, H2 (eq. 27-29), G_q and (if asked) dH/dq_m at the configuration q (10)."""
         q = np.asarray(q, dtype=float)
@@ -152,26 +221,42 @@ class Feae:
         u = jm.T @ self.a  # J_m^T K_c delta
         s = float(u @ (self.w2_tau * u))
         h1 = 1.0 / max(s, 1e-12)  # s = 0 only where J_m^T K_c delta = 0 (a singularity)
-        a_mat = jm @ jm.T + 1e-12 * np.eye(3)  # keeps the solve defined at a singularity
-        g_q = np.linalg.solve(a_mat, jm @ tau_g)  # pinv(J_m^T) tau_g, J_m full row rank
-        dx_g = g_q / np.asarray(cfg.K_c)
+        a_mat = jm @ jm.T
+        a_mat += self._eps_eye  # keeps the solve defined at a singularity
+        # one Cholesky of the 3x3 SPD a_mat for both solves (LU if it is not numerically SPD)
+        self._a_mat = a_mat
+        chol, info = _dpotrf(a_mat, lower=0, clean=1)
+        self._chol = chol if info == 0 else None
+        g_q = self._solve_a(jm @ tau_g)  # pinv(J_m^T) tau_g, J_m full row rank
+        dx_g = g_q * self.k_c_inv
         h2 = float(dx_g @ dx_g) / cfg.alpha
         h = cfg.w1 * h1 - cfg.w2 * h2
-        grad = np.zeros(7)
         if gradient:
             # dH1/dq_k = -H1^2 * 2 a^T dJ_k W^2 J^T a
-            grad_h1 = -2.0 * h1 * h1 * self._dj_contract(q, self.a, self.w2_tau * u)
             # dH2/dq_k = 2/alpha [b^T dJ_k (g - J^T G) + (J^T b)^T dg_k - G^T dJ_k J^T b],
             # b = (J J^T)^-1 K_c^-2 G_q
-            b = np.linalg.solve(a_mat, self.k_c_inv2 * g_q)
+            b = self._solve_a(self.k_c_inv2 * g_q)
             jtb = jm.T @ b
             dg = pin.computeGeneralizedGravityDerivatives(m, d, q)[N_BASE:, N_BASE:]
-            grad_h2 = (2.0 / cfg.alpha) * (
-                self._dj_contract(q, b, tau_g - jm.T @ g_q)
-                + jtb @ dg
-                - self._dj_contract(q, g_q, jtb)
-            )
+            c_rows, v_rows = self._c_rows, self._v_rows
+            c_rows[0], c_rows[1], c_rows[2] = self.a, b, g_q
+            v_rows[0] = self.w2_tau * u
+            v_rows[1] = tau_g - jm.T @ g_q
+            v_rows[2] = jtb
+            if self._closed_form:
+                dj = self._dj_contract_many(c_rows, v_rows)
+            else:
+                dj = np.array(
+                    [
+                        self._dj_contract_pinocchio(q, c, v)
+                        for c, v in zip(c_rows, v_rows, strict=True)
+                    ]
+                )
+            grad_h1 = -2.0 * h1 * h1 * dj[0]
+            grad_h2 = (2.0 / cfg.alpha) * (dj[1] + jtb @ dg - dj[2])
             grad = cfg.w1 * grad_h1 - cfg.w2 * grad_h2
+        else:
+            grad = np.zeros(N_ARM)
         return FeaeValue(h=h, h1=h1, h2=h2, grad_qm=grad, g_q_n=g_q, tau_g_nm=tau_g)
 
     def value(self, q: np.ndarray) -> float:
