@@ -8,11 +8,22 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import get_lapack_funcs
 
 from wmm_qp.observers.config import ObserverConfig
 from wmm_qp.plant.friction import FrictionParams
 from wmm_qp.plant.interface import SensorReading
 from wmm_qp.robot import N_ARM, N_BASE, RobotModel
+
+_dposv = get_lapack_funcs("posv", (np.zeros(1),))
+_LOWER = np.tril_indices(N_ARM, -1)
+
+
+def mirror_upper(M: np.ndarray) -> np.ndarray:
+    """M (7x7) with its strict lower triangle set from the upper one (crba fills only the
+    upper), as a new array; the same numbers as np.triu(M) + np.triu(M, 1).T."""
+    M[_LOWER] = M.T[_LOWER]
+    return M + 0.0  # a copy (M may be a view of pinocchio's data); -0.0 as triu gives
 
 
 @dataclass(frozen=True)
@@ -96,9 +107,9 @@ class ForceObserver(ABC):
         tau_d = self._update(q_m, dq_m, np.asarray(r.tau_m_nm, dtype=float), dt, first)
         if self.cfg.tare_s > 0 and not self.tared:
             self._tare(r.t_s - self._t_first, tau_d)
-        tau_d = tau_d - self.tau_offset_nm
+        tau_d = tau_d - self.tau_offset_nm  # a new array: the estimate may keep it
         f = self.force_from_torque(r.q, tau_d)
-        return ForceEstimate(r.t_s, f, deadband(f, self.cfg.deadband_n), tau_d.copy())
+        return ForceEstimate(r.t_s, f, deadband(f, self.cfg.deadband_n), tau_d)
 
     def _tare(self, elapsed_s: float, tau_d: np.ndarray) -> None:
         # the first half of the window lets the observer converge from tau_d = 0
@@ -124,8 +135,7 @@ class ForceObserver(ABC):
         self._q[N_BASE:] = q_m
         self._v[N_BASE:] = dq_m
         m, d = self.robot.pin_model, self.robot.pin_data
-        M = pin.crba(m, d, self._q)[N_BASE:, N_BASE:]
-        M = np.triu(M) + np.triu(M, 1).T
+        M = mirror_upper(pin.crba(m, d, self._q)[N_BASE:, N_BASE:])
         nle = pin.nonLinearEffects(m, d, self._q, self._v)[N_BASE:]
         return M, nle.copy()
 
@@ -138,4 +148,10 @@ class ForceObserver(ABC):
         """F_e = pinv(J_m^T) tau_d (eq. 21 made dimensionally right), J_m the 3x7
         translational world-frame Jacobian of the arm at the end effector (N)."""
         J_m = self.robot.jacobian(q)[:3, N_BASE:]
-        return np.linalg.solve(J_m @ J_m.T, J_m @ tau_d)
+        # J_m J_m^T is 3x3 SPD away from singularities: one Cholesky solve; where the
+        # factorisation fails, np.linalg.solve decides (and raises if exactly singular)
+        a, b = J_m @ J_m.T, J_m @ tau_d
+        _, f, info = _dposv(a, b)
+        if info != 0:
+            return np.linalg.solve(a, b)
+        return f

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from wmm_qp.observers.base import ForceObserver
+from wmm_qp.observers.base import ForceObserver, mirror_upper
 from wmm_qp.robot import N_ARM, N_BASE
 
 
@@ -39,8 +39,7 @@ class MomentumObserver(ForceObserver):
         self._q[N_BASE:] = q_m
         self._v[N_BASE:] = dq_m
         m, d = self.robot.pin_model, self.robot.pin_data
-        M = pin.crba(m, d, self._q)[N_BASE:, N_BASE:]
-        M = np.triu(M) + np.triu(M, 1).T
+        M = mirror_upper(pin.crba(m, d, self._q)[N_BASE:, N_BASE:])
         C = pin.computeCoriolisMatrix(m, d, self._q, self._v)[N_BASE:, N_BASE:]
         g = pin.computeGeneralizedGravity(m, d, self._q)[N_BASE:]
         p = M @ dq_m

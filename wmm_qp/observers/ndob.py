@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import get_lapack_funcs
 
 from wmm_qp.observers.base import ForceObserver
 from wmm_qp.robot import N_ARM
+
+_dgesv = get_lapack_funcs("gesv", (np.zeros(1),))
 
 
 def ndob_poles(M_hat: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -58,7 +61,6 @@ class Ndob(ForceObserver):
             self.set_X(self.cfg.x_scalar * np.eye(N_ARM))
         self._z = np.zeros(N_ARM)
         self._tau_d = np.zeros(N_ARM)
-        self._eye = np.eye(N_ARM)
 
     def set_X(self, X: np.ndarray) -> None:
         """Fix the constant gain matrix X (7x7, invertible)."""
@@ -89,6 +91,13 @@ class Ndob(ForceObserver):
         else:
             w = nle + self._friction(dq_m) - tau_m - p
             A = M @ self.X
-            self._z[:] = np.linalg.solve(A + dt * self._eye, A @ self._z + dt * w)
+            rhs = A @ self._z
+            rhs += dt * w
+            A.flat[:: N_ARM + 1] += dt  # A + dt I in place (A is this tick's temporary)
+            # M X is not symmetric in general: LU (LAPACK gesv, what np.linalg.solve runs)
+            _, _, z, info = _dgesv(A, rhs, overwrite_a=1, overwrite_b=1)
+            if info != 0:
+                raise np.linalg.LinAlgError("NDOB: M X + dt I is singular")
+            self._z[:] = z
         self._tau_d[:] = self._z + p
         return self._tau_d
