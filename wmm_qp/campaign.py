@@ -23,7 +23,9 @@ Definitions of the table's rows (``summarize``):
 - joint-limit violations: ticks with a true joint position outside its limits;
 - NaN commands: ticks whose command was not finite (the loop sent zero instead);
 - command-bound violations: ticks whose command broke the controller's own bounds of
-  that tick by more than 1e-6 (position, speed, wheel speed, linearised torque);
+  that tick by more than 1e-6 (position, speed, wheel speed, linearised torque, per-tick
+  change); "own" counts only the commands the controller computed, not the safe zero of
+  a fallback or a hold;
 - fallbacks: ticks with status ``fallback`` (QP failure, refused reading, exception);
 - primary-task stuck ticks: ticks where the bounds kept ||J dq - dx_r|| above stuck_tol;
 - worst force-estimation error: the largest |F_est - F_true| on any axis of any run (N).
@@ -52,6 +54,7 @@ ROW_METRICS = (
     "joint_limit_violations",
     "nan_commands",
     "command_bound_violations",
+    "own_command_bound_violations",
     "max_bound_excess",
     "fallback_ticks",
     "primary_task_stuck_ticks",
@@ -68,6 +71,7 @@ COUNT_ROWS = (
     ("joint-limit violations (ticks outside a joint limit)", "joint_limit_violations"),
     ("NaN commands", "nan_commands"),
     ("command-bound violations (ticks > 1e-6 outside the bounds)", "command_bound_violations"),
+    ("  ... of the controller's own commands (not a fallback)", "own_command_bound_violations"),
     ("fallbacks (ticks)", "fallback_ticks"),
     ("primary-task stuck ticks", "primary_task_stuck_ticks"),
     ("readings refused (ticks)", "readings_refused"),

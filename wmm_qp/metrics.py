@@ -41,6 +41,7 @@ METRIC_KEYS = (
     "controller_exceptions",
     "observer_exceptions",
     "command_bound_violations",
+    "own_command_bound_violations",
     "max_bound_excess",
 )
 BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
@@ -198,6 +199,10 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     excess = log["bound_excess"]
     if np.isfinite(excess).any():
         m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))
+        # of those, the commands the controller computed itself (not a fallback's or a
+        # hold's safe command)
+        own = status != STATUS_CODES["fallback"]
+        m["own_command_bound_violations"] = int(np.sum((excess > BOUND_TOL) & own))
         m["max_bound_excess"] = _float(np.nanmax(excess))
 
     tick = log["tick_time_us"]
