@@ -126,6 +126,48 @@ def test_speed_caps_hold_for_qp_while_pinv_exceeds_them(robot):
         assert np.all(np.isfinite(out.u))
 
 
+def test_wheel_speed_change_per_tick_holds_for_qp_while_pinv_exceeds_it(robot):
+    q = robot.q0.copy()
+    step = robot.params.wheel_accel_max_rad_s2 * DT  # rad/s per tick
+    dx_r = np.array([0.3, 0.2, 0.0, 0.0, 0.0, 0.0])  # the handle off at 0.36 m/s from rest
+    pinv = _ctrl(robot, "pinv").step(q, dx_r, np.zeros(3))
+    assert np.max(np.abs(pinv.u[:4])) > step
+    assert any("_accel_" in name for name in pinv.active_bounds)
+    for kind in ("hqp", "wqp"):
+        ctrl = _ctrl(robot, kind)
+        u_prev = np.zeros(4)
+        for _ in range(3):  # accelerating: each tick at most one step further
+            out = ctrl.step(q, dx_r, np.zeros(3))
+            assert np.max(np.abs(out.u[:4] - u_prev)) <= step + 1e-6
+            assert any(name.startswith("w_") and "_accel_" in name for name in out.active_bounds)
+            u_prev = out.u[:4]
+            q = q + out.dq * DT
+
+
+def test_a_failed_qp_brakes_inside_the_acceleration_bounds_where_zero_is_outside(robot):
+    from wmm_qp.faults import FaultConfig, FaultInjector, FaultyBackend
+
+    q = robot.q0.copy()
+    dq_prev = np.zeros(robot.nq)
+    dq_prev[0] = 0.3  # the base at 0.3 m/s: 3.9 rad/s on each wheel
+    ctrl = _ctrl(robot, "hqp")
+    ctrl.reset(dq_prev)  # (a new backend)
+    injector = FaultInjector(FaultConfig(solver_raises_s=(0.0, 1.0)))
+    ctrl.backend = FaultyBackend(ctrl.backend, injector)
+    injector.now(0.5)
+    out = ctrl.step(q, robot.jacobian(q) @ dq_prev, np.zeros(3))
+    assert out.status == "fallback" and out.qp_failed
+    b = ctrl.last_bounds
+    assert np.max(b.G @ np.zeros(robot.nq) - b.h) > 0.1  # stopping in one tick is out
+    assert np.all(b.lb - 1e-12 <= out.dq) and np.all(out.dq <= b.ub + 1e-12)
+    assert np.max(b.G @ out.dq - b.h) <= 1e-9
+    u_prev = robot.joint_to_wheel_velocity(dq_prev, q)[:4]
+    step = robot.params.wheel_accel_max_rad_s2 * DT
+    # the wheels slow down by exactly one step, the arm stays at rest
+    np.testing.assert_allclose(np.abs(out.u[:4]), np.abs(u_prev) - step, atol=1e-9)
+    np.testing.assert_allclose(out.dq[3:], 0.0, atol=1e-12)
+
+
 def _payload_near_torque_limit(robot, q):
     """A downward payload force (N) that puts the most loaded joint at 99.5% of its bound."""
     ctrl = _ctrl(robot, "hqp")
