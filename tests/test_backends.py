@@ -83,9 +83,9 @@ def test_every_backend_gives_the_same_hqp_command_with_bounds_active(robot):
     q = robot.q0.copy()
     dx_r = np.array([0.9, -0.6, 0.7, 0.5, 0.0, -0.8])
     outs = {}
-    # daqp-hier is left out: its one-call prioritised solve reaches a worse level-1
-    # residual than the sequential QPs on this case (0.34 vs 0.27): a known issue
-    for name in (s for s in SOLVERS if s != "daqp-hier"):
+    # daqp-hier included: its levels are residual variables, so its prioritised solve is
+    # the unweighted least squares of the sequential QPs (qp/daqp_hierarchical.py)
+    for name in SOLVERS:
         ctrl = make_controller(ControllerConfig(kind="hqp", solver=name), FeaeConfig(), robot, 0.01)
         out = ctrl.step(q, dx_r, np.zeros(3))
         assert out.status == "primary_stuck", name

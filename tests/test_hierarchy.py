@@ -53,3 +53,16 @@ def test_unreachable_level1_is_met_in_least_squares_then_level2_uses_the_rest(so
     ]
     x = make_backend(solver).solve_hierarchy(levels, BOX10, 1e-10)[-1]
     np.testing.assert_allclose(x, [10.0, 3.0], atol=1e-5)
+
+
+@pytest.mark.parametrize("solver", available_solvers())
+def test_a_level_with_unequal_row_norms_is_met_in_plain_least_squares(solver):
+    # min (x - 3)^2 + 100 (x + y)^2 with y >= 0: x = 3/101, y = 0. A solver that weighs
+    # each row by 1 / ||row|| (daqp's normalised soft rows, taken as they are) gets x = 1
+    hard = HardConstraints(lb=np.array([-10.0, 0.0]), ub=np.full(2, 10.0))
+    levels = [
+        LeastSquaresLevel(np.array([[1.0, 0.0], [10.0, 10.0]]), np.array([3.0, 0.0])),
+        LeastSquaresLevel(np.eye(2), np.array([0.0, 5.0])),
+    ]
+    x = make_backend(solver).solve_hierarchy(levels, hard, 1e-10)[-1]
+    np.testing.assert_allclose(x, [3.0 / 101.0, 0.0], atol=1e-5)
