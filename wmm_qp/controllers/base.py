@@ -85,6 +85,15 @@ class Bounds:
         return list(np.flatnonzero(self.G @ dq - self.h_raw > tol))
 
 
+def _largest_scale(g: np.ndarray, room: np.ndarray) -> float:
+    """The largest a in [0, 1] with a g <= room, given room >= 0 (up to rounding)."""
+    room = np.maximum(room, 0.0)
+    over = g > room
+    if not np.any(over):
+        return 1.0
+    return max(0.0, min(1.0, float(np.min(room[over] / g[over]))))
+
+
 class LoadRate:
     """df/dt of the external-force estimate (N/s, world) as a filtered derivative,
 
@@ -263,14 +272,21 @@ class Controller(abc.ABC):
         return Bounds(lb, ub, G, h, h_raw, from_pos, names, torque_rows, violated, d_ref)
 
     def _reachable_previous(self, lb, ub, G, h) -> np.ndarray:
-        """The point of the segment [0, clip(dq_prev)] nearest dq_prev that every other
-        bound allows (0 always is: h >= 0). The acceleration-torque rows are softened to
-        admit it, so they can slow a change of command but never make the QP infeasible."""
+        """A point near the previous command that every other bound allows: d =
+        clip(dq_prev), its base part scaled by the largest a_b in [0, 1] that the rows
+        allow with the arm at rest, then its arm part by the largest a_a in [0, 1] that
+        they allow with the base at a_b d_b (0 always is: h >= 0). Scaling the two apart
+        keeps the base's speed when only the arm's previous command breaks a row (a
+        torque row), so the wheel-acceleration rows are not widened for the arm's sake.
+        The acceleration rows (arm torque, wheels) are widened to admit this point, so
+        they can slow a change of command but never make the QP infeasible."""
+        nb = self.robot.n_base
         d = np.clip(self.dq_prev, lb, ub)
-        g = G @ d
-        over = g > h
-        alpha = float(np.min(h[over] / g[over])) if np.any(over) else 1.0
-        return max(0.0, min(1.0, alpha)) * d
+        g_b = G[:, :nb] @ d[:nb]
+        d[:nb] *= _largest_scale(g_b, h)
+        g_b = G[:, :nb] @ d[:nb]
+        d[nb:] *= _largest_scale(G[:, nb:] @ d[nb:], h - g_b)
+        return d
 
     def _output(self, dq, q, status, active, t0, qp_failed, dx_r=None) -> ControlOutput:
         c = self.configuration
