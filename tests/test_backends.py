@@ -11,6 +11,7 @@ from wmm_qp.controllers import ControllerConfig, make_controller
 from wmm_qp.errors import SolverError, UnknownChoiceError
 from wmm_qp.feae import FeaeConfig
 from wmm_qp.qp import QpProblem, available_solvers, make_backend
+from wmm_qp.qp.proxsuite_dense import ProxsuiteDenseBackend
 
 SOLVERS = available_solvers()
 
@@ -92,3 +93,14 @@ def test_every_backend_gives_the_same_hqp_command_with_bounds_active(robot):
         outs[name] = out.dq
     for name, dq in outs.items():
         np.testing.assert_allclose(dq, outs["proxsuite"], atol=1e-5, err_msg=name)
+
+
+def test_proxsuite_warm_stops_at_its_iteration_caps_and_retries_cold_before_raising():
+    rng = np.random.default_rng(9)
+    problem = _random_problem(rng)
+    capped = ProxsuiteDenseBackend(max_iter=1, max_iter_in=1)
+    with pytest.raises(SolverError, match="MAX_ITER"):
+        capped.solve(problem, slot="a")
+    assert capped.cold_retries == 1
+    x = ProxsuiteDenseBackend().solve(problem, slot="a")  # the default caps are enough
+    np.testing.assert_allclose(x, make_backend("quadprog").solve(problem), atol=1e-5)

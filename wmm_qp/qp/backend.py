@@ -31,7 +31,7 @@ class QpBackend(abc.ABC):
         for every j < k (the optimum of the levels above is kept). Returns the solution
         after each level. Default: one QP per level through ``solve``."""
         n = levels[0].A.shape[1]
-        eye = np.eye(n)
+        eye = _eye(n)
         solutions: list[np.ndarray] = []
         x_prev: np.ndarray | None = None
         for k, level in enumerate(levels):
@@ -45,6 +45,18 @@ class QpBackend(abc.ABC):
             x_prev = self.solve(problem, slot=f"level{k + 1}")
             solutions.append(x_prev)
         return solutions
+
+
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _eye(n: int) -> np.ndarray:
+    """np.eye(n), built once per n (read only)."""
+    eye = _EYES.get(n)
+    if eye is None:
+        eye = _EYES[n] = np.eye(n)
+        eye.flags.writeable = False
+    return eye
 
 
 def checked(x: np.ndarray | None, name: str) -> np.ndarray:
