@@ -168,6 +168,74 @@ def test_a_failed_qp_brakes_inside_the_acceleration_bounds_where_zero_is_outside
     np.testing.assert_allclose(out.dq[3:], 0.0, atol=1e-12)
 
 
+# One tick of tasks/payload_30n_from_q0.toml (t = 2.35 s, the payload ramping in at 30 N/s):
+# the controller's inputs and state, on the run's model (the [realism] seed-0 perturbation).
+# The torque-headroom target for joint 2 is just out of reach within the bounds there.
+_RAMP_Q = [
+    0.021243951792,
+    -4.9113956e-05,
+    0.000327523252,
+    -0.001190902642,
+    0.480769763242,
+    0.001819853334,
+    1.647827023622,
+    0.000569454194,
+    -0.557330472217,
+    -0.0009325313,
+]
+_RAMP_DX_R = [
+    0.000680485753,
+    -0.001153956009,
+    -0.005056660891,
+    0.003922667421,
+    -0.004695946005,
+    -0.00205766338,
+]
+_RAMP_F = [-0.178194874573, -0.795464266805, -8.078334795022]
+_RAMP_F_LAST = [-0.918627655026, -0.14877967258, -7.388844366861]
+_RAMP_RATE = [-5.080198840827, -0.588282168661, -17.496424042263]
+_RAMP_DQ_PREV = [
+    0.035164926215,
+    -0.000737512466,
+    0.001473395902,
+    -0.001473395902,
+    -0.063934310888,
+    0.00175689188,
+    0.12913345084,
+    -0.002646026766,
+    -0.071831058709,
+    -0.003822356592,
+]
+
+
+def _ramp_tick(robot_model, **cfg):
+    ctrl = _ctrl(robot_model, "hqp", **cfg)
+    ctrl.reset(np.array(_RAMP_DQ_PREV))
+    ctrl.load_rate.rate_n_s = np.array(_RAMP_RATE)
+    ctrl.load_rate._f_last = np.array(_RAMP_F_LAST)
+    out = ctrl.step(np.array(_RAMP_Q), np.array(_RAMP_DX_R), np.array(_RAMP_F))
+    A, b = ctrl.headroom_task.rows(ctrl.configuration)
+    return out, A, b
+
+
+def test_an_unreachable_headroom_target_moves_the_weak_joints_little_when_damped(robot):
+    from wmm_qp.plant import RealismConfig
+    from wmm_qp.plant.realism import perturbed_robot
+
+    model = perturbed_robot(robot, RealismConfig())
+    weak = [2, 3, 5]  # the base's yaw, joint 1, joint 3: ~0 leverage on joint 2's torque
+    # undamped (and without the wheel-acceleration bound): the level maximises A dq over
+    # the bounds, a vertex: the weak joints run at their bounds, the base spins
+    out, A, b = _ramp_tick(model, headroom_damping=0.0, wheel_accel_bound=False)
+    assert A.shape[0] == 1 and A @ out.dq < b  # the target is out of reach
+    assert abs(out.dq[2]) > 0.5 and np.max(np.abs(out.u[:4])) > 5.0
+    # the defaults: damped level, wheel-acceleration bound
+    out, A, b = _ramp_tick(model)
+    assert out.status == "ok"
+    assert np.max(np.abs(out.dq[weak])) < 0.1
+    assert A @ out.dq > A @ np.array(_RAMP_DQ_PREV)  # still unloading joint 2 faster
+
+
 def _payload_near_torque_limit(robot, q):
     """A downward payload force (N) that puts the most loaded joint at 99.5% of its bound."""
     ctrl = _ctrl(robot, "hqp")

@@ -253,6 +253,7 @@ class Controller(abc.ABC):
         d_ref = None
         if self.accel_limit is not None or self.wheel_accel_limit is not None:
             d_ref = self._reachable_previous(lb, ub, G, h)
+            h = np.maximum(h, G @ d_ref)  # only where the base's part alone breaks a row
         if self.accel_limit is not None:
             # a box (K_v is diagonal), softened to admit the reachable previous command
             lo_a, hi_a = self.accel_limit.compute_box(c)
@@ -272,20 +273,23 @@ class Controller(abc.ABC):
         return Bounds(lb, ub, G, h, h_raw, from_pos, names, torque_rows, violated, d_ref)
 
     def _reachable_previous(self, lb, ub, G, h) -> np.ndarray:
-        """A point near the previous command that every other bound allows: d =
-        clip(dq_prev), its base part scaled by the largest a_b in [0, 1] that the rows
-        allow with the arm at rest, then its arm part by the largest a_a in [0, 1] that
-        they allow with the base at a_b d_b (0 always is: h >= 0). Scaling the two apart
-        keeps the base's speed when only the arm's previous command breaks a row (a
-        torque row), so the wheel-acceleration rows are not widened for the arm's sake.
-        The acceleration rows (arm torque, wheels) are widened to admit this point, so
-        they can slow a change of command but never make the QP infeasible."""
+        """A point near the previous command that the other bounds allow: d =
+        clip(dq_prev), its base part scaled by the largest a_b in [0, 1] that the base's
+        own rows (wheel speeds) allow, then its arm part by the largest a_a in [0, 1] that
+        the remaining rows allow with the base at a_b d_b. A row that the base's part
+        alone breaks (a torque row's small yaw term under a horizontal force) is widened
+        by that much in ``bounds``: the wheels cannot change faster than a_max anyway, so
+        the arm's torque row gives way, not the wheel rows. The acceleration rows (arm
+        torque, wheels) are widened to admit this point, so they can slow a change of
+        command but never make the QP infeasible."""
         nb = self.robot.n_base
         d = np.clip(self.dq_prev, lb, ub)
-        g_b = G[:, :nb] @ d[:nb]
-        d[:nb] *= _largest_scale(g_b, h)
-        g_b = G[:, :nb] @ d[:nb]
-        d[nb:] *= _largest_scale(G[:, nb:] @ d[nb:], h - g_b)
+        G_b, G_a = G[:, :nb], G[:, nb:]
+        base_only = ~np.any(G_a, axis=1)
+        g_b = G_b @ d[:nb]
+        d[:nb] *= _largest_scale(g_b[base_only], h[base_only])
+        g_b = G_b @ d[:nb]
+        d[nb:] *= _largest_scale(G_a @ d[nb:], h - g_b)
         return d
 
     def _output(self, dq, q, status, active, t0, qp_failed, dx_r=None) -> ControlOutput:

@@ -45,7 +45,7 @@ class ControllerConfig:
         unit="s", positive=True,
     )  # fmt: skip
     headroom_damping: float = option(
-        1.0, "hqp: damping mu of the headroom level, min ||A dq - b||^2 + mu (dq - dq_N)^T W"
+        3.0, "hqp: damping mu of the headroom level, min ||A dq - b||^2 + mu (dq - dq_N)^T W"
         " (dq - dq_N) (tasks_qp/torque_headroom.py); 0 = an undamped level of its own",
         unit="Nm^2 s^2/rad^2", nonnegative=True,
     )  # fmt: skip
