@@ -168,6 +168,28 @@ def test_a_failed_qp_brakes_inside_the_acceleration_bounds_where_zero_is_outside
     np.testing.assert_allclose(out.dq[3:], 0.0, atol=1e-12)
 
 
+def test_brake_without_a_reading_decelerates_inside_the_bounds_and_reaches_rest(robot):
+    q = robot.q0.copy()
+    dq_prev = np.zeros(robot.nq)
+    dq_prev[0] = 0.3  # the base at 0.3 m/s
+    step = robot.params.wheel_accel_max_rad_s2 * DT
+    for kind in ("pinv", "hqp", "wqp"):
+        ctrl = _ctrl(robot, kind)
+        ctrl.reset(dq_prev)
+        ctrl.step(q, robot.jacobian(q) @ dq_prev, np.zeros(3))
+        u = ctrl.dq_prev.copy()
+        u_prev = robot.joint_to_wheel_velocity(ctrl.dq_prev, q)[:4]
+        for _ in range(40):  # 3.9 rad/s at 0.15 rad/s per tick: at rest within 27 ticks
+            out = ctrl.brake()
+            b = ctrl.last_bounds
+            assert out.status == "fallback" and not out.qp_failed
+            assert np.max(b.G @ out.dq - b.h) <= 1e-9
+            assert np.max(np.abs(out.u[:4] - u_prev)) <= step + 1e-9
+            u_prev = out.u[:4]
+        np.testing.assert_allclose(out.dq, 0.0, atol=1e-12)
+        assert np.linalg.norm(u) > 0.1  # it was moving
+
+
 # One tick of tasks/payload_30n_from_q0.toml (t = 2.35 s, the payload ramping in at 30 N/s):
 # the controller's inputs and state, on the run's model (the [realism] seed-0 perturbation).
 # The torque-headroom target for joint 2 is just out of reach within the bounds there.

@@ -220,6 +220,20 @@ class Controller(abc.ABC):
     def _solve(self, dx_r: np.ndarray, bounds: Bounds) -> tuple[np.ndarray, str, tuple, bool]:
         """(dq, status, active bound names, qp_failed) at the updated configuration."""
 
+    def brake(self) -> ControlOutput:
+        """The command for a tick without a trusted reading (status ``fallback``): the
+        braking command (``Bounds.braking_command``) of bounds rebuilt at the last
+        configuration with the last command as the previous one. Zero where the bounds
+        allow it; while the base or the arm moves faster than its acceleration bounds
+        can stop within a tick, a deceleration inside them (a zero command would break
+        them)."""
+        t0 = time.perf_counter()
+        c = self.configuration
+        c.dq_prev = self.dq_prev
+        bounds = self.bounds()
+        self.last_bounds = bounds
+        return self._output(bounds.braking_command(), c.q_now, FALLBACK, (), t0, False)
+
     def reset(self, dq_prev: np.ndarray | None = None) -> None:
         """Forget warm starts, counters and the load-rate filter; the previous command
         becomes ``dq_prev`` (10; default: at rest)."""
