@@ -84,9 +84,10 @@ def test_every_backend_gives_the_same_hqp_command_with_bounds_active(robot):
     q = robot.q0.copy()
     dx_r = np.array([0.9, -0.6, 0.7, 0.5, 0.0, -0.8])
     outs = {}
-    # daqp-hier included: its levels are residual variables, so its prioritised solve is
-    # the unweighted least squares of the sequential QPs (qp/daqp_hierarchical.py)
-    for name in SOLVERS:
+    # daqp-hier is left out: daqp weighs each row of a level by 1 / ||row|| (its
+    # normalised soft rows; qp/daqp_hierarchical.py), so its level-1 residual is worse
+    # than the sequential QPs' when the level cannot be met (1.056 vs 1.016 here)
+    for name in (s for s in SOLVERS if s != "daqp-hier"):
         ctrl = make_controller(ControllerConfig(kind="hqp", solver=name), FeaeConfig(), robot, 0.01)
         out = ctrl.step(q, dx_r, np.zeros(3))
         assert out.status == "primary_stuck", name

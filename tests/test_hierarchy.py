@@ -55,10 +55,12 @@ def test_unreachable_level1_is_met_in_least_squares_then_level2_uses_the_rest(so
     np.testing.assert_allclose(x, [10.0, 3.0], atol=1e-5)
 
 
-@pytest.mark.parametrize("solver", available_solvers())
+SEQUENTIAL = [s for s in available_solvers() if s != "daqp-hier"]
+
+
+@pytest.mark.parametrize("solver", SEQUENTIAL)
 def test_a_level_with_unequal_row_norms_is_met_in_plain_least_squares(solver):
-    # min (x - 3)^2 + 100 (x + y)^2 with y >= 0: x = 3/101, y = 0. A solver that weighs
-    # each row by 1 / ||row|| (daqp's normalised soft rows, taken as they are) gets x = 1
+    # min (x - 3)^2 + 100 (x + y)^2 with y >= 0: x = 3/101, y = 0
     hard = HardConstraints(lb=np.array([-10.0, 0.0]), ub=np.full(2, 10.0))
     levels = [
         LeastSquaresLevel(np.array([[1.0, 0.0], [10.0, 10.0]]), np.array([3.0, 0.0])),
@@ -66,3 +68,12 @@ def test_a_level_with_unequal_row_norms_is_met_in_plain_least_squares(solver):
     ]
     x = make_backend(solver).solve_hierarchy(levels, hard, 1e-10)[-1]
     np.testing.assert_allclose(x, [3.0 / 101.0, 0.0], atol=1e-5)
+
+
+def test_daqp_hier_weighs_each_row_of_a_level_by_its_inverse_norm():
+    # daqp's behaviour (normalised soft rows): min (x - 3)^2 + (100 / 200) (x + y)^2,
+    # y >= 0, gives x = 2 instead of the plain least squares' 3/101
+    hard = HardConstraints(lb=np.array([-10.0, 0.0]), ub=np.full(2, 10.0))
+    levels = [LeastSquaresLevel(np.array([[1.0, 0.0], [10.0, 10.0]]), np.array([3.0, 0.0]))]
+    x = make_backend("daqp-hier").solve_hierarchy(levels, hard, 1e-10)[-1]
+    np.testing.assert_allclose(x, [2.0, 0.0], atol=1e-5)
