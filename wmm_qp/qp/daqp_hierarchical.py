@@ -18,8 +18,11 @@ only when a level cannot be met. A reformulation was tried and not kept: residua
 variables y = [x; r_k] with A_k x - r_k = b_k hard and r_k = 0 as the (unit-row) levels
 gives the sequential optimum on that case, but in the bench's loop daqp returned exit
 flag 3 on 29 of 32 two-level ticks at rho_soft = 1e-9 (50 to 100 iterations instead of
-8), and at daqp's default rho_soft = 1e-6 it keeps a level-1 residual of 1e-3 where 0
-is reachable (the hierarchical solve's own softening tolerance).
+8). Flag 3 is daqp's "a lower level's least-distance solve failed, the previous level's
+point restored" (src/hierarchical.c, daqp_hiqp), i.e. level 2 lost: not a success. At
+daqp's default rho_soft = 1e-6 it kept a level-1 residual of 1e-3 where 0 is reachable:
+daqp_hiqp relaxes a level by its multipliers times rho_soft, a penalty, not an exact
+least-squares level.
 """
 
 from __future__ import annotations
