@@ -36,6 +36,46 @@ from wmm_qp.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
 
 _BIG = 1e30
 _OK = (1, 2)  # optimal; optimal with soft constraints relaxed
+_MAX_SHAPES = 64
+
+
+class _Stacked:
+    """daqp's arrays for one shape (n variables, m_g rows of G, levels of m_k rows):
+    A = [G; A_1; ...], bu = [ub; h; b_1; ...], bl = [lb; -inf; b_1; ...], built once;
+    a call copies the tick's numbers in (the same arrays np.vstack would give)."""
+
+    def __init__(self, n: int, m_g: int, sizes: tuple[int, ...], regularisation: float):
+        self.n, self.m_g = n, m_g
+        m = m_g + sum(sizes)
+        self.A = np.zeros((m, n))
+        self.bu = np.zeros(n + m)
+        self.bl = np.zeros(n + m)
+        self.bl[n : n + m_g] = -_BIG
+        self.sense = np.zeros(n + m, dtype=np.int32)
+        self.breaks = np.cumsum([n + m_g, *sizes]).astype(np.int32)
+        self.H = regularisation * np.eye(n)
+        self.f = np.zeros(n)
+
+    def fill(self, levels: list[LeastSquaresLevel], hard: HardConstraints) -> None:
+        n, m_g, A, bu, bl = self.n, self.m_g, self.A, self.bu, self.bl
+        if hard.ub is None:
+            bu[:n] = _BIG
+        else:
+            np.minimum(hard.ub, _BIG, out=bu[:n])
+        if hard.lb is None:
+            bl[:n] = -_BIG
+        else:
+            np.maximum(hard.lb, -_BIG, out=bl[:n])
+        if m_g:
+            A[:m_g] = hard.G
+            np.minimum(hard.h, _BIG, out=bu[n : n + m_g])
+        row = m_g
+        for level in levels:
+            m = level.A.shape[0]
+            A[row : row + m] = level.A
+            bu[n + row : n + row + m] = level.b
+            bl[n + row : n + row + m] = level.b
+            row += m
 
 
 class DaqpHierarchicalBackend(QpBackend):
@@ -45,6 +85,7 @@ class DaqpHierarchicalBackend(QpBackend):
 
     def __init__(self, rho_soft: float = 1e-9) -> None:
         self.rho_soft = rho_soft
+        self._stacked: dict[tuple, _Stacked] = {}
 
     def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
         n = problem.n
@@ -74,27 +115,16 @@ class DaqpHierarchicalBackend(QpBackend):
         regularisation: float,
     ) -> list[np.ndarray]:
         n = levels[0].A.shape[1]
-        lb = np.full(n, -_BIG) if hard.lb is None else np.maximum(hard.lb, -_BIG)
-        ub = np.full(n, _BIG) if hard.ub is None else np.minimum(hard.ub, _BIG)
-        rows, upper, lower = [], [ub], [lb]
-        breaks = [n]
-        if hard.G is not None and hard.G.shape[0]:
-            rows.append(hard.G)
-            upper.append(np.minimum(hard.h, _BIG))
-            lower.append(np.full(hard.G.shape[0], -_BIG))
-            breaks[0] += hard.G.shape[0]
-        for level in levels:
-            rows.append(level.A)
-            upper.append(level.b)
-            lower.append(level.b)
-            breaks.append(breaks[-1] + level.A.shape[0])
-        A = np.vstack(rows)
-        bu, bl = np.concatenate(upper), np.concatenate(lower)
-        sense = np.zeros(bu.shape[0], dtype=np.int32)
-        x = self._call(
-            regularisation * np.eye(n), np.zeros(n), A, bu, bl, sense,
-            np.asarray(breaks, dtype=np.int32),
-        )  # fmt: skip
+        m_g = 0 if hard.G is None else hard.G.shape[0]
+        sizes = tuple(level.A.shape[0] for level in levels)
+        key = (n, m_g, sizes, regularisation)
+        st = self._stacked.get(key)
+        if st is None:
+            if len(self._stacked) >= _MAX_SHAPES:  # the headroom level's rows vary
+                self._stacked.clear()
+            st = self._stacked[key] = _Stacked(n, m_g, sizes, regularisation)
+        st.fill(levels, hard)
+        x = self._call(st.H, st.f, st.A, st.bu, st.bl, st.sense, st.breaks)
         # one call gives the final point only; it is also each level's optimum point
         return [x] * len(levels)
 
