@@ -44,15 +44,20 @@ def _run(task, robot):
     return result
 
 
+def _assert_brakes(log, ticks):
+    """Over a run of hold ticks the command decelerates monotonically and comes to rest."""
+    speed = np.max(np.abs(log["u_cmd"][ticks]), axis=1)
+    assert speed.size > 0
+    assert np.all(np.diff(speed) <= 1e-12), "the hold accelerated"
+    assert speed[-1] == 0.0, "the hold did not come to rest"
+
+
 def _assert_bounded(result):
-    """Every command the controller computed is inside its bounds; every other command
-    (the safe zero of a fallback or a hold) is zero. Whether that zero is inside the
-    per-tick change bounds is test_a_zero_hold_keeps_the_per_tick_change_bounds."""
+    """Every command is inside its bounds: the controller's own and the braking commands
+    of fallbacks and holds alike (test_a_hold_brakes_within_the_per_tick_change_bounds)."""
     log, m = result.log, result.metrics
     assert m["nan_commands"] == 0
-    own = log["status"] != STATUS_CODES["fallback"]
-    assert np.max(log["bound_excess"][own], initial=0.0) <= BOUND_TOL
-    np.testing.assert_array_equal(log["u_cmd"][~own & (log["fault_handled"] > 0)], 0.0)
+    assert np.max(log["bound_excess"], initial=0.0) <= BOUND_TOL
     assert m["joint_limit_violations"] == 0
 
 
@@ -85,7 +90,7 @@ def test_stale_and_nan_readings_are_refused_and_the_robot_holds_still(
     handled = log["fault_handled"].astype(int)
     np.testing.assert_array_equal(handled == code, window)
     assert m["fault_ticks"] == m["readings_refused"] == window.sum()
-    np.testing.assert_array_equal(log["u_cmd"][window], 0.0)  # held still
+    _assert_brakes(log, window)  # brought to rest inside the acceleration bounds
     assert np.all(np.isfinite(log["f_adm_world_n"]))  # nothing NaN reached the admittance
     # the desired pose is frozen while held, and the loop resumes after the window
     x_d = log["x_d_m"]
@@ -145,7 +150,7 @@ def test_an_unexpected_solver_exception_is_caught_and_the_robot_holds_still(base
     handled = result.log["fault_handled"].astype(int)
     np.testing.assert_array_equal(handled == CONTROLLER_RAISED, window)
     assert result.metrics["controller_exceptions"] == window.sum()
-    np.testing.assert_array_equal(result.log["u_cmd"][window], 0.0)
+    _assert_brakes(result.log, window)
 
 
 def test_at_the_stretched_singularity_the_estimate_is_withheld_and_the_arm_holds(base, robot):
@@ -215,12 +220,7 @@ def test_the_injector_mask_follows_the_windows():
     assert not FaultConfig().any and FaultConfig(nan_s=(0.0, 1.0)).any
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the per-tick change (acceleration) bounds of the controllers (86f85f7) exclude"
-    " zero while the robot moves: the safe command of a fallback or a refused reading must"
-    " become a deceleration within them (controllers' owner); the loop sends zero today",
-)
-def test_a_zero_hold_keeps_the_per_tick_change_bounds(base, robot):
+def test_a_hold_brakes_within_the_per_tick_change_bounds(base, robot):
+    # a refused reading while moving: the loop sends the controller's braking command
     result = _run(base.with_overrides(faults={"stale_s": WINDOW}), robot)
     assert result.metrics["command_bound_violations"] == 0

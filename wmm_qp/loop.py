@@ -231,6 +231,19 @@ class _Pipeline:
             worst = max(worst, float((b.G @ dq - b.h).max()))
         return worst
 
+    def _hold_command(self) -> tuple[np.ndarray, float]:
+        """The command of a tick without a trusted reading or controller output: the
+        controller's braking command (rest where the acceleration bounds allow it, a
+        deceleration inside them while moving), zero if even that fails; and its excess
+        over the last bounds."""
+        try:
+            out = self.controller.brake()
+        except Exception:  # noqa: BLE001 - a controller that cannot brake: zero
+            return self.u_zero, self._bound_excess(self._dq_zero)
+        if not np.all(np.isfinite(out.u)):
+            return self.u_zero, self._bound_excess(self._dq_zero)
+        return out.u, self._bound_excess(out.dq)
+
     def tick(self, i: int, log: RunLog) -> None:
         task, dt = self.task, self.task.control_dt_s
         d = log.data
@@ -270,10 +283,11 @@ class _Pipeline:
         nan_cmd = False
         u = self.u_zero
         dx_r = np.zeros(6)
-        if refused:  # refused reading: hold still, freeze the reference (module docstring)
+        if refused:  # refused reading: brake to rest, freeze the reference (module docstring)
             x_d = self.x_d
-            status = "fallback" if self.controller is not None else status
-            excess = self._bound_excess(self._dq_zero)  # against the last tick's bounds
+            if self.controller is not None:
+                status = "fallback"
+                u, excess = self._hold_command()
         else:
             adm = self.admittance
             self._adm_state[0] = adm.x_e_m
@@ -289,10 +303,10 @@ class _Pipeline:
                     raw_ok = f_est is not None and not handled & FORCE_IMPLAUSIBLE
                     f_ctrl = f_est if raw_ok else f_adm
                     out = self.controller.step(q_meas, dx_r, f_ctrl)
-                except Exception:  # noqa: BLE001 - any controller failure: hold still
+                except Exception:  # noqa: BLE001 - any controller failure: brake to rest
                     out = None
                     handled, status = handled | CONTROLLER_RAISED, "fallback"
-                    excess = self._bound_excess(self._dq_zero)
+                    u, excess = self._hold_command()
                 if out is not None:
                     u = out.u
                     if not np.all(np.isfinite(u)):  # never send NaN: hold still instead
