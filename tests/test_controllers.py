@@ -21,7 +21,7 @@ def _ctrl(robot, kind, **kw):
 
 @pytest.fixture(scope="module")
 def trio(robot):
-    return {k: _ctrl(robot, k, solver="proxsuite-warm") for k in ("pinv", "hqp", "wqp")}
+    return {k: _ctrl(robot, k, solver="daqp") for k in ("pinv", "hqp", "wqp")}
 
 
 def _inside_q(robot, draw):
@@ -52,6 +52,10 @@ def test_strict_qp_equals_pseudoinverse_when_no_bound_is_active(robot, trio, dat
     pinv = trio["pinv"].step(q, dx_r, np.zeros(3))
     if pinv.status != "ok":  # eq. 2 breaks a bound here: not this property's case
         return
+    b = trio["pinv"].last_bounds
+    slack = min(np.min(b.ub - pinv.dq), np.min(pinv.dq - b.lb), np.min(b.h - b.G @ pinv.dq))
+    if slack < 1e-6:  # eq. 2 is on a bound (e.g. a static torque past the acceleration-
+        return  # torque margin pins the box at the previous command): a bound is active
     hqp_ctrl = trio["hqp"]
     hqp_ctrl.configuration.update(q, np.zeros(3))
     if hqp_ctrl.headroom_task.rows(hqp_ctrl.configuration)[0].shape[0]:
