@@ -72,10 +72,6 @@ from wmm_qp.task import Task
 FLUSH_PERIOD_S = 0.25  # simulated time between recording batches (crash safety)
 
 
-class RunInterruptedError(Exception):
-    """SIGTERM during a run: handled like Ctrl-C (the recording is closed cleanly)."""
-
-
 @dataclass
 class RunResult:
     log: RunLog
@@ -85,20 +81,29 @@ class RunResult:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-@contextmanager
-def _sigterm_as_interrupt():
-    def handler(signum, frame):  # noqa: ARG001
-        raise RunInterruptedError(f"signal {signum}")
+class _StopRequest:
+    """Ctrl-C (SIGINT) and SIGTERM during a run set a flag that the loop reads between
+    ticks: a signal never interrupts a tick, a solver or the recorder half-way (an
+    exception raised inside rerun's writer could leave it unable to close the file)."""
 
-    try:
-        previous = signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread: leave signals alone
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def _handler(self, signum, frame) -> None:  # noqa: ARG002
+        self.signum = signum
+
+    @contextmanager
+    def installed(self):
+        try:
+            previous = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        except ValueError:  # not the main thread: leave signals alone
+            yield self
+            return
+        try:
+            yield self
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
 
 
 @contextmanager
@@ -401,7 +406,7 @@ def run_task(
     interrupted = False
     failure: Exception | None = None
     try:
-        with _sigterm_as_interrupt():
+        with _StopRequest().installed() as stop:
             if rrd_path is not None:
                 from wmm_qp.recording import Recorder
 
@@ -409,13 +414,16 @@ def run_task(
                 rrd_path.parent.mkdir(parents=True, exist_ok=True)
                 recorder = Recorder(rrd_path, robot, log.meta)
             for i in range(task.n_ticks):
+                if stop.signum is not None:
+                    interrupted = True
+                    break
                 pipe.tick(i, log)
                 if recorder is not None and log.n - flushed >= flush_every:
                     recorder.append(log, flushed, log.n)
                     flushed = log.n
                 if progress is not None:
                     progress(i + 1, task.n_ticks)
-    except (KeyboardInterrupt, RunInterruptedError):
+    except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
         interrupted = True
     except Exception as exc:  # noqa: BLE001 - closed like an interruption, then re-raised
         interrupted, failure = True, exc
