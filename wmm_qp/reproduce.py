@@ -122,6 +122,36 @@ def _rest_torque_nm(result: RunResult, joint: int) -> float | None:
     return float(np.mean(np.abs(log["tau_applied_nm"][mask, joint])))
 
 
+def _estimate_reason(result: RunResult, seg: dict | None) -> str:
+    """Why a payload's displacement is off: what the observer read during the hold, and
+    whether the joints left their ranges (a limit stop's torque reads as external force)."""
+    if seg is None:
+        return "the segment is missing from the run"
+    log = result.log
+    t = log["t_s"]
+    hold = (t >= seg["start_s"] + 0.5 * (seg["end_s"] - seg["start_s"])) & (t <= seg["end_s"] - 0.5)
+    f_est = float(np.mean(log["f_est_world_n"][hold, 2])) if hold.any() else float("nan")
+    text = (
+        f"the observer read {f_est:.2f} N for the {seg['force_world_n'][2]:g} N payload, and "
+        "the admittance sinks the handle by the estimate over K_d"
+    )
+    jl = result.metrics["joint_limit_violations"]
+    if jl:
+        text += (
+            f"; eq. 2 ignores joint limits and drove joints past them for {jl} ticks "
+            "(a limit stop's torque reads as an external force)"
+        )
+    q0, q_start = log["q"][0, 3:], log["q"][np.argmax(t >= seg["start_s"]), 3:]
+    moved = float(np.max(np.abs(q_start - q0)))
+    if moved > 0.02:
+        text += (
+            f"; the arm had moved {moved:.2f} rad from its start before the payload "
+            "(eq. 2 shares the base's motion during the pushes with the arm), and the "
+            "model error's bias changes with the configuration"
+        )
+    return text
+
+
 def _within(rel: float) -> Callable[[float, float], bool]:
     return lambda ours, paper: abs(ours - paper) <= rel * abs(paper)
 
@@ -285,7 +315,7 @@ def build_rows(results: dict[str, RunResult]) -> list[Row]:
         dz,
         "within 10%",
         _within(0.10),
-        "",
+        _estimate_reason(res, seg),
         "cm",
     )
     sat_j2 = int(np.sum(res.log["saturated"][:, 1] > 0.5))
@@ -343,7 +373,7 @@ def build_rows(results: dict[str, RunResult]) -> list[Row]:
             mm["stiffness_z_n_per_m"],
             "within 5% of 1500 N/m",
             lambda o, p: abs(o - 1500.0) <= 75.0,
-            "",
+            _estimate_reason(res, seg),
             "N/m",
         )
         add(
