@@ -135,11 +135,14 @@ def _estimate_reason(result: RunResult, seg: dict | None) -> str:
         f"the observer read {f_est:.2f} N for the {seg['force_world_n'][2]:g} N payload, and "
         "the admittance sinks the handle by the estimate over K_d"
     )
-    jl = result.metrics["joint_limit_violations"]
+    lo = np.array([-np.inf if v is None else v for v in log.meta["q_lower"]])
+    hi = np.array([np.inf if v is None else v for v in log.meta["q_upper"]])
+    q_seg = log["q"][t <= seg["end_s"]]
+    jl = int(np.any((q_seg < lo) | (q_seg > hi), axis=1).sum())
     if jl:
         text += (
-            f"; eq. 2 ignores joint limits and drove joints past them for {jl} ticks "
-            "(a limit stop's torque reads as an external force)"
+            f"; eq. 2 ignores joint limits and had joints past them for {jl} ticks by the "
+            "segment's end (a limit stop's torque reads as an external force)"
         )
     q0, q_start = log["q"][0, 3:], log["q"][np.argmax(t >= seg["start_s"]), 3:]
     moved = float(np.max(np.abs(q_start - q0)))
@@ -383,7 +386,7 @@ def build_rows(results: dict[str, RunResult]) -> list[Row]:
             mm["stiffness_z_error_pct"],
             "< 5%",
             lambda o, p: o < 5.0,
-            "",
+            "see the stiffness row",
             "%",
         )
         add(
