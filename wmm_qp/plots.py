@@ -169,6 +169,7 @@ def _fig11(runlog: RunLog, path: Path) -> Path | str:
         ax.set_visible(False)
     flat[0].set_title(_title(runlog, "joint torques; dashed: limits"))
     flat[n - 1].set_xlabel("time (s)")
+    flat[n - 1].tick_params(labelbottom=True)  # sharex hid them: its column ends early
     flat[3].set_xlabel("time (s)")
     return _save(fig, path)
 
