@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
+from wmm_qp.robot import RobotModel
+
 # Property tests are derandomized by default, so CI sees the same examples every run; a
 # wider random search: pytest --hypothesis-profile=explore
 settings.register_profile("default", derandomize=True, deadline=None, print_blob=True)
 settings.register_profile("explore", deadline=None, max_examples=500, print_blob=True)
 settings.load_profile("default")
-
-from wmm_qp.robot import RobotModel
 
 
 @pytest.fixture(scope="session")

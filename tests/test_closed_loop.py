@@ -25,7 +25,7 @@ def _task(name: str, duration_s: float, *segments: ForceSegment, **overrides):
 def test_a_steady_horizontal_push_gives_the_speed_force_over_damping(axis, force_n):
     f = [0.0, 0.0, 0.0]
     f[axis] = force_n
-    task = _task("admittance_feae.toml", 7.0, ForceSegment(0.5, 7.0, tuple(f), ramp_s=0.5))
+    task = _task("admittance_feae.toml", 8.0, ForceSegment(1.5, 8.0, tuple(f), ramp_s=0.5))
     m = run_task(task).metrics
     v = m["segments"][0]["steady_velocity_m_s"]
     assert v[axis] == pytest.approx(force_n / 200.0, rel=0.05)
@@ -33,7 +33,10 @@ def test_a_steady_horizontal_push_gives_the_speed_force_over_damping(axis, force
 
 
 def test_without_feae_a_10n_payload_sinks_the_handle_about_force_over_stiffness():
-    task = _task("admittance_no_feae.toml", 8.0, ForceSegment(0.5, 8.0, (0, 0, -10.0), 0.5, "payload"))
+    # the task tares its estimate over the first second: loads start after it
+    task = _task(
+        "admittance_no_feae.toml", 9.0, ForceSegment(1.5, 9.0, (0, 0, -10.0), 0.5, "payload")
+    )
     m = run_task(task).metrics
     dz = m["segments"][0]["steady_dz_m"]
     assert dz == pytest.approx(-10.0 / 1500.0, rel=0.10)  # paper: 0.69 cm
@@ -41,7 +44,9 @@ def test_without_feae_a_10n_payload_sinks_the_handle_about_force_over_stiffness(
 
 
 def test_without_feae_a_30n_payload_saturates_joint_2():
-    task = _task("admittance_no_feae.toml", 6.0, ForceSegment(0.5, 6.0, (0, 0, -30.0), 0.5, "payload"))
+    task = _task(
+        "admittance_no_feae.toml", 7.0, ForceSegment(1.5, 7.0, (0, 0, -30.0), 0.5, "payload")
+    )
     result = run_task(task)
     saturated = result.log["saturated"]
     assert result.metrics["torque_saturation_ticks"] > 0
@@ -49,7 +54,9 @@ def test_without_feae_a_30n_payload_saturates_joint_2():
 
 
 def test_with_feae_a_31n_payload_gives_the_desired_stiffness_without_saturation():
-    task = _task("admittance_feae.toml", 9.0, ForceSegment(0.5, 9.0, (0, 0, -31.0), 0.5, "payload"))
+    task = _task(
+        "admittance_feae.toml", 10.0, ForceSegment(1.5, 10.0, (0, 0, -31.0), 0.5, "payload")
+    )
     m = run_task(task).metrics
     assert m["torque_saturation_ticks"] == 0
     assert m["stiffness_z_error_pct"] < 5.0
