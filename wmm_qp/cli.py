@@ -85,6 +85,25 @@ def _progress_bar(description: str, quiet: bool):
     return bar, job
 
 
+def _run_with_progress(task, rrd: Path | None, description: str, quiet: bool):
+    """run_task with a progress bar on stderr (none when quiet)."""
+    from wmm_qp.loop import run_task
+
+    bar, job = _progress_bar(description, quiet)
+
+    def progress(i: int, n: int) -> None:
+        if bar is not None and (i % 50 == 0 or i == n):
+            bar.update(job, completed=i / n, sim=i * task.control_dt_s)
+
+    if bar is not None:
+        bar.start()
+    try:
+        return run_task(task, rrd_path=rrd, progress=progress)
+    finally:
+        if bar is not None:
+            bar.stop()
+
+
 def _stderr_console():
     from rich.console import Console
 
@@ -115,26 +134,13 @@ def _fmt(value) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from wmm_qp.loop import run_task
 
     task = _load_task_with_overrides(args)
     rrd = None
     if not args.no_rrd:
         controller = task.controller.kind if task.mode != "hold" else None
         rrd = Path(args.rrd) if args.rrd else _default_rrd(task.name, controller)
-    bar, job = _progress_bar(task.name, args.quiet)
-
-    def progress(i: int, n: int) -> None:
-        if bar is not None and (i % 50 == 0 or i == n):
-            bar.update(job, completed=i / n, sim=i * task.control_dt_s)
-
-    if bar is not None:
-        bar.start()
-    try:
-        result = run_task(task, rrd_path=rrd, progress=progress)
-    finally:
-        if bar is not None:
-            bar.stop()
+    result = _run_with_progress(task, rrd, task.name, args.quiet)
     metrics = result.metrics
     if args.json:
         print(json.dumps(metrics))
@@ -235,8 +241,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from wmm_qp.loop import run_task
-
     base = _load_task_with_overrides(args)
     controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
     solvers = [s.strip() for s in args.solvers.split(",")] if args.solvers else [None]
@@ -252,19 +256,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             task = base.with_overrides(controller=overrides)
             label = controller + (f"/{task.controller.solver}" if controller != "pinv" else "")
             rrd = None if args.no_rrd else out_dir / f"{label.replace('/', '_')}.rrd"
-            bar, job = _progress_bar(f"{base.name} {label}", args.quiet)
-
-            def progress(i: int, n: int, bar=bar, job=job, task=task) -> None:
-                if bar is not None and (i % 50 == 0 or i == n):
-                    bar.update(job, completed=i / n, sim=i * task.control_dt_s)
-
-            if bar is not None:
-                bar.start()
-            try:
-                result = run_task(task, rrd_path=rrd, progress=progress)
-            finally:
-                if bar is not None:
-                    bar.stop()
+            result = _run_with_progress(task, rrd, f"{base.name} {label}", args.quiet)
             runs.append((label, result.metrics, rrd))
     if args.json:
         print(json.dumps({label: m | {"rrd": str(r) if r else None} for label, m, r in runs}))
@@ -361,36 +353,23 @@ _register(
 _register("solvers", "list the installed QP backends and direct paths", _solvers_args, _cmd_solvers)
 
 
-def _bench_args(p: argparse.ArgumentParser) -> None:
-    from wmm_qp.bench import add_bench_args  # light: numpy only
+def _lazy(module: str, add_args: str, command: str) -> tuple[Callable, Callable]:
+    """Argument and command functions that import their module only when used."""
+    import importlib
 
-    add_bench_args(p)
+    def args_fn(p: argparse.ArgumentParser) -> None:
+        getattr(importlib.import_module(module), add_args)(p)
 
+    def cmd_fn(args: argparse.Namespace) -> int:
+        return getattr(importlib.import_module(module), command)(args)
 
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from wmm_qp.bench import cmd_bench
-
-    return cmd_bench(args)
+    return args_fn, cmd_fn
 
 
 _register("bench", "per-tick latency benchmark against pinv and mink (BENCHMARKS.md)",
-          _bench_args, _cmd_bench)  # fmt: skip
-
-
-def _campaign_args(p: argparse.ArgumentParser) -> None:
-    from wmm_qp.campaign import add_campaign_args
-
-    add_campaign_args(p)
-
-
-def _cmd_campaign(args: argparse.Namespace) -> int:
-    from wmm_qp.campaign import cmd_campaign
-
-    return cmd_campaign(args)
-
-
+          *_lazy("wmm_qp.bench", "add_bench_args", "cmd_bench"))  # fmt: skip
 _register("campaign", "randomized safety scenarios in parallel, and a table of what broke",
-          _campaign_args, _cmd_campaign)  # fmt: skip
+          *_lazy("wmm_qp.campaign", "add_campaign_args", "cmd_campaign"))  # fmt: skip
 _register(
     "kinematics",
     "forward kinematics, gravity and Jacobian rank at a configuration",
