@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from wmm_qp.errors import WmmError
+from wmm_qp.metrics import METRIC_KEYS
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 LOGS_DIR = Path("logs")
@@ -217,23 +218,9 @@ def _inspect_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", metavar="DIR", help="write the paper's figures as PNG files to DIR")
 
 
-COMPARE_KEYS = (
-    "force_error_max_n",
-    "force_error_rms_n",
-    "stiffness_z_n_per_m",
-    "feae_h_start",
-    "feae_h_end",
-    "tau_w_norm_end",
-    "torque_saturation_ticks",
-    "max_torque_ratio",
-    "joint_limit_violations",
-    "ee_drift_max_m",
-    "primary_task_stuck_ticks",
-    "qp_failures",
-    "fallback_ticks",
-    "nan_commands",
-    "tick_time_median_us",
-    "tick_time_p99_us",
+# every metric but the run's identity, in METRIC_KEYS' order
+COMPARE_KEYS = tuple(
+    k for k in METRIC_KEYS if k not in ("task", "controller", "solver", "duration_s")
 )
 
 

@@ -236,6 +236,15 @@ def load_task(path: str | Path) -> Task:
     )
 
 
+def as_task(task: Task | str | Path | None, default: str | Path) -> Task:
+    """A Task as given, or loaded from a path (``default`` when None)."""
+    if task is None:
+        return load_task(default)
+    if isinstance(task, (str, Path)):
+        return load_task(task)
+    return task
+
+
 def options_markdown() -> str:
     """The option tables of every task-file section, as Markdown (for tasks/README.md)."""
     from wmm_qp.config import describe

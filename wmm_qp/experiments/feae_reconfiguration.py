@@ -22,17 +22,9 @@ from wmm_qp.controllers import make_controller
 from wmm_qp.feae import Feae
 from wmm_qp.reference import EndEffectorReference
 from wmm_qp.robot import N_BASE, RobotModel
-from wmm_qp.task import Task, load_task
+from wmm_qp.task import Task, as_task
 
 TASK_PATH = Path(__file__).resolve().parents[2] / "tasks" / "feae_reconfiguration.toml"
-
-
-def _task(task: Task | str | Path | None) -> Task:
-    if task is None:
-        return load_task(TASK_PATH)
-    if isinstance(task, (str, Path)):
-        return load_task(task)
-    return task
 
 
 def run_feae_reconfiguration(
@@ -53,7 +45,7 @@ def run_feae_reconfiguration(
     statuses: tick counts per controller status; tick_time_median_us / p99_us;
     q_final: the last configuration (10).
     """
-    task = _task(task)
+    task = as_task(task, TASK_PATH)
     overrides = {}
     if controller is not None:
         overrides["kind"] = controller

@@ -31,21 +31,13 @@ from wmm_qp.observers import ObserverConfig, make_observer
 from wmm_qp.plant import FrictionParams, make_plant
 from wmm_qp.plant.realism import perturbed_friction, perturbed_robot
 from wmm_qp.robot import N_ARM, N_WHEELS, RobotModel
-from wmm_qp.task import Task, load_task
+from wmm_qp.task import Task, as_task
 
 TASK_PATH = Path(__file__).resolve().parents[2] / "tasks" / "force_estimation.toml"
 # Paper Table 2 (x, y, z), N
 PAPER_MAX_N = (3.34, 3.02, 4.56)
 PAPER_RMS_N = (1.14, 0.91, 1.02)
 MASS_ERRORS = (0.0, 0.05, 0.10, 0.20)
-
-
-def _task(task: Task | str | Path | None) -> Task:
-    if task is None:
-        return load_task(TASK_PATH)
-    if isinstance(task, (str, Path)):
-        return load_task(task)
-    return task
 
 
 def run_force_estimation(
@@ -64,7 +56,7 @@ def run_force_estimation(
     task's). ``perfect``: every realism knob off (exact model, clean sensors) before
     ``realism_overrides`` (RealismConfig fields, e.g. ``mass_error=0.1``) are applied.
     """
-    task = _task(task)
+    task = as_task(task, TASK_PATH)
     realism = task.realism.perfect() if perfect else task.realism
     if realism_overrides:
         table = {**dataclasses.asdict(realism), **realism_overrides}
@@ -135,7 +127,7 @@ def mass_error_table(
     observers: tuple[str, ...] = ("ndob", "momentum"),
 ) -> list[dict[str, Any]]:
     """One row per (observer, mass error), the other knobs at the task's values."""
-    task = _task(task)
+    task = as_task(task, TASK_PATH)
     robot = RobotModel(task.robot_file)
     rows = []
     for kind in observers:
