@@ -75,21 +75,7 @@ class ProbedOld(bench.ProbedHqpTick):
         bench.ClosedLoopTick.__init__(self, *a, **k)
         if old:
             make_old(self)
-        p = self.probe = bench._Probe()
-        c = self.controller
-        self.wrapped = {
-            "update": p.wrap(c.configuration, "update", "update"),
-            "static_torque": p.wrap(c.configuration, "_static_torque", "static_torque"),
-            "feae": p.wrap(c.configuration.feae_model, "evaluate", "feae"),
-            "bounds": p.wrap(c, "bounds", "bounds"),
-            "torque_rows": p.wrap(c.torque_limit, "compute_rows", "torque_rows")
-            if getattr(c, "torque_limit", None) is not None
-            else False,
-            "levels": p.wrap(c, "_levels", "levels"),
-            "recover": p.wrap(c, "_recover", "recover"),
-            "solve": p.wrap(c.backend, "solve_hierarchy", "solve"),
-        }
-        self.phase_ns = {name: [] for name in bench.PHASES}
+        self.install_probe()
 
 
 cands = []

@@ -332,6 +332,10 @@ class ProbedHqpTick(ClosedLoopTick):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        self.install_probe()
+
+    def install_probe(self) -> None:
+        """Wrap the controller's phase calls (again, after its parts were swapped)."""
         self.probe = _Probe()
         c = self.controller
         p = self.probe

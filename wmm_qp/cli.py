@@ -164,15 +164,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _run_options(p: argparse.ArgumentParser, json_help: str) -> None:
+    """The options run and compare share."""
+    p.add_argument("--duration", type=float, help="override the task's duration (s)")
+    p.add_argument("--no-rrd", action="store_true", help="do not record")
+    p.add_argument("--json", action="store_true", help=json_help)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", help="task file (TOML), e.g. tasks/admittance_feae.toml")
     p.add_argument("--controller", help="override the task's controller: pinv, hqp or wqp")
     p.add_argument("--solver", help="override the QP backend (see `wmm-qp solvers`)")
-    p.add_argument("--duration", type=float, help="override the task's duration (s)")
     p.add_argument("--rrd", help="recording path (default: logs/<task>_<controller>_<time>.rrd)")
-    p.add_argument("--no-rrd", action="store_true", help="do not record")
-    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _run_options(p, "print the metrics as one JSON object")
 
 
 def _cmd_solvers(args: argparse.Namespace) -> int:
@@ -265,11 +270,8 @@ def _compare_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", help="task file (TOML)")
     p.add_argument("--controllers", default="pinv,hqp", help="comma-separated, e.g. pinv,hqp,wqp")
     p.add_argument("--solvers", help="comma-separated QP backends for the QP controllers")
-    p.add_argument("--duration", type=float, help="override the task's duration (s)")
     p.add_argument("--out", help="folder for the recordings (default logs/compare_<task>_<time>)")
-    p.add_argument("--no-rrd", action="store_true", help="do not record")
-    p.add_argument("--json", action="store_true", help="print {run label: metrics} as JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _run_options(p, "print {run label: metrics} as JSON")
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
