@@ -24,6 +24,7 @@ from wmm_qp.limits import (
 from wmm_qp.tasks_qp import WmmConfiguration
 
 _ACTIVE_TOL = 1e-7
+_HUGE = 1e300  # stands for an infinite bound in Bounds.active
 
 
 @dataclass
@@ -46,19 +47,24 @@ class Bounds:
     d_ref: np.ndarray | None = None
 
     def active(self, dq: np.ndarray, names: list[str], pos_names, speed_names) -> tuple:
+        """Names of the bounds dq touches (within 1e-7, relative above 1). An infinite
+        entry of lb / ub is clamped to +-1e300 first: never active, no inf - inf."""
         out = []
-        fin_u, fin_l = np.isfinite(self.ub), np.isfinite(self.lb)
-        ub = np.where(fin_u, self.ub, 0.0)
-        lb = np.where(fin_l, self.lb, 0.0)
-        tol_u = _ACTIVE_TOL * np.maximum(1.0, np.abs(ub))
-        tol_l = _ACTIVE_TOL * np.maximum(1.0, np.abs(lb))
-        for i in np.flatnonzero(fin_u & (dq >= ub - tol_u)):
-            out.append((pos_names if self.box_from_position[i] else speed_names)[i] + "_upper")
-        for i in np.flatnonzero(fin_l & (dq <= lb + tol_l)):
-            out.append((pos_names if self.box_from_position[i] else speed_names)[i] + "_lower")
-        slack = self.G @ dq - self.h
-        for i in np.flatnonzero(slack >= -_ACTIVE_TOL * np.maximum(1.0, np.abs(self.h))):
-            out.append(self.row_names[i])
+        ub = np.minimum(self.ub, _HUGE)
+        lb = np.maximum(self.lb, -_HUGE)
+        up = (dq >= ub - _ACTIVE_TOL * np.maximum(1.0, np.abs(ub))).nonzero()[0]
+        lo = (dq <= lb + _ACTIVE_TOL * np.maximum(1.0, np.abs(lb))).nonzero()[0]
+        from_pos = self.box_from_position
+        for i in up.tolist():
+            out.append((pos_names if from_pos[i] else speed_names)[i] + "_upper")
+        for i in lo.tolist():
+            out.append((pos_names if from_pos[i] else speed_names)[i] + "_lower")
+        h = self.h
+        slack = self.G @ dq - h
+        rows = (slack >= -_ACTIVE_TOL * np.maximum(1.0, np.abs(h))).nonzero()[0]
+        row_names = self.row_names
+        for i in rows.tolist():
+            out.append(row_names[i])
         return tuple(out)
 
     def braking_command(self) -> np.ndarray:
@@ -85,11 +91,16 @@ class Bounds:
         return list(np.flatnonzero(self.G @ dq - self.h_raw > tol))
 
 
+def _norm(x: np.ndarray) -> float:
+    """||x|| of a real vector, as np.linalg.norm computes it (sqrt of x . x)."""
+    return float(np.sqrt(x @ x))
+
+
 def _largest_scale(g: np.ndarray, room: np.ndarray) -> float:
     """The largest a in [0, 1] with a g <= room, given room >= 0 (up to rounding)."""
     room = np.maximum(room, 0.0)
     over = g > room
-    if not np.any(over):
+    if not over.any():
         return 1.0
     return max(0.0, min(1.0, float(np.min(room[over] / g[over]))))
 
@@ -173,6 +184,12 @@ class Controller(abc.ABC):
         self._speed_names = self.speed_limit.variable_names()
         self.counts: Counter = Counter()  # status -> ticks
         self.last_bounds: Bounds | None = None
+        # the G rows' names, in the order bounds() stacks them (fixed by the config)
+        self._row_names = self.wheel_limit.row_names()
+        if self.torque_limit is not None:
+            self._row_names += self.torque_limit.row_names()
+        if self.wheel_accel_limit is not None:
+            self._row_names += self.wheel_accel_limit.row_names()
 
     # ---- per tick ------------------------------------------------------------------
     def step(self, q: np.ndarray, dx_r: np.ndarray, f_ext_world_n: np.ndarray) -> ControlOutput:
@@ -181,8 +198,8 @@ class Controller(abc.ABC):
         q = np.asarray(q, dtype=float)
         dx_r = np.asarray(dx_r, dtype=float)
         f = np.asarray(f_ext_world_n, dtype=float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dx_r)) and np.all(np.isfinite(f))):
-            out = self._output(np.zeros(self.robot.nq), q if np.all(np.isfinite(q)) else
+        if not (np.isfinite(q).all() and np.isfinite(dx_r).all() and np.isfinite(f).all()):
+            out = self._output(np.zeros(self.robot.nq), q if np.isfinite(q).all() else
                                self.robot.q0, FALLBACK, (), t0, qp_failed=False)  # fmt: skip
             return out
         rate = self.load_rate.update(f) if self._needs_rate else None
@@ -251,19 +268,22 @@ class Controller(abc.ABC):
         lb, ub = np.maximum(lb_p, lb_s), np.minimum(ub_p, ub_s)
         from_pos = (ub_p < ub_s) | (lb_p > lb_s)
         G_w, h_w = self.wheel_limit.compute_rows(c, dt)
-        names = self.wheel_limit.row_names()
+        names = self._row_names
         if self.torque_limit is None:
             G, h, h_raw = G_w.copy(), h_w.copy(), h_w.copy()
             torque_rows, violated = slice(0, 0), np.zeros(0, dtype=int)
         else:
             G_t, h_t = self.torque_limit.compute_rows(c, dt)
-            G = np.vstack([G_w, G_t])
-            h = np.concatenate([h_w, h_t])
-            h_raw = np.concatenate([h_w, self.torque_limit.h_raw])
-            names = names + self.torque_limit.row_names()
             n_w = G_w.shape[0]
-            torque_rows = slice(n_w, n_w + G_t.shape[0])
-            violated = n_w + np.flatnonzero(self.torque_limit.violated)
+            n_wt = n_w + G_t.shape[0]
+            G = np.empty((n_wt, G_w.shape[1]))
+            G[:n_w], G[n_w:] = G_w, G_t
+            h = np.empty(n_wt)
+            h[:n_w], h[n_w:] = h_w, h_t
+            h_raw = h.copy()
+            h_raw[n_w:] = self.torque_limit.h_raw
+            torque_rows = slice(n_w, n_wt)
+            violated = n_w + self.torque_limit.violated.nonzero()[0]
         d_ref = None
         if self.accel_limit is not None or self.wheel_accel_limit is not None:
             d_ref = self._reachable_previous(lb, ub, G, h)
@@ -280,10 +300,15 @@ class Controller(abc.ABC):
                 self._u_wheels_prev = B @ self.dq_prev[: self.robot.n_base]
             c.wheel_speed_prev_rad_s = self._u_wheels_prev
             G_a, h_a = self.wheel_accel_limit.compute_rows(c, dt)
-            G = np.vstack([G, G_a])
-            h = np.concatenate([h, np.maximum(h_a, G_a @ d_ref)])
-            h_raw = np.concatenate([h_raw, h_a])
-            names = names + self.wheel_accel_limit.row_names()
+            n_0 = G.shape[0]
+            G_all = np.empty((n_0 + G_a.shape[0], G.shape[1]))
+            G_all[:n_0], G_all[n_0:] = G, G_a
+            h_all = np.empty(G_all.shape[0])
+            h_all[:n_0] = h
+            np.maximum(h_a, G_a @ d_ref, out=h_all[n_0:])
+            h_raw_all = np.empty(G_all.shape[0])
+            h_raw_all[:n_0], h_raw_all[n_0:] = h_raw, h_a
+            G, h, h_raw = G_all, h_all, h_raw_all
         return Bounds(lb, ub, G, h, h_raw, from_pos, names, torque_rows, violated, d_ref)
 
     def _reachable_previous(self, lb, ub, G, h) -> np.ndarray:
@@ -299,7 +324,7 @@ class Controller(abc.ABC):
         nb = self.robot.n_base
         d = np.clip(self.dq_prev, lb, ub)
         G_b, G_a = G[:, :nb], G[:, nb:]
-        base_only = ~np.any(G_a, axis=1)
+        base_only = ~G_a.any(axis=1)
         g_b = G_b @ d[:nb]
         d[:nb] *= _largest_scale(g_b[base_only], h[base_only])
         g_b = G_b @ d[:nb]
@@ -311,7 +336,10 @@ class Controller(abc.ABC):
         self.dq_prev = np.array(dq, dtype=float)
         u = self.robot.joint_to_wheel_velocity(dq, q)
         self._u_wheels_prev = u[: self.robot.n_wheels].copy()
-        residual = 0.0 if dx_r is None else float(np.linalg.norm(c.J @ dq - dx_r))
+        if dx_r is None:
+            residual = 0.0
+        else:
+            residual = _norm(c.J @ dq - dx_r)
         self.counts[status] += 1
         if qp_failed:
             self.counts["qp_failures"] += 1
@@ -322,7 +350,7 @@ class Controller(abc.ABC):
             active_bounds=active,
             solve_time_s=time.perf_counter() - t0,
             feae_h=c.feae.h if c.feae is not None else float("nan"),
-            tau_w_norm=float(np.linalg.norm(self.w_tau * c.tau_s_nm)),
+            tau_w_norm=_norm(self.w_tau * c.tau_s_nm),
             qp_failed=qp_failed,
             primary_residual=residual,
             tau_s_nm=c.tau_s_nm.copy(),

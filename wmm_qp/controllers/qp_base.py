@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmm_qp.controllers.base import Bounds, Controller
+from wmm_qp.controllers.base import Bounds, Controller, _norm
 from wmm_qp.controllers.status import (
     FALLBACK,
     OK,
@@ -43,28 +43,31 @@ class QpController(Controller):
         self.backend = make_backend(self.cfg.solver)
 
     def _solve(self, dx_r: np.ndarray, bounds: Bounds):
-        safe = bounds.braking_command()
+        # the safe command is only needed on a fallback: the braking command, computed
+        # then (it reads only the bounds), or level 0's solution once there is one
+        safe = None
         recovering = bounds.violated_rows.size > 0
         h = bounds.h.copy()
         if recovering:
             try:
                 safe = self._recover(bounds, h)
             except SolverError:
-                return safe, FALLBACK, (), True
+                return bounds.braking_command(), FALLBACK, (), True
         hard = HardConstraints(bounds.G, h, bounds.lb, bounds.ub)
         try:
             dq, secondary_ok = self._levels(dx_r, hard)
         except SolverError:
-            return safe, FALLBACK, (), True
-        dq = np.clip(dq, bounds.lb, bounds.ub)
-        if np.max(bounds.G @ dq - h, initial=0.0) > _FEASIBILITY_TOL:
+            return self._safe(safe, bounds), FALLBACK, (), True
+        lb, ub, G = bounds.lb, bounds.ub, bounds.G
+        dq = np.minimum(np.maximum(dq, lb), ub)  # np.clip's result, without its wrapper
+        if G.shape[0] and (G @ dq - h).max() > _FEASIBILITY_TOL:
             alt = self._alternative()
             if alt is None:
-                return safe, FALLBACK, (), True
-            dq, secondary_ok = np.clip(alt, bounds.lb, bounds.ub), False
-            if np.max(bounds.G @ dq - h, initial=0.0) > _FEASIBILITY_TOL:
-                return safe, FALLBACK, (), True
-        residual = float(np.linalg.norm(self.configuration.J @ dq - dx_r))
+                return self._safe(safe, bounds), FALLBACK, (), True
+            dq, secondary_ok = np.minimum(np.maximum(alt, lb), ub), False
+            if (G @ dq - h).max() > _FEASIBILITY_TOL:
+                return self._safe(safe, bounds), FALLBACK, (), True
+        residual = _norm(self.configuration.J @ dq - dx_r)
         if residual > self.cfg.stuck_tol:
             status = PRIMARY_STUCK
         elif recovering:
@@ -75,6 +78,10 @@ class QpController(Controller):
             status = OK
         bounds.h = h
         return dq, status, self._active(dq, bounds), False
+
+    @staticmethod
+    def _safe(safe: np.ndarray | None, bounds: Bounds) -> np.ndarray:
+        return bounds.braking_command() if safe is None else safe
 
     def _recover(self, bounds: Bounds, h: np.ndarray) -> np.ndarray:
         """Level 0: bring the violated torque rows back toward their bounds."""

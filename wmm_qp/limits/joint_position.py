@@ -32,13 +32,21 @@ class JointPositionLimit(BoxLimit):
         self._names = list(robot.params.base_joints) + list(robot.params.arm_joints)
         self._ub = np.full(robot.nq, np.inf)
         self._lb = np.full(robot.nq, -np.inf)
+        self._tmp = np.zeros(robot.nq)
 
     def variable_names(self) -> list[str]:
         return [f"{n}_position" for n in self._names]
 
     def compute_bounds(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        q = configuration.q_now
-        up, lo = self.finite_upper, self.finite_lower
-        self._ub[up] = np.maximum(0.0, self.gain * (self.q_hi[up] - q[up]) / dt)
-        self._lb[lo] = np.minimum(0.0, self.gain * (self.q_lo[lo] - q[lo]) / dt)
+        # on whole vectors: an unbounded entry gives +-inf from q_hi = inf / q_lo = -inf,
+        # the value it keeps (q is finite); bounded entries get the same arithmetic
+        q, t = configuration.q_now, self._tmp
+        np.subtract(self.q_hi, q, out=t)
+        t *= self.gain
+        t /= dt
+        np.maximum(0.0, t, out=self._ub)
+        np.subtract(self.q_lo, q, out=t)
+        t *= self.gain
+        t /= dt
+        np.minimum(0.0, t, out=self._lb)
         return self._lb, self._ub

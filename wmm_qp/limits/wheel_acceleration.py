@@ -39,6 +39,7 @@ class WheelAccelerationLimit(VelocityLimit):
         if not (np.isfinite(a) and a > 0):
             raise ValueError(f"accel_max_rad_s2 must be positive and finite, got {a!r}")
         self.base = robot.base
+        self._robot = robot
         self.accel_max_rad_s2 = float(a)
         self._J_B_pinv = np.linalg.pinv(robot.base.J_B)
         self._G = np.zeros((8, robot.nq))
@@ -54,7 +55,7 @@ class WheelAccelerationLimit(VelocityLimit):
     def compute_rows(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(G, h) before widening; ``configuration.wheel_speed_prev_rad_s`` (4) is the
         previous command's wheel speeds."""
-        B = self.wheel_matrix(float(configuration.q_now[2]))
+        B = self._robot.wheel_matrix(float(configuration.q_now[2]))  # kept per heading
         step = self.accel_max_rad_s2 * dt
         u_prev = configuration.wheel_speed_prev_rad_s
         self._G[:4, :N_BASE] = B

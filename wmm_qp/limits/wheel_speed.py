@@ -22,6 +22,7 @@ class WheelSpeedLimit(VelocityLimit):
         if not 0 < scale <= 1:
             raise ValueError(f"scale must be in (0, 1], got {scale!r}")
         self.base = robot.base
+        self._robot = robot
         self.w_max = scale * float(robot.params.wheel_speed_max_rad_s)
         self._J_B_pinv = np.linalg.pinv(robot.base.J_B)
         self._G = np.zeros((8, robot.nq))
@@ -35,7 +36,7 @@ class WheelSpeedLimit(VelocityLimit):
         return self._J_B_pinv @ self.base.J_I(theta_b).T
 
     def compute_rows(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        B = self.wheel_matrix(float(configuration.q_now[2]))
+        B = self._robot.wheel_matrix(float(configuration.q_now[2]))  # kept per heading
         self._G[:4, :N_BASE] = B
         self._G[4:, :N_BASE] = -B
         return self._G, self._h

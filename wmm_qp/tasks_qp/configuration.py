@@ -17,10 +17,6 @@ from wmm_qp.feae import Feae, FeaeValue
 N_BASE = 3
 
 
-def _skew(x: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
-
-
 class WmmConfiguration(mink.Configuration):
     """mink Configuration on the robot's MuJoCo model, with per-tick caches:
 
@@ -49,7 +45,10 @@ class WmmConfiguration(mink.Configuration):
         self._fext = [pin.Force.Zero() for _ in range(robot.pin_model.njoints)]
         self.J = np.zeros((6, robot.nq))
         self.tau_s_nm = np.zeros(robot.n_arm)
-        self.dtau_s_dq = np.zeros((robot.n_arm, robot.nq))
+        self._dtau = np.zeros((robot.n_arm, robot.nq))
+        self._dtau_stale = False  # dtau_s_dq is computed when first read (a tick's q)
+        self._q_torque = robot.q0.copy()
+        self._skew_f = np.zeros((3, 3))
         self.f_rate_world_n_s = np.zeros(3)
         self.tau_s_rate_nm_s = np.zeros(robot.n_arm)
         self.M_arm = np.zeros((robot.n_arm, robot.n_arm))
@@ -90,12 +89,15 @@ class WmmConfiguration(mink.Configuration):
             M = pin.crba(m, d, q)[N_BASE:, N_BASE:]
             self.M_arm = np.triu(M) + np.triu(M, 1).T
         if feae and self.feae_model is not None:
-            self.feae = self.feae_model.evaluate(q, gradient=feae_gradient)
-            self.dq_n = np.zeros(self.robot.nq)
             cfg = self.feae_model.cfg
+            # the gradient only where something reads it: dq_N (enabled, k_N > 0) or the
+            # controller's convergence test (enabled, converged_rate_per_s > 0)
+            want = cfg.enabled and (cfg.k_N > 0 or cfg.converged_rate_per_s > 0)
+            self.feae = self.feae_model.evaluate(q, gradient=feae_gradient and want)
+            self.dq_n = np.zeros(self.robot.nq)
             if feae_gradient and cfg.enabled and cfg.k_N > 0:
                 self.dq_n[N_BASE:] = cfg.k_N * self.feae.grad_qm
-                if not np.all(np.isfinite(self.dq_n)):  # at a singularity: no FEAE this tick
+                if not np.isfinite(self.dq_n).all():  # at a singularity: no FEAE this tick
                     self.dq_n[:] = 0.0
 
     def _static_torque(self, q: np.ndarray) -> None:
@@ -104,11 +106,33 @@ class WmmConfiguration(mink.Configuration):
         g = pin.computeGeneralizedGravity(m, d, q)
         self.tau_s_nm = (g - jl.T @ f)[N_BASE:]
         self.tau_s_rate_nm_s = -(jl.T @ self.f_rate_world_n_s)[N_BASE:]
+        self._q_torque = q
+        self._dtau_stale = True
+
+    @property
+    def dtau_s_dq(self) -> np.ndarray:
+        """d tau_s / dq (7x10) at this tick's q, computed on first read (a tick whose
+        bounds and tasks never read it, e.g. no torque bound and no headroom row, skips
+        pinocchio's static-torque derivatives)."""
+        if self._dtau_stale:
+            self._static_torque_derivative(self._q_torque)
+        return self._dtau
+
+    def _static_torque_derivative(self, q: np.ndarray) -> None:
+        m, d, f = self.pin_model, self.pin_data, self.f_ext_world_n
+        self._dtau_stale = False
         # pinocchio's static-torque derivative holds f fixed in the joint's local frame;
-        # a world-fixed f adds -J_lin^T [f]x J_ang (the force does not turn with the link)
+        # a world-fixed f adds -J_lin^T [f]x J_ang (the force does not turn with the link).
+        # p x f and [f]x written out (np.cross's axis handling costs more than the product)
         p = d.oMf[self.frame_id].translation
+        p0, p1, p2 = p
+        f0, f1, f2 = f
         jid = self.joint_id
-        self._fext[jid] = d.oMi[jid].actInv(pin.Force(f, np.cross(p, f)))
+        p_x_f = np.array([p1 * f2 - p2 * f1, p2 * f0 - p0 * f2, p0 * f1 - p1 * f0])
+        self._fext[jid] = d.oMi[jid].actInv(pin.Force(f, p_x_f))
         dtau = pin.computeStaticTorqueDerivatives(m, d, q, self._fext)
-        self.dtau_s_dq = (dtau - jl.T @ _skew(f) @ self.J[3:])[N_BASE:]
+        sk = self._skew_f
+        sk[0, 1], sk[0, 2], sk[1, 2] = -f2, f1, -f0
+        sk[1, 0], sk[2, 0], sk[2, 1] = f2, -f1, f0
+        self._dtau = (dtau - self.J[:3].T @ sk @ self.J[3:])[N_BASE:]
         self._fext[jid] = pin.Force.Zero()
