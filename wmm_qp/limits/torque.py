@@ -61,11 +61,10 @@ class TorqueLimit(VelocityLimit):
     def compute_rows(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
         n = len(self._names)
         T = max(self.horizon_s, dt)
-        D = configuration.dtau_s_dq * T
         tau = configuration.tau_s_nm
         rate_t = configuration.tau_s_rate_nm_s * T
-        self._G[:n] = D
-        self._G[n:] = -D
+        np.multiply(configuration.dtau_s_dq, T, out=self._G[:n])
+        np.negative(self._G[:n], out=self._G[n:])
         self.h_raw[:n] = self.tau_max_nm - tau - np.maximum(rate_t, 0.0)
         self.h_raw[n:] = self.tau_max_nm + tau + np.minimum(rate_t, 0.0)
         self.violated = self.h_raw < 0.0
