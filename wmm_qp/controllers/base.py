@@ -322,7 +322,7 @@ class Controller(abc.ABC):
         torque, wheels) are widened to admit this point, so they can slow a change of
         command but never make the QP infeasible."""
         nb = self.robot.n_base
-        d = np.clip(self.dq_prev, lb, ub)
+        d = np.minimum(np.maximum(self.dq_prev, lb), ub)  # np.clip's numbers
         G_b, G_a = G[:, :nb], G[:, nb:]
         base_only = ~G_a.any(axis=1)
         g_b = G_b @ d[:nb]

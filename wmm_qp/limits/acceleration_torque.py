@@ -54,6 +54,9 @@ class AccelerationTorqueLimit(VelocityLimit):
         self.k_v = np.diag(robot.mass_matrix(robot.q0[N_BASE:])) / self.time_constant_s
         self._G = np.zeros((2 * n_arm, robot.nq))
         self._h = np.zeros(2 * n_arm)
+        self._neg_tau_max_nm = -self.tau_max_nm
+        self._lo_inf = np.full(robot.nq, -np.inf)
+        self._hi_inf = np.full(robot.nq, np.inf)
 
     def row_names(self) -> list[str]:
         return [f"{n}_accel_torque_upper" for n in self._names] + [
@@ -65,11 +68,10 @@ class AccelerationTorqueLimit(VelocityLimit):
         dq_prev,i + (-s tau_lim - tau_s,i) / K_v,i <= dq_i <= dq_prev,i + (s tau_lim -
         tau_s,i) / K_v,i; the base entries are +-inf. Before softening (lo may exceed 0)."""
         n_base = configuration.dq_prev.shape[0] - len(self._names)
-        lo = np.full(configuration.dq_prev.shape[0], -np.inf)
-        hi = np.full(configuration.dq_prev.shape[0], np.inf)
+        lo, hi = self._lo_inf.copy(), self._hi_inf.copy()  # np.full's values, cheaper
         prev = configuration.dq_prev[n_base:]
         tau = configuration.tau_s_nm
-        lo[n_base:] = prev + (-self.tau_max_nm - tau) / self.k_v
+        lo[n_base:] = prev + (self._neg_tau_max_nm - tau) / self.k_v
         hi[n_base:] = prev + (self.tau_max_nm - tau) / self.k_v
         return lo, hi
 

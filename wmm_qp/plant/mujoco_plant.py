@@ -134,7 +134,7 @@ class MujocoPlant(Plant):
         u = np.asarray(u, dtype=float)
         if u.shape != (N_WHEELS + N_ARM,):
             raise ValueError(f"command must have {N_WHEELS + N_ARM} entries, got {u.shape}")
-        if not np.all(np.isfinite(u)):
+        if not np.isfinite(u).all():
             raise ValueError("command must be finite")
         self._u[:] = u
 
@@ -172,23 +172,28 @@ class MujocoPlant(Plant):
         tau = self.kp * e + self.ki * self._e_int + self.kd * (self._u[N_WHEELS:] - dq_m)
         if self.cfg.servo_gravity_ff:
             tau += self.robot.gravity(q_m)
-        sat = np.abs(tau) > self.tau_lim_nm
-        return np.clip(tau, -self.tau_lim_nm, self.tau_lim_nm), sat
+        lim = self.tau_lim_nm
+        sat = np.abs(tau) > lim
+        return np.minimum(np.maximum(tau, -lim), lim), sat  # np.clip's numbers
 
     def _apply_force(self, t_s: float) -> None:
         d = self.data
         self._f_ext[:] = self.forces.force_at(t_s) if len(self.forces) else 0.0
         # force at the handle origin = same force at the COM plus its moment about the COM
         lever = d.xpos[self._handle_id] - d.xipos[self._handle_id]
-        self._xfrc[:3] = self._f_ext
-        self._xfrc[3:] = np.cross(lever, self._f_ext)
+        f = self._f_ext
+        self._xfrc[:3] = f
+        # lever x f written out (np.cross's axis handling costs more than the product)
+        l0, l1, l2 = lever
+        f0, f1, f2 = f
+        self._xfrc[3:] = (l1 * f2 - l2 * f1, l2 * f0 - l0 * f2, l0 * f1 - l1 * f0)
         d.xfrc_applied[self._handle_id] = self._xfrc
 
     def _physics_step(self) -> None:
         d, dt = self.data, self.physics_dt_s
         # base: kinematic, P(theta at mid-step) u_b, the wheels rate-limited toward the command
         step = self._wheel_accel * dt
-        self._u_wheels += np.clip(self._u[:N_WHEELS] - self._u_wheels, -step, step)
+        self._u_wheels += np.minimum(np.maximum(self._u[:N_WHEELS] - self._u_wheels, -step), step)
         theta = d.qpos[2]
         dq_b = self.robot.base.base_velocity(self._u_wheels, theta)
         dq_b = self.robot.base.base_velocity(self._u_wheels, theta + 0.5 * dt * dq_b[2])
