@@ -27,6 +27,7 @@ it is 0.00991). ``FeaeConfig.include_handle_weight`` counts it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -158,6 +159,7 @@ class Feae:
         self.a = k_c * delta  # K_c delta
         self.k_c_inv2 = 1.0 / k_c**2
         self.w2_tau = np.asarray(robot.params.w_tau, dtype=float) ** 2
+        self.w_tau = np.sqrt(self.w2_tau)  # what gravity_torque_norm used to take each call
         self.k_c_inv = 1.0 / k_c
         self._v = np.zeros(self.nv)
         self._zero = np.zeros(self.nv)
@@ -273,7 +275,8 @@ class Feae:
     def gravity_torque_norm(self, q: np.ndarray) -> float:
         """||W_tau tau_g|| (Nm), tau_g of this FEAE model (the paper's Fig. 6b at zero load)."""
         tau_g = pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, float))
-        return float(np.linalg.norm(np.sqrt(self.w2_tau) * tau_g[N_BASE:]))
+        x = self.w_tau * tau_g[N_BASE:]
+        return math.sqrt(x @ x)  # np.linalg.norm's sqrt(x . x)
 
 
 @dataclass(frozen=True)

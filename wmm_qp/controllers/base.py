@@ -4,6 +4,7 @@ the per-tick configuration (J, static torque, FEAE), the bounds, the output."""
 from __future__ import annotations
 
 import abc
+import math
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -93,7 +94,7 @@ class Bounds:
 
 def _norm(x: np.ndarray) -> float:
     """||x|| of a real vector, as np.linalg.norm computes it (sqrt of x . x)."""
-    return float(np.sqrt(x @ x))
+    return math.sqrt(x @ x)  # IEEE sqrt: np.sqrt's result
 
 
 def _largest_scale(g: np.ndarray, room: np.ndarray) -> float:

@@ -64,6 +64,6 @@ def checked(x: np.ndarray | None, name: str) -> np.ndarray:
     if x is None:
         raise SolverError(f"{name}: no solution")
     x = np.asarray(x, dtype=float)
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():
         raise SolverError(f"{name}: non-finite solution")
     return x
