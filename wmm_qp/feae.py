@@ -213,11 +213,22 @@ class Feae:
         x, _ = _dpotrs(self._chol, rhs)
         return x
 
-    def evaluate(self, q: np.ndarray, gradient: bool = True) -> FeaeValue:
-        """H, H1, H2 (eq. 27-29), G_q and (if asked) dH/dq_m at the configuration q (10)."""
+    def evaluate(
+        self, q: np.ndarray, gradient: bool = True, jacobian: np.ndarray | None = None
+    ) -> FeaeValue:
+        """H, H1, H2 (eq. 27-29), G_q and (if asked) dH/dq_m at the configuration q (10).
+
+        ``jacobian``: the world-aligned end-effector Jacobian (6x10) at q, if the caller
+        has it (the controller's configuration does), so it is not computed twice. The
+        bare-arm model differs from the robot's in one inertia only, so its kinematics and
+        its Jacobian are the same numbers (tests/test_feae.py). Not used on the pinocchio
+        derivative path, which reads this model's own frame placement."""
         q = np.asarray(q, dtype=float)
         m, d, cfg = self.model, self.data, self.cfg
-        self._j6 = pin.computeFrameJacobian(m, d, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        if jacobian is not None and self._closed_form:
+            self._j6 = jacobian
+        else:
+            self._j6 = pin.computeFrameJacobian(m, d, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
         jm = self._j6[:3, N_BASE:]
         tau_g = pin.computeGeneralizedGravity(m, d, q)[N_BASE:].copy()
         u = jm.T @ self.a  # J_m^T K_c delta

@@ -93,7 +93,9 @@ class WmmConfiguration(mink.Configuration):
             # the gradient only where something reads it: dq_N (enabled, k_N > 0) or the
             # controller's convergence test (enabled, converged_rate_per_s > 0)
             want = cfg.enabled and (cfg.k_N > 0 or cfg.converged_rate_per_s > 0)
-            self.feae = self.feae_model.evaluate(q, gradient=feae_gradient and want)
+            self.feae = self.feae_model.evaluate(
+                q, gradient=feae_gradient and want, jacobian=self.J
+            )
             self.dq_n = np.zeros(self.robot.nq)
             if feae_gradient and cfg.enabled and cfg.k_N > 0:
                 self.dq_n[N_BASE:] = cfg.k_N * self.feae.grad_qm

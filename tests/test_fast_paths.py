@@ -1,0 +1,143 @@
+"""The tick's fast paths (issue 7) give the very numbers of the straightforward code they
+replace: each test recomputes the old formula and compares bit for bit (or, where the
+old code is a different call order, to 1e-15 relative)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from conftest import random_configuration
+
+from wmm_qp.controllers import ControllerConfig, make_controller
+from wmm_qp.controllers.base import Bounds
+from wmm_qp.feae import Feae, FeaeConfig
+from wmm_qp.limits import JointPositionLimit
+
+DT = 0.001
+
+
+def _skew(x):
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+def test_lazy_static_torque_derivative_equals_the_eager_np_cross_formula(robot):
+    ctrl = make_controller(ControllerConfig(kind="hqp"), FeaeConfig(), robot, DT)
+    c = ctrl.configuration
+    rng = np.random.default_rng(3)
+    m, d = robot.pin_model, robot.pin_model.createData()
+    jid = m.frames[robot.ee_frame_id].parentJoint
+    for _ in range(20):
+        q = random_configuration(robot, rng)
+        f = rng.normal(0, 20, 3)
+        c.update(q, f)
+        # the old _static_torque, in its order of calls
+        J = pin.computeFrameJacobian(m, d, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        pin.computeGeneralizedGravity(m, d, q)
+        p = d.oMf[robot.ee_frame_id].translation
+        fext = [pin.Force.Zero() for _ in range(m.njoints)]
+        fext[jid] = d.oMi[jid].actInv(pin.Force(f, np.cross(p, f)))
+        dtau = pin.computeStaticTorqueDerivatives(m, d, q, fext)
+        expected = (dtau - J[:3].T @ _skew(f) @ J[3:])[3:]
+        assert np.array_equal(c.dtau_s_dq, expected)
+        assert np.array_equal(c.J, J)
+
+
+def test_feae_given_the_configurations_jacobian_equals_its_own_evaluation(robot):
+    rng = np.random.default_rng(4)
+    for cfg in (FeaeConfig(), FeaeConfig(include_handle_weight=True)):
+        a, b = Feae(robot, cfg), Feae(robot, cfg)
+        for _ in range(20):
+            q = random_configuration(robot, rng)
+            J = robot.jacobian(q)
+            va, vb = a.evaluate(q), b.evaluate(q, jacobian=J)
+            assert (va.h, va.h1, va.h2) == (vb.h, vb.h1, vb.h2)
+            assert np.array_equal(va.grad_qm, vb.grad_qm)
+            assert np.array_equal(va.g_q_n, vb.g_q_n)
+
+
+def test_feae_gradient_is_skipped_only_where_nothing_reads_it(robot):
+    q = robot.q0
+    off = make_controller(ControllerConfig(kind="wqp"), FeaeConfig(enabled=False), robot, DT)
+    off.configuration.update(q, np.zeros(3))
+    assert not off.configuration.feae.grad_qm.any()  # not computed: dq_N is zero anyway
+    assert np.isfinite(off.configuration.feae.h)  # H is still there for the log
+    assert not off.configuration.dq_n.any()
+    on = make_controller(ControllerConfig(kind="wqp"), FeaeConfig(), robot, DT)
+    on.configuration.update(q, np.zeros(3))
+    assert np.array_equal(
+        on.configuration.feae.grad_qm, Feae(robot, FeaeConfig()).evaluate(q).grad_qm
+    )
+    assert on.configuration.feae.h == off.configuration.feae.h
+
+
+def _old_active(b: Bounds, dq, pos_names, speed_names):
+    tol = 1e-7
+    out = []
+    fin_u, fin_l = np.isfinite(b.ub), np.isfinite(b.lb)
+    ub = np.where(fin_u, b.ub, 0.0)
+    lb = np.where(fin_l, b.lb, 0.0)
+    for i in np.flatnonzero(fin_u & (dq >= ub - tol * np.maximum(1.0, np.abs(ub)))):
+        out.append((pos_names if b.box_from_position[i] else speed_names)[i] + "_upper")
+    for i in np.flatnonzero(fin_l & (dq <= lb + tol * np.maximum(1.0, np.abs(lb)))):
+        out.append((pos_names if b.box_from_position[i] else speed_names)[i] + "_lower")
+    slack = b.G @ dq - b.h
+    for i in np.flatnonzero(slack >= -tol * np.maximum(1.0, np.abs(b.h))):
+        out.append(b.row_names[i])
+    return tuple(out)
+
+
+def test_active_bounds_equal_the_masked_implementation_with_infinite_entries():
+    rng = np.random.default_rng(5)
+    n, m = 10, 12
+    pos = [f"p{i}" for i in range(n)]
+    speed = [f"s{i}" for i in range(n)]
+    seen = 0
+    for _ in range(300):
+        ub = rng.uniform(0, 2, n)
+        lb = -rng.uniform(0, 2, n)
+        ub[rng.random(n) < 0.3] = np.inf
+        lb[rng.random(n) < 0.3] = -np.inf
+        G = rng.normal(size=(m, n))
+        dq = rng.uniform(-1, 1, n)
+        h = G @ dq + rng.choice([0.0, 1e-9, 0.5, -1e-9], m)
+        # put some entries exactly on or within the tolerance of their bounds
+        k = rng.integers(n)
+        if np.isfinite(ub[k]):
+            dq[k] = ub[k] - 1e-8
+        b = Bounds(lb, ub, G, h, h, rng.random(n) < 0.5, [f"r{i}" for i in range(m)],
+                   slice(0, 0), np.zeros(0, dtype=int))  # fmt: skip
+        new = b.active(dq, b.row_names, pos, speed)
+        assert new == _old_active(b, dq, pos, speed)
+        seen += len(new)
+    assert seen > 300  # the cases do touch bounds
+
+
+def test_position_bounds_on_whole_vectors_equal_the_masked_ones(robot):
+    lim = JointPositionLimit(robot, 0.08, 0.5)
+    rng = np.random.default_rng(6)
+
+    class C:
+        q_now = None
+
+    for _ in range(50):
+        C.q_now = random_configuration(robot, rng) + rng.normal(0, 0.5, robot.nq)
+        lb, ub = (x.copy() for x in lim.compute_bounds(C, DT))
+        up, lo = lim.finite_upper, lim.finite_lower
+        ub_old, lb_old = np.full(robot.nq, np.inf), np.full(robot.nq, -np.inf)
+        ub_old[up] = np.maximum(0.0, lim.gain * (lim.q_hi[up] - C.q_now[up]) / DT)
+        lb_old[lo] = np.minimum(0.0, lim.gain * (lim.q_lo[lo] - C.q_now[lo]) / DT)
+        assert np.array_equal(ub, ub_old) and np.array_equal(lb, lb_old)
+
+
+def test_wheel_speeds_and_matrix_kept_per_heading_equal_the_base_formulas(robot):
+    rng = np.random.default_rng(7)
+    J_B_pinv = np.linalg.pinv(robot.base.J_B)
+    for _ in range(30):
+        q = random_configuration(robot, rng)
+        dq = rng.normal(0, 1, robot.nq)
+        for _ in range(2):  # the second call hits the kept heading
+            u = robot.joint_to_wheel_velocity(dq, q)
+            old = np.concatenate([robot.base.wheel_speeds(dq[:3], float(q[2])), dq[3:]])
+            assert np.array_equal(u, old)
+            B = robot.wheel_matrix(q[2])
+            assert np.array_equal(B, J_B_pinv @ robot.base.J_I(float(q[2])).T)
