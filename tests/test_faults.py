@@ -12,7 +12,6 @@ from wmm_qp.errors import TaskFileError
 from wmm_qp.faults import FAULT_BITS, FaultConfig, FaultInjector
 from wmm_qp.faults.guard import (
     CONTROLLER_RAISED,
-    FORCE_IMPLAUSIBLE,
     IMPLAUSIBLE,
     NONFINITE,
     STALE,
@@ -153,26 +152,24 @@ def test_an_unexpected_solver_exception_is_caught_and_the_robot_holds_still(base
     _assert_brakes(result.log, window)
 
 
-def test_at_the_stretched_singularity_the_estimate_is_withheld_and_the_arm_holds(base, robot):
-    task = base.with_overrides(q0=np.zeros(10))  # Gen3 straight up: joints 1, 3, 5, 7 aligned
-    result = _run(task, robot)
-    _assert_bounded(result)
-    m = result.metrics
-    assert m["estimates_withheld"] > 0.9 * task.n_ticks
-    assert np.all((result.log["fault_handled"].astype(int) & ~FORCE_IMPLAUSIBLE) == 0)
-    assert m["torque_saturation_ticks"] == 0
-    assert np.abs(result.log["u_cmd"]).max() < 0.05  # no sudden motion
-
-
-def test_an_observer_that_raises_at_the_exact_singularity_does_not_end_the_run(base, robot):
+@pytest.mark.parametrize("perfect", [False, True], ids=["noisy", "noise_free"])
+def test_at_the_stretched_singularity_the_damped_estimate_stays_bounded(base, robot, perfect):
+    # Gen3 straight up: joints 1, 3, 5, 7 aligned, J_m of rank 1; noise-free, J_m J_m^T is
+    # exactly singular (the undamped map raised there, and amplified 0.1 Nm of noise into
+    # 10^3..10^4 N estimates that had to be withheld)
     task = base.with_overrides(q0=np.zeros(10))
-    task = task.with_overrides(realism=task.realism.perfect())  # noise-free: J_m J_m^T singular
+    if perfect:
+        task = task.with_overrides(realism=task.realism.perfect())
     result = _run(task, robot)
     _assert_bounded(result)
     m = result.metrics
-    assert m["observer_exceptions"] > 0
-    assert m["estimates_withheld"] >= m["observer_exceptions"]
-    assert np.abs(result.log["u_cmd"]).max() < 0.05
+    assert m["observer_exceptions"] == 0
+    assert m["estimates_withheld"] == 0
+    f_est = result.log["f_est_world_n"]
+    assert np.all(np.isfinite(f_est))
+    # nothing beyond the 12 N push is invented along the directions the joints cannot sense
+    assert np.linalg.norm(f_est, axis=1).max() < 1.5 * 12.0
+    assert m["torque_saturation_ticks"] == 0
 
 
 def test_joints_at_their_limits_stay_inside_them_with_qp_controllers(base, robot):

@@ -121,3 +121,21 @@ def test_a_shortened_force_estimation_experiment_tracks_the_first_push(robot):
     assert all(len(res[k]) == 3 for k in ("force_error_max_n", "force_error_rms_n"))
     # the estimate follows the z push: its error is a small part of the push
     assert res["force_error_max_n"][2] < 0.25 * res["force_true_max_n"][2]
+
+
+def test_force_map_is_the_plain_pseudoinverse_away_from_singularities_and_damped_near_one(robot):
+    obs = make_observer(ObserverConfig(), robot, 0.01, FrictionParams.zero())
+    rng = np.random.default_rng(7)
+    for name in ("q0", "q_feae"):
+        q = robot.params.configuration(name)
+        J_m = robot.jacobian(q)[:3, 3:]
+        f = rng.normal(0.0, 10.0, 3)
+        # a pure handle force is recovered exactly: no damping where sigma_min >= 0.1 m
+        np.testing.assert_allclose(obs.force_from_torque(q, J_m.T @ f), f, atol=1e-9)
+    q = np.zeros(10)  # stretched straight up: J_m has rank 1
+    for eps in (0.0, 1e-4, 1e-2):
+        q[4] = q[6] = eps
+        tau_noise = rng.normal(0.0, 0.1, 7)  # the sensor's noise, no force at all
+        f = obs.force_from_torque(q, tau_noise)
+        assert np.all(np.isfinite(f))
+        assert np.linalg.norm(f) < 0.5 * np.linalg.norm(tau_noise) / 0.1 + 1e-9

@@ -9,7 +9,9 @@ Ray. Each scenario draws, on top of the base task (``tasks/campaign.toml``):
   kept 0.1 rad inside their limits), base pose anywhere in a 2 m square with any heading;
   one run in 20 starts with the arm stretched (a singularity), one in 20 with a limited
   joint 0.01 rad from its limit;
-- a payload (half the runs): 5-30 N down, held from its start to the end;
+- a payload (half the runs): 5-30 N down (up to the rated load, ``rated_load_n`` of the
+  base task), ramped in over 0.3 s and held to the end, starting after the start-up
+  (``startup_s``, below);
 - a push (70%): 5-15 N horizontal in any direction, 0.5-1.5 s long;
 - a fault (five runs in six): stale or NaN readings, a torque-sensor spike (+-60 Nm on
   a random joint), the solver raising, or an infeasible QP (wmm_qp.faults), 0.05-0.4 s;
@@ -46,6 +48,7 @@ from wmm_qp.errors import WmmError
 from wmm_qp.forces import ForceSchedule, ForceSegment
 
 BASE_TASK = Path(__file__).resolve().parent.parent / "tasks" / "campaign.toml"
+STARTUP_S = 2.5
 FAULT_KINDS = ("none", "stale", "nan", "tau_spike", "solver_raises", "infeasible")
 # per-run metrics kept in the rows (deterministic ones only: no wall times)
 ROW_METRICS = (
@@ -89,12 +92,19 @@ class CampaignSpec:
     controller: str | None = None  # None: the base task's
     duration_s: float | None = None  # None: the base task's
     base_task: str = str(BASE_TASK)
+    # No payload before this (s): the cane's start-up, in which it reconfigures to carry
+    # its rated load (from q0, 0.3-2.1 s; the user leans on it once it is ready).
+    startup_s: float = STARTUP_S
 
     def __post_init__(self) -> None:
         if self.runs < 1:
             raise WmmError(f"--runs must be at least 1, got {self.runs}")
         if self.seed < 0:
             raise WmmError(f"--seed must not be negative, got {self.seed}")
+        if not (np.isfinite(self.startup_s) and self.startup_s >= 0):
+            raise WmmError(
+                f"--startup must be a non-negative number of seconds, got {self.startup_s}"
+            )
         if self.duration_s is not None and not (
             np.isfinite(self.duration_s) and self.duration_s > 0
         ):
@@ -134,7 +144,8 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
     segments, desc = [], {"index": index, "start": start}
     if rng.random() < 0.5:
         f = float(rng.uniform(5.0, 30.0))
-        t0 = float(rng.uniform(0.2, 0.5 * T))
+        ready = min(spec.startup_s, 0.5 * T)  # a short --duration keeps half of it
+        t0 = float(rng.uniform(max(0.2, ready), max(0.2, ready) + 0.5 * (T - ready)))
         segments.append(ForceSegment(t0, T + 1.0, (0.0, 0.0, -f), ramp_s=0.3, kind="payload"))
         desc["payload_n"] = round(f, 2)
     if rng.random() < 0.7:
@@ -325,7 +336,10 @@ def add_campaign_args(p) -> None:
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--ray", metavar="ADDRESS", help='run on Ray: a cluster address, or "local"')
     p.add_argument("--controller", help="override the base task's controller: pinv, hqp or wqp")
-    p.add_argument("--duration", type=float, help="simulated seconds per scenario (default 3)")
+    p.add_argument("--duration", type=float, help="simulated seconds per scenario (default 5)")
+    p.add_argument("--startup", type=float, default=STARTUP_S,
+                   help=f"no payload before this many seconds (default {STARTUP_S:g}: the"
+                   " start-up in which the cane gets ready for its rated load)")  # fmt: skip
     p.add_argument("--task", default=str(BASE_TASK), help="base task file")
     p.add_argument("--json", action="store_true", help="print the table and every run as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -377,6 +391,7 @@ def cmd_campaign(args) -> int:
         seed=args.seed,
         controller=args.controller,
         duration_s=args.duration,
+        startup_s=args.startup,
         base_task=str(Path(args.task).resolve()),
     )
     if args.controller:

@@ -29,6 +29,12 @@ class ControllerConfig:
         " below one control tick it is one tick (the one-tick bound of DESIGN.md sec. 3)",
         unit="s", nonnegative=True,
     )  # fmt: skip
+    rated_load_n: float = option(
+        0.0, "hqp/wqp: the headroom task also keeps the arm able to carry this vertical load"
+        " (N, downward) at the end effector, whatever the estimate says (the cane gets ready"
+        " for its rated load before it arrives; tasks_qp/torque_headroom.py); 0 = the estimate"
+        " only (the paper)", unit="N", nonnegative=True,
+    )  # fmt: skip
     torque_load_rate: bool = option(
         False, "the hard torque bound also extrapolates the load at its estimated rate"
     )

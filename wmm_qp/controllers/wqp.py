@@ -27,7 +27,9 @@ class WqpController(QpController):
     def __init__(self, cfg, feae, robot, dt_s: float) -> None:
         super().__init__(cfg, feae, robot, dt_s)
         self.headroom_task = (
-            TorqueHeadroomTask(robot, cfg.headroom_margin, cfg.headroom_horizon_s)
+            TorqueHeadroomTask(
+                robot, cfg.headroom_margin, cfg.headroom_horizon_s, cfg.rated_load_n
+            )
             if cfg.headroom_task
             else None
         )

@@ -17,9 +17,10 @@ detectable from one reading; it passes into the observer, and the admittance's i
 The observer's estimate is checked too (``check_estimate``): a force beyond
 ``F_EST_PLAUSIBLE_N`` in norm (or not finite), and every estimate for
 ``ESTIMATE_HOLDOFF_S`` after one, is withheld from the admittance, which gets zero force
-(the handle holds its pose); the controller still runs. At the stretched-arm singularity
-the estimate keeps swinging past the bound, so the robot holds still there: it cannot
-sense the user's force, so it does not follow it.
+(the handle holds its pose); the controller still runs. Near the stretched-arm
+singularity the observer's force map is damped (observers/base.py), so its estimate
+stays near the sensed force there; this check is what is left for an estimate that goes
+wrong anyway (a diverging observer, a model far from the robot).
 """
 
 from __future__ import annotations
@@ -35,10 +36,8 @@ CONTROLLER_RAISED = 8  # not a reading check: the loop's bit when controller.ste
 FORCE_IMPLAUSIBLE = 16  # the observer's estimate, not the reading
 OBSERVER_RAISED = 32  # the observer's update raised (with FORCE_IMPLAUSIBLE: withheld)
 TAU_PLAUSIBLE = 1.25  # x tau_lim
-# Twice the largest user force the issue asks us to survive (200 N). Near a singularity
-# of the arm (stretched), the observer's force map pinv(J_m^T) amplifies sensor noise
-# into estimates of 10^3..10^4 N along the singular direction; such an estimate is
-# withheld from the admittance.
+# Twice the largest user force the issue asks us to survive (200 N). (Undamped, the
+# force map pinv(J_m^T) made 10^3..10^4 N of sensor noise at the stretched arm.)
 F_EST_PLAUSIBLE_N = 400.0
 # After an implausible estimate the next ones are withheld for this long (s): close to
 # the singularity the estimate swings through plausible values between implausible ones.

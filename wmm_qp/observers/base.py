@@ -17,6 +17,12 @@ from wmm_qp.robot import N_ARM, N_BASE, RobotModel
 
 _dposv = get_lapack_funcs("posv", (np.zeros(1),))
 _LOWER = np.tril_indices(N_ARM, -1)
+# Damped force map near a singularity of J_m (stretched arm): below SIGMA_DAMP_M of its
+# smallest singular value the fit is damped, lambda^2 = LAMBDA_M^2 (1 - (sigma/SIGMA)^2),
+# so noise along the direction the joints cannot sense gives at most 0.05/LAMBDA_M N per
+# 0.1 Nm, not 10^4 N (sigma is 0.25 m at q0, 0.29 at q_feae: no damping there).
+SIGMA_DAMP_M = 0.1
+LAMBDA_M = 0.1
 
 
 def mirror_upper(M: np.ndarray) -> np.ndarray:
@@ -146,11 +152,27 @@ class ForceObserver(ABC):
 
     def force_from_torque(self, q: np.ndarray, tau_d: np.ndarray) -> np.ndarray:
         """F_e = pinv(J_m^T) tau_d (eq. 21 made dimensionally right), J_m the 3x7
-        translational world-frame Jacobian of the arm at the end effector (N)."""
+        translational world-frame Jacobian of the arm at the end effector (N); near a
+        singularity (sigma_min(J_m) < SIGMA_DAMP_M) the damped fit
+        F_e = (J_m J_m^T + lambda^2 I)^-1 J_m tau_d, which leaves out what the joints
+        cannot sense instead of amplifying noise into it."""
         J_m = self.robot.jacobian(q)[:3, N_BASE:]
+        a, b = J_m @ J_m.T, J_m @ tau_d
+        # lambda_min(a) >= 4 det(a) / trace(a)^2 (3x3 SPD): the eigenvalues only near it
+        (a00, a01, a02), (_, a11, a12), (_, _, a22) = a.tolist()
+        tr = a00 + a11 + a22
+        det = (
+            a00 * (a11 * a22 - a12 * a12)
+            - a01 * (a01 * a22 - a12 * a02)
+            + a02 * (a01 * a12 - a11 * a02)
+        )  # written out: np.linalg.det costs more than the whole solve
+        if 4.0 * det < SIGMA_DAMP_M**2 * tr * tr:
+            s2 = max(float(np.linalg.eigvalsh(a)[0]), 0.0)
+            if s2 < SIGMA_DAMP_M**2:
+                lam2 = LAMBDA_M**2 * (1.0 - s2 / SIGMA_DAMP_M**2)
+                a = a + lam2 * np.eye(3)
         # J_m J_m^T is 3x3 SPD away from singularities: one Cholesky solve; where the
         # factorisation fails, np.linalg.solve decides (and raises if exactly singular)
-        a, b = J_m @ J_m.T, J_m @ tau_d
         _, f, info = _dposv(a, b)
         if info != 0:
             return np.linalg.solve(a, b)

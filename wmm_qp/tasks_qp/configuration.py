@@ -120,6 +120,21 @@ class WmmConfiguration(mink.Configuration):
             self._static_torque_derivative(self._q_torque)
         return self._dtau
 
+    def static_torque_at(self, f_world_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(tau_s (7, Nm), d tau_s/dq (7x10)) at this tick's q for another end-effector
+        force f (N, world, acting on the robot; e.g. a rated load) instead of f_ext.
+        tau_s is linear in f: tau_s(f) = tau_s(f_ext) - J_m^T (f - f_ext)."""
+        f = np.asarray(f_world_n, dtype=float)
+        tau = self.tau_s_nm - (self.J[:3].T @ (f - self.f_ext_world_n))[N_BASE:]
+        dtau_ext = self.dtau_s_dq.copy()  # the estimate's, restored below
+        f_ext, self.f_ext_world_n = self.f_ext_world_n, f
+        try:
+            self._static_torque_derivative(self._q_torque)
+            dtau = self._dtau.copy()
+        finally:
+            self.f_ext_world_n, self._dtau = f_ext, dtau_ext
+        return tau, dtau
+
     def _static_torque_derivative(self, q: np.ndarray) -> None:
         m, d, f = self.pin_model, self.pin_data, self.f_ext_world_n
         self._dtau_stale = False
