@@ -141,3 +141,55 @@ def test_wheel_speeds_and_matrix_kept_per_heading_equal_the_base_formulas(robot)
             assert np.array_equal(u, old)
             B = robot.wheel_matrix(q[2])
             assert np.array_equal(B, J_B_pinv @ robot.base.J_I(float(q[2])).T)
+
+
+def _old_daqp_solve(problem):
+    import daqp
+
+    big, n = 1e30, problem.n
+    rows, upper, lower, sense = [], [], [], []
+    lb = np.full(n, -big) if problem.lb is None else np.maximum(problem.lb, -big)
+    ub = np.full(n, big) if problem.ub is None else np.minimum(problem.ub, big)
+    if problem.G is not None:
+        rows.append(problem.G)
+        upper.append(np.minimum(problem.h, big))
+        lower.append(np.full(problem.G.shape[0], -big))
+        sense.append(np.zeros(problem.G.shape[0], dtype=np.int32))
+    if problem.A is not None:
+        rows.append(problem.A)
+        upper.append(problem.b)
+        lower.append(problem.b)
+        sense.append(np.full(problem.A.shape[0], 5, dtype=np.int32))
+    A = np.vstack(rows) if rows else np.zeros((0, n))
+    bu, bl = np.concatenate([ub, *upper]), np.concatenate([lb, *lower])
+    s = np.concatenate([np.zeros(n, dtype=np.int32), *sense])
+    x, _, flag, _ = daqp.solve(problem.P, problem.c, A, bu, bl, s, rho_soft=1e-9)
+    return np.array(x), flag
+
+
+def test_daqp_single_qp_from_kept_arrays_equals_the_stacked_call():
+    from wmm_qp.qp import QpProblem, make_backend
+
+    backend = make_backend("daqp-hier")
+    rng = np.random.default_rng(9)
+    solved = 0
+    for k in range(120):
+        n = 10
+        M = rng.normal(size=(n, n))
+        P = M @ M.T + 0.1 * np.eye(n)
+        c = rng.normal(size=n)
+        G = rng.normal(size=(rng.integers(0, 12), n)) if k % 3 else None
+        h = None if G is None else rng.uniform(0, 1, G.shape[0])
+        A = rng.normal(size=(2, n)) if k % 4 == 0 else None
+        b = None if A is None else rng.normal(size=2) * 0.1
+        lb = -rng.uniform(0.5, 2, n) if k % 5 else None
+        ub = rng.uniform(0.5, 2, n) if k % 5 else None
+        if lb is not None:
+            lb[rng.random(n) < 0.2] = -np.inf
+        problem = QpProblem(P, c, G, h, A, b, lb, ub)
+        x_old, flag = _old_daqp_solve(problem)
+        if flag not in (1, 2):
+            continue
+        assert np.array_equal(backend.solve(problem), x_old)
+        solved += 1
+    assert solved > 60

@@ -78,6 +78,39 @@ class _Stacked:
             row += m
 
 
+class _Single:
+    """daqp's arrays for one QP shape (n variables, m_g rows of G, m_a of A): A = [G; A],
+    bu = [ub; h; b], bl = [lb; -inf; b], sense 0 on the bounds and G, 5 (equality) on A;
+    built once, a call copies the problem's numbers in (np.vstack's arrays)."""
+
+    def __init__(self, n: int, m_g: int, m_a: int) -> None:
+        self.n, self.m_g = n, m_g
+        self.A = np.zeros((m_g + m_a, n))
+        self.bu = np.zeros(n + m_g + m_a)
+        self.bl = np.zeros(n + m_g + m_a)
+        self.bl[n : n + m_g] = -_BIG
+        self.sense = np.zeros(n + m_g + m_a, dtype=np.int32)
+        self.sense[n + m_g :] = 5
+
+    def fill(self, problem: QpProblem) -> None:
+        n, m_g, A, bu, bl = self.n, self.m_g, self.A, self.bu, self.bl
+        if problem.lb is None:
+            bl[:n] = -_BIG
+        else:
+            np.maximum(problem.lb, -_BIG, out=bl[:n])
+        if problem.ub is None:
+            bu[:n] = _BIG
+        else:
+            np.minimum(problem.ub, _BIG, out=bu[:n])
+        if m_g:
+            A[:m_g] = problem.G
+            np.minimum(problem.h, _BIG, out=bu[n : n + m_g])
+        if problem.A is not None and problem.A.shape[0]:
+            A[m_g:] = problem.A
+            bu[n + m_g :] = problem.b
+            bl[n + m_g :] = problem.b
+
+
 class DaqpHierarchicalBackend(QpBackend):
     """daqp called directly: single QPs and the hierarchical solve with break points."""
 
@@ -86,27 +119,20 @@ class DaqpHierarchicalBackend(QpBackend):
     def __init__(self, rho_soft: float = 1e-9) -> None:
         self.rho_soft = rho_soft
         self._stacked: dict[tuple, _Stacked] = {}
+        self._single: dict[tuple, _Single] = {}
 
     def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
         n = problem.n
-        rows, upper, lower, sense = [], [], [], []
-        lb = np.full(n, -_BIG) if problem.lb is None else np.maximum(problem.lb, -_BIG)
-        ub = np.full(n, _BIG) if problem.ub is None else np.minimum(problem.ub, _BIG)
-        if problem.G is not None:
-            rows.append(problem.G)
-            upper.append(np.minimum(problem.h, _BIG))
-            lower.append(np.full(problem.G.shape[0], -_BIG))
-            sense.append(np.zeros(problem.G.shape[0], dtype=np.int32))
-        if problem.A is not None:
-            rows.append(problem.A)
-            upper.append(problem.b)
-            lower.append(problem.b)
-            sense.append(np.full(problem.A.shape[0], 5, dtype=np.int32))
-        A = np.vstack(rows) if rows else np.zeros((0, n))
-        bu = np.concatenate([ub, *upper])
-        bl = np.concatenate([lb, *lower])
-        s = np.concatenate([np.zeros(n, dtype=np.int32), *sense])
-        return self._call(problem.P, problem.c, A, bu, bl, s, None)
+        m_g = 0 if problem.G is None else problem.G.shape[0]
+        m_a = 0 if problem.A is None else problem.A.shape[0]
+        key = (n, m_g, m_a)
+        st = self._single.get(key)
+        if st is None:
+            if len(self._single) >= _MAX_SHAPES:
+                self._single.clear()
+            st = self._single[key] = _Single(n, m_g, m_a)
+        st.fill(problem)
+        return self._call(problem.P, problem.c, st.A, st.bu, st.bl, st.sense, None)
 
     def solve_hierarchy(
         self,
