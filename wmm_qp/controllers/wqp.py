@@ -27,18 +27,18 @@ class WqpController(QpController):
     def __init__(self, cfg, feae, robot, dt_s: float) -> None:
         super().__init__(cfg, feae, robot, dt_s)
         self.headroom_task = (
-            TorqueHeadroomTask(
-                robot, cfg.headroom_margin, cfg.headroom_horizon_s, cfg.rated_load_n
-            )
+            TorqueHeadroomTask(robot, cfg.headroom_margin, cfg.headroom_horizon_s, cfg.rated_load_n)
             if cfg.headroom_task
             else None
         )
+        # diag(W + regularisation) of the Hessian: both fixed, built once
+        self._P_diag = np.diag(self.joint_weight + cfg.regularisation)
 
     def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:
         c = self.configuration
         w = self.cfg.wqp_task_weight
         W = self.joint_weight
-        P = w * (c.J.T @ c.J) + np.diag(W + self.cfg.regularisation)
+        P = w * (c.J.T @ c.J) + self._P_diag
         q = -(w * (c.J.T @ dx_r) + W * c.dq_n)
         if self.headroom_task is not None:
             A, b = self.headroom_task.rows(c)
