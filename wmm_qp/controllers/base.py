@@ -185,6 +185,7 @@ class Controller(abc.ABC):
         self._speed_names = self.speed_limit.variable_names()
         self.counts: Counter = Counter()  # status -> ticks
         self.last_bounds: Bounds | None = None
+        self._residual_of: tuple | None = None  # (dq, ||J dq - dx_r||) of this tick's solve
         # the G rows' names, in the order bounds() stacks them (fixed by the config)
         self._row_names = self.wheel_limit.row_names()
         if self.torque_limit is not None:
@@ -327,9 +328,13 @@ class Controller(abc.ABC):
         G_b, G_a = G[:, :nb], G[:, nb:]
         base_only = ~G_a.any(axis=1)
         g_b = G_b @ d[:nb]
-        d[:nb] *= _largest_scale(g_b[base_only], h[base_only])
-        g_b = G_b @ d[:nb]
-        d[nb:] *= _largest_scale(G_a @ d[nb:], h - g_b)
+        a_b = _largest_scale(g_b[base_only], h[base_only])
+        if a_b != 1.0:  # (x * 1.0 is x: the common case skips the product and g_b)
+            d[:nb] *= a_b
+            g_b = G_b @ d[:nb]
+        a_a = _largest_scale(G_a @ d[nb:], h - g_b)
+        if a_a != 1.0:
+            d[nb:] *= a_a
         return d
 
     def _output(self, dq, q, status, active, t0, qp_failed, dx_r=None) -> ControlOutput:
@@ -337,10 +342,14 @@ class Controller(abc.ABC):
         self.dq_prev = np.array(dq, dtype=float)
         u = self.robot.joint_to_wheel_velocity(dq, q)
         self._u_wheels_prev = u[: self.robot.n_wheels].copy()
+        kept = self._residual_of
         if dx_r is None:
             residual = 0.0
+        elif kept is not None and kept[0] is dq:  # _solve computed it for this very dq
+            residual = kept[1]
         else:
             residual = _norm(c.J @ dq - dx_r)
+        self._residual_of = None
         self.counts[status] += 1
         if qp_failed:
             self.counts["qp_failures"] += 1

@@ -68,6 +68,7 @@ class QpController(Controller):
             if (G @ dq - h).max() > _FEASIBILITY_TOL:
                 return self._safe(safe, bounds), FALLBACK, (), True
         residual = _norm(self.configuration.J @ dq - dx_r)
+        self._residual_of = (dq, residual)  # _output reports the same number
         if residual > self.cfg.stuck_tol:
             status = PRIMARY_STUCK
         elif recovering:
