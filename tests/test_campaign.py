@@ -90,3 +90,21 @@ def test_bad_campaign_options_exit_2_with_one_line(capsys, argv, match):
 def test_a_bad_spec_is_refused():
     with pytest.raises(WmmError, match="--duration"):
         CampaignSpec(duration_s=float("nan"))
+
+
+def test_no_payload_arrives_before_the_start_up_and_startup_zero_allows_it_early(robot):
+    from wmm_qp.task import load_task
+
+    base = load_task(SPEC.base_task)
+    spec = CampaignSpec(runs=60, seed=1, duration_s=5.0, startup_s=2.5)
+    early = CampaignSpec(runs=60, seed=1, duration_s=5.0, startup_s=0.0)
+    starts, starts_early = [], []
+    for k in range(60):
+        for s, out in ((spec, starts), (early, starts_early)):
+            task, _ = make_scenario(s, k, base, robot)
+            out += [g.start_s for g in task.forces.segments if g.kind == "payload"]
+    assert len(starts) > 10
+    assert min(starts) >= 2.5
+    assert min(starts_early) < 1.0
+    with pytest.raises(WmmError, match="--startup"):
+        CampaignSpec(startup_s=-1.0)

@@ -71,3 +71,23 @@ def test_a_30n_payload_from_q0_stays_within_torque_limits_with_hqp_but_not_pinv(
     assert hqp["max_torque_ratio"] < 1.0
     assert pinv["torque_saturation_ticks"] > 0
     assert np.isfinite(hqp["ee_drift_max_m"])
+
+
+@pytest.mark.parametrize("rated_load_n", [30.0, 0.0])
+def test_a_rated_load_readies_the_arm_from_q0_so_a_quick_28n_payload_does_not_saturate(
+    robot, rated_load_n
+):
+    # the campaign's settings: 28 N ramped in over 0.3 s after the 2.5 s start-up
+    base = load_task(TASKS / "campaign.toml")
+    load = ForceSchedule([ForceSegment(2.5, 5.0, (0.0, 0.0, -28.0), ramp_s=0.3, kind="payload")])
+    task = base.with_overrides(
+        q0=robot.params.configuration("q0"),
+        duration_s=4.0,
+        forces=load,
+        controller={"rated_load_n": rated_load_n},
+    )
+    m = run_task(task, robot=robot).metrics
+    if rated_load_n:
+        assert m["torque_saturation_ticks"] == 0 and m["max_torque_ratio"] < 0.95
+    else:  # the estimate alone: the arm starts folding only as the load arrives
+        assert m["torque_saturation_ticks"] > 0

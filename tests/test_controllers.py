@@ -377,3 +377,39 @@ def test_feae_reconfiguration_short_run_raises_h_and_holds_the_end_effector():
         assert res["ee_drift_max_m"] < 1e-3
         assert res["joint_limit_violations"] == 0
         assert res["tau_w_norm_arm_end"] < res["tau_w_norm_arm_start"]
+
+
+def test_static_torque_at_another_force_equals_an_update_with_that_force(robot):
+    ctrl = _ctrl(robot, "hqp")
+    c = ctrl.configuration
+    q = robot.q0 + np.random.default_rng(12).normal(0, 0.3, robot.nq)
+    f_est, f_rated = np.array([4.0, -2.0, -3.0]), np.array([4.0, -2.0, -30.0])
+    c.update(q, f_rated)
+    tau_ref, dtau_ref = c.tau_s_nm.copy(), c.dtau_s_dq.copy()
+    c.update(q, f_est)
+    dtau_est = c.dtau_s_dq.copy()
+    tau, dtau = c.static_torque_at(f_rated)
+    np.testing.assert_allclose(tau, tau_ref, atol=1e-10)
+    np.testing.assert_allclose(dtau, dtau_ref, atol=1e-10)
+    # and the estimate's own quantities are left as they were
+    np.testing.assert_array_equal(c.dtau_s_dq, dtau_est)
+    np.testing.assert_array_equal(c.f_ext_world_n, f_est)
+
+
+def test_with_a_rated_load_the_headroom_task_reconfigures_at_q0_before_any_load(robot):
+    from wmm_qp.tasks_qp import TorqueHeadroomTask
+
+    c = _ctrl(robot, "hqp").configuration
+    c.update(robot.q0, np.zeros(3))
+    plain = TorqueHeadroomTask(robot, 0.85, 0.5)
+    rated = TorqueHeadroomTask(robot, 0.85, 0.5, rated_load_n=30.0)
+    assert plain.rows(c)[0].shape[0] == 0  # q0 holds its own weight with headroom
+    A, b = rated.rows(c)
+    assert A.shape[0] >= 1  # but not 30 N more: joint 2 asks to come down
+    tau_30, dtau_30 = c.static_torque_at(np.array([0.0, 0.0, -30.0]))
+    j2 = 1
+    assert abs(tau_30[j2]) > robot.params.tau_lim_nm[j2]  # 45 Nm at q0: beyond 40
+    np.testing.assert_allclose(A[0], dtau_30[j2] * 0.5)
+    # a load above the rated one is taken as it is
+    c.update(robot.q0, np.array([0.0, 0.0, -35.0]))
+    np.testing.assert_allclose(rated.rows(c)[1], plain.rows(c)[1])
