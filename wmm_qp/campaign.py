@@ -18,6 +18,14 @@ Ray. Each scenario draws, on top of the base task (``tasks/campaign.toml``):
 - model error: its own [realism] seed, link mass error 0-10%, COM error 0-1 cm,
   friction-parameter error 0-30%.
 
+Why a start-up: a payload is a load the user puts on a cane that is ready for it. From
+q0 no controller can carry 30 N at once: the static torque of joint 2 is then 45 Nm
+against its 40 Nm limit (1.04-1.25 x tau_lim over the perturbed q0 starts), and the arm
+must first move the handle's load closer over its base, which took 0.3-2.1 s in the
+rated-load reconfiguration (``rated_load_n``) measured on this campaign's q0 starts;
+the 2.5 s default covers that. Pushes and faults come at any time, start-up included.
+``--startup 0`` runs the harsher campaign in which the load may come at 0.2 s.
+
 Definitions of the table's rows (``summarize``):
 
 - torque-limit violations: ticks in which the plant's joint servo saturated at least
