@@ -193,3 +193,26 @@ def test_daqp_single_qp_from_kept_arrays_equals_the_stacked_call():
         assert np.array_equal(backend.solve(problem), x_old)
         solved += 1
     assert solved > 60
+
+
+def test_feae_gradient_every_n_ticks_holds_dq_n_between_and_keeps_h_current(robot):
+    every = make_controller(
+        ControllerConfig(kind="hqp"), FeaeConfig(gradient_every=3), robot, DT
+    ).configuration
+    each = make_controller(ControllerConfig(kind="hqp"), FeaeConfig(), robot, DT).configuration
+    rng = np.random.default_rng(10)
+    q = robot.q0.copy()
+    for k in range(9):
+        q = q + rng.normal(0, 0.01, robot.nq)
+        every.update(q, np.zeros(3))
+        each.update(q, np.zeros(3))
+        assert every.feae.h == each.feae.h  # H is this tick's
+        if k % 3 == 0:  # a computing tick: the very numbers of every-tick FEAE
+            assert np.array_equal(every.dq_n, each.dq_n)
+            held = every.dq_n.copy()
+        else:  # held from the last computing tick, not this q's
+            assert np.array_equal(every.dq_n, held)
+            assert not np.array_equal(every.dq_n, each.dq_n)
+    every.forget_feae_gradient()
+    every.update(q, np.zeros(3))
+    assert np.array_equal(every.dq_n, each.dq_n)

@@ -76,6 +76,10 @@ class FeaeConfig:
     include_handle_weight: bool = option(
         False, "count the handle's weight in tau_g of eq. 23 (the paper's H at q0 leaves it out)"
     )
+    gradient_every: int = option(
+        1, "the controllers compute grad H every this many ticks and hold dq_N in between"
+        " (H itself every tick); 1 = every tick (the paper's eq. 30)", positive=True,
+    )  # fmt: skip
 
 
 @dataclass

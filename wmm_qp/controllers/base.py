@@ -258,6 +258,7 @@ class Controller(abc.ABC):
         becomes ``dq_prev`` (10; default: at rest)."""
         self.counts.clear()
         self.load_rate.reset()
+        self.configuration.forget_feae_gradient()
         self.feae_idle, self._slow_s, self._h_idle, self._rate_f = False, 0.0, np.nan, 0.0
         self.dq_prev = np.zeros(self.robot.nq) if dq_prev is None else np.array(dq_prev, float)
         self._u_wheels_prev = None

@@ -8,6 +8,8 @@ derivative, and FEAE come from pinocchio (the same numbers the ``pinv`` baseline
 
 from __future__ import annotations
 
+import dataclasses
+
 import mink
 import numpy as np
 import pinocchio as pin
@@ -56,9 +58,13 @@ class WmmConfiguration(mink.Configuration):
         self.wheel_speed_prev_rad_s = np.zeros(robot.n_wheels)
         self.feae: FeaeValue | None = None
         self.dq_n = np.zeros(robot.nq)
+        # the last FEAE gradient and its age in ticks (FeaeConfig.gradient_every > 1)
+        self._feae_held: FeaeValue | None = None
+        self._feae_age = 0
         self.q_now = robot.q0.copy()
         self._with_torque = True
         super().__init__(robot.mj_model, robot.q0.copy())
+        self._feae_held = None  # mink's constructor ran update(q0): the first tick computes
 
     def update(
         self,
@@ -71,7 +77,9 @@ class WmmConfiguration(mink.Configuration):
         feae_gradient: bool = True,
     ) -> None:
         """Run mink's forward kinematics and recompute this tick's quantities at q.
-        ``feae_gradient=False`` evaluates H only and sets dq_N = 0 (FEAE idle)."""
+        ``feae_gradient=False`` evaluates H only and sets dq_N = 0 (FEAE idle). With
+        ``FeaeConfig.gradient_every`` = N > 1 the gradient is computed on every N-th
+        update and held (with dq_N) in between; H is evaluated every update."""
         super().update(q)
         if not hasattr(self, "robot"):  # mink's constructor calls update first
             return
@@ -93,14 +101,28 @@ class WmmConfiguration(mink.Configuration):
             # the gradient only where something reads it: dq_N (enabled, k_N > 0) or the
             # controller's convergence test (enabled, converged_rate_per_s > 0)
             want = cfg.enabled and (cfg.k_N > 0 or cfg.converged_rate_per_s > 0)
-            self.feae = self.feae_model.evaluate(
-                q, gradient=feae_gradient and want, jacobian=self.J
-            )
-            self.dq_n = np.zeros(self.robot.nq)
-            if feae_gradient and cfg.enabled and cfg.k_N > 0:
-                self.dq_n[N_BASE:] = cfg.k_N * self.feae.grad_qm
-                if not np.isfinite(self.dq_n).all():  # at a singularity: no FEAE this tick
-                    self.dq_n[:] = 0.0
+            held = self._feae_held if feae_gradient and want else None
+            if held is not None and self._feae_age + 1 < cfg.gradient_every:
+                # H at this q; the gradient and dq_N (kept as they are) of the tick that
+                # last computed them
+                value = self.feae_model.evaluate(q, gradient=False, jacobian=self.J)
+                self.feae = dataclasses.replace(value, grad_qm=held.grad_qm)
+                self._feae_age += 1
+            else:
+                self.feae = self.feae_model.evaluate(
+                    q, gradient=feae_gradient and want, jacobian=self.J
+                )
+                self._feae_held = self.feae if feae_gradient and want else None
+                self._feae_age = 0
+                self.dq_n = np.zeros(self.robot.nq)
+                if feae_gradient and cfg.enabled and cfg.k_N > 0:
+                    self.dq_n[N_BASE:] = cfg.k_N * self.feae.grad_qm
+                    if not np.isfinite(self.dq_n).all():  # at a singularity: no FEAE now
+                        self.dq_n[:] = 0.0
+
+    def forget_feae_gradient(self) -> None:
+        """The next update computes FEAE's gradient (FeaeConfig.gradient_every > 1)."""
+        self._feae_held = None
 
     def _static_torque(self, q: np.ndarray) -> None:
         m, d, f = self.pin_model, self.pin_data, self.f_ext_world_n
