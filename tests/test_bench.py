@@ -10,8 +10,9 @@ import math
 
 import pytest
 
-from wmm_qp.bench import PHASES, stats_us
+from wmm_qp.bench import DEFAULT_TASK, PHASES, stats_us
 from wmm_qp.cli import main
+from wmm_qp.task import load_task
 
 
 def _run(capsys, *extra: str) -> dict:
@@ -81,3 +82,15 @@ def test_bench_rejects_an_unknown_solver_listing_the_installed_ones(capsys):
 def test_stats_of_no_samples_are_nan_not_an_error():
     s = stats_us([])
     assert s["n"] == 0 and math.isnan(s["median_us"])
+
+
+def test_bench_rtf_on_another_solver_reports_both_and_names_them(capsys):
+    r = _run(capsys, "--solvers", "daqp-hier", "--long-ticks", "0", "--rtf-solver", "daqp-hier")
+    rtf = r["rtf"]
+    own = load_task(DEFAULT_TASK).controller.solver
+    assert rtf["other_solver"] == "daqp-hier" and rtf["solver"] == own
+    for key in ("recording_on", "recording_off", "other_recording_on", "other_recording_off"):
+        assert math.isfinite(rtf[key]["rtf"]) and rtf[key]["rtf"] > 0
+    assert {run["solver"] for run in rtf["runs"]} == {own, "daqp-hier"}
+    assert main(["bench", "--quiet", "--rtf-solver", "nope"]) == 2
+    assert "daqp-hier" in capsys.readouterr().err

@@ -592,8 +592,11 @@ def run_bench(
     solvers: list[str] | None = None,
     long_solver: str | None = None,
     progress: Callable[[str], None] | None = None,
+    rtf_solver: str | None = None,
 ) -> dict[str, Any]:
-    """The whole benchmark; returns the JSON-ready result (times in us)."""
+    """The whole benchmark; returns the JSON-ready result (times in us). ``rtf_solver``:
+    the real-time factor also with the task's controller on this backend (the runs
+    alternate with the task's own)."""
     from wmm_qp.feae import FeaeConfig
     from wmm_qp.qp import available_solvers
     from wmm_qp.robot import RobotModel
@@ -715,17 +718,32 @@ def run_bench(
 
     # closed-loop real-time factor, recording on and off alternately
     rtf: dict[str, Any] = {"task": str(task_path), "seconds": rtf_seconds, "runs": []}
+    rtf["solver"] = task_file.controller.solver
+    variants = [(None, task_file)]
+    if rtf_solver is not None:
+        variants.append((rtf_solver, task_file.with_overrides(controller={"solver": rtf_solver})))
+        rtf["other_solver"] = rtf_solver
     if rtf_seconds > 0:
         try:
             for rep in range(rtf_repeats):
                 for recording in (True, False):
                     on = "on" if recording else "off"
-                    say(f"RTF {rtf_seconds} s, recording {on} ({rep + 1})")
-                    rtf["runs"].append(real_time_factor(task_file, rtf_seconds, recording, robot))
+                    for solver, t in variants:
+                        which = solver or "task solver"
+                        say(f"RTF {rtf_seconds} s, recording {on}, {which} ({rep + 1})")
+                        run = real_time_factor(t, rtf_seconds, recording, robot)
+                        run["solver"] = t.controller.solver
+                        run["other"] = solver is not None
+                        rtf["runs"].append(run)
         except Exception as exc:  # keep the tick timings of a long run whatever happens here
             rtf["error"] = f"{type(exc).__name__}: {exc}"
-        for recording, key in ((True, "recording_on"), (False, "recording_off")):
-            runs = [r for r in rtf["runs"] if r["recording"] is recording]
+        for recording, key, other in (
+            (True, "recording_on", False),
+            (False, "recording_off", False),
+            (True, "other_recording_on", True),
+            (False, "other_recording_off", True),
+        ):
+            runs = [r for r in rtf["runs"] if r["recording"] is recording and r["other"] is other]
             if not runs:
                 continue
             rtf[key] = {
@@ -892,11 +910,15 @@ def format_table(result: dict[str, Any]) -> str:
             f"closed loop {Path(rtf['task']).name}, {rtf['seconds']} s at 1 kHz control "
             "and physics: real-time factor (whole run / tick loop only)"
         )
-        for key in ("recording_on", "recording_off"):
+        for key in ("recording_on", "recording_off", "other_recording_on", "other_recording_off"):
+            if key not in rtf:
+                continue
             v = rtf[key]
+            other = key.startswith("other_")
+            solver = rtf.get("other_solver") if other else rtf.get("solver", "task's solver")
             lines.append(
-                f"  {key:<14} {v['rtf']:6.2f} / {v['rtf_loop']:6.2f}   "
-                f"control tick median {v['tick_median_us']:.0f} us"
+                f"  {key.removeprefix('other_'):<14} {v['rtf']:6.2f} / {v['rtf_loop']:6.2f}   "
+                f"control tick median {v['tick_median_us']:.0f} us  [{solver}]"
             )
     lines.append("")
     lines.append("targets (issue 7)")
@@ -929,6 +951,10 @@ def add_bench_args(p) -> None:
         help="simulated seconds per real-time-factor run (0: skip)",
     )
     p.add_argument("--rtf-repeats", type=int, default=2, help="runs per recording setting")
+    p.add_argument(
+        "--rtf-solver",
+        help="also the real-time factor with the task's controller on this backend",
+    )
     p.add_argument("--configs", type=int, default=32, help="number of configurations")
     p.add_argument(
         "--budget-s",
@@ -954,6 +980,13 @@ def cmd_bench(args) -> int:
     if not (np.isfinite(args.rtf_seconds) and args.rtf_seconds >= 0):
         raise WmmError(f"--rtf-seconds must be >= 0, got {args.rtf_seconds}")
     solvers = None
+    rtf_solver = getattr(args, "rtf_solver", None)
+    if rtf_solver is not None:
+        from wmm_qp.errors import UnknownChoiceError
+        from wmm_qp.qp import available_solvers
+
+        if rtf_solver not in available_solvers():
+            raise UnknownChoiceError("QP solver", rtf_solver, available_solvers())
     if args.solvers:
         from wmm_qp.errors import UnknownChoiceError
         from wmm_qp.qp import available_solvers
@@ -979,6 +1012,7 @@ def cmd_bench(args) -> int:
         solvers=solvers,
         long_solver=args.long_solver,
         progress=progress,
+        rtf_solver=rtf_solver,
     )
     if args.json:
         print(json.dumps(result, default=_json_default))
