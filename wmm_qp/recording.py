@@ -546,10 +546,19 @@ class _ColumnFactory:
     rerun's archetype ``.columns()`` builders cost about 1 ms per call (validation and
     conversion in Python), which at 45 entities per batch would dominate a run. The
     descriptors and arrow types are taken once from those same builders, so what is sent
-    is what they would send (a test checks this), at a fraction of the cost.
+    is what they would send (a test checks this), at a fraction of the cost. The
+    descriptors are the same for every recording: taken once per process.
     """
 
+    _SPEC: dict[str, tuple[Any, pa.DataType]] | None = None
+
     def __init__(self) -> None:
+        if _ColumnFactory._SPEC is None:
+            _ColumnFactory._SPEC = self._spec()
+        self.spec = _ColumnFactory._SPEC
+
+    @staticmethod
+    def _spec() -> dict[str, tuple[Any, pa.DataType]]:
         z3, q4 = np.zeros((1, 3)), np.array([[0.0, 0.0, 0.0, 1.0]])
         templates = [
             rr.Scalars.columns(scalars=np.zeros(1)),
@@ -557,11 +566,12 @@ class _ColumnFactory:
             rr.Arrows3D.columns(origins=z3, vectors=z3),
             rr.Ellipsoids3D.columns(centers=z3, half_sizes=z3 + 1.0, quaternions=q4),
         ]
-        self.spec: dict[str, tuple[Any, pa.DataType]] = {}
+        spec: dict[str, tuple[Any, pa.DataType]] = {}
         for cols in templates:
             for c in cols:
                 d = c.component_descriptor()
-                self.spec[str(d)] = (d, c.component_batch.as_arrow_array().type)
+                spec[str(d)] = (d, c.component_batch.as_arrow_array().type)
+        return spec
 
     def __call__(self, key: str, values: np.ndarray, per_row: int = 1) -> rr.ComponentColumn:
         """Column ``key`` (e.g. "Scalars:scalars") with ``per_row`` instances per row."""

@@ -92,6 +92,7 @@ class MujocoPlant(Plant):
         self._sat_tick = np.zeros(N_ARM, dtype=bool)
         self._f_ext = np.zeros(3)
         self._xfrc = np.zeros(6)
+        self._P_theta, self._P = None, None  # the base constraint P at the last heading
         self.saturation_ticks = np.zeros(N_ARM, dtype=int)
         self.ticks = 0
         self.t_s = 0.0
@@ -195,8 +196,8 @@ class MujocoPlant(Plant):
         step = self._wheel_accel * dt
         self._u_wheels += np.minimum(np.maximum(self._u[:N_WHEELS] - self._u_wheels, -step), step)
         theta = d.qpos[2]
-        dq_b = self.robot.base.base_velocity(self._u_wheels, theta)
-        dq_b = self.robot.base.base_velocity(self._u_wheels, theta + 0.5 * dt * dq_b[2])
+        dq_b = self._base_velocity(self._u_wheels, theta)
+        dq_b = self._base_velocity(self._u_wheels, theta + 0.5 * dt * dq_b[2])
         q_b_next = d.qpos[:N_BASE] + dt * dq_b
         d.qvel[:N_BASE] = dq_b
         # arm: servo reference, torque, saturation
@@ -218,5 +219,13 @@ class MujocoPlant(Plant):
         self._apply_force(self.t_s)
         mujoco.mj_step(self.model, self.data)
         d.qpos[:N_BASE] = q_b_next
-        d.qvel[:N_BASE] = self.robot.base.base_velocity(self._u_wheels, q_b_next[2])
+        d.qvel[:N_BASE] = self._base_velocity(self._u_wheels, q_b_next[2])
         self.t_s += dt
+
+    def _base_velocity(self, u_b: np.ndarray, theta: float) -> np.ndarray:
+        """MecanumBase.base_velocity, P(theta) u_b, with the last heading's P kept: the
+        end-of-step heading is the next step's start (one P less per physics step)."""
+        theta = float(theta)
+        if theta != self._P_theta:
+            self._P_theta, self._P = theta, self.robot.base.P(theta)
+        return self._P @ np.asarray(u_b, dtype=float)
