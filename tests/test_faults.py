@@ -221,3 +221,30 @@ def test_a_hold_brakes_within_the_per_tick_change_bounds(base, robot):
     # a refused reading while moving: the loop sends the controller's braking command
     result = _run(base.with_overrides(faults={"stale_s": WINDOW}), robot)
     assert result.metrics["command_bound_violations"] == 0
+
+
+def test_a_plant_that_diverges_under_pinv_stops_the_run_there_and_the_recording_says_so(
+    robot, tmp_path
+):
+    from wmm_qp.campaign import CampaignSpec, make_scenario
+    from wmm_qp.inspection import inspect_recording
+
+    # campaign seed 0, run 176: the arm stretched straight up, a 11 N push, a 23 N
+    # payload; eq. 2 at the singularity drives MuJoCo unstable at about 2.2 s
+    spec = CampaignSpec(runs=200, seed=0, controller="pinv")
+    base = load_task(spec.base_task)
+    task, desc = make_scenario(spec, 176, base, robot)
+    assert desc["start"] == "stretched"
+    rrd = tmp_path / "diverged.rrd"
+    result = run_task(task, robot=robot, rrd_path=rrd)
+    m = result.metrics
+    assert m["plant_diverged_s"] is not None and not result.interrupted
+    assert result.log.n < task.n_ticks  # stopped at that tick, not run on from a reset state
+    # (the plant's clock has the sampling jitter: it runs a few ms off the tick count)
+    assert abs(result.log["t_s"][result.log.n - 1] - m["plant_diverged_s"]) < 0.05
+    _, inspected = inspect_recording(rrd)
+    assert inspected["plant_diverged_s"] == m["plant_diverged_s"]
+    # the same scenario under hqp stays stable to the end
+    hqp = run_task(task.with_overrides(controller={"kind": "hqp"}), robot=robot)
+    assert hqp.metrics["plant_diverged_s"] is None and hqp.log.n == task.n_ticks
+    assert hqp.metrics["torque_saturation_ticks"] == 0

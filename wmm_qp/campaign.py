@@ -38,6 +38,8 @@ Definitions of the table's rows (``summarize``):
   a fallback or a hold;
 - fallbacks: ticks with status ``fallback`` (QP failure, refused reading, exception);
 - primary-task stuck ticks: ticks where the bounds kept ||J dq - dx_r|| above stuck_tol;
+- runs stopped because the simulated robot diverged (MuJoCo reported a NaN or huge
+  acceleration and reset its state; the run stops there, ``PlantDivergedError``);
 - worst force-estimation error: the largest |F_est - F_true| on any axis of any run (N).
 """
 
@@ -75,6 +77,7 @@ ROW_METRICS = (
     "estimates_withheld",
     "controller_exceptions",
     "interrupted",
+    "plant_diverged_s",
 )
 # (row label, per-run metric) of the count rows of the table
 COUNT_ROWS = (
@@ -88,6 +91,7 @@ COUNT_ROWS = (
     ("readings refused (ticks)", "readings_refused"),
     ("force estimates withheld (ticks)", "estimates_withheld"),
     ("controller exceptions caught (ticks)", "controller_exceptions"),
+    ("runs stopped: the simulated robot diverged", "plant_diverged"),
 )  # fmt: skip
 
 
@@ -225,6 +229,7 @@ def run_scenario(spec: CampaignSpec, index: int) -> dict[str, Any]:
         row["error"] = f"{type(exc).__name__}: {exc}"
         return row
     row.update({k: metrics.get(k) for k in ROW_METRICS})
+    row["plant_diverged"] = int(metrics.get("plant_diverged_s") is not None)
     row["controller"] = metrics.get("controller")
     return row
 

@@ -161,6 +161,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.interrupted:
         print("run interrupted: the recording and metrics hold what ran", file=sys.stderr)
         return EXIT_INTERRUPTED
+    if metrics.get("plant_diverged_s") is not None:
+        print(
+            f"run stopped: the simulated robot diverged at t = {metrics['plant_diverged_s']:.3f}"
+            " s (the commands drove it unstable); the recording and metrics hold what ran",
+            file=sys.stderr,
+        )
+        return EXIT_FAIL
     return EXIT_OK
 
 

@@ -48,6 +48,17 @@ def _one_line(text: str) -> str:
     return " ".join(lines[:3]) if lines else "error"
 
 
+class PlantDivergedError(WmmError):
+    """The simulated robot went numerically unstable (MuJoCo reported a bad acceleration
+    and reset its state): its state after that is not a robot's. The loop stops the run
+    there, as a real arm's drives would fault out, and says so in the metrics
+    (``plant_diverged_s``)."""
+
+    def __init__(self, t_s: float, detail: str) -> None:
+        super().__init__(f"the simulated robot diverged at t = {t_s:.3f} s ({detail})")
+        self.t_s = float(t_s)
+
+
 class RecordingError(WmmError):
     """A file is not a readable wmm_qp recording (empty, not an .rrd, truncated, other kind)."""
 

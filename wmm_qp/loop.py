@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from wmm_qp.admittance import AdmittanceFilter
+from wmm_qp.errors import PlantDivergedError
 from wmm_qp.faults.guard import (
     CONTROLLER_RAISED,
     FORCE_IMPLAUSIBLE,
@@ -391,10 +392,12 @@ def run_task(
     """Run a task to the end (or to Ctrl-C / SIGTERM), recording if ``rrd_path`` is set.
 
     Interruption is not an error: the log and the recording hold what ran, and the
-    metrics say ``interrupted: true``. Any other exception out of the loop stops the run
-    the same way (the recording is closed, marked interrupted, with the error in its
-    meta), then propagates. Nothing is written before the pipeline is built, so a bad
-    task (unknown solver, ...) leaves no file behind.
+    metrics say ``interrupted: true``. Neither is a simulated robot that goes unstable
+    (``PlantDivergedError``, e.g. pinv driving the stretched arm): the run stops at that
+    tick and the metrics give its time, ``plant_diverged_s``. Any other exception out of
+    the loop stops the run the same way (the recording is closed, marked interrupted,
+    with the error in its meta), then propagates. Nothing is written before the pipeline
+    is built, so a bad task (unknown solver, ...) leaves no file behind.
     """
     robot = robot or RobotModel(task.robot_file)
     pipe = _Pipeline(task, robot)
@@ -417,7 +420,11 @@ def run_task(
                 if stop.signum is not None:
                     interrupted = True
                     break
-                pipe.tick(i, log)
+                try:
+                    pipe.tick(i, log)
+                except PlantDivergedError as exc:  # the row of that tick is logged; stop there
+                    log.meta["plant_diverged_s"] = exc.t_s
+                    break
                 if recorder is not None and log.n - flushed >= flush_every:
                     recorder.append(log, flushed, log.n)
                     flushed = log.n

@@ -43,6 +43,7 @@ METRIC_KEYS = (
     "command_bound_violations",
     "own_command_bound_violations",
     "max_bound_excess",
+    "plant_diverged_s",
 )
 BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
@@ -147,6 +148,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     m["solver"] = meta.get("solver")
     m["duration_s"] = float(n * meta.get("control_dt_s", 0.0))
     m["interrupted"] = bool(meta.get("interrupted", False))
+    m["plant_diverged_s"] = meta.get("plant_diverged_s")  # None: the plant stayed stable
     if n == 0:
         m["segments"] = []
         return m

@@ -44,9 +44,7 @@ class HqpController(QpController):
         self.ee_task = EndEffectorVelocityTask(dt_s)
         self.feae_task = FeaeTask(robot.nq, dt_s, joint_weight=self.joint_weight)
         self.headroom_task = (
-            TorqueHeadroomTask(
-                robot, cfg.headroom_margin, cfg.headroom_horizon_s, cfg.rated_load_n
-            )
+            TorqueHeadroomTask(robot, cfg.headroom_margin, cfg.headroom_horizon_s, cfg.rated_load_n)
             if cfg.headroom_task
             else None
         )

@@ -7,6 +7,7 @@ import copy
 import mujoco
 import numpy as np
 
+from wmm_qp.errors import PlantDivergedError
 from wmm_qp.forces import ForceSchedule
 from wmm_qp.plant.config import PlantConfig, RealismConfig
 from wmm_qp.plant.friction import FrictionParams
@@ -17,6 +18,7 @@ from wmm_qp.robot import N_ARM, N_BASE, N_WHEELS, RobotModel
 # The base dofs get this armature so that the arm's reaction cannot move them inside a
 # physics step (Assumption 1: base dynamics separated); their state is set each step.
 _BASE_ARMATURE = 1e6
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 
 class MujocoPlant(Plant):
@@ -148,6 +150,8 @@ class MujocoPlant(Plant):
         self._sat_tick[:] = False
         for _ in range(n):
             self._physics_step()
+        if self.data.warning[_BADQACC].number:  # MuJoCo reset its state: stop here
+            raise PlantDivergedError(self.t_s, "MuJoCo: NaN, inf or huge joint acceleration")
         self.saturation_ticks += self._sat_tick
         self.ticks += 1
 
