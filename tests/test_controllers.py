@@ -413,3 +413,27 @@ def test_with_a_rated_load_the_headroom_task_reconfigures_at_q0_before_any_load(
     # a load above the rated one is taken as it is
     c.update(robot.q0, np.array([0.0, 0.0, -35.0]))
     np.testing.assert_allclose(rated.rows(c)[1], plain.rows(c)[1])
+
+
+def test_past_its_margin_a_joint_may_still_brake_with_half_its_room_to_the_real_limit(robot):
+    from wmm_qp.limits import AccelerationTorqueLimit
+
+    c = _ctrl(robot, "hqp").configuration
+    c.update(robot.q0, np.array([0.0, 0.0, -20.0]))  # joint 2 near -0.9 tau_lim
+    c.dq_prev = np.zeros(robot.nq)
+    c.dq_prev[4] = 0.15  # joint 2 moving
+    lim, tau = robot.params.tau_lim_nm, c.tau_s_nm
+    j, i = 1, 0  # joint 2 past the 0.8 margin, joint 1 well inside it
+    assert -lim[j] < tau[j] < -0.8 * lim[j] and abs(tau[i]) < 0.8 * lim[i]
+    limit = AccelerationTorqueLimit(robot, margin=0.8)
+    k = limit.k_v
+    lo, hi = limit.compute_box(c)
+    room = abs(tau[j]) + 0.5 * (lim[j] - abs(tau[j]))
+    # slowing joint 2 down asks more negative torque: allowed up to half the way to -tau_lim
+    # (with 0.8 tau_lim alone its lower bound would be above 0.15: it could never slow down)
+    np.testing.assert_allclose(lo[3 + j], 0.15 - (room - abs(tau[j])) / k[j])
+    assert lo[3 + j] < 0.15
+    # a joint inside its margin keeps s tau_lim, and s = 1 is the plain box
+    np.testing.assert_allclose(hi[3 + i], (0.8 * lim[i] - tau[i]) / k[i])
+    _, hi1 = AccelerationTorqueLimit(robot, margin=1.0).compute_box(c)
+    np.testing.assert_allclose(hi1[3 + j], 0.15 + (lim[j] - tau[j]) / k[j])

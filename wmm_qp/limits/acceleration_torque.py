@@ -27,6 +27,18 @@ starts to act asks a velocity step and the servo's K_d term saturates the joint.
 The right sides may be negative (the static torque alone is past s tau_lim, or the
 previous command cannot be kept); the controller softens them to a command that every
 other bound allows (``Controller.bounds``), so the QP stays feasible.
+
+Braking room. The margin s < 1 keeps (1 - s) tau_lim for what the decentralised model
+misses (the other joints' steps coupling in). A joint whose static torque alone is past
+s tau_lim would then be forbidden every change that loads it more, deceleration
+included: moving with its load (a joint 2 folding under a payload), it could never
+slow down, and it runs on into the static bound (seen in the campaign: joint 2 pinned
+at 0.15 rad/s from 0.88 to 0.95 tau_lim, then a jump of the other joints saturated
+it). Such a joint's box uses half of its remaining room to the real limit instead,
+
+    |tau_s,i + K_v,i (dq_i - dq_prev,i)| <= |tau_s,i| + (tau_lim,i - |tau_s,i|) / 2,
+
+so it can always brake, gently (at s = 1 nothing changes).
 """
 
 from __future__ import annotations
@@ -54,7 +66,7 @@ class AccelerationTorqueLimit(VelocityLimit):
         self.k_v = np.diag(robot.mass_matrix(robot.q0[N_BASE:])) / self.time_constant_s
         self._G = np.zeros((2 * n_arm, robot.nq))
         self._h = np.zeros(2 * n_arm)
-        self._neg_tau_max_nm = -self.tau_max_nm
+        self._tau_lim_nm = np.asarray(robot.params.tau_lim_nm, dtype=float)
         self._lo_inf = np.full(robot.nq, -np.inf)
         self._hi_inf = np.full(robot.nq, np.inf)
 
@@ -71,9 +83,20 @@ class AccelerationTorqueLimit(VelocityLimit):
         lo, hi = self._lo_inf.copy(), self._hi_inf.copy()  # np.full's values, cheaper
         prev = configuration.dq_prev[n_base:]
         tau = configuration.tau_s_nm
-        lo[n_base:] = prev + (self._neg_tau_max_nm - tau) / self.k_v
-        hi[n_base:] = prev + (self.tau_max_nm - tau) / self.k_v
+        tau_max = self._room_nm(tau)
+        lo[n_base:] = prev + (-tau_max - tau) / self.k_v
+        hi[n_base:] = prev + (tau_max - tau) / self.k_v
         return lo, hi
+
+    def _room_nm(self, tau: np.ndarray) -> np.ndarray:
+        """Per joint: s tau_lim, or past it the braking room (module docstring)."""
+        tau_max = self.tau_max_nm
+        if self.margin < 1.0:
+            a = np.abs(tau)
+            over = a >= tau_max
+            if over.any():
+                tau_max = np.where(over, a + 0.5 * np.maximum(self._tau_lim_nm - a, 0.0), tau_max)
+        return tau_max
 
     def compute_rows(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(G, h) before softening; ``configuration.dq_prev`` is the previous command."""
@@ -84,6 +107,7 @@ class AccelerationTorqueLimit(VelocityLimit):
         idx = np.arange(n)
         self._G[idx, N_BASE + idx] = k
         self._G[n + idx, N_BASE + idx] = -k
-        self._h[:n] = self.tau_max_nm - tau + k_prev
-        self._h[n:] = self.tau_max_nm + tau - k_prev
+        tau_max = self._room_nm(tau)
+        self._h[:n] = tau_max - tau + k_prev
+        self._h[n:] = tau_max + tau - k_prev
         return self._G, self._h
