@@ -5,6 +5,7 @@ against the working tree's ``wmm_qp``, each building its own bench candidates on
 samples, interleaved by the new bench.time_rounds. Usage:
 
     python benchmarks/ab_tick.py [TICKS] > result.json     (the table on stderr)
+    python benchmarks/ab_tick.py rtf [SECONDS] [REPEATS]   closed-loop real-time factor
 
 Candidates: hqp/daqp-hier, hqp/daqp, hqp/proxsuite, wqp/daqp-hier full ticks, pinv, the
 single-level wqp/daqp-hier, and mink/daqp (the reference). Statuses are printed beside
@@ -51,8 +52,38 @@ from wmm_qp.feae import FeaeConfig
 from wmm_qp.robot import RobotModel
 from wmm_qp.task import load_task
 
-ticks = int(sys.argv[1]) if len(sys.argv) > 1 else 2000
 repl = dataclasses.replace
+if len(sys.argv) > 1 and sys.argv[1] == "rtf":
+    # bench.real_time_factor of each package on its own admittance_feae task, 1 kHz,
+    # recording on and off, old and new alternately; the task's solver, then daqp-hier
+    secs = float(sys.argv[2]) if len(sys.argv) > 2 else 6.0
+    reps = int(sys.argv[3]) if len(sys.argv) > 3 else 2
+    sides = []
+    for ver, bmod, rmod, tmod in (("old", old_bench, old_robot, old_task), ("new", bench, None, None)):
+        import wmm_qp.robot as nr, wmm_qp.task as nt
+        rmod, tmod = rmod or nr, tmod or nt
+        t = tmod.load_task(bmod.DEFAULT_TASK)
+        sides.append((ver, bmod, t, rmod.RobotModel(t.robot_file)))
+    runs = []
+    load0 = os.getloadavg()
+    for solver in (None, "daqp-hier"):
+        for _ in range(reps):
+            for rec in (True, False):
+                for ver, bmod, t, rob in sides:
+                    tt = t if solver is None else t.with_overrides(controller={"solver": solver})
+                    r = bmod.real_time_factor(tt, secs, rec, rob)
+                    r.update(version=ver, solver=tt.controller.solver)
+                    runs.append(r)
+    print(json.dumps({"old_rev": REV, "seconds": secs, "loadavg": [load0, os.getloadavg()], "runs": runs}, default=float))
+    import statistics as stt
+    print(f"old {REV} vs working tree, {secs} s at 1 kHz; load {load0} -> {os.getloadavg()}", file=sys.stderr)
+    for solver in sorted({r["solver"] for r in runs}):
+        for rec in (True, False):
+            med = {v: stt.median(r["rtf"] for r in runs if r["version"] == v and r["solver"] == solver and r["recording"] is rec) for v in ("old", "new")}
+            loop = {v: stt.median(r["rtf_loop"] for r in runs if r["version"] == v and r["solver"] == solver and r["recording"] is rec) for v in ("old", "new")}
+            print(f"{solver:10s} recording {'on ' if rec else 'off'}  RTF old {med['old']:.2f} new {med['new']:.2f} new/old {med['new'] / med['old']:.2f}   tick loop old {loop['old']:.2f} new {loop['new']:.2f}", file=sys.stderr)
+    sys.exit(0)
+ticks = int(sys.argv[1]) if len(sys.argv) > 1 else 2000
 
 
 def build(ver, bmod, rmod, tmod, feae_cls):
