@@ -216,3 +216,16 @@ def test_feae_gradient_every_n_ticks_holds_dq_n_between_and_keeps_h_current(robo
     every.forget_feae_gradient()
     every.update(q, np.zeros(3))
     assert np.array_equal(every.dq_n, each.dq_n)
+
+
+def test_deadband_of_a_3_vector_equals_np_where_including_signed_zeros_and_nan():
+    from wmm_qp.observers.base import deadband
+
+    rng = np.random.default_rng(12)
+    cases = [rng.normal(0, 1, 3) for _ in range(200)]
+    cases += [np.array([-0.0, 0.0, np.nan]), np.array([0.5, -0.5, 0.49999999])]
+    for f in cases:
+        expected = np.where(np.abs(f) < 0.5, 0.0, f)
+        got = deadband(f, 0.5)
+        assert np.array_equal(got, expected, equal_nan=True)
+        assert np.array_equal(np.signbit(got), np.signbit(expected))

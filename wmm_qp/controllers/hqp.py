@@ -49,6 +49,7 @@ class HqpController(QpController):
             else None
         )
         self._level1_solution: np.ndarray | None = None
+        self._damped_feae_A: tuple | None = None
 
     def _levels(self, dx_r: np.ndarray, hard: HardConstraints) -> tuple[np.ndarray, bool]:
         c, dt = self.configuration, self.dt_s
@@ -85,6 +86,9 @@ class HqpController(QpController):
         if mu == 0.0:
             return [LeastSquaresLevel(A, b, "torque_headroom"), feae_level]
         s = np.sqrt(mu)
-        A2 = np.vstack([A, s * feae_level.A])
+        if self._damped_feae_A is None or self._damped_feae_A[0] is not feae_level.A:
+            # s * sqrt(W): the FEAE task's fixed Jacobian, scaled once
+            self._damped_feae_A = (feae_level.A, s * feae_level.A)
+        A2 = np.vstack([A, self._damped_feae_A[1]])
         b2 = np.concatenate([b, s * feae_level.b])
         return [LeastSquaresLevel(A2, b2, "torque_headroom+feae")]
