@@ -192,6 +192,7 @@ class Controller(abc.ABC):
             self._row_names += self.torque_limit.row_names()
         if self.wheel_accel_limit is not None:
             self._row_names += self.wheel_accel_limit.row_names()
+        self._n_torque_rows = 0 if self.torque_limit is None else len(self.torque_limit.row_names())
 
     # ---- per tick ------------------------------------------------------------------
     def step(self, q: np.ndarray, dx_r: np.ndarray, f_ext_world_n: np.ndarray) -> ControlOutput:
@@ -272,25 +273,25 @@ class Controller(abc.ABC):
         from_pos = (ub_p < ub_s) | (lb_p > lb_s)
         G_w, h_w = self.wheel_limit.compute_rows(c, dt)
         names = self._row_names
+        # this tick's G, h, h_raw at their full height, the limits' rows copied in
+        n_w = G_w.shape[0]
+        n_wt = n_w + self._n_torque_rows
+        G_all = np.empty((len(names), G_w.shape[1]))
+        h_all, h_raw_all = np.empty(len(names)), np.empty(len(names))
+        G, h, h_raw = G_all[:n_wt], h_all[:n_wt], h_raw_all[:n_wt]
+        G[:n_w], h[:n_w], h_raw[:n_w] = G_w, h_w, h_w
         if self.torque_limit is None:
-            G, h, h_raw = G_w.copy(), h_w.copy(), h_w.copy()
             torque_rows, violated = slice(0, 0), np.zeros(0, dtype=int)
         else:
-            G_t, h_t = self.torque_limit.compute_rows(c, dt)
-            n_w = G_w.shape[0]
-            n_wt = n_w + G_t.shape[0]
-            G = np.empty((n_wt, G_w.shape[1]))
-            G[:n_w], G[n_w:] = G_w, G_t
-            h = np.empty(n_wt)
-            h[:n_w], h[n_w:] = h_w, h_t
-            h_raw = h.copy()
+            G[n_w:], h[n_w:] = self.torque_limit.compute_rows(c, dt)
             h_raw[n_w:] = self.torque_limit.h_raw
             torque_rows = slice(n_w, n_wt)
             violated = n_w + self.torque_limit.violated.nonzero()[0]
         d_ref = None
         if self.accel_limit is not None or self.wheel_accel_limit is not None:
             d_ref = self._reachable_previous(lb, ub, G, h)
-            h = np.maximum(h, G @ d_ref)  # only where the base's part alone breaks a row
+            # only where the base's part alone breaks a row
+            np.maximum(h, G @ d_ref, out=h)
         if self.accel_limit is not None:
             # a box (K_v is diagonal), softened to admit the reachable previous command
             lo_a, hi_a = self.accel_limit.compute_box(c)
@@ -303,15 +304,9 @@ class Controller(abc.ABC):
                 self._u_wheels_prev = B @ self.dq_prev[: self.robot.n_base]
             c.wheel_speed_prev_rad_s = self._u_wheels_prev
             G_a, h_a = self.wheel_accel_limit.compute_rows(c, dt)
-            n_0 = G.shape[0]
-            G_all = np.empty((n_0 + G_a.shape[0], G.shape[1]))
-            G_all[:n_0], G_all[n_0:] = G, G_a
-            h_all = np.empty(G_all.shape[0])
-            h_all[:n_0] = h
-            np.maximum(h_a, G_a @ d_ref, out=h_all[n_0:])
-            h_raw_all = np.empty(G_all.shape[0])
-            h_raw_all[:n_0], h_raw_all[n_0:] = h_raw, h_a
-            G, h, h_raw = G_all, h_all, h_raw_all
+            G_all[n_wt:], h_raw_all[n_wt:] = G_a, h_a
+            np.maximum(h_a, G_a @ d_ref, out=h_all[n_wt:])
+        G, h, h_raw = G_all, h_all, h_raw_all
         return Bounds(lb, ub, G, h, h_raw, from_pos, names, torque_rows, violated, d_ref)
 
     def _reachable_previous(self, lb, ub, G, h) -> np.ndarray:
