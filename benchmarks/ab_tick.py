@@ -39,7 +39,11 @@ def extract_old() -> None:
     (OLD / "wmm_qp").rename(OLD / "wmm_qp_old")
     for p in (OLD / "wmm_qp_old").rglob("*.py"):
         s = p.read_text()
-        p.write_text(s.replace("wmm_qp.", "wmm_qp_old.").replace("from wmm_qp import", "from wmm_qp_old import"))
+        p.write_text(
+            s.replace("wmm_qp.", "wmm_qp_old.").replace(
+                "from wmm_qp import", "from wmm_qp_old import"
+            )
+        )
 
 
 extract_old()
@@ -59,8 +63,12 @@ if len(sys.argv) > 1 and sys.argv[1] == "rtf":
     secs = float(sys.argv[2]) if len(sys.argv) > 2 else 6.0
     reps = int(sys.argv[3]) if len(sys.argv) > 3 else 2
     sides = []
-    for ver, bmod, rmod, tmod in (("old", old_bench, old_robot, old_task), ("new", bench, None, None)):
+    for ver, bmod, rmod, tmod in (
+        ("old", old_bench, old_robot, old_task),
+        ("new", bench, None, None),
+    ):
         import wmm_qp.robot as nr, wmm_qp.task as nt
+
         rmod, tmod = rmod or nr, tmod or nt
         t = tmod.load_task(bmod.DEFAULT_TASK)
         sides.append((ver, bmod, t, rmod.RobotModel(t.robot_file)))
@@ -74,14 +82,40 @@ if len(sys.argv) > 1 and sys.argv[1] == "rtf":
                     r = bmod.real_time_factor(tt, secs, rec, rob)
                     r.update(version=ver, solver=tt.controller.solver)
                     runs.append(r)
-    print(json.dumps({"old_rev": REV, "seconds": secs, "loadavg": [load0, os.getloadavg()], "runs": runs}, default=float))
+    print(
+        json.dumps(
+            {"old_rev": REV, "seconds": secs, "loadavg": [load0, os.getloadavg()], "runs": runs},
+            default=float,
+        )
+    )
     import statistics as stt
-    print(f"old {REV} vs working tree, {secs} s at 1 kHz; load {load0} -> {os.getloadavg()}", file=sys.stderr)
+
+    print(
+        f"old {REV} vs working tree, {secs} s at 1 kHz; load {load0} -> {os.getloadavg()}",
+        file=sys.stderr,
+    )
     for solver in sorted({r["solver"] for r in runs}):
         for rec in (True, False):
-            med = {v: stt.median(r["rtf"] for r in runs if r["version"] == v and r["solver"] == solver and r["recording"] is rec) for v in ("old", "new")}
-            loop = {v: stt.median(r["rtf_loop"] for r in runs if r["version"] == v and r["solver"] == solver and r["recording"] is rec) for v in ("old", "new")}
-            print(f"{solver:10s} recording {'on ' if rec else 'off'}  RTF old {med['old']:.2f} new {med['new']:.2f} new/old {med['new'] / med['old']:.2f}   tick loop old {loop['old']:.2f} new {loop['new']:.2f}", file=sys.stderr)
+            med = {
+                v: stt.median(
+                    r["rtf"]
+                    for r in runs
+                    if r["version"] == v and r["solver"] == solver and r["recording"] is rec
+                )
+                for v in ("old", "new")
+            }
+            loop = {
+                v: stt.median(
+                    r["rtf_loop"]
+                    for r in runs
+                    if r["version"] == v and r["solver"] == solver and r["recording"] is rec
+                )
+                for v in ("old", "new")
+            }
+            print(
+                f"{solver:10s} recording {'on ' if rec else 'off'}  RTF old {med['old']:.2f} new {med['new']:.2f} new/old {med['new'] / med['old']:.2f}   tick loop old {loop['old']:.2f} new {loop['new']:.2f}",
+                file=sys.stderr,
+            )
     sys.exit(0)
 ticks = int(sys.argv[1]) if len(sys.argv) > 1 else 2000
 
@@ -91,13 +125,45 @@ def build(ver, bmod, rmod, tmod, feae_cls):
         control_dt_s=0.001, plant={"physics_dt_s": 0.001}
     )
     robot = rmod.RobotModel(task.robot_file)
-    samples = bench.make_samples(RobotModel(load_task(bench.DEFAULT_TASK).robot_file), load_task(bench.DEFAULT_TASK), 32, 0)
+    samples = bench.make_samples(
+        RobotModel(load_task(bench.DEFAULT_TASK).robot_file), load_task(bench.DEFAULT_TASK), 32, 0
+    )
     out = []
-    for kind, s in (("pinv", None), ("hqp", "daqp-hier"), ("hqp", "daqp"), ("hqp", "proxsuite"), ("wqp", "daqp-hier")):
-        cfg = repl(task.controller, kind=kind) if s is None else repl(task.controller, kind=kind, solver=s)
-        out.append(bmod.ClosedLoopTick(f"{ver}/{kind}" + (f"/{s}" if s else ""), "full_tick", task, robot, samples, cfg, task.feae))
+    for kind, s in (
+        ("pinv", None),
+        ("hqp", "daqp-hier"),
+        ("hqp", "daqp"),
+        ("hqp", "proxsuite"),
+        ("wqp", "daqp-hier"),
+    ):
+        cfg = (
+            repl(task.controller, kind=kind)
+            if s is None
+            else repl(task.controller, kind=kind, solver=s)
+        )
+        out.append(
+            bmod.ClosedLoopTick(
+                f"{ver}/{kind}" + (f"/{s}" if s else ""),
+                "full_tick",
+                task,
+                robot,
+                samples,
+                cfg,
+                task.feae,
+            )
+        )
     single = repl(task.controller, kind="wqp", torque_bound=False, solver="daqp-hier")
-    out.append(bmod.SingleLevelWqp(f"{ver}/single/wqp/daqp-hier", "single_level", robot, samples, single, feae_cls(enabled=False), 0.001))
+    out.append(
+        bmod.SingleLevelWqp(
+            f"{ver}/single/wqp/daqp-hier",
+            "single_level",
+            robot,
+            samples,
+            single,
+            feae_cls(enabled=False),
+            0.001,
+        )
+    )
     return out, robot, samples, task
 
 
@@ -108,7 +174,15 @@ import wmm_qp.task as new_task
 import wmm_qp.robot as new_robot
 
 new_c, robot, samples, task = build("new", bench, new_robot, new_task, FeaeConfig)
-mink = bench.MinkSolveIk("mink/daqp", "single_level", robot, samples, "daqp", repl(task.controller, kind="wqp", torque_bound=False), 0.001)
+mink = bench.MinkSolveIk(
+    "mink/daqp",
+    "single_level",
+    robot,
+    samples,
+    "daqp",
+    repl(task.controller, kind="wqp", torque_bound=False),
+    0.001,
+)
 cands = [c for pair in zip(old_c, new_c) for c in pair] + [mink]
 load0 = os.getloadavg()
 bench.time_rounds(cands, 32, ticks, budget_s=60)
