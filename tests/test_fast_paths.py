@@ -229,3 +229,97 @@ def test_deadband_of_a_3_vector_equals_np_where_including_signed_zeros_and_nan()
         got = deadband(f, 0.5)
         assert np.array_equal(got, expected, equal_nan=True)
         assert np.array_equal(np.signbit(got), np.signbit(expected))
+
+
+def _old_physics_step(plant) -> None:
+    """MujocoPlant._physics_step as it was before the fused version (commit 420a2a4)."""
+    import mujoco
+
+    from wmm_qp.robot import N_BASE, N_WHEELS
+
+    d, dt = plant.data, plant.physics_dt_s
+    step = plant._wheel_accel * dt
+    plant._u_wheels += np.minimum(np.maximum(plant._u[:N_WHEELS] - plant._u_wheels, -step), step)
+    theta = d.qpos[2]
+    dq_b = plant.robot.base.P(float(theta)) @ plant._u_wheels
+    dq_b = plant.robot.base.P(float(theta + 0.5 * dt * dq_b[2])) @ plant._u_wheels
+    q_b_next = d.qpos[:N_BASE] + dt * dq_b
+    d.qvel[:N_BASE] = dq_b
+    plant._q_ref += dt * plant._u[N_WHEELS:]
+    tau, sat = plant._servo_torque()
+    plant._tau[:] = tau
+    plant._sat_tick |= sat
+    plant._e_int += np.where(sat, 0.0, dt * (plant._q_ref - d.qpos[N_BASE:]))
+    kd_implicit = np.where(sat, 0.0, plant.kd)
+    plant.model.dof_damping[N_BASE:] = plant._fv + kd_implicit
+    d.qfrc_applied[N_BASE:] = tau + kd_implicit * d.qvel[N_BASE:]
+    d.qfrc_applied[:N_BASE] = 0.0
+    plant.model.dof_frictionloss[N_BASE:] = plant.friction.magnitude_nm(d.qvel[N_BASE:])
+    f = np.zeros(3)
+    for seg in plant.forces.segments:
+        f += seg.force_at(plant.t_s)
+    plant._f_ext[:] = f
+    hid = plant._handle_id
+    lever = d.xpos[hid] - d.xipos[hid]
+    d.xfrc_applied[hid] = np.concatenate([f, np.cross(lever, f)])
+    mujoco.mj_step(plant.model, plant.data)
+    d.qpos[:N_BASE] = q_b_next
+    d.qvel[:N_BASE] = plant.robot.base.P(float(q_b_next[2])) @ plant._u_wheels
+    plant.t_s += dt
+
+
+def test_fused_physics_step_equals_the_old_step_through_saturation_and_forces(robot):
+    from wmm_qp.forces import ForceSchedule, ForceSegment
+    from wmm_qp.plant import MujocoPlant
+
+    forces = ForceSchedule(
+        [
+            ForceSegment(0.05, 0.25, (10.0, -5.0, -30.0), ramp_s=0.05),
+            ForceSegment(0.1, 0.3, (0.0, 3.0, -8.0), kind="payload", shape="bump"),
+        ]
+    )
+    q0 = robot.params.configurations["q0"]
+    a, b = (MujocoPlant(robot, q0, forces=forces, control_dt_s=DT) for _ in range(2))
+    rng = np.random.default_rng(5)
+    saturated = 0
+    for k in range(300):
+        u = np.concatenate([rng.normal(0, 3, 4), rng.normal(0, 0.3 if k < 200 else 4.0, 7)])
+        a.command(u)
+        b.command(u)
+        a._sat_tick[:] = False
+        a._physics_step()
+        b._sat_tick[:] = False
+        _old_physics_step(b)
+        saturated += int(a._sat_tick.any())
+        for x, y in (
+            (a.data.qpos, b.data.qpos),
+            (a.data.qvel, b.data.qvel),
+            (a._tau, b._tau),
+            (a._e_int, b._e_int),
+            (a._sat_tick, b._sat_tick),
+            (a.model.dof_damping, b.model.dof_damping),
+            (a.model.dof_frictionloss, b.model.dof_frictionloss),
+            (a.data.xfrc_applied, b.data.xfrc_applied),
+            (a.data.qfrc_applied, b.data.qfrc_applied),
+        ):
+            assert x.tobytes() == y.tobytes(), k
+    assert saturated > 0  # the masked (saturated) branch ran too
+
+
+def test_force_schedule_skipping_zero_profiles_equals_the_sum_of_all_segments():
+    from wmm_qp.forces import ForceSchedule, ForceSegment
+
+    sched = ForceSchedule(
+        [
+            ForceSegment(0.5, 2.0, (-0.0, 4.0, -30.0), ramp_s=0.2),
+            ForceSegment(1.0, 3.0, (1.5, -0.0, 0.0), kind="payload", shape="bump"),
+            ForceSegment(2.5, 4.0, (0.0, 0.0, -0.0), ramp_s=0.0),
+        ]
+    )
+    for t in np.linspace(0.0, 4.5, 901):
+        for kind in (None, "user", "payload"):
+            f = np.zeros(3)
+            for seg in sched.segments:
+                if kind is None or seg.kind == kind:
+                    f += seg.force_at(t)
+            assert sched.force_at(t, kind).tobytes() == f.tobytes()

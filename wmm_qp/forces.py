@@ -59,12 +59,23 @@ class ForceSchedule:
         for seg in segments:
             seg.validate()
         self.segments = tuple(segments)
+        # per segment: kind, its force as an array, and whether a zero profile may be
+        # skipped (0 x a finite force adds +-0 to a sum that starts at +0: no change)
+        self._parts = tuple(
+            (seg, seg.kind, f, bool(np.isfinite(f).all()))
+            for seg in self.segments
+            for f in (np.asarray(seg.force_world_n, dtype=float),)
+        )
 
     def force_at(self, t_s: float, kind: str | None = None) -> np.ndarray:
+        """The sum of the segments' forces (of one kind, if given) at t_s (N, world);
+        the same numbers as adding every ``seg.force_at(t_s)`` to zeros."""
         f = np.zeros(3)
-        for seg in self.segments:
-            if kind is None or seg.kind == kind:
-                f += seg.force_at(t_s)
+        for seg, seg_kind, force, finite in self._parts:
+            if kind is None or seg_kind == kind:
+                p = seg.profile(t_s)
+                if p != 0.0 or not finite:
+                    f += p * force
         return f
 
     def __len__(self) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 
 import mujoco
 import numpy as np
@@ -93,9 +94,29 @@ class MujocoPlant(Plant):
         self._tau = np.zeros(N_ARM)
         self._sat_tick = np.zeros(N_ARM, dtype=bool)
         self._f_ext = np.zeros(3)
-        self._xfrc = np.zeros(6)
         self._P_theta, self._P = None, None  # the base constraint P at the last heading
         self.saturation_ticks = np.zeros(N_ARM, dtype=int)
+        # Per-step constants and kept views (MjData / MjModel arrays never move; the
+        # plant owns both): the physics step is many small operations around one mj_step.
+        d, m = self.data, self.model
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._qpos_b, self._qpos_m = d.qpos[:N_BASE], d.qpos[N_BASE:]
+        self._qvel_b, self._qvel_m = d.qvel[:N_BASE], d.qvel[N_BASE:]
+        self._qfrc_m = d.qfrc_applied[N_BASE:]
+        self._damping_m = m.dof_damping[N_BASE:]
+        self._frictionloss_m = m.dof_frictionloss[N_BASE:]
+        self._xpos_h, self._xipos_h = d.xpos[self._handle_id], d.xipos[self._handle_id]
+        self._xfrc_h = d.xfrc_applied[self._handle_id]
+        self._u_b, self._u_m = self._u[:N_WHEELS], self._u[N_WHEELS:]
+        self._wheel_step = self._wheel_accel * self.physics_dt_s
+        self._half_dt = 0.5 * self.physics_dt_s
+        self._neg_lim = -self.tau_lim_nm
+        self._damping_free = self._fv + self.kd  # the joint damping of an unsaturated joint
+        self._damping_is_free = False  # dof_damping holds _damping_free (first step: no)
+        if self.friction is not None:
+            fr = self.friction
+            self._fr_fc, self._fr_vs = fr.fc_nm, fr.vs_rad_s
+            self._fr_dfs = fr.fs_nm - fr.fc_nm
         self.ticks = 0
         self.t_s = 0.0
         self.reset(q0)
@@ -146,7 +167,7 @@ class MujocoPlant(Plant):
         if self.realism.jitter_s > 0:
             # stochastic rounding keeps the mean period at control_dt_s
             period = self.control_dt_s + self._jitter_rng.normal(0.0, self.realism.jitter_s)
-            n = max(1, int(np.floor(period / self.physics_dt_s + self._jitter_rng.random())))
+            n = max(1, math.floor(period / self.physics_dt_s + self._jitter_rng.random()))
         self._sat_tick[:] = False
         for _ in range(n):
             self._physics_step()
@@ -182,54 +203,70 @@ class MujocoPlant(Plant):
         return np.minimum(np.maximum(tau, -lim), lim), sat  # np.clip's numbers
 
     def _apply_force(self, t_s: float) -> None:
-        d = self.data
-        self._f_ext[:] = self.forces.force_at(t_s) if len(self.forces) else 0.0
-        # force at the handle origin = same force at the COM plus its moment about the COM
-        lever = d.xpos[self._handle_id] - d.xipos[self._handle_id]
         f = self._f_ext
-        self._xfrc[:3] = f
-        # lever x f written out (np.cross's axis handling costs more than the product)
-        l0, l1, l2 = lever
-        f0, f1, f2 = f
-        self._xfrc[3:] = (l1 * f2 - l2 * f1, l2 * f0 - l0 * f2, l0 * f1 - l1 * f0)
-        d.xfrc_applied[self._handle_id] = self._xfrc
+        f[:] = self.forces.force_at(t_s) if len(self.forces) else 0.0
+        # force at the handle origin = same force at the COM plus its moment about the COM;
+        # lever x f written out on floats (np.cross's axis handling costs more than it)
+        l0, l1, l2 = (self._xpos_h - self._xipos_h).tolist()
+        f0, f1, f2 = f.tolist()
+        x = self._xfrc_h
+        x[:3] = f
+        x[3:] = (l1 * f2 - l2 * f1, l2 * f0 - l0 * f2, l0 * f1 - l1 * f0)
 
     def _physics_step(self) -> None:
-        d, dt = self.data, self.physics_dt_s
+        dt = self.physics_dt_s
+        qpos_m, qvel_m = self._qpos_m, self._qvel_m
         # base: kinematic, P(theta at mid-step) u_b, the wheels rate-limited toward the command
-        step = self._wheel_accel * dt
-        self._u_wheels += np.minimum(np.maximum(self._u[:N_WHEELS] - self._u_wheels, -step), step)
-        theta = d.qpos[2]
-        dq_b = self._base_velocity(self._u_wheels, theta)
-        dq_b = self._base_velocity(self._u_wheels, theta + 0.5 * dt * dq_b[2])
-        q_b_next = d.qpos[:N_BASE] + dt * dq_b
-        d.qvel[:N_BASE] = dq_b
-        # arm: servo reference, torque, saturation
-        self._q_ref += dt * self._u[N_WHEELS:]
-        tau, sat = self._servo_torque()
-        self._tau[:] = tau
+        step, u_w = self._wheel_step, self._u_wheels
+        u_w += np.minimum(np.maximum(self._u_b - u_w, -step), step)
+        theta = float(self._qpos[2])
+        dq_b = self._base_velocity(u_w, theta)
+        dq_b = self._base_velocity(u_w, theta + self._half_dt * float(dq_b[2]))
+        q_b_next = self._qpos_b + dt * dq_b
+        self._qvel_b[:] = dq_b
+        # arm: servo reference, torque (_servo_torque's numbers), saturation
+        q_ref, u_m = self._q_ref, self._u_m
+        q_ref += dt * u_m
+        e = q_ref - qpos_m
+        tau = self.kp * e + self.ki * self._e_int + self.kd * (u_m - qvel_m)
+        if self.cfg.servo_gravity_ff:
+            tau += self.robot.gravity(qpos_m)
+        lim = self.tau_lim_nm
+        sat = np.abs(tau) > lim
+        np.maximum(tau, self._neg_lim, out=tau)
+        np.minimum(tau, lim, out=self._tau)
+        tau = self._tau
         self._sat_tick |= sat
-        # conditional integration (anti-windup): a saturated joint's integral is frozen
-        self._e_int += np.where(sat, 0.0, dt * (self._q_ref - d.qpos[N_BASE:]))
         # The servo's -K_d dq part goes to MuJoCo's implicit joint damping: explicit, it
         # is unstable at 1 ms (max eig of M^-1 K_d dt is ~4 at q0). A saturated joint's
-        # torque is constant, so it has no damping part.
-        kd_implicit = np.where(sat, 0.0, self.kd)
-        self.model.dof_damping[N_BASE:] = self._fv + kd_implicit
-        d.qfrc_applied[N_BASE:] = tau + kd_implicit * d.qvel[N_BASE:]
-        d.qfrc_applied[:N_BASE] = 0.0
-        if self.friction is not None:
-            self.model.dof_frictionloss[N_BASE:] = self.friction.magnitude_nm(d.qvel[N_BASE:])
+        # torque is constant, so it has no damping part; and its integral is frozen
+        # (conditional integration, anti-windup).
+        if sat.any():
+            self._e_int += np.where(sat, 0.0, dt * e)
+            kd_implicit = np.where(sat, 0.0, self.kd)
+            self._damping_m[:] = self._fv + kd_implicit
+            self._damping_is_free = False
+        else:  # the same numbers without the masks
+            self._e_int += dt * e
+            kd_implicit = self.kd
+            if not self._damping_is_free:
+                self._damping_m[:] = self._damping_free
+                self._damping_is_free = True
+        self._qfrc_m[:] = tau + kd_implicit * qvel_m
+        # the base's qfrc_applied stays zero: mj_resetData zeroed it, nothing writes it
+        if self.friction is not None:  # FrictionParams.magnitude_nm's numbers
+            x = qvel_m / self._fr_vs
+            self._frictionloss_m[:] = self._fr_fc + self._fr_dfs * np.exp(-(x * x))
         self._apply_force(self.t_s)
         mujoco.mj_step(self.model, self.data)
-        d.qpos[:N_BASE] = q_b_next
-        d.qvel[:N_BASE] = self._base_velocity(self._u_wheels, q_b_next[2])
+        self._qpos_b[:] = q_b_next
+        self._qvel_b[:] = self._base_velocity(u_w, float(q_b_next[2]))
         self.t_s += dt
 
     def _base_velocity(self, u_b: np.ndarray, theta: float) -> np.ndarray:
-        """MecanumBase.base_velocity, P(theta) u_b, with the last heading's P kept: the
-        end-of-step heading is the next step's start (one P less per physics step)."""
-        theta = float(theta)
+        """MecanumBase.base_velocity, P(theta) u_b (theta a float, u_b a float array),
+        with the last heading's P kept: the end-of-step heading is the next step's start
+        (one P less per physics step)."""
         if theta != self._P_theta:
             self._P_theta, self._P = theta, self.robot.base.P(theta)
-        return self._P @ np.asarray(u_b, dtype=float)
+        return self._P @ u_b
