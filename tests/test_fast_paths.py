@@ -347,3 +347,22 @@ def test_active_bounds_named_on_first_read_behave_as_the_tuple_of_names(robot):
             assert a[0] == t[0] and a[-1] == t[-1] and a.index(t[-1]) == t.index(t[-1])
         seen += len(t)
     assert seen > 0
+
+
+def test_observer_friction_with_kept_difference_equals_friction_params_torque(robot):
+    from wmm_qp.observers import ObserverConfig, make_observer
+    from wmm_qp.plant.config import PlantConfig
+    from wmm_qp.plant.friction import FrictionParams
+
+    fr = FrictionParams.from_config(PlantConfig())
+    rng = np.random.default_rng(8)
+    for sv in (0.0, 0.02):
+        obs = make_observer(
+            ObserverConfig(friction_sign_velocity_rad_s=sv), robot, DT, friction_params_est=fr
+        )
+        for _ in range(50):
+            dq = rng.normal(0, 0.3, 7) * (rng.random(7) < 0.8)
+            assert obs._friction(dq).tobytes() == fr.torque_nm(dq, sv).tobytes()
+        other = fr.scaled(np.full((4, 7), 1.3))  # a new parameter set is picked up
+        obs.friction = other
+        assert obs._friction(dq).tobytes() == other.torque_nm(dq, sv).tobytes()

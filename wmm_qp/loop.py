@@ -315,7 +315,7 @@ class _Pipeline:
                     u, excess = self._hold_command()
                 if out is not None:
                     u = out.u
-                    if not np.all(np.isfinite(u)):  # never send NaN: hold still instead
+                    if not np.isfinite(u).all():  # never send NaN: hold still instead
                         u, nan_cmd = self.u_zero, True
                         excess = 0.0
                     else:

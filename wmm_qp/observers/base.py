@@ -87,6 +87,8 @@ class ForceObserver(ABC):
         self.robot = robot_est
         self.dt_s = float(dt_s)
         self.friction = friction_est if cfg.friction_compensation else None
+        self._friction_of: FrictionParams | None = None  # the set _friction_dfs is of
+        self._friction_dfs = np.zeros(N_ARM)
         self._q = np.zeros(N_BASE + N_ARM)
         self._v = np.zeros(N_BASE + N_ARM)
         self._t_last: float | None = None
@@ -152,9 +154,17 @@ class ForceObserver(ABC):
         return M, nle.copy()
 
     def _friction(self, dq_m: np.ndarray) -> np.ndarray:
-        if self.friction is None:
+        """F_hat(dq_m) (7, Nm): ``FrictionParams.torque_nm``'s numbers, with f_s - f_c
+        kept per parameter set (dq_m a float array)."""
+        fr = self.friction
+        if fr is None:
             return np.zeros(N_ARM)
-        return self.friction.torque_nm(dq_m, self.cfg.friction_sign_velocity_rad_s)
+        if fr is not self._friction_of:
+            self._friction_of, self._friction_dfs = fr, fr.fs_nm - fr.fc_nm
+        sv = self.cfg.friction_sign_velocity_rad_s
+        sgn = np.tanh(dq_m / sv) if sv > 0 else np.sign(dq_m)
+        x = dq_m / fr.vs_rad_s
+        return (fr.fc_nm + self._friction_dfs * np.exp(-(x * x))) * sgn + fr.fv_nm_s_rad * dq_m
 
     def force_from_torque(self, q: np.ndarray, tau_d: np.ndarray) -> np.ndarray:
         """F_e = pinv(J_m^T) tau_d (eq. 21 made dimensionally right), J_m the 3x7

@@ -93,7 +93,7 @@ class Ndob(ForceObserver):
             A = M @ self.X
             rhs = A @ self._z
             rhs += dt * w
-            A.flat[:: N_ARM + 1] += dt  # A + dt I in place (A is this tick's temporary)
+            A.ravel()[:: N_ARM + 1] += dt  # A + dt I in place (A: this tick's, contiguous)
             # M X is not symmetric in general: LU (LAPACK gesv, what np.linalg.solve runs)
             _, _, z, info = _dgesv(A, rhs, overwrite_a=1, overwrite_b=1)
             if info != 0:
