@@ -366,3 +366,17 @@ def test_observer_friction_with_kept_difference_equals_friction_params_torque(ro
         other = fr.scaled(np.full((4, 7), 1.3))  # a new parameter set is picked up
         obs.friction = other
         assert obs._friction(dq).tobytes() == other.torque_nm(dq, sv).tobytes()
+
+
+def test_arm_mass_in_one_take_equals_mirror_upper_of_crba(robot):
+    from wmm_qp.observers.base import arm_mass_from_crba, mirror_upper
+
+    m, d = robot.pin_model, robot.pin_model.createData()
+    rng = np.random.default_rng(12)
+    for _ in range(50):
+        q = random_configuration(robot, rng)
+        M_full = pin.crba(m, d, q)
+        new = arm_mass_from_crba(M_full)
+        old = mirror_upper(M_full.copy()[3:, 3:])
+        assert new.tobytes() == old.tobytes()
+        assert np.array_equal(new, new.T)

@@ -32,6 +32,21 @@ def mirror_upper(M: np.ndarray) -> np.ndarray:
     return M + 0.0  # a copy (M may be a view of pinocchio's data); -0.0 as triu gives
 
 
+_ARM_BLOCK_INDEX: dict[int, np.ndarray] = {}
+
+
+def arm_mass_from_crba(M_full: np.ndarray) -> np.ndarray:
+    """The arm's block (7x7) of crba's M (nv x nv, its upper triangle filled), symmetric,
+    as a new array: mirror_upper(M_full[3:, 3:])'s numbers (-0.0 made +0.0 included) in
+    one take of the upper entries, without writing into pinocchio's M."""
+    nv = M_full.shape[0]
+    idx = _ARM_BLOCK_INDEX.get(nv)
+    if idx is None:
+        i, j = np.meshgrid(np.arange(N_ARM), np.arange(N_ARM), indexing="ij")
+        idx = _ARM_BLOCK_INDEX[nv] = (np.minimum(i, j) + N_BASE) * nv + np.maximum(i, j) + N_BASE
+    return M_full.take(idx) + 0.0
+
+
 @dataclass(frozen=True)
 class ForceEstimate:
     """An observer's output at time ``t_s`` (s).
@@ -149,7 +164,7 @@ class ForceObserver(ABC):
         self._q[N_BASE:] = q_m
         self._v[N_BASE:] = dq_m
         m, d = self.robot.pin_model, self.robot.pin_data
-        M = mirror_upper(pin.crba(m, d, self._q)[N_BASE:, N_BASE:])
+        M = arm_mass_from_crba(pin.crba(m, d, self._q))
         nle = pin.nonLinearEffects(m, d, self._q, self._v)[N_BASE:]
         return M, nle.copy()
 

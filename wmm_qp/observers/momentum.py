@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from wmm_qp.observers.base import ForceObserver, mirror_upper
+from wmm_qp.observers.base import ForceObserver, arm_mass_from_crba
 from wmm_qp.robot import N_ARM, N_BASE
 
 
@@ -39,7 +39,7 @@ class MomentumObserver(ForceObserver):
         self._q[N_BASE:] = q_m
         self._v[N_BASE:] = dq_m
         m, d = self.robot.pin_model, self.robot.pin_data
-        M = mirror_upper(pin.crba(m, d, self._q)[N_BASE:, N_BASE:])
+        M = arm_mass_from_crba(pin.crba(m, d, self._q))
         C = pin.computeCoriolisMatrix(m, d, self._q, self._v)[N_BASE:, N_BASE:]
         g = pin.computeGeneralizedGravity(m, d, self._q)[N_BASE:]
         p = M @ dq_m
