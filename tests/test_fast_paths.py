@@ -9,7 +9,6 @@ import pinocchio as pin
 from conftest import random_configuration
 
 from wmm_qp.controllers import ControllerConfig, make_controller
-from wmm_qp.controllers.active_bounds import ActiveBounds
 from wmm_qp.controllers.base import Bounds
 from wmm_qp.feae import Feae, FeaeConfig
 from wmm_qp.limits import JointPositionLimit
@@ -324,29 +323,6 @@ def test_force_schedule_skipping_zero_profiles_equals_the_sum_of_all_segments():
                 if kind is None or seg.kind == kind:
                     f += seg.force_at(t)
             assert sched.force_at(t, kind).tobytes() == f.tobytes()
-
-
-def test_active_bounds_named_on_first_read_behave_as_the_tuple_of_names(robot):
-    ctrl = make_controller(ControllerConfig(kind="hqp"), FeaeConfig(), robot, DT)
-    rng = np.random.default_rng(11)
-    seen = 0
-    for _ in range(30):
-        q = random_configuration(robot, rng)
-        ctrl.reset(rng.normal(0, 0.05, robot.nq))
-        out = ctrl.step(q, rng.normal(0, 0.5, 6), rng.normal(0, 10, 3))
-        a = out.active_bounds
-        if not isinstance(a, ActiveBounds):  # a fallback: no solution, no active set
-            continue
-        b = ctrl.last_bounds
-        t = _old_active(b, out.dq, ctrl._pos_names, ctrl._speed_names)
-        assert len(a) == len(t) and bool(a) == bool(t)
-        assert a == t and t == a and hash(a) == hash(t) and repr(a) == repr(t)
-        assert tuple(a) == t and list(a) == list(t) and a[:] == t and a + () == t
-        assert () + a == t and all(name in a for name in t) and "no such bound" not in a
-        if t:
-            assert a[0] == t[0] and a[-1] == t[-1] and a.index(t[-1]) == t.index(t[-1])
-        seen += len(t)
-    assert seen > 0
 
 
 def test_observer_friction_with_kept_difference_equals_friction_params_torque(robot):

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmm_qp.controllers.active_bounds import ActiveBounds
 from wmm_qp.controllers.config import ControllerConfig
 from wmm_qp.controllers.status import FALLBACK, ControlOutput
 from wmm_qp.feae import Feae, FeaeConfig
@@ -48,18 +47,26 @@ class Bounds:
     # the reachable previous command (inside every bound; None without acceleration bounds)
     d_ref: np.ndarray | None = None
 
-    def active(self, dq: np.ndarray, names: list[str], pos_names, speed_names) -> ActiveBounds:
-        """The bounds dq touches (within 1e-7, relative above 1), as the tuple of their
-        names (``ActiveBounds``: named when first read). An infinite entry of lb / ub is
-        clamped to +-1e300 first: never active, no inf - inf."""
+    def active(self, dq: np.ndarray, names: list[str], pos_names, speed_names) -> tuple:
+        """Names of the bounds dq touches (within 1e-7, relative above 1). An infinite
+        entry of lb / ub is clamped to +-1e300 first: never active, no inf - inf."""
+        out = []
         ub = np.minimum(self.ub, _HUGE)
         lb = np.maximum(self.lb, -_HUGE)
         up = (dq >= ub - _ACTIVE_TOL * np.maximum(1.0, np.abs(ub))).nonzero()[0]
         lo = (dq <= lb + _ACTIVE_TOL * np.maximum(1.0, np.abs(lb))).nonzero()[0]
+        from_pos = self.box_from_position
+        for i in up.tolist():
+            out.append((pos_names if from_pos[i] else speed_names)[i] + "_upper")
+        for i in lo.tolist():
+            out.append((pos_names if from_pos[i] else speed_names)[i] + "_lower")
         h = self.h
         slack = self.G @ dq - h
         rows = (slack >= -_ACTIVE_TOL * np.maximum(1.0, np.abs(h))).nonzero()[0]
-        return ActiveBounds(up, lo, rows, self.box_from_position, pos_names, speed_names, names)
+        row_names = self.row_names
+        for i in rows.tolist():
+            out.append(row_names[i])
+        return tuple(out)
 
     def braking_command(self) -> np.ndarray:
         """The safe command: t* d_ref with the smallest t in [0, 1] that every bound
@@ -355,5 +362,5 @@ class Controller(abc.ABC):
             tau_s_nm=c.tau_s_nm.copy(),
         )
 
-    def _active(self, dq: np.ndarray, bounds: Bounds) -> ActiveBounds:
+    def _active(self, dq: np.ndarray, bounds: Bounds) -> tuple:
         return bounds.active(dq, bounds.row_names, self._pos_names, self._speed_names)

@@ -18,7 +18,6 @@ Statuses (``ControlOutput.status``), by precedence:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,8 +37,7 @@ class ControlOutput:
 
     u: (11) wheel-space command [w_fl, w_fr, w_bl, w_br (rad/s), dq_1..dq_7 (rad/s)].
     dq: (10) the generalized velocity it realises [dx_b, dy_b (m/s), dtheta_b, dq_m].
-    active_bounds: names of the bounds active at the solution (for pinv: violated); the
-    QP controllers give an ``ActiveBounds``, which behaves as that tuple (named when read).
+    active_bounds: names of the bounds active at the solution (for pinv: violated).
     feae_h: H (eq. 29) at q. tau_w_norm: ||W_tau tau_s(q)|| (Nm), tau_s = g - J_m^T f_ext.
     primary_residual: ||J dq - dx_r||.
     """
@@ -47,7 +45,7 @@ class ControlOutput:
     u: np.ndarray
     dq: np.ndarray
     status: str = OK
-    active_bounds: Sequence[str] = ()  # a tuple, or ActiveBounds (the same names)
+    active_bounds: tuple[str, ...] = ()
     solve_time_s: float = 0.0
     feae_h: float = float("nan")
     tau_w_norm: float = float("nan")
