@@ -96,22 +96,18 @@ if len(sys.argv) > 1 and sys.argv[1] == "rtf":
     )
     for solver in sorted({r["solver"] for r in runs}):
         for rec in (True, False):
-            med = {
-                v: stt.median(
-                    r["rtf"]
-                    for r in runs
-                    if r["version"] == v and r["solver"] == solver and r["recording"] is rec
-                )
-                for v in ("old", "new")
-            }
-            loop = {
-                v: stt.median(
-                    r["rtf_loop"]
-                    for r in runs
-                    if r["version"] == v and r["solver"] == solver and r["recording"] is rec
-                )
-                for v in ("old", "new")
-            }
+
+            def cell(key, solver=solver, rec=rec):
+                return {
+                    v: stt.median(
+                        r[key]
+                        for r in runs
+                        if r["version"] == v and r["solver"] == solver and r["recording"] is rec
+                    )
+                    for v in ("old", "new")
+                }
+
+            med, loop = cell("rtf"), cell("rtf_loop")
             print(
                 f"{solver:10s} recording {'on ' if rec else 'off'}  RTF old {med['old']:.2f} new {med['new']:.2f} new/old {med['new'] / med['old']:.2f}   tick loop old {loop['old']:.2f} new {loop['new']:.2f}",
                 file=sys.stderr,
