@@ -32,7 +32,7 @@ def T(name, fn, n=3000):
 
 T("step", lambda: ctrl.step(s.q, dx_r, f))
 T("configuration.update", lambda: conf.update(s.q, f, f_rate_world_n_s=ctrl.load_rate.rate_n_s))
-T("dtau (derivative)", lambda: conf._static_torque_derivative(conf._q_torque))
+T("dtau (derivative)", lambda: conf._static_torque_derivative(conf._q_torque, conf.f_ext_world_n))
 b = ctrl.bounds()
 T("bounds", lambda: ctrl.bounds())
 T("  position", lambda: ctrl.position_limit.compute_bounds(conf, 0.001))

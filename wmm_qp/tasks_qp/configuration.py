@@ -62,7 +62,6 @@ class WmmConfiguration(mink.Configuration):
         self._feae_held: FeaeValue | None = None
         self._feae_age = 0
         self.q_now = robot.q0.copy()
-        self._with_torque = True
         super().__init__(robot.mj_model, robot.q0.copy())
         self._feae_held = None  # mink's constructor ran update(q0): the first tick computes
 
@@ -139,27 +138,24 @@ class WmmConfiguration(mink.Configuration):
         bounds and tasks never read it, e.g. no torque bound and no headroom row, skips
         pinocchio's static-torque derivatives)."""
         if self._dtau_stale:
-            self._static_torque_derivative(self._q_torque)
+            self._dtau = self._static_torque_derivative(self._q_torque, self.f_ext_world_n)
+            self._dtau_stale = False
         return self._dtau
 
-    def static_torque_at(self, f_world_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(tau_s (7, Nm), d tau_s/dq (7x10)) at this tick's q for another end-effector
-        force f (N, world, acting on the robot; e.g. a rated load) instead of f_ext.
-        tau_s is linear in f: tau_s(f) = tau_s(f_ext) - J_m^T (f - f_ext)."""
+    def static_torque_at(
+        self, f_world_n: np.ndarray, derivative: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """(tau_s (7, Nm), d tau_s/dq (7x10) or None) at this tick's q for another
+        end-effector force f (N, world, acting on the robot; e.g. a rated load) instead
+        of f_ext. tau_s is linear in f: tau_s(f) = tau_s(f_ext) - J_m^T (f - f_ext)."""
         f = np.asarray(f_world_n, dtype=float)
         tau = self.tau_s_nm - (self.J[:3].T @ (f - self.f_ext_world_n))[N_BASE:]
-        dtau_ext = self.dtau_s_dq.copy()  # the estimate's, restored below
-        f_ext, self.f_ext_world_n = self.f_ext_world_n, f
-        try:
-            self._static_torque_derivative(self._q_torque)
-            dtau = self._dtau.copy()
-        finally:
-            self.f_ext_world_n, self._dtau = f_ext, dtau_ext
+        dtau = self._static_torque_derivative(self._q_torque, f) if derivative else None
         return tau, dtau
 
-    def _static_torque_derivative(self, q: np.ndarray) -> None:
-        m, d, f = self.pin_model, self.pin_data, self.f_ext_world_n
-        self._dtau_stale = False
+    def _static_torque_derivative(self, q: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """d tau_s/dq (7x10) at q for the world-fixed end-effector force f (N)."""
+        m, d = self.pin_model, self.pin_data
         # pinocchio's static-torque derivative holds f fixed in the joint's local frame;
         # a world-fixed f adds -J_lin^T [f]x J_ang (the force does not turn with the link).
         # p x f and [f]x written out (np.cross's axis handling costs more than the product)
@@ -173,5 +169,5 @@ class WmmConfiguration(mink.Configuration):
         sk = self._skew_f
         sk[0, 1], sk[0, 2], sk[1, 2] = -f2, f1, -f0
         sk[1, 0], sk[2, 0], sk[2, 1] = f2, -f1, f0
-        self._dtau = (dtau - self.J[:3].T @ sk @ self.J[3:])[N_BASE:]
         self._fext[jid] = pin.Force.Zero()
+        return (dtau - self.J[:3].T @ sk @ self.J[3:])[N_BASE:]

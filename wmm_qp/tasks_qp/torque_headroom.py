@@ -59,8 +59,7 @@ class TorqueHeadroomTask:
         rated = self.rated_load_n > 0 and f[2] > -self.rated_load_n
         if rated:
             f_r = np.array((f[0], f[1], -self.rated_load_n))
-            n_base = configuration.robot.n_base
-            tau = tau - (configuration.J[:3].T @ (f_r - f))[n_base:]  # linear in f
+            tau = configuration.static_torque_at(f_r, derivative=False)[0]
         r = configuration.tau_s_rate_nm_s
         # only the growth of |tau| counts
         rising = np.where(np.sign(r) == np.sign(tau), r, 0.0)
