@@ -10,7 +10,8 @@ versions; rerun-sdk 0.41 is the pinned one). A recording is an ``.rrd`` file hol
   for bit, so ``inspect`` computes the same metrics as the live run.
 - ``/run/meta`` (static, JSON text): ``{"format": FORMAT, "meta": runlog meta, "robot":
   limits}``; ``/run/summary`` (static, JSON text: the summary, ``interrupted`` and the
-  meta as it stood at the end), written by :meth:`Recorder.close`.
+  meta as it stood at the end, e.g. ``plant_diverged_s`` of a run stopped by an unstable
+  simulation), written by :meth:`Recorder.close`.
   A recording without ``/run/summary`` was not closed (the process died or it was cut).
 - ``/plots/...``: display-only series (per-axis estimated vs true force, torque limit
   lines) and ``/world/...``: the 3-D scene (robot geometry posed at ``VIS_RATE_HZ``, the
