@@ -2,7 +2,7 @@
 """Side by side: the hqp/daqp-hier full tick with FEAE's gradient every tick and every 10th (bench.ClosedLoopTick, bench.time_rounds). Usage: python benchmarks/ab_feae_rate.py (see BENCHMARKS.md, session 2)."""
 
 import dataclasses, os
-from wmm_qp import bench
+from wmm_qp.apps import bench
 from wmm_qp.robot import RobotModel
 from wmm_qp.task import load_task
 

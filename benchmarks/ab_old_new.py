@@ -36,13 +36,13 @@ old_obs_base = load("old_obs_base", old_src("wmm_qp/observers/base.py"))
 old_ndob = load(
     "old_ndob",
     old_src("wmm_qp/observers/ndob.py").replace(
-        "from wmm_qp.observers.base import", "from old_obs_base import"
+        "from wmm_qp.estimation.base import", "from old_obs_base import"
     ),
 )
 old_daqp = load("old_daqp", old_src("wmm_qp/qp/daqp_hierarchical.py"))
 old_prox = load("old_prox", old_src("wmm_qp/qp/proxsuite_dense.py"))
-from wmm_qp import bench
-from wmm_qp.feae import FeaeConfig
+from wmm_qp.apps import bench
+from wmm_qp.control.feae import FeaeConfig
 from wmm_qp.robot import RobotModel
 from wmm_qp.task import load_task
 

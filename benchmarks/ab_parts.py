@@ -13,20 +13,29 @@ REV = os.environ.get("OLD_REV", "420a2a4")
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 OLD = pathlib.Path(f"/tmp/wmm_ab_{REV}")
 if not (OLD / "wmm_qp_old").exists():
-    tar = subprocess.run(["git", "-C", str(ROOT), "archive", REV, "wmm_qp", "robots", "tasks"],
-                         capture_output=True, check=True).stdout
+    tar = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", REV, "wmm_qp", "robots", "tasks"],
+        capture_output=True,
+        check=True,
+    ).stdout
     tarfile.open(fileobj=io.BytesIO(tar)).extractall(OLD)
     (OLD / "wmm_qp").rename(OLD / "wmm_qp_old")
     for p in (OLD / "wmm_qp_old").rglob("*.py"):
         s = p.read_text()
-        p.write_text(s.replace("wmm_qp.", "wmm_qp_old.").replace("from wmm_qp import", "from wmm_qp_old import"))
+        p.write_text(
+            s.replace("wmm_qp.", "wmm_qp_old.").replace(
+                "from wmm_qp import", "from wmm_qp_old import"
+            )
+        )
 sys.path.insert(0, str(OLD))
 import wmm_qp_old.bench as ob, wmm_qp_old.robot as orob, wmm_qp_old.task as ot, wmm_qp_old.plant as op
-import wmm_qp.bench as nb, wmm_qp.robot as nrob, wmm_qp.task as nt, wmm_qp.plant as np_
+import wmm_qp.apps.bench as nb, wmm_qp.robot as nrob, wmm_qp.task as nt, wmm_qp.sim as np_
 
 sides = []
 for B, R, T, P in ((ob, orob, ot, op), (nb, nrob, nt, np_)):
-    task = T.load_task(B.DEFAULT_TASK).with_overrides(control_dt_s=0.001, plant={"physics_dt_s": 0.001})
+    task = T.load_task(B.DEFAULT_TASK).with_overrides(
+        control_dt_s=0.001, plant={"physics_dt_s": 0.001}
+    )
     robot = R.RobotModel(task.robot_file)
     samples = B.make_samples(robot, task, 32, 0)
     cfg = dataclasses.replace(task.controller, kind="hqp", solver="daqp-hier")
@@ -34,7 +43,9 @@ for B, R, T, P in ((ob, orob, ot, op), (nb, nrob, nt, np_)):
     for k in range(64):
         c.run(k % 32)
     plant = P.make_plant(task, robot=robot)
-    u = np.zeros(11); u[4:] = 0.01; u[:4] = 0.3
+    u = np.zeros(11)
+    u[4:] = 0.01
+    u[:4] = 0.3
     plant.command(u)
     sides.append((c, samples, plant))
 
@@ -52,7 +63,9 @@ def plant_run(k, n=300):
     p = sides[k][2]
     t0 = time.perf_counter()
     for _ in range(n):
-        p.read(); p.step(); p.truth()
+        p.read()
+        p.step()
+        p.truth()
     return (time.perf_counter() - t0) / n * 1e6
 
 

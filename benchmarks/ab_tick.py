@@ -51,8 +51,8 @@ sys.path.insert(0, str(OLD))
 import wmm_qp_old.bench as old_bench
 import wmm_qp_old.robot as old_robot
 import wmm_qp_old.task as old_task
-from wmm_qp import bench
-from wmm_qp.feae import FeaeConfig
+from wmm_qp.apps import bench
+from wmm_qp.control.feae import FeaeConfig
 from wmm_qp.robot import RobotModel
 from wmm_qp.task import load_task
 

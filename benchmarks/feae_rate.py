@@ -2,7 +2,7 @@
 """Closed-loop metrics of hqp/daqp-hier with FEAE's gradient every N ticks (FeaeConfig.gradient_every), the task files as they are. Usage: python benchmarks/feae_rate.py 1,10 out.json (see BENCHMARKS.md, session 2)."""
 
 import json, sys, time
-from wmm_qp.loop import run_task
+from wmm_qp.runtime.run import run_task
 from wmm_qp.task import load_task
 
 out = {}

@@ -3,10 +3,10 @@
 
 import dataclasses, timeit
 import numpy as np
-from wmm_qp import bench
+from wmm_qp.apps import bench
 from wmm_qp.robot import RobotModel
 from wmm_qp.task import load_task
-from wmm_qp.qp import HardConstraints
+from wmm_qp.control.qp import HardConstraints
 
 task = load_task(bench.DEFAULT_TASK).with_overrides(
     control_dt_s=0.001, plant={"physics_dt_s": 0.001}
@@ -61,7 +61,7 @@ T("obs _update", lambda: ob._update(qm, dqm, s.tau_m_nm, 0.001, False))
 td = ob._tau_d.copy()
 T("obs force_from_torque", lambda: ob.force_from_torque(s.q, td))
 T("robot.jacobian (miss)", lambda: (robot._kin.__setattr__("jac_key", None), robot.jacobian(s.q)))
-from wmm_qp.observers.base import deadband
+from wmm_qp.estimation.base import deadband
 
 ff = np.array([1.0, 0.1, -3.0])
 T("deadband", lambda: deadband(ff, 0.5))
@@ -95,7 +95,7 @@ T(
         st.H, st.f, st.A, st.bu, st.bl, st.sense, rho_soft=1e-9, break_points=st.breaks
     ),
 )
-from wmm_qp.qp import LeastSquaresLevel
+from wmm_qp.control.qp import LeastSquaresLevel
 
 lv = [LeastSquaresLevel(conf.J, dx_r, "ee"), LeastSquaresLevel(np.eye(10), np.zeros(10), "f")]
 T("fill", lambda: st.fill(lv, hard) if st.A.shape[0] == 22 + 16 else None)

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmm_qp.forces import ForceSchedule, ForceSegment
+from wmm_qp.records.runlog import COLUMNS, RunLog
 from wmm_qp.robot import RobotModel
-from wmm_qp.runlog import COLUMNS, RunLog
+from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
 SEGMENTS = (
     ForceSegment(0.1, 0.5, (0.0, 10.9, 0.0), ramp_s=0.1, kind="user"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wmm_qp.admittance import AdmittanceConfig, AdmittanceFilter
+from wmm_qp.control.admittance import AdmittanceConfig, AdmittanceFilter
 
 
 @pytest.mark.parametrize("dt", [0.001, 0.01, 0.1, 1.0])

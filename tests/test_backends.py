@@ -7,11 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from wmm_qp.controllers import ControllerConfig, make_controller
+from wmm_qp.control.controllers import ControllerConfig, make_controller
+from wmm_qp.control.feae import FeaeConfig
+from wmm_qp.control.qp import QpProblem, available_solvers, make_backend
+from wmm_qp.control.qp.proxsuite_dense import ProxsuiteDenseBackend
 from wmm_qp.errors import SolverError, UnknownChoiceError
-from wmm_qp.feae import FeaeConfig
-from wmm_qp.qp import QpProblem, available_solvers, make_backend
-from wmm_qp.qp.proxsuite_dense import ProxsuiteDenseBackend
 
 SOLVERS = available_solvers()
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from wmm_qp import cli
+from wmm_qp.apps import cli
 
 GOOD = """name = "probe"
 q0 = "q0"

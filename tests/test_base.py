@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wmm_qp.base import MecanumBase
+from wmm_qp.robot.mecanum import MecanumBase
 
 
 @pytest.fixture

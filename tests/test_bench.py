@@ -10,8 +10,8 @@ import math
 
 import pytest
 
-from wmm_qp.bench import DEFAULT_TASK, PHASES, stats_us
-from wmm_qp.cli import main
+from wmm_qp.apps.bench import DEFAULT_TASK, PHASES, stats_us
+from wmm_qp.apps.cli import main
 from wmm_qp.task import load_task
 
 

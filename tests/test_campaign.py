@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from wmm_qp import cli
-from wmm_qp.campaign import CampaignSpec, make_scenario, run_campaign, summarize
+from wmm_qp.apps import cli
+from wmm_qp.apps.campaign import CampaignSpec, make_scenario, run_campaign, summarize
 from wmm_qp.errors import WmmError
 
 SPEC = CampaignSpec(runs=4, seed=3, duration_s=1.0)

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wmm_qp.forces import ForceSchedule, ForceSegment
-from wmm_qp.loop import run_task
+from wmm_qp.runtime.run import run_task
+from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 from wmm_qp.task import load_task
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks"

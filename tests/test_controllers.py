@@ -8,9 +8,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from wmm_qp.controllers import STATUSES, ControllerConfig, make_controller
+from wmm_qp.control.controllers import STATUSES, ControllerConfig, make_controller
+from wmm_qp.control.feae import FeaeConfig
 from wmm_qp.errors import UnknownChoiceError
-from wmm_qp.feae import FeaeConfig
 
 DT = 0.01
 
@@ -245,8 +245,8 @@ def _ramp_tick(robot_model, **cfg):
 
 
 def test_an_unreachable_headroom_target_moves_the_weak_joints_little_when_damped(robot):
-    from wmm_qp.plant import RealismConfig
-    from wmm_qp.plant.realism import perturbed_robot
+    from wmm_qp.sim import RealismConfig
+    from wmm_qp.sim.realism import perturbed_robot
 
     model = perturbed_robot(robot, RealismConfig())
     weak = [2, 3, 5]  # the base's yaw, joint 1, joint 3: ~0 leverage on joint 2's torque
@@ -397,7 +397,7 @@ def test_static_torque_at_another_force_equals_an_update_with_that_force(robot):
 
 
 def test_with_a_rated_load_the_headroom_task_reconfigures_at_q0_before_any_load(robot):
-    from wmm_qp.tasks_qp import TorqueHeadroomTask
+    from wmm_qp.control.objectives import TorqueHeadroomTask
 
     c = _ctrl(robot, "hqp").configuration
     c.update(robot.q0, np.zeros(3))
@@ -416,7 +416,7 @@ def test_with_a_rated_load_the_headroom_task_reconfigures_at_q0_before_any_load(
 
 
 def test_past_its_margin_a_joint_may_still_brake_with_half_its_room_to_the_real_limit(robot):
-    from wmm_qp.limits import AccelerationTorqueLimit
+    from wmm_qp.control.constraints import AccelerationTorqueLimit
 
     c = _ctrl(robot, "hqp").configuration
     c.update(robot.q0, np.array([0.0, 0.0, -20.0]))  # joint 2 near -0.9 tau_lim

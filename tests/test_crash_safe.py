@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from wmm_qp.errors import RecordingError
-from wmm_qp.inspection import inspect_recording, load_recording
-from wmm_qp.loop import run_task
+from wmm_qp.records.inspection import inspect_recording, load_recording
+from wmm_qp.runtime.run import run_task
 from wmm_qp.task import load_task
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks"
@@ -29,7 +29,7 @@ def _default_sigint() -> None:
 
 
 def _start(rrd: Path) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "wmm_qp.cli", "run", str(TASKS / "admittance_feae.toml"),
+    cmd = [sys.executable, "-m", "wmm_qp.apps.cli", "run", str(TASKS / "admittance_feae.toml"),
            "--rrd", str(rrd), "--json", "--quiet", "--duration", str(DURATION_S)]  # fmt: skip
     return subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint
@@ -86,7 +86,7 @@ def test_a_run_stopped_by_a_signal_closes_a_valid_recording_marked_interrupted(k
     assert seen <= log.n < 100 * DURATION_S  # what ran before the signal, not the whole run
     assert metrics["duration_s"] == pytest.approx(live["duration_s"])
     inspected = subprocess.run(
-        [sys.executable, "-m", "wmm_qp.cli", "inspect", str(rrd), "--json"],
+        [sys.executable, "-m", "wmm_qp.apps.cli", "inspect", str(rrd), "--json"],
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert json.loads(inspected.stdout)["interrupted"] is True

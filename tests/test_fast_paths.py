@@ -8,10 +8,10 @@ import numpy as np
 import pinocchio as pin
 from conftest import random_configuration
 
-from wmm_qp.controllers import ControllerConfig, make_controller
-from wmm_qp.controllers.base import Bounds
-from wmm_qp.feae import Feae, FeaeConfig
-from wmm_qp.limits import JointPositionLimit
+from wmm_qp.control.constraints import JointPositionLimit
+from wmm_qp.control.controllers import ControllerConfig, make_controller
+from wmm_qp.control.controllers.base import Bounds
+from wmm_qp.control.feae import Feae, FeaeConfig
 
 DT = 0.001
 
@@ -168,7 +168,7 @@ def _old_daqp_solve(problem):
 
 
 def test_daqp_single_qp_from_kept_arrays_equals_the_stacked_call():
-    from wmm_qp.qp import QpProblem, make_backend
+    from wmm_qp.control.qp import QpProblem, make_backend
 
     backend = make_backend("daqp-hier")
     rng = np.random.default_rng(9)
@@ -219,7 +219,7 @@ def test_feae_gradient_every_n_ticks_holds_dq_n_between_and_keeps_h_current(robo
 
 
 def test_deadband_of_a_3_vector_equals_np_where_including_signed_zeros_and_nan():
-    from wmm_qp.observers.base import deadband
+    from wmm_qp.estimation.base import deadband
 
     rng = np.random.default_rng(12)
     cases = [rng.normal(0, 1, 3) for _ in range(200)]
@@ -269,8 +269,8 @@ def _old_physics_step(plant) -> None:
 
 
 def test_fused_physics_step_equals_the_old_step_through_saturation_and_forces(robot):
-    from wmm_qp.forces import ForceSchedule, ForceSegment
-    from wmm_qp.plant import MujocoPlant
+    from wmm_qp.sim import MujocoPlant
+    from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
     forces = ForceSchedule(
         [
@@ -307,7 +307,7 @@ def test_fused_physics_step_equals_the_old_step_through_saturation_and_forces(ro
 
 
 def test_force_schedule_skipping_zero_profiles_equals_the_sum_of_all_segments():
-    from wmm_qp.forces import ForceSchedule, ForceSegment
+    from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
     sched = ForceSchedule(
         [
@@ -326,9 +326,9 @@ def test_force_schedule_skipping_zero_profiles_equals_the_sum_of_all_segments():
 
 
 def test_observer_friction_with_kept_difference_equals_friction_params_torque(robot):
-    from wmm_qp.observers import ObserverConfig, make_observer
-    from wmm_qp.plant.config import PlantConfig
-    from wmm_qp.plant.friction import FrictionParams
+    from wmm_qp.estimation import ObserverConfig, make_observer
+    from wmm_qp.robot.friction import FrictionParams
+    from wmm_qp.sim.config import PlantConfig
 
     fr = FrictionParams.from_config(PlantConfig())
     rng = np.random.default_rng(8)
@@ -345,7 +345,7 @@ def test_observer_friction_with_kept_difference_equals_friction_params_torque(ro
 
 
 def test_arm_mass_in_one_take_equals_mirror_upper_of_crba(robot):
-    from wmm_qp.observers.base import arm_mass_from_crba, mirror_upper
+    from wmm_qp.estimation.base import arm_mass_from_crba, mirror_upper
 
     m, d = robot.pin_model, robot.pin_model.createData()
     rng = np.random.default_rng(12)

@@ -10,16 +10,16 @@ import pytest
 
 from wmm_qp.errors import TaskFileError
 from wmm_qp.faults import FAULT_BITS, FaultConfig, FaultInjector
-from wmm_qp.faults.guard import (
+from wmm_qp.records.metrics import BOUND_TOL
+from wmm_qp.records.runlog import STATUS_CODES
+from wmm_qp.runtime.guard import (
     CONTROLLER_RAISED,
     IMPLAUSIBLE,
     NONFINITE,
     STALE,
 )
-from wmm_qp.forces import ForceSchedule, ForceSegment
-from wmm_qp.loop import run_task
-from wmm_qp.metrics import BOUND_TOL
-from wmm_qp.runlog import STATUS_CODES
+from wmm_qp.runtime.run import run_task
+from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 from wmm_qp.task import load_task
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks"
@@ -226,8 +226,8 @@ def test_a_hold_brakes_within_the_per_tick_change_bounds(base, robot):
 def test_a_plant_that_diverges_under_pinv_stops_the_run_there_and_the_recording_says_so(
     robot, tmp_path
 ):
-    from wmm_qp.campaign import CampaignSpec, make_scenario
-    from wmm_qp.inspection import inspect_recording
+    from wmm_qp.apps.campaign import CampaignSpec, make_scenario
+    from wmm_qp.records.inspection import inspect_recording
 
     # campaign seed 0, run 176: the arm stretched straight up, a 11 N push, a 23 N
     # payload; eq. 2 at the singularity drives MuJoCo unstable at about 2.2 s

@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 from conftest import random_configuration
 
-from wmm_qp.feae import Feae, FeaeConfig, force_ellipsoid
-from wmm_qp.reference import EndEffectorReference
+from wmm_qp.control.feae import Feae, FeaeConfig, force_ellipsoid
+from wmm_qp.control.reference import EndEffectorReference
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wmm_qp.qp import HardConstraints, LeastSquaresLevel, available_solvers, make_backend
+from wmm_qp.control.qp import HardConstraints, LeastSquaresLevel, available_solvers, make_backend
 
 BOX10 = HardConstraints(lb=np.full(2, -10.0), ub=np.full(2, 10.0))
 

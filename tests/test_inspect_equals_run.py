@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from wmm_qp.cli import main
+from wmm_qp.apps.cli import main
 
 TASKS = sorted((Path(__file__).resolve().parent.parent / "tasks").glob("*.toml"))
 

@@ -10,9 +10,9 @@ import pytest
 from sample_runs import kinematic_runlog
 
 from wmm_qp.errors import RecordingError, WmmError
-from wmm_qp.inspection import inspect_recording, load_recording
-from wmm_qp.metrics import compute_metrics
-from wmm_qp.recording import Recorder
+from wmm_qp.records.inspection import inspect_recording, load_recording
+from wmm_qp.records.metrics import compute_metrics
+from wmm_qp.records.recording import Recorder
 
 
 def _close_enough(a, b) -> bool:

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from wmm_qp.errors import UnknownChoiceError
-from wmm_qp.forces import ForceSchedule, ForceSegment
-from wmm_qp.observers import ObserverConfig, deadband, make_observer, ndob_poles
-from wmm_qp.plant import FrictionParams, PlantConfig, RealismConfig, make_plant
-from wmm_qp.plant.realism import perturbed_robot
+from wmm_qp.estimation import ObserverConfig, deadband, make_observer, ndob_poles
+from wmm_qp.sim import FrictionParams, PlantConfig, RealismConfig, make_plant
+from wmm_qp.sim.forces import ForceSchedule, ForceSegment
+from wmm_qp.sim.realism import perturbed_robot
 
 CLEAN = RealismConfig().perfect()
 F_CONST = np.array([8.0, -12.0, 15.0])  # within the torque limits at q0

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wmm_qp.forces import ForceSchedule, ForceSegment
-from wmm_qp.plant import PlantConfig, RealismConfig, make_plant
+from wmm_qp.sim import PlantConfig, RealismConfig, make_plant
+from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
 CLEAN = RealismConfig().perfect()
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from sample_runs import kinematic_runlog
 
-from wmm_qp.plots import render_figures, write_figures
-from wmm_qp.runlog import RunLog
+from wmm_qp.records.plots import render_figures, write_figures
+from wmm_qp.records.runlog import RunLog
 
 MIN_PNG_BYTES = 20_000  # a drawn figure with axes, lines and labels; an empty canvas is ~5 kB
 

@@ -13,8 +13,8 @@ import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from wmm_qp.controllers import ControllerConfig, make_controller
-from wmm_qp.feae import FeaeConfig
+from wmm_qp.control.controllers import ControllerConfig, make_controller
+from wmm_qp.control.feae import FeaeConfig
 
 DT = 0.01
 TOL = 1e-6

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from conftest import random_configuration
 
-from wmm_qp.config import from_table
 from wmm_qp.errors import TaskFileError
-from wmm_qp.plant import FrictionParams, PlantConfig, RealismConfig
-from wmm_qp.plant.realism import arm_bodies, perturbed_friction, perturbed_robot
+from wmm_qp.options import from_table
+from wmm_qp.sim import FrictionParams, PlantConfig, RealismConfig
+from wmm_qp.sim.realism import arm_bodies, perturbed_friction, perturbed_robot
 
 
 def test_perturbed_model_masses_differ_by_mass_error_and_the_plants_do_not(robot):

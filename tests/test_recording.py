@@ -15,14 +15,14 @@ import rerun as rr
 from sample_runs import kinematic_runlog
 
 from wmm_qp.errors import RecordingError
-from wmm_qp.recording import (
+from wmm_qp.records.recording import (
     RRD_MAGIC,
     Recorder,
     _ColumnFactory,
     read_recording,
     read_recording_contents,
 )
-from wmm_qp.runlog import COLUMNS
+from wmm_qp.records.runlog import COLUMNS
 
 BATCH = 250  # ticks per append: 0.25 s at 1 kHz, as the loop sends them
 
@@ -101,7 +101,7 @@ def test_killed_process_leaves_a_readable_recording_up_to_its_last_batch(tmp_pat
         import os, signal, sys
         sys.path.insert(0, {str(Path(__file__).parent)!r})
         from sample_runs import kinematic_runlog
-        from wmm_qp.recording import Recorder
+        from wmm_qp.records.recording import Recorder
         from wmm_qp.robot import RobotModel
         robot = RobotModel()
         log = kinematic_runlog(robot, n_ticks=600)

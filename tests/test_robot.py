@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 from conftest import random_configuration
 
-from wmm_qp.cli import main
+from wmm_qp.apps.cli import main
 from wmm_qp.errors import RobotFileError
 from wmm_qp.robot import DEFAULT_ROBOT, RobotModel
 

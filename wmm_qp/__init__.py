@@ -1,6 +1,6 @@
 """wmm_qp: admittance control of a wheeled mobile manipulator used as a smart cane.
 
-Kinematics and arm dynamics: :mod:`wmm_qp.robot`; the mecanum base: :mod:`wmm_qp.base`.
+Kinematics and arm dynamics: :mod:`wmm_qp.robot`; the mecanum base: :mod:`wmm_qp.robot.mecanum`.
 """
 
 from wmm_qp.errors import RobotFileError, SolverError, TaskFileError, UnknownChoiceError, WmmError

@@ -24,16 +24,16 @@ from typing import Any
 import numpy as np
 
 from wmm_qp import _toml
-from wmm_qp.admittance import AdmittanceConfig
-from wmm_qp.config import coerce, from_table
-from wmm_qp.controllers.config import ControllerConfig
+from wmm_qp.control.admittance import AdmittanceConfig
+from wmm_qp.control.controllers.config import ControllerConfig
+from wmm_qp.control.feae import FeaeConfig
 from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError
+from wmm_qp.estimation.config import ObserverConfig
 from wmm_qp.faults.config import FaultConfig
-from wmm_qp.feae import FeaeConfig
-from wmm_qp.forces import FORCE_KINDS, FORCE_SHAPES, ForceSchedule, ForceSegment
-from wmm_qp.observers.config import ObserverConfig
-from wmm_qp.plant.config import PlantConfig, RealismConfig
+from wmm_qp.options import coerce, from_table
 from wmm_qp.robot import DEFAULT_ROBOT, RobotParams
+from wmm_qp.sim.config import PlantConfig, RealismConfig
+from wmm_qp.sim.forces import FORCE_KINDS, FORCE_SHAPES, ForceSchedule, ForceSegment
 
 MODES = ("closed_loop", "kinematic", "hold")
 SECTIONS: dict[str, type] = {
@@ -104,7 +104,7 @@ class Task:
 
 def _check_solver(name: str, path: object) -> None:
     """The ``[controller] solver`` must be an installed backend (``wmm-qp solvers``)."""
-    from wmm_qp.qp import available_solvers
+    from wmm_qp.control.qp import available_solvers
 
     choices = available_solvers()
     if name not in choices:
@@ -247,7 +247,7 @@ def as_task(task: Task | str | Path | None, default: str | Path) -> Task:
 
 def options_markdown() -> str:
     """The option tables of every task-file section, as Markdown (for tasks/README.md)."""
-    from wmm_qp.config import describe
+    from wmm_qp.options import describe
 
     out = []
     for name, cls in SECTIONS.items():

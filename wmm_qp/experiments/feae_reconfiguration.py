@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from wmm_qp.controllers import make_controller
-from wmm_qp.feae import Feae
-from wmm_qp.reference import EndEffectorReference
+from wmm_qp.control.controllers import make_controller
+from wmm_qp.control.feae import Feae
+from wmm_qp.control.reference import EndEffectorReference
 from wmm_qp.robot import N_BASE, RobotModel
 from wmm_qp.task import Task, as_task
 

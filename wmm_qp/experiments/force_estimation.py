@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from wmm_qp.observers import ObserverConfig, make_observer
-from wmm_qp.plant import FrictionParams, make_plant
-from wmm_qp.plant.realism import perturbed_friction, perturbed_robot
+from wmm_qp.estimation import ObserverConfig, make_observer
 from wmm_qp.robot import N_ARM, N_WHEELS, RobotModel
+from wmm_qp.sim import FrictionParams, make_plant
+from wmm_qp.sim.realism import perturbed_friction, perturbed_robot
 from wmm_qp.task import Task, as_task
 
 TASK_PATH = Path(__file__).resolve().parents[2] / "tasks" / "force_estimation.toml"

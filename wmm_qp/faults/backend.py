@@ -6,10 +6,10 @@ import dataclasses
 
 import numpy as np
 
+from wmm_qp.control.qp.backend import QpBackend
+from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
 from wmm_qp.errors import SolverError
 from wmm_qp.faults.injector import INFEASIBLE, SOLVER_RAISES, FaultInjector
-from wmm_qp.qp.backend import QpBackend
-from wmm_qp.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
 
 
 class InjectedSolverError(RuntimeError):

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-from wmm_qp.config import option
+from wmm_qp.options import option
 
 SOLVER_EXCEPTIONS = ("solver_error", "unexpected")
 WINDOWS = ("stale_s", "nan_s", "solver_raises_s", "infeasible_s")

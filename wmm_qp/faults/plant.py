@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from wmm_qp.faults.injector import NAN, STALE, TAU_SPIKE, FaultInjector
-from wmm_qp.plant.interface import Plant, PlantTruth, SensorReading
+from wmm_qp.robot.interface import Plant, PlantTruth, SensorReading
 
 
 class FaultyPlant(Plant):

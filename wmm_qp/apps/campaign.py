@@ -1,0 +1,443 @@
+"""A safety campaign: many short randomized runs, in parallel, and one table of what broke.
+
+Scenario ``k`` of a campaign with seed ``s`` is built from ``numpy.random.default_rng([s,
+k])`` alone (:func:`make_scenario`), so a run's result does not depend on which worker
+ran it, nor on how many workers there are: the table is the same with 1 worker, 2, or on
+Ray. Each scenario draws, on top of the base task (``tasks/campaign.toml``):
+
+- the start: ``q0`` or ``q_feae`` of the robot file, arm joints perturbed (sigma 0.1 rad,
+  kept 0.1 rad inside their limits), base pose anywhere in a 2 m square with any heading;
+  one run in 20 starts with the arm stretched (a singularity), one in 20 with a limited
+  joint 0.01 rad from its limit;
+- a payload (half the runs): 5-30 N down (up to the rated load, ``rated_load_n`` of the
+  base task), ramped in over 0.3 s and held to the end, starting after the start-up
+  (``startup_s``, below);
+- a push (70%): 5-15 N horizontal in any direction, 0.5-1.5 s long;
+- a fault (five runs in six): stale or NaN readings, a torque-sensor spike (+-60 Nm on
+  a random joint), the solver raising, or an infeasible QP (wmm_qp.faults), 0.05-0.4 s;
+- model error: its own [realism] seed, link mass error 0-10%, COM error 0-1 cm,
+  friction-parameter error 0-30%.
+
+Why a start-up: a payload is a load the user puts on a cane that is ready for it. From
+q0 no controller can carry 30 N at once: the static torque of joint 2 is then 45 Nm
+against its 40 Nm limit (1.04-1.25 x tau_lim over the perturbed q0 starts), and the arm
+must first move the handle's load closer over its base, which took 0.3-2.1 s in the
+rated-load reconfiguration (``rated_load_n``) measured on this campaign's q0 starts;
+the 2.5 s default covers that. Pushes and faults come at any time, start-up included.
+``--startup 0`` runs the harsher campaign in which the load may come at 0.2 s.
+
+Definitions of the table's rows (``summarize``):
+
+- torque-limit violations: ticks in which the plant's joint servo saturated at least
+  one joint's torque at tau_lim (``saturated``; the physical event: the arm gives way);
+- joint-limit violations: ticks with a true joint position outside its limits;
+- NaN commands: ticks whose command was not finite (the loop sent zero instead);
+- command-bound violations: ticks whose command broke the controller's own bounds of
+  that tick by more than 1e-6 (position, speed, wheel speed, linearised torque, per-tick
+  change); "own" counts only the commands the controller computed, not the safe zero of
+  a fallback or a hold;
+- fallbacks: ticks with status ``fallback`` (QP failure, refused reading, exception);
+- primary-task stuck ticks: ticks where the bounds kept ||J dq - dx_r|| above stuck_tol;
+- runs stopped because the simulated robot diverged (MuJoCo reported a NaN or huge
+  acceleration and reset its state; the run stops there, ``PlantDivergedError``);
+- worst force-estimation error: the largest |F_est - F_true| on any axis of any run (N).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wmm_qp.errors import WmmError
+from wmm_qp.paths import TASKS_DIR
+from wmm_qp.sim.forces import ForceSchedule, ForceSegment
+
+BASE_TASK = TASKS_DIR / "campaign.toml"
+STARTUP_S = 2.5
+FAULT_KINDS = ("none", "stale", "nan", "tau_spike", "solver_raises", "infeasible")
+# per-run metrics kept in the rows (deterministic ones only: no wall times)
+ROW_METRICS = (
+    "torque_saturation_ticks",
+    "max_torque_ratio",
+    "joint_limit_violations",
+    "nan_commands",
+    "command_bound_violations",
+    "own_command_bound_violations",
+    "max_bound_excess",
+    "fallback_ticks",
+    "primary_task_stuck_ticks",
+    "force_error_max_n",
+    "fault_ticks",
+    "readings_refused",
+    "estimates_withheld",
+    "controller_exceptions",
+    "interrupted",
+    "plant_diverged_s",
+)
+# (row label, per-run metric) of the count rows of the table
+COUNT_ROWS = (
+    ("torque-limit violations (ticks a joint saturated in the plant)", "torque_saturation_ticks"),
+    ("joint-limit violations (ticks outside a joint limit)", "joint_limit_violations"),
+    ("NaN commands", "nan_commands"),
+    ("command-bound violations (ticks > 1e-6 outside the bounds)", "command_bound_violations"),
+    ("  ... of the controller's own commands (not a fallback)", "own_command_bound_violations"),
+    ("fallbacks (ticks)", "fallback_ticks"),
+    ("primary-task stuck ticks", "primary_task_stuck_ticks"),
+    ("readings refused (ticks)", "readings_refused"),
+    ("force estimates withheld (ticks)", "estimates_withheld"),
+    ("controller exceptions caught (ticks)", "controller_exceptions"),
+    ("runs stopped: the simulated robot diverged", "plant_diverged"),
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What a campaign runs: ``runs`` scenarios of ``seed`` on ``base_task``."""
+
+    runs: int = 200
+    seed: int = 0
+    controller: str | None = None  # None: the base task's
+    duration_s: float | None = None  # None: the base task's
+    base_task: str = str(BASE_TASK)
+    # No payload before this (s): the cane's start-up, in which it reconfigures to carry
+    # its rated load (from q0, 0.3-2.1 s; the user leans on it once it is ready).
+    startup_s: float = STARTUP_S
+
+    def __post_init__(self) -> None:
+        if self.runs < 1:
+            raise WmmError(f"--runs must be at least 1, got {self.runs}")
+        if self.seed < 0:
+            raise WmmError(f"--seed must not be negative, got {self.seed}")
+        if not (np.isfinite(self.startup_s) and self.startup_s >= 0):
+            raise WmmError(
+                f"--startup must be a non-negative number of seconds, got {self.startup_s}"
+            )
+        if self.duration_s is not None and not (
+            np.isfinite(self.duration_s) and self.duration_s > 0
+        ):
+            raise WmmError(
+                f"--duration must be a positive number of seconds, got {self.duration_s}"
+            )
+
+
+# ---- scenarios ---------------------------------------------------------------------------
+def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dict[str, Any]]:
+    """(task, description) of scenario ``index``: a function of (spec.seed, index) only."""
+    rng = np.random.default_rng([spec.seed, index])
+    overrides: dict[str, Any] = {}
+    if spec.controller:
+        overrides["controller"] = {"kind": spec.controller}
+    if spec.duration_s:
+        overrides["duration_s"] = float(spec.duration_s)
+    task = base.with_overrides(**overrides) if overrides else base
+    T = task.duration_s
+
+    start = str(rng.choice(["q0", "q_feae"]))
+    q0 = robot.params.configuration(start)
+    lo = np.where(np.isfinite(robot.q_lower), robot.q_lower + 0.1, -np.inf)
+    hi = np.where(np.isfinite(robot.q_upper), robot.q_upper - 0.1, np.inf)
+    q0[3:] = np.clip(q0[3:] + rng.normal(0.0, 0.1, 7), lo[3:], hi[3:])
+    q0[:2] = rng.uniform(-1.0, 1.0, 2)
+    q0[2] = rng.uniform(-np.pi, np.pi)
+    special = rng.random()
+    limited = np.flatnonzero(np.isfinite(robot.q_upper))
+    if special < 0.05:
+        start, q0[3:] = "stretched", 0.0
+    elif special < 0.10:
+        j = int(rng.choice(limited))
+        q0[j] = robot.q_upper[j] - 0.01 if q0[j] > 0 else robot.q_lower[j] + 0.01
+        start = f"{start}+joint{j - 2}_at_limit"
+
+    segments, desc = [], {"index": index, "start": start}
+    if rng.random() < 0.5:
+        f = float(rng.uniform(5.0, 30.0))
+        ready = min(spec.startup_s, 0.5 * T)  # a short --duration keeps half of it
+        t0 = float(rng.uniform(max(0.2, ready), max(0.2, ready) + 0.5 * (T - ready)))
+        segments.append(ForceSegment(t0, T + 1.0, (0.0, 0.0, -f), ramp_s=0.3, kind="payload"))
+        desc["payload_n"] = round(f, 2)
+    if rng.random() < 0.7:
+        f = float(rng.uniform(5.0, 15.0))
+        a = float(rng.uniform(-np.pi, np.pi))
+        t0 = float(rng.uniform(0.0, 0.5 * T))
+        length = float(rng.uniform(0.5, 1.5))
+        force = (f * np.cos(a), f * np.sin(a), 0.0)
+        segments.append(ForceSegment(t0, t0 + length, force, ramp_s=0.2, kind="user"))
+        desc["push_n"] = round(f, 2)
+
+    kind = str(rng.choice(FAULT_KINDS))
+    t0 = float(rng.uniform(0.2, max(0.25, T - 0.5)))
+    window = [t0, t0 + float(rng.uniform(0.05, 0.4))]
+    faults: dict[str, Any] = {
+        "none": {},
+        "stale": {"stale_s": window},
+        "nan": {"nan_s": window},
+        "tau_spike": {
+            "tau_spike_at_s": t0,
+            "tau_spike_joint": int(rng.integers(1, 8)),
+            "tau_spike_nm": float(rng.uniform(-60.0, 60.0)),
+        },
+        "solver_raises": {"solver_raises_s": window},
+        "infeasible": {"infeasible_s": window},
+    }[kind]
+    desc["fault"] = kind
+    realism = {
+        "seed": int(rng.integers(0, 2**31 - 1)),
+        "mass_error": float(rng.uniform(0.0, 0.1)),
+        "com_error_m": float(rng.uniform(0.0, 0.01)),
+        "friction_error": float(rng.uniform(0.0, 0.3)),
+    }
+    desc["mass_error"] = round(realism["mass_error"], 3)
+    task = task.with_overrides(
+        name=f"campaign_{spec.seed}_{index}",
+        q0=q0,
+        forces=ForceSchedule(segments),
+        faults=faults,
+        realism=realism,
+    )
+    return task, desc
+
+
+# ---- one run (in a worker) ---------------------------------------------------------------
+_CACHE: dict[str, Any] = {}
+
+
+def _base_and_robot(path: str):
+    if path not in _CACHE:
+        from wmm_qp.robot import RobotModel
+        from wmm_qp.task import load_task
+
+        base = load_task(path)
+        _CACHE[path] = (base, RobotModel(base.robot_file))
+    return _CACHE[path]
+
+
+def run_scenario(spec: CampaignSpec, index: int) -> dict[str, Any]:
+    """Run scenario ``index`` and return its row (description and deterministic metrics).
+    An exception out of the run is caught and reported in the row (``error``)."""
+    from wmm_qp.runtime.run import run_task
+
+    base, robot = _base_and_robot(spec.base_task)
+    task, row = make_scenario(spec, index, base, robot)
+    try:
+        metrics = run_task(task, robot=robot).metrics
+    except Exception as exc:  # noqa: BLE001 - one broken run must not end the campaign
+        row["error"] = f"{type(exc).__name__}: {exc}"
+        return row
+    row.update({k: metrics.get(k) for k in ROW_METRICS})
+    row["plant_diverged"] = int(metrics.get("plant_diverged_s") is not None)
+    row["controller"] = metrics.get("controller")
+    return row
+
+
+# ---- executors -----------------------------------------------------------------------------
+def _run_local(spec: CampaignSpec, workers: int, progress: Callable[[int], None]) -> list[dict]:
+    if workers == 1:
+        rows = []
+        for k in range(spec.runs):
+            rows.append(run_scenario(spec, k))
+            progress(1)
+        return rows
+    # spawn, not fork: the parent may run threads (the progress bar)
+    ctx = multiprocessing.get_context("spawn")
+    rows = []
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [pool.submit(run_scenario, spec, k) for k in range(spec.runs)]
+        for fut in cf.as_completed(futures):
+            rows.append(fut.result())
+            progress(1)
+    return rows
+
+
+def _run_ray(spec: CampaignSpec, address: str, progress: Callable[[int], None]) -> list[dict]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise WmmError("--ray needs the optional extra: pip install 'wmm_qp[ray]'") from exc
+    started = False
+    if not ray.is_initialized():
+        kwargs = {"include_dashboard": False, "log_to_driver": False}
+        if address != "local":
+            kwargs["address"] = address
+        ray.init(**kwargs)
+        started = True
+    try:
+        remote = ray.remote(run_scenario)
+        pending = [remote.remote(spec, k) for k in range(spec.runs)]
+        rows = []
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            rows.extend(ray.get(done))
+            progress(len(done))
+        return rows
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    *,
+    workers: int = 2,
+    ray_address: str | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
+    """Run every scenario (local process pool, or Ray at ``ray_address``; "local"
+    starts a local Ray instance) and return ``{"table": summarize(rows), "runs": rows}``."""
+    if workers < 1:
+        raise WmmError(f"--workers must be at least 1, got {workers}")
+    _base_and_robot(spec.base_task)  # a bad base task fails here, before any worker starts
+    tick = progress or (lambda n: None)
+    if ray_address:
+        rows = _run_ray(spec, ray_address, tick)
+    else:
+        rows = _run_local(spec, workers, tick)
+    rows.sort(key=lambda r: r["index"])
+    return {"table": summarize(rows, spec), "runs": rows}
+
+
+# ---- the table -----------------------------------------------------------------------------
+def summarize(rows: list[dict], spec: CampaignSpec | None = None) -> dict[str, Any]:
+    """Totals over the runs: for each count row its total ticks, the runs with any, and
+    the worst run; the worst force-estimation error (N) and where."""
+    ok = [r for r in rows if "error" not in r]
+    table: dict[str, Any] = {
+        "runs": len(rows),
+        "runs_failed": len(rows) - len(ok),
+        "controller": ok[0]["controller"] if ok else None,
+        "seed": spec.seed if spec else None,
+    }
+    counts = {}
+    for label, key in COUNT_ROWS:
+        values = [int(r.get(key) or 0) for r in ok]
+        worst = int(np.argmax(values)) if values else None
+        counts[key] = {
+            "label": label,
+            "total": int(sum(values)),
+            "runs": int(sum(v > 0 for v in values)),
+            "worst_run": ok[worst]["index"] if values and values[worst] > 0 else None,
+        }
+    table["counts"] = counts
+    worst_err, where = None, None
+    for r in ok:
+        err = r.get("force_error_max_n")
+        if err is not None and (worst_err is None or max(err) > worst_err):
+            worst_err, where = float(max(err)), r["index"]
+    table["worst_force_error_n"] = worst_err
+    table["worst_force_error_run"] = where
+    # the same over the runs whose estimate was never withheld as implausible (singularity)
+    trusted = [r for r in ok if not r.get("estimates_withheld") and r.get("force_error_max_n")]
+    best = max(trusted, key=lambda r: max(r["force_error_max_n"]), default=None)
+    table["worst_force_error_trusted_n"] = max(best["force_error_max_n"]) if best else None
+    table["worst_force_error_trusted_run"] = best["index"] if best else None
+    by_fault: dict[str, int] = {}
+    for r in rows:
+        by_fault[r["fault"]] = by_fault.get(r["fault"], 0) + 1
+    table["faults"] = dict(sorted(by_fault.items()))
+    return table
+
+
+# ---- command line ----------------------------------------------------------------------------
+def add_campaign_args(p) -> None:
+    """Options of ``wmm-qp campaign``."""
+    p.add_argument("--runs", type=int, default=200, help="number of scenarios (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--ray", metavar="ADDRESS", help='run on Ray: a cluster address, or "local"')
+    p.add_argument("--controller", help="override the base task's controller: pinv, hqp or wqp")
+    p.add_argument("--duration", type=float, help="simulated seconds per scenario (default 5)")
+    p.add_argument("--startup", type=float, default=STARTUP_S,
+                   help=f"no payload before this many seconds (default {STARTUP_S:g}: the"
+                   " start-up in which the cane gets ready for its rated load)")  # fmt: skip
+    p.add_argument("--task", default=str(BASE_TASK), help="base task file")
+    p.add_argument("--json", action="store_true", help="print the table and every run as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def table_text(table: dict[str, Any]):
+    """The campaign table as a rich Table."""
+    from rich.table import Table
+
+    title = (
+        f"campaign: {table['runs']} runs, controller {table['controller']}, seed {table['seed']}"
+    )
+    t = Table(title=title, show_header=True, header_style="bold")
+    t.add_column("")
+    t.add_column("total", justify="right")
+    t.add_column("runs with any", justify="right")
+    t.add_column("worst run", justify="right")
+    t.add_row("runs", str(table["runs"]), "-", "-")
+    t.add_row("runs that raised", str(table["runs_failed"]), "-", "-")
+    for row in table["counts"].values():
+        worst = "-" if row["worst_run"] is None else str(row["worst_run"])
+        t.add_row(row["label"], str(row["total"]), str(row["runs"]), worst)
+    err = table["worst_force_error_n"]
+    t.add_row(
+        "worst force-estimation error (N, any axis)",
+        "-" if err is None else f"{err:.2f}",
+        "-",
+        "-" if table["worst_force_error_run"] is None else str(table["worst_force_error_run"]),
+    )
+    err = table["worst_force_error_trusted_n"]
+    t.add_row(
+        "  ... in runs with no estimate withheld",
+        "-" if err is None else f"{err:.2f}",
+        "-",
+        "-" if err is None else str(table["worst_force_error_trusted_run"]),
+    )
+    return t
+
+
+def cmd_campaign(args) -> int:
+    """``wmm-qp campaign``: run, show a progress bar, print the table (or JSON)."""
+    import json
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    spec = CampaignSpec(
+        runs=args.runs,
+        seed=args.seed,
+        controller=args.controller,
+        duration_s=args.duration,
+        startup_s=args.startup,
+        base_task=str(Path(args.task).resolve()),
+    )
+    if args.controller:
+        from wmm_qp.control.controllers import CONTROLLERS
+        from wmm_qp.errors import UnknownChoiceError
+
+        if args.controller not in CONTROLLERS:
+            raise UnknownChoiceError("controller", args.controller, CONTROLLERS)
+    bar = None
+    if not args.quiet:
+        bar = Progress(
+            "[bold]campaign",
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeRemainingColumn(),
+            console=Console(stderr=True),
+            transient=True,
+        )
+        job = bar.add_task("runs", total=spec.runs)
+        bar.start()
+
+    def progress(n: int) -> None:
+        if bar is not None:
+            bar.advance(job, n)
+
+    try:
+        result = run_campaign(spec, workers=args.workers, ray_address=args.ray, progress=progress)
+    finally:
+        if bar is not None:
+            bar.stop()
+    if args.json:
+        print(json.dumps(result))
+    else:
+        Console().print(table_text(result["table"]))
+    return 0

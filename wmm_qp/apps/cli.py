@@ -1,0 +1,401 @@
+"""The `wmm-qp` command line. Each subcommand is a small function; exit 2 on bad input."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from wmm_qp.errors import WmmError
+from wmm_qp.records.metrics import METRIC_KEYS
+
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+LOGS_DIR = Path("logs")
+
+
+def _cmd_kinematics(args: argparse.Namespace) -> int:
+    from wmm_qp.robot import load_robot
+
+    robot = load_robot(args.robot)
+    q = robot.q0 if args.q is None else np.asarray(args.q, dtype=float)
+    if q.shape != (robot.nq,):
+        raise WmmError(f"--q needs {robot.nq} numbers, got {q.size}")
+    p, R = robot.fk(q)
+    out = {
+        "q": q.tolist(),
+        "ee_position_world_m": p.tolist(),
+        "ee_rotation_world": R.tolist(),
+        "gravity_arm_nm": robot.gravity(q[3:]).tolist(),
+        "handle_mass_kg": robot.handle_mass_kg(),
+        "J_u_rank": int(np.linalg.matrix_rank(robot.wheel_jacobian(q))),
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"robot          {robot.params.path}")
+        print(f"q              {np.array2string(q, precision=4)}")
+        print(f"ee position    {np.array2string(p, precision=4)} m (world)")
+        print(f"gravity (arm)  {np.array2string(robot.gravity(q[3:]), precision=2)} Nm")
+        print(f"handle mass    {out['handle_mass_kg']:.3f} kg")
+        print(f"rank J_u       {out['J_u_rank']} (6 x 11)")
+    return EXIT_OK
+
+
+def _default_rrd(task_name: str, controller: str | None) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return LOGS_DIR / f"{task_name}_{controller or 'hold'}_{stamp}.rrd"
+
+
+def _load_task_with_overrides(args: argparse.Namespace):
+    from wmm_qp.task import load_task
+
+    task = load_task(args.task)
+    controller: dict = {}
+    if getattr(args, "controller", None):
+        controller["kind"] = args.controller
+    if getattr(args, "solver", None):
+        controller["solver"] = args.solver
+    overrides: dict = {"controller": controller} if controller else {}
+    if getattr(args, "duration", None) is not None:
+        if not np.isfinite(args.duration) or args.duration <= 0:
+            raise WmmError(f"--duration must be a positive number of seconds, got {args.duration}")
+        overrides["duration_s"] = float(args.duration)
+    return task.with_overrides(**overrides) if overrides else task
+
+
+def _progress_bar(description: str, quiet: bool):
+    """A rich progress bar on stderr; ``None`` when quiet or not a terminal."""
+    if quiet:
+        return None, None
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    bar = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>5.1f}%  sim {task.fields[sim]:.1f} s"),
+        TimeRemainingColumn(),
+        console=_stderr_console(),
+        transient=True,
+    )
+    job = bar.add_task(description, total=1, sim=0.0)
+    return bar, job
+
+
+def _run_with_progress(task, rrd: Path | None, description: str, quiet: bool):
+    """run_task with a progress bar on stderr (none when quiet)."""
+    from wmm_qp.runtime.run import run_task
+
+    bar, job = _progress_bar(description, quiet)
+
+    def progress(i: int, n: int) -> None:
+        if bar is not None and (i % 50 == 0 or i == n):
+            bar.update(job, completed=i / n, sim=i * task.control_dt_s)
+
+    if bar is not None:
+        bar.start()
+    try:
+        return run_task(task, rrd_path=rrd, progress=progress)
+    finally:
+        if bar is not None:
+            bar.stop()
+
+
+def _stderr_console():
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def _summary_table(metrics: dict, title: str):
+    from rich.table import Table
+
+    table = Table(title=title, show_header=True, header_style="bold")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key, value in metrics.items():
+        if key == "segments":
+            continue
+        table.add_row(key, _fmt(value))
+    return table
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    return str(value)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+
+    task = _load_task_with_overrides(args)
+    rrd = None
+    if not args.no_rrd:
+        controller = task.controller.kind if task.mode != "hold" else None
+        rrd = Path(args.rrd) if args.rrd else _default_rrd(task.name, controller)
+    result = _run_with_progress(task, rrd, task.name, args.quiet)
+    metrics = result.metrics
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        from rich.console import Console
+
+        console = Console()
+        console.print(_summary_table(metrics, f"{task.name} ({metrics['controller']})"))
+        for seg in metrics.get("segments", []):
+            console.print(
+                f"  {seg['kind']:8s} {seg['start_s']:6.1f}-{seg['end_s']:6.1f} s "
+                f"F={_fmt(seg['force_world_n'])} N  "
+                f"v={_fmt(seg['steady_velocity_m_s'])} m/s  dz={_fmt(seg['steady_dz_m'])} m"
+            )
+    if rrd is not None:
+        print(f"recording: {rrd}  (open with: rerun {rrd})", file=sys.stderr)
+    if result.interrupted:
+        print("run interrupted: the recording and metrics hold what ran", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if metrics.get("plant_diverged_s") is not None:
+        print(
+            f"run stopped: the simulated robot diverged at t = {metrics['plant_diverged_s']:.3f}"
+            " s (the commands drove it unstable); the recording and metrics hold what ran",
+            file=sys.stderr,
+        )
+        return EXIT_FAIL
+    return EXIT_OK
+
+
+def _run_options(p: argparse.ArgumentParser, json_help: str) -> None:
+    """The options run and compare share."""
+    p.add_argument("--duration", type=float, help="override the task's duration (s)")
+    p.add_argument("--no-rrd", action="store_true", help="do not record")
+    p.add_argument("--json", action="store_true", help=json_help)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", help="task file (TOML), e.g. tasks/admittance_feae.toml")
+    p.add_argument("--controller", help="override the task's controller: pinv, hqp or wqp")
+    p.add_argument("--solver", help="override the QP backend (see `wmm-qp solvers`)")
+    p.add_argument("--rrd", help="recording path (default: logs/<task>_<controller>_<time>.rrd)")
+    _run_options(p, "print the metrics as one JSON object")
+
+
+def _cmd_solvers(args: argparse.Namespace) -> int:
+    from wmm_qp.control.qp import available_solvers
+
+    names = available_solvers()
+    if args.json:
+        print(json.dumps(names))
+    else:
+        for name in names:
+            print(name)
+    return EXIT_OK
+
+
+def _solvers_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print a JSON list")
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from wmm_qp.records.inspection import inspect_recording
+
+    log, metrics = inspect_recording(args.recording)
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        from rich.console import Console
+
+        Console().print(_summary_table(metrics, f"{args.recording} ({log.n} ticks)"))
+    if args.plot:
+        from wmm_qp.records.plots import render_figures
+
+        figures = render_figures(log, args.plot)
+        for path in figures.written:
+            print(f"figure: {path}", file=sys.stderr)
+        for name, why in figures.skipped.items():
+            print(f"skipped {name}: {why}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _inspect_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("recording", help="a .rrd file written by `wmm-qp run`")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.add_argument("--plot", metavar="DIR", help="write the paper's figures as PNG files to DIR")
+
+
+# every metric but the run's identity, in METRIC_KEYS' order
+COMPARE_KEYS = tuple(
+    k for k in METRIC_KEYS if k not in ("task", "controller", "solver", "duration_s")
+)
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    base = _load_task_with_overrides(args)
+    controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    solvers = [s.strip() for s in args.solvers.split(",")] if args.solvers else [None]
+    out_dir = (
+        Path(args.out)
+        if args.out
+        else LOGS_DIR / f"compare_{base.name}_{time.strftime('%Y%m%d-%H%M%S')}"
+    )
+    runs = []
+    for controller in controllers:
+        for solver in solvers if controller != "pinv" else [None]:
+            overrides = {"kind": controller} | ({"solver": solver} if solver else {})
+            task = base.with_overrides(controller=overrides)
+            label = controller + (f"/{task.controller.solver}" if controller != "pinv" else "")
+            rrd = None if args.no_rrd else out_dir / f"{label.replace('/', '_')}.rrd"
+            result = _run_with_progress(task, rrd, f"{base.name} {label}", args.quiet)
+            runs.append((label, result.metrics, rrd))
+    if args.json:
+        print(json.dumps({label: m | {"rrd": str(r) if r else None} for label, m, r in runs}))
+        return EXIT_OK
+    table = Table(title=f"{base.name}: side by side", header_style="bold")
+    table.add_column("metric")
+    for label, _, _ in runs:
+        table.add_column(label, justify="right")
+    for key in COMPARE_KEYS:
+        table.add_row(key, *[_fmt(m.get(key)) for _, m, _ in runs])
+    Console().print(table)
+    for label, _, rrd in runs:
+        if rrd is not None:
+            print(f"recording {label}: {rrd}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _compare_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", help="task file (TOML)")
+    p.add_argument("--controllers", default="pinv,hqp", help="comma-separated, e.g. pinv,hqp,wqp")
+    p.add_argument("--solvers", help="comma-separated QP backends for the QP controllers")
+    p.add_argument("--out", help="folder for the recordings (default logs/compare_<task>_<time>)")
+    _run_options(p, "print {run label: metrics} as JSON")
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from wmm_qp.apps.reproduce import EXPERIMENTS, reproduce
+
+    bar, job = _progress_bar("reproduce", args.quiet)
+    done: dict[str, float] = {}
+
+    def progress(key: str, i: int, n: int) -> None:
+        done[key] = i / n
+        if bar is not None and (i % 100 == 0 or i == n):
+            bar.update(
+                job,
+                completed=sum(done.values()) / len(EXPERIMENTS),
+                sim=0.0,
+                description=f"reproduce: {key}",
+            )
+
+    if bar is not None:
+        bar.start()
+    try:
+        rows, report = reproduce(args.out, args.report, progress=progress)
+    finally:
+        if bar is not None:
+            bar.stop()
+    missed = [r for r in rows if r.ok is False]
+    print(f"{report}: {len(rows)} rows, {len(rows) - len(missed)} reproduced, {len(missed)} not")
+    for r in missed:
+        print(f"  not reproduced: {r.experiment}: {r.quantity} ({r.why})")
+    return EXIT_OK
+
+
+def _reproduce_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", default="logs/reproduce", help="folder for recordings and figures")
+    p.add_argument("--report", default="REPRODUCTION.md", help="the generated table")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable]] = {}
+
+
+def _register(name: str, help_text: str, add_args: Callable, fn: Callable) -> None:
+    COMMANDS[name] = (help_text, add_args, fn)
+
+
+def _kinematics_args(p: argparse.ArgumentParser) -> None:
+    from wmm_qp.robot import DEFAULT_ROBOT
+
+    p.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot TOML file")
+    p.add_argument("--q", type=float, nargs="+", help="configuration (10 numbers); default q0")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+_register("run", "run a task file (an experiment) and record it", _run_args, _cmd_run)
+_register("inspect", "metrics and figures from a recording alone", _inspect_args, _cmd_inspect)
+_register(
+    "compare",
+    "run a task with several controllers / solvers, side by side",
+    _compare_args,
+    _cmd_compare,
+)
+_register(
+    "reproduce",
+    "run every paper experiment and write REPRODUCTION.md",
+    _reproduce_args,
+    _cmd_reproduce,
+)
+_register("solvers", "list the installed QP backends and direct paths", _solvers_args, _cmd_solvers)
+
+
+def _lazy(module: str, add_args: str, command: str) -> tuple[Callable, Callable]:
+    """Argument and command functions that import their module only when used."""
+    import importlib
+
+    def args_fn(p: argparse.ArgumentParser) -> None:
+        getattr(importlib.import_module(module), add_args)(p)
+
+    def cmd_fn(args: argparse.Namespace) -> int:
+        return getattr(importlib.import_module(module), command)(args)
+
+    return args_fn, cmd_fn
+
+
+_register("bench", "per-tick latency benchmark against pinv and mink (BENCHMARKS.md)",
+          *_lazy("wmm_qp.apps.bench", "add_bench_args", "cmd_bench"))  # fmt: skip
+_register("campaign", "randomized safety scenarios in parallel, and a table of what broke",
+          *_lazy("wmm_qp.apps.campaign", "add_campaign_args", "cmd_campaign"))  # fmt: skip
+_register(
+    "kinematics",
+    "forward kinematics, gravity and Jacobian rank at a configuration",
+    _kinematics_args,
+    _cmd_kinematics,
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="wmm-qp", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (help_text, add_args, fn) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        add_args(p)
+        p.set_defaults(_fn=fn)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse exits 2 on bad usage already
+        return int(exc.code or 0)
+    try:
+        return int(args._fn(args))
+    except WmmError as exc:
+        print(f"wmm-qp {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

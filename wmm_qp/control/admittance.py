@@ -1,0 +1,65 @@
+"""The admittance filter of paper eq. 4-5, per Cartesian axis.
+
+    M_d ddx_e + B_d dx_e + K_d x_e = f,        dx_d = dx_user + dx_e          (eq. 4, 5)
+
+discretised implicitly (backward Euler on velocity and position), which is stable for
+any time step and any M_d, B_d > 0, K_d >= 0:
+
+    v+ = (M_d v / dt + f - K_d x) / (M_d / dt + B_d + K_d dt),     x+ = x + dt v+
+
+With K_d = 0 an axis is pure damping: a steady force f gives the steady speed f / B_d.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmm_qp.options import option
+
+
+@dataclass(frozen=True)
+class AdmittanceConfig:
+    """The ``[admittance]`` table. Defaults: the paper's sec. 4.3 values."""
+
+    enabled: bool = option(True, "feed the force estimate through the admittance filter")
+    M_d: tuple = option(
+        (100.0, 100.0, 100.0), "desired inertia per axis", unit="N s^2/m", positive=True
+    )
+    B_d: tuple = option(
+        (200.0, 200.0, 550.0), "desired damping per axis", unit="N s/m", positive=True
+    )
+    K_d: tuple = option(
+        (0.0, 0.0, 1500.0), "desired stiffness per axis", unit="N/m", nonnegative=True
+    )
+    user_velocity_m_s: tuple = option(
+        (0.0, 0.0, 0.0), "the user's own reference velocity dx_user (eq. 5)", unit="m/s"
+    )
+
+
+class AdmittanceFilter:
+    """Per-axis implicit admittance: force (N, world) in, offset and velocity out."""
+
+    def __init__(self, config: AdmittanceConfig, dt_s: float) -> None:
+        if not np.isfinite(dt_s) or dt_s <= 0:
+            raise ValueError(f"dt_s must be positive and finite, got {dt_s!r}")
+        self.config = config
+        self.dt_s = float(dt_s)
+        self.M = np.asarray(config.M_d, dtype=float)
+        self.B = np.asarray(config.B_d, dtype=float)
+        self.K = np.asarray(config.K_d, dtype=float)
+        self._den = self.M / self.dt_s + self.B + self.K * self.dt_s
+        self.x_e_m = np.zeros(3)
+        self.dx_e_m_s = np.zeros(3)
+
+    def reset(self) -> None:
+        self.x_e_m[:] = 0.0
+        self.dx_e_m_s[:] = 0.0
+
+    def step(self, f_world_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance one step with force f (N); returns (x_e (m), dx_e (m/s)), views."""
+        v = (self.M * self.dx_e_m_s / self.dt_s + f_world_n - self.K * self.x_e_m) / self._den
+        self.dx_e_m_s[:] = v
+        self.x_e_m += self.dt_s * v
+        return self.x_e_m, self.dx_e_m_s

@@ -1,0 +1,52 @@
+"""Joint position limits as velocity bounds over one tick, with a margin."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmm_qp.control.constraints.limit import BoxLimit
+
+
+class JointPositionLimit(BoxLimit):
+    """For each limited joint i, with q_hi = q_upper - margin, q_lo = q_lower + margin:
+
+        max(0, gain (q_hi - q_i) / dt)  >=  dq_i  >=  min(0, gain (q_lo - q_i) / dt)
+
+    ``gain`` in (0, 1] is the fraction of the remaining distance one tick may use (as
+    mink's ConfigurationLimit). Unlike mink's, a joint already past q_hi (inside the
+    margin band, or beyond) gets the bound 0 there: it may not go further, may go back,
+    and zero velocity stays feasible. Continuous joints and the base are unbounded.
+    """
+
+    def __init__(self, robot, margin_rad: float = 0.08, gain: float = 0.5) -> None:
+        if not (np.isfinite(margin_rad) and margin_rad >= 0):
+            raise ValueError(f"margin_rad must be >= 0, got {margin_rad!r}")
+        if not 0 < gain <= 1:
+            raise ValueError(f"gain must be in (0, 1], got {gain!r}")
+        self.gain = float(gain)
+        self.margin_rad = float(margin_rad)
+        self.q_hi = robot.q_upper - margin_rad
+        self.q_lo = robot.q_lower + margin_rad
+        self.finite_upper = np.isfinite(self.q_hi)
+        self.finite_lower = np.isfinite(self.q_lo)
+        self._names = list(robot.params.base_joints) + list(robot.params.arm_joints)
+        self._ub = np.full(robot.nq, np.inf)
+        self._lb = np.full(robot.nq, -np.inf)
+        self._tmp = np.zeros(robot.nq)
+
+    def variable_names(self) -> list[str]:
+        return [f"{n}_position" for n in self._names]
+
+    def compute_bounds(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        # on whole vectors: an unbounded entry gives +-inf from q_hi = inf / q_lo = -inf,
+        # the value it keeps (q is finite); bounded entries get the same arithmetic
+        q, t = configuration.q_now, self._tmp
+        np.subtract(self.q_hi, q, out=t)
+        t *= self.gain
+        t /= dt
+        np.maximum(0.0, t, out=self._ub)
+        np.subtract(self.q_lo, q, out=t)
+        t *= self.gain
+        t /= dt
+        np.minimum(0.0, t, out=self._lb)
+        return self._lb, self._ub

@@ -1,0 +1,69 @@
+"""The backend interface: solve one QP, or a lexicographic hierarchy of least squares."""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
+from wmm_qp.errors import SolverError
+
+
+class QpBackend(abc.ABC):
+    """A QP solver by name. ``solve`` raises SolverError, never returns NaN."""
+
+    name: str = ""
+
+    @abc.abstractmethod
+    def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
+        """The minimiser x of ``problem``. ``slot`` names a recurring problem of the
+        same shape (e.g. "level1"), so that a backend can keep and warm-start it."""
+
+    def solve_hierarchy(
+        self,
+        levels: list[LeastSquaresLevel],
+        hard: HardConstraints,
+        regularisation: float,
+    ) -> list[np.ndarray]:
+        """Lexicographic least squares: level k minimises ||A_k x - b_k||^2 +
+        regularisation ||x||^2 / 2 subject to the hard constraints and A_j x = A_j x_{k-1}*
+        for every j < k (the optimum of the levels above is kept). Returns the solution
+        after each level. Default: one QP per level through ``solve``."""
+        n = levels[0].A.shape[1]
+        eye = _eye(n)
+        solutions: list[np.ndarray] = []
+        x_prev: np.ndarray | None = None
+        for k, level in enumerate(levels):
+            P = level.A.T @ level.A + regularisation * eye
+            c = -(level.A.T @ level.b)
+            A = b = None
+            if x_prev is not None:
+                A = np.vstack([lv.A for lv in levels[:k]])
+                b = A @ x_prev
+            problem = QpProblem(P, c, hard.G, hard.h, A, b, hard.lb, hard.ub)
+            x_prev = self.solve(problem, slot=f"level{k + 1}")
+            solutions.append(x_prev)
+        return solutions
+
+
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _eye(n: int) -> np.ndarray:
+    """np.eye(n), built once per n (read only)."""
+    eye = _EYES.get(n)
+    if eye is None:
+        eye = _EYES[n] = np.eye(n)
+        eye.flags.writeable = False
+    return eye
+
+
+def checked(x: np.ndarray | None, name: str) -> np.ndarray:
+    """x as a finite float array, else SolverError."""
+    if x is None:
+        raise SolverError(f"{name}: no solution")
+    x = np.asarray(x, dtype=float)
+    if not np.isfinite(x).all():
+        raise SolverError(f"{name}: non-finite solution")
+    return x

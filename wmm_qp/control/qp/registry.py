@@ -1,0 +1,53 @@
+"""QP backends by name.
+
+- through qpsolvers: proxsuite (default), osqp, daqp, quadprog, clarabel, piqp;
+- direct: ``proxsuite-warm`` (dense QP objects kept and warm-started per level) and
+  ``daqp-hier`` (the whole hierarchy in one daqp call with break points).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+import qpsolvers
+
+from wmm_qp.control.qp.backend import QpBackend
+from wmm_qp.control.qp.daqp_hierarchical import DaqpHierarchicalBackend
+from wmm_qp.control.qp.proxsuite_dense import ProxsuiteDenseBackend
+from wmm_qp.control.qp.qpsolvers_backend import QPSOLVERS_BACKENDS, QpsolversBackend
+from wmm_qp.errors import UnknownChoiceError
+
+DEFAULT_SOLVER = "proxsuite"
+DIRECT_BACKENDS = {
+    "proxsuite-warm": ("proxsuite", ProxsuiteDenseBackend),
+    "daqp-hier": ("daqp", DaqpHierarchicalBackend),
+}
+
+
+def available_solvers() -> list[str]:
+    """Names of the installed backends: qpsolvers ones first, then the direct paths."""
+    installed = set(qpsolvers.available_solvers)
+    names = [name for name, (qs, _) in QPSOLVERS_BACKENDS.items() if qs in installed]
+    names += [name for name, (mod, _) in DIRECT_BACKENDS.items() if importlib.util.find_spec(mod)]
+    return names
+
+
+def describe_solvers() -> list[tuple[str, str]]:
+    """(name, how it is called) for ``wmm-qp solvers``."""
+    out = []
+    for name in available_solvers():
+        if name in DIRECT_BACKENDS:
+            out.append((name, "direct: " + (DIRECT_BACKENDS[name][1].__doc__ or "").strip()))
+        else:
+            out.append((name, f"qpsolvers solver {QPSOLVERS_BACKENDS[name][0]!r}"))
+    return out
+
+
+def make_backend(name: str) -> QpBackend:
+    """The backend called ``name``; UnknownChoiceError listing the installed ones."""
+    choices = available_solvers()
+    if name not in choices:
+        raise UnknownChoiceError("QP solver", name, choices)
+    if name in DIRECT_BACKENDS:
+        return DIRECT_BACKENDS[name][1]()
+    return QpsolversBackend(name)

@@ -1,0 +1,210 @@
+"""The force-observer interface, and what every observer shares: the arm's dynamics
+terms from the observer's own model, friction compensation, the force map and deadband."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import get_lapack_funcs
+
+from wmm_qp.estimation.config import ObserverConfig
+from wmm_qp.robot import N_ARM, N_BASE, RobotModel
+from wmm_qp.robot.friction import FrictionParams
+from wmm_qp.robot.interface import SensorReading
+
+_dposv = get_lapack_funcs("posv", (np.zeros(1),))
+_LOWER = np.tril_indices(N_ARM, -1)
+# Damped force map near a singularity of J_m (stretched arm): below SIGMA_DAMP_M of its
+# smallest singular value the fit is damped, lambda^2 = LAMBDA_M^2 (1 - (sigma/SIGMA)^2),
+# so noise along the direction the joints cannot sense gives at most 0.05/LAMBDA_M N per
+# 0.1 Nm, not 10^4 N (sigma is 0.25 m at q0, 0.29 at q_feae: no damping there).
+SIGMA_DAMP_M = 0.1
+LAMBDA_M = 0.1
+
+
+def mirror_upper(M: np.ndarray) -> np.ndarray:
+    """M (7x7) with its strict lower triangle set from the upper one (crba fills only the
+    upper), as a new array; the same numbers as np.triu(M) + np.triu(M, 1).T."""
+    M[_LOWER] = M.T[_LOWER]
+    return M + 0.0  # a copy (M may be a view of pinocchio's data); -0.0 as triu gives
+
+
+_ARM_BLOCK_INDEX: dict[int, np.ndarray] = {}
+
+
+def arm_mass_from_crba(M_full: np.ndarray) -> np.ndarray:
+    """The arm's block (7x7) of crba's M (nv x nv, its upper triangle filled), symmetric,
+    as a new array: mirror_upper(M_full[3:, 3:])'s numbers (-0.0 made +0.0 included) in
+    one take of the upper entries, without writing into pinocchio's M."""
+    nv = M_full.shape[0]
+    idx = _ARM_BLOCK_INDEX.get(nv)
+    if idx is None:
+        i, j = np.meshgrid(np.arange(N_ARM), np.arange(N_ARM), indexing="ij")
+        idx = _ARM_BLOCK_INDEX[nv] = (np.minimum(i, j) + N_BASE) * nv + np.maximum(i, j) + N_BASE
+    return M_full.take(idx) + 0.0
+
+
+@dataclass(frozen=True)
+class ForceEstimate:
+    """An observer's output at time ``t_s`` (s).
+
+    tau_d_nm (7): estimated external joint torque, tau_ext = J_m^T F_e (the torque of the
+    force ON the robot, sign of eq. 6). f_world_n (3): F_e = pinv(J_m^T) tau_d, the force
+    on the robot at the end effector, world frame (N), raw. f_deadbanded_n: each axis
+    set to 0 where |f| < deadband_n (sec. 4.3).
+    """
+
+    t_s: float
+    f_world_n: np.ndarray
+    f_deadbanded_n: np.ndarray
+    tau_d_nm: np.ndarray
+
+
+def deadband(f: np.ndarray, width: float) -> np.ndarray:
+    """The paper's deadband (sec. 4.3): an axis below ``width`` in magnitude is zero."""
+    f = np.asarray(f)
+    if f.shape == (3,):  # the per-tick case, on Python floats (np.where's numbers)
+        x, y, z = f.tolist()
+        w = width
+        return np.array((0.0 if abs(x) < w else x, 0.0 if abs(y) < w else y,
+                         0.0 if abs(z) < w else z))  # fmt: skip
+    return np.where(np.abs(f) < width, 0.0, f)
+
+
+class ForceObserver(ABC):
+    """Estimates the external force at the handle from q, dq and tau_m only.
+
+    Its model is ``robot_est`` (the controller's, possibly wrong) and its friction model
+    ``friction_est``; it never sees the plant's true parameters or force. The arm dynamics
+    are of the arm on a base at rest (Assumption 1).
+
+    Why a 3x7 J_m: the user's hand pushes the handle; it transmits no meaningful moment
+    and the paper's f_e (eq. 21) is the force part. With a 6x7 Jacobian, pinv(J^T) would
+    spread model and friction errors of the wrist joints (short lever arms) into a moment
+    estimate and, through the coupling of the least-squares fit, back into the force.
+    With 3x7 the 7 torques are fit by a pure force at the handle origin, in least squares:
+    F_e = (J_m J_m^T)^-1 J_m tau_d.
+    """
+
+    def __init__(
+        self,
+        cfg: ObserverConfig,
+        robot_est: RobotModel,
+        dt_s: float,
+        friction_est: FrictionParams | None = None,
+    ) -> None:
+        if not (np.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be positive, got {dt_s!r}")
+        self.cfg = cfg
+        self.robot = robot_est
+        self.dt_s = float(dt_s)
+        self.friction = friction_est if cfg.friction_compensation else None
+        self._friction_of: FrictionParams | None = None  # the set _friction_dfs is of
+        self._friction_dfs = np.zeros(N_ARM)
+        self._q = np.zeros(N_BASE + N_ARM)
+        self._v = np.zeros(N_BASE + N_ARM)
+        self._t_last: float | None = None
+        self._t_first = 0.0
+        self._tare_sum = np.zeros(N_ARM)
+        self._tare_n = 0
+        self.tau_offset_nm = np.zeros(N_ARM)  # the tare, once taken
+        self.tared = False
+
+    # ---- interface -------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the state; the next reading starts the observer from tau_d = 0."""
+        self._t_last = None
+        self._tare_sum[:] = 0.0
+        self._tare_n = 0
+        self.tau_offset_nm[:] = 0.0
+        self.tared = False
+        self._reset()
+
+    def update(self, r: SensorReading) -> ForceEstimate:
+        """One observer step with the reading of this tick; returns the estimate."""
+        dt = self.dt_s
+        if self._t_last is not None and r.t_s > self._t_last:
+            dt = r.t_s - self._t_last  # the tick's real length (jitter)
+        first = self._t_last is None
+        if first:
+            self._t_first = r.t_s
+        self._t_last = r.t_s
+        q_m, dq_m = r.q[N_BASE:], r.dq[N_BASE:]
+        tau_d = self._update(q_m, dq_m, np.asarray(r.tau_m_nm, dtype=float), dt, first)
+        if self.cfg.tare_s > 0 and not self.tared:
+            self._tare(r.t_s - self._t_first, tau_d)
+        tau_d = tau_d - self.tau_offset_nm  # a new array: the estimate may keep it
+        f = self.force_from_torque(r.q, tau_d)
+        return ForceEstimate(r.t_s, f, deadband(f, self.cfg.deadband_n), tau_d)
+
+    def _tare(self, elapsed_s: float, tau_d: np.ndarray) -> None:
+        # the first half of the window lets the observer converge from tau_d = 0
+        if elapsed_s >= 0.5 * self.cfg.tare_s:
+            self._tare_sum += tau_d
+            self._tare_n += 1
+        if elapsed_s >= self.cfg.tare_s and self._tare_n:
+            self.tau_offset_nm[:] = self._tare_sum / self._tare_n
+            self.tared = True
+
+    @abstractmethod
+    def _reset(self) -> None: ...
+
+    @abstractmethod
+    def _update(
+        self, q_m: np.ndarray, dq_m: np.ndarray, tau_m: np.ndarray, dt: float, first: bool
+    ) -> np.ndarray:
+        """Advance the state; return tau_d (7, Nm)."""
+
+    # ---- shared pieces ---------------------------------------------------------------
+    def _dynamics(self, q_m: np.ndarray, dq_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """M_hat(q_m) (7x7) and C_hat dq + g_hat (7) of the observer's model."""
+        self._q[N_BASE:] = q_m
+        self._v[N_BASE:] = dq_m
+        m, d = self.robot.pin_model, self.robot.pin_data
+        M = arm_mass_from_crba(pin.crba(m, d, self._q))
+        nle = pin.nonLinearEffects(m, d, self._q, self._v)[N_BASE:]
+        return M, nle.copy()
+
+    def _friction(self, dq_m: np.ndarray) -> np.ndarray:
+        """F_hat(dq_m) (7, Nm): ``FrictionParams.torque_nm``'s numbers, with f_s - f_c
+        kept per parameter set (dq_m a float array)."""
+        fr = self.friction
+        if fr is None:
+            return np.zeros(N_ARM)
+        if fr is not self._friction_of:
+            self._friction_of, self._friction_dfs = fr, fr.fs_nm - fr.fc_nm
+        sv = self.cfg.friction_sign_velocity_rad_s
+        sgn = np.tanh(dq_m / sv) if sv > 0 else np.sign(dq_m)
+        x = dq_m / fr.vs_rad_s
+        return (fr.fc_nm + self._friction_dfs * np.exp(-(x * x))) * sgn + fr.fv_nm_s_rad * dq_m
+
+    def force_from_torque(self, q: np.ndarray, tau_d: np.ndarray) -> np.ndarray:
+        """F_e = pinv(J_m^T) tau_d (eq. 21 made dimensionally right), J_m the 3x7
+        translational world-frame Jacobian of the arm at the end effector (N); near a
+        singularity (sigma_min(J_m) < SIGMA_DAMP_M) the damped fit
+        F_e = (J_m J_m^T + lambda^2 I)^-1 J_m tau_d, which leaves out what the joints
+        cannot sense instead of amplifying noise into it."""
+        J_m = self.robot.jacobian(q)[:3, N_BASE:]
+        a, b = J_m @ J_m.T, J_m @ tau_d
+        # lambda_min(a) >= 4 det(a) / trace(a)^2 (3x3 SPD): the eigenvalues only near it
+        (a00, a01, a02), (_, a11, a12), (_, _, a22) = a.tolist()
+        tr = a00 + a11 + a22
+        det = (
+            a00 * (a11 * a22 - a12 * a12)
+            - a01 * (a01 * a22 - a12 * a02)
+            + a02 * (a01 * a12 - a11 * a02)
+        )  # written out: np.linalg.det costs more than the whole solve
+        if 4.0 * det < SIGMA_DAMP_M**2 * tr * tr:
+            s2 = max(float(np.linalg.eigvalsh(a)[0]), 0.0)
+            if s2 < SIGMA_DAMP_M**2:
+                lam2 = LAMBDA_M**2 * (1.0 - s2 / SIGMA_DAMP_M**2)
+                a = a + lam2 * np.eye(3)
+        # J_m J_m^T is 3x3 SPD away from singularities: one Cholesky solve; where the
+        # factorisation fails, np.linalg.solve decides (and raises if exactly singular)
+        _, f, info = _dposv(a, b)
+        if info != 0:
+            return np.linalg.solve(a, b)
+        return f

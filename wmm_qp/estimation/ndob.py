@@ -1,0 +1,103 @@
+"""The nonlinear disturbance observer of paper sec. 3.2 (eq. 16-19, 21)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import get_lapack_funcs
+
+from wmm_qp.estimation.base import ForceObserver
+from wmm_qp.robot import N_ARM
+
+_dgesv = get_lapack_funcs("gesv", (np.zeros(1),))
+
+
+def ndob_poles(M_hat: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Eigenvalues (1/s, ascending) of L = X^-1 M_hat^-1 (eq. 18): the error dynamics
+    d(tau_d - tau_d_hat)/dt = -L (tau_d - tau_d_hat) (eq. 17, constant disturbance)."""
+    L = np.linalg.solve(X, np.linalg.inv(M_hat))
+    return np.sort(np.linalg.eigvals(L).real)
+
+
+class Ndob(ForceObserver):
+    """NDOB (eq. 16, 18, 19):
+
+        dz/dt    = -L z + L (N_hat(q, dq) - tau_m - p),   L = X^-1 M_hat(q)^-1
+        tau_d    = z + p,                                  p = X^-1 dq
+        N_hat    = C_hat dq + g_hat + F_hat(dq)  (eq. 7, F_hat the observer's eq. 8)
+
+    which gives d tau_d/dt = L (tau_d_true - tau_d) without measuring ddq.
+
+    Discretization: implicit (backward) Euler in z,
+    (I + dt L_k) z_k = z_{k-1} + dt L_k w_k, w = N_hat - tau_m - p, solved as
+    (M_hat X + dt I) z_k = M_hat X z_{k-1} + dt w_k: no inverse, and every eigenvalue of
+    (I + dt L)^-1 lies in (0, 1) for any dt and any L with positive eigenvalues, so the
+    observer is stable at every control rate however fast its poles.
+
+    The choice of X (DESIGN.md sec. 2). Measured poles of L (1/s, ``ndob_poles``, our
+    Gen3 model with handle):
+
+    - X = 100 I (Table 1): at q0 0.0044 ... 8.1; at q_feae 0.010 ... 7.0. The slowest
+      time constant is 100-230 s: the estimate would take minutes to converge.
+    - a scalar X with the slowest pole at 20 (X = 0.0218 I at q0) puts the fastest at
+      3.7e4 (M's condition number is ~1900): velocity noise goes straight into tau_d.
+    - default (x_kind = "inverse_mass"): X = (lambda M_hat(q_s))^-1, q_s the first
+      reading's configuration, lambda = pole_1_s = 20: all seven poles are 20.0 at q_s
+      (2% settling in 4 / lambda = 0.2 s). Elsewhere L = lambda M_hat(q_s) M_hat(q)^-1
+      (real positive eigenvalues, a product of two SPD matrices): X built at q0 and used
+      at q_feae gives 6.1 ... 490; built at q_feae and used at q0, 0.82 ... 65. Built at
+      q_feae (the force-estimation task), used there: all 20.0. After a large
+      reconfiguration the momentum observer (poles K_O everywhere) or a reset keeps the
+      bandwidth. Condition (20), X + X^T >= X^T dM/dt X, is sufficient, not necessary;
+      with this X it reads dM/dt <= 2 lambda M_hat(q_s), i.e. ||dM/dt|| <= 2 lambda
+      lambda_min(M_hat(q_s)) ~ 0.05 kg m^2/s: met while the arm holds (the force-
+      estimation experiment), not guaranteed during fast reconfiguration.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.X: np.ndarray | None = None
+        self.X_inv: np.ndarray | None = None
+        if self.cfg.x_kind == "scalar":
+            self.set_X(self.cfg.x_scalar * np.eye(N_ARM))
+        self._z = np.zeros(N_ARM)
+        self._tau_d = np.zeros(N_ARM)
+
+    def set_X(self, X: np.ndarray) -> None:
+        """Fix the constant gain matrix X (7x7, invertible)."""
+        X = np.asarray(X, dtype=float)
+        if X.shape != (N_ARM, N_ARM) or not np.all(np.isfinite(X)):
+            raise ValueError(f"X must be a finite {N_ARM}x{N_ARM} matrix")
+        self.X = X
+        self.X_inv = np.linalg.inv(X)
+
+    def poles(self, q_m: np.ndarray) -> np.ndarray:
+        """Poles of L at q_m with the current X (1/s)."""
+        M, _ = self._dynamics(np.asarray(q_m, dtype=float), np.zeros(N_ARM))
+        return ndob_poles(M, self.X)
+
+    def _reset(self) -> None:
+        if self.cfg.x_kind == "inverse_mass":
+            self.X = self.X_inv = None
+        self._z[:] = 0.0
+        self._tau_d[:] = 0.0
+
+    def _update(self, q_m, dq_m, tau_m, dt, first):
+        M, nle = self._dynamics(q_m, dq_m)
+        if self.X is None:
+            self.set_X(np.linalg.inv(self.cfg.pole_1_s * M))
+        p = self.X_inv @ dq_m
+        if first:
+            self._z[:] = -p  # tau_d starts at 0
+        else:
+            w = nle + self._friction(dq_m) - tau_m - p
+            A = M @ self.X
+            rhs = A @ self._z
+            rhs += dt * w
+            A.ravel()[:: N_ARM + 1] += dt  # A + dt I in place (A: this tick's, contiguous)
+            # M X is not symmetric in general: LU (LAPACK gesv, what np.linalg.solve runs)
+            _, _, z, info = _dgesv(A, rhs, overwrite_a=1, overwrite_b=1)
+            if info != 0:
+                raise np.linalg.LinAlgError("NDOB: M X + dt I is singular")
+            self._z[:] = z
+        self._tau_d[:] = self._z + p
+        return self._tau_d

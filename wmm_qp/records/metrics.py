@@ -1,0 +1,216 @@
+"""The run metrics of DESIGN.md sec. 7, computed in one place from a :class:`RunLog`.
+
+The live run and ``wmm-qp inspect`` (from a recording) both call :func:`compute_metrics`,
+so the two cannot drift apart. A metric that does not apply to a run is ``None``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from wmm_qp.records.runlog import STATUS_CODES, RunLog
+
+METRIC_KEYS = (
+    "task",
+    "controller",
+    "solver",
+    "duration_s",
+    "force_error_max_n",
+    "force_error_rms_n",
+    "stiffness_z_n_per_m",
+    "stiffness_z_error_pct",
+    "feae_h_start",
+    "feae_h_end",
+    "tau_w_norm_start",
+    "tau_w_norm_end",
+    "torque_saturation_ticks",
+    "max_torque_ratio",
+    "joint_limit_violations",
+    "ee_drift_max_m",
+    "primary_task_stuck_ticks",
+    "qp_failures",
+    "fallback_ticks",
+    "nan_commands",
+    "tick_time_median_us",
+    "tick_time_p99_us",
+    "fault_ticks",
+    "readings_refused",
+    "estimates_withheld",
+    "controller_exceptions",
+    "observer_exceptions",
+    "command_bound_violations",
+    "own_command_bound_violations",
+    "max_bound_excess",
+    "plant_diverged_s",
+)
+BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
+JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
+SETTLE_FRACTION = 0.5  # of a segment's hold window: the part counted as steady
+BASELINE_S = 0.5  # s before a segment: its unloaded reference
+
+
+def _finite(x: np.ndarray) -> bool:
+    return x.size > 0 and bool(np.all(np.isfinite(x)))
+
+
+def _float(x: Any) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _first_last(col: np.ndarray) -> tuple[float | None, float | None]:
+    ok = np.isfinite(col)
+    if not ok.any():
+        return None, None
+    vals = col[ok]
+    return _float(vals[0]), _float(vals[-1])
+
+
+def _steady_window(seg: dict, t: np.ndarray) -> np.ndarray:
+    """Mask of the ticks in the last part of a segment's constant-force window (none for
+    a bump, which never holds)."""
+    if seg.get("shape", "trapezoid") != "trapezoid":
+        return np.zeros(t.shape, dtype=bool)
+    hold_start = seg["start_s"] + seg["ramp_s"]
+    hold_end = seg["end_s"] - seg["ramp_s"]
+    t0 = hold_start + SETTLE_FRACTION * (hold_end - hold_start)
+    return (t >= t0) & (t <= hold_end)
+
+
+def _z_before(log: RunLog, seg: dict) -> float:
+    """End-effector height (m) over the 0.5 s before a segment starts (its unloaded
+    reference; earlier pushes may have moved it), or at the first tick."""
+    t = log["t_s"]
+    mask = (t >= seg["start_s"] - BASELINE_S) & (t < seg["start_s"])
+    z = log["x_ee_m"][:, 2]
+    return float(np.mean(z[mask])) if mask.any() else float(z[0])
+
+
+def segment_summaries(log: RunLog) -> list[dict[str, Any]]:
+    """Per force segment: its steady end-effector velocity (m/s) and z offset (m)."""
+    t = log["t_s"]
+    x = log["x_ee_m"]
+    out = []
+    if log.n < 2:
+        return out
+    for seg in log.meta.get("forces", []):
+        mask = _steady_window(seg, t)
+        entry: dict[str, Any] = {
+            "kind": seg["kind"],
+            "start_s": seg["start_s"],
+            "end_s": seg["end_s"],
+            "force_world_n": list(seg["force_world_n"]),
+            "steady_velocity_m_s": None,
+            "steady_dz_m": None,
+        }
+        idx = np.flatnonzero(mask)
+        if idx.size >= 2 and t[idx[-1]] > t[idx[0]]:
+            v = (x[idx[-1]] - x[idx[0]]) / (t[idx[-1]] - t[idx[0]])
+            entry["steady_velocity_m_s"] = [float(c) for c in v]
+            entry["steady_dz_m"] = float(np.mean(x[idx, 2]) - _z_before(log, seg))
+        out.append(entry)
+    return out
+
+
+def fit_stiffness_z(log: RunLog) -> float | None:
+    """K_z (N/m) from the payload segments: least squares of F_z = K dz through the
+    origin over the steady part of each payload hold, dz from the height just before
+    that payload (a
+    payload pushing down, F_z < 0, sinks the handle, dz < 0)."""
+    t = log["t_s"]
+    payloads = [s for s in log.meta.get("forces", []) if s["kind"] == "payload"]
+    if not payloads or log.n < 2:
+        return None
+    f_parts, dz_parts = [], []
+    for seg in payloads:
+        if abs(seg["force_world_n"][2]) > 0:
+            mask = _steady_window(seg, t)
+            f_parts.append(log["f_true_world_n"][mask, 2])
+            dz_parts.append(log["x_ee_m"][mask, 2] - _z_before(log, seg))
+    if sum(p.size for p in f_parts) < 2:
+        return None
+    f_z, dz = np.concatenate(f_parts), np.concatenate(dz_parts)
+    den = float(dz @ dz)
+    if den <= 0 or not np.isfinite(den):
+        return None
+    return _float((f_z @ dz) / den)
+
+
+def compute_metrics(log: RunLog) -> dict[str, Any]:
+    """Every metric of DESIGN.md sec. 7 (plus ``segments`` and ``interrupted``)."""
+    meta = log.meta
+    n = log.n
+    m: dict[str, Any] = dict.fromkeys(METRIC_KEYS)
+    m["task"] = meta.get("task")
+    m["controller"] = meta.get("controller")
+    m["solver"] = meta.get("solver")
+    m["duration_s"] = float(n * meta.get("control_dt_s", 0.0))
+    m["interrupted"] = bool(meta.get("interrupted", False))
+    m["plant_diverged_s"] = meta.get("plant_diverged_s")  # None: the plant stayed stable
+    if n == 0:
+        m["segments"] = []
+        return m
+
+    f_est, f_true = log["f_est_world_n"], log["f_true_world_n"]
+    if meta.get("observer") and _finite(f_est) and _finite(f_true):
+        err = f_est - f_true
+        m["force_error_max_n"] = [float(v) for v in np.max(np.abs(err), axis=0)]
+        m["force_error_rms_n"] = [float(v) for v in np.sqrt(np.mean(err**2, axis=0))]
+
+    k_z = fit_stiffness_z(log)
+    k_d = meta.get("K_d")
+    if k_z is not None:
+        m["stiffness_z_n_per_m"] = k_z
+        if k_d and k_d[2] > 0:
+            m["stiffness_z_error_pct"] = float(100.0 * abs(k_z - k_d[2]) / k_d[2])
+
+    m["feae_h_start"], m["feae_h_end"] = _first_last(log["feae_h"])
+    m["tau_w_norm_start"], m["tau_w_norm_end"] = _first_last(log["tau_w_norm"])
+
+    tau = log["tau_applied_nm"]
+    if _finite(tau):
+        tau_lim = np.asarray(meta["tau_lim_nm"], dtype=float)
+        m["torque_saturation_ticks"] = int(np.any(log["saturated"] > 0.5, axis=1).sum())
+        m["max_torque_ratio"] = float(np.max(np.abs(tau) / tau_lim))
+
+    q = log["q"]
+    lo = np.array([-np.inf if v is None else v for v in meta["q_lower"]]) - JOINT_LIMIT_TOL
+    hi = np.array([np.inf if v is None else v for v in meta["q_upper"]]) + JOINT_LIMIT_TOL
+    m["joint_limit_violations"] = int(np.any((q < lo) | (q > hi), axis=1).sum())
+
+    drift = np.linalg.norm(log["x_ee_m"] - log["x_d_m"], axis=1)
+    if np.isfinite(drift).any():
+        m["ee_drift_max_m"] = _float(np.nanmax(drift))
+
+    status = log["status"]
+    m["primary_task_stuck_ticks"] = int(np.sum(status == STATUS_CODES["primary_stuck"]))
+    m["fallback_ticks"] = int(np.sum(status == STATUS_CODES["fallback"]))
+    # a QP failed: the whole hierarchy (fallback sent) or its secondary level alone
+    m["qp_failures"] = int(np.sum(status == STATUS_CODES["secondary_failed"])) + m["fallback_ticks"]
+    m["nan_commands"] = int(np.sum(log["nan_command"] > 0.5))
+
+    # faults (issue 8); absent columns (older recordings) read as NaN and count nothing
+    m["fault_ticks"] = int(np.sum(log["fault_injected"] > 0.5))
+    handled = np.nan_to_num(log["fault_handled"], nan=0.0).astype(int)
+    m["readings_refused"] = int(np.sum((handled & 7) > 0))
+    m["controller_exceptions"] = int(np.sum((handled & 8) > 0))
+    m["estimates_withheld"] = int(np.sum((handled & 16) > 0))
+    m["observer_exceptions"] = int(np.sum((handled & 32) > 0))
+    excess = log["bound_excess"]
+    if np.isfinite(excess).any():
+        m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))
+        # of those, the commands the controller computed itself (not a fallback's or a
+        # hold's safe command)
+        own = status != STATUS_CODES["fallback"]
+        m["own_command_bound_violations"] = int(np.sum((excess > BOUND_TOL) & own))
+        m["max_bound_excess"] = _float(np.nanmax(excess))
+
+    tick = log["tick_time_us"]
+    tick = tick[np.isfinite(tick)]
+    if tick.size:
+        m["tick_time_median_us"] = float(np.median(tick))
+        m["tick_time_p99_us"] = float(np.percentile(tick, 99))
+    m["segments"] = segment_summaries(log)
+    return m

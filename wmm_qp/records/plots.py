@@ -1,0 +1,205 @@
+"""PNG figures of a run, drawn from a :class:`RunLog` (live or read back from a recording).
+
+Each figure corresponds to one of the paper's (Xing et al.):
+
+- ``fig6_feae.png``: the FEAE objective H (eq. 29) and the gravity-related weighted torque
+  norm ||W_tau g(q)|| (Nm) over the run (paper Fig. 6).
+- ``fig7_force_estimation.png``: estimated vs true handle force, x / y / z stacked (N)
+  (paper Fig. 7).
+- ``fig9_force_displacement.png`` (FEAE off) or ``fig10_force_displacement.png`` (FEAE
+  on): the true handle force (N) and the end-effector displacement from its start (cm),
+  per axis (paper Fig. 9 / 10).
+- ``fig11_joint_torques.png``: the seven joint torques (Nm) against their limits (dashed)
+  (paper Fig. 11).
+
+A figure whose data is absent (all NaN, e.g. no observer ran) is skipped, with the reason,
+in :attr:`FigureResult.skipped`. Matplotlib runs on the Agg backend (no display needed).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from wmm_qp.records.runlog import RunLog  # noqa: E402
+
+log = logging.getLogger(__name__)
+
+_AXES = ("x", "y", "z")
+_EST_COLOR = "#f08c14"
+_TRUE_COLOR = "#222222"
+_AXIS_COLORS = ("#d62728", "#2ca02c", "#1f5fd6")
+_DPI = 130
+
+
+@dataclass
+class FigureResult:
+    """What :func:`render_figures` did: files written, and figures skipped with the reason."""
+
+    written: list[Path] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+
+
+def _has(x: np.ndarray) -> bool:
+    return x.size > 0 and bool(np.any(np.isfinite(x)))
+
+
+def _title(runlog: RunLog, what: str) -> str:
+    meta = runlog.meta
+    parts = [str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k)]
+    return f"{what}  [{' / '.join(parts)}]" if parts else what
+
+
+def _feae_enabled(runlog: RunLog) -> bool | None:
+    meta = runlog.meta
+    if isinstance(meta.get("feae"), dict) and "enabled" in meta["feae"]:
+        return bool(meta["feae"]["enabled"])
+    if "feae_enabled" in meta:
+        return bool(meta["feae_enabled"])
+    return None
+
+
+def _min_span(ax: plt.Axes, values: np.ndarray, span: float) -> None:
+    """Keep at least ``span`` (data units) of y range, so round-off noise is not blown up."""
+    v = values[np.isfinite(values)]
+    if v.size and float(v.max() - v.min()) < span:
+        mid = 0.5 * float(v.max() + v.min())
+        ax.set_ylim(mid - 0.5 * span, mid + 0.5 * span)
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return path
+
+
+def _fig6(runlog: RunLog, path: Path) -> Path | str:
+    t, h, tw = runlog["t_s"], runlog["feae_h"], runlog["tau_w_norm"]
+    if not (_has(h) or _has(tw)):
+        return "no FEAE objective H nor weighted torque norm in the log"
+    fig, (ax_h, ax_w) = plt.subplots(2, 1, sharex=True, figsize=(8, 6), constrained_layout=True)
+    ax_h.plot(t, h, color="#1f77b4", lw=1.6)
+    ax_h.set_ylabel("H (-)")
+    ax_h.set_title(_title(runlog, "FEAE objective H (eq. 29)"))
+    ax_w.plot(t, tw, color="#9467bd", lw=1.6)
+    ax_w.set_ylabel(r"$\|W_\tau\, g(q)\|$ (Nm)")
+    ax_w.set_xlabel("time (s)")
+    ax_w.set_title("gravity-related weighted joint torque norm")
+    for ax in (ax_h, ax_w):
+        ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def _fig7(runlog: RunLog, path: Path) -> Path | str:
+    t, est, true = runlog["t_s"], runlog["f_est_world_n"], runlog["f_true_world_n"]
+    if not _has(est):
+        return "no force estimate in the log (no observer ran)"
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7.5), constrained_layout=True)
+    for i, (ax, a) in enumerate(zip(axes, _AXES, strict=True)):
+        # the estimate underneath, the (smooth) truth on top so both stay visible
+        ax.plot(t, est[:, i], color=_EST_COLOR, lw=1.1, alpha=0.9, label="estimated")
+        ax.plot(t, true[:, i], color=_TRUE_COLOR, lw=1.8, label="true (F/T)", zorder=3)
+        ax.set_ylabel(f"$F_{a}$ (N)")
+        ax.grid(alpha=0.3)
+        _min_span(ax, np.concatenate([true[:, i], est[:, i]]), 2.0)
+    axes[0].legend(loc="upper right", fontsize=9)
+    axes[0].set_title(_title(runlog, "handle force: estimated vs true"))
+    axes[-1].set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def _fig9_10(runlog: RunLog, path: Path) -> Path | str:
+    t, f, x = runlog["t_s"], runlog["f_true_world_n"], runlog["x_ee_m"]
+    if not (_has(f) and _has(x)):
+        return "no true force or end-effector position in the log"
+    first = np.flatnonzero(np.all(np.isfinite(x), axis=1))
+    if first.size == 0:
+        return "no finite end-effector position in the log"
+    disp_cm = (x - x[first[0]]) * 100.0
+    fig, axes = plt.subplots(3, 2, sharex=True, figsize=(11, 7.5), constrained_layout=True)
+    for i, a in enumerate(_AXES):
+        ax_f, ax_x = axes[i]
+        ax_f.plot(t, f[:, i], color=_AXIS_COLORS[i], lw=1.4)
+        ax_f.set_ylabel(f"$F_{a}$ (N)")
+        ax_x.plot(t, disp_cm[:, i], color=_AXIS_COLORS[i], lw=1.4)
+        ax_x.set_ylabel(rf"$\Delta {a}_{{ee}}$ (cm)")
+        _min_span(ax_f, f[:, i], 2.0)
+        _min_span(ax_x, disp_cm[:, i], 0.2)
+        for ax in (ax_f, ax_x):
+            ax.grid(alpha=0.3)
+    feae = _feae_enabled(runlog)
+    mode = {True: "with FEAE", False: "without FEAE", None: ""}[feae]
+    axes[0, 0].set_title(_title(runlog, f"true handle force {mode}".strip()))
+    axes[0, 1].set_title("end-effector displacement from start")
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[-1, 1].set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def _fig11(runlog: RunLog, path: Path) -> Path | str:
+    t = runlog["t_s"]
+    tau = runlog["tau_applied_nm"]
+    label = "applied"
+    if not _has(tau):
+        tau, label = runlog["tau_m_nm"], "measured"
+    if not _has(tau):
+        return "no joint torques in the log"
+    lim = runlog.meta.get("tau_lim_nm")
+    lim = np.asarray(lim, dtype=float) if lim is not None else None
+    n = tau.shape[1]
+    fig, axes = plt.subplots(4, 2, sharex=True, figsize=(11, 9), constrained_layout=True)
+    flat = axes.T.ravel()  # joints 1-4 down the left column, 5-7 down the right
+    for j in range(n):
+        ax = flat[j]
+        ax.plot(t, tau[:, j], color="#1f77b4", lw=1.4, label=f"{label} torque")
+        if lim is not None and lim.size == n:
+            for s in (1.0, -1.0):
+                ax.axhline(s * lim[j], color="#d62728", ls="--", lw=1.1)
+            ax.set_ylim(-1.15 * lim[j], 1.15 * lim[j])
+        ax.set_ylabel(rf"$\tau_{j + 1}$ (Nm)")
+        ax.grid(alpha=0.3)
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    flat[0].set_title(_title(runlog, "joint torques; dashed: limits"))
+    flat[n - 1].set_xlabel("time (s)")
+    flat[n - 1].tick_params(labelbottom=True)  # sharex hid them: its column ends early
+    flat[3].set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def render_figures(runlog: RunLog, out_dir: str | Path) -> FigureResult:
+    """Draw every figure the log has data for into ``out_dir`` (created if needed)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    feae = _feae_enabled(runlog)
+    fd_name = {True: "fig10", False: "fig9", None: "fig9_10"}[feae] + "_force_displacement.png"
+    jobs = (
+        ("fig6_feae.png", _fig6),
+        ("fig7_force_estimation.png", _fig7),
+        (fd_name, _fig9_10),
+        ("fig11_joint_torques.png", _fig11),
+    )
+    result = FigureResult()
+    for name, draw in jobs:
+        if runlog.n == 0:
+            result.skipped[name] = "empty run log"
+            continue
+        got = draw(runlog, out / name)
+        if isinstance(got, Path):
+            result.written.append(got)
+        else:
+            result.skipped[name] = got
+            log.info("skipped %s: %s", name, got)
+    return result
+
+
+def write_figures(runlog: RunLog, out_dir: str | Path) -> list[Path]:
+    """The PNG files written (see :func:`render_figures` for the skipped ones and why)."""
+    return render_figures(runlog, out_dir).written

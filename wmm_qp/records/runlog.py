@@ -1,0 +1,112 @@
+"""The run log: one row per control tick, stored as preallocated columns.
+
+Everything a run's metrics need is here, and nothing else: the live loop fills it, the
+rerun recorder sends its columns, and ``wmm-qp inspect`` rebuilds it from a recording, so
+:mod:`wmm_qp.records.metrics` computes the same numbers from either source.
+
+Columns (name: width, unit). Frames are the world frame unless the name says otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from wmm_qp.control.controllers.status import STATUSES
+
+# name -> (width, unit, description). Width 1 columns are stored 1-D.
+COLUMNS: dict[str, tuple[int, str, str]] = {
+    "t_s": (1, "s", "simulation time at the start of the tick"),
+    "q": (10, "m|rad", "true configuration [x_b, y_b, theta_b, q_1..q_7]"),
+    "dq": (10, "m/s|rad/s", "true generalized velocity"),
+    "q_meas": (10, "m|rad", "measured configuration"),
+    "tau_m_nm": (7, "Nm", "measured joint torques (actuator output + sensor noise)"),
+    "tau_applied_nm": (7, "Nm", "joint torques the actuators applied (saturated)"),
+    "saturated": (7, "bool", "joint torque at its limit this tick"),
+    "f_true_world_n": (3, "N", "true external force on the handle (user + payload)"),
+    "f_payload_world_n": (3, "N", "true payload part of f_true_world_n"),
+    "f_est_world_n": (3, "N", "observer estimate, before the deadband"),
+    "f_adm_world_n": (3, "N", "estimate after the deadband: the admittance input"),
+    "x_ee_m": (3, "m", "end-effector position"),
+    "x_d_m": (3, "m", "desired end-effector position (admittance output, eq. 5)"),
+    "dx_r": (6, "m/s|rad/s", "reference twist of eq. 3 [v; w]"),
+    "u_cmd": (11, "rad/s", "wheel-space command [w_fl, w_fr, w_bl, w_br, dq_1..dq_7]"),
+    "feae_h": (1, "-", "FEAE objective H (eq. 29) at q"),
+    "tau_w_norm": (1, "Nm", "gravity-related ||W_tau g(q_m)|| on FEAE's model (Fig. 6b)"),
+    "status": (1, "code", "controller status code (STATUS_CODES)"),
+    "active_bounds": (1, "count", "bounds active in the QP solution"),
+    "solve_time_us": (1, "us", "QP solve time (all levels)"),
+    "tick_time_us": (1, "us", "wall time of the whole control tick"),
+    "nan_command": (1, "bool", "the controller produced a non-finite command (replaced)"),
+    "fault_injected": (1, "bits", "[faults] active this tick (wmm_qp.faults.FAULT_BITS)"),
+    "fault_handled": (
+        1,
+        "bits",
+        "the loop's reaction: reading refused (1 non-finite, 2 stale, 4 implausible torque)"
+        " or 8 the controller raised (the zero command was sent); 16 force estimate"
+        " implausible (withheld from the admittance), 32 the observer raised",
+    ),
+    "bound_excess": (
+        1,
+        "rad/s|Nm",
+        "how far the command breaks the controller's bounds of the tick (0 inside)",
+    ),
+}
+
+# One code per controller status (wmm_qp.control.controllers.status.STATUSES, in its order).
+STATUS_CODES: dict[str, int] = {name: code for code, name in enumerate(STATUSES)}
+
+
+def status_code(status: str) -> int:
+    """Integer code of a controller status (unknown statuses map to -1)."""
+    return STATUS_CODES.get(status, -1)
+
+
+@dataclass
+class RunLog:
+    """Preallocated columns for ``capacity`` ticks, plus the run's metadata.
+
+    ``meta`` holds what the metrics need besides the columns (JSON-serialisable):
+    task, controller, solver, control_dt_s, duration_s, tau_lim_nm, q_lower, q_upper,
+    K_d, force segments, whether an observer ran, interrupted.
+    """
+
+    capacity: int
+    meta: dict[str, Any] = field(default_factory=dict)
+    n: int = 0
+
+    def __post_init__(self) -> None:
+        self.data: dict[str, np.ndarray] = {}
+        for name, (width, _, _) in COLUMNS.items():
+            shape = (self.capacity,) if width == 1 else (self.capacity, width)
+            self.data[name] = np.full(shape, np.nan)
+
+    def row(self) -> int:
+        """Index of the next row; the caller fills ``data[name][i]`` then calls commit()."""
+        if self.n >= self.capacity:
+            raise IndexError("run log is full")
+        return self.n
+
+    def commit(self) -> None:
+        self.n += 1
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """The filled part of a column (a view)."""
+        return self.data[name][: self.n]
+
+    @classmethod
+    def from_columns(cls, columns: dict[str, np.ndarray], meta: dict[str, Any]) -> RunLog:
+        """Rebuild a log from whole columns (e.g. read back from a recording)."""
+        n = len(columns["t_s"])
+        log = cls(capacity=n, meta=dict(meta))
+        for name, values in columns.items():
+            if name in log.data:
+                log.data[name][:] = np.asarray(values, dtype=float).reshape(log.data[name].shape)
+        log.n = n
+        return log
+
+    def meta_json(self) -> str:
+        return json.dumps(self.meta, sort_keys=True)

@@ -1,0 +1,331 @@
+"""The wheeled mobile manipulator: one MJCF file loaded by MuJoCo and pinocchio, its
+parameters, and the kinematic and arm-dynamic quantities of paper sec. 2 and 3.
+
+Conventions (used everywhere in wmm_qp):
+
+- q = [x_b, y_b, theta_b, q_1 .. q_7] (m, m, rad, rad...), the paper's ordering.
+- Jacobians are 6-row [linear; angular], both in the world frame at the
+  end-effector origin (pinocchio's LOCAL_WORLD_ALIGNED): dx = J(q) dq.
+- u = [w_fl, w_fr, w_bl, w_br, dq_1 .. dq_7]: wheel-space velocity, dx = J_u(q) u.
+- Arm dynamics (M, C dq, g) are of the arm alone on a base at rest (Assumption 1):
+  functions of q_m and dq_m, in Nm and kg m^2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from wmm_qp import _toml
+from wmm_qp.errors import RobotFileError
+from wmm_qp.paths import DEFAULT_ROBOT, ROBOTS_DIR  # noqa: F401
+from wmm_qp.robot.mecanum import MecanumBase
+
+N_BASE = 3
+N_ARM = 7
+N_WHEELS = 4
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """The robot's numbers, read from a robot TOML file (see robots/wmm_gen3.toml)."""
+
+    path: Path
+    mjcf_path: Path
+    ee_frame: str
+    handle_body: str
+    base_joints: tuple[str, ...]
+    arm_joints: tuple[str, ...]
+    q0: np.ndarray
+    tau_lim_nm: np.ndarray
+    tau_lim_hw_nm: np.ndarray
+    w_tau: np.ndarray
+    dq_max_rad_s: np.ndarray
+    wheel_radius_m: float
+    l1_m: float
+    l2_m: float
+    wheel_speed_max_rad_s: float
+    wheel_accel_max_rad_s2: float
+    configurations: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @classmethod
+    def load(cls, path: str | Path = DEFAULT_ROBOT) -> RobotParams:
+        path = Path(path)
+        if not path.is_file():
+            raise RobotFileError(path, "robot file not found")
+        try:
+            data = _toml.loads(path.read_text())
+        except (_toml.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise RobotFileError(path, f"not valid TOML: {exc}") from exc
+        try:
+            model, arm, base = data["model"], data["arm"], data["base"]
+            configurations = {
+                name: np.asarray(value, dtype=float)
+                for name, value in data.get("configurations", {}).items()
+            }
+            params = cls(
+                path=path,
+                mjcf_path=(path.parent / model["mjcf"]).resolve(),
+                ee_frame=str(model["ee_frame"]),
+                handle_body=str(model["handle_body"]),
+                base_joints=tuple(model["base_joints"]),
+                arm_joints=tuple(model["arm_joints"]),
+                q0=configurations["q0"],
+                tau_lim_nm=np.asarray(arm["tau_lim_nm"], dtype=float),
+                tau_lim_hw_nm=np.asarray(arm["tau_lim_hw_nm"], dtype=float),
+                w_tau=np.asarray(arm["w_tau"], dtype=float),
+                dq_max_rad_s=np.asarray(arm["dq_max_rad_s"], dtype=float),
+                wheel_radius_m=float(base["wheel_radius_m"]),
+                l1_m=float(base["l1_m"]),
+                l2_m=float(base["l2_m"]),
+                wheel_speed_max_rad_s=float(base["wheel_speed_max_rad_s"]),
+                wheel_accel_max_rad_s2=float(base["wheel_accel_max_rad_s2"]),
+                configurations=configurations,
+            )
+        except KeyError as exc:
+            raise RobotFileError(path, f"missing key {exc.args[0]!r}") from exc
+        except AttributeError as exc:
+            raise RobotFileError(path, f"malformed table: {exc}") from exc
+        except (TypeError, ValueError) as exc:
+            raise RobotFileError(path, f"bad value: {exc}") from exc
+        params._validate()
+        return params
+
+    def configuration(self, name: str) -> np.ndarray:
+        """A named configuration of the robot file (a copy)."""
+        if name not in self.configurations:
+            from wmm_qp.errors import UnknownChoiceError
+
+            raise UnknownChoiceError("configuration", name, list(self.configurations))
+        return self.configurations[name].copy()
+
+    def _validate(self) -> None:
+        shapes = {
+            **{f"configurations.{k}": (v, N_BASE + N_ARM) for k, v in self.configurations.items()},
+            "arm.tau_lim_nm": (self.tau_lim_nm, N_ARM),
+            "arm.tau_lim_hw_nm": (self.tau_lim_hw_nm, N_ARM),
+            "arm.w_tau": (self.w_tau, N_ARM),
+            "arm.dq_max_rad_s": (self.dq_max_rad_s, N_ARM),
+        }
+        for key, (arr, n) in shapes.items():
+            if arr.shape != (n,):
+                raise RobotFileError(self.path, f"{key} must have {n} entries, has {arr.size}")
+            if not np.all(np.isfinite(arr)):
+                raise RobotFileError(self.path, f"{key} must be finite")
+        for key in ("arm.tau_lim_nm", "arm.tau_lim_hw_nm", "arm.w_tau", "arm.dq_max_rad_s"):
+            if np.any(shapes[key][0] <= 0):
+                raise RobotFileError(self.path, f"{key} must be positive")
+        if len(self.base_joints) != N_BASE or len(self.arm_joints) != N_ARM:
+            raise RobotFileError(self.path, "model needs 3 base joints and 7 arm joints")
+        positive = ("wheel_radius_m", "l1_m", "l2_m", "wheel_speed_max_rad_s")
+        for key in (*positive, "wheel_accel_max_rad_s2"):
+            value = getattr(self, key)
+            if not np.isfinite(value) or value <= 0:
+                raise RobotFileError(self.path, f"base.{key} must be positive and finite")
+        if not self.mjcf_path.is_file():
+            raise RobotFileError(self.mjcf_path, "model file not found")
+
+
+class RobotModel:
+    """The robot: MuJoCo model, pinocchio model (from the same MJCF) and the kinematics.
+
+    Pinocchio does the kinematics and arm dynamics (it is fast and has derivatives);
+    MuJoCo is the simulated plant and the cross-check.
+    """
+
+    def __init__(self, robot_file: str | Path = DEFAULT_ROBOT) -> None:
+        self.params = RobotParams.load(robot_file)
+        mjcf = self.params.mjcf_path
+        try:
+            self.mj_model = mujoco.MjModel.from_xml_path(str(mjcf))
+        except ValueError as exc:
+            raise RobotFileError(mjcf, f"MuJoCo cannot load it: {exc}") from exc
+        try:
+            self.pin_model = pin.buildModelFromMJCF(str(mjcf))
+        except Exception as exc:  # pinocchio raises plain RuntimeError / ValueError
+            raise RobotFileError(mjcf, f"pinocchio cannot load it: {exc}") from exc
+        self.pin_data = self.pin_model.createData()
+        self._check_consistency()
+        self.base = MecanumBase(self.params.wheel_radius_m, self.params.l1_m, self.params.l2_m)
+        self.ee_frame_id = self.pin_model.getFrameId(self.params.ee_frame)
+        self.nq = N_BASE + N_ARM
+        self.n_base, self.n_arm, self.n_wheels = N_BASE, N_ARM, N_WHEELS
+        self.q0 = self.params.q0.copy()
+        self.q_lower, self.q_upper = self._joint_limits()
+        self._arm_q = np.zeros(self.nq)
+        self._arm_dq = np.zeros(self.nq)
+        self._kin = _KinematicsCache(self)
+        self._lower = np.tril_indices(N_ARM, -1)
+        self._J_B_pinv = np.linalg.pinv(self.base.J_B)  # what MecanumBase computes
+        self._heading = (None, None, None, None)  # (theta_b, base, J_I, B) of the last call
+
+    # ---- loading -------------------------------------------------------------------
+    def _check_consistency(self) -> None:
+        mjcf, m = self.params.mjcf_path, self.mj_model
+        names = list(self.params.base_joints) + list(self.params.arm_joints)
+        if m.nq != len(names) or m.nv != len(names):
+            raise RobotFileError(mjcf, f"expected {len(names)} joints, MuJoCo has nq={m.nq}")
+        for i, name in enumerate(names):
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if jid < 0 or m.jnt_qposadr[jid] != i:
+                raise RobotFileError(mjcf, f"joint {name!r} missing or not at position {i}")
+        if self.pin_model.nq != m.nq or self.pin_model.nv != m.nv:
+            raise RobotFileError(mjcf, "pinocchio and MuJoCo disagree on the joint count")
+        for body in (self.params.ee_frame, self.params.handle_body):
+            if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body) < 0:
+                raise RobotFileError(mjcf, f"body {body!r} not found")
+            if not self.pin_model.existFrame(body):
+                raise RobotFileError(mjcf, f"pinocchio has no frame {body!r}")
+
+    def _joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.full(self.nq, -np.inf)
+        hi = np.full(self.nq, np.inf)
+        m = self.mj_model
+        for j in range(m.njnt):
+            if m.jnt_limited[j]:
+                adr = m.jnt_qposadr[j]
+                lo[adr], hi[adr] = m.jnt_range[j]
+        return lo, hi
+
+    # ---- kinematics (full q, 10) ---------------------------------------------------
+    # The last configuration's results are kept (_KinematicsCache): in one control tick
+    # the reference, the observer and the log ask for the same q. A hit returns copies
+    # of exactly the numbers the computation gave, so results are bit-identical.
+    def _cache(self) -> _KinematicsCache:
+        c = self._kin
+        # a shallow copy (plant.realism.perturbed_robot) or a swapped model gets its own
+        if c.owner is not self or c.model is not self.pin_model:
+            c = self._kin = _KinematicsCache(self)
+        return c
+
+    def _fk_update(self, q: np.ndarray) -> None:
+        pin.forwardKinematics(self.pin_model, self.pin_data, q)
+        pin.updateFramePlacement(self.pin_model, self.pin_data, self.ee_frame_id)
+
+    def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position (m, world) and rotation matrix (world <- ee)."""
+        q = np.asarray(q, dtype=float)
+        c = self._cache()
+        key = q.tobytes()
+        if key != c.fk_key:
+            self._fk_update(q)
+            pose = self.pin_data.oMf[self.ee_frame_id]
+            c.pos, c.rot, c.fk_key = pose.translation.copy(), pose.rotation.copy(), key
+        return c.pos.copy(), c.rot.copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """The generalized Jacobian J(q) (6x10), world-aligned at the end effector."""
+        q = np.asarray(q, dtype=float)
+        c = self._cache()
+        key = q.tobytes()
+        if key != c.jac_key:
+            c.J = pin.computeFrameJacobian(
+                self.pin_model, self.pin_data, q, self.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
+            ).copy()
+            c.jac_key = key
+            if key != c.fk_key:
+                # the same forward pass placed the frame: fk(q) is known too (the very
+                # numbers forwardKinematics + updateFramePlacement give; test_robot.py)
+                pose = self.pin_data.oMf[self.ee_frame_id]
+                c.pos, c.rot, c.fk_key = pose.translation.copy(), pose.rotation.copy(), key
+        return c.J.copy()
+
+    def base_constraint(self, q: np.ndarray) -> np.ndarray:
+        """P(q_b) = J_I(theta_b) J_B (3x4), eq. 31."""
+        return self.base.P(float(np.asarray(q)[2]))
+
+    def wheel_jacobian(self, q: np.ndarray, J: np.ndarray | None = None) -> np.ndarray:
+        """J_u(q) = [J_b P(q_b), J_m] (6x11), eq. 1."""
+        if J is None:
+            J = self.jacobian(q)
+        return np.hstack([J[:, :N_BASE] @ self.base_constraint(q), J[:, N_BASE:]])
+
+    def arm_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """J_m (6x7): the arm columns of J, world-aligned at the end effector."""
+        return self.jacobian(q)[:, N_BASE:]
+
+    def wheel_to_joint_velocity(self, u: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """dq (10) from the wheel-space velocity u (11)."""
+        u = np.asarray(u, dtype=float)
+        return np.concatenate([self.base_constraint(q) @ u[:N_WHEELS], u[N_WHEELS:]])
+
+    def joint_to_wheel_velocity(self, dq: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """u (11) realising dq (10) exactly (the mecanum base is holonomic)."""
+        dq = np.asarray(dq, dtype=float)
+        # MecanumBase.wheel_speeds' product, J_B^+ (J_I^T dq_b), with J_I of this heading kept
+        rot, _ = self._heading_matrices(float(np.asarray(q)[2]))
+        u = np.empty(N_WHEELS + N_ARM)
+        u[:N_WHEELS] = self._J_B_pinv @ (rot.T @ dq[:N_BASE])
+        u[N_WHEELS:] = dq[N_BASE:]
+        return u
+
+    def wheel_matrix(self, theta_b: float) -> np.ndarray:
+        """B (4x3) = J_B^+ J_I(theta_b)^T: the wheel speeds u_b = B dq_b (eq. 31). The
+        last heading's matrices are kept (one control tick asks for them several times);
+        the returned array must not be modified."""
+        return self._heading_matrices(float(theta_b))[1]
+
+    def _heading_matrices(self, theta_b: float) -> tuple[np.ndarray, np.ndarray]:
+        h = self._heading
+        if h[0] != theta_b or h[1] is not self.base:
+            rot = self.base.J_I(theta_b)
+            h = self._heading = (theta_b, self.base, rot, self._J_B_pinv @ rot.T)
+        return h[2], h[3]
+
+    # ---- arm dynamics (q_m, dq_m: 7) -------------------------------------------------
+    def _arm_state(self, q_m: np.ndarray, dq_m: np.ndarray | None = None) -> tuple:
+        self._arm_q[N_BASE:] = q_m
+        if dq_m is not None:
+            self._arm_dq[N_BASE:] = dq_m
+        return self._arm_q, self._arm_dq
+
+    def mass_matrix(self, q_m: np.ndarray) -> np.ndarray:
+        """M(q_m) (7x7, kg m^2) of the arm."""
+        q, _ = self._arm_state(q_m)
+        M = pin.crba(self.pin_model, self.pin_data, q)[N_BASE:, N_BASE:]
+        # crba fills the upper triangle; mirror it (the + 0.0 of np.triu(M) +
+        # np.triu(M, 1).T kept, so the result is the same to the bit, -0.0 included)
+        M[self._lower] = M.T[self._lower]
+        return M + 0.0
+
+    def gravity(self, q_m: np.ndarray) -> np.ndarray:
+        """g(q_m) (7, Nm): generalized gravity force, tau = M ddq + C dq + g."""
+        q, _ = self._arm_state(q_m)
+        return pin.computeGeneralizedGravity(self.pin_model, self.pin_data, q)[N_BASE:].copy()
+
+    def coriolis_times_dq(self, q_m: np.ndarray, dq_m: np.ndarray) -> np.ndarray:
+        """C(q_m, dq_m) dq_m (7, Nm)."""
+        q, dq = self._arm_state(q_m, dq_m)
+        nle = pin.nonLinearEffects(self.pin_model, self.pin_data, q, dq)
+        g = pin.computeGeneralizedGravity(self.pin_model, self.pin_data, q)
+        return (nle - g)[N_BASE:].copy()
+
+    def coriolis_matrix(self, q_m: np.ndarray, dq_m: np.ndarray) -> np.ndarray:
+        """C(q_m, dq_m) (7x7) with dM/dt - 2C skew-symmetric."""
+        q, dq = self._arm_state(q_m, dq_m)
+        C = pin.computeCoriolisMatrix(self.pin_model, self.pin_data, q, dq)
+        return C[N_BASE:, N_BASE:].copy()
+
+    def handle_mass_kg(self) -> float:
+        """Mass of the handle body (F/T sensor + grip), read from the MJCF."""
+        return float(self.mj_model.body(self.params.handle_body).mass[0])
+
+
+class _KinematicsCache:
+    """The last fk and Jacobian results of one RobotModel, keyed by q's bytes."""
+
+    __slots__ = ("owner", "model", "fk_key", "pos", "rot", "jac_key", "J")
+
+    def __init__(self, owner: RobotModel) -> None:
+        self.owner, self.model = owner, owner.pin_model
+        self.fk_key = self.jac_key = None
+        self.pos = self.rot = self.J = None
+
+
+def load_robot(robot_file: str | Path = DEFAULT_ROBOT) -> RobotModel:
+    """Load a robot description, raising RobotFileError with a one-line message."""
+    return RobotModel(robot_file)

@@ -1,0 +1,272 @@
+"""The simulated robot: MuJoCo arm under a joint-velocity servo, kinematic mecanum base."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import mujoco
+import numpy as np
+
+from wmm_qp.errors import PlantDivergedError
+from wmm_qp.robot import N_ARM, N_BASE, N_WHEELS, RobotModel
+from wmm_qp.robot.friction import FrictionParams
+from wmm_qp.robot.interface import Plant, PlantTruth, SensorReading
+from wmm_qp.sim.config import PlantConfig, RealismConfig
+from wmm_qp.sim.forces import ForceSchedule
+from wmm_qp.sim.realism import STREAM_JITTER, STREAM_SENSORS, realism_rng
+
+# The base dofs get this armature so that the arm's reaction cannot move them inside a
+# physics step (Assumption 1: base dynamics separated); their state is set each step.
+_BASE_ARMATURE = 1e6
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+class MujocoPlant(Plant):
+    """The WMM in MuJoCo, standing in for the real robot.
+
+    Arm: per physics step (``physics_dt_s``) the Gen3-like servo integrates the commanded
+    joint rates into a reference q_ref and applies
+
+        tau = sat( g(q) + K_p e + K_i int(e) + K_d (dq_cmd - dq) ),  e = q_ref - q,
+
+    |tau_i| <= tau_lim_i
+
+    (g the plant's own true gravity; sat clips at robot.params.tau_lim_nm and flags the
+    joint). Friction per eq. 8 with the true parameters acts in the joints: the viscous
+    part as MuJoCo joint damping (implicit), the dry part as MuJoCo friction loss whose
+    magnitude f_c + (f_s - f_c) exp(-|dq/v_s|^2) is updated every physics step, so that a
+    joint at rest sticks until the load exceeds f_s (MuJoCo solves the sign).
+
+    Base: kinematic, dq_b = P(theta_b) u_b (eq. 31, pure rolling), integrated with the
+    heading at mid-step; the wheels' speeds follow the command at most at the robot file's
+    ``[base] wheel_accel_max_rad_s2`` (a velocity step of the kinematic base would shake the
+    arm with unbounded inertial force; the QP controllers bound the command's change by the
+    same number, limits/wheel_acceleration.py).
+    External forces: ``forces.force_at(t)`` at the handle body's origin
+    (world frame), applied through ``xfrc_applied`` with the moment about the body's COM.
+
+    Sensors: q, dq and the actuator torque tau_m, each with Gaussian noise of the
+    ``[realism]`` sigmas (arm joints; the base state is odometry, exact).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        q0: np.ndarray,
+        plant_cfg: PlantConfig | None = None,
+        realism_cfg: RealismConfig | None = None,
+        forces: ForceSchedule | None = None,
+        control_dt_s: float = 0.01,
+    ) -> None:
+        self.robot = robot
+        self.cfg = plant_cfg or PlantConfig()
+        self.cfg.validate()
+        self.realism = realism_cfg or RealismConfig()
+        self.forces = forces or ForceSchedule()
+        if not (np.isfinite(control_dt_s) and control_dt_s > 0):
+            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        self.control_dt_s = float(control_dt_s)
+        self.physics_dt_s = float(self.cfg.physics_dt_s)
+        self.substeps = max(1, int(round(self.control_dt_s / self.physics_dt_s)))
+
+        self.model = copy.deepcopy(robot.mj_model)  # our own: we edit friction and armature
+        self.model.opt.timestep = self.physics_dt_s
+        self.model.dof_armature[:N_BASE] = _BASE_ARMATURE
+        self._fv = (
+            np.asarray(self.cfg.friction_fv_nm_s_rad) if self.cfg.friction else np.zeros(N_ARM)
+        )
+        self.data = mujoco.MjData(self.model)
+        self.friction = FrictionParams.from_config(self.cfg) if self.cfg.friction else None
+
+        self.kp = np.asarray(self.cfg.servo_kp_nm_rad, dtype=float)
+        self.kd = np.asarray(self.cfg.servo_kd_nm_s_rad, dtype=float)
+        self.ki = np.asarray(self.cfg.servo_ki_nm_rad_s, dtype=float)
+        self._e_int = np.zeros(N_ARM)
+        self.tau_lim_nm = np.asarray(robot.params.tau_lim_nm, dtype=float)
+        handle = robot.params.handle_body
+        self._handle_id = self.model.body(handle).id
+
+        self._u = np.zeros(N_WHEELS + N_ARM)
+        self._u_wheels = np.zeros(N_WHEELS)  # the wheels' actual speeds (rad/s)
+        self._wheel_accel = float(robot.params.wheel_accel_max_rad_s2)
+        self._q_ref = np.zeros(N_ARM)
+        self._tau = np.zeros(N_ARM)
+        self._sat_tick = np.zeros(N_ARM, dtype=bool)
+        self._f_ext = np.zeros(3)
+        self._P_theta, self._P = None, None  # the base constraint P at the last heading
+        self.saturation_ticks = np.zeros(N_ARM, dtype=int)
+        # Per-step constants and kept views (MjData / MjModel arrays never move; the
+        # plant owns both): the physics step is many small operations around one mj_step.
+        d, m = self.data, self.model
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._qpos_b, self._qpos_m = d.qpos[:N_BASE], d.qpos[N_BASE:]
+        self._qvel_b, self._qvel_m = d.qvel[:N_BASE], d.qvel[N_BASE:]
+        self._qfrc_m = d.qfrc_applied[N_BASE:]
+        self._damping_m = m.dof_damping[N_BASE:]
+        self._frictionloss_m = m.dof_frictionloss[N_BASE:]
+        self._xpos_h, self._xipos_h = d.xpos[self._handle_id], d.xipos[self._handle_id]
+        self._xfrc_h = d.xfrc_applied[self._handle_id]
+        self._u_b, self._u_m = self._u[:N_WHEELS], self._u[N_WHEELS:]
+        self._wheel_step = self._wheel_accel * self.physics_dt_s
+        self._half_dt = 0.5 * self.physics_dt_s
+        self._neg_lim = -self.tau_lim_nm
+        self._damping_free = self._fv + self.kd  # the joint damping of an unsaturated joint
+        self._damping_is_free = False  # dof_damping holds _damping_free (first step: no)
+        if self.friction is not None:
+            fr = self.friction
+            self._fr_fc, self._fr_vs = fr.fc_nm, fr.vs_rad_s
+            self._fr_dfs = fr.fs_nm - fr.fc_nm
+        self.ticks = 0
+        self.t_s = 0.0
+        self.reset(q0)
+
+    # ---- Plant interface -----------------------------------------------------------
+    def reset(self, q0: np.ndarray) -> None:
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (N_BASE + N_ARM,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"q0 must be 10 finite numbers, got shape {q0.shape}")
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = q0
+        mujoco.mj_forward(self.model, self.data)
+        self._q_ref[:] = q0[N_BASE:]
+        self._e_int[:] = 0.0
+        self._u[:] = 0.0
+        self._u_wheels[:] = 0.0
+        self._tau[:] = self._servo_torque()[0]
+        self._sat_tick[:] = False
+        self.saturation_ticks[:] = 0
+        self.ticks = 0
+        self.t_s = 0.0
+        self._rng = realism_rng(self.realism, STREAM_SENSORS)
+        self._jitter_rng = realism_rng(self.realism, STREAM_JITTER)
+        self._apply_force(0.0)
+
+    def read(self) -> SensorReading:
+        r, d = self.realism, self.data
+        q, dq = d.qpos.copy(), d.qvel.copy()
+        tau = self._tau.copy()
+        if r.q_noise_rad > 0:
+            q[N_BASE:] += self._rng.normal(0.0, r.q_noise_rad, N_ARM)
+        if r.dq_noise_rad_s > 0:
+            dq[N_BASE:] += self._rng.normal(0.0, r.dq_noise_rad_s, N_ARM)
+        if r.tau_noise_nm > 0:
+            tau += self._rng.normal(0.0, r.tau_noise_nm, N_ARM)
+        return SensorReading(t_s=self.t_s, q=q, dq=dq, tau_m_nm=tau)
+
+    def command(self, u: np.ndarray) -> None:
+        u = np.asarray(u, dtype=float)
+        if u.shape != (N_WHEELS + N_ARM,):
+            raise ValueError(f"command must have {N_WHEELS + N_ARM} entries, got {u.shape}")
+        if not np.isfinite(u).all():
+            raise ValueError("command must be finite")
+        self._u[:] = u
+
+    def step(self) -> None:
+        n = self.substeps
+        if self.realism.jitter_s > 0:
+            # stochastic rounding keeps the mean period at control_dt_s
+            period = self.control_dt_s + self._jitter_rng.normal(0.0, self.realism.jitter_s)
+            n = max(1, math.floor(period / self.physics_dt_s + self._jitter_rng.random()))
+        self._sat_tick[:] = False
+        for _ in range(n):
+            self._physics_step()
+        if self.data.warning[_BADQACC].number:  # MuJoCo reset its state: stop here
+            raise PlantDivergedError(self.t_s, "MuJoCo: NaN, inf or huge joint acceleration")
+        self.saturation_ticks += self._sat_tick
+        self.ticks += 1
+
+    def truth(self) -> PlantTruth:
+        d = self.data
+        return PlantTruth(
+            t_s=self.t_s,
+            q=d.qpos.copy(),
+            dq=d.qvel.copy(),
+            f_ext_world_n=self._f_ext.copy(),
+            f_user_world_n=self.forces.force_at(self.t_s, "user"),
+            f_payload_world_n=self.forces.force_at(self.t_s, "payload"),
+            tau_applied_nm=self._tau.copy(),
+            saturated=self._sat_tick.copy(),
+            tau_friction_nm=d.qfrc_constraint[N_BASE:] - self._fv * d.qvel[N_BASE:],
+        )
+
+    # ---- internals -------------------------------------------------------------------
+    def _servo_torque(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self.data
+        q_m, dq_m = d.qpos[N_BASE:], d.qvel[N_BASE:]
+        e = self._q_ref - q_m
+        tau = self.kp * e + self.ki * self._e_int + self.kd * (self._u[N_WHEELS:] - dq_m)
+        if self.cfg.servo_gravity_ff:
+            tau += self.robot.gravity(q_m)
+        lim = self.tau_lim_nm
+        sat = np.abs(tau) > lim
+        return np.minimum(np.maximum(tau, -lim), lim), sat  # np.clip's numbers
+
+    def _apply_force(self, t_s: float) -> None:
+        f = self._f_ext
+        f[:] = self.forces.force_at(t_s) if len(self.forces) else 0.0
+        # force at the handle origin = same force at the COM plus its moment about the COM;
+        # lever x f written out on floats (np.cross's axis handling costs more than it)
+        l0, l1, l2 = (self._xpos_h - self._xipos_h).tolist()
+        f0, f1, f2 = f.tolist()
+        x = self._xfrc_h
+        x[:3] = f
+        x[3:] = (l1 * f2 - l2 * f1, l2 * f0 - l0 * f2, l0 * f1 - l1 * f0)
+
+    def _physics_step(self) -> None:
+        dt = self.physics_dt_s
+        qpos_m, qvel_m = self._qpos_m, self._qvel_m
+        # base: kinematic, P(theta at mid-step) u_b, the wheels rate-limited toward the command
+        step, u_w = self._wheel_step, self._u_wheels
+        u_w += np.minimum(np.maximum(self._u_b - u_w, -step), step)
+        theta = float(self._qpos[2])
+        dq_b = self._base_velocity(u_w, theta)
+        dq_b = self._base_velocity(u_w, theta + self._half_dt * float(dq_b[2]))
+        q_b_next = self._qpos_b + dt * dq_b
+        self._qvel_b[:] = dq_b
+        # arm: servo reference, torque (_servo_torque's numbers), saturation
+        q_ref, u_m = self._q_ref, self._u_m
+        q_ref += dt * u_m
+        e = q_ref - qpos_m
+        tau = self.kp * e + self.ki * self._e_int + self.kd * (u_m - qvel_m)
+        if self.cfg.servo_gravity_ff:
+            tau += self.robot.gravity(qpos_m)
+        lim = self.tau_lim_nm
+        sat = np.abs(tau) > lim
+        np.maximum(tau, self._neg_lim, out=tau)
+        np.minimum(tau, lim, out=self._tau)
+        tau = self._tau
+        self._sat_tick |= sat
+        # The servo's -K_d dq part goes to MuJoCo's implicit joint damping: explicit, it
+        # is unstable at 1 ms (max eig of M^-1 K_d dt is ~4 at q0). A saturated joint's
+        # torque is constant, so it has no damping part; and its integral is frozen
+        # (conditional integration, anti-windup).
+        if sat.any():
+            self._e_int += np.where(sat, 0.0, dt * e)
+            kd_implicit = np.where(sat, 0.0, self.kd)
+            self._damping_m[:] = self._fv + kd_implicit
+            self._damping_is_free = False
+        else:  # the same numbers without the masks
+            self._e_int += dt * e
+            kd_implicit = self.kd
+            if not self._damping_is_free:
+                self._damping_m[:] = self._damping_free
+                self._damping_is_free = True
+        self._qfrc_m[:] = tau + kd_implicit * qvel_m
+        # the base's qfrc_applied stays zero: mj_resetData zeroed it, nothing writes it
+        if self.friction is not None:  # FrictionParams.magnitude_nm's numbers
+            x = qvel_m / self._fr_vs
+            self._frictionloss_m[:] = self._fr_fc + self._fr_dfs * np.exp(-(x * x))
+        self._apply_force(self.t_s)
+        mujoco.mj_step(self.model, self.data)
+        self._qpos_b[:] = q_b_next
+        self._qvel_b[:] = self._base_velocity(u_w, float(q_b_next[2]))
+        self.t_s += dt
+
+    def _base_velocity(self, u_b: np.ndarray, theta: float) -> np.ndarray:
+        """MecanumBase.base_velocity, P(theta) u_b (theta a float, u_b a float array),
+        with the last heading's P kept: the end-of-step heading is the next step's start
+        (one P less per physics step)."""
+        if theta != self._P_theta:
+            self._P_theta, self._P = theta, self.robot.base.P(theta)
+        return self._P @ u_b
