@@ -9,8 +9,11 @@ A task file is TOML (documented in tasks/README.md). Top-level keys:
     duration_s, control_dt_s     positive numbers (s)
 
 Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults]`` hold exactly the
-options of their config classes; ``[[forces]]`` is a list of force segments. Every error
-is a one-line :class:`TaskFileError` naming the file and the dotted key.
+options of their config classes; ``[[forces]]`` is a list of force segments; ``[stack]``
+(optional) declares the controller's stack of objectives and constraints
+(:mod:`wmm_qp.control.stack.spec`; without it, the default stack that [controller]
+describes). Every error is a one-line :class:`TaskFileError` naming the file and the
+dotted key.
 """
 
 from __future__ import annotations
@@ -25,8 +28,9 @@ import numpy as np
 
 from wmm_qp import _toml
 from wmm_qp.control.admittance import AdmittanceConfig
-from wmm_qp.control.controllers.config import ControllerConfig
+from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import FeaeConfig
+from wmm_qp.control.stack.spec import STACK_SHORTHANDS, StackSpec, parse_stack
 from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError
 from wmm_qp.estimation.config import ObserverConfig
 from wmm_qp.faults.config import FaultConfig
@@ -45,7 +49,17 @@ SECTIONS: dict[str, type] = {
     "realism": RealismConfig,
     "faults": FaultConfig,
 }
-TOP_LEVEL = ("name", "description", "mode", "robot", "q0", "duration_s", "control_dt_s", "forces")
+TOP_LEVEL = (
+    "name",
+    "description",
+    "mode",
+    "robot",
+    "q0",
+    "duration_s",
+    "control_dt_s",
+    "forces",
+    "stack",
+)
 _FORCE_KEYS = {
     "start_s": 0.0,
     "end_s": 0.0,
@@ -76,6 +90,7 @@ class Task:
     realism: RealismConfig = field(default_factory=RealismConfig)
     faults: FaultConfig = field(default_factory=FaultConfig)
     forces: ForceSchedule = field(default_factory=ForceSchedule)
+    stack: StackSpec | None = None  # None: the default stack of the [controller] options
 
     @property
     def n_ticks(self) -> int:
@@ -88,7 +103,9 @@ class Task:
         changes: dict[str, Any] = {}
         where = self.path or "<overrides>"
         for key, value in sections.items():
-            if key in SECTIONS and isinstance(value, dict):
+            if key == "stack" and isinstance(value, dict):
+                changes[key] = parse_stack(value, where)
+            elif key in SECTIONS and isinstance(value, dict):
                 current = dataclasses.asdict(getattr(self, key))
                 table = {k: list(v) if isinstance(v, tuple) else v for k, v in current.items()}
                 table.update(value)
@@ -210,6 +227,10 @@ def load_task(path: str | Path) -> Task:
 
         q0 = np.asarray(coerce(q0_raw, (0.0,) * 10, {"length": 10}, fail))
 
+    stack = None
+    if "stack" in data:
+        _refuse_shorthands(data.get("controller"), path)
+        stack = parse_stack(data["stack"], path)
     mode = _string(data, "mode", path, "closed_loop")
     if mode not in MODES:
         raise TaskFileError(path, "mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
@@ -232,8 +253,24 @@ def load_task(path: str | Path) -> Task:
         control_dt_s=control_dt,
         mode=mode,
         forces=_forces(data.get("forces"), path),
+        stack=stack,
         **sections,
     )
+
+
+def _refuse_shorthands(controller: Any, path: Path) -> None:
+    """With a declared [stack], the options that configure the default stack's elements
+    belong in the stack's blocks: one place for each setting."""
+    if not isinstance(controller, dict):
+        return
+    for key in controller:
+        if key in STACK_SHORTHANDS:
+            raise TaskFileError(
+                path,
+                f"controller.{key}",
+                "configures the default stack; with [stack] declared, set it in the block"
+                " of the stack's element instead (see tasks/README.md, [stack])",
+            )
 
 
 def as_task(task: Task | str | Path | None, default: str | Path) -> Task:

@@ -1,1 +1,35 @@
-"""control"""
+"""The control library: the stack (objectives in strict levels, constraints on all), the
+controllers that solve it (``hqp``, ``wqp``) and the paper's baseline (``pinv``), the QP
+backends, FEAE, the admittance filter and the end-effector reference.
+
+    from wmm_qp.control import make_controller
+    ctrl = make_controller(cfg, feae_cfg, robot, dt_s)      # or with stack=StackSpec
+    out = ctrl.step(q, dx_r, f_ext_world_n)                 # ControlOutput
+
+The submodules are imported when first used (``wmm_qp.control.status`` alone loads no
+solver, no robot model).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_LAZY = {
+    "CONTROLLERS": "wmm_qp.control.config",
+    "ControllerConfig": "wmm_qp.control.config",
+    "Controller": "wmm_qp.control.controller",
+    "ControlOutput": "wmm_qp.control.controller",
+    "StackController": "wmm_qp.control.hqp",
+    "PinvController": "wmm_qp.control.pinv",
+    "make_controller": "wmm_qp.control.factory",
+    "TickState": "wmm_qp.control.state",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'wmm_qp.control' has no attribute {name!r}")

@@ -38,8 +38,24 @@ class AdmittanceConfig:
     )
 
 
+@dataclass(frozen=True)
+class AdmittanceState:
+    """The filter's state: offset x_e (m) and velocity dx_e (m/s) per world axis."""
+
+    x_e_m: np.ndarray
+    dx_e_m_s: np.ndarray
+
+    @classmethod
+    def rest(cls) -> AdmittanceState:
+        return cls(np.zeros(3), np.zeros(3))
+
+
 class AdmittanceFilter:
-    """Per-axis implicit admittance: force (N, world) in, offset and velocity out."""
+    """Per-axis implicit admittance: force (N, world) in, the next state out.
+
+    The filter holds no state of its own: ``next(state, f)`` returns the state one step
+    on, and the caller decides whether that step happened (a tick that holds the robot
+    still keeps the old state, so the desired motion does not run ahead of the robot)."""
 
     def __init__(self, config: AdmittanceConfig, dt_s: float) -> None:
         if not np.isfinite(dt_s) or dt_s <= 0:
@@ -50,16 +66,9 @@ class AdmittanceFilter:
         self.B = np.asarray(config.B_d, dtype=float)
         self.K = np.asarray(config.K_d, dtype=float)
         self._den = self.M / self.dt_s + self.B + self.K * self.dt_s
-        self.x_e_m = np.zeros(3)
-        self.dx_e_m_s = np.zeros(3)
 
-    def reset(self) -> None:
-        self.x_e_m[:] = 0.0
-        self.dx_e_m_s[:] = 0.0
-
-    def step(self, f_world_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Advance one step with force f (N); returns (x_e (m), dx_e (m/s)), views."""
-        v = (self.M * self.dx_e_m_s / self.dt_s + f_world_n - self.K * self.x_e_m) / self._den
-        self.dx_e_m_s[:] = v
-        self.x_e_m += self.dt_s * v
-        return self.x_e_m, self.dx_e_m_s
+    def next(self, state: AdmittanceState, f_world_n: np.ndarray) -> AdmittanceState:
+        """One step with force f (N): v+ = (M v / dt + f - K x) / (M / dt + B + K dt),
+        x+ = x + dt v+."""
+        v = (self.M * state.dx_e_m_s / self.dt_s + f_world_n - self.K * state.x_e_m) / self._den
+        return AdmittanceState(state.x_e_m + self.dt_s * v, v)

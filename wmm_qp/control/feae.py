@@ -27,6 +27,7 @@ it is 0.00991). ``FeaeConfig.include_handle_weight`` counts it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -292,6 +293,74 @@ class Feae:
         tau_g = pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, float))
         x = self.w_tau * tau_g[N_BASE:]
         return math.sqrt(x @ x)  # np.linalg.norm's sqrt(x . x)
+
+
+class FeaeSchedule:
+    """FEAE as a controller uses it tick after tick: when the gradient is computed, and
+    when FEAE rests.
+
+    - ``gradient_every`` = N > 1: grad H (and dq_N) is computed on every N-th tick and
+      held in between; H itself is evaluated every tick.
+    - ``converged_rate_per_s`` > 0: FEAE idles (dq_N = 0, no gradient) once the command
+      raises H by less than that fraction of H per second, low-passed over
+      ``converged_hold_s`` (its constrained optimum: the arm then stays still instead of
+      creeping), and wakes when H falls ``resume_drop`` below where it idled.
+
+    ``evaluate(q, J)`` gives this tick's (FeaeValue, dq_N); ``observe(dq)`` takes the
+    command that was sent. Only this object keeps FEAE's memory between ticks."""
+
+    def __init__(self, feae: Feae, dt_s: float) -> None:
+        self.feae, self.cfg, self.dt_s = feae, feae.cfg, float(dt_s)
+        self.nv = feae.nv
+        cfg = self.cfg
+        # the gradient only where something reads it: dq_N (k_N > 0) or the convergence test
+        self._want = cfg.enabled and (cfg.k_N > 0 or cfg.converged_rate_per_s > 0)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the held gradient and the convergence state."""
+        self.idle, self._slow_s, self._h_idle, self._rate_f = False, 0.0, math.nan, 0.0
+        self._held: tuple[FeaeValue, np.ndarray] | None = None
+        self._age = 0
+        self.value: FeaeValue | None = None
+
+    def evaluate(self, q: np.ndarray, J: np.ndarray) -> tuple[FeaeValue, np.ndarray]:
+        gradient = self._want and not self.idle
+        held = self._held if gradient else None
+        if held is not None and self._age + 1 < self.cfg.gradient_every:
+            value = self.feae.evaluate(q, gradient=False, jacobian=J)
+            value = dataclasses.replace(value, grad_qm=held[0].grad_qm)
+            self._age += 1
+            dq_n = held[1]
+        else:
+            value = self.feae.evaluate(q, gradient=gradient, jacobian=J)
+            dq_n = np.zeros(self.nv)
+            if gradient and self.cfg.k_N > 0:
+                dq_n[N_BASE:] = self.cfg.k_N * value.grad_qm
+                if not np.isfinite(dq_n).all():  # at a singularity: no FEAE now
+                    dq_n[:] = 0.0
+            self._held = (value, dq_n) if gradient else None
+            self._age = 0
+        self.value = value
+        return value, dq_n
+
+    def observe(self, dq: np.ndarray) -> None:
+        """The command sent this tick: advances the convergence test."""
+        cfg, value = self.cfg, self.value
+        if cfg.converged_rate_per_s <= 0 or not cfg.enabled or value is None:
+            return
+        h = value.h
+        if self.idle:
+            if h < self._h_idle * (1.0 - cfg.resume_drop):
+                self.idle, self._slow_s = False, 0.0
+            return
+        rate = float(value.grad_qm @ dq[N_BASE:]) / max(abs(h), 1e-12)
+        # the per-tick rate is noisy (sensor noise moves dq): low-pass it over the hold time
+        a = self.dt_s / (cfg.converged_hold_s + self.dt_s)
+        self._rate_f = rate if self._slow_s == 0.0 else self._rate_f + a * (rate - self._rate_f)
+        self._slow_s += self.dt_s
+        if self._slow_s >= cfg.converged_hold_s and self._rate_f < cfg.converged_rate_per_s:
+            self.idle, self._h_idle = True, h
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from wmm_qp.records.runlog import STATUS_CODES, RunLog
+from wmm_qp.control.status import STATUS_CODES
+from wmm_qp.records.runlog import RunLog
 
 METRIC_KEYS = (
     "task",

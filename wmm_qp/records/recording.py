@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import mujoco
 import numpy as np
 import pyarrow as pa
 
@@ -48,11 +47,13 @@ os.environ.setdefault("RUST_LOG", "warn,re_server=error")
 import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
-from wmm_qp.control.feae import force_ellipsoid  # noqa: E402
+from wmm_qp.control.status import STATUS_CODES, legend  # noqa: E402
 from wmm_qp.errors import RecordingError  # noqa: E402
-from wmm_qp.records.runlog import COLUMNS, STATUS_CODES, RunLog  # noqa: E402
+from wmm_qp.records.runlog import COLUMNS, RunLog  # noqa: E402
 
 if TYPE_CHECKING:
+    import mujoco
+
     from wmm_qp.robot import RobotModel
 
 FORMAT = "wmm_qp.run/1"
@@ -105,6 +106,8 @@ def _quat_xyzw(q_wxyz: np.ndarray) -> np.ndarray:
 
 
 def _rotation_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
+    import mujoco
+
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
     return _quat_xyzw(q)
@@ -112,6 +115,8 @@ def _rotation_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
 
 def _geom_archetype(model: mujoco.MjModel, g: int) -> Any | None:
     """A rerun primitive for MuJoCo geom ``g`` in the geom's own frame (None if unsupported)."""
+    import mujoco
+
     size = model.geom_size[g]
     rgba = (np.clip(model.geom_rgba[g], 0.0, 1.0) * 255).astype(np.uint8)
     kind = model.geom_type[g]
@@ -163,7 +168,7 @@ def blueprint() -> rrb.Blueprint:
                 rrb.Tabs(
                     rrb.TimeSeriesView(
                         origin=f"{RUNLOG}/status",
-                        name="QP status (0 ok, 1 stuck, 2 fallback, 3 failed)",
+                        name=f"status ({legend()})",
                     ),
                     rrb.TimeSeriesView(origin=f"{RUNLOG}/active_bounds", name="active bounds"),
                     rrb.TimeSeriesView(origin=f"{RUNLOG}/solve_time_us", name="solve time (us)"),
@@ -217,6 +222,7 @@ class Recorder:
         self.send_interval_s = float(send_interval_s)
         self.max_batch_rows = int(max_batch_rows)
         self._pending: tuple[RunLog, int, int] | None = None
+        self.rows_appended = 0  # rows [0, rows_appended) of the run's log were handed over
         self._last_send = time.monotonic()
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -226,6 +232,8 @@ class Recorder:
             raise RecordingError(
                 self.path, f"MuJoCo model has nq={self._model.nq}, expected {robot.nq}"
             )
+        import mujoco
+
         self._data = mujoco.MjData(self._model)  # private: never touches the loop's state
         self._handle_body = self._model.body(robot.params.handle_body).id
         self._w_tau = np.asarray(robot.params.w_tau, dtype=float)
@@ -368,6 +376,7 @@ class Recorder:
             raise ValueError(f"rows [{start}, {stop}) outside the filled log (n = {runlog.n})")
         if stop == start:
             return
+        self.rows_appended = stop
         pending = self._pending
         if pending is not None and (pending[0] is not runlog or pending[2] != start):
             self.flush()  # not a continuation: send what is pending first
@@ -427,6 +436,10 @@ class Recorder:
         return rows
 
     def _append_scene(self, runlog: RunLog, start: int, stop: int) -> None:
+        import mujoco
+
+        from wmm_qp.control.feae import force_ellipsoid
+
         t_s = runlog.data["t_s"][start:stop]
         q = runlog.data["q"][start:stop]
         rows = self._vis_rows(t_s, q)

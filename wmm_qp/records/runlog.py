@@ -15,8 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from wmm_qp.control.controllers.status import STATUSES
-
 # name -> (width, unit, description). Width 1 columns are stored 1-D.
 COLUMNS: dict[str, tuple[int, str, str]] = {
     "t_s": (1, "s", "simulation time at the start of the tick"),
@@ -36,7 +34,7 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     "u_cmd": (11, "rad/s", "wheel-space command [w_fl, w_fr, w_bl, w_br, dq_1..dq_7]"),
     "feae_h": (1, "-", "FEAE objective H (eq. 29) at q"),
     "tau_w_norm": (1, "Nm", "gravity-related ||W_tau g(q_m)|| on FEAE's model (Fig. 6b)"),
-    "status": (1, "code", "controller status code (STATUS_CODES)"),
+    "status": (1, "code", "controller status code (wmm_qp.control.status.STATUSES)"),
     "active_bounds": (1, "count", "bounds active in the QP solution"),
     "solve_time_us": (1, "us", "QP solve time (all levels)"),
     "tick_time_us": (1, "us", "wall time of the whole control tick"),
@@ -56,18 +54,10 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     ),
 }
 
-# One code per controller status (wmm_qp.control.controllers.status.STATUSES, in its order).
-STATUS_CODES: dict[str, int] = {name: code for code, name in enumerate(STATUSES)}
-
-
-def status_code(status: str) -> int:
-    """Integer code of a controller status (unknown statuses map to -1)."""
-    return STATUS_CODES.get(status, -1)
-
-
 @dataclass
 class RunLog:
-    """Preallocated columns for ``capacity`` ticks, plus the run's metadata.
+    """Preallocated columns for ``capacity`` ticks, plus the run's metadata. The loop
+    fills ``data[name][i]`` of the next row, then calls ``commit()``.
 
     ``meta`` holds what the metrics need besides the columns (JSON-serialisable):
     task, controller, solver, control_dt_s, duration_s, tau_lim_nm, q_lower, q_upper,
@@ -83,12 +73,6 @@ class RunLog:
         for name, (width, _, _) in COLUMNS.items():
             shape = (self.capacity,) if width == 1 else (self.capacity, width)
             self.data[name] = np.full(shape, np.nan)
-
-    def row(self) -> int:
-        """Index of the next row; the caller fills ``data[name][i]`` then calls commit()."""
-        if self.n >= self.capacity:
-            raise IndexError("run log is full")
-        return self.n
 
     def commit(self) -> None:
         self.n += 1

@@ -156,6 +156,7 @@ class RobotModel:
         self.n_base, self.n_arm, self.n_wheels = N_BASE, N_ARM, N_WHEELS
         self.q0 = self.params.q0.copy()
         self.q_lower, self.q_upper = self._joint_limits()
+        self.joint_names = tuple(self.params.base_joints) + tuple(self.params.arm_joints)
         self._arm_q = np.zeros(self.nq)
         self._arm_dq = np.zeros(self.nq)
         self._kin = _KinematicsCache(self)

@@ -1,22 +1,19 @@
-"""Velocity-level limits (mink ``Limit`` subclasses): joint position, joint speed,
+"""The built-in constraints of the stack, in velocity units: joint position, joint speed,
 wheel speed and acceleration, joint torque (quasi-static, and the acceleration torque of
 a command change)."""
 
 from wmm_qp.control.constraints.acceleration_torque import AccelerationTorqueLimit
 from wmm_qp.control.constraints.joint_position import JointPositionLimit
 from wmm_qp.control.constraints.joint_speed import JointSpeedLimit
-from wmm_qp.control.constraints.limit import BoxLimit, VelocityLimit
 from wmm_qp.control.constraints.torque import TorqueLimit
 from wmm_qp.control.constraints.wheel_acceleration import WheelAccelerationLimit
 from wmm_qp.control.constraints.wheel_speed import WheelSpeedLimit
 
 __all__ = [
     "AccelerationTorqueLimit",
-    "BoxLimit",
     "JointPositionLimit",
     "JointSpeedLimit",
     "TorqueLimit",
-    "VelocityLimit",
     "WheelAccelerationLimit",
     "WheelSpeedLimit",
 ]

@@ -20,13 +20,13 @@ base follows its wheel speeds). Measured on our plant's servo at q0 (a velocity 
 Delta on one joint): the peak is K_d Delta in the first millisecond, with
 M_ii / K_d = 0.0108 ... 0.0149 s on joints 1-4 and 6, hence the default T_a = 0.011 s.
 This is the complement of the quasi-static torque bound
-(limits/torque.py): that one holds only while accelerations are small, and this one
+(constraints/torque.py): that one holds only while accelerations are small, and this one
 keeps them small where the torque has no room for them. Without it, a bound that
 starts to act asks a velocity step and the servo's K_d term saturates the joint.
 
-The right sides may be negative (the static torque alone is past s tau_lim, or the
-previous command cannot be kept); the controller softens them to a command that every
-other bound allows (``Controller.bounds``), so the QP stays feasible.
+The box may exclude dq = 0 (the static torque alone is past s tau_lim, or the previous
+command cannot be kept); the stack widens it to admit the reachable previous command
+(softening ``ADMIT_PREVIOUS``), so the QP stays feasible.
 
 Braking room. The margin s < 1 keeps (1 - s) tau_lim for what the decentralised model
 misses (the other joints' steps coupling in). A joint whose static torque alone is past
@@ -43,50 +43,60 @@ so it can always brake, gently (at s = 1 nothing changes).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from wmm_qp.control.constraints.limit import VelocityLimit
+from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint, Inequalities, Names
+from wmm_qp.options import option
 
-N_BASE = 3
 
+class AccelerationTorqueLimit(Constraint):
+    """|tau_s,i + K_v,i (dq_i - dq_prev,i)| bounded on the seven arm joints, as a box on
+    the arm entries of dq (K_v is diagonal):
 
-class AccelerationTorqueLimit(VelocityLimit):
-    """Bound on tau_s,i + K_v,i (dq_i - dq_prev,i) on the seven arm joints (14 rows)."""
+        dq_prev,i + (-s tau_lim - tau_s,i) / K_v,i <= dq_i <= dq_prev,i + (s tau_lim -
+        tau_s,i) / K_v,i;  the base entries are free."""
+
+    softening = ADMIT_PREVIOUS
+
+    @dataclass(frozen=True)
+    class Options:
+        margin: float = option(
+            1.0, "acceleration-torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0
+        )
+        time_constant_s: float = option(
+            0.011, "velocity time constant T_a of the arm's low-level loop", unit="s",
+            positive=True,
+        )  # fmt: skip
 
     def __init__(self, robot, margin: float = 1.0, time_constant_s: float = 0.011) -> None:
+        super().__init__()
         if not 0 < margin <= 1:
             raise ValueError(f"margin must be in (0, 1], got {margin!r}")
         if not (np.isfinite(time_constant_s) and time_constant_s > 0):
             raise ValueError(f"time_constant_s must be positive, got {time_constant_s!r}")
         self.margin = float(margin)
         self.time_constant_s = float(time_constant_s)
+        self.n_base = robot.n_base
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
-        self._names = list(robot.params.arm_joints)
-        n_arm = len(self._names)
-        self.k_v = np.diag(robot.mass_matrix(robot.q0[N_BASE:])) / self.time_constant_s
-        self._G = np.zeros((2 * n_arm, robot.nq))
-        self._h = np.zeros(2 * n_arm)
+        self.k_v = np.diag(robot.mass_matrix(robot.q0[robot.n_base :])) / self.time_constant_s
         self._tau_lim_nm = np.asarray(robot.params.tau_lim_nm, dtype=float)
-        self._lo_inf = np.full(robot.nq, -np.inf)
-        self._hi_inf = np.full(robot.nq, np.inf)
+        self._lo = np.full(robot.nq, -np.inf)
+        self._hi = np.full(robot.nq, np.inf)
+        self._names = tuple(f"{n}_accel_torque" for n in robot.joint_names)
 
-    def row_names(self) -> list[str]:
-        return [f"{n}_accel_torque_upper" for n in self._names] + [
-            f"{n}_accel_torque_lower" for n in self._names
-        ]
+    def names(self) -> Names:
+        return Names(box=self._names)
 
-    def compute_box(self, configuration) -> tuple[np.ndarray, np.ndarray]:
-        """The same bound as a box on the arm entries of dq (K_v is diagonal):
-        dq_prev,i + (-s tau_lim - tau_s,i) / K_v,i <= dq_i <= dq_prev,i + (s tau_lim -
-        tau_s,i) / K_v,i; the base entries are +-inf. Before softening (lo may exceed 0)."""
-        n_base = configuration.dq_prev.shape[0] - len(self._names)
-        lo, hi = self._lo_inf.copy(), self._hi_inf.copy()  # np.full's values, cheaper
-        prev = configuration.dq_prev[n_base:]
-        tau = configuration.tau_s_nm
+    def compute(self, state) -> Inequalities:
+        nb = self.n_base
+        prev = state.dq_prev[nb:]
+        tau = state.tau_s_nm
         tau_max = self._room_nm(tau)
-        lo[n_base:] = prev + (-tau_max - tau) / self.k_v
-        hi[n_base:] = prev + (tau_max - tau) / self.k_v
-        return lo, hi
+        self._lo[nb:] = prev + (-tau_max - tau) / self.k_v
+        self._hi[nb:] = prev + (tau_max - tau) / self.k_v
+        return Inequalities(lb=self._lo, ub=self._hi)
 
     def _room_nm(self, tau: np.ndarray) -> np.ndarray:
         """Per joint: s tau_lim, or past it the braking room (module docstring)."""
@@ -97,17 +107,3 @@ class AccelerationTorqueLimit(VelocityLimit):
             if over.any():
                 tau_max = np.where(over, a + 0.5 * np.maximum(self._tau_lim_nm - a, 0.0), tau_max)
         return tau_max
-
-    def compute_rows(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """(G, h) before softening; ``configuration.dq_prev`` is the previous command."""
-        n = len(self._names)
-        k = self.k_v
-        tau = configuration.tau_s_nm
-        k_prev = k * configuration.dq_prev[N_BASE:]
-        idx = np.arange(n)
-        self._G[idx, N_BASE + idx] = k
-        self._G[n + idx, N_BASE + idx] = -k
-        tau_max = self._room_nm(tau)
-        self._h[:n] = tau_max - tau + k_prev
-        self._h[n:] = tau_max + tau - k_prev
-        return self._G, self._h

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from wmm_qp.control.constraints.limit import BoxLimit
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.options import option
 
 
-class JointPositionLimit(BoxLimit):
+class JointPositionLimit(Constraint):
     """For each limited joint i, with q_hi = q_upper - margin, q_lo = q_lower + margin:
 
         max(0, gain (q_hi - q_i) / dt)  >=  dq_i  >=  min(0, gain (q_lo - q_i) / dt)
@@ -18,7 +21,18 @@ class JointPositionLimit(BoxLimit):
     and zero velocity stays feasible. Continuous joints and the base are unbounded.
     """
 
+    @dataclass(frozen=True)
+    class Options:
+        margin_rad: float = option(
+            0.08, "joints stay this far inside their position limits", unit="rad",
+            nonnegative=True,
+        )  # fmt: skip
+        gain: float = option(
+            0.5, "fraction of the distance to a position bound one tick may use", lo=1e-6, hi=1.0
+        )
+
     def __init__(self, robot, margin_rad: float = 0.08, gain: float = 0.5) -> None:
+        super().__init__()
         if not (np.isfinite(margin_rad) and margin_rad >= 0):
             raise ValueError(f"margin_rad must be >= 0, got {margin_rad!r}")
         if not 0 < gain <= 1:
@@ -27,20 +41,18 @@ class JointPositionLimit(BoxLimit):
         self.margin_rad = float(margin_rad)
         self.q_hi = robot.q_upper - margin_rad
         self.q_lo = robot.q_lower + margin_rad
-        self.finite_upper = np.isfinite(self.q_hi)
-        self.finite_lower = np.isfinite(self.q_lo)
-        self._names = list(robot.params.base_joints) + list(robot.params.arm_joints)
+        self._names = tuple(f"{n}_position" for n in robot.joint_names)
         self._ub = np.full(robot.nq, np.inf)
         self._lb = np.full(robot.nq, -np.inf)
         self._tmp = np.zeros(robot.nq)
 
-    def variable_names(self) -> list[str]:
-        return [f"{n}_position" for n in self._names]
+    def names(self) -> Names:
+        return Names(box=self._names)
 
-    def compute_bounds(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def compute(self, state) -> Inequalities:
         # on whole vectors: an unbounded entry gives +-inf from q_hi = inf / q_lo = -inf,
         # the value it keeps (q is finite); bounded entries get the same arithmetic
-        q, t = configuration.q_now, self._tmp
+        q, t, dt = state.q, self._tmp, state.dt_s
         np.subtract(self.q_hi, q, out=t)
         t *= self.gain
         t /= dt
@@ -49,4 +61,4 @@ class JointPositionLimit(BoxLimit):
         t *= self.gain
         t /= dt
         np.minimum(0.0, t, out=self._lb)
-        return self._lb, self._ub
+        return Inequalities(lb=self._lb, ub=self._ub)

@@ -2,28 +2,33 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from wmm_qp.control.constraints.limit import BoxLimit
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.options import option
 
-N_BASE = 3
 
+class JointSpeedLimit(Constraint):
+    """-s dq_max <= dq_m <= s dq_max on the seven arm joints (s = ``scale``); the base is
+    left to the wheels."""
 
-class JointSpeedLimit(BoxLimit):
-    """-dq_max <= dq_m <= dq_max on the seven arm joints; the base is left to the wheels."""
+    @dataclass(frozen=True)
+    class Options:
+        scale: float = option(1.0, "fraction of the robot's joint speed limits", lo=1e-6, hi=1.0)
 
     def __init__(self, robot, scale: float = 1.0) -> None:
+        super().__init__()
         if not 0 < scale <= 1:
             raise ValueError(f"scale must be in (0, 1], got {scale!r}")
         self._ub = np.full(robot.nq, np.inf)
-        self._ub[N_BASE:] = scale * np.asarray(robot.params.dq_max_rad_s, dtype=float)
+        self._ub[robot.n_base :] = scale * np.asarray(robot.params.dq_max_rad_s, dtype=float)
         self._lb = -self._ub
-        self.finite_upper = np.isfinite(self._ub)
-        self.finite_lower = np.isfinite(self._lb)
-        self._names = list(robot.params.base_joints) + list(robot.params.arm_joints)
+        self._names = tuple(f"{n}_speed" for n in robot.joint_names)
 
-    def variable_names(self) -> list[str]:
-        return [f"{n}_speed" for n in self._names]
+    def names(self) -> Names:
+        return Names(box=self._names)
 
-    def compute_bounds(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        return self._lb, self._ub
+    def compute(self, state) -> Inequalities:
+        return Inequalities(lb=self._lb, ub=self._ub)

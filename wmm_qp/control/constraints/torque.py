@@ -14,7 +14,7 @@ which must lie in [-s tau_lim, s tau_lim] (s = ``margin``, tau_lim = robot.param
 
 Only the part of r that tightens a row is used (a load that is going away never
 licenses a motion that loads the joint more). T = max(``horizon_s``, dt). With T = dt
-and r = 0 this is the one-tick bound of DESIGN.md sec. 3. Why a longer horizon: with
+and r = 0 this is the one-tick bound: tau(q + dq dt) within the limits. Why a longer horizon: with
 T = dt the bound is inactive until the torque is one tick from the limit, and a load
 that keeps growing then asks the whole reconfiguration speed of the robot within one
 tick (a velocity step: the acceleration torque saturates the joints the bound was
@@ -23,49 +23,69 @@ limit no faster than (limit - torque) / T, and the robot's counter-motion agains
 growing load builds up over about T. The load rate r makes that approach end at the
 limit, not r T past it.
 
+The load rate r is used only with ``load_rate`` (the controller then estimates it).
+
 A row whose right side is negative is already violated (or predicted to be within
-T); ``compute_rows`` then softens it to 0 (no worse than now) and reports it in
-``violated`` (the controllers add a recovery level that brings it back as fast as the
-other bounds allow).
+T); the stack softens it to 0 (no worse than now, softening ``NO_WORSE``) and solves a
+recovery level first that brings it back as fast as the other bounds allow.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from wmm_qp.control.constraints.limit import VelocityLimit
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.options import option
 
 
-class TorqueLimit(VelocityLimit):
+class TorqueLimit(Constraint):
     """Linearised static-torque bound on the seven arm joints (14 rows)."""
 
-    def __init__(self, robot, margin: float = 0.95, horizon_s: float = 0.0) -> None:
+    @dataclass(frozen=True)
+    class Options:
+        margin: float = option(0.95, "torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0)
+        horizon_s: float = option(
+            0.0, "look-ahead T of tau_s(q + dq T, f + df T); below one control tick it is one"
+            " tick", unit="s", nonnegative=True,
+        )  # fmt: skip
+        load_rate: bool = option(False, "also extrapolate the load at its estimated rate")
+
+    def __init__(
+        self, robot, margin: float = 0.95, horizon_s: float = 0.0, load_rate: bool = False
+    ) -> None:
+        super().__init__()
         if not 0 < margin <= 1:
             raise ValueError(f"margin must be in (0, 1], got {margin!r}")
         if not (np.isfinite(horizon_s) and horizon_s >= 0):
             raise ValueError(f"horizon_s must be >= 0 and finite, got {horizon_s!r}")
         self.margin = float(margin)
         self.horizon_s = float(horizon_s)
+        self.needs_load_rate = bool(load_rate)
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
-        self._names = list(robot.params.arm_joints)
-        n_arm = len(self._names)
+        self._joints = tuple(robot.params.arm_joints)
+        n_arm = len(self._joints)
         self._G = np.zeros((2 * n_arm, robot.nq))
-        self.h_raw = np.zeros(2 * n_arm)  # before softening (negative = violated)
-        self.violated = np.zeros(2 * n_arm, dtype=bool)
+        self._h = np.zeros(2 * n_arm)
 
-    def row_names(self) -> list[str]:
-        return [f"{n}_torque_upper" for n in self._names] + [
-            f"{n}_torque_lower" for n in self._names
-        ]
+    def names(self) -> Names:
+        return Names(
+            rows=tuple(f"{n}_torque_{s}" for s in ("upper", "lower") for n in self._joints)
+        )
 
-    def compute_rows(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        n = len(self._names)
-        T = max(self.horizon_s, dt)
-        tau = configuration.tau_s_nm
-        rate_t = configuration.tau_s_rate_nm_s * T
-        np.multiply(configuration.dtau_s_dq, T, out=self._G[:n])
+    def compute(self, state) -> Inequalities:
+        n = len(self._joints)
+        T = max(self.horizon_s, state.dt_s)
+        tau = state.tau_s_nm
+        np.multiply(state.dtau_s_dq, T, out=self._G[:n])
         np.negative(self._G[:n], out=self._G[n:])
-        self.h_raw[:n] = self.tau_max_nm - tau - np.maximum(rate_t, 0.0)
-        self.h_raw[n:] = self.tau_max_nm + tau + np.minimum(rate_t, 0.0)
-        self.violated = self.h_raw < 0.0
-        return self._G, np.maximum(self.h_raw, 0.0)
+        h = self._h
+        if self.needs_load_rate:
+            rate_t = state.tau_s_rate_nm_s * T
+            h[:n] = self.tau_max_nm - tau - np.maximum(rate_t, 0.0)
+            h[n:] = self.tau_max_nm + tau + np.minimum(rate_t, 0.0)
+        else:
+            h[:n] = self.tau_max_nm - tau
+            h[n:] = self.tau_max_nm + tau
+        return Inequalities(G=self._G, h=h)

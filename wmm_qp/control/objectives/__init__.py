@@ -1,8 +1,10 @@
-"""mink-style tasks of the redundancy resolution, on a shared per-tick configuration."""
+"""The built-in objectives of the stack: the end effector's twist, FEAE, the torque
+headroom, a posture and joint centring."""
 
-from wmm_qp.control.objectives.configuration import WmmConfiguration
-from wmm_qp.control.objectives.end_effector_velocity import EndEffectorVelocityTask
-from wmm_qp.control.objectives.feae_task import FeaeTask
-from wmm_qp.control.objectives.torque_headroom import TorqueHeadroomTask
+from wmm_qp.control.objectives.end_effector_velocity import EndEffectorVelocity
+from wmm_qp.control.objectives.feae import FeaeVelocity
+from wmm_qp.control.objectives.joint_centring import JointCentring
+from wmm_qp.control.objectives.posture import Posture
+from wmm_qp.control.objectives.torque_headroom import TorqueHeadroom
 
-__all__ = ["EndEffectorVelocityTask", "FeaeTask", "TorqueHeadroomTask", "WmmConfiguration"]
+__all__ = ["EndEffectorVelocity", "FeaeVelocity", "JointCentring", "Posture", "TorqueHeadroom"]

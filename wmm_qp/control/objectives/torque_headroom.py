@@ -1,10 +1,10 @@
 """The torque-headroom task: reconfigure, inside the end-effector task's null space,
 before a growing load reaches the torque bound.
 
-The hard torque bound (limits/torque.py) acts one tick ahead: on its own it waits
+The hard torque bound (constraints/torque.py) acts one tick ahead: on its own it waits
 until a joint is at s tau_lim and then needs the whole reconfiguration at once, a
-velocity step whose acceleration torque saturates the joint (limits/
-acceleration_torque.py then forbids the step, and the end-effector task is lost). This
+velocity step whose acceleration torque saturates the joint (constraints/
+acceleration_torque.py then forbids the step, and the end-effector objective is lost). This
 task looks further: the quasi-static torque predicted over a horizon T with the load
 growing at its estimated rate r = -J_m^T df_ext/dt,
 
@@ -21,25 +21,52 @@ the larger of the estimate's downward part and F_r (tau_s at f = (f_x, f_y, min(
 -F_r))): the arm reconfigures for the rated load before it arrives, so neither the
 observer's lag nor a blind hold (a braking tick without readings) meets an arm that
 cannot carry it. The hard torque bound stays on the estimate (it must not forbid what
-the present load allows). In the strict hierarchy it sits below the end-effector task and
-above FEAE, so it only uses the null space of the end-effector task: the base moves
+the present load allows). In the default strict stack it shares the second level with
+FEAE (weighted by [controller] ``headroom_damping``), so it only uses the null space of
+the end-effector objective: the base moves
 under the handle and the arm folds while the handle stays where the admittance puts
 it. Only the part of r that raises |tau| is used. A joint with headroom gives no row,
-so with no joint near its bound the task is empty and hqp is eq. 2 (the identity of
-test_controllers.py).
+so with no joint near its bound the objective is empty and hqp is eq. 2 (the identity
+of test_controllers.py).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from wmm_qp.control.stack.objective import Objective
+from wmm_qp.options import option
 
-class TorqueHeadroomTask:
+
+class TorqueHeadroom(Objective):
     """Rows (A, b) of ||A dq - b||^2 for the joints whose predicted torque is too high."""
 
+    needs_load_rate = True
+
+    @dataclass(frozen=True)
+    class Options:
+        margin: float = option(
+            0.85, "predicted torque kept below this fraction of tau_lim", lo=1e-6, hi=1.0
+        )
+        horizon_s: float = option(
+            0.5, "prediction horizon T (load extrapolated at its rate)", unit="s", positive=True
+        )
+        rated_load_n: float = option(
+            0.0, "also keep the arm able to carry this vertical load (N, downward); 0 = the"
+            " estimate only", unit="N", nonnegative=True,
+        )  # fmt: skip
+
     def __init__(
-        self, robot, margin: float = 0.85, horizon_s: float = 0.5, rated_load_n: float = 0.0
+        self,
+        robot,
+        margin: float = 0.85,
+        horizon_s: float = 0.5,
+        rated_load_n: float = 0.0,
+        weight: float = 1.0,
     ) -> None:
+        super().__init__(weight)
         if not 0 < margin <= 1:
             raise ValueError(f"margin must be in (0, 1], got {margin!r}")
         if not (np.isfinite(horizon_s) and horizon_s > 0):
@@ -50,24 +77,25 @@ class TorqueHeadroomTask:
         self.horizon_s = float(horizon_s)
         self.rated_load_n = float(rated_load_n)
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
+        self._empty = (np.zeros((0, robot.nq)), np.zeros(0))
 
-    def rows(self, configuration) -> tuple[np.ndarray, np.ndarray]:
+    def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
         """(A, b): A (k x 10), b (k, Nm); k = 0 when every joint has headroom."""
         T = self.horizon_s
-        tau = configuration.tau_s_nm
-        f = configuration.f_ext_world_n
+        tau = state.tau_s_nm
+        f = state.f_ext_world_n
         rated = self.rated_load_n > 0 and f[2] > -self.rated_load_n
         if rated:
             f_r = np.array((f[0], f[1], -self.rated_load_n))
-            tau = configuration.static_torque_at(f_r, derivative=False)[0]
-        r = configuration.tau_s_rate_nm_s
+            tau = state.static_torque_at(f_r, derivative=False)[0]
+        r = state.tau_s_rate_nm_s
         # only the growth of |tau| counts
         rising = np.where(np.sign(r) == np.sign(tau), r, 0.0)
         tau_p = tau + rising * T
         over = np.abs(tau_p) > self.tau_max_nm
         if not over.any():
-            return np.zeros((0, configuration.J.shape[1])), np.zeros(0)
-        dtau = configuration.static_torque_at(f_r)[1] if rated else configuration.dtau_s_dq
+            return self._empty
+        dtau = state.static_torque_at(f_r)[1] if rated else state.dtau_s_dq
         A = dtau[over] * T
         b = np.sign(tau_p[over]) * self.tau_max_nm[over] - tau_p[over]
         return A, b

@@ -27,9 +27,15 @@ class QpBackend(abc.ABC):
         regularisation: float,
     ) -> list[np.ndarray]:
         """Lexicographic least squares: level k minimises ||A_k x - b_k||^2 +
-        regularisation ||x||^2 / 2 subject to the hard constraints and A_j x = A_j x_{k-1}*
-        for every j < k (the optimum of the levels above is kept). Returns the solution
-        after each level. Default: one QP per level through ``solve``."""
+        regularisation ||x||^2 subject to the hard constraints and to keeping every
+        level above at its optimum. Returns the solution after each level.
+
+        Default: one QP per level through ``solve``. The optimum of the levels above is
+        kept as A_j x = A_j x*_(k-1) for j < k (a least-squares level's optimal set is the
+        feasible x with that A_j x), written as the rows of an orthonormal basis of the
+        stacked A_j's row space (their SVD): independent, unit-norm equality rows however
+        many levels there are and however the A_j's rows depend on each other (a
+        singular Jacobian, a full-rank level above)."""
         n = levels[0].A.shape[1]
         eye = _eye(n)
         solutions: list[np.ndarray] = []
@@ -39,12 +45,24 @@ class QpBackend(abc.ABC):
             c = -(level.A.T @ level.b)
             A = b = None
             if x_prev is not None:
-                A = np.vstack([lv.A for lv in levels[:k]])
+                A = kept_rows(np.vstack([lv.A for lv in levels[:k]]))
                 b = A @ x_prev
             problem = QpProblem(P, c, hard.G, hard.h, A, b, hard.lb, hard.ub)
             x_prev = self.solve(problem, slot=f"level{k + 1}")
             solutions.append(x_prev)
         return solutions
+
+    def reset(self) -> None:  # noqa: B027 - most backends keep nothing
+        """Forget what was kept between calls (warm starts); the next solve starts cold."""
+
+
+def kept_rows(A: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
+    """An orthonormal basis (r x n) of the row space of A: A x = A y iff B x = B y, for
+    the singular values above rtol x the largest."""
+    _, s, vt = np.linalg.svd(A, full_matrices=False)
+    if s.size == 0 or s[0] == 0.0:
+        return np.zeros((0, A.shape[1]))
+    return vt[s > rtol * s[0]]
 
 
 _EYES: dict[int, np.ndarray] = {}

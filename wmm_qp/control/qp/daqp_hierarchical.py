@@ -6,26 +6,27 @@ level's A_k x = b_k) is met as well as the groups above allow, in the least-squa
 sense; the Hessian term (here regularisation * I) is the lowest priority. A single
 QP goes to plain ``daqp.solve``.
 
-Not strictly lexicographic when rows of a level have different norms: that is daqp's
-behaviour, not our call. daqp normalises every constraint row (its least-distance form
-divides row i by its norm), so a soft group minimises sum_i ((a_i x - b_i) / ||a_i||)^2,
-a row-weighted least squares. Measured (2026-12-15): on the speed-capped case of
-tests/test_backends.py the end-effector level reaches 1.056 where the sequential QPs
-reach the optimum 1.016, and daqp's point is the weighted optimum (computed with
-proxsuite on the rows divided by their norms) to 1e-9; the Jacobian's rows have norms
-0.8 to 1.7. With no bound active both optima are J x = dx_r, so the difference shows
-only when a level cannot be met. A reformulation was tried and not kept: residual
-variables y = [x; r_k] with A_k x - r_k = b_k hard and r_k = 0 as the (unit-row) levels
-gives the sequential optimum on that case, but in the bench's loop daqp returned exit
-flag 3 on 29 of 32 two-level ticks at rho_soft = 1e-9 (50 to 100 iterations instead of
-8). Flag 3 is daqp's "a lower level's least-distance solve failed, the previous level's
-point restored" (src/hierarchical.c, daqp_hiqp), i.e. level 2 lost: not a success. At
-daqp's default rho_soft = 1e-6 it kept a level-1 residual of 1e-3 where 0 is reachable:
-daqp_hiqp relaxes a level by its multipliers times rho_soft, a penalty, not an exact
-least-squares level.
+daqp normalises every constraint row (its least-distance form divides row i by its
+norm), so a soft group on its own minimises sum_i ((a_i x - b_i) / ||a_i||)^2, a
+row-weighted least squares: not the level's ||A x - b||^2 when its rows have different
+norms (the Jacobian's rows have norms 0.8 to 1.7; a weighted level's objectives differ by
+their weights). So each level is handed over as U A x = U b with an orthogonal U chosen
+so that every row of U A has the same norm (:func:`equal_norm_rows`): ||U (A x - b)|| =
+||A x - b|| for any x, and the normalisation is then one common factor. Measured: the
+speed-capped level-1 case of tests/test_hierarchy.py reaches the sequential optimum
+with it (1.056 without, 1.016 with and with the sequential QPs).
+
+A residual-variable reformulation (y = [x; r_k], A_k x - r_k = b_k hard, r_k = 0 as
+unit-row levels) was tried and not kept: daqp returned exit flag 3 ("a lower level's
+least-distance solve failed, the previous level's point restored", src/hierarchical.c)
+on 29 of 32 two-level bench ticks at rho_soft = 1e-9. At daqp's default rho_soft = 1e-6
+it kept a level-1 residual of 1e-3 where 0 is reachable: daqp relaxes a level by its
+multipliers times rho_soft, a penalty, so rho_soft stays 1e-9.
 """
 
 from __future__ import annotations
+
+import math
 
 import daqp
 import numpy as np
@@ -37,6 +38,45 @@ from wmm_qp.errors import SolverError
 _BIG = 1e30
 _OK = (1, 2)  # optimal; optimal with soft constraints relaxed
 _MAX_SHAPES = 64
+
+
+def equal_norm_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(U A, U b) with U orthogonal and every row of U A of the same norm.
+
+    Givens rotations on pairs of rows (Bendel and Mickey's construction): with d_i the
+    squared row norms and t their mean, rotate a row below t with one above it by the
+    angle that brings the first to t exactly (the pair's total is kept); that row is
+    then done. m - 1 rotations at most for m rows."""
+    m = A.shape[0]
+    if m < 2:
+        return A, b
+    A, b = A.copy(), np.array(b, dtype=float)
+    d = np.einsum("ij,ij->i", A, A)
+    target = float(d.mean())
+    if target == 0.0:
+        return A, b
+    todo = list(range(m))
+    tol = 1e-12 * target
+    while len(todo) > 1:
+        dev = d[todo] - target
+        lo, hi = todo[int(np.argmin(dev))], todo[int(np.argmax(dev))]
+        if d[hi] - target <= tol:
+            break
+        # |c a_lo + s a_hi|^2 = t: (d_hi - t) r^2 + 2 m_lh r + (d_lo - t) = 0, r = s / c
+        m_lh = float(A[lo] @ A[hi])
+        qa, qc = d[hi] - target, d[lo] - target
+        # the root of smaller magnitude, in the form without cancellation
+        r = -qc / (m_lh + math.copysign(math.sqrt(m_lh * m_lh - qa * qc), m_lh))
+        c = 1.0 / math.sqrt(1.0 + r * r)
+        s = r * c
+        a_lo, a_hi = A[lo].copy(), A[hi].copy()
+        A[lo], A[hi] = c * a_lo + s * a_hi, c * a_hi - s * a_lo
+        b_lo, b_hi = b[lo], b[hi]
+        b[lo], b[hi] = c * b_lo + s * b_hi, c * b_hi - s * b_lo
+        d[hi] = d[lo] + d[hi] - target
+        d[lo] = target
+        todo.remove(lo)
+    return A, b
 
 
 class _Stacked:
@@ -72,9 +112,10 @@ class _Stacked:
         row = m_g
         for level in levels:
             m = level.A.shape[0]
-            A[row : row + m] = level.A
-            bu[n + row : n + row + m] = level.b
-            bl[n + row : n + row + m] = level.b
+            A_k, b_k = equal_norm_rows(level.A, level.b)
+            A[row : row + m] = A_k
+            bu[n + row : n + row + m] = b_k
+            bl[n + row : n + row + m] = b_k
             row += m
 
 
@@ -120,6 +161,9 @@ class DaqpHierarchicalBackend(QpBackend):
         self.rho_soft = rho_soft
         self._stacked: dict[tuple, _Stacked] = {}
         self._single: dict[tuple, _Single] = {}
+
+    def reset(self) -> None:
+        """daqp keeps nothing between calls (each call starts cold)."""
 
     def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
         n = problem.n

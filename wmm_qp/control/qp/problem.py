@@ -45,11 +45,13 @@ class QpProblem:
 
 @dataclass
 class LeastSquaresLevel:
-    """One level of a lexicographic hierarchy: minimise ||A x - b||^2 (A: k x n)."""
+    """One level of a lexicographic hierarchy: minimise ||A x - b||^2 (A: k x n).
+    ``index``: its position among the stack's declared levels (0: the first)."""
 
     A: np.ndarray
     b: np.ndarray
     name: str = ""
+    index: int = 0
 
 
 @dataclass

@@ -47,6 +47,10 @@ class ProxsuiteDenseBackend(QpBackend):
         self._slots: dict[tuple, proxsuite.proxqp.dense.QP] = {}
         self.cold_retries = 0  # solves that needed the cold retry (diagnostics)
 
+    def reset(self) -> None:
+        """Drop the kept QP objects: the next solve of every slot starts cold."""
+        self._slots.clear()
+
     def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
         n = problem.n
         n_eq = 0 if problem.A is None else problem.A.shape[0]

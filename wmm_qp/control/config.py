@@ -1,4 +1,11 @@
-"""The ``[controller]`` table of a task file."""
+"""The ``[controller]`` table of a task file.
+
+Besides the controller-wide settings (kind, solver, gains of eq. 3, regularisation,
+recovery, stuck tolerance, the arm's velocity weight), several options configure the
+elements of the default stack (:func:`wmm_qp.control.stack.default_stack`; listed in
+``STACK_SHORTHANDS`` there). A task file that declares its own ``[stack]`` sets those in
+the stack's blocks instead, and [controller] refuses them.
+"""
 
 from __future__ import annotations
 
@@ -25,14 +32,14 @@ class ControllerConfig:
     torque_margin: float = option(0.95, "torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0)
     torque_bound: bool = option(True, "bound the linearised static joint torque")
     torque_horizon_s: float = option(
-        0.0, "look-ahead T of the torque bound, tau_s(q + dq T, f + df T) (limits/torque.py);"
-        " below one control tick it is one tick (the one-tick bound of DESIGN.md sec. 3)",
+        0.0, "look-ahead T of the torque bound, tau_s(q + dq T, f + df T) (constraints/torque.py);"
+        " below one control tick it is one tick",
         unit="s", nonnegative=True,
     )  # fmt: skip
     rated_load_n: float = option(
         0.0, "hqp/wqp: the headroom task also keeps the arm able to carry this vertical load"
         " (N, downward) at the end effector, whatever the estimate says (the cane gets ready"
-        " for its rated load before it arrives; tasks_qp/torque_headroom.py); 0 = the estimate"
+        " for its rated load before it arrives; objectives/torque_headroom.py); 0 = the estimate"
         " only (the paper)", unit="N", nonnegative=True,
     )  # fmt: skip
     torque_load_rate: bool = option(
@@ -41,7 +48,7 @@ class ControllerConfig:
     headroom_task: bool = option(
         True,
         "hqp/wqp: the torque-headroom task between the end-effector task and FEAE"
-        " (tasks_qp/torque_headroom.py)",
+        " (objectives/torque_headroom.py)",
     )
     headroom_margin: float = option(
         0.85, "headroom task: predicted torque kept below this fraction of tau_lim", lo=1e-6, hi=1.0
@@ -52,7 +59,7 @@ class ControllerConfig:
     )  # fmt: skip
     headroom_damping: float = option(
         3.0, "hqp: damping mu of the headroom level, min ||A dq - b||^2 + mu (dq - dq_N)^T W"
-        " (dq - dq_N) (tasks_qp/torque_headroom.py); 0 = an undamped level of its own",
+        " (dq - dq_N) (objectives/torque_headroom.py); 0 = an undamped level of its own",
         unit="Nm^2 s^2/rad^2", nonnegative=True,
     )  # fmt: skip
     wqp_headroom_weight: float = option(
@@ -64,7 +71,8 @@ class ControllerConfig:
     )  # fmt: skip
     accel_torque_time_s: float = option(
         0.011, "velocity time constant T_a of the arm's low-level loop: a command change costs"
-        " M_a (dq - dq_prev) / T_a of torque (limits/acceleration_torque.py); 0 = no such bound",
+        " M_a (dq - dq_prev) / T_a of torque (constraints/acceleration_torque.py); 0 = no"
+        " such bound",
         unit="s", nonnegative=True,
     )  # fmt: skip
     accel_torque_margin: float = option(
@@ -72,7 +80,7 @@ class ControllerConfig:
     )
     wheel_accel_bound: bool = option(
         True, "bound the change of the commanded wheel speeds per tick by the robot file's"
-        " [base] wheel_accel_max_rad_s2 (limits/wheel_acceleration.py; QP controllers)",
+        " [base] wheel_accel_max_rad_s2 (constraints/wheel_acceleration.py; QP controllers)",
     )  # fmt: skip
     torque_recovery_gain: float = option(
         1.0, "fraction of a torque bound's violation the recovery level removes per tick",

@@ -1,0 +1,234 @@
+"""The controller interface and what every redundancy-resolution controller shares: the
+tick's state, the stack's bounds, FEAE's schedule, the load-rate filter, the output.
+
+    out = controller.step(q, dx_r, f_ext_world_n)   # one tick: ControlOutput
+    out = controller.brake()                       # a tick without a trusted reading
+    controller.reset()
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmm_qp.control.config import ControllerConfig
+from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
+from wmm_qp.control.stack import (
+    BoundAssembler,
+    BoundSet,
+    BuildContext,
+    StackSpec,
+    build_stack,
+    default_stack,
+)
+from wmm_qp.control.state import Kinematics, TickState
+from wmm_qp.control.status import FALLBACK
+
+
+@dataclass
+class ControlOutput:
+    """One tick's command and diagnostics.
+
+    u: (11) wheel-space command [w_fl, w_fr, w_bl, w_br (rad/s), dq_1..dq_7 (rad/s)].
+    dq: (10) the generalized velocity it realises [dx_b, dy_b (m/s), dtheta_b, dq_m].
+    status: a name of :mod:`wmm_qp.control.status`. active_bounds: names of the bounds
+    active at the solution (for pinv: the broken ones). feae_h: H (eq. 29) at q.
+    primary_residual: the first level's ||A dq - b|| (the end effector's ||J dq - dx_r||).
+    bound_excess: how far dq breaks the bounds this tick imposed (0 inside; NaN when
+    there were none, e.g. a non-finite input).
+    """
+
+    u: np.ndarray
+    dq: np.ndarray
+    status: str
+    active_bounds: tuple[str, ...] = ()
+    solve_time_s: float = 0.0
+    feae_h: float = math.nan
+    qp_failed: bool = False
+    primary_residual: float = 0.0
+    bound_excess: float = math.nan
+
+
+@dataclass
+class Decision:
+    """What a controller's solve decided: the command, its status, the bounds it kept."""
+
+    dq: np.ndarray
+    status: str
+    bounds: BoundSet
+    failed: bool = False
+    residual: float | None = None  # the primary residual when the solve computed it
+    active: tuple[str, ...] = ()
+
+
+def _norm(x: np.ndarray) -> float:
+    """||x|| of a real vector, as np.linalg.norm computes it (sqrt of x . x)."""
+    return math.sqrt(x @ x)  # IEEE sqrt: np.sqrt's result
+
+
+class LoadRate:
+    """df/dt of the external-force estimate (N/s, world) as a filtered derivative,
+
+        r(s) = s / (tau s + 1) f(s);  backward Euler:
+        r_k = (tau r_(k-1) + f_k - f_(k-1)) / (tau + dt)
+
+    (tau = ``filter_s``): the observer's estimate is noisy, a raw difference over one
+    tick is not a rate. The first call gives 0."""
+
+    def __init__(self, filter_s: float, dt_s: float) -> None:
+        if not (np.isfinite(filter_s) and filter_s > 0):
+            raise ValueError(f"filter_s must be positive, got {filter_s!r}")
+        self.filter_s, self.dt_s = float(filter_s), float(dt_s)
+        self.rate_n_s = np.zeros(3)
+        self._f_last: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.rate_n_s = np.zeros(3)
+        self._f_last = None
+
+    def update(self, f_world_n: np.ndarray) -> np.ndarray:
+        if self._f_last is None:
+            self._f_last = np.array(f_world_n, dtype=float)
+            return self.rate_n_s
+        tau = self.filter_s
+        self.rate_n_s = (tau * self.rate_n_s + (f_world_n - self._f_last)) / (tau + self.dt_s)
+        self._f_last[:] = f_world_n
+        return self.rate_n_s
+
+
+class Controller(abc.ABC):
+    """u = step(q, dx_r, f_ext): one tick of redundancy resolution on a stack.
+
+    Args:
+        cfg: the [controller] options.
+        feae: the [feae] options (FEAE's dq_N, eq. 30, is what the FEAE objective reads).
+        robot: the controller's RobotModel (may differ from the plant's).
+        dt_s: control period (s); position bounds are velocity bounds over it.
+        stack: the stack to solve (default: the one the [controller] options describe).
+    """
+
+    kind = ""
+
+    def __init__(
+        self,
+        cfg: ControllerConfig,
+        feae: FeaeConfig,
+        robot,
+        dt_s: float,
+        stack: StackSpec | None = None,
+    ) -> None:
+        if not (np.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be positive and finite, got {dt_s!r}")
+        self.cfg, self.feae_cfg, self.robot, self.dt_s = cfg, feae, robot, float(dt_s)
+        self.spec = stack if stack is not None else default_stack(cfg)
+        self.stack = build_stack(self.spec, BuildContext(robot, self.dt_s, cfg, feae))
+        self.assembler = BoundAssembler(self.stack.constraints, robot.nq, robot.n_base)
+        self.kinematics = Kinematics(robot)
+        self.feae = FeaeSchedule(Feae(robot, feae), self.dt_s)
+        self.load_rate = (
+            LoadRate(cfg.torque_load_rate_filter_s, self.dt_s) if self._needs_load_rate() else None
+        )
+        self.dq_prev = np.zeros(robot.nq)  # the previous command (rest at start)
+        # the previous command's wheel speeds; None: derive them from dq_prev at this q
+        self.wheel_speed_prev_rad_s: np.ndarray | None = np.zeros(robot.n_wheels)
+        self.counts: Counter = Counter()  # status -> ticks
+        self.state: TickState | None = None  # the last tick's state (for brake)
+
+    def _needs_load_rate(self) -> bool:
+        return self.stack.needs_load_rate or self.assembler.needs_load_rate
+
+    # ---- per tick ------------------------------------------------------------------
+    def step(self, q: np.ndarray, dx_r: np.ndarray, f_ext_world_n: np.ndarray) -> ControlOutput:
+        """The command for this tick; always finite (statuses: wmm_qp.control.status)."""
+        t0 = time.perf_counter()
+        q = np.asarray(q, dtype=float)
+        dx_r = np.asarray(dx_r, dtype=float)
+        f = np.asarray(f_ext_world_n, dtype=float)
+        if not (np.isfinite(q).all() and np.isfinite(dx_r).all() and np.isfinite(f).all()):
+            q_ok = q if np.isfinite(q).all() else self.robot.q0
+            return self._output(np.zeros(self.robot.nq), q_ok, Decision(None, FALLBACK, None), t0)
+        state = self.state_at(q, dx_r, f)
+        decision = self._solve(state, self.assembler.assemble(state))
+        self.feae.observe(decision.dq)
+        return self._output(decision.dq, q, decision, t0, state)
+
+    def state_at(self, q: np.ndarray, dx_r: np.ndarray, f: np.ndarray) -> TickState:
+        """This tick's state at q with the reference twist dx_r and the force f; becomes
+        the controller's last state (advances the load-rate filter)."""
+        rate = self.load_rate.update(f) if self.load_rate is not None else None
+        self.state = TickState(
+            self.kinematics,
+            q,
+            f,
+            dt_s=self.dt_s,
+            dx_r_world=dx_r,
+            f_rate_world_n_s=rate,
+            dq_prev=self.dq_prev,
+            wheel_speed_prev_rad_s=self.wheel_speed_prev_rad_s,
+            feae_source=self.feae.evaluate,
+        )
+        return self.state
+
+    @abc.abstractmethod
+    def _solve(self, state: TickState, bounds: BoundSet) -> Decision:
+        """The command at this state within these bounds."""
+
+    def brake(self) -> ControlOutput:
+        """The command for a tick without a trusted reading (status ``fallback``): the
+        braking command (``BoundSet.braking_command``) of the bounds at the last state
+        with the last command as the previous one. Zero where the bounds allow it; while
+        the base or the arm moves faster than its rate bounds can stop within a tick, a
+        deceleration inside them (a zero command would break them)."""
+        t0 = time.perf_counter()
+        if self.state is None:
+            self.state_at(self.robot.q0, np.zeros(6), np.zeros(3))
+        state = self.state.with_previous(self.dq_prev, self.wheel_speed_prev_rad_s)
+        bounds = self.assembler.assemble(state)
+        dq = bounds.braking_command()
+        return self._output(dq, state.q, Decision(dq, FALLBACK, bounds), t0)
+
+    def reset(self, dq_prev: np.ndarray | None = None) -> None:
+        """Forget warm starts, counters, FEAE's schedule and the load-rate filter; the
+        previous command becomes ``dq_prev`` (10; default: at rest)."""
+        self.counts.clear()
+        if self.load_rate is not None:
+            self.load_rate.reset()
+        self.feae.reset()
+        self.dq_prev = np.zeros(self.robot.nq) if dq_prev is None else np.array(dq_prev, float)
+        self.wheel_speed_prev_rad_s = None
+        self.state = None
+
+    # ---- shared helpers ------------------------------------------------------------
+    def _output(
+        self, dq, q, decision: Decision, t0: float, state: TickState | None = None
+    ) -> ControlOutput:
+        self.dq_prev = np.array(dq, dtype=float)
+        u = self.robot.joint_to_wheel_velocity(dq, q)
+        self.wheel_speed_prev_rad_s = u[: self.robot.n_wheels].copy()
+        if decision.residual is not None:
+            residual = decision.residual
+        elif state is not None:
+            residual = _norm(state.J @ dq - state.dx_r_world)
+        else:
+            residual = 0.0
+        self.counts[decision.status] += 1
+        if decision.failed:
+            self.counts["qp_failures"] += 1
+        value = self.feae.value
+        bounds = decision.bounds
+        return ControlOutput(
+            u=u,
+            dq=dq,
+            status=decision.status,
+            active_bounds=decision.active,
+            solve_time_s=time.perf_counter() - t0,
+            feae_h=value.h if value is not None else math.nan,
+            qp_failed=decision.failed,
+            primary_residual=residual,
+            bound_excess=bounds.excess(dq) if bounds is not None else math.nan,
+        )

@@ -1,0 +1,130 @@
+"""The stack controllers: ``hqp`` solves the stack strictly (lexicographically), ``wqp``
+a one-level stack as one weighted QP.
+
+Each tick, on the bounds of the stack's constraints (:mod:`wmm_qp.control.stack.bounds`):
+
+0. recovery, only when q already breaks a ``NO_WORSE`` row (a torque bound): minimise
+   the broken rows' distance to ``torque_recovery_gain`` x their violation (the part to
+   remove this tick) within every other bound; those rows are then bounded by what this
+   level reached, so the levels below keep it;
+1. the stack's levels, each at the optimum it can reach while the levels above keep
+   theirs (``QpBackend.solve_hierarchy``: one QP per level, or daqp's prioritised call);
+   if the solve fails, it is retried without its lowest level, then the next, down to
+   the first (status ``secondary_failed`` when a lower level was dropped);
+2. checks: finite, inside every bound (box clipped; a row broken by more than 1e-6 means
+   failure). A solution that fails them is replaced by the optimum of a higher level if
+   that one passes (status ``secondary_failed``); else the safe command is sent: level
+   0's solution if there was one, else the braking command (status ``fallback``).
+
+With no bound active the default two-level stack gives eq. 2 exactly (a property test).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmm_qp.control.controller import Controller, Decision, _norm
+from wmm_qp.control.qp import HardConstraints, QpBackend, QpProblem, make_backend
+from wmm_qp.control.stack import BoundSet
+from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED
+from wmm_qp.errors import SolverError, WmmError
+
+_FEASIBILITY_TOL = 1e-6  # rad/s on the box rows, rad/s or Nm on the others
+
+
+class StackController(Controller):
+    """``hqp`` (strict levels) or ``wqp`` (one level), on ``backend`` (default: the one
+    [controller] ``solver`` names)."""
+
+    def __init__(self, cfg, feae, robot, dt_s: float, stack=None, backend=None) -> None:
+        super().__init__(cfg, feae, robot, dt_s, stack)
+        self.kind = cfg.kind
+        if cfg.kind == "wqp" and len(self.stack.levels) != 1:
+            raise WmmError(
+                f"wqp solves one weighted level; this stack has {len(self.stack.levels)}"
+                " (declare one level, or use hqp)"
+            )
+        self.backend: QpBackend = backend if backend is not None else make_backend(cfg.solver)
+        self._eye = np.eye(robot.nq)
+
+    def reset(self, dq_prev: np.ndarray | None = None) -> None:
+        super().reset(dq_prev)
+        self.backend.reset()
+
+    def _solve(self, state, bounds: BoundSet) -> Decision:
+        safe = None
+        recovering = bounds.violated.size > 0
+        if recovering:
+            try:
+                safe, bounds = self._recover(bounds)
+            except SolverError:
+                return Decision(bounds.braking_command(), FALLBACK, bounds, failed=True)
+        levels = self.stack.level_rows(state)
+        try:
+            solutions, complete = self._hierarchy(levels, bounds)
+        except SolverError:
+            return Decision(self._safe(safe, bounds), FALLBACK, bounds, failed=True)
+        checked = self._first_inside(solutions, complete, bounds)
+        if checked is None:
+            return Decision(self._safe(safe, bounds), FALLBACK, bounds, failed=True)
+        dq, lowest_ok = checked
+        residual = self._primary_residual(levels, dq)
+        if residual > self.cfg.stuck_tol:
+            status = PRIMARY_STUCK
+        elif recovering:
+            status = RECOVERING
+        elif not lowest_ok:
+            status = SECONDARY_FAILED
+        else:
+            status = OK
+        return Decision(dq, status, bounds, residual=residual, active=bounds.active(dq))
+
+    def _hierarchy(self, levels, bounds: BoundSet) -> tuple[list[np.ndarray], bool]:
+        """Every level's solution, and whether the lowest level was solved (retried
+        without it, and then without the next, on a SolverError)."""
+        hard = HardConstraints(bounds.G, bounds.h, bounds.lb, bounds.ub)
+        reg = self.cfg.regularisation
+        for k in range(len(levels), 0, -1):
+            try:
+                return self.backend.solve_hierarchy(levels[:k], hard, reg), k == len(levels)
+            except SolverError:
+                if k == 1:
+                    raise
+        raise SolverError("the stack has no level with rows this tick")
+
+    @staticmethod
+    def _first_inside(solutions, complete: bool, bounds: BoundSet):
+        """(dq, whether it is the lowest level's) for the deepest solution that is inside
+        the bounds once clipped to the box; None if none is."""
+        candidates = [(solutions[-1], complete)] + [(x, False) for x in solutions[-2::-1]]
+        for x, lowest in candidates:
+            dq = np.minimum(np.maximum(x, bounds.lb), bounds.ub)  # np.clip's numbers
+            if not bounds.G.shape[0] or (bounds.G @ dq - bounds.h).max() <= _FEASIBILITY_TOL:
+                return dq, lowest
+        return None
+
+    @staticmethod
+    def _primary_residual(levels, dq: np.ndarray) -> float:
+        if not levels or levels[0].index != 0:
+            return 0.0
+        return _norm(levels[0].A @ dq - levels[0].b)
+
+    @staticmethod
+    def _safe(safe: np.ndarray | None, bounds: BoundSet) -> np.ndarray:
+        return bounds.braking_command() if safe is None else safe
+
+    def _recover(self, bounds: BoundSet) -> tuple[np.ndarray, BoundSet]:
+        """Level 0: bring the broken rows back toward their bounds; (its solution, the
+        bounds with those rows tightened to what it reached)."""
+        rows = bounds.violated
+        A0 = bounds.G[rows]
+        # remove a fraction of the violation per tick: a full step in one tick would
+        # ask the arm for a fast, torque-hungry motion exactly when it has no torque left
+        b0 = self.cfg.torque_recovery_gain * bounds.h_raw[rows]
+        P = A0.T @ A0 + self.cfg.regularisation * self._eye
+        problem = QpProblem(P, -(A0.T @ b0), bounds.G, bounds.h, None, None, bounds.lb, bounds.ub)
+        x0 = self.backend.solve(problem, slot="recovery")
+        h = bounds.h.copy()
+        # a little room (1e-4 Nm) so the later levels are not pinned to a single point
+        h[rows] = np.maximum(A0 @ x0, b0) + 1e-4
+        return np.clip(x0, bounds.lb, bounds.ub), bounds.with_h(h)

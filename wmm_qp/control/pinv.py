@@ -1,0 +1,43 @@
+"""The baseline: eq. 2, dq = J+ dx_r + (I - J+ J) dq_N, with dq_N from eq. 30.
+
+With ``arm_velocity_weight`` w != 1 the pseudoinverse is the weighted one,
+J+_W = W^-1 J^T (J W^-1 J^T)^-1, W = diag(1, 1, 1, w, ..., w): the minimiser of
+(dq - dq_N)^T W (dq - dq_N) subject to J dq = dx_r, as in the stack's FEAE objective.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmm_qp.control.controller import Controller, Decision
+from wmm_qp.control.stack import BoundSet
+from wmm_qp.control.status import BOUNDS_VIOLATED, OK
+
+
+class PinvController(Controller):
+    """The paper's pseudoinverse law, unchanged: no bound is enforced. A command that
+    breaks one is sent as it is, with status ``bounds_violated`` and the broken bounds
+    named in ``active_bounds`` (counted, never silent). The stack's levels are not
+    solved (eq. 2 is fixed: the end effector first, FEAE in its null space); its
+    constraints are what the command is checked against."""
+
+    kind = "pinv"
+
+    def __init__(self, cfg, feae, robot, dt_s: float, stack=None, backend=None) -> None:
+        super().__init__(cfg, feae, robot, dt_s, stack)
+        self.joint_weight = np.ones(robot.nq)
+        self.joint_weight[robot.n_base :] = cfg.arm_velocity_weight
+
+    def _needs_load_rate(self) -> bool:
+        return self.assembler.needs_load_rate  # no objective is solved
+
+    def _solve(self, state, bounds: BoundSet) -> Decision:
+        J, dq_n = state.J, state.dq_n
+        if self.cfg.arm_velocity_weight == 1.0:
+            J_pinv = np.linalg.pinv(J)
+        else:
+            JWi = J / self.joint_weight  # J W^-1
+            J_pinv = JWi.T @ np.linalg.pinv(JWi @ J.T)
+        dq = J_pinv @ (state.dx_r_world - J @ dq_n) + dq_n  # = J+ dx_r + (I - J+ J) dq_N
+        broken = bounds.broken(dq)
+        return Decision(dq, BOUNDS_VIOLATED if broken else OK, bounds, active=broken)

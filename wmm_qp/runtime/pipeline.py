@@ -1,0 +1,232 @@
+"""The control tick, in steps (paper Fig. 3):
+
+    sense      r = plant.read(), checked by the guard         q, dq, tau_m (sensors only)
+    estimate   F_e = observer.update(r)                         eq. 16-21, deadbanded (sec. 4.3)
+    reference  admittance state' = next(state, F_e)            eq. 4
+               x_d = x_d0 + dx_user t + x_e, dx_r = dx_d + K_x (x_d - x)   eq. 5, 3
+    control    u = controller.step(q, dx_r, F_e)                eq. 2 or the stack
+    commit     the admittance and the reference advance only on a tick that moved
+    command    plant.command(u); the tick is logged; plant.step()
+
+What the tick does when something goes wrong, all decided in :meth:`Pipeline._control`:
+
+| event                                            | command                 | reference |
+|--------------------------------------------------|-------------------------|-----------|
+| reading refused (non-finite, stale, implausible) | braking command         | frozen    |
+| observer raised / estimate implausible (0.5 s)   | the controller's (*)    | runs      |
+| controller raised                                | braking command         | frozen    |
+| controller's own fallback (QP failed)            | its safe command        | frozen    |
+| non-finite command                               | zero                    | frozen    |
+
+(*) with zero force into the admittance: the handle holds its pose.
+
+"Frozen": the admittance state and the reference's clock keep their values, so when the
+robot moves again the desired motion resumes where it stopped, without a catch-up jump.
+The braking command is zero where the bounds allow it, else a deceleration inside them
+(:meth:`wmm_qp.control.controller.Controller.brake`); a simulated robot that diverges
+(``PlantDivergedError``) stops the run (:mod:`wmm_qp.runtime.run`). Modes: ``closed_loop``
+(MuJoCo plant, observer, controller), ``kinematic`` (the controller on the kinematic
+plant: no forces, no observer), ``hold`` (MuJoCo plant and observer, zero command).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmm_qp.control.admittance import AdmittanceFilter, AdmittanceState
+from wmm_qp.control.feae import Feae
+from wmm_qp.control.reference import EndEffectorReference
+from wmm_qp.control.status import FALLBACK, OK, status_code
+from wmm_qp.records.runlog import RunLog
+from wmm_qp.robot import RobotModel
+from wmm_qp.robot.interface import SensorReading
+from wmm_qp.runtime.guard import CONTROLLER_RAISED, FORCE_IMPLAUSIBLE, OBSERVER_RAISED, SensorGuard
+from wmm_qp.task import Task
+
+
+@dataclass
+class Estimate:
+    """The force this tick: the raw estimate (logged, and what the controller's torque
+    bounds carry), what the admittance gets, and the guard's reaction bits."""
+
+    f_est: np.ndarray | None
+    f_adm: np.ndarray
+    handled: int = 0
+
+
+@dataclass
+class ControlStep:
+    """What the tick decided: the command and what to log; ``hold``: the robot holds
+    still this tick (the reference freezes); ``adm_next``: the admittance's next state."""
+
+    u: np.ndarray
+    status: str
+    x_d: np.ndarray
+    dx_r: np.ndarray
+    hold: bool
+    adm_next: AdmittanceState | None = None
+    n_active: int = 0
+    solve_us: float = math.nan
+    feae_h: float = math.nan
+    excess: float = math.nan
+    nan_command: bool = False
+    handled: int = 0
+
+
+class Pipeline:
+    """One run's objects, built once, and the control tick (:meth:`tick`)."""
+
+    def __init__(self, task: Task, robot_true: RobotModel) -> None:
+        from wmm_qp.runtime.build import build_parts
+
+        self.task = task
+        self.dt = task.control_dt_s
+        self.robot_true = robot_true
+        parts = build_parts(task, robot_true)
+        self.robot, self.plant, self.observer = parts.robot, parts.plant, parts.observer
+        self.controller, self.injector = parts.controller, parts.injector
+        self.feae = Feae(self.robot, task.feae)
+        self.admittance = AdmittanceFilter(task.admittance, self.dt)
+        gains = task.controller
+        self.reference = EndEffectorReference(self.robot, gains.K_x, gains.K_rot)
+        q0 = np.asarray(task.q0, dtype=float)
+        self.x_d0, _ = self.robot.fk(q0)
+        self.reference.reset(q0)
+        self.dx_user = np.asarray(task.admittance.user_velocity_m_s, dtype=float)
+        self.follows = task.admittance.enabled and self.controller is not None
+        self.guard = SensorGuard(robot_true.params.tau_lim_nm)
+        self.u_zero = np.zeros(robot_true.n_wheels + robot_true.n_arm)
+        self.f_zero = np.zeros(3)
+        self._f_nan = np.full(3, np.nan)
+        self.adm_state = AdmittanceState.rest()
+        self.x_d = self.x_d0.copy()
+        self.good_ticks = 0  # ticks that moved: the reference's clock
+        self.f_est_last = np.zeros(3)
+
+    # ---- the tick --------------------------------------------------------------------
+    def tick(self, i: int, log: RunLog) -> None:
+        """Control tick ``i``: sense, estimate, control, commit, command, log, advance."""
+        t = i * self.dt
+        t0 = time.perf_counter()
+        injected = 0
+        if self.injector is not None:
+            self.injector.now(t)
+            injected = self.injector.mask(t)
+        r = self.plant.read()
+        refused = self.guard.check(r)
+        if refused:
+            est = Estimate(self.f_est_last, self.f_zero, refused)
+        else:
+            est = self._estimate(r, t)
+        step = self._control(r.q, refused, est)
+        self._commit(step)
+        self.plant.command(step.u)
+        tick_us = (time.perf_counter() - t0) * 1e6
+        self._log(log, i, t, r, est, step, injected, tick_us)
+        self.plant.step()
+
+    def _estimate(self, r: SensorReading, t: float) -> Estimate:
+        """The observer's estimate of an accepted reading, checked for plausibility."""
+        if self.observer is None:
+            return Estimate(None, self.f_zero)
+        try:
+            est = self.observer.update(r)
+        except Exception:  # noqa: BLE001 - e.g. a singular force map: no estimate
+            est = None
+        if est is None:
+            self.guard.check_estimate(self._f_nan, t)  # starts the hold-off
+            return Estimate(self.f_est_last, self.f_zero, FORCE_IMPLAUSIBLE | OBSERVER_RAISED)
+        self.f_est_last = est.f_world_n
+        if self.guard.check_estimate(est.f_world_n, t):
+            return Estimate(est.f_world_n, self.f_zero, FORCE_IMPLAUSIBLE)
+        return Estimate(est.f_world_n, est.f_deadbanded_n if self.follows else self.f_zero)
+
+    def _control(self, q: np.ndarray, refused: int, est: Estimate) -> ControlStep:
+        """The command, and every fault's reaction (the module's table)."""
+        if refused:
+            return self._hold(OK if self.controller is None else FALLBACK, np.zeros(6))
+        adm_next = self.admittance.next(self.adm_state, est.f_adm)
+        x_d = self.x_d0 + self.dx_user * (self.good_ticks * self.dt) + adm_next.x_e_m
+        if self.controller is None:  # hold mode: the servo holds, nothing follows
+            return ControlStep(self.u_zero, OK, x_d, np.zeros(6), False, adm_next)
+        dx_r = self.reference.twist(q, x_d, self.dx_user + adm_next.dx_e_m_s)
+        # the torque bounds need the load the arm carries, deadband or not (the deadband is
+        # the admittance's, sec. 4.3): the raw estimate unless it was withheld
+        raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
+        try:
+            out = self.controller.step(q, dx_r, est.f_est if raw_ok else est.f_adm)
+        except Exception:  # noqa: BLE001 - any controller failure: brake
+            return self._hold(FALLBACK, dx_r, CONTROLLER_RAISED)
+        finite = bool(np.isfinite(out.u).all())  # never send NaN: hold still instead
+        hold = out.status == FALLBACK or not finite
+        return ControlStep(
+            out.u if finite else self.u_zero,
+            out.status,
+            self.x_d if hold else x_d,
+            dx_r,
+            hold,
+            adm_next,
+            n_active=len(out.active_bounds),
+            solve_us=out.solve_time_s * 1e6,
+            feae_h=out.feae_h,
+            excess=out.bound_excess if finite else 0.0,
+            nan_command=not finite,
+        )
+
+    def _hold(self, status: str, dx_r: np.ndarray, handled: int = 0) -> ControlStep:
+        """A tick that holds still: the controller's braking command (zero if it has
+        none or it fails), the reference frozen."""
+        u, excess = self.u_zero, math.nan
+        if self.controller is not None:
+            try:
+                out = self.controller.brake()
+                if np.isfinite(out.u).all():
+                    u, excess = out.u, out.bound_excess
+            except Exception:  # noqa: BLE001 - a controller that cannot brake: zero
+                pass
+        return ControlStep(u, status, self.x_d, dx_r, True, excess=excess, handled=handled)
+
+    def _commit(self, step: ControlStep) -> None:
+        if step.hold:
+            return
+        self.adm_state = step.adm_next
+        self.x_d = step.x_d
+        self.good_ticks += 1
+
+    # ---- the log (before the plant moves: the row is the state the tick saw) -----------
+    def _log(self, log: RunLog, i, t, r, est: Estimate, step: ControlStep, injected, tick_us):
+        d = log.data
+        d["t_s"][i] = t
+        d["q_meas"][i] = r.q
+        d["x_d_m"][i] = step.x_d
+        d["dx_r"][i] = step.dx_r
+        d["u_cmd"][i] = step.u
+        d["status"][i] = status_code(step.status)
+        d["active_bounds"][i] = step.n_active
+        d["solve_time_us"][i] = step.solve_us
+        d["tick_time_us"][i] = tick_us
+        d["nan_command"][i] = step.nan_command
+        d["fault_injected"][i] = injected
+        d["fault_handled"][i] = est.handled | step.handled
+        d["bound_excess"][i] = step.excess
+        tr = self.plant.truth()
+        d["q"][i] = tr.q
+        d["dq"][i] = tr.dq
+        if self.observer is not None:
+            d["tau_m_nm"][i] = r.tau_m_nm
+            d["tau_applied_nm"][i] = tr.tau_applied_nm
+            d["saturated"][i] = tr.saturated
+            d["f_true_world_n"][i] = tr.f_ext_world_n
+            d["f_payload_world_n"][i] = tr.f_payload_world_n
+            d["f_est_world_n"][i] = est.f_est
+            d["f_adm_world_n"][i] = est.f_adm
+        d["x_ee_m"][i] = self.robot_true.fk(tr.q)[0]
+        # the controller did not evaluate FEAE: the log still shows it
+        d["feae_h"][i] = step.feae_h if np.isfinite(step.feae_h) else self.feae.value(tr.q)
+        # gravity-related ||W_tau g|| on FEAE's own model (Fig. 6b), not the loaded torque
+        d["tau_w_norm"][i] = self.feae.gravity_torque_norm(tr.q)
+        log.commit()
