@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from wmm_qp.control.controllers import ControllerConfig, make_controller
+from wmm_qp.control import ControllerConfig, make_controller
 from wmm_qp.control.feae import FeaeConfig
 from wmm_qp.control.qp import QpProblem, available_solvers, make_backend
 from wmm_qp.control.qp.proxsuite_dense import ProxsuiteDenseBackend

@@ -1,24 +1,27 @@
 """`wmm-qp bench` runs a tiny number of ticks and returns its documented JSON structure.
 
-No timing assertions: only that every section is there, holds finite numbers, and
-that the ratios are the ratios of the medians it reports."""
+No timing assertions: only that every section is there, holds finite numbers, that the
+ratios are the ratios of the medians it reports, and that the replayed workload makes
+every candidate solve the same problems."""
 
 from __future__ import annotations
 
 import json
 import math
 
+import numpy as np
 import pytest
 
-from wmm_qp.apps.bench import DEFAULT_TASK, PHASES, stats_us
+from wmm_qp.apps.bench import DEFAULT_TASK, PHASES, PipelineTick, record_workload, stats_us
 from wmm_qp.apps.cli import main
 from wmm_qp.task import load_task
 
+QUICK = ["--json", "--quiet", "--ticks", "4", "--replay-s", "0.004", "--long-ticks", "6",
+         "--rtf-seconds", "0.01", "--rtf-repeats", "1"]  # fmt: skip
+
 
 def _run(capsys, *extra: str) -> dict:
-    argv = ["bench", "--json", "--quiet", "--ticks", "4", "--configs", "2", "--long-ticks",
-            "6", "--rtf-seconds", "0.01", "--rtf-repeats", "1", *extra]  # fmt: skip
-    assert main(argv) == 0
+    assert main(["bench", *QUICK, *extra]) == 0
     return json.loads(capsys.readouterr().out)
 
 
@@ -31,46 +34,72 @@ def _finite_stats(entry: dict) -> None:
 
 def test_bench_json_has_every_section_with_finite_numbers(capsys):
     r = _run(capsys, "--solvers", "daqp-hier,proxsuite-warm")
-    assert set(r) >= {"meta", "full_tick", "phases", "single_level", "long_ticks", "rtf",
-                      "ratios", "targets"}  # fmt: skip
+    assert set(r) >= {"meta", "full_tick", "phases", "single_level", "floor", "long_ticks",
+                      "rtf", "ratios", "targets"}  # fmt: skip
     expected_full = {"pinv", "hqp/daqp-hier", "hqp/proxsuite-warm", "wqp/daqp-hier",
                      "wqp/proxsuite-warm"}  # fmt: skip
     assert set(r["full_tick"]) == expected_full
     for entry in r["full_tick"].values():
         assert "error" not in entry
         _finite_stats(entry)
-        assert entry["n"] == 4  # 2 rounds of 2 configurations, warm-up untimed
-    assert set(r["single_level"]) == {"mink/daqp", "mink/proxqp", "wqp/daqp-hier",
+        _finite_stats(entry["cold"])
+        assert entry["n"] >= 4  # warm ticks; the first of each pass is cold, apart
+    assert set(r["single_level"]) == {"mink/daqp", "mink/proxqp", "peer2/daqp-hier",
+                                      "peer2/proxsuite-warm", "wqp/daqp-hier",
                                       "wqp/proxsuite-warm"}  # fmt: skip
     for entry in r["single_level"].values():
         _finite_stats(entry)
+    _finite_stats(r["floor"]["daqp-hier"])
     for phases in r["phases"].values():
         for name in PHASES:
             assert math.isfinite(phases[name]["median_us"]), name
-        assert phases["solve"]["median_us"] > 0 and phases["feae_gradient"]["median_us"] > 0
+        assert phases["solve"]["median_us"] > 0 and phases["feae"]["median_us"] > 0
+        # the exclusive phases add up to the total, tick by tick
+        parts = sum(phases[p]["mean_us"] for p in PHASES[:-1])
+        assert parts == pytest.approx(phases["total"]["mean_us"], rel=1e-9)
     lt = r["long_ticks"]
     assert lt["ticks"] == 6 and 0 <= lt["over_1ms"] <= 6 and math.isfinite(lt["worst_us"])
     for key in ("recording_on", "recording_off"):
         assert math.isfinite(r["rtf"][key]["rtf"]) and r["rtf"][key]["rtf"] > 0
-    # the ratios are those of the reported medians
     pinv = r["full_tick"]["pinv"]["median_us"]
     for name, value in r["ratios"]["over_pinv"].items():
         assert value == pytest.approx(r["full_tick"][name]["median_us"] / pinv)
     mink = r["single_level"][r["ratios"]["mink_reference"]]["median_us"]
     assert mink == min(r["single_level"][n]["median_us"] for n in ("mink/daqp", "mink/proxqp"))
-    for name, value in r["ratios"]["wqp_over_mink"].items():
-        assert value == pytest.approx(r["single_level"][name]["median_us"] / mink)
+    for key in ("peer2_over_mink", "wqp_over_mink"):
+        for name, value in r["ratios"][key].items():
+            assert value == pytest.approx(r["single_level"][name]["median_us"] / mink)
     for target in r["targets"].values():
         assert isinstance(target["met"], bool)
 
 
+def test_the_replayed_workload_gives_every_candidate_the_same_references(robot):
+    task = load_task(DEFAULT_TASK)
+    workload = record_workload(task, robot, seconds=0.02)
+    hqp = PipelineTick("hqp", "t", workload, robot, {"kind": "hqp", "solver": "daqp-hier"})
+    pinv = PipelineTick("pinv", "t", workload, robot, {"kind": "pinv"})
+    for k in range(len(hqp.index)):
+        s, i = hqp.index[k]
+        a = hqp.pipes[s].control_tick(i)[2]
+        b = pinv.pipes[s].control_tick(i)[2]
+        hqp.pipes[s].plant.step()
+        pinv.pipes[s].plant.step()
+        # the same readings, so the same estimates and references, whatever each commands
+        np.testing.assert_array_equal(a.dx_r, b.dx_r)
+        np.testing.assert_array_equal(a.x_d, b.x_d)
+    # the replay is of a real closed-loop run: its readings follow the run's own commands
+    assert len(workload) == 2 and all(len(s.readings) == 20 for s in workload)
+    q0 = robot.params.configuration("q0")
+    assert np.allclose(workload[1].readings[0].q, q0, atol=1e-3)  # sensor noise only
+
+
 def test_bench_table_names_every_target(capsys):
-    argv = ["bench", "--quiet", "--ticks", "2", "--configs", "2", "--long-ticks", "0",
+    argv = ["bench", "--quiet", "--ticks", "2", "--replay-s", "0.004", "--long-ticks", "0",
             "--rtf-seconds", "0", "--solvers", "daqp-hier"]  # fmt: skip
     assert main(argv) == 0
     out = capsys.readouterr().out
-    for word in ("full tick", "single-level", "phases", "hqp_over_mink_median",
-                 "wqp_over_mink_median", "hqp_p99_us"):  # fmt: skip
+    for word in ("full tick", "peers' problems", "floor", "phases", "hqp_over_mink_median",
+                 "peer2_over_mink_median", "warm_p99_over_median"):  # fmt: skip
         assert word in out
 
 

@@ -8,15 +8,31 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from wmm_qp.control.controllers import STATUSES, ControllerConfig, make_controller
+from wmm_qp.control import ControllerConfig, make_controller
 from wmm_qp.control.feae import FeaeConfig
+from wmm_qp.control.status import STATUS_NAMES
 from wmm_qp.errors import UnknownChoiceError
+from wmm_qp.testing import make
 
 DT = 0.01
 
 
 def _ctrl(robot, kind, **kw):
-    return make_controller(ControllerConfig(kind=kind, **kw), FeaeConfig(), robot, DT)
+    return make(kind, robot=robot, dt_s=DT, **kw)
+
+
+def _state(ctrl, q, f=(0.0, 0.0, 0.0), dq_prev=None):
+    """The controller's tick state at q with the force f (and a previous command)."""
+    state = ctrl.state_at(np.asarray(q, float), np.zeros(6), np.asarray(f, float))
+    return state if dq_prev is None else state.with_previous(dq_prev, None)
+
+
+def _objective(ctrl, name):
+    return next(o for level in ctrl.stack.levels for o in level if o.name == name)
+
+
+def _headroom_rows(ctrl, q, f=(0.0, 0.0, 0.0)):
+    return _objective(ctrl, "torque_headroom").rows(_state(ctrl, q, f))
 
 
 @pytest.fixture(scope="module")
@@ -52,13 +68,12 @@ def test_strict_qp_equals_pseudoinverse_when_no_bound_is_active(robot, trio, dat
     pinv = trio["pinv"].step(q, dx_r, np.zeros(3))
     if pinv.status != "ok":  # eq. 2 breaks a bound here: not this property's case
         return
-    b = trio["pinv"].last_bounds
+    b = pinv.bounds
     slack = min(np.min(b.ub - pinv.dq), np.min(pinv.dq - b.lb), np.min(b.h - b.G @ pinv.dq))
     if slack < 1e-6:  # eq. 2 is on a bound (e.g. a static torque past the acceleration-
         return  # torque margin pins the box at the previous command): a bound is active
     hqp_ctrl = trio["hqp"]
-    hqp_ctrl.configuration.update(q, np.zeros(3))
-    if hqp_ctrl.headroom_task.rows(hqp_ctrl.configuration)[0].shape[0]:
+    if _headroom_rows(hqp_ctrl, q)[0].shape[0]:
         return  # a joint near its torque bound: the headroom task is active, not this case
     hqp_ctrl.reset(probe.dq)
     hqp = hqp_ctrl.step(q, dx_r, np.zeros(3))
@@ -75,10 +90,9 @@ def test_weighted_qp_is_close_to_strict_without_bounds(robot, trio):
         # steady motion: both already move at eq. 2's command (no acceleration torque)
         probe = trio["pinv"].step(q, dx_r, np.zeros(3))
         trio["pinv"].reset(probe.dq)
-        trio["wqp"].reset(probe.dq)
-        trio["wqp"].configuration.update(q, np.zeros(3))
-        if trio["wqp"].headroom_task.rows(trio["wqp"].configuration)[0].shape[0]:
+        if _headroom_rows(trio["wqp"], q)[0].shape[0]:
             continue  # a joint near its torque bound: the headroom term is on, not this case
+        trio["wqp"].reset(probe.dq)
         pinv = trio["pinv"].step(q, dx_r, np.zeros(3))
         wqp = trio["wqp"].step(q, dx_r, np.zeros(3))
         if pinv.status != "ok":  # a bound (e.g. the acceleration torque) is active
@@ -93,11 +107,11 @@ def test_controller_output_is_eq2_by_hand_at_q0(robot, trio):
     dx_r = np.array([0.01, -0.02, 0.0, 0.0, 0.05, 0.0])
     out = trio["pinv"].step(robot.q0, dx_r, np.zeros(3))
     J = robot.jacobian(robot.q0)
-    dq_n = trio["pinv"].feae.null_space_velocity(robot.q0)
+    dq_n = trio["pinv"].feae.feae.null_space_velocity(robot.q0)
     Jp = np.linalg.pinv(J)
     np.testing.assert_allclose(out.dq, Jp @ dx_r + (np.eye(10) - Jp @ J) @ dq_n, atol=1e-12)
     np.testing.assert_allclose(out.u, robot.joint_to_wheel_velocity(out.dq, robot.q0))
-    assert out.u.shape == (11,) and out.status in STATUSES
+    assert out.u.shape == (11,) and out.status in STATUS_NAMES
 
 
 def test_joint_near_its_limit_qp_stays_inside_while_pinv_crosses(robot):
@@ -149,19 +163,19 @@ def test_wheel_speed_change_per_tick_holds_for_qp_while_pinv_exceeds_it(robot):
 
 
 def test_a_failed_qp_brakes_inside_the_acceleration_bounds_where_zero_is_outside(robot):
+    from wmm_qp.control.qp import make_backend
     from wmm_qp.faults import FaultConfig, FaultInjector, FaultyBackend
 
     q = robot.q0.copy()
     dq_prev = np.zeros(robot.nq)
     dq_prev[0] = 0.3  # the base at 0.3 m/s: 3.9 rad/s on each wheel
-    ctrl = _ctrl(robot, "hqp")
-    ctrl.reset(dq_prev)  # (a new backend)
     injector = FaultInjector(FaultConfig(solver_raises_s=(0.0, 1.0)))
-    ctrl.backend = FaultyBackend(ctrl.backend, injector)
+    ctrl = _ctrl(robot, "hqp", backend=FaultyBackend(make_backend("proxsuite"), injector))
+    ctrl.reset(dq_prev)
     injector.now(0.5)
     out = ctrl.step(q, robot.jacobian(q) @ dq_prev, np.zeros(3))
     assert out.status == "fallback" and out.qp_failed
-    b = ctrl.last_bounds
+    b = out.bounds
     assert np.max(b.G @ np.zeros(robot.nq) - b.h) > 0.1  # stopping in one tick is out
     assert np.all(b.lb - 1e-12 <= out.dq) and np.all(out.dq <= b.ub + 1e-12)
     assert np.max(b.G @ out.dq - b.h) <= 1e-9
@@ -185,7 +199,7 @@ def test_brake_without_a_reading_decelerates_inside_the_bounds_and_reaches_rest(
         u_prev = robot.joint_to_wheel_velocity(ctrl.dq_prev, q)[:4]
         for _ in range(40):  # 3.9 rad/s at 0.15 rad/s per tick: at rest within 27 ticks
             out = ctrl.brake()
-            b = ctrl.last_bounds
+            b = out.bounds
             assert out.status == "fallback" and not out.qp_failed
             assert np.max(b.G @ out.dq - b.h) <= 1e-9
             assert np.max(np.abs(out.u[:4] - u_prev)) <= step + 1e-9
@@ -240,7 +254,7 @@ def _ramp_tick(robot_model, **cfg):
     ctrl.load_rate.rate_n_s = np.array(_RAMP_RATE)
     ctrl.load_rate._f_last = np.array(_RAMP_F_LAST)
     out = ctrl.step(np.array(_RAMP_Q), np.array(_RAMP_DX_R), np.array(_RAMP_F))
-    A, b = ctrl.headroom_task.rows(ctrl.configuration)
+    A, b = _objective(ctrl, "torque_headroom").rows(ctrl.state)
     return out, A, b
 
 
@@ -269,8 +283,7 @@ def _payload_near_torque_limit(robot, q):
     lo, hi = 0.0, 200.0
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        ctrl.configuration.update(q, np.array([0.0, 0.0, -mid]))
-        ratio = np.max(np.abs(ctrl.configuration.tau_s_nm) / lim)
+        ratio = np.max(np.abs(_state(ctrl, q, (0.0, 0.0, -mid)).tau_s_nm) / lim)
         lo, hi = (mid, hi) if ratio < 0.995 else (lo, mid)
     return np.array([0.0, 0.0, -lo])
 
@@ -279,8 +292,7 @@ def test_torque_cap_holds_for_qp_while_pinv_exceeds_it(robot):
     q = robot.q0.copy()
     f_ext = _payload_near_torque_limit(robot, q)
     probe = _ctrl(robot, "hqp")
-    probe.configuration.update(q, f_ext)
-    c = probe.configuration
+    c = _state(probe, q, f_ext)
     lim = 0.95 * robot.params.tau_lim_nm
     i = int(np.argmax(np.abs(c.tau_s_nm) / lim))
     # move along the gradient of that joint's torque magnitude
@@ -288,8 +300,7 @@ def test_torque_cap_holds_for_qp_while_pinv_exceeds_it(robot):
     dx_r = c.J @ (direction / np.linalg.norm(direction) * 3.0)
 
     def tau_next(dq):
-        probe.configuration.update(q + dq * DT, f_ext)
-        return probe.configuration.tau_s_nm
+        return _state(probe, q + dq * DT, f_ext).tau_s_nm
 
     pinv = _ctrl(robot, "pinv").step(q, dx_r, f_ext)
     assert abs(tau_next(pinv.dq)[i]) > lim[i]
@@ -304,15 +315,13 @@ def test_torque_already_over_its_bound_is_reported_and_reduced(robot):
     q = robot.q0.copy()
     f_ext = np.array([0.0, 0.0, -60.0])  # joint 2 well past 0.95 * 40 Nm
     ctrl = _ctrl(robot, "hqp")
-    ctrl.configuration.update(q, f_ext)
-    tau0 = ctrl.configuration.tau_s_nm.copy()
+    tau0 = _state(ctrl, q, f_ext).tau_s_nm.copy()
     lim = 0.95 * robot.params.tau_lim_nm
     assert np.any(np.abs(tau0) > lim)
     out = ctrl.step(q, np.zeros(6), f_ext)
     assert out.status in ("recovering", "primary_stuck")
-    ctrl.configuration.update(q + out.dq * DT, f_ext)
     over0 = np.max(np.abs(tau0) - lim)
-    over1 = np.max(np.abs(ctrl.configuration.tau_s_nm) - lim)
+    over1 = np.max(np.abs(_state(ctrl, q + out.dq * DT, f_ext).tau_s_nm) - lim)
     assert over1 < over0
 
 
@@ -336,11 +345,10 @@ def test_unknown_controller_and_solver_names_list_the_choices(robot):
 
 def test_static_torque_is_gravity_minus_jt_f_ext_and_its_derivative_matches_fd(robot):
     ctrl = _ctrl(robot, "hqp")
-    c = ctrl.configuration
     rng = np.random.default_rng(11)
     q = robot.q0 + rng.normal(0, 0.3, robot.nq)
     f = np.array([5.0, -3.0, -20.0])
-    c.update(q, f)
+    c = _state(ctrl, q, f)
     J = robot.jacobian(q)
     np.testing.assert_allclose(c.tau_s_nm, robot.gravity(q[3:]) - J[:3, 3:].T @ f, atol=1e-10)
     # eq. 23's form: tau_m = J_m^T f_e + tau_g with f_e = -f_ext, the force the EE exerts
@@ -350,12 +358,9 @@ def test_static_torque_is_gravity_minus_jt_f_ext_and_its_derivative_matches_fd(r
     for k in range(robot.nq):
         e = np.zeros(robot.nq)
         e[k] = 1e-6
-        c.update(q + e, f)
-        tp = c.tau_s_nm.copy()
-        c.update(q - e, f)
-        fd[:, k] = (tp - c.tau_s_nm) / 2e-6
+        tp = _state(ctrl, q + e, f).tau_s_nm
+        fd[:, k] = (tp - _state(ctrl, q - e, f).tau_s_nm) / 2e-6
     np.testing.assert_allclose(D, fd, atol=1e-6)
-    c.update(q, f)
     # the sign against pinocchio's own rnea with the force in the last joint's frame
     m, d = robot.pin_model, robot.pin_model.createData()
     pin.forwardKinematics(m, d, q)
@@ -369,24 +374,27 @@ def test_static_torque_is_gravity_minus_jt_f_ext_and_its_derivative_matches_fd(r
 
 
 def test_feae_reconfiguration_short_run_raises_h_and_holds_the_end_effector():
-    from wmm_qp.experiments import run_feae_reconfiguration
+    from wmm_qp.paths import TASKS_DIR
+    from wmm_qp.testing import run_headless
 
     for kind in ("pinv", "hqp"):
-        res = run_feae_reconfiguration(None, controller=kind, duration_s=3.0)
+        res = run_headless(
+            TASKS_DIR / "feae_reconfiguration.toml", controller={"kind": kind}, duration_s=3.0
+        )
         assert res["feae_h_end"] > res["feae_h_start"] + 5e-4
         assert res["ee_drift_max_m"] < 1e-3
         assert res["joint_limit_violations"] == 0
-        assert res["tau_w_norm_arm_end"] < res["tau_w_norm_arm_start"]
+        # the gravity torque on FEAE's model (the bare arm) comes down
+        assert res["tau_w_norm_end"] < res["tau_w_norm_start"]
 
 
 def test_static_torque_at_another_force_equals_an_update_with_that_force(robot):
     ctrl = _ctrl(robot, "hqp")
-    c = ctrl.configuration
     q = robot.q0 + np.random.default_rng(12).normal(0, 0.3, robot.nq)
     f_est, f_rated = np.array([4.0, -2.0, -3.0]), np.array([4.0, -2.0, -30.0])
-    c.update(q, f_rated)
-    tau_ref, dtau_ref = c.tau_s_nm.copy(), c.dtau_s_dq.copy()
-    c.update(q, f_est)
+    ref = _state(ctrl, q, f_rated)
+    tau_ref, dtau_ref = ref.tau_s_nm.copy(), ref.dtau_s_dq.copy()
+    c = _state(ctrl, q, f_est)
     dtau_est = c.dtau_s_dq.copy()
     tau, dtau = c.static_torque_at(f_rated)
     np.testing.assert_allclose(tau, tau_ref, atol=1e-10)
@@ -397,12 +405,12 @@ def test_static_torque_at_another_force_equals_an_update_with_that_force(robot):
 
 
 def test_with_a_rated_load_the_headroom_task_reconfigures_at_q0_before_any_load(robot):
-    from wmm_qp.control.objectives import TorqueHeadroomTask
+    from wmm_qp.control.objectives import TorqueHeadroom
 
-    c = _ctrl(robot, "hqp").configuration
-    c.update(robot.q0, np.zeros(3))
-    plain = TorqueHeadroomTask(robot, 0.85, 0.5)
-    rated = TorqueHeadroomTask(robot, 0.85, 0.5, rated_load_n=30.0)
+    ctrl = _ctrl(robot, "hqp")
+    c = _state(ctrl, robot.q0)
+    plain = TorqueHeadroom(robot, 0.85, 0.5)
+    rated = TorqueHeadroom(robot, 0.85, 0.5, rated_load_n=30.0)
     assert plain.rows(c)[0].shape[0] == 0  # q0 holds its own weight with headroom
     A, b = rated.rows(c)
     assert A.shape[0] >= 1  # but not 30 N more: joint 2 asks to come down
@@ -411,23 +419,23 @@ def test_with_a_rated_load_the_headroom_task_reconfigures_at_q0_before_any_load(
     assert abs(tau_30[j2]) > robot.params.tau_lim_nm[j2]  # 45 Nm at q0: beyond 40
     np.testing.assert_allclose(A[0], dtau_30[j2] * 0.5)
     # a load above the rated one is taken as it is
-    c.update(robot.q0, np.array([0.0, 0.0, -35.0]))
+    c = _state(ctrl, robot.q0, (0.0, 0.0, -35.0))
     np.testing.assert_allclose(rated.rows(c)[1], plain.rows(c)[1])
 
 
 def test_past_its_margin_a_joint_may_still_brake_with_half_its_room_to_the_real_limit(robot):
     from wmm_qp.control.constraints import AccelerationTorqueLimit
 
-    c = _ctrl(robot, "hqp").configuration
-    c.update(robot.q0, np.array([0.0, 0.0, -20.0]))  # joint 2 near -0.9 tau_lim
-    c.dq_prev = np.zeros(robot.nq)
-    c.dq_prev[4] = 0.15  # joint 2 moving
+    dq_prev = np.zeros(robot.nq)
+    dq_prev[4] = 0.15  # joint 2 moving
+    c = _state(_ctrl(robot, "hqp"), robot.q0, (0.0, 0.0, -20.0), dq_prev)  # j2 near -0.9 lim
     lim, tau = robot.params.tau_lim_nm, c.tau_s_nm
     j, i = 1, 0  # joint 2 past the 0.8 margin, joint 1 well inside it
     assert -lim[j] < tau[j] < -0.8 * lim[j] and abs(tau[i]) < 0.8 * lim[i]
     limit = AccelerationTorqueLimit(robot, margin=0.8)
     k = limit.k_v
-    lo, hi = limit.compute_box(c)
+    box = limit.compute(c)
+    lo, hi = box.lb, box.ub
     room = abs(tau[j]) + 0.5 * (lim[j] - abs(tau[j]))
     # slowing joint 2 down asks more negative torque: allowed up to half the way to -tau_lim
     # (with 0.8 tau_lim alone its lower bound would be above 0.15: it could never slow down)
@@ -435,5 +443,5 @@ def test_past_its_margin_a_joint_may_still_brake_with_half_its_room_to_the_real_
     assert lo[3 + j] < 0.15
     # a joint inside its margin keeps s tau_lim, and s = 1 is the plain box
     np.testing.assert_allclose(hi[3 + i], (0.8 * lim[i] - tau[i]) / k[i])
-    _, hi1 = AccelerationTorqueLimit(robot, margin=1.0).compute_box(c)
+    hi1 = AccelerationTorqueLimit(robot, margin=1.0).compute(c).ub
     np.testing.assert_allclose(hi1[3 + j], 0.15 + (lim[j] - tau[j]) / k[j])

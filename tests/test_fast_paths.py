@@ -1,17 +1,18 @@
-"""The tick's fast paths (issue 7) give the very numbers of the straightforward code they
-replace: each test recomputes the old formula and compares bit for bit (or, where the
-old code is a different call order, to 1e-15 relative)."""
+"""The tick's fast paths give the very numbers of the straightforward code they replaced:
+each test recomputes the plain formula here and compares bit for bit (or, where the
+compiled code sums in another order, to 1e-12)."""
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
 from conftest import random_configuration
 
 from wmm_qp.control.constraints import JointPositionLimit
-from wmm_qp.control.controllers import ControllerConfig, make_controller
-from wmm_qp.control.controllers.base import Bounds
 from wmm_qp.control.feae import Feae, FeaeConfig
+from wmm_qp.testing import make
 
 DT = 0.001
 
@@ -21,16 +22,15 @@ def _skew(x):
 
 
 def test_lazy_static_torque_derivative_equals_the_eager_np_cross_formula(robot):
-    ctrl = make_controller(ControllerConfig(kind="hqp"), FeaeConfig(), robot, DT)
-    c = ctrl.configuration
+    ctrl = make("hqp", robot=robot, dt_s=DT)
     rng = np.random.default_rng(3)
     m, d = robot.pin_model, robot.pin_model.createData()
     jid = m.frames[robot.ee_frame_id].parentJoint
     for _ in range(20):
         q = random_configuration(robot, rng)
         f = rng.normal(0, 20, 3)
-        c.update(q, f)
-        # the old _static_torque, in its order of calls
+        c = ctrl.state_at(q, np.zeros(6), f)
+        # the plain formula, in the order of calls the state makes them
         J = pin.computeFrameJacobian(m, d, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
         pin.computeGeneralizedGravity(m, d, q)
         p = d.oMf[robot.ee_frame_id].translation
@@ -57,29 +57,28 @@ def test_feae_given_the_configurations_jacobian_equals_its_own_evaluation(robot)
 
 def test_feae_gradient_is_skipped_only_where_nothing_reads_it(robot):
     q = robot.q0
-    off = make_controller(ControllerConfig(kind="wqp"), FeaeConfig(enabled=False), robot, DT)
-    off.configuration.update(q, np.zeros(3))
-    assert not off.configuration.feae.grad_qm.any()  # not computed: dq_N is zero anyway
-    assert np.isfinite(off.configuration.feae.h)  # H is still there for the log
-    assert not off.configuration.dq_n.any()
-    on = make_controller(ControllerConfig(kind="wqp"), FeaeConfig(), robot, DT)
-    on.configuration.update(q, np.zeros(3))
-    assert np.array_equal(
-        on.configuration.feae.grad_qm, Feae(robot, FeaeConfig()).evaluate(q).grad_qm
+    off = make("wqp", robot=robot, feae={"enabled": False}, dt_s=DT).state_at(
+        q, np.zeros(6), np.zeros(3)
     )
-    assert on.configuration.feae.h == off.configuration.feae.h
+    assert not off.feae.grad_qm.any()  # not computed: dq_N is zero anyway
+    assert np.isfinite(off.feae.h)  # H is still there for the log
+    assert not off.dq_n.any()
+    on = make("wqp", robot=robot, dt_s=DT).state_at(q, np.zeros(6), np.zeros(3))
+    assert np.array_equal(on.feae.grad_qm, Feae(robot, FeaeConfig()).evaluate(q).grad_qm)
+    assert on.feae.h == off.feae.h
 
 
-def _old_active(b: Bounds, dq, pos_names, speed_names):
+def _plain_active(b, dq, box_owner_names):
+    """The active set with masks over the finite entries (tolerance 1e-7, relative)."""
     tol = 1e-7
     out = []
     fin_u, fin_l = np.isfinite(b.ub), np.isfinite(b.lb)
     ub = np.where(fin_u, b.ub, 0.0)
     lb = np.where(fin_l, b.lb, 0.0)
     for i in np.flatnonzero(fin_u & (dq >= ub - tol * np.maximum(1.0, np.abs(ub)))):
-        out.append((pos_names if b.box_from_position[i] else speed_names)[i] + "_upper")
+        out.append(box_owner_names[1][i] + "_upper")
     for i in np.flatnonzero(fin_l & (dq <= lb + tol * np.maximum(1.0, np.abs(lb)))):
-        out.append((pos_names if b.box_from_position[i] else speed_names)[i] + "_lower")
+        out.append(box_owner_names[0][i] + "_lower")
     slack = b.G @ dq - b.h
     for i in np.flatnonzero(slack >= -tol * np.maximum(1.0, np.abs(b.h))):
         out.append(b.row_names[i])
@@ -87,27 +86,36 @@ def _old_active(b: Bounds, dq, pos_names, speed_names):
 
 
 def test_active_bounds_equal_the_masked_implementation_with_infinite_entries():
+    from wmm_qp.control.stack import BoundSet
+
     rng = np.random.default_rng(5)
     n, m = 10, 12
-    pos = [f"p{i}" for i in range(n)]
-    speed = [f"s{i}" for i in range(n)]
+    pos = tuple(f"p{i}" for i in range(n))
+    speed = tuple(f"s{i}" for i in range(n))
     seen = 0
     for _ in range(300):
-        ub = rng.uniform(0, 2, n)
-        lb = -rng.uniform(0, 2, n)
-        ub[rng.random(n) < 0.3] = np.inf
-        lb[rng.random(n) < 0.3] = -np.inf
+        ub_p, ub_s = rng.uniform(0, 2, n), rng.uniform(0, 2, n)
+        lb_p, lb_s = -rng.uniform(0, 2, n), -rng.uniform(0, 2, n)
+        for x in (ub_p, ub_s):
+            x[rng.random(n) < 0.3] = np.inf
+        for x in (lb_p, lb_s):
+            x[rng.random(n) < 0.3] = -np.inf
+        ub, lb = np.minimum(ub_p, ub_s), np.maximum(lb_p, lb_s)
         G = rng.normal(size=(m, n))
         dq = rng.uniform(-1, 1, n)
         h = G @ dq + rng.choice([0.0, 1e-9, 0.5, -1e-9], m)
-        # put some entries exactly on or within the tolerance of their bounds
-        k = rng.integers(n)
+        k = rng.integers(n)  # put an entry within the tolerance of its bound
         if np.isfinite(ub[k]):
             dq[k] = ub[k] - 1e-8
-        b = Bounds(lb, ub, G, h, h, rng.random(n) < 0.5, [f"r{i}" for i in range(m)],
-                   slice(0, 0), np.zeros(0, dtype=int))  # fmt: skip
-        new = b.active(dq, b.row_names, pos, speed)
-        assert new == _old_active(b, dq, pos, speed)
+        boxes = ((pos, lb_p, ub_p), (speed, lb_s, ub_s))
+        b = BoundSet(lb, ub, G, h, h, np.zeros(0, int), boxes, tuple(f"r{i}" for i in range(m)))
+        # the owner of an entry: the later box where both are equally tight
+        owners = (
+            np.where(lb_s >= lb_p, np.array(speed), np.array(pos)),
+            np.where(ub_s <= ub_p, np.array(speed), np.array(pos)),
+        )
+        new = b.active(dq)
+        assert new == _plain_active(b, dq, owners)
         seen += len(new)
     assert seen > 300  # the cases do touch bounds
 
@@ -115,18 +123,73 @@ def test_active_bounds_equal_the_masked_implementation_with_infinite_entries():
 def test_position_bounds_on_whole_vectors_equal_the_masked_ones(robot):
     lim = JointPositionLimit(robot, 0.08, 0.5)
     rng = np.random.default_rng(6)
-
-    class C:
-        q_now = None
-
+    up, lo = np.isfinite(robot.q_upper), np.isfinite(robot.q_lower)
     for _ in range(50):
-        C.q_now = random_configuration(robot, rng) + rng.normal(0, 0.5, robot.nq)
-        lb, ub = (x.copy() for x in lim.compute_bounds(C, DT))
-        up, lo = lim.finite_upper, lim.finite_lower
+        q = random_configuration(robot, rng) + rng.normal(0, 0.5, robot.nq)
+        box = lim.compute(SimpleNamespace(q=q, dt_s=DT))
         ub_old, lb_old = np.full(robot.nq, np.inf), np.full(robot.nq, -np.inf)
-        ub_old[up] = np.maximum(0.0, lim.gain * (lim.q_hi[up] - C.q_now[up]) / DT)
-        lb_old[lo] = np.minimum(0.0, lim.gain * (lim.q_lo[lo] - C.q_now[lo]) / DT)
-        assert np.array_equal(ub, ub_old) and np.array_equal(lb, lb_old)
+        ub_old[up] = np.maximum(0.0, lim.gain * (lim.q_hi[up] - q[up]) / DT)
+        lb_old[lo] = np.minimum(0.0, lim.gain * (lim.q_lo[lo] - q[lo]) / DT)
+        assert np.array_equal(box.ub, ub_old) and np.array_equal(box.lb, lb_old)
+
+
+def _plain_assembly(soft_boxes, G, h_raw, rate_boxes, Gr, hr, dq_prev, nb):
+    """The bound assembly in numpy, step by step (bounds.py's docstring)."""
+    lb = np.max([b[0] for b in soft_boxes], axis=0)
+    ub = np.min([b[1] for b in soft_boxes], axis=0)
+    h = np.maximum(h_raw, 0.0)
+    d = np.clip(dq_prev, lb, ub)
+
+    def largest(g, room):
+        room = np.maximum(room, 0.0)
+        over = g > room
+        return 1.0 if not over.any() else max(0.0, min(1.0, float(np.min(room[over] / g[over]))))
+
+    base_only = ~G[:, nb:].any(axis=1)
+    d[:nb] *= largest(G[base_only, :nb] @ d[:nb], h[base_only])
+    d[nb:] *= largest(G[:, nb:] @ d[nb:], h - G[:, :nb] @ d[:nb])
+    h = np.maximum(h, G @ d)
+    for lo, hi in rate_boxes:
+        lb, ub = np.minimum(np.maximum(lb, lo), d), np.maximum(np.minimum(ub, hi), d)
+    return lb, ub, h, np.maximum(hr, Gr @ d), d
+
+
+def test_compiled_bound_assembly_equals_the_numpy_steps(robot):
+    from wmm_qp.control.stack.bounds import _assemble
+
+    rng = np.random.default_rng(13)
+    n, nb = robot.nq, robot.n_base
+    for _ in range(200):
+        soft = [(-rng.uniform(0, 2, n), rng.uniform(0, 2, n)) for _ in range(2)]
+        G = rng.normal(size=(22, n))
+        G[:8, nb:] = 0.0  # wheel rows: base columns only
+        h_raw = rng.normal(0.5, 1.0, 22)
+        rate = [(rng.normal(-0.5, 1, n), rng.normal(0.5, 1, n))]
+        Gr, hr = rng.normal(size=(8, n)), rng.normal(0.0, 1.0, 8)
+        dq_prev = rng.normal(0, 2, n)
+        got = _assemble(np.array([b[0] for b in soft]), np.array([b[1] for b in soft]), G, h_raw,
+                        np.array([r[0] for r in rate]), np.array([r[1] for r in rate]), Gr, hr,
+                        dq_prev, nb, True)  # fmt: skip
+        want = _plain_assembly(soft, G, h_raw, rate, Gr, hr, dq_prev, nb)
+        for x, y in zip(got, want, strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+
+
+def test_equal_norm_rows_keep_the_least_squares_objective_and_equalise_the_norms():
+    from wmm_qp.control.qp.daqp_hierarchical import equal_norm_rows
+
+    rng = np.random.default_rng(14)
+    for m in (2, 3, 6, 10, 17):
+        for _ in range(20):
+            A = rng.normal(size=(m, 10)) * rng.uniform(0.01, 30, size=(m, 1))
+            b = rng.normal(size=m)
+            B, c = equal_norm_rows(A, b)
+            norms = np.linalg.norm(B, axis=1)
+            assert np.ptp(norms) <= 1e-12 * norms.max()
+            for x in rng.normal(size=(5, 10)):
+                assert abs(np.linalg.norm(A @ x - b) - np.linalg.norm(B @ x - c)) <= 1e-10 * (
+                    1 + np.linalg.norm(A @ x - b)
+                )
 
 
 def test_wheel_speeds_and_matrix_kept_per_heading_equal_the_base_formulas(robot):
@@ -196,26 +259,26 @@ def test_daqp_single_qp_from_kept_arrays_equals_the_stacked_call():
 
 
 def test_feae_gradient_every_n_ticks_holds_dq_n_between_and_keeps_h_current(robot):
-    every = make_controller(
-        ControllerConfig(kind="hqp"), FeaeConfig(gradient_every=3), robot, DT
-    ).configuration
-    each = make_controller(ControllerConfig(kind="hqp"), FeaeConfig(), robot, DT).configuration
+    every = make("hqp", robot=robot, feae={"gradient_every": 3}, dt_s=DT)
+    each = make("hqp", robot=robot, dt_s=DT)
     rng = np.random.default_rng(10)
     q = robot.q0.copy()
     for k in range(9):
         q = q + rng.normal(0, 0.01, robot.nq)
-        every.update(q, np.zeros(3))
-        each.update(q, np.zeros(3))
-        assert every.feae.h == each.feae.h  # H is this tick's
+        a, b = (
+            every.state_at(q, np.zeros(6), np.zeros(3)),
+            each.state_at(q, np.zeros(6), np.zeros(3)),
+        )
+        assert a.feae.h == b.feae.h  # H is this tick's
         if k % 3 == 0:  # a computing tick: the very numbers of every-tick FEAE
-            assert np.array_equal(every.dq_n, each.dq_n)
-            held = every.dq_n.copy()
+            assert np.array_equal(a.dq_n, b.dq_n)
+            held = a.dq_n.copy()
         else:  # held from the last computing tick, not this q's
-            assert np.array_equal(every.dq_n, held)
-            assert not np.array_equal(every.dq_n, each.dq_n)
-    every.forget_feae_gradient()
-    every.update(q, np.zeros(3))
-    assert np.array_equal(every.dq_n, each.dq_n)
+            assert np.array_equal(a.dq_n, held)
+            assert not np.array_equal(a.dq_n, b.dq_n)
+    every.reset()
+    a = every.state_at(q, np.zeros(6), np.zeros(3))
+    assert np.array_equal(a.dq_n, each.state_at(q, np.zeros(6), np.zeros(3)).dq_n)
 
 
 def test_deadband_of_a_3_vector_equals_np_where_including_signed_zeros_and_nan():
@@ -232,7 +295,7 @@ def test_deadband_of_a_3_vector_equals_np_where_including_signed_zeros_and_nan()
 
 
 def _old_physics_step(plant) -> None:
-    """MujocoPlant._physics_step as it was before the fused version (commit 420a2a4)."""
+    """The physics step written plainly: the servo, saturation, friction, the force."""
     import mujoco
 
     from wmm_qp.robot import N_BASE, N_WHEELS
@@ -246,7 +309,11 @@ def _old_physics_step(plant) -> None:
     q_b_next = d.qpos[:N_BASE] + dt * dq_b
     d.qvel[:N_BASE] = dq_b
     plant._q_ref += dt * plant._u[N_WHEELS:]
-    tau, sat = plant._servo_torque()
+    q_m, dq_m = d.qpos[N_BASE:], d.qvel[N_BASE:]
+    tau = plant.kp * (plant._q_ref - q_m) + plant.ki * plant._e_int
+    tau = tau + plant.kd * (plant._u[N_WHEELS:] - dq_m) + plant.robot.gravity(q_m)
+    sat = np.abs(tau) > plant.tau_lim_nm
+    tau = np.clip(tau, -plant.tau_lim_nm, plant.tau_lim_nm)
     plant._tau[:] = tau
     plant._sat_tick |= sat
     plant._e_int += np.where(sat, 0.0, dt * (plant._q_ref - d.qpos[N_BASE:]))
@@ -254,7 +321,8 @@ def _old_physics_step(plant) -> None:
     plant.model.dof_damping[N_BASE:] = plant._fv + kd_implicit
     d.qfrc_applied[N_BASE:] = tau + kd_implicit * d.qvel[N_BASE:]
     d.qfrc_applied[:N_BASE] = 0.0
-    plant.model.dof_frictionloss[N_BASE:] = plant.friction.magnitude_nm(d.qvel[N_BASE:])
+    fr, x = plant.friction, d.qvel[N_BASE:] / plant.friction.vs_rad_s
+    plant.model.dof_frictionloss[N_BASE:] = fr.fc_nm + (fr.fs_nm - fr.fc_nm) * np.exp(-(x * x))
     f = np.zeros(3)
     for seg in plant.forces.segments:
         f += seg.force_at(plant.t_s)
@@ -325,34 +393,31 @@ def test_force_schedule_skipping_zero_profiles_equals_the_sum_of_all_segments():
             assert sched.force_at(t, kind).tobytes() == f.tobytes()
 
 
-def test_observer_friction_with_kept_difference_equals_friction_params_torque(robot):
-    from wmm_qp.estimation import ObserverConfig, make_observer
+def test_friction_with_kept_difference_equals_eq8_written_out():
     from wmm_qp.robot.friction import FrictionParams
     from wmm_qp.sim.config import PlantConfig
 
     fr = FrictionParams.from_config(PlantConfig())
     rng = np.random.default_rng(8)
     for sv in (0.0, 0.02):
-        obs = make_observer(
-            ObserverConfig(friction_sign_velocity_rad_s=sv), robot, DT, friction_params_est=fr
-        )
-        for _ in range(50):
-            dq = rng.normal(0, 0.3, 7) * (rng.random(7) < 0.8)
-            assert obs._friction(dq).tobytes() == fr.torque_nm(dq, sv).tobytes()
-        other = fr.scaled(np.full((4, 7), 1.3))  # a new parameter set is picked up
-        obs.friction = other
-        assert obs._friction(dq).tobytes() == other.torque_nm(dq, sv).tobytes()
+        for p in (fr, fr.scaled(np.full((4, 7), 1.3))):
+            for _ in range(50):
+                dq = rng.normal(0, 0.3, 7) * (rng.random(7) < 0.8)
+                sgn = np.tanh(dq / sv) if sv > 0 else np.sign(dq)
+                x = dq / p.vs_rad_s
+                plain = (
+                    p.fc_nm + (p.fs_nm - p.fc_nm) * np.exp(-(x * x))
+                ) * sgn + p.fv_nm_s_rad * dq
+                assert p.torque_nm(dq, sv).tobytes() == plain.tobytes()
 
 
-def test_arm_mass_in_one_take_equals_mirror_upper_of_crba(robot):
-    from wmm_qp.estimation.base import arm_mass_from_crba, mirror_upper
+def test_arm_mass_in_one_take_equals_the_mirrored_crba_block(robot):
+    from wmm_qp.robot.model import arm_mass
 
     m, d = robot.pin_model, robot.pin_model.createData()
     rng = np.random.default_rng(12)
     for _ in range(50):
         q = random_configuration(robot, rng)
         M_full = pin.crba(m, d, q)
-        new = arm_mass_from_crba(M_full)
-        old = mirror_upper(M_full.copy()[3:, 3:])
-        assert new.tobytes() == old.tobytes()
-        assert np.array_equal(new, new.T)
+        M = M_full[3:, 3:]
+        assert arm_mass(M_full).tobytes() == (np.triu(M) + np.triu(M, 1).T).tobytes()

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wmm_qp.control.status import STATUS_CODES
 from wmm_qp.errors import TaskFileError
 from wmm_qp.faults import FAULT_BITS, FaultConfig, FaultInjector
 from wmm_qp.records.metrics import BOUND_TOL
-from wmm_qp.records.runlog import STATUS_CODES
 from wmm_qp.runtime.guard import (
     CONTROLLER_RAISED,
     IMPLAUSIBLE,

@@ -114,13 +114,17 @@ def test_unknown_observer_kind_names_the_valid_choices(robot):
 
 
 def test_a_shortened_force_estimation_experiment_tracks_the_first_push(robot):
-    from wmm_qp.experiments.force_estimation import run_force_estimation
+    from wmm_qp.paths import TASKS_DIR
+    from wmm_qp.runtime import run_task
+    from wmm_qp.task import load_task
 
-    res = run_force_estimation(duration_s=6.0, robot=robot)
-    assert res["observer"] == "ndob" and res["force_true_max_n"][2] > 15.0
-    assert all(len(res[k]) == 3 for k in ("force_error_max_n", "force_error_rms_n"))
+    res = run_task(load_task(TASKS_DIR / "force_estimation.toml").with_overrides(duration_s=6.0))
+    f_true_max = np.max(np.abs(res.log["f_true_world_n"]), axis=0)
+    m = res.metrics
+    assert m["controller"] is None and f_true_max[2] > 15.0  # hold mode: the arm holds
+    assert all(len(m[k]) == 3 for k in ("force_error_max_n", "force_error_rms_n"))
     # the estimate follows the z push: its error is a small part of the push
-    assert res["force_error_max_n"][2] < 0.25 * res["force_true_max_n"][2]
+    assert m["force_error_max_n"][2] < 0.25 * f_true_max[2]
 
 
 def test_force_map_is_the_plain_pseudoinverse_away_from_singularities_and_damped_near_one(robot):

@@ -282,23 +282,39 @@ def as_task(task: Task | str | Path | None, default: str | Path) -> Task:
     return task
 
 
-def options_markdown() -> str:
-    """The option tables of every task-file section, as Markdown (for tasks/README.md)."""
+def _option_rows(cls: type) -> list[str]:
     from wmm_qp.options import describe
+
+    out = ["| key | default | unit | meaning |", "|---|---|---|---|"]
+    for key, default, unit, doc in describe(cls):
+        if isinstance(default, tuple):
+            default = "[" + ", ".join(f"{v:g}" for v in default) + "]"
+        elif isinstance(default, bool):
+            default = str(default).lower()
+        elif isinstance(default, str):
+            default = f'"{default}"'
+        doc = " ".join(str(doc).split()).replace("|", "\\|")
+        out.append(f"| `{key}` | `{default}` | {unit} | {doc} |")
+    return out
+
+
+def options_markdown() -> str:
+    """The option tables of every task-file section and of every built-in stack element,
+    as Markdown (for tasks/README.md)."""
+    import dataclasses as dc
+    import sys
+
+    from wmm_qp.control.stack.registry import BUILTIN_CONSTRAINTS, BUILTIN_OBJECTIVES
 
     out = []
     for name, cls in SECTIONS.items():
-        out += [f"### `[{name}]`", "", "| key | default | unit | meaning |", "|---|---|---|---|"]
-        for key, default, unit, doc in describe(cls):
-            if isinstance(default, tuple):
-                default = "[" + ", ".join(f"{v:g}" for v in default) + "]"
-            elif isinstance(default, bool):
-                default = str(default).lower()
-            elif isinstance(default, str):
-                default = f'"{default}"'
-            doc = " ".join(str(doc).split()).replace("|", "\\|")
-            out.append(f"| `{key}` | `{default}` | {unit} | {doc} |")
-        out.append("")
+        out += [f"### `[{name}]`", "", *_option_rows(cls), ""]
+    for kind, table in (("objective", BUILTIN_OBJECTIVES), ("constraint", BUILTIN_CONSTRAINTS)):
+        for name, cls in table.items():
+            doc = (sys.modules[cls.__module__].__doc__ or "").strip().splitlines()[0]
+            out += [f"#### {kind} `{name}`", "", doc.replace("|", "\\|"), ""]
+            if dc.fields(cls.Options):
+                out += [*_option_rows(cls.Options), ""]
     return "\n".join(out)
 
 

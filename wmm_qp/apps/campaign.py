@@ -409,7 +409,7 @@ def cmd_campaign(args) -> int:
         base_task=str(Path(args.task).resolve()),
     )
     if args.controller:
-        from wmm_qp.control.controllers import CONTROLLERS
+        from wmm_qp.control.config import CONTROLLERS
         from wmm_qp.errors import UnknownChoiceError
 
         if args.controller not in CONTROLLERS:

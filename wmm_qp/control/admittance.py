@@ -13,6 +13,7 @@ With K_d = 0 an axis is pure damping: a steady force f gives the steady speed f 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -38,8 +39,7 @@ class AdmittanceConfig:
     )
 
 
-@dataclass(frozen=True)
-class AdmittanceState:
+class AdmittanceState(NamedTuple):
     """The filter's state: offset x_e (m) and velocity dx_e (m/s) per world axis."""
 
     x_e_m: np.ndarray

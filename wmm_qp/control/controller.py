@@ -40,7 +40,8 @@ class ControlOutput:
     active at the solution (for pinv: the broken ones). feae_h: H (eq. 29) at q.
     primary_residual: the first level's ||A dq - b|| (the end effector's ||J dq - dx_r||).
     bound_excess: how far dq breaks the bounds this tick imposed (0 inside; NaN when
-    there were none, e.g. a non-finite input).
+    there were none, e.g. a non-finite input). bounds: those bounds (a BoundSet; None
+    for a non-finite input).
     """
 
     u: np.ndarray
@@ -52,6 +53,7 @@ class ControlOutput:
     qp_failed: bool = False
     primary_residual: float = 0.0
     bound_excess: float = math.nan
+    bounds: BoundSet | None = None
 
 
 @dataclass
@@ -64,6 +66,7 @@ class Decision:
     failed: bool = False
     residual: float | None = None  # the primary residual when the solve computed it
     active: tuple[str, ...] = ()
+    excess: float | None = None  # bounds.excess(dq) when the solve computed it
 
 
 def _norm(x: np.ndarray) -> float:
@@ -174,6 +177,12 @@ class Controller(abc.ABC):
         )
         return self.state
 
+    def decide(self, state: TickState) -> Decision:
+        """The command this controller would give at ``state`` (any controller's), with
+        nothing of it kept: no previous command, no FEAE schedule, no counts. For
+        comparing stacks at one and the same tick."""
+        return self._solve(state, self.assembler.assemble(state))
+
     @abc.abstractmethod
     def _solve(self, state: TickState, bounds: BoundSet) -> Decision:
         """The command at this state within these bounds."""
@@ -204,6 +213,12 @@ class Controller(abc.ABC):
         self.state = None
 
     # ---- shared helpers ------------------------------------------------------------
+    @staticmethod
+    def _excess(decision: Decision, dq: np.ndarray) -> float:
+        if decision.excess is not None:
+            return decision.excess
+        return decision.bounds.excess(dq) if decision.bounds is not None else math.nan
+
     def _output(
         self, dq, q, decision: Decision, t0: float, state: TickState | None = None
     ) -> ControlOutput:
@@ -230,5 +245,6 @@ class Controller(abc.ABC):
             feae_h=value.h if value is not None else math.nan,
             qp_failed=decision.failed,
             primary_residual=residual,
-            bound_excess=bounds.excess(dq) if bounds is not None else math.nan,
+            bound_excess=self._excess(decision, dq),
+            bounds=bounds,
         )

@@ -16,7 +16,19 @@ Each tick, on the bounds of the stack's constraints (:mod:`wmm_qp.control.stack.
    that one passes (status ``secondary_failed``); else the safe command is sent: level
    0's solution if there was one, else the braking command (status ``fallback``).
 
-With no bound active the default two-level stack gives eq. 2 exactly (a property test).
+``primary_stuck``: the stack's first objective (the end effector's twist) is not met,
+||A_1 dq - b_1|| > ``stuck_tol``. With no bound active the default two-level stack gives
+eq. 2 exactly (a property test).
+
+``wqp``, the default one-level stack (mink's way):
+
+    min  w ||J dq - dx_r||^2 + w_h ||A_h dq - b_h||^2 + (dq - dq_N)^T W (dq - dq_N)
+
+(w = ``wqp_task_weight``, w_h = ``wqp_headroom_weight``). With no bound active its
+minimiser is (w J^T J + W)^-1 (w J^T dx_r + W dq_N): it tends to eq. 2 as w grows; its
+end-effector error J dq - dx_r = -(I + w J W^-1 J^T)^-1 (dx_r - J dq_N) is of order
+1/(w sigma_min^2) relative (sigma_min: J's smallest singular value), about 1e-4..1e-3 here
+with w = 1e4. The strict hqp has no such error.
 """
 
 from __future__ import annotations
@@ -59,7 +71,7 @@ class StackController(Controller):
                 safe, bounds = self._recover(bounds)
             except SolverError:
                 return Decision(bounds.braking_command(), FALLBACK, bounds, failed=True)
-        levels = self.stack.level_rows(state)
+        levels, primary = self.stack.level_rows(state)
         try:
             solutions, complete = self._hierarchy(levels, bounds)
         except SolverError:
@@ -67,8 +79,9 @@ class StackController(Controller):
         checked = self._first_inside(solutions, complete, bounds)
         if checked is None:
             return Decision(self._safe(safe, bounds), FALLBACK, bounds, failed=True)
-        dq, lowest_ok = checked
-        residual = self._primary_residual(levels, dq)
+        dq, lowest_ok, excess = checked
+        A1, b1 = primary
+        residual = _norm(A1 @ dq - b1) if A1.shape[0] else 0.0
         if residual > self.cfg.stuck_tol:
             status = PRIMARY_STUCK
         elif recovering:
@@ -77,7 +90,8 @@ class StackController(Controller):
             status = SECONDARY_FAILED
         else:
             status = OK
-        return Decision(dq, status, bounds, residual=residual, active=bounds.active(dq))
+        active = bounds.active(dq)
+        return Decision(dq, status, bounds, residual=residual, active=active, excess=excess)
 
     def _hierarchy(self, levels, bounds: BoundSet) -> tuple[list[np.ndarray], bool]:
         """Every level's solution, and whether the lowest level was solved (retried
@@ -94,20 +108,19 @@ class StackController(Controller):
 
     @staticmethod
     def _first_inside(solutions, complete: bool, bounds: BoundSet):
-        """(dq, whether it is the lowest level's) for the deepest solution that is inside
-        the bounds once clipped to the box; None if none is."""
+        """(dq, whether it is the lowest level's, its excess over the bounds) for the
+        deepest solution that is inside the bounds once clipped to the box; None if none
+        is."""
         candidates = [(solutions[-1], complete)] + [(x, False) for x in solutions[-2::-1]]
         for x, lowest in candidates:
             dq = np.minimum(np.maximum(x, bounds.lb), bounds.ub)  # np.clip's numbers
-            if not bounds.G.shape[0] or (bounds.G @ dq - bounds.h).max() <= _FEASIBILITY_TOL:
-                return dq, lowest
+            if not bounds.G.shape[0]:
+                return dq, lowest, 0.0
+            worst = float((bounds.G @ dq - bounds.h).max())
+            if worst <= _FEASIBILITY_TOL:
+                # inside the box (clipped): only the rows can be out, by at most the tol
+                return dq, lowest, max(worst, 0.0)
         return None
-
-    @staticmethod
-    def _primary_residual(levels, dq: np.ndarray) -> float:
-        if not levels or levels[0].index != 0:
-            return 0.0
-        return _norm(levels[0].A @ dq - levels[0].b)
 
     @staticmethod
     def _safe(safe: np.ndarray | None, bounds: BoundSet) -> np.ndarray:

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable
-from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +24,20 @@ import pinocchio as pin
 from wmm_qp.robot.model import N_BASE
 
 FeaeSource = Callable[[np.ndarray, np.ndarray], tuple[object, np.ndarray]]
+
+
+class cached_property:  # noqa: N801 - reads like functools' (which takes a lock per read)
+    """Computed on first read, then a plain attribute of the instance."""
+
+    def __init__(self, fn) -> None:
+        self.fn, self.name = fn, fn.__name__
+        self.__doc__ = fn.__doc__
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
 
 
 class Kinematics:

@@ -14,37 +14,15 @@ from wmm_qp.estimation.config import ObserverConfig
 from wmm_qp.robot import N_ARM, N_BASE, RobotModel
 from wmm_qp.robot.friction import FrictionParams
 from wmm_qp.robot.interface import SensorReading
+from wmm_qp.robot.model import arm_mass
 
 _dposv = get_lapack_funcs("posv", (np.zeros(1),))
-_LOWER = np.tril_indices(N_ARM, -1)
 # Damped force map near a singularity of J_m (stretched arm): below SIGMA_DAMP_M of its
 # smallest singular value the fit is damped, lambda^2 = LAMBDA_M^2 (1 - (sigma/SIGMA)^2),
 # so noise along the direction the joints cannot sense gives at most 0.05/LAMBDA_M N per
 # 0.1 Nm, not 10^4 N (sigma is 0.25 m at q0, 0.29 at q_feae: no damping there).
 SIGMA_DAMP_M = 0.1
 LAMBDA_M = 0.1
-
-
-def mirror_upper(M: np.ndarray) -> np.ndarray:
-    """M (7x7) with its strict lower triangle set from the upper one (crba fills only the
-    upper), as a new array; the same numbers as np.triu(M) + np.triu(M, 1).T."""
-    M[_LOWER] = M.T[_LOWER]
-    return M + 0.0  # a copy (M may be a view of pinocchio's data); -0.0 as triu gives
-
-
-_ARM_BLOCK_INDEX: dict[int, np.ndarray] = {}
-
-
-def arm_mass_from_crba(M_full: np.ndarray) -> np.ndarray:
-    """The arm's block (7x7) of crba's M (nv x nv, its upper triangle filled), symmetric,
-    as a new array: mirror_upper(M_full[3:, 3:])'s numbers (-0.0 made +0.0 included) in
-    one take of the upper entries, without writing into pinocchio's M."""
-    nv = M_full.shape[0]
-    idx = _ARM_BLOCK_INDEX.get(nv)
-    if idx is None:
-        i, j = np.meshgrid(np.arange(N_ARM), np.arange(N_ARM), indexing="ij")
-        idx = _ARM_BLOCK_INDEX[nv] = (np.minimum(i, j) + N_BASE) * nv + np.maximum(i, j) + N_BASE
-    return M_full.take(idx) + 0.0
 
 
 @dataclass(frozen=True)
@@ -102,8 +80,6 @@ class ForceObserver(ABC):
         self.robot = robot_est
         self.dt_s = float(dt_s)
         self.friction = friction_est if cfg.friction_compensation else None
-        self._friction_of: FrictionParams | None = None  # the set _friction_dfs is of
-        self._friction_dfs = np.zeros(N_ARM)
         self._q = np.zeros(N_BASE + N_ARM)
         self._v = np.zeros(N_BASE + N_ARM)
         self._t_last: float | None = None
@@ -164,22 +140,15 @@ class ForceObserver(ABC):
         self._q[N_BASE:] = q_m
         self._v[N_BASE:] = dq_m
         m, d = self.robot.pin_model, self.robot.pin_data
-        M = arm_mass_from_crba(pin.crba(m, d, self._q))
+        M = arm_mass(pin.crba(m, d, self._q))
         nle = pin.nonLinearEffects(m, d, self._q, self._v)[N_BASE:]
         return M, nle.copy()
 
     def _friction(self, dq_m: np.ndarray) -> np.ndarray:
-        """F_hat(dq_m) (7, Nm): ``FrictionParams.torque_nm``'s numbers, with f_s - f_c
-        kept per parameter set (dq_m a float array)."""
-        fr = self.friction
-        if fr is None:
+        """F_hat(dq_m) (7, Nm): eq. 8 with the observer's parameters (dq_m a float array)."""
+        if self.friction is None:
             return np.zeros(N_ARM)
-        if fr is not self._friction_of:
-            self._friction_of, self._friction_dfs = fr, fr.fs_nm - fr.fc_nm
-        sv = self.cfg.friction_sign_velocity_rad_s
-        sgn = np.tanh(dq_m / sv) if sv > 0 else np.sign(dq_m)
-        x = dq_m / fr.vs_rad_s
-        return (fr.fc_nm + self._friction_dfs * np.exp(-(x * x))) * sgn + fr.fv_nm_s_rad * dq_m
+        return self.friction.torque_nm(dq_m, self.cfg.friction_sign_velocity_rad_s)
 
     def force_from_torque(self, q: np.ndarray, tau_d: np.ndarray) -> np.ndarray:
         """F_e = pinv(J_m^T) tau_d (eq. 21 made dimensionally right), J_m the 3x7

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from wmm_qp.estimation.base import ForceObserver, arm_mass_from_crba
+from wmm_qp.estimation.base import ForceObserver
 from wmm_qp.robot import N_ARM, N_BASE
+from wmm_qp.robot.model import arm_mass
 
 
 class MomentumObserver(ForceObserver):
@@ -39,7 +40,7 @@ class MomentumObserver(ForceObserver):
         self._q[N_BASE:] = q_m
         self._v[N_BASE:] = dq_m
         m, d = self.robot.pin_model, self.robot.pin_data
-        M = arm_mass_from_crba(pin.crba(m, d, self._q))
+        M = arm_mass(pin.crba(m, d, self._q))
         C = pin.computeCoriolisMatrix(m, d, self._q, self._v)[N_BASE:, N_BASE:]
         g = pin.computeGeneralizedGravity(m, d, self._q)[N_BASE:]
         p = M @ dq_m

@@ -1,11 +1,12 @@
-"""Faults injected from a task file's ``[faults]`` table, and the loop's reading guard.
+"""Faults injected from a task file's ``[faults]`` table, on purpose.
 
     injector = FaultInjector(task.faults)
-    plant = FaultyPlant(plant, injector)                  # stale / NaN / spiking sensors
-    controller.backend = FaultyBackend(controller.backend, injector)   # raises / infeasible
+    plant = FaultyPlant(plant, injector)              # stale / NaN / spiking sensors
+    backend = FaultyBackend(backend, injector)        # raises / infeasible
 
-The loop (:mod:`wmm_qp.runtime.run`) installs the wrappers only when a fault is configured, and
-always checks readings with :class:`SensorGuard`.
+The run's parts (:mod:`wmm_qp.runtime.build`) are wrapped only when a fault is
+configured; what the tick does about a fault, injected or not, is the pipeline's
+(:mod:`wmm_qp.runtime.pipeline`, with the reading guard of :mod:`wmm_qp.runtime.guard`).
 """
 
 from __future__ import annotations
@@ -14,19 +15,13 @@ from wmm_qp.faults.backend import FaultyBackend, InjectedSolverError
 from wmm_qp.faults.config import SOLVER_EXCEPTIONS, FaultConfig
 from wmm_qp.faults.injector import FAULT_BITS, FaultInjector
 from wmm_qp.faults.plant import FaultyPlant
-from wmm_qp.runtime.guard import CONTROLLER_RAISED, IMPLAUSIBLE, NONFINITE, STALE, SensorGuard
 
 __all__ = [
-    "CONTROLLER_RAISED",
     "FAULT_BITS",
-    "IMPLAUSIBLE",
-    "NONFINITE",
     "SOLVER_EXCEPTIONS",
-    "STALE",
     "FaultConfig",
     "FaultInjector",
     "FaultyBackend",
     "FaultyPlant",
     "InjectedSolverError",
-    "SensorGuard",
 ]

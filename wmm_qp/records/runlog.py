@@ -54,6 +54,7 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     ),
 }
 
+
 @dataclass
 class RunLog:
     """Preallocated columns for ``capacity`` ticks, plus the run's metadata. The loop

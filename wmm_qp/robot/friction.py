@@ -33,6 +33,7 @@ class FrictionParams:
             object.__setattr__(self, name, arr)
         if np.any(self.vs_rad_s <= 0):
             raise ValueError("vs_rad_s: must be positive")
+        object.__setattr__(self, "_dfs", self.fs_nm - self.fc_nm)  # kept: used every step
 
     @classmethod
     def from_config(cls, cfg) -> FrictionParams:
@@ -57,8 +58,8 @@ class FrictionParams:
 
     def magnitude_nm(self, dq_rad_s: np.ndarray) -> np.ndarray:
         """The dry part's magnitude f_c + (f_s - f_c) exp(-|dq / v_s|^2) (Nm)."""
-        x = np.asarray(dq_rad_s) / self.vs_rad_s
-        return self.fc_nm + (self.fs_nm - self.fc_nm) * np.exp(-(x * x))
+        x = dq_rad_s / self.vs_rad_s
+        return self.fc_nm + self._dfs * np.exp(-(x * x))
 
     def torque_nm(self, dq_rad_s: np.ndarray, sign_velocity_rad_s: float = 0.0) -> np.ndarray:
         """F(dq) of eq. 8 (Nm), the torque friction opposes motion with.

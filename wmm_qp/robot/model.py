@@ -160,7 +160,6 @@ class RobotModel:
         self._arm_q = np.zeros(self.nq)
         self._arm_dq = np.zeros(self.nq)
         self._kin = _KinematicsCache(self)
-        self._lower = np.tril_indices(N_ARM, -1)
         self._J_B_pinv = np.linalg.pinv(self.base.J_B)  # what MecanumBase computes
         self._heading = (None, None, None, None)  # (theta_b, base, J_I, B) of the last call
 
@@ -287,11 +286,7 @@ class RobotModel:
     def mass_matrix(self, q_m: np.ndarray) -> np.ndarray:
         """M(q_m) (7x7, kg m^2) of the arm."""
         q, _ = self._arm_state(q_m)
-        M = pin.crba(self.pin_model, self.pin_data, q)[N_BASE:, N_BASE:]
-        # crba fills the upper triangle; mirror it (the + 0.0 of np.triu(M) +
-        # np.triu(M, 1).T kept, so the result is the same to the bit, -0.0 included)
-        M[self._lower] = M.T[self._lower]
-        return M + 0.0
+        return arm_mass(pin.crba(self.pin_model, self.pin_data, q))
 
     def gravity(self, q_m: np.ndarray) -> np.ndarray:
         """g(q_m) (7, Nm): generalized gravity force, tau = M ddq + C dq + g."""
@@ -325,6 +320,21 @@ class _KinematicsCache:
         self.owner, self.model = owner, owner.pin_model
         self.fk_key = self.jac_key = None
         self.pos = self.rot = self.J = None
+
+
+_ARM_BLOCK_INDEX: dict[int, np.ndarray] = {}
+
+
+def arm_mass(M_full: np.ndarray) -> np.ndarray:
+    """The arm's block (7x7) of crba's M (nv x nv; crba fills its upper triangle),
+    symmetric, as a new array, in one take of the upper entries (pinocchio's M is not
+    written). The + 0.0 makes a -0.0 entry +0.0, as np.triu(M) + np.triu(M, 1).T does."""
+    nv = M_full.shape[0]
+    idx = _ARM_BLOCK_INDEX.get(nv)
+    if idx is None:
+        i, j = np.meshgrid(np.arange(N_ARM), np.arange(N_ARM), indexing="ij")
+        idx = _ARM_BLOCK_INDEX[nv] = (np.minimum(i, j) + N_BASE) * nv + np.maximum(i, j) + N_BASE
+    return M_full.take(idx) + 0.0
 
 
 def load_robot(robot_file: str | Path = DEFAULT_ROBOT) -> RobotModel:

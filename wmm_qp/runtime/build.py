@@ -20,7 +20,9 @@ class Parts:
     injector: Any | None
 
 
-def build_parts(task: Task, robot_true: RobotModel) -> Parts:
+def build_parts(task: Task, robot_true: RobotModel, plant=None, backend=None) -> Parts:
+    """The parts of a run of ``task``; ``plant`` / ``backend``: use these instead of the
+    task's (a replay of recorded readings, a backend of one's own)."""
     from wmm_qp.control.factory import make_controller
     from wmm_qp.control.qp import make_backend
     from wmm_qp.estimation import make_observer
@@ -34,18 +36,18 @@ def build_parts(task: Task, robot_true: RobotModel) -> Parts:
     # the controller and the observer only ever see this (possibly wrong) model
     robot = robot_true if kinematic else perturbed_robot(robot_true, task.realism)
     observer = None
-    if kinematic:
+    if plant is None and kinematic:
         plant = KinematicPlant(robot_true, task.q0, dt)
-    else:
+    elif plant is None:
         plant = make_plant(task, robot=robot_true)
+    if not kinematic:
         friction_true = FrictionParams.from_config(task.plant) if task.plant.friction else None
         friction_est = (
             perturbed_friction(friction_true, task.realism) if friction_true is not None else None
         )
         observer = make_observer(task.observer, robot, dt, friction_est)
     injector = None
-    backend = None
-    if task.mode != "hold" and task.controller.kind != "pinv":
+    if backend is None and task.mode != "hold" and task.controller.kind != "pinv":
         backend = make_backend(task.controller.solver)
     if task.faults.any:
         from wmm_qp.faults import FaultInjector, FaultyBackend, FaultyPlant

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,7 +46,9 @@ from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
 from wmm_qp.robot.interface import SensorReading
 from wmm_qp.runtime.guard import CONTROLLER_RAISED, FORCE_IMPLAUSIBLE, OBSERVER_RAISED, SensorGuard
-from wmm_qp.task import Task
+
+if TYPE_CHECKING:
+    from wmm_qp.task import Task
 
 
 @dataclass
@@ -78,15 +81,16 @@ class ControlStep:
 
 
 class Pipeline:
-    """One run's objects, built once, and the control tick (:meth:`tick`)."""
+    """One run's objects, built once, and the control tick (:meth:`tick`). ``plant``,
+    ``backend``: use these instead of the ones the task describes."""
 
-    def __init__(self, task: Task, robot_true: RobotModel) -> None:
+    def __init__(self, task: Task, robot_true: RobotModel, *, plant=None, backend=None) -> None:
         from wmm_qp.runtime.build import build_parts
 
         self.task = task
         self.dt = task.control_dt_s
         self.robot_true = robot_true
-        parts = build_parts(task, robot_true)
+        parts = build_parts(task, robot_true, plant=plant, backend=backend)
         self.robot, self.plant, self.observer = parts.robot, parts.plant, parts.observer
         self.controller, self.injector = parts.controller, parts.injector
         self.feae = Feae(self.robot, task.feae)
@@ -109,9 +113,17 @@ class Pipeline:
 
     # ---- the tick --------------------------------------------------------------------
     def tick(self, i: int, log: RunLog) -> None:
-        """Control tick ``i``: sense, estimate, control, commit, command, log, advance."""
-        t = i * self.dt
+        """Control tick ``i``, logged, and the plant advanced one period."""
         t0 = time.perf_counter()
+        r, est, step, injected = self.control_tick(i)
+        tick_us = (time.perf_counter() - t0) * 1e6
+        self._log(log, i, i * self.dt, r, est, step, injected, tick_us)
+        self.plant.step()
+
+    def control_tick(self, i: int) -> tuple[SensorReading, Estimate, ControlStep, int]:
+        """Everything of tick ``i`` up to the command sent (what ``tick_time_us`` times):
+        sense, estimate, control, commit, command. Returns what the log needs."""
+        t = i * self.dt
         injected = 0
         if self.injector is not None:
             self.injector.now(t)
@@ -125,9 +137,7 @@ class Pipeline:
         step = self._control(r.q, refused, est)
         self._commit(step)
         self.plant.command(step.u)
-        tick_us = (time.perf_counter() - t0) * 1e6
-        self._log(log, i, t, r, est, step, injected, tick_us)
-        self.plant.step()
+        return r, est, step, injected
 
     def _estimate(self, r: SensorReading, t: float) -> Estimate:
         """The observer's estimate of an accepted reading, checked for plausibility."""

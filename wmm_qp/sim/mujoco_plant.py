@@ -113,10 +113,6 @@ class MujocoPlant(Plant):
         self._neg_lim = -self.tau_lim_nm
         self._damping_free = self._fv + self.kd  # the joint damping of an unsaturated joint
         self._damping_is_free = False  # dof_damping holds _damping_free (first step: no)
-        if self.friction is not None:
-            fr = self.friction
-            self._fr_fc, self._fr_vs = fr.fc_nm, fr.vs_rad_s
-            self._fr_dfs = fr.fs_nm - fr.fc_nm
         self.ticks = 0
         self.t_s = 0.0
         self.reset(q0)
@@ -133,7 +129,7 @@ class MujocoPlant(Plant):
         self._e_int[:] = 0.0
         self._u[:] = 0.0
         self._u_wheels[:] = 0.0
-        self._tau[:] = self._servo_torque()[0]
+        self._servo_torque()
         self._sat_tick[:] = False
         self.saturation_ticks[:] = 0
         self.ticks = 0
@@ -192,15 +188,18 @@ class MujocoPlant(Plant):
 
     # ---- internals -------------------------------------------------------------------
     def _servo_torque(self) -> tuple[np.ndarray, np.ndarray]:
-        d = self.data
-        q_m, dq_m = d.qpos[N_BASE:], d.qvel[N_BASE:]
-        e = self._q_ref - q_m
-        tau = self.kp * e + self.ki * self._e_int + self.kd * (self._u[N_WHEELS:] - dq_m)
+        """The servo's torque at the present state into ``_tau``, saturated at tau_lim
+        (np.clip's numbers); returns (which joints saturated, the position error e)."""
+        qpos_m, qvel_m = self._qpos_m, self._qvel_m
+        e = self._q_ref - qpos_m
+        tau = self.kp * e + self.ki * self._e_int + self.kd * (self._u_m - qvel_m)
         if self.cfg.servo_gravity_ff:
-            tau += self.robot.gravity(q_m)
+            tau += self.robot.gravity(qpos_m)
         lim = self.tau_lim_nm
         sat = np.abs(tau) > lim
-        return np.minimum(np.maximum(tau, -lim), lim), sat  # np.clip's numbers
+        np.maximum(tau, self._neg_lim, out=tau)
+        np.minimum(tau, lim, out=self._tau)
+        return sat, e
 
     def _apply_force(self, t_s: float) -> None:
         f = self._f_ext
@@ -215,7 +214,7 @@ class MujocoPlant(Plant):
 
     def _physics_step(self) -> None:
         dt = self.physics_dt_s
-        qpos_m, qvel_m = self._qpos_m, self._qvel_m
+        qvel_m = self._qvel_m
         # base: kinematic, P(theta at mid-step) u_b, the wheels rate-limited toward the command
         step, u_w = self._wheel_step, self._u_wheels
         u_w += np.minimum(np.maximum(self._u_b - u_w, -step), step)
@@ -224,17 +223,9 @@ class MujocoPlant(Plant):
         dq_b = self._base_velocity(u_w, theta + self._half_dt * float(dq_b[2]))
         q_b_next = self._qpos_b + dt * dq_b
         self._qvel_b[:] = dq_b
-        # arm: servo reference, torque (_servo_torque's numbers), saturation
-        q_ref, u_m = self._q_ref, self._u_m
-        q_ref += dt * u_m
-        e = q_ref - qpos_m
-        tau = self.kp * e + self.ki * self._e_int + self.kd * (u_m - qvel_m)
-        if self.cfg.servo_gravity_ff:
-            tau += self.robot.gravity(qpos_m)
-        lim = self.tau_lim_nm
-        sat = np.abs(tau) > lim
-        np.maximum(tau, self._neg_lim, out=tau)
-        np.minimum(tau, lim, out=self._tau)
+        # arm: servo reference, torque, saturation
+        self._q_ref += dt * self._u_m
+        sat, e = self._servo_torque()
         tau = self._tau
         self._sat_tick |= sat
         # The servo's -K_d dq part goes to MuJoCo's implicit joint damping: explicit, it
@@ -254,9 +245,8 @@ class MujocoPlant(Plant):
                 self._damping_is_free = True
         self._qfrc_m[:] = tau + kd_implicit * qvel_m
         # the base's qfrc_applied stays zero: mj_resetData zeroed it, nothing writes it
-        if self.friction is not None:  # FrictionParams.magnitude_nm's numbers
-            x = qvel_m / self._fr_vs
-            self._frictionloss_m[:] = self._fr_fc + self._fr_dfs * np.exp(-(x * x))
+        if self.friction is not None:
+            self._frictionloss_m[:] = self.friction.magnitude_nm(qvel_m)
         self._apply_force(self.t_s)
         mujoco.mj_step(self.model, self.data)
         self._qpos_b[:] = q_b_next

@@ -82,21 +82,19 @@ class AccelerationTorqueLimit(Constraint):
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
         self.k_v = np.diag(robot.mass_matrix(robot.q0[robot.n_base :])) / self.time_constant_s
         self._tau_lim_nm = np.asarray(robot.params.tau_lim_nm, dtype=float)
-        self._lo = np.full(robot.nq, -np.inf)
-        self._hi = np.full(robot.nq, np.inf)
+        self._free = np.full(robot.n_base, np.inf)
         self._names = tuple(f"{n}_accel_torque" for n in robot.joint_names)
 
     def names(self) -> Names:
         return Names(box=self._names)
 
     def compute(self, state) -> Inequalities:
-        nb = self.n_base
-        prev = state.dq_prev[nb:]
+        prev = state.dq_prev[self.n_base :]
         tau = state.tau_s_nm
         tau_max = self._room_nm(tau)
-        self._lo[nb:] = prev + (-tau_max - tau) / self.k_v
-        self._hi[nb:] = prev + (tau_max - tau) / self.k_v
-        return Inequalities(lb=self._lo, ub=self._hi)
+        lo = np.concatenate((-self._free, prev + (-tau_max - tau) / self.k_v))
+        hi = np.concatenate((self._free, prev + (tau_max - tau) / self.k_v))
+        return Inequalities(lb=lo, ub=hi)
 
     def _room_nm(self, tau: np.ndarray) -> np.ndarray:
         """Per joint: s tau_lim, or past it the braking room (module docstring)."""

@@ -42,9 +42,6 @@ class JointPositionLimit(Constraint):
         self.q_hi = robot.q_upper - margin_rad
         self.q_lo = robot.q_lower + margin_rad
         self._names = tuple(f"{n}_position" for n in robot.joint_names)
-        self._ub = np.full(robot.nq, np.inf)
-        self._lb = np.full(robot.nq, -np.inf)
-        self._tmp = np.zeros(robot.nq)
 
     def names(self) -> Names:
         return Names(box=self._names)
@@ -52,13 +49,7 @@ class JointPositionLimit(Constraint):
     def compute(self, state) -> Inequalities:
         # on whole vectors: an unbounded entry gives +-inf from q_hi = inf / q_lo = -inf,
         # the value it keeps (q is finite); bounded entries get the same arithmetic
-        q, t, dt = state.q, self._tmp, state.dt_s
-        np.subtract(self.q_hi, q, out=t)
-        t *= self.gain
-        t /= dt
-        np.maximum(0.0, t, out=self._ub)
-        np.subtract(self.q_lo, q, out=t)
-        t *= self.gain
-        t /= dt
-        np.minimum(0.0, t, out=self._lb)
-        return Inequalities(lb=self._lb, ub=self._ub)
+        q, dt = state.q, state.dt_s
+        ub = np.maximum(0.0, self.gain * (self.q_hi - q) / dt)
+        lb = np.minimum(0.0, self.gain * (self.q_lo - q) / dt)
+        return Inequalities(lb=lb, ub=ub)

@@ -2,9 +2,16 @@
 headroom, a posture and joint centring."""
 
 from wmm_qp.control.objectives.end_effector_velocity import EndEffectorVelocity
-from wmm_qp.control.objectives.feae import FeaeVelocity
+from wmm_qp.control.objectives.feae import FeaeClimb, FeaeVelocity
 from wmm_qp.control.objectives.joint_centring import JointCentring
 from wmm_qp.control.objectives.posture import Posture
 from wmm_qp.control.objectives.torque_headroom import TorqueHeadroom
 
-__all__ = ["EndEffectorVelocity", "FeaeVelocity", "JointCentring", "Posture", "TorqueHeadroom"]
+__all__ = [
+    "EndEffectorVelocity",
+    "FeaeClimb",
+    "FeaeVelocity",
+    "JointCentring",
+    "Posture",
+    "TorqueHeadroom",
+]

@@ -1,10 +1,15 @@
-"""FEAE gradient ascent plus regularisation: ||dq - dq_N||^2_W.
+"""FEAE's objectives: eq. 2's null-space motion ``feae``, or the climb alone ``feae_climb``.
 
-Expanded, (dq - dq_N)^T W (dq - dq_N) = dq^T W dq - 2 dq_N^T W dq + const: the linear
-term climbs H (dq_N = k_N [0; grad H], eq. 30) and the quadratic term is the least-norm
-regularisation. Below the end-effector objective in a strict stack, with W = I, the
-minimiser is eq. 2: dq = J+ dx_r + (I - J+ J) dq_N. With FEAE off (dq_N = 0) it is the
-plain least-norm level.
+``feae``, gradient ascent plus regularisation, ||dq - dq_N||^2_W. Expanded,
+(dq - dq_N)^T W (dq - dq_N) = dq^T W dq - 2 dq_N^T W dq + const: the linear term climbs H
+(dq_N = k_N [0; grad H], eq. 30) and the quadratic term is the least-norm regularisation.
+Below the end-effector objective in a strict stack, with W = I, the minimiser is eq. 2:
+dq = J+ dx_r + (I - J+ J) dq_N. With FEAE off (dq_N = 0) it is the plain least-norm
+level. It has full rank: a level below it has no freedom left.
+
+``feae_climb``, one row: dq_N^T dq = dq_N^T dq_N, H rising along its gradient at the rate
+eq. 30 asks (dH/dt = grad H . dq_N), and nothing else: what eq. 2's null-space term does
+to H, leaving the rest of the end effector's null space to the levels below it.
 """
 
 from __future__ import annotations
@@ -18,6 +23,8 @@ class FeaeVelocity(Objective):
     """sqrt(W) dq = sqrt(W) dq_N (10 rows). W = diag(1, 1, 1, w, ..., w) weighs the arm's
     joint velocities against the base's (w = [controller] ``arm_velocity_weight``; 1 is
     eq. 2); dq_N is the state's (``state.dq_n``, computed by the controller's FEAE)."""
+
+    full_rank = True
 
     def __init__(self, robot, arm_velocity_weight: float = 1.0, weight: float = 1.0) -> None:
         super().__init__(weight)
@@ -34,3 +41,18 @@ class FeaeVelocity(Objective):
 
     def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
         return self._A, self._sqrt_w * state.dq_n
+
+
+class FeaeClimb(Objective):
+    """dq_N^T dq = ||dq_N||^2 (one row, (rad/s)^2); no rows while dq_N = 0 (FEAE off, idle
+    at its optimum, or at a singularity)."""
+
+    def __init__(self, robot=None, weight: float = 1.0) -> None:
+        super().__init__(weight)
+
+    def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
+        dq_n = state.dq_n
+        s = float(dq_n @ dq_n)
+        if s == 0.0:
+            return np.zeros((0, dq_n.size)), np.zeros(0)
+        return dq_n[None, :], np.array([s])

@@ -1,5 +1,6 @@
-"""The torque-headroom task: reconfigure, inside the end-effector task's null space,
-before a growing load reaches the torque bound.
+"""The torque headroom: the arm reconfigures before a growing load reaches its bound.
+
+It works inside the end effector's null space, ahead of the hard torque bound.
 
 The hard torque bound (constraints/torque.py) acts one tick ahead: on its own it waits
 until a joint is at s tau_lim and then needs the whole reconfiguration at once, a

@@ -14,6 +14,9 @@ class QpBackend(abc.ABC):
     """A QP solver by name. ``solve`` raises SolverError, never returns NaN."""
 
     name: str = ""
+    #: the least damping a level's Hessian gets on this backend (a solver that factors
+    #: the Hessian needs it strictly convex where a level leaves directions free)
+    min_regularisation: float = 0.0
 
     @abc.abstractmethod
     def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
@@ -32,12 +35,13 @@ class QpBackend(abc.ABC):
 
         Default: one QP per level through ``solve``. The optimum of the levels above is
         kept as A_j x = A_j x*_(k-1) for j < k (a least-squares level's optimal set is the
-        feasible x with that A_j x), written as the rows of an orthonormal basis of the
-        stacked A_j's row space (their SVD): independent, unit-norm equality rows however
-        many levels there are and however the A_j's rows depend on each other (a
-        singular Jacobian, a full-rank level above)."""
+        feasible x with that A_j x). Below the second level the stacked A_j are written as
+        the rows of an orthonormal basis of their row space (their SVD): independent
+        equality rows however many levels there are (a full-rank level above makes the
+        stack of rows dependent); under the second level, A_1 as it is."""
         n = levels[0].A.shape[1]
         eye = _eye(n)
+        regularisation = max(regularisation, self.min_regularisation)
         solutions: list[np.ndarray] = []
         x_prev: np.ndarray | None = None
         for k, level in enumerate(levels):
@@ -45,7 +49,7 @@ class QpBackend(abc.ABC):
             c = -(level.A.T @ level.b)
             A = b = None
             if x_prev is not None:
-                A = kept_rows(np.vstack([lv.A for lv in levels[:k]]))
+                A = levels[0].A if k == 1 else kept_rows(np.vstack([lv.A for lv in levels[:k]]))
                 b = A @ x_prev
             problem = QpProblem(P, c, hard.G, hard.h, A, b, hard.lb, hard.ub)
             x_prev = self.solve(problem, slot=f"level{k + 1}")

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 import daqp
+import numba
 import numpy as np
 
 from wmm_qp.control.qp.backend import QpBackend, checked
@@ -46,37 +47,51 @@ def equal_norm_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarra
     Givens rotations on pairs of rows (Bendel and Mickey's construction): with d_i the
     squared row norms and t their mean, rotate a row below t with one above it by the
     angle that brings the first to t exactly (the pair's total is kept); that row is
-    then done. m - 1 rotations at most for m rows."""
-    m = A.shape[0]
-    if m < 2:
-        return A, b
-    A, b = A.copy(), np.array(b, dtype=float)
-    d = np.einsum("ij,ij->i", A, A)
-    target = float(d.mean())
+    then done. m - 1 rotations at most for m rows (compiled: a few microseconds)."""
+    A2 = np.array(A, dtype=np.float64, order="C")
+    b2 = np.array(b, dtype=np.float64)
+    if A2.shape[0] > 1:
+        _equalize(A2, b2)
+    return A2, b2
+
+
+@numba.njit(cache=True)
+def _equalize(A: np.ndarray, b: np.ndarray) -> None:  # pragma: no cover - compiled
+    m, n = A.shape
+    d = np.empty(m)
+    for i in range(m):
+        d[i] = A[i] @ A[i]
+    target = d.sum() / m
     if target == 0.0:
-        return A, b
-    todo = list(range(m))
+        return
+    done = np.zeros(m, dtype=np.bool_)
     tol = 1e-12 * target
-    while len(todo) > 1:
-        dev = d[todo] - target
-        lo, hi = todo[int(np.argmin(dev))], todo[int(np.argmax(dev))]
+    for _ in range(m - 1):
+        lo, hi = -1, -1
+        for i in range(m):
+            if not done[i]:
+                if lo < 0 or d[i] < d[lo]:
+                    lo = i
+                if hi < 0 or d[i] > d[hi]:
+                    hi = i
         if d[hi] - target <= tol:
-            break
-        # |c a_lo + s a_hi|^2 = t: (d_hi - t) r^2 + 2 m_lh r + (d_lo - t) = 0, r = s / c
-        m_lh = float(A[lo] @ A[hi])
-        qa, qc = d[hi] - target, d[lo] - target
+            return
+        # |c a_lo + s a_hi|^2 = t: (d_hi - t) r^2 + 2 m_lh r + (d_lo - t) = 0, r = s / c;
         # the root of smaller magnitude, in the form without cancellation
-        r = -qc / (m_lh + math.copysign(math.sqrt(m_lh * m_lh - qa * qc), m_lh))
+        m_lh = A[lo] @ A[hi]
+        qa, qc = d[hi] - target, d[lo] - target
+        root = math.sqrt(m_lh * m_lh - qa * qc)
+        r = -qc / (m_lh + (root if m_lh >= 0.0 else -root))
         c = 1.0 / math.sqrt(1.0 + r * r)
         s = r * c
-        a_lo, a_hi = A[lo].copy(), A[hi].copy()
-        A[lo], A[hi] = c * a_lo + s * a_hi, c * a_hi - s * a_lo
-        b_lo, b_hi = b[lo], b[hi]
-        b[lo], b[hi] = c * b_lo + s * b_hi, c * b_hi - s * b_lo
+        for k in range(n):
+            x, y = A[lo, k], A[hi, k]
+            A[lo, k], A[hi, k] = c * x + s * y, c * y - s * x
+        x, y = b[lo], b[hi]
+        b[lo], b[hi] = c * x + s * y, c * y - s * x
         d[hi] = d[lo] + d[hi] - target
         d[lo] = target
-        todo.remove(lo)
-    return A, b
+        done[lo] = True
 
 
 class _Stacked:
@@ -112,9 +127,11 @@ class _Stacked:
         row = m_g
         for level in levels:
             m = level.A.shape[0]
-            A_k, b_k = equal_norm_rows(level.A, level.b)
-            A[row : row + m] = A_k
-            bu[n + row : n + row + m] = b_k
+            A_k, b_k = A[row : row + m], bu[n + row : n + row + m]
+            A_k[:] = level.A
+            b_k[:] = level.b
+            if m > 1:
+                _equalize(A_k, b_k)  # in place: the rows of U A_k, U b_k
             bl[n + row : n + row + m] = b_k
             row += m
 
@@ -185,16 +202,27 @@ class DaqpHierarchicalBackend(QpBackend):
         regularisation: float,
     ) -> list[np.ndarray]:
         n = levels[0].A.shape[1]
+        soft, H, f = levels, None, None
+        if levels[-1].definite:  # the last level as the Hessian term: exact, fewer rows
+            last = levels[-1]
+            soft = levels[:-1]
+            H = last.A.T @ last.A
+            H.ravel()[:: n + 1] += regularisation
+            f = -(last.A.T @ last.b)
+            if not soft:
+                return [self.solve(QpProblem(H, f, hard.G, hard.h, None, None, hard.lb, hard.ub))]
         m_g = 0 if hard.G is None else hard.G.shape[0]
-        sizes = tuple(level.A.shape[0] for level in levels)
+        sizes = tuple(level.A.shape[0] for level in soft)
         key = (n, m_g, sizes, regularisation)
         st = self._stacked.get(key)
         if st is None:
             if len(self._stacked) >= _MAX_SHAPES:  # the headroom level's rows vary
                 self._stacked.clear()
             st = self._stacked[key] = _Stacked(n, m_g, sizes, regularisation)
-        st.fill(levels, hard)
-        x = self._call(st.H, st.f, st.A, st.bu, st.bl, st.sense, st.breaks)
+        st.fill(soft, hard)
+        if H is None:
+            H, f = st.H, st.f
+        x = self._call(H, f, st.A, st.bu, st.bl, st.sense, st.breaks)
         # one call gives the final point only; it is also each level's optimum point
         return [x] * len(levels)
 

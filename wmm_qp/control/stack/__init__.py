@@ -1,6 +1,6 @@
 """The stack: objectives in strict levels, constraints on every level.
 
-    from wmm_qp.control.stack import Stack, Objective, Constraint, register_objective
+from wmm_qp.control.stack import Stack, Objective, Constraint, register_objective
 """
 
 from wmm_qp.control.stack.bounds import BoundAssembler, BoundSet, reachable_previous

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
 
 from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint
@@ -39,10 +40,21 @@ class BoundSet:
     h: np.ndarray  # softened (and, after a recovery level, tightened)
     h_raw: np.ndarray  # the constraints' own right sides (negative: broken at q)
     violated: np.ndarray  # indices of the rows softened because q breaks them
-    lb_names: tuple[str, ...]
-    ub_names: tuple[str, ...]
+    boxes: tuple  # ((names per dq entry, lb or None, ub or None), ...) of each box, in order
     row_names: tuple[str, ...]
     d_ref: np.ndarray | None = None  # the reachable previous command (with rate bounds)
+
+    def _box_name(self, i: int, upper: bool) -> str:
+        """The constraint whose box sets entry i's bound (the last that is tightest: a
+        rate box widened to admit d_ref names the entry too)."""
+        found = ""
+        bound = self.ub[i] if upper else self.lb[i]
+        for names, lb, ub in self.boxes:
+            own = ub if upper else lb
+            if own is not None and (own[i] == bound or (upper and own[i] < bound)
+                                    or (not upper and own[i] > bound)):  # fmt: skip
+                found = names[i]
+        return found
 
     def with_h(self, h: np.ndarray) -> BoundSet:
         """The same bounds with other right sides (a recovery level's tightened rows)."""
@@ -55,8 +67,8 @@ class BoundSet:
         lb = np.maximum(self.lb, -_HUGE)
         up = (dq >= ub - _ACTIVE_TOL * np.maximum(1.0, np.abs(ub))).nonzero()[0]
         lo = (dq <= lb + _ACTIVE_TOL * np.maximum(1.0, np.abs(lb))).nonzero()[0]
-        out = [self.ub_names[i] + "_upper" for i in up.tolist()]
-        out += [self.lb_names[i] + "_lower" for i in lo.tolist()]
+        out = [self._box_name(i, True) + "_upper" for i in up.tolist()]
+        out += [self._box_name(i, False) + "_lower" for i in lo.tolist()]
         if self.G.shape[0]:
             h = self.h
             slack = self.G @ dq - h
@@ -67,9 +79,9 @@ class BoundSet:
     def broken(self, dq: np.ndarray, tol: float = 1e-9) -> tuple[str, ...]:
         """Names of the bounds dq breaks by more than ``tol``, rows against their own
         (unsoftened) right sides."""
-        out = [self.ub_names[i] for i in np.flatnonzero(dq > self.ub + tol)]
-        out = [n + "_upper" for n in out]
-        out += [self.lb_names[i] + "_lower" for i in np.flatnonzero(dq < self.lb - tol)]
+        up, lo = np.flatnonzero(dq > self.ub + tol), np.flatnonzero(dq < self.lb - tol)
+        out = [self._box_name(i, True) + "_upper" for i in up.tolist()]
+        out += [self._box_name(i, False) + "_lower" for i in lo.tolist()]
         if self.G.shape[0]:
             out += [self.row_names[i] for i in np.flatnonzero(self.G @ dq - self.h_raw > tol)]
         return tuple(out)
@@ -103,15 +115,6 @@ class BoundSet:
         return min(t, 1.0) * d
 
 
-def _largest_scale(g: np.ndarray, room: np.ndarray) -> float:
-    """The largest a in [0, 1] with a g <= room, given room >= 0 (up to rounding)."""
-    room = np.maximum(room, 0.0)
-    over = g > room
-    if not over.any():
-        return 1.0
-    return max(0.0, min(1.0, float(np.min(room[over] / g[over]))))
-
-
 def reachable_previous(
     dq_prev: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, h: np.ndarray, n_base: int
 ) -> np.ndarray:
@@ -119,88 +122,141 @@ def reachable_previous(
     its base part scaled by the largest a_b in [0, 1] that the base's own rows (wheel
     speeds) allow, then its arm part by the largest a_a in [0, 1] that the remaining rows
     allow with the base at a_b d_b. A row that the base's part alone breaks (a torque
-    row's small yaw term under a horizontal force) is then widened by that much: the
-    wheels cannot change faster than their acceleration bound anyway, so the arm's torque
-    row gives way, not the wheel rows."""
-    nb = n_base
-    d = np.minimum(np.maximum(dq_prev, lb), ub)  # np.clip's numbers
-    G_b, G_a = G[:, :nb], G[:, nb:]
-    base_only = ~G_a.any(axis=1)
-    g_b = G_b @ d[:nb]
-    a_b = _largest_scale(g_b[base_only], h[base_only])
-    if a_b != 1.0:  # (x * 1.0 is x: the common case skips the product and g_b)
-        d[:nb] *= a_b
-        g_b = G_b @ d[:nb]
-    a_a = _largest_scale(G_a @ d[nb:], h - g_b)
-    if a_a != 1.0:
-        d[nb:] *= a_a
+    row's small yaw term under a horizontal force) is then widened by that much
+    (:class:`BoundAssembler`): the wheels cannot change faster than their acceleration
+    bound anyway, so the arm's torque row gives way, not the wheel rows."""
+    d = np.empty(lb.shape[0])
+    _reachable(np.ascontiguousarray(dq_prev, dtype=float), lb, ub, G, h, n_base, d)
     return d
 
 
+@numba.njit(cache=True)
+def _reachable(dq_prev, lb, ub, G, h, nb, d) -> None:  # pragma: no cover - compiled
+    n, m = lb.shape[0], G.shape[0]
+    for i in range(n):
+        d[i] = min(max(dq_prev[i], lb[i]), ub[i])
+    a_b = 1.0  # the base's own rows (no arm column)
+    for j in range(m):
+        if np.any(G[j, nb:] != 0.0):
+            continue
+        g = 0.0
+        for i in range(nb):
+            g += G[j, i] * d[i]
+        room = max(h[j], 0.0)
+        if g > room:
+            a_b = min(a_b, room / g)
+    a_b = max(0.0, a_b)
+    if a_b != 1.0:
+        for i in range(nb):
+            d[i] *= a_b
+    a_a = 1.0
+    for j in range(m):
+        g_b, g_a = 0.0, 0.0
+        for i in range(nb):
+            g_b += G[j, i] * d[i]
+        for i in range(nb, n):
+            g_a += G[j, i] * d[i]
+        room = max(h[j] - g_b, 0.0)
+        if g_a > room:
+            a_a = min(a_a, room / g_a)
+    a_a = max(0.0, a_a)
+    if a_a != 1.0:
+        for i in range(nb, n):
+            d[i] *= a_a
+
+
+@numba.njit(cache=True)
+def _assemble(lbs, ubs, G, h_raw, rate_lbs, rate_ubs, Gr, hr_raw, dq_prev, nb, with_rate):
+    """(lb, ub, h, h_rate, d_ref) of the module docstring's steps (compiled)."""
+    n = lbs.shape[1]
+    lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
+    for k in range(lbs.shape[0]):
+        for i in range(n):
+            lb[i] = max(lb[i], lbs[k, i])
+            ub[i] = min(ub[i], ubs[k, i])
+    h = np.maximum(h_raw, 0.0)
+    h_rate = hr_raw.copy()
+    d = np.zeros(n)
+    if not with_rate:
+        return lb, ub, h, h_rate, d
+    _reachable(dq_prev, lb, ub, G, h, nb, d)
+    for j in range(G.shape[0]):  # only where the base's part alone breaks a row
+        h[j] = max(h[j], G[j] @ d)
+    for k in range(rate_lbs.shape[0]):  # rate boxes, widened to admit d_ref
+        for i in range(n):
+            lb[i] = min(max(lb[i], rate_lbs[k, i]), d[i])
+            ub[i] = max(min(ub[i], rate_ubs[k, i]), d[i])
+    for j in range(Gr.shape[0]):  # rate rows, the same
+        h_rate[j] = max(hr_raw[j], Gr[j] @ d)
+    return lb, ub, h, h_rate, d
+
+
 class BoundAssembler:
-    """Assembles a stack's constraints into a :class:`BoundSet` each tick."""
+    """Assembles a stack's constraints into a :class:`BoundSet` each tick (the arithmetic
+    of the module docstring's steps in one compiled call).
+
+    A constraint's box arrays are kept by reference in the BoundSet (for the names of the
+    active bounds): a constraint returns new box arrays each tick, or arrays that never
+    change; its rows may reuse their buffers (they are copied)."""
 
     def __init__(self, constraints: list[Constraint], nq: int, n_base: int) -> None:
         self.constraints = list(constraints)
         self.nq, self.n_base = nq, n_base
-        self._soft = [c for c in self.constraints if c.softening != ADMIT_PREVIOUS]
-        self._rate = [c for c in self.constraints if c.softening == ADMIT_PREVIOUS]
-        self._names = {id(c): c.names() for c in self.constraints}
+        soft = [c for c in self.constraints if c.softening != ADMIT_PREVIOUS]
+        rate = [c for c in self.constraints if c.softening == ADMIT_PREVIOUS]
+        self._soft = [(c, c.names()) for c in soft]
+        self._rate = [(c, c.names()) for c in rate]
         self._inf = np.full(nq, math.inf)
+        self._neg_inf = -self._inf
+        self._no_rows = (np.zeros((0, nq)), np.zeros(0))
+        self._row_names: dict[tuple[int, ...], tuple[str, ...]] = {}
         self.needs_load_rate = any(c.needs_load_rate for c in self.constraints)
 
-    def assemble(self, state) -> BoundSet:
-        lb, ub = -self._inf, self._inf
-        lb_owner = [""] * self.nq
-        ub_owner = [""] * self.nq
-        G_parts, h_parts, names = [], [], []
-        for c in self._soft:
+    def _gather(self, parts, state, first: int, boxes: list, with_rows: list):
+        """Each constraint's box (+-inf where it has none) and rows, stacked."""
+        lbs, ubs, Gs, hs = [], [], [], []
+        for k, (c, names) in enumerate(parts, start=first):
             ineq = c.compute(state)
-            lb, ub = self._box(c, ineq, lb, ub, lb_owner, ub_owner)
+            if ineq.lb is not None or ineq.ub is not None:
+                lb = self._neg_inf if ineq.lb is None else ineq.lb
+                ub = self._inf if ineq.ub is None else ineq.ub
+                lbs.append(lb)
+                ubs.append(ub)
+                boxes.append((names.box, ineq.lb, ineq.ub))
             if ineq.G is not None and ineq.G.shape[0]:
-                G_parts.append(ineq.G)
-                h_parts.append(ineq.h)
-                names += self._names[id(c)].rows
-        G, h_raw = self._stack(G_parts, h_parts)
-        h = np.maximum(h_raw, 0.0)
+                Gs.append(ineq.G)
+                hs.append(ineq.h)
+                with_rows.append(k)
+        n = self.nq
+        box = (np.array(lbs), np.array(ubs)) if lbs else (np.zeros((0, n)), np.zeros((0, n)))
+        rows = (np.concatenate(Gs), np.concatenate(hs)) if Gs else self._no_rows
+        return box, rows
+
+    def assemble(self, state) -> BoundSet:
+        boxes: list = []
+        with_rows: list = []
+        (lbs, ubs), (G, h_raw) = self._gather(self._soft, state, 0, boxes, with_rows)
+        (rlbs, rubs), (Gr, hr_raw) = self._gather(self._rate, state, len(self._soft), boxes,
+                                                   with_rows)  # fmt: skip
+        with_rate = bool(self._rate)
+        dq_prev = np.ascontiguousarray(state.dq_prev, dtype=float)
+        lb, ub, h, h_rate, d_ref = _assemble(lbs, ubs, G, h_raw, rlbs, rubs, Gr, hr_raw, dq_prev,
+                                             self.n_base, with_rate)  # fmt: skip
         violated = np.flatnonzero(h_raw < 0.0)
-        d_ref = None
-        if self._rate:
-            d_ref = reachable_previous(state.dq_prev, lb, ub, G, h, self.n_base)
-            np.maximum(h, G @ d_ref, out=h)  # only where the base's part alone breaks a row
-            G_parts, hr_parts, hs_parts = [G], [h_raw], [h]
-            for c in self._rate:
-                ineq = c.compute(state)
-                if ineq.lb is not None:  # a box, widened to admit d_ref
-                    lb = np.minimum(np.maximum(lb, ineq.lb), d_ref)
-                if ineq.ub is not None:
-                    ub = np.maximum(np.minimum(ub, ineq.ub), d_ref)
-                if ineq.G is not None and ineq.G.shape[0]:
-                    G_parts.append(ineq.G)
-                    hr_parts.append(ineq.h)
-                    hs_parts.append(np.maximum(ineq.h, ineq.G @ d_ref))
-                    names += self._names[id(c)].rows
-            if len(G_parts) > 1:
-                G, h_raw, h = np.vstack(G_parts), np.concatenate(hr_parts), np.concatenate(hs_parts)
-        return BoundSet(
-            lb, ub, G, h, h_raw, violated, tuple(lb_owner), tuple(ub_owner), tuple(names), d_ref
-        )
+        if Gr.shape[0]:
+            G, h, h_raw = (
+                np.concatenate((G, Gr)),
+                np.concatenate((h, h_rate)),
+                np.concatenate((h_raw, hr_raw)),
+            )
+        names = self._names_of(tuple(with_rows))
+        d = d_ref if with_rate else None
+        return BoundSet(lb, ub, G, h, h_raw, violated, tuple(boxes), names, d)
 
-    def _box(self, c, ineq, lb, ub, lb_owner, ub_owner):
-        names = self._names[id(c)].box
-        if ineq.lb is not None:
-            for i in np.flatnonzero(ineq.lb > lb).tolist():
-                lb_owner[i] = names[i]
-            lb = np.maximum(lb, ineq.lb)
-        if ineq.ub is not None:
-            for i in np.flatnonzero(ineq.ub < ub).tolist():
-                ub_owner[i] = names[i]
-            ub = np.minimum(ub, ineq.ub)
-        return lb, ub
-
-    def _stack(self, G_parts, h_parts) -> tuple[np.ndarray, np.ndarray]:
-        if not G_parts:
-            return np.zeros((0, self.nq)), np.zeros(0)
-        if len(G_parts) == 1:
-            return G_parts[0].copy(), np.array(h_parts[0], dtype=float)
-        return np.vstack(G_parts), np.concatenate(h_parts)
+    def _names_of(self, with_rows: tuple[int, ...]) -> tuple[str, ...]:
+        """The row names of the constraints that gave rows, in order (kept per set)."""
+        names = self._row_names.get(with_rows)
+        if names is None:
+            every = self._soft + self._rate
+            names = self._row_names[with_rows] = sum((every[k][1].rows for k in with_rows), ())
+        return names

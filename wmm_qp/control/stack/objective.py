@@ -41,6 +41,8 @@ class Objective(abc.ABC):
     #: whether ``rows`` reads ``state.tau_s_rate_nm_s`` (the controller then estimates
     #: the load's rate)
     needs_load_rate: ClassVar[bool] = False
+    #: whether A always has full column rank (a level holding it leaves no freedom)
+    full_rank: ClassVar[bool] = False
 
     def __init__(self, weight: float = 1.0) -> None:
         if not (isinstance(weight, (int, float)) and math.isfinite(weight) and weight > 0):

@@ -30,6 +30,7 @@ from wmm_qp.control.constraints import (
 )
 from wmm_qp.control.objectives import (
     EndEffectorVelocity,
+    FeaeClimb,
     FeaeVelocity,
     JointCentring,
     Posture,
@@ -45,6 +46,7 @@ CONSTRAINT_GROUP = "wmm_qp.constraints"
 BUILTIN_OBJECTIVES: dict[str, type[Objective]] = {
     "ee_velocity": EndEffectorVelocity,
     "feae": FeaeVelocity,
+    "feae_climb": FeaeClimb,
     "torque_headroom": TorqueHeadroom,
     "posture": Posture,
     "joint_centring": JointCentring,

@@ -48,30 +48,42 @@ class Stack:
         self.constraints = list(constraints)
         self.needs_load_rate = any(o.needs_load_rate for level in levels for o in level)
 
-    def level_rows(self, state) -> list[LeastSquaresLevel]:
-        """Each level's rows at ``state``, levels with no rows this tick left out.
+    @property
+    def primary(self) -> Objective:
+        """The stack's first objective (the end effector's twist in the default stack):
+        the one a ``primary_stuck`` status is about."""
+        return self.levels[0][0]
+
+    def level_rows(self, state) -> tuple[list[LeastSquaresLevel], tuple[np.ndarray, np.ndarray]]:
+        """Each level's rows at ``state``, levels with no rows this tick left out, and the
+        primary objective's own rows (A, b).
 
         A level with several objectives that have rows stacks sqrt(w_i) A_i and
         sqrt(w_i) b_i; a level where only one has rows keeps that objective's rows as
         they are (in a strict level a lone objective's weight changes nothing)."""
         out = []
-        for level in self.levels:
+        primary = None
+        for k, level in enumerate(self.levels):
             parts = []
             for obj in level:
                 A, b = obj.rows(state)
+                if primary is None:
+                    primary = (A, b)
                 if A.shape[0]:
                     parts.append((obj, A, b))
             if not parts:
                 continue
+            definite = any(obj.full_rank for obj, _, _ in parts)
             if len(parts) == 1:
                 obj, A, b = parts[0]
-                out.append(LeastSquaresLevel(A, b, obj.name))
+                out.append(LeastSquaresLevel(A, b, obj.name, k, definite))
                 continue
             scale = [math.sqrt(obj.weight) for obj, _, _ in parts]
             A = np.vstack([s * A for s, (_, A, _) in zip(scale, parts, strict=True)])
             b = np.concatenate([s * b for s, (_, _, b) in zip(scale, parts, strict=True)])
-            out.append(LeastSquaresLevel(A, b, "+".join(obj.name for obj, _, _ in parts)))
-        return out
+            name = "+".join(obj.name for obj, _, _ in parts)
+            out.append(LeastSquaresLevel(A, b, name, k, definite))
+        return out, primary
 
     def describe(self) -> dict:
         """The stack as data: level names and weights, constraint names."""

@@ -1,0 +1,269 @@
+"""The stack as data: declared in a task file or built in Python, any number of strict
+levels, elements registered by name, and the three-level example task."""
+
+from __future__ import annotations
+
+import dataclasses
+import textwrap
+
+import numpy as np
+import pytest
+
+from wmm_qp.control.objectives import JointCentring
+from wmm_qp.control.stack import (
+    Constraint,
+    Inequalities,
+    Names,
+    Objective,
+    default_stack,
+    lookup,
+    parse_stack,
+    register_constraint,
+    register_objective,
+    unregister,
+)
+from wmm_qp.errors import TaskFileError, UnknownChoiceError
+from wmm_qp.options import option
+from wmm_qp.paths import TASKS_DIR
+from wmm_qp.records.runlog import RunLog
+from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.task import load_task
+from wmm_qp.testing import command_at, make
+
+THREE = TASKS_DIR / "three_level_stack.toml"
+
+
+def _write(tmp_path, body: str):
+    path = tmp_path / "t.toml"
+    path.write_text(textwrap.dedent(body))
+    return path
+
+
+def test_the_default_stack_is_the_one_the_controller_options_describe():
+    from wmm_qp.control.config import ControllerConfig
+
+    spec = default_stack(ControllerConfig())
+    assert [[e.name for e in lv] for lv in spec.levels] == [
+        ["ee_velocity"],
+        ["torque_headroom", "feae"],
+    ]
+    assert spec.levels[1][1].weight == ControllerConfig().headroom_damping
+    assert [c.name for c in spec.constraints] == [
+        "joint_position",
+        "joint_speed",
+        "wheel_speed",
+        "torque",
+        "acceleration_torque",
+        "wheel_acceleration",
+    ]
+    undamped = default_stack(ControllerConfig(headroom_damping=0.0))
+    assert len(undamped.levels) == 3  # the headroom as a level of its own
+    wqp = default_stack(ControllerConfig(kind="wqp"))
+    assert len(wqp.levels) == 1 and wqp.levels[0][0].weight == ControllerConfig().wqp_task_weight
+
+
+def test_a_declared_stack_equal_to_the_default_gives_the_same_commands(robot):
+    table = {
+        "levels": [["ee_velocity"], ["torque_headroom", "feae"]],
+        "constraints": [c.name for c in default_stack(make().cfg).constraints],
+        "feae": {"weight": 3.0},
+        "torque": {"load_rate": True},  # the default stack's: the headroom estimates it
+    }
+    default = make("hqp", robot=robot, solver="daqp-hier")  # bit-reproducible
+    declared = make("hqp", robot=robot, solver="daqp-hier", stack=table)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        q = robot.q0 + rng.normal(0, 0.1, robot.nq)
+        dx_r, f = rng.normal(0, 0.02, 6), np.array([0.0, 0.0, -rng.uniform(0, 30)])
+        a, b = command_at(default, q, dx_r, f), command_at(declared, q, dx_r, f)
+        np.testing.assert_array_equal(a.dq, b.dq)
+        assert a.status == b.status
+
+
+def test_the_three_level_task_keeps_the_first_two_levels_and_centres_the_joints(robot):
+    task = load_task(THREE).with_overrides(duration_s=6.0)
+    spec = task.stack
+    two = make("hqp", robot=robot, solver="daqp-hier",
+               stack={"levels": [["ee_velocity"], ["feae_climb"]],
+                      "constraints": [c.name for c in spec.constraints]})  # fmt: skip
+    pipe = Pipeline(task, robot)
+    three = pipe.controller
+    centring = next(o for o in three.stack.levels[2])
+    log = RunLog(capacity=task.n_ticks)
+    compared = improved = 0
+    for i in range(task.n_ticks):
+        pipe.tick(i, log)
+        state = three.state
+        d3, d2 = three.decide(state), two.decide(state)
+        if "fallback" in (d3.status, d2.status):
+            continue
+        levels, _ = three.stack.level_rows(state)
+        for lv in levels[:2]:  # the levels above keep their optimum, to the solver's 1e-6
+            r3 = np.linalg.norm(lv.A @ d3.dq - lv.b)
+            r2 = np.linalg.norm(lv.A @ d2.dq - lv.b)
+            assert abs(r3 - r2) <= 1e-6 * (1.0 + r2), (i, lv.name, r3, r2)
+        A3, b3 = centring.rows(state)
+        e3, e2 = np.linalg.norm(A3 @ d3.dq - b3), np.linalg.norm(A3 @ d2.dq - b3)
+        assert e3 <= e2 + 1e-9  # the third level only ever helps its own objective
+        improved += e3 < e2 - 1e-6
+        compared += 1
+    assert compared > 0.95 * task.n_ticks
+    assert improved > 0.5 * compared  # where the null space allows it, it does
+    q = log["q"]
+    start, end = centring.error(q[0]), centring.error(q[-1])
+    without = Pipeline(
+        task.with_overrides(
+            stack={"levels": [["ee_velocity"], ["feae_climb"]], "constraints": ["joint_position"]}
+        ),
+        robot,
+    )
+    log2 = RunLog(capacity=task.n_ticks)
+    for i in range(task.n_ticks):
+        without.tick(i, log2)
+    # the joints come towards mid-range (FEAE's climb pulls them too: level 2 wins), which
+    # they do not without level 3
+    assert end < 0.95 * start
+    assert end < 0.9 * centring.error(log2["q"][-1])
+
+
+class _Heading(Objective):
+    """A test objective: the base's yaw rate toward zero."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Options:
+        gain: float = option(1.0, "yaw rate per rad of heading", unit="1/s", positive=True)
+
+    def __init__(self, robot, gain: float = 1.0, weight: float = 1.0) -> None:
+        super().__init__(weight)
+        self.gain = gain
+
+    def rows(self, state):
+        A = np.zeros((1, state.q.size))
+        A[0, 2] = 1.0
+        return A, np.array([-self.gain * state.q[2]])
+
+
+class _Slow(Constraint):
+    """A test constraint: the base no faster than 1 cm/s along x."""
+
+    def __init__(self, robot) -> None:
+        super().__init__()
+        self._ub = np.full(robot.nq, np.inf)
+        self._ub[0] = 0.01
+        self._names = tuple(f"{n}_slow" for n in robot.joint_names)
+
+    def compute(self, state):
+        return Inequalities(lb=-self._ub, ub=self._ub)
+
+    def names(self):
+        return Names(box=self._names)
+
+
+def test_a_registered_objective_and_constraint_are_named_from_a_task_file(tmp_path, robot):
+    register_objective("test_heading", _Heading)
+    register_constraint("test_slow", _Slow)
+    try:
+        path = _write(tmp_path, """
+            duration_s = 0.5
+            [controller]
+            solver = "daqp-hier"
+            [stack]
+            levels = [["ee_velocity"], ["feae"], ["yaw"]]
+            constraints = ["joint_position", "joint_speed", "slow"]
+            [stack.yaw]
+            type = "test_heading"
+            gain = 2.0
+            [stack.slow]
+            type = "test_slow"
+        """)  # fmt: skip
+        task = load_task(path)
+        ctrl = make("hqp", robot=robot, solver="daqp-hier", stack=task.stack)
+        assert ctrl.stack.levels[2][0].gain == 2.0 and ctrl.stack.levels[2][0].name == "yaw"
+        out = command_at(ctrl, robot.q0, np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.0]))
+        assert out.dq[0] <= 0.01 + 1e-9 and "base_x_slow_upper" in out.active_bounds
+    finally:
+        unregister("test_heading")
+        unregister("test_slow")
+    with pytest.raises(TaskFileError, match="test_heading.*valid choices: .*ee_velocity"):
+        load_task(path)
+
+
+def test_an_unknown_type_is_refused_with_every_available_one(tmp_path):
+    with pytest.raises(UnknownChoiceError, match="joint_centring"):
+        lookup("objective", "no_such")
+    path = _write(tmp_path, """
+        [stack]
+        levels = [["ee_velocity"], ["nope"]]
+    """)  # fmt: skip
+    with pytest.raises(TaskFileError, match=r"stack\.nope: unknown objective type 'nope'; valid"):
+        load_task(path)
+
+
+@pytest.mark.parametrize(
+    ("body", "key"),
+    [
+        ('levels = []', "stack.levels"),
+        ('levels = [["ee_velocity"], []]', "stack.levels[1]"),
+        ('levels = [["ee_velocity", "ee_velocity"]]', "stack.ee_velocity"),
+        ('levels = [["ee_velocity"]]\n[stack.joint_centring]\ngain = 1.0', "stack.joint_centring"),
+        ('levels = [["joint_centring"]]\n[stack.joint_centring]\ngain = -1.0',
+         "stack.joint_centring.gain"),
+        ('levels = [["joint_centring"]]\n[stack.joint_centring]\ngian = 1.0',
+         "stack.joint_centring.gian"),
+        ('levels = [["ee_velocity"]]\nconstraints = ["torque"]\n[stack.torque]\nweight = 2.0',
+         "stack.torque.weight"),
+        ('levels = [["ee_velocity"]]\n[stack.ee_velocity]\nweight = 0.0',
+         "stack.ee_velocity.weight"),
+    ],
+)  # fmt: skip
+def test_a_bad_stack_table_gets_a_one_line_error_naming_the_key(tmp_path, body, key):
+    path = _write(tmp_path, "[stack]\n" + body + "\n")
+    with pytest.raises(TaskFileError) as err:
+        load_task(path)
+    assert f": {key}:" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_with_a_declared_stack_the_controller_refuses_its_shorthands(tmp_path):
+    path = _write(tmp_path, """
+        [controller]
+        torque_margin = 0.9
+        [stack]
+        levels = [["ee_velocity"], ["feae"]]
+        constraints = ["torque"]
+    """)  # fmt: skip
+    with pytest.raises(TaskFileError, match=r"controller\.torque_margin: .*\[stack\]"):
+        load_task(path)
+
+
+def test_wqp_refuses_a_stack_of_several_levels(robot):
+    from wmm_qp.errors import WmmError
+
+    with pytest.raises(WmmError, match="one weighted level"):
+        make("wqp", robot=robot, stack={"levels": [["ee_velocity"], ["feae"]]})
+
+
+def test_a_python_stack_with_joint_centring_centres_where_the_null_space_allows(robot):
+    ctrl = make("hqp", robot=robot, solver="proxsuite",
+                stack={"levels": [["ee_velocity"], ["joint_centring"]],
+                       "constraints": ["joint_position", "joint_speed"]})  # fmt: skip
+    from wmm_qp.control.reference import EndEffectorReference
+
+    ref = EndEffectorReference(robot, 10.0, 10.0)
+    q = robot.q0.copy()
+    ref.reset(q)
+    centring = JointCentring(robot)
+    before = centring.error(q)
+    for _ in range(200):  # hold the end effector, the joints move toward mid-range
+        out = ctrl.step(q, ref.twist(q), np.zeros(3))
+        q = q + out.dq * 0.01
+    assert centring.error(q) < 0.8 * before
+    assert np.linalg.norm(robot.fk(q)[0] - ref.x_d_m) < 1e-3
+
+
+def test_parse_stack_keeps_only_the_options_given():
+    spec = parse_stack({"levels": [["ee_velocity"], ["c"]], "c": {"type": "joint_centring",
+                        "gain": 2.0, "weight": 4.0}}, "<test>")  # fmt: skip
+    e = spec.levels[1][0]
+    assert (e.name, e.type, e.params, e.weight) == ("c", "joint_centring", {"gain": 2.0}, 4.0)
+    assert spec.as_table()["levels"][1][0] == {"name": "c", "type": "joint_centring",
+                                               "gain": 2.0, "weight": 4.0}  # fmt: skip
