@@ -1,5 +1,5 @@
 """Bad input at the command line: a one-line error naming the file and the key, exit code
-2, and nothing written (issue 8)."""
+2, and nothing written."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Faults injected from the task file: every command finite and inside every bound, the
-event recorded and counted, the run goes on (issue 8). Real plant, real solvers."""
+event recorded and counted, the run goes on. Real plant, real solvers."""
 
 from __future__ import annotations
 

@@ -162,7 +162,7 @@ def test_cli_kinematics_reports_x0_and_refuses_a_missing_robot(capsys, tmp_path)
 
 
 def test_kinematics_cache_returns_bit_identical_fresh_copies(robot):
-    # robot.py keeps the last configuration's fk and Jacobian (bench: issue 7)
+    # the model keeps the last configuration's fk and Jacobian (a tick asks several times)
     rng = np.random.default_rng(7)
     data = robot.pin_model.createData()
     qs = [random_configuration(robot, rng) for _ in range(4)]

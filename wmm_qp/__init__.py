@@ -1,21 +1,34 @@
 """wmm_qp: admittance control of a wheeled mobile manipulator used as a smart cane.
 
-Kinematics and arm dynamics: :mod:`wmm_qp.robot`; the mecanum base: :mod:`wmm_qp.robot.mecanum`.
+The packages: ``control`` (the stack, its controllers and QP backends, FEAE, admittance,
+reference), ``estimation`` (force observers), ``robot`` (model, base, friction, the
+robot interface), ``sim`` (the MuJoCo plant, realism, forces), ``runtime`` (the tick and
+the run), ``records`` (run log, recordings, metrics, figures), ``apps`` (command line,
+bench, campaign, reproduction), ``testing`` (what users' tests use).
+
+The names below are imported when first used, so ``import wmm_qp`` loads nothing heavy.
 """
 
-from wmm_qp.errors import RobotFileError, SolverError, TaskFileError, UnknownChoiceError, WmmError
-from wmm_qp.robot import DEFAULT_ROBOT, RobotModel, RobotParams, load_robot
+from wmm_qp.lazy import lazy
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "DEFAULT_ROBOT",
-    "RobotFileError",
-    "RobotModel",
-    "RobotParams",
-    "SolverError",
-    "TaskFileError",
-    "UnknownChoiceError",
-    "WmmError",
-    "load_robot",
-]
+__getattr__, __all__ = lazy(
+    __name__,
+    {
+        "WmmError": "wmm_qp.errors",
+        "RobotFileError": "wmm_qp.errors",
+        "TaskFileError": "wmm_qp.errors",
+        "SolverError": "wmm_qp.errors",
+        "UnknownChoiceError": "wmm_qp.errors",
+        "DEFAULT_ROBOT": "wmm_qp.paths",
+        "RobotModel": "wmm_qp.robot",
+        "RobotParams": "wmm_qp.robot",
+        "load_robot": "wmm_qp.robot",
+        "Task": "wmm_qp.task",
+        "load_task": "wmm_qp.task",
+        "run_task": "wmm_qp.runtime",
+        "RunResult": "wmm_qp.runtime",
+        "inspect_recording": "wmm_qp.records.inspection",
+    },
+)

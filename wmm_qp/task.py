@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from wmm_qp import _toml
+from wmm_qp import tomlfile
 from wmm_qp.control.admittance import AdmittanceConfig
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import FeaeConfig
@@ -197,10 +197,10 @@ def load_task(path: str | Path) -> Task:
     if not path.is_file():
         raise TaskFileError(path, None, "task file not found")
     try:
-        data = _toml.loads(path.read_text())
+        data = tomlfile.loads(path.read_text())
     except UnicodeDecodeError as exc:
         raise TaskFileError(path, None, "not a text file") from exc
-    except _toml.TOMLDecodeError as exc:
+    except tomlfile.TOMLDecodeError as exc:
         raise TaskFileError(path, None, f"not valid TOML: {exc}") from exc
     for key in data:
         if key not in TOP_LEVEL and key not in SECTIONS:

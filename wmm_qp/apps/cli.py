@@ -325,7 +325,7 @@ def _register(name: str, help_text: str, add_args: Callable, fn: Callable) -> No
 
 
 def _kinematics_args(p: argparse.ArgumentParser) -> None:
-    from wmm_qp.robot import DEFAULT_ROBOT
+    from wmm_qp.paths import DEFAULT_ROBOT
 
     p.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot TOML file")
     p.add_argument("--q", type=float, nargs="+", help="configuration (10 numbers); default q0")

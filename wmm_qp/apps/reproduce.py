@@ -1,5 +1,5 @@
 """``wmm-qp reproduce``: every experiment of the paper, its recordings and figures, and
-REPRODUCTION.md, a table of the paper's numbers (DESIGN.md sec. 5) against ours.
+REPRODUCTION.md, a table of the paper's numbers against ours.
 
 Nothing in the table is typed by hand: each row's value comes from a run made here, and
 each verdict from a rule stated in the row. A row we do not reproduce says why.
@@ -160,7 +160,7 @@ def _within(rel: float) -> Callable[[float, float], bool]:
 
 
 def build_rows(results: dict[str, RunResult]) -> list[Row]:
-    """The table of DESIGN.md sec. 5 from the runs."""
+    """The table of the paper's numbers against ours, from the runs."""
     m = {k: r.metrics for k, r in results.items()}
     rows: list[Row] = []
 
@@ -492,7 +492,6 @@ def reproduce(
     out_dir: str | Path = "logs/reproduce",
     report: str | Path = "REPRODUCTION.md",
     progress: Callable[[str, int, int], None] | None = None,
-    only: tuple[str, ...] = (),
 ) -> tuple[list[Row], Path]:
     """Run every experiment, write recordings and figures under ``out_dir`` and the table."""
     from wmm_qp.records.plots import render_figures

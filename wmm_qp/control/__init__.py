@@ -10,26 +10,18 @@ The submodules are imported when first used (``wmm_qp.control.status`` alone loa
 solver, no robot model).
 """
 
-from __future__ import annotations
+from wmm_qp.lazy import lazy
 
-import importlib
-from typing import Any
-
-_LAZY = {
-    "CONTROLLERS": "wmm_qp.control.config",
-    "ControllerConfig": "wmm_qp.control.config",
-    "Controller": "wmm_qp.control.controller",
-    "ControlOutput": "wmm_qp.control.controller",
-    "StackController": "wmm_qp.control.hqp",
-    "PinvController": "wmm_qp.control.pinv",
-    "make_controller": "wmm_qp.control.factory",
-    "TickState": "wmm_qp.control.state",
-}
-
-__all__ = sorted(_LAZY)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'wmm_qp.control' has no attribute {name!r}")
+__getattr__, __all__ = lazy(
+    __name__,
+    {
+        "CONTROLLERS": "wmm_qp.control.config",
+        "ControllerConfig": "wmm_qp.control.config",
+        "Controller": "wmm_qp.control.controller",
+        "ControlOutput": "wmm_qp.control.controller",
+        "StackController": "wmm_qp.control.hqp",
+        "PinvController": "wmm_qp.control.pinv",
+        "make_controller": "wmm_qp.control.factory",
+        "TickState": "wmm_qp.control.state",
+    },
+)

@@ -69,7 +69,7 @@ class Decision:
     excess: float | None = None  # bounds.excess(dq) when the solve computed it
 
 
-def _norm(x: np.ndarray) -> float:
+def norm(x: np.ndarray) -> float:
     """||x|| of a real vector, as np.linalg.norm computes it (sqrt of x . x)."""
     return math.sqrt(x @ x)  # IEEE sqrt: np.sqrt's result
 
@@ -228,7 +228,7 @@ class Controller(abc.ABC):
         if decision.residual is not None:
             residual = decision.residual
         elif state is not None:
-            residual = _norm(state.J @ dq - state.dx_r_world)
+            residual = norm(state.J @ dq - state.dx_r_world)
         else:
             residual = 0.0
         self.counts[decision.status] += 1

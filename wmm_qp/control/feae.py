@@ -164,7 +164,7 @@ class Feae:
         self.a = k_c * delta  # K_c delta
         self.k_c_inv2 = 1.0 / k_c**2
         self.w2_tau = np.asarray(robot.params.w_tau, dtype=float) ** 2
-        self.w_tau = np.sqrt(self.w2_tau)  # what gravity_torque_norm used to take each call
+        self.w_tau = np.sqrt(self.w2_tau)
         self.k_c_inv = 1.0 / k_c
         self._v = np.zeros(self.nv)
         self._zero = np.zeros(self.nv)

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmm_qp.control.controller import Controller, Decision, _norm
+from wmm_qp.control.controller import Controller, Decision, norm
 from wmm_qp.control.qp import HardConstraints, QpBackend, QpProblem, make_backend
 from wmm_qp.control.stack import BoundSet
 from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED
@@ -81,7 +81,7 @@ class StackController(Controller):
             return Decision(self._safe(safe, bounds), FALLBACK, bounds, failed=True)
         dq, lowest_ok, excess = checked
         A1, b1 = primary
-        residual = _norm(A1 @ dq - b1) if A1.shape[0] else 0.0
+        residual = norm(A1 @ dq - b1) if A1.shape[0] else 0.0
         if residual > self.cfg.stuck_tol:
             status = PRIMARY_STUCK
         elif recovering:

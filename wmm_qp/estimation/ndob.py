@@ -33,7 +33,7 @@ class Ndob(ForceObserver):
     (I + dt L)^-1 lies in (0, 1) for any dt and any L with positive eigenvalues, so the
     observer is stable at every control rate however fast its poles.
 
-    The choice of X (DESIGN.md sec. 2). Measured poles of L (1/s, ``ndob_poles``, our
+    The choice of X (docs/design.md, "Departures"). Measured poles of L (1/s, ``ndob_poles``, our
     Gen3 model with handle):
 
     - X = 100 I (Table 1): at q0 0.0044 ... 8.1; at q_feae 0.010 ... 7.0. The slowest

@@ -32,7 +32,7 @@ def load_recording(path: str | Path) -> RecordingContents:
 
 
 def inspect_recording(path: str | Path) -> tuple[RunLog, dict[str, Any]]:
-    """The RunLog of a recording and its metrics (DESIGN.md sec. 7), from the file alone."""
+    """The RunLog of a recording and its metrics (``METRIC_KEYS``), from the file alone."""
     contents = load_recording(path)
     runlog = contents.runlog
     # the meta was logged when the run started; whether it ended cleanly is known only

@@ -1,4 +1,4 @@
-"""The run metrics of DESIGN.md sec. 7, computed in one place from a :class:`RunLog`.
+"""The run metrics (docs/design.md, "Metrics"), computed in one place from a :class:`RunLog`.
 
 The live run and ``wmm-qp inspect`` (from a recording) both call :func:`compute_metrics`,
 so the two cannot drift apart. A metric that does not apply to a run is ``None``.
@@ -140,7 +140,7 @@ def fit_stiffness_z(log: RunLog) -> float | None:
 
 
 def compute_metrics(log: RunLog) -> dict[str, Any]:
-    """Every metric of DESIGN.md sec. 7 (plus ``segments`` and ``interrupted``)."""
+    """Every metric of ``METRIC_KEYS`` (plus ``segments`` and ``interrupted``)."""
     meta = log.meta
     n = log.n
     m: dict[str, Any] = dict.fromkeys(METRIC_KEYS)
@@ -192,7 +192,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     m["qp_failures"] = int(np.sum(status == STATUS_CODES["secondary_failed"])) + m["fallback_ticks"]
     m["nan_commands"] = int(np.sum(log["nan_command"] > 0.5))
 
-    # faults (issue 8); absent columns (older recordings) read as NaN and count nothing
+    # faults; absent columns (older recordings) read as NaN and count nothing
     m["fault_ticks"] = int(np.sum(log["fault_injected"] > 0.5))
     handled = np.nan_to_num(log["fault_handled"], nan=0.0).astype(int)
     m["readings_refused"] = int(np.sum((handled & 7) > 0))

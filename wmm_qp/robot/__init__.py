@@ -1,16 +1,18 @@
 """The robot: its model (MuJoCo and pinocchio from one MJCF file), the mecanum base, the
 joints' friction model and the interface a robot (simulated or real) offers the loop."""
 
-from wmm_qp.paths import DEFAULT_ROBOT, ROBOTS_DIR
-from wmm_qp.robot.model import N_ARM, N_BASE, N_WHEELS, RobotModel, RobotParams, load_robot
+from wmm_qp.lazy import lazy
 
-__all__ = [
-    "DEFAULT_ROBOT",
-    "N_ARM",
-    "N_BASE",
-    "N_WHEELS",
-    "ROBOTS_DIR",
-    "RobotModel",
-    "RobotParams",
-    "load_robot",
-]
+__getattr__, __all__ = lazy(
+    __name__,
+    {
+        "DEFAULT_ROBOT": "wmm_qp.paths",
+        "ROBOTS_DIR": "wmm_qp.paths",
+        "N_ARM": "wmm_qp.robot.model",
+        "N_BASE": "wmm_qp.robot.model",
+        "N_WHEELS": "wmm_qp.robot.model",
+        "RobotModel": "wmm_qp.robot.model",
+        "RobotParams": "wmm_qp.robot.model",
+        "load_robot": "wmm_qp.robot.model",
+    },
+)

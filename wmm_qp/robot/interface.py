@@ -26,21 +26,18 @@ class SensorReading:
 class PlantTruth:
     """Ground truth, for metrics only (the F/T sensor of the paper, the exact state).
 
-    f_ext_world_n = f_user_world_n + f_payload_world_n: the force ON the robot at the
-    handle point, world frame (N). tau_applied_nm: the actuator torque after saturation;
-    saturated: which joints hit their limit during the last tick; tau_friction_nm: the
-    friction torque the joints felt at the last physics step (sign of a generalized force).
+    f_ext_world_n: the force ON the robot at the handle point, world frame (N), the user's
+    and the payloads'; f_payload_world_n: the payloads' part. tau_applied_nm: the actuator
+    torque after saturation; saturated: which joints hit their limit during the last tick.
     """
 
     t_s: float
     q: np.ndarray
     dq: np.ndarray
     f_ext_world_n: np.ndarray
-    f_user_world_n: np.ndarray
     f_payload_world_n: np.ndarray
     tau_applied_nm: np.ndarray
     saturated: np.ndarray
-    tau_friction_nm: np.ndarray
 
 
 class Plant(ABC):

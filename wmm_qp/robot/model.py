@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from wmm_qp import _toml
+from wmm_qp import tomlfile
 from wmm_qp.errors import RobotFileError
 from wmm_qp.paths import DEFAULT_ROBOT, ROBOTS_DIR  # noqa: F401
 from wmm_qp.robot.mecanum import MecanumBase
@@ -58,8 +58,8 @@ class RobotParams:
         if not path.is_file():
             raise RobotFileError(path, "robot file not found")
         try:
-            data = _toml.loads(path.read_text())
-        except (_toml.TOMLDecodeError, UnicodeDecodeError) as exc:
+            data = tomlfile.loads(path.read_text())
+        except (tomlfile.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise RobotFileError(path, f"not valid TOML: {exc}") from exc
         try:
             model, arm, base = data["model"], data["arm"], data["base"]

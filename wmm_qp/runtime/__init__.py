@@ -1,6 +1,14 @@
 """Running a task: the control tick in steps (:mod:`~wmm_qp.runtime.pipeline`), the loop
 with its recording and signals (:func:`run_task`), the sensor guard."""
 
-from wmm_qp.runtime.run import RunResult, run_meta, run_task
+from wmm_qp.lazy import lazy
 
-__all__ = ["RunResult", "run_meta", "run_task"]
+__getattr__, __all__ = lazy(
+    __name__,
+    {
+        "RunResult": "wmm_qp.runtime.run",
+        "run_meta": "wmm_qp.runtime.run",
+        "run_task": "wmm_qp.runtime.run",
+        "Pipeline": "wmm_qp.runtime.pipeline",
+    },
+)

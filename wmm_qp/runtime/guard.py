@@ -36,7 +36,7 @@ CONTROLLER_RAISED = 8  # not a reading check: the loop's bit when controller.ste
 FORCE_IMPLAUSIBLE = 16  # the observer's estimate, not the reading
 OBSERVER_RAISED = 32  # the observer's update raised (with FORCE_IMPLAUSIBLE: withheld)
 TAU_PLAUSIBLE = 1.25  # x tau_lim
-# Twice the largest user force the issue asks us to survive (200 N). (Undamped, the
+# Twice the largest user force the campaign and the tests push with (200 N). (Undamped, the
 # force map pinv(J_m^T) made 10^3..10^4 N of sensor noise at the stretched arm.)
 F_EST_PLAUSIBLE_N = 400.0
 # After an implausible estimate the next ones are withheld for this long (s): close to

@@ -1,62 +1,26 @@
-"""The simulated robot (MuJoCo) behind a read-state / send-command interface.
+"""The simulated robot (MuJoCo) behind a read-state / send-command interface, the realism
+knobs, the forces on the handle, and the kinematic and replay plants.
 
 plant = make_plant(task)            # or make_plant(robot=..., q0=..., plant_cfg=..., ...)
 plant.reset(q0); r = plant.read(); plant.command(u); plant.step(); plant.truth()
 """
 
-from __future__ import annotations
+from wmm_qp.lazy import lazy
 
-from typing import Any
-
-import numpy as np
-
-from wmm_qp.robot import RobotModel
-from wmm_qp.robot.friction import FrictionParams
-from wmm_qp.robot.interface import Plant, PlantTruth, SensorReading
-from wmm_qp.sim.config import PlantConfig, RealismConfig
-from wmm_qp.sim.forces import ForceSchedule
-from wmm_qp.sim.mujoco_plant import MujocoPlant
-
-__all__ = [
-    "FrictionParams",
-    "MujocoPlant",
-    "Plant",
-    "PlantConfig",
-    "PlantTruth",
-    "RealismConfig",
-    "SensorReading",
-    "make_plant",
-]
-
-
-def make_plant(
-    task: Any = None,
-    *,
-    robot: RobotModel | None = None,
-    q0: np.ndarray | None = None,
-    plant_cfg: PlantConfig | None = None,
-    realism_cfg: RealismConfig | None = None,
-    forces: ForceSchedule | None = None,
-    control_dt_s: float | None = None,
-) -> MujocoPlant:
-    """The MuJoCo plant, from a :class:`~wmm_qp.task.Task` and/or its parts.
-
-    ``robot`` is the TRUE model (default: the task's robot file). Parts given explicitly
-    override the task's.
-    """
-    if robot is None:
-        robot = RobotModel(task.robot_file) if task is not None else RobotModel()
-    if task is not None:
-        q0 = task.q0 if q0 is None else q0
-        plant_cfg = plant_cfg or task.plant
-        realism_cfg = realism_cfg or task.realism
-        forces = forces if forces is not None else task.forces
-        control_dt_s = control_dt_s or task.control_dt_s
-    return MujocoPlant(
-        robot,
-        robot.q0 if q0 is None else q0,
-        plant_cfg,
-        realism_cfg,
-        forces,
-        control_dt_s or 0.01,
-    )
+__getattr__, __all__ = lazy(
+    __name__,
+    {
+        "FrictionParams": "wmm_qp.robot.friction",
+        "Plant": "wmm_qp.robot.interface",
+        "PlantTruth": "wmm_qp.robot.interface",
+        "SensorReading": "wmm_qp.robot.interface",
+        "PlantConfig": "wmm_qp.sim.config",
+        "RealismConfig": "wmm_qp.sim.config",
+        "ForceSchedule": "wmm_qp.sim.forces",
+        "ForceSegment": "wmm_qp.sim.forces",
+        "MujocoPlant": "wmm_qp.sim.mujoco_plant",
+        "KinematicPlant": "wmm_qp.sim.kinematic",
+        "ReplayPlant": "wmm_qp.sim.replay",
+        "make_plant": "wmm_qp.sim.factory",
+    },
+)

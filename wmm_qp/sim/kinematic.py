@@ -48,6 +48,4 @@ class KinematicPlant(Plant):
 
     def truth(self) -> PlantTruth:
         nan3, nan_arm = self._nan3, self._nan_arm
-        return PlantTruth(
-            self.t_s, self.q.copy(), self.dq.copy(), nan3, nan3, nan3, nan_arm, nan_arm, nan_arm
-        )
+        return PlantTruth(self.t_s, self.q.copy(), self.dq.copy(), nan3, nan3, nan_arm, nan_arm)

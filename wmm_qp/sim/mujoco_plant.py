@@ -179,11 +179,9 @@ class MujocoPlant(Plant):
             q=d.qpos.copy(),
             dq=d.qvel.copy(),
             f_ext_world_n=self._f_ext.copy(),
-            f_user_world_n=self.forces.force_at(self.t_s, "user"),
             f_payload_world_n=self.forces.force_at(self.t_s, "payload"),
             tau_applied_nm=self._tau.copy(),
             saturated=self._sat_tick.copy(),
-            tau_friction_nm=d.qfrc_constraint[N_BASE:] - self._fv * d.qvel[N_BASE:],
         )
 
     # ---- internals -------------------------------------------------------------------

@@ -89,7 +89,6 @@ def perturbed_robot(robot: RobotModel, cfg: RealismConfig) -> RobotModel:
     est.pin_data = pm.createData()
     est._arm_q = np.zeros(robot.nq)  # per-instance work buffers, not shared with robot
     est._arm_dq = np.zeros(robot.nq)
-    est.mass_signs = dict(zip((mj.body(b).name for b in bodies), signs, strict=True))
     return est
 
 

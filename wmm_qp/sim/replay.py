@@ -52,4 +52,4 @@ class ReplayPlant(Plant):
         if self.truths is not None:
             return self.truths[self.k % len(self.readings)]
         nan3, nan7 = np.full(3, np.nan), np.full(r.tau_m_nm.size, np.nan)
-        return PlantTruth(r.t_s, r.q, r.dq, nan3, nan3, nan3, nan7, nan7, nan7)
+        return PlantTruth(r.t_s, r.q, r.dq, nan3, nan3, nan7, nan7)

@@ -1,0 +1,102 @@
+"""examples/base_heading: a custom objective found through its entry point (as once its
+package is installed), named from a task file, run with `wmm-qp run`, and its user-side
+tests passing on wmm_qp's testing API and pytest plugin."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmm_qp.paths import PROJECT_DIR
+
+EXAMPLE = PROJECT_DIR / "examples" / "base_heading"
+
+
+@pytest.fixture
+def installed_example(tmp_path, monkeypatch):
+    """The example's distribution metadata (what `pip install` writes) on sys.path: its
+    entry point is then found by importlib.metadata, the way an installed one is."""
+    info = tmp_path / "wmm_qp_base_heading_example-0.1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: wmm-qp-base-heading-example\n"
+                                   "Version: 0.1.0\n")  # fmt: skip
+    (info / "entry_points.txt").write_text(
+        "[wmm_qp.objectives]\nbase_heading = wmm_base_heading:BaseHeading\n"
+    )
+    monkeypatch.syspath_prepend(str(EXAMPLE))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return os.pathsep.join([str(tmp_path), str(EXAMPLE)])
+
+
+def test_the_custom_objective_is_at_most_forty_lines():
+    assert len((EXAMPLE / "wmm_base_heading.py").read_text().splitlines()) <= 40
+
+
+def test_the_task_names_the_custom_objective_and_the_base_faces_the_lead(installed_example):
+    from wmm_qp.runtime import run_task
+    from wmm_qp.task import load_task
+
+    task = load_task(EXAMPLE / "heading_walk.toml").with_overrides(duration_s=8.0)
+    assert task.stack.levels[1][0].type == "base_heading"
+    res = run_task(task)
+    theta = res.log["q"][:, 2]
+    assert abs(theta[-1] - np.pi / 2) < 0.1  # led to +y from 2 s: the base faces +y
+    m = res.metrics
+    assert m["torque_saturation_ticks"] == 0 and m["fallback_ticks"] == 0
+    assert m["primary_task_stuck_ticks"] == 0
+
+
+def test_wmm_qp_run_runs_the_example_task(installed_example, capsys):
+    from wmm_qp.apps.cli import main
+
+    argv = ["run", str(EXAMPLE / "heading_walk.toml"), "--duration", "1.0", "--no-rrd",
+            "--json", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["task"] == "heading_walk" and metrics["nan_commands"] == 0
+
+
+def test_without_the_entry_point_the_task_is_refused_with_the_available_types(tmp_path):
+    from wmm_qp.errors import TaskFileError
+    from wmm_qp.task import load_task
+
+    if _installed():
+        pytest.skip("the example package is installed in this environment")
+    with pytest.raises(TaskFileError, match=r"stack\.heading\.type: unknown objective type"):
+        load_task(EXAMPLE / "heading_walk.toml")
+
+
+def _installed() -> bool:
+    from importlib import metadata
+
+    return any(ep.name == "base_heading" for ep in metadata.entry_points(group="wmm_qp.objectives"))
+
+
+def test_the_user_side_tests_pass_on_the_installed_package(installed_example):
+    env = dict(os.environ, PYTHONPATH=installed_example)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-o",
+            "addopts=",
+            "-p",
+            "no:cacheprovider",
+            str(EXAMPLE),
+        ],  # fmt: skip
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=str(Path(installed_example.split(os.pathsep)[0])),
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    assert "3 passed" in run.stdout
