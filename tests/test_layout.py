@@ -38,13 +38,18 @@ def _modules():
         yield path, ast.parse(path.read_text())
 
 
-def test_the_estimator_does_not_import_the_simulator():
+APPLICATIONS = ("wmm_qp.sim", "wmm_qp.runtime", "wmm_qp.records", "wmm_qp.apps",
+                "wmm_qp.task", "wmm_qp.faults", "wmm_qp.testing")  # fmt: skip
+
+
+def test_the_library_imports_no_application_and_the_estimator_not_the_simulator():
+    library = ("control", "estimation", "robot")
     for path, tree in _modules():
-        if "estimation" not in path.parts:
+        if not set(library) & set(path.relative_to(PACKAGE).parts[:1]):
             continue
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and node.module:
-                assert not node.module.startswith("wmm_qp.sim"), (path, node.module)
+                assert not node.module.startswith(APPLICATIONS), (path, node.module)
 
 
 def test_no_module_reads_a_private_name_of_another_module():

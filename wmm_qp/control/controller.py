@@ -152,7 +152,9 @@ class Controller(abc.ABC):
         q = np.asarray(q, dtype=float)
         dx_r = np.asarray(dx_r, dtype=float)
         f = np.asarray(f_ext_world_n, dtype=float)
-        if not (np.isfinite(q).all() and np.isfinite(dx_r).all() and np.isfinite(f).all()):
+        # one sum for all three: NaN or inf anywhere makes it non-finite (as does a sum
+        # that overflows, |x| ~ 1e308: no robot's state, and the safe side)
+        if not math.isfinite(q.sum() + dx_r.sum() + f.sum()):
             q_ok = q if np.isfinite(q).all() else self.robot.q0
             return self._output(np.zeros(self.robot.nq), q_ok, Decision(None, FALLBACK, None), t0)
         state = self.state_at(q, dx_r, f)

@@ -140,11 +140,11 @@ class TickState:
     def _placement(self) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
         return self.kinematics.jacobian(self.q)
 
-    @property
+    @cached_property
     def J(self) -> np.ndarray:
         return self._placement[0]
 
-    @property
+    @cached_property
     def p_ee_world_m(self) -> np.ndarray:
         return self._placement[1]
 

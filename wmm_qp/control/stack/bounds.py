@@ -27,7 +27,6 @@ import numpy as np
 from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint
 
 _ACTIVE_TOL = 1e-7
-_HUGE = 1e300  # stands for an infinite bound in BoundSet.active
 
 
 @dataclass
@@ -61,19 +60,13 @@ class BoundSet:
         return replace(self, h=h)
 
     def active(self, dq: np.ndarray) -> tuple[str, ...]:
-        """Names of the bounds dq touches (within 1e-7, relative above 1). An infinite
-        entry of lb / ub is clamped to +-1e300 first: never active, no inf - inf."""
-        ub = np.minimum(self.ub, _HUGE)
-        lb = np.maximum(self.lb, -_HUGE)
-        up = (dq >= ub - _ACTIVE_TOL * np.maximum(1.0, np.abs(ub))).nonzero()[0]
-        lo = (dq <= lb + _ACTIVE_TOL * np.maximum(1.0, np.abs(lb))).nonzero()[0]
+        """Names of the bounds dq touches (within 1e-7, relative above 1; an infinite
+        bound never)."""
+        up, lo, rows = _active(np.ascontiguousarray(dq, dtype=float), self.lb, self.ub,
+                               self.G, self.h)  # fmt: skip
         out = [self._box_name(i, True) + "_upper" for i in up.tolist()]
         out += [self._box_name(i, False) + "_lower" for i in lo.tolist()]
-        if self.G.shape[0]:
-            h = self.h
-            slack = self.G @ dq - h
-            rows = (slack >= -_ACTIVE_TOL * np.maximum(1.0, np.abs(h))).nonzero()[0]
-            out += [self.row_names[i] for i in rows.tolist()]
+        out += [self.row_names[i] for i in rows.tolist()]
         return tuple(out)
 
     def broken(self, dq: np.ndarray, tol: float = 1e-9) -> tuple[str, ...]:
@@ -113,6 +106,29 @@ class BoundSet:
             g = self.G @ d
             t = max(t, float(np.max(np.where(self.h < 0, self.h / g, 0.0), initial=0.0)))
         return min(t, 1.0) * d
+
+
+@numba.njit(cache=True)
+def _active(dq, lb, ub, G, h):  # pragma: no cover - compiled
+    """Indices of the upper and lower box entries and of the rows dq touches."""
+    n, m = dq.shape[0], G.shape[0]
+    up, lo, rows = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(m, np.int64)
+    ku = kl = kr = 0
+    for i in range(n):
+        if math.isfinite(ub[i]) and dq[i] >= ub[i] - _ACTIVE_TOL * max(1.0, abs(ub[i])):
+            up[ku] = i
+            ku += 1
+        if math.isfinite(lb[i]) and dq[i] <= lb[i] + _ACTIVE_TOL * max(1.0, abs(lb[i])):
+            lo[kl] = i
+            kl += 1
+    for j in range(m):
+        g = 0.0
+        for i in range(n):
+            g += G[j, i] * dq[i]
+        if g - h[j] >= -_ACTIVE_TOL * max(1.0, abs(h[j])):
+            rows[kr] = j
+            kr += 1
+    return up[:ku], lo[:kl], rows[:kr]
 
 
 def reachable_previous(
