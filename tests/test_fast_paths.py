@@ -281,19 +281,6 @@ def test_feae_gradient_every_n_ticks_holds_dq_n_between_and_keeps_h_current(robo
     assert np.array_equal(a.dq_n, each.state_at(q, np.zeros(6), np.zeros(3)).dq_n)
 
 
-def test_deadband_of_a_3_vector_equals_np_where_including_signed_zeros_and_nan():
-    from wmm_qp.estimation.base import deadband
-
-    rng = np.random.default_rng(12)
-    cases = [rng.normal(0, 1, 3) for _ in range(200)]
-    cases += [np.array([-0.0, 0.0, np.nan]), np.array([0.5, -0.5, 0.49999999])]
-    for f in cases:
-        expected = np.where(np.abs(f) < 0.5, 0.0, f)
-        got = deadband(f, 0.5)
-        assert np.array_equal(got, expected, equal_nan=True)
-        assert np.array_equal(np.signbit(got), np.signbit(expected))
-
-
 def _old_physics_step(plant) -> None:
     """The physics step written plainly: the servo, saturation, friction, the force."""
     import mujoco

@@ -345,8 +345,7 @@ class PeerProblem(Candidate):
 
     def run(self, k: int) -> None:
         q, (x_d, R_d) = self.targets[k % len(self.targets)]
-        self.reference.R_d = R_d
-        dx_r = self.reference.twist(q, x_d)
+        dx_r = self.reference.twist(q, x_d, R_d=R_d)
         self.count(self.controller.step(q, dx_r, self.f0).status)
 
 

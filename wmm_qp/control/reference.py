@@ -43,11 +43,13 @@ class EndEffectorReference:
         q: np.ndarray,
         x_d_m: np.ndarray | None = None,
         dx_d_m_s: np.ndarray | None = None,
+        R_d: np.ndarray | None = None,
     ) -> np.ndarray:
-        """dx_r (6, world [v; w]) at q for the desired position x_d and velocity dx_d.
+        """dx_r (6, world [v; w]) at q for the desired position x_d, velocity dx_d and
+        orientation R_d.
 
-        Missing x_d / dx_d mean the held position and zero velocity. The first call
-        without a prior ``reset`` holds the pose at q.
+        Missing x_d / dx_d / R_d mean the held position, zero velocity and the held
+        orientation. The first call without a prior ``reset`` holds the pose at q.
         """
         if self.x_d_m is None:
             self.reset(q)
@@ -57,5 +59,5 @@ class EndEffectorReference:
         out[:3] = self.K_x * (target - x)
         if dx_d_m_s is not None:
             out[:3] += dx_d_m_s
-        out[3:] = self.K_rot * pin.log3(self.R_d @ rot.T)
+        out[3:] = self.K_rot * pin.log3((self.R_d if R_d is None else R_d) @ rot.T)
         return out.copy()

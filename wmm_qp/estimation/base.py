@@ -44,11 +44,6 @@ class ForceEstimate:
 def deadband(f: np.ndarray, width: float) -> np.ndarray:
     """The paper's deadband (sec. 4.3): an axis below ``width`` in magnitude is zero."""
     f = np.asarray(f)
-    if f.shape == (3,):  # the per-tick case, on Python floats (np.where's numbers)
-        x, y, z = f.tolist()
-        w = width
-        return np.array((0.0 if abs(x) < w else x, 0.0 if abs(y) < w else y,
-                         0.0 if abs(z) < w else z))  # fmt: skip
     return np.where(np.abs(f) < width, 0.0, f)
 
 

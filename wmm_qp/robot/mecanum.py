@@ -34,6 +34,10 @@ class MecanumBase:
         )
         # The rows of J_B are orthogonal, so its pseudoinverse is a scaled transpose.
         self._J_B_pinv = np.linalg.pinv(self.J_B)
+        # the matrices of the last heading asked for: a control tick and a physics step
+        # ask for one heading several times (the returned arrays must not be modified)
+        self._theta: float | None = None
+        self._J_I = self._P = self._B = None
 
     @staticmethod
     def J_I(theta_b: float) -> np.ndarray:
@@ -41,14 +45,28 @@ class MecanumBase:
         c, s = np.cos(theta_b), np.sin(theta_b)
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
+    def _at(self, theta_b: float) -> None:
+        theta_b = float(theta_b)
+        if theta_b != self._theta:
+            rot = self.J_I(theta_b)
+            self._theta, self._J_I = theta_b, rot
+            self._P, self._B = rot @ self.J_B, self._J_B_pinv @ rot.T
+
     def P(self, theta_b: float) -> np.ndarray:
-        """The base constraint matrix P(q_b) (3x4): dq_b = P u_b."""
-        return self.J_I(theta_b) @ self.J_B
+        """The base constraint matrix P(q_b) = J_I(theta_b) J_B (3x4): dq_b = P u_b."""
+        self._at(theta_b)
+        return self._P
+
+    def wheel_matrix(self, theta_b: float) -> np.ndarray:
+        """B (4x3) = J_B^+ J_I(theta_b)^T: the wheel speeds u_b = B dq_b."""
+        self._at(theta_b)
+        return self._B
 
     def base_velocity(self, u_b_rad_s: np.ndarray, theta_b: float) -> np.ndarray:
         """World-frame base velocity [dx (m/s), dy (m/s), dtheta (rad/s)] from wheel speeds."""
-        return self.P(theta_b) @ np.asarray(u_b_rad_s, dtype=float)
+        return self.P(theta_b) @ u_b_rad_s
 
     def wheel_speeds(self, dq_b_world: np.ndarray, theta_b: float) -> np.ndarray:
         """The wheel speeds (rad/s) that realise a world-frame base velocity exactly."""
-        return self._J_B_pinv @ (self.J_I(theta_b).T @ np.asarray(dq_b_world, dtype=float))
+        self._at(theta_b)
+        return self._J_B_pinv @ (self._J_I.T @ dq_b_world)

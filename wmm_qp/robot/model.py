@@ -160,8 +160,6 @@ class RobotModel:
         self._arm_q = np.zeros(self.nq)
         self._arm_dq = np.zeros(self.nq)
         self._kin = _KinematicsCache(self)
-        self._J_B_pinv = np.linalg.pinv(self.base.J_B)  # what MecanumBase computes
-        self._heading = (None, None, None, None)  # (theta_b, base, J_I, B) of the last call
 
     # ---- loading -------------------------------------------------------------------
     def _check_consistency(self) -> None:
@@ -256,25 +254,14 @@ class RobotModel:
     def joint_to_wheel_velocity(self, dq: np.ndarray, q: np.ndarray) -> np.ndarray:
         """u (11) realising dq (10) exactly (the mecanum base is holonomic)."""
         dq = np.asarray(dq, dtype=float)
-        # MecanumBase.wheel_speeds' product, J_B^+ (J_I^T dq_b), with J_I of this heading kept
-        rot, _ = self._heading_matrices(float(np.asarray(q)[2]))
         u = np.empty(N_WHEELS + N_ARM)
-        u[:N_WHEELS] = self._J_B_pinv @ (rot.T @ dq[:N_BASE])
+        u[:N_WHEELS] = self.base.wheel_speeds(dq[:N_BASE], float(np.asarray(q)[2]))
         u[N_WHEELS:] = dq[N_BASE:]
         return u
 
     def wheel_matrix(self, theta_b: float) -> np.ndarray:
-        """B (4x3) = J_B^+ J_I(theta_b)^T: the wheel speeds u_b = B dq_b (eq. 31). The
-        last heading's matrices are kept (one control tick asks for them several times);
-        the returned array must not be modified."""
-        return self._heading_matrices(float(theta_b))[1]
-
-    def _heading_matrices(self, theta_b: float) -> tuple[np.ndarray, np.ndarray]:
-        h = self._heading
-        if h[0] != theta_b or h[1] is not self.base:
-            rot = self.base.J_I(theta_b)
-            h = self._heading = (theta_b, self.base, rot, self._J_B_pinv @ rot.T)
-        return h[2], h[3]
+        """B (4x3) = J_B^+ J_I(theta_b)^T: the wheel speeds u_b = B dq_b (eq. 31)."""
+        return self.base.wheel_matrix(theta_b)
 
     # ---- arm dynamics (q_m, dq_m: 7) -------------------------------------------------
     def _arm_state(self, q_m: np.ndarray, dq_m: np.ndarray | None = None) -> tuple:

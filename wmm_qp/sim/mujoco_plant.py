@@ -94,7 +94,6 @@ class MujocoPlant(Plant):
         self._tau = np.zeros(N_ARM)
         self._sat_tick = np.zeros(N_ARM, dtype=bool)
         self._f_ext = np.zeros(3)
-        self._P_theta, self._P = None, None  # the base constraint P at the last heading
         self.saturation_ticks = np.zeros(N_ARM, dtype=int)
         # Per-step constants and kept views (MjData / MjModel arrays never move; the
         # plant owns both): the physics step is many small operations around one mj_step.
@@ -108,6 +107,7 @@ class MujocoPlant(Plant):
         self._xpos_h, self._xipos_h = d.xpos[self._handle_id], d.xipos[self._handle_id]
         self._xfrc_h = d.xfrc_applied[self._handle_id]
         self._u_b, self._u_m = self._u[:N_WHEELS], self._u[N_WHEELS:]
+        self._base = copy.copy(robot.base)  # its own last-heading cache
         self._wheel_step = self._wheel_accel * self.physics_dt_s
         self._half_dt = 0.5 * self.physics_dt_s
         self._neg_lim = -self.tau_lim_nm
@@ -217,8 +217,8 @@ class MujocoPlant(Plant):
         step, u_w = self._wheel_step, self._u_wheels
         u_w += np.minimum(np.maximum(self._u_b - u_w, -step), step)
         theta = float(self._qpos[2])
-        dq_b = self._base_velocity(u_w, theta)
-        dq_b = self._base_velocity(u_w, theta + self._half_dt * float(dq_b[2]))
+        dq_b = self._base.base_velocity(u_w, theta)
+        dq_b = self._base.base_velocity(u_w, theta + self._half_dt * float(dq_b[2]))
         q_b_next = self._qpos_b + dt * dq_b
         self._qvel_b[:] = dq_b
         # arm: servo reference, torque, saturation
@@ -248,13 +248,5 @@ class MujocoPlant(Plant):
         self._apply_force(self.t_s)
         mujoco.mj_step(self.model, self.data)
         self._qpos_b[:] = q_b_next
-        self._qvel_b[:] = self._base_velocity(u_w, float(q_b_next[2]))
+        self._qvel_b[:] = self._base.base_velocity(u_w, float(q_b_next[2]))
         self.t_s += dt
-
-    def _base_velocity(self, u_b: np.ndarray, theta: float) -> np.ndarray:
-        """MecanumBase.base_velocity, P(theta) u_b (theta a float, u_b a float array),
-        with the last heading's P kept: the end-of-step heading is the next step's start
-        (one P less per physics step)."""
-        if theta != self._P_theta:
-            self._P_theta, self._P = theta, self.robot.base.P(theta)
-        return self._P @ u_b

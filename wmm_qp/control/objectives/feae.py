@@ -24,8 +24,6 @@ class FeaeVelocity(Objective):
     joint velocities against the base's (w = [controller] ``arm_velocity_weight``; 1 is
     eq. 2); dq_N is the state's (``state.dq_n``, computed by the controller's FEAE)."""
 
-    full_rank = True
-
     def __init__(self, robot, arm_velocity_weight: float = 1.0, weight: float = 1.0) -> None:
         super().__init__(weight)
         if not (np.isfinite(arm_velocity_weight) and arm_velocity_weight > 0):

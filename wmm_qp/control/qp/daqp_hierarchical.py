@@ -202,27 +202,16 @@ class DaqpHierarchicalBackend(QpBackend):
         regularisation: float,
     ) -> list[np.ndarray]:
         n = levels[0].A.shape[1]
-        soft, H, f = levels, None, None
-        if levels[-1].definite:  # the last level as the Hessian term: exact, fewer rows
-            last = levels[-1]
-            soft = levels[:-1]
-            H = last.A.T @ last.A
-            H.ravel()[:: n + 1] += regularisation
-            f = -(last.A.T @ last.b)
-            if not soft:
-                return [self.solve(QpProblem(H, f, hard.G, hard.h, None, None, hard.lb, hard.ub))]
         m_g = 0 if hard.G is None else hard.G.shape[0]
-        sizes = tuple(level.A.shape[0] for level in soft)
+        sizes = tuple(level.A.shape[0] for level in levels)
         key = (n, m_g, sizes, regularisation)
         st = self._stacked.get(key)
         if st is None:
             if len(self._stacked) >= _MAX_SHAPES:  # the headroom level's rows vary
                 self._stacked.clear()
             st = self._stacked[key] = _Stacked(n, m_g, sizes, regularisation)
-        st.fill(soft, hard)
-        if H is None:
-            H, f = st.H, st.f
-        x = self._call(H, f, st.A, st.bu, st.bl, st.sense, st.breaks)
+        st.fill(levels, hard)
+        x = self._call(st.H, st.f, st.A, st.bu, st.bl, st.sense, st.breaks)
         # one call gives the final point only; it is also each level's optimum point
         return [x] * len(levels)
 

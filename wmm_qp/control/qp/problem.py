@@ -46,15 +46,12 @@ class QpProblem:
 @dataclass
 class LeastSquaresLevel:
     """One level of a lexicographic hierarchy: minimise ||A x - b||^2 (A: k x n).
-    ``index``: its position among the stack's declared levels (0: the first);
-    ``definite``: A has full column rank by construction (A^T A is positive definite:
-    the level leaves no freedom below it)."""
+    ``index``: its position among the stack's declared levels (0: the first)."""
 
     A: np.ndarray
     b: np.ndarray
     name: str = ""
     index: int = 0
-    definite: bool = False
 
 
 @dataclass

@@ -33,7 +33,7 @@ import numpy as np
 from wmm_qp.control.stack.objective import NoOptions
 
 if TYPE_CHECKING:
-    from wmm_qp.control.stack.registry import BuildContext
+    from wmm_qp.control.stack.context import BuildContext
     from wmm_qp.control.state import TickState
 
 NO_WORSE = "no_worse"

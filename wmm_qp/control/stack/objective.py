@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 if TYPE_CHECKING:
-    from wmm_qp.control.stack.registry import BuildContext
+    from wmm_qp.control.stack.context import BuildContext
     from wmm_qp.control.state import TickState
 
 
@@ -41,8 +41,6 @@ class Objective(abc.ABC):
     #: whether ``rows`` reads ``state.tau_s_rate_nm_s`` (the controller then estimates
     #: the load's rate)
     needs_load_rate: ClassVar[bool] = False
-    #: whether A always has full column rank (a level holding it leaves no freedom)
-    full_rank: ClassVar[bool] = False
 
     def __init__(self, weight: float = 1.0) -> None:
         if not (isinstance(weight, (int, float)) and math.isfinite(weight) and weight > 0):

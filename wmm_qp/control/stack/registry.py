@@ -16,9 +16,7 @@ An unknown name is answered with the list of every type that is available.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from importlib import metadata
-from typing import Any
 
 from wmm_qp.control.constraints import (
     AccelerationTorqueLimit,
@@ -37,6 +35,7 @@ from wmm_qp.control.objectives import (
     TorqueHeadroom,
 )
 from wmm_qp.control.stack.constraint import Constraint
+from wmm_qp.control.stack.context import BuildContext  # noqa: F401 - a name of this module
 from wmm_qp.control.stack.objective import Objective
 from wmm_qp.errors import UnknownChoiceError, WmmError
 
@@ -64,17 +63,6 @@ _KINDS = {
     "objective": (Objective, BUILTIN_OBJECTIVES, OBJECTIVE_GROUP),
     "constraint": (Constraint, BUILTIN_CONSTRAINTS, CONSTRAINT_GROUP),
 }
-
-
-@dataclass(frozen=True)
-class BuildContext:
-    """What an element is built with: the controller's robot model, the control period,
-    and the task's [controller] and [feae] options (for controller-wide settings)."""
-
-    robot: Any
-    dt_s: float
-    controller: Any
-    feae: Any
 
 
 def register_objective(name: str, cls: type[Objective], *, replace: bool = False) -> None:

@@ -25,7 +25,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from wmm_qp.control.stack.registry import BuildContext, lookup
+from wmm_qp.control.stack.context import BuildContext
+from wmm_qp.control.stack.registry import lookup
 from wmm_qp.control.stack.stack import Stack
 from wmm_qp.errors import TaskFileError, UnknownChoiceError, WmmError
 from wmm_qp.options import from_table

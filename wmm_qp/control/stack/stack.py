@@ -73,16 +73,15 @@ class Stack:
                     parts.append((obj, A, b))
             if not parts:
                 continue
-            definite = any(obj.full_rank for obj, _, _ in parts)
             if len(parts) == 1:
                 obj, A, b = parts[0]
-                out.append(LeastSquaresLevel(A, b, obj.name, k, definite))
+                out.append(LeastSquaresLevel(A, b, obj.name, k))
                 continue
             scale = [math.sqrt(obj.weight) for obj, _, _ in parts]
             A = np.vstack([s * A for s, (_, A, _) in zip(scale, parts, strict=True)])
             b = np.concatenate([s * b for s, (_, _, b) in zip(scale, parts, strict=True)])
             name = "+".join(obj.name for obj, _, _ in parts)
-            out.append(LeastSquaresLevel(A, b, name, k, definite))
+            out.append(LeastSquaresLevel(A, b, name, k))
         return out, primary
 
     def describe(self) -> dict:

@@ -1,0 +1,17 @@
+"""What a stack element is built with."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What an element is built with: the controller's robot model, the control period,
+    and the task's [controller] and [feae] options (for controller-wide settings)."""
+
+    robot: Any
+    dt_s: float
+    controller: Any
+    feae: Any
