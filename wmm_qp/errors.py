@@ -43,6 +43,15 @@ class SolverError(WmmError):
     """A QP backend failed or raised; the original exception is chained."""
 
 
+class LevelFailedError(SolverError):
+    """A level below the first of a hierarchy failed; ``solutions`` are those of the
+    levels above it (the last keeps every one of them at its optimum)."""
+
+    def __init__(self, message: str, solutions: list) -> None:
+        super().__init__(message)
+        self.solutions = solutions
+
+
 def _one_line(text: str) -> str:
     lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
     return " ".join(lines[:3]) if lines else "error"

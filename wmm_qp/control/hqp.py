@@ -39,7 +39,7 @@ from wmm_qp.control.controller import Controller, Decision, norm
 from wmm_qp.control.qp import HardConstraints, QpBackend, QpProblem, make_backend
 from wmm_qp.control.stack import BoundSet
 from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED
-from wmm_qp.errors import SolverError, WmmError
+from wmm_qp.errors import LevelFailedError, SolverError, WmmError
 
 _FEASIBILITY_TOL = 1e-6  # rad/s on the box rows, rad/s or Nm on the others
 
@@ -94,17 +94,22 @@ class StackController(Controller):
         return Decision(dq, status, bounds, residual=residual, active=active, excess=excess)
 
     def _hierarchy(self, levels, bounds: BoundSet) -> tuple[list[np.ndarray], bool]:
-        """Every level's solution, and whether the lowest level was solved (retried
-        without it, and then without the next, on a SolverError)."""
+        """Every level's solution, and whether the lowest level was solved. Where a lower
+        level fails, the solutions of the levels above it (the backend's, or a re-solve
+        without the lowest level, and then without the next)."""
+        if not levels:
+            raise SolverError("the stack has no level with rows this tick")
         hard = HardConstraints(bounds.G, bounds.h, bounds.lb, bounds.ub)
         reg = self.cfg.regularisation
         for k in range(len(levels), 0, -1):
             try:
                 return self.backend.solve_hierarchy(levels[:k], hard, reg), k == len(levels)
+            except LevelFailedError as exc:
+                return exc.solutions, False
             except SolverError:
                 if k == 1:
                     raise
-        raise SolverError("the stack has no level with rows this tick")
+        raise AssertionError("unreachable")  # pragma: no cover
 
     @staticmethod
     def _first_inside(solutions, complete: bool, bounds: BoundSet):

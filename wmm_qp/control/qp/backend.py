@@ -7,16 +7,13 @@ import abc
 import numpy as np
 
 from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
-from wmm_qp.errors import SolverError
+from wmm_qp.errors import LevelFailedError, SolverError
 
 
 class QpBackend(abc.ABC):
     """A QP solver by name. ``solve`` raises SolverError, never returns NaN."""
 
     name: str = ""
-    #: the least damping a level's Hessian gets on this backend (a solver that factors
-    #: the Hessian needs it strictly convex where a level leaves directions free)
-    min_regularisation: float = 0.0
 
     @abc.abstractmethod
     def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
@@ -35,38 +32,71 @@ class QpBackend(abc.ABC):
 
         Default: one QP per level through ``solve``. The optimum of the levels above is
         kept as A_j x = A_j x*_(k-1) for j < k (a least-squares level's optimal set is the
-        feasible x with that A_j x). Below the second level the stacked A_j are written as
-        the rows of an orthonormal basis of their row space (their SVD): independent
-        equality rows however many levels there are (a full-rank level above makes the
-        stack of rows dependent); under the second level, A_1 as it is."""
-        n = levels[0].A.shape[1]
-        eye = _eye(n)
-        regularisation = max(regularisation, self.min_regularisation)
+        feasible x with that A_j x). The second level gets A_1 x = A_1 x*_1 as equality
+        rows. A deeper level is solved in the free directions only: x = x*_(k-1) + N z,
+        N an orthonormal basis of the null space of the stacked A_j (their SVD), the box
+        then rows on z. That keeps the level's Hessian N^T A_k^T A_k N + regularisation I
+        as well conditioned as the level itself (a solver that factors it, daqp, fails on
+        A_k^T A_k + 1e-10 I where the levels above have fixed the other directions)."""
         solutions: list[np.ndarray] = []
-        x_prev: np.ndarray | None = None
         for k, level in enumerate(levels):
-            P = level.A.T @ level.A + regularisation * eye
-            c = -(level.A.T @ level.b)
-            A = b = None
-            if x_prev is not None:
-                A = levels[0].A if k == 1 else kept_rows(np.vstack([lv.A for lv in levels[:k]]))
-                b = A @ x_prev
-            problem = QpProblem(P, c, hard.G, hard.h, A, b, hard.lb, hard.ub)
-            x_prev = self.solve(problem, slot=f"level{k + 1}")
-            solutions.append(x_prev)
+            try:
+                if k < 2:
+                    x = self._level(level, levels[0] if k else None, solutions, hard,
+                                    regularisation, k)  # fmt: skip
+                else:
+                    x = self._free_level(level, levels[:k], solutions[-1], hard,
+                                         regularisation, k)  # fmt: skip
+            except SolverError as exc:
+                if not solutions:
+                    raise
+                raise LevelFailedError(f"{exc} (level {k + 1})", solutions) from exc
+            solutions.append(x)
         return solutions
+
+    def _level(self, level, above, solutions, hard, regularisation, k) -> np.ndarray:
+        """The first or second level: the whole x, the first level's optimum as rows."""
+        n = level.A.shape[1]
+        P = level.A.T @ level.A + regularisation * _eye(n)
+        c = -(level.A.T @ level.b)
+        A = b = None
+        if above is not None:
+            A, b = above.A, above.A @ solutions[-1]
+        problem = QpProblem(P, c, hard.G, hard.h, A, b, hard.lb, hard.ub)
+        return self.solve(problem, slot=f"level{k + 1}")
+
+    def _free_level(self, level, above, x0, hard, regularisation, k) -> np.ndarray:
+        """A deeper level in the directions the levels above leave free (docstring)."""
+        N = free_directions(np.vstack([lv.A for lv in above]))
+        if N.shape[1] == 0:
+            return x0
+        AN = level.A @ N
+        P = AN.T @ AN + regularisation * _eye(N.shape[1])
+        c = -(AN.T @ (level.b - level.A @ x0))
+        rows, rhs = [], []
+        if hard.G is not None and hard.G.shape[0]:
+            rows.append(hard.G @ N)
+            rhs.append(hard.h - hard.G @ x0)
+        for bound, sign in ((hard.ub, 1.0), (hard.lb, -1.0)):
+            if bound is not None:
+                finite = np.isfinite(bound)
+                rows.append(sign * N[finite])
+                rhs.append(sign * (bound[finite] - x0[finite]))
+        G = np.vstack(rows) if rows else None
+        h = np.maximum(np.concatenate(rhs), 0.0) if rows else None  # z = 0 stays feasible
+        z = self.solve(QpProblem(P, c, G, h), slot=f"level{k + 1}")
+        return x0 + N @ z
 
     def reset(self) -> None:  # noqa: B027 - most backends keep nothing
         """Forget what was kept between calls (warm starts); the next solve starts cold."""
 
 
-def kept_rows(A: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
-    """An orthonormal basis (r x n) of the row space of A: A x = A y iff B x = B y, for
-    the singular values above rtol x the largest."""
-    _, s, vt = np.linalg.svd(A, full_matrices=False)
-    if s.size == 0 or s[0] == 0.0:
-        return np.zeros((0, A.shape[1]))
-    return vt[s > rtol * s[0]]
+def free_directions(A: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
+    """An orthonormal basis (n x p) of the null space of A (the directions that change no
+    A x), for the singular values above rtol x the largest."""
+    _, s, vt = np.linalg.svd(A, full_matrices=True)
+    rank = int(np.count_nonzero(s > rtol * s[0])) if s.size and s[0] > 0.0 else 0
+    return vt[rank:].T
 
 
 _EYES: dict[int, np.ndarray] = {}

@@ -34,11 +34,25 @@ import numpy as np
 
 from wmm_qp.control.qp.backend import QpBackend, checked
 from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
-from wmm_qp.errors import SolverError
+from wmm_qp.errors import LevelFailedError, SolverError
 
 _BIG = 1e30
 _OK = (1, 2)  # optimal; optimal with soft constraints relaxed
+_HARD_TOL = 1e-6
+_LOWER_LEVEL_FAILED = 3
 _MAX_SHAPES = 64
+
+
+def _violation(x: np.ndarray, hard: HardConstraints) -> float:
+    """How far x breaks the hard constraints (0 inside)."""
+    worst = 0.0
+    if hard.G is not None and hard.G.shape[0]:
+        worst = max(worst, float((hard.G @ x - hard.h).max()))
+    if hard.lb is not None:
+        worst = max(worst, float((hard.lb - x).max()))
+    if hard.ub is not None:
+        worst = max(worst, float((x - hard.ub).max()))
+    return worst
 
 
 def equal_norm_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -211,11 +225,18 @@ class DaqpHierarchicalBackend(QpBackend):
                 self._stacked.clear()
             st = self._stacked[key] = _Stacked(n, m_g, sizes, regularisation)
         st.fill(levels, hard)
-        x = self._call(st.H, st.f, st.A, st.bu, st.bl, st.sense, st.breaks)
+        try:
+            x = self._call(st.H, st.f, st.A, st.bu, st.bl, st.sense, st.breaks, partial=True)
+        except LevelFailedError as exc:
+            # the point daqp gave back is the levels above's only if it keeps the hard
+            # constraints (on an infeasible problem it need not)
+            if _violation(exc.solutions[0], hard) > _HARD_TOL:
+                raise SolverError(f"{self.name}: infeasible ({exc})") from exc
+            raise
         # one call gives the final point only; it is also each level's optimum point
         return [x] * len(levels)
 
-    def _call(self, H, f, A, bu, bl, sense, breaks) -> np.ndarray:
+    def _call(self, H, f, A, bu, bl, sense, breaks, partial: bool = False) -> np.ndarray:
         kwargs = {"rho_soft": self.rho_soft}
         if breaks is not None:
             kwargs["break_points"] = breaks
@@ -223,6 +244,11 @@ class DaqpHierarchicalBackend(QpBackend):
             x, _, flag, _ = daqp.solve(H, f, A, bu, bl, sense, **kwargs)
         except Exception as exc:
             raise SolverError(f"{self.name}: {exc}") from exc
+        if partial and flag == _LOWER_LEVEL_FAILED:
+            # a level below the first failed and daqp gave back the point of the levels
+            # above it (src/hierarchical.c): theirs to send, as a re-solve would
+            point = checked(np.array(x), self.name)
+            raise LevelFailedError(f"{self.name}: exit flag {flag}", [point])
         if flag not in _OK:
             raise SolverError(f"{self.name}: exit flag {flag}")
         return checked(np.array(x), self.name)

@@ -33,9 +33,6 @@ class QpsolversBackend(QpBackend):
             raise ValueError(f"not a qpsolvers backend: {name!r}")
         self.name = name
         self.solver, self.settings = QPSOLVERS_BACKENDS[name]
-        # daqp factors the Hessian: below 1e-8 of damping it reports no solution where a
-        # level leaves directions free (the three-level case of tests/test_hierarchy.py)
-        self.min_regularisation = 1e-8 if name == "daqp" else 0.0
 
     def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
         P, G, A = problem.P, problem.G, problem.A
