@@ -4,8 +4,8 @@ One run, one machine, every candidate interleaved:
 
 - the workload: sensor readings recorded from real closed-loop runs of the bench task at
   1 kHz (MuJoCo plant, hqp on daqp-hier): from its start (the FEAE configuration) with a
-  push and the 31 N payload brought into the first second, and from q0 under a 25 N
-  payload (torque rows and the headroom objective active). Replayed in order, so every
+  push and the 31 N payload brought into the first second, and from q0 with a 10 N
+  payload and a push (joint 2 near its headroom). Replayed in order, so every
   candidate sees the same readings, hence the same force estimates and references;
 - ``full_tick``: the loop's own tick (``Pipeline.control_tick``: guard, observer,
   admittance, reference, controller, command; what a run's ``tick_time_us`` times) of
@@ -127,8 +127,12 @@ def bench_scenarios(task, seconds: float) -> list[tuple[str, Any]]:
             ForceSegment(0.3 * T, T + 1.0, (0.0, 0.0, -31.0), ramp_s=0.1 * T, kind="payload"),
         ]
     )
+    # q0 carries 10 N without reconfiguring (its joint 2 is at 26 Nm of 40 unloaded)
     q0_load = ForceSchedule(
-        [ForceSegment(0.05 * T, T + 1.0, (0.0, 0.0, -25.0), ramp_s=0.2 * T, kind="payload")]
+        [
+            ForceSegment(0.05 * T, T + 1.0, (0.0, 0.0, -10.0), ramp_s=0.2 * T, kind="payload"),
+            ForceSegment(0.3 * T, 0.9 * T, (8.0, -6.0, 0.0), ramp_s=0.1 * T, kind="user"),
+        ]
     )
     at_1khz = {"control_dt_s": CONTROL_DT_S, "plant": {"physics_dt_s": CONTROL_DT_S}}
     base = task.with_overrides(duration_s=T, **at_1khz)
@@ -419,11 +423,11 @@ def recording_daqp():
     class Recording(DaqpHierarchicalBackend):
         calls: list = []
 
-        def _call(self, H, f, A, bu, bl, sense, breaks):
+        def _call(self, H, f, A, bu, bl, sense, breaks, **kwargs):
             Recording.calls.append(
                 tuple(None if a is None else a.copy() for a in (H, f, A, bu, bl, sense, breaks))
             )
-            return super()._call(H, f, A, bu, bl, sense, breaks)
+            return super()._call(H, f, A, bu, bl, sense, breaks, **kwargs)
 
     return Recording
 
