@@ -167,10 +167,12 @@ def test_compiled_bound_assembly_equals_the_numpy_steps(robot):
         rate = [(rng.normal(-0.5, 1, n), rng.normal(0.5, 1, n))]
         Gr, hr = rng.normal(size=(8, n)), rng.normal(0.0, 1.0, 8)
         dq_prev = rng.normal(0, 2, n)
-        got = _assemble(np.array([b[0] for b in soft]), np.array([b[1] for b in soft]), G, h_raw,
-                        np.array([r[0] for r in rate]), np.array([r[1] for r in rate]), Gr, hr,
+        boxes = soft + rate
+        got = _assemble(np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes]),
+                        len(soft), np.concatenate((G, Gr)), np.concatenate((h_raw, hr)), 22,
                         dq_prev, nb, True)  # fmt: skip
-        want = _plain_assembly(soft, G, h_raw, rate, Gr, hr, dq_prev, nb)
+        lb, ub, h, h_rate, d = _plain_assembly(soft, G, h_raw, rate, Gr, hr, dq_prev, nb)
+        want = (lb, ub, np.concatenate((h, h_rate)), np.flatnonzero(h_raw < 0.0), d)
         for x, y in zip(got, want, strict=True):
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
 

@@ -140,14 +140,20 @@ class _Stacked:
             np.minimum(hard.h, _BIG, out=bu[n : n + m_g])
         row = m_g
         for level in levels:
-            m = level.A.shape[0]
-            A_k, b_k = A[row : row + m], bu[n + row : n + row + m]
-            A_k[:] = level.A
-            b_k[:] = level.b
-            if m > 1:
-                _equalize(A_k, b_k)  # in place: the rows of U A_k, U b_k
-            bl[n + row : n + row + m] = b_k
-            row += m
+            _put_level(A, bu, bl, n + row, row, level.A, level.b)
+            row += level.A.shape[0]
+
+
+@numba.njit(cache=True)
+def _put_level(A, bu, bl, at_b, at_a, A_k, b_k):  # pragma: no cover - compiled
+    """A level's rows into daqp's arrays, rotated to equal norms (U A_k, U b_k)."""
+    m = A_k.shape[0]
+    A_dst, b_dst = A[at_a : at_a + m], bu[at_b : at_b + m]
+    A_dst[:] = A_k
+    b_dst[:] = b_k
+    if m > 1:
+        _equalize(A_dst, b_dst)
+    bl[at_b : at_b + m] = b_dst
 
 
 class _Single:

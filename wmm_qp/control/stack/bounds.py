@@ -182,29 +182,34 @@ def _reachable(dq_prev, lb, ub, G, h, nb, d) -> None:  # pragma: no cover - comp
 
 
 @numba.njit(cache=True)
-def _assemble(lbs, ubs, G, h_raw, rate_lbs, rate_ubs, Gr, hr_raw, dq_prev, nb, with_rate):
-    """(lb, ub, h, h_rate, d_ref) of the module docstring's steps (compiled)."""
-    n = lbs.shape[1]
+def _assemble(lbs, ubs, n_soft_boxes, G, h_raw, n_soft_rows, dq_prev, nb, with_rate):
+    """(lb, ub, h, violated, d_ref) of the module docstring's steps (compiled): boxes
+    ``lbs``/``ubs`` and rows ``G``/``h_raw`` stacked, the ``NO_WORSE`` ones first."""
+    n, m = lbs.shape[1], G.shape[0]
     lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
-    for k in range(lbs.shape[0]):
+    for k in range(n_soft_boxes):
         for i in range(n):
             lb[i] = max(lb[i], lbs[k, i])
             ub[i] = min(ub[i], ubs[k, i])
-    h = np.maximum(h_raw, 0.0)
-    h_rate = hr_raw.copy()
+    h = h_raw.copy()
+    violated = np.empty(n_soft_rows, np.int64)
+    n_violated = 0
+    for j in range(n_soft_rows):
+        if h_raw[j] < 0.0:
+            h[j] = 0.0
+            violated[n_violated] = j
+            n_violated += 1
     d = np.zeros(n)
     if not with_rate:
-        return lb, ub, h, h_rate, d
-    _reachable(dq_prev, lb, ub, G, h, nb, d)
-    for j in range(G.shape[0]):  # only where the base's part alone breaks a row
-        h[j] = max(h[j], G[j] @ d)
-    for k in range(rate_lbs.shape[0]):  # rate boxes, widened to admit d_ref
+        return lb, ub, h, violated[:n_violated], d
+    _reachable(dq_prev, lb, ub, G[:n_soft_rows], h[:n_soft_rows], nb, d)
+    for j in range(m):  # NO_WORSE rows: only where the base's part alone breaks one;
+        h[j] = max(h[j], G[j] @ d)  # ADMIT_PREVIOUS rows: widened to admit d_ref
+    for k in range(n_soft_boxes, lbs.shape[0]):  # rate boxes, widened to admit d_ref
         for i in range(n):
-            lb[i] = min(max(lb[i], rate_lbs[k, i]), d[i])
-            ub[i] = max(min(ub[i], rate_ubs[k, i]), d[i])
-    for j in range(Gr.shape[0]):  # rate rows, the same
-        h_rate[j] = max(hr_raw[j], Gr[j] @ d)
-    return lb, ub, h, h_rate, d
+            lb[i] = min(max(lb[i], lbs[k, i]), d[i])
+            ub[i] = max(min(ub[i], ubs[k, i]), d[i])
+    return lb, ub, h, violated[:n_violated], d
 
 
 class BoundAssembler:
@@ -220,59 +225,46 @@ class BoundAssembler:
         self.nq, self.n_base = nq, n_base
         soft = [c for c in self.constraints if c.softening != ADMIT_PREVIOUS]
         rate = [c for c in self.constraints if c.softening == ADMIT_PREVIOUS]
-        self._soft = [(c, c.names()) for c in soft]
-        self._rate = [(c, c.names()) for c in rate]
+        self._parts = [(c, c.names()) for c in soft + rate]  # the NO_WORSE ones first
+        self._n_soft = len(soft)
+        self._with_rate = bool(rate)
         self._inf = np.full(nq, math.inf)
         self._neg_inf = -self._inf
         self._no_rows = (np.zeros((0, nq)), np.zeros(0))
+        self._no_box = (np.zeros((0, nq)), np.zeros((0, nq)))
         self._row_names: dict[tuple[int, ...], tuple[str, ...]] = {}
         self.needs_load_rate = any(c.needs_load_rate for c in self.constraints)
 
-    def _gather(self, parts, state, first: int, boxes: list, with_rows: list):
-        """Each constraint's box (+-inf where it has none) and rows, stacked."""
-        lbs, ubs, Gs, hs = [], [], [], []
-        for k, (c, names) in enumerate(parts, start=first):
+    def assemble(self, state) -> BoundSet:
+        lbs, ubs, Gs, hs, boxes, with_rows = [], [], [], [], [], []
+        n_soft_boxes = n_soft_rows = 0
+        for k, (c, names) in enumerate(self._parts):
+            if k == self._n_soft:
+                n_soft_boxes, n_soft_rows = len(lbs), sum(h.shape[0] for h in hs)
             ineq = c.compute(state)
             if ineq.lb is not None or ineq.ub is not None:
-                lb = self._neg_inf if ineq.lb is None else ineq.lb
-                ub = self._inf if ineq.ub is None else ineq.ub
-                lbs.append(lb)
-                ubs.append(ub)
+                lbs.append(self._neg_inf if ineq.lb is None else ineq.lb)
+                ubs.append(self._inf if ineq.ub is None else ineq.ub)
                 boxes.append((names.box, ineq.lb, ineq.ub))
             if ineq.G is not None and ineq.G.shape[0]:
                 Gs.append(ineq.G)
                 hs.append(ineq.h)
                 with_rows.append(k)
-        n = self.nq
-        box = (np.array(lbs), np.array(ubs)) if lbs else (np.zeros((0, n)), np.zeros((0, n)))
-        rows = (np.concatenate(Gs), np.concatenate(hs)) if Gs else self._no_rows
-        return box, rows
-
-    def assemble(self, state) -> BoundSet:
-        boxes: list = []
-        with_rows: list = []
-        (lbs, ubs), (G, h_raw) = self._gather(self._soft, state, 0, boxes, with_rows)
-        (rlbs, rubs), (Gr, hr_raw) = self._gather(self._rate, state, len(self._soft), boxes,
-                                                   with_rows)  # fmt: skip
-        with_rate = bool(self._rate)
+        if not self._with_rate:
+            n_soft_boxes, n_soft_rows = len(lbs), sum(h.shape[0] for h in hs)
+        box = (np.array(lbs), np.array(ubs)) if lbs else self._no_box
+        G, h_raw = (np.concatenate(Gs), np.concatenate(hs)) if Gs else self._no_rows
         dq_prev = np.ascontiguousarray(state.dq_prev, dtype=float)
-        lb, ub, h, h_rate, d_ref = _assemble(lbs, ubs, G, h_raw, rlbs, rubs, Gr, hr_raw, dq_prev,
-                                             self.n_base, with_rate)  # fmt: skip
-        violated = np.flatnonzero(h_raw < 0.0)
-        if Gr.shape[0]:
-            G, h, h_raw = (
-                np.concatenate((G, Gr)),
-                np.concatenate((h, h_rate)),
-                np.concatenate((h_raw, hr_raw)),
-            )
+        lb, ub, h, violated, d_ref = _assemble(*box, n_soft_boxes, G, h_raw, n_soft_rows,
+                                               dq_prev, self.n_base, self._with_rate)  # fmt: skip
         names = self._names_of(tuple(with_rows))
-        d = d_ref if with_rate else None
+        d = d_ref if self._with_rate else None
         return BoundSet(lb, ub, G, h, h_raw, violated, tuple(boxes), names, d)
 
     def _names_of(self, with_rows: tuple[int, ...]) -> tuple[str, ...]:
         """The row names of the constraints that gave rows, in order (kept per set)."""
         names = self._row_names.get(with_rows)
         if names is None:
-            every = self._soft + self._rate
-            names = self._row_names[with_rows] = sum((every[k][1].rows for k in with_rows), ())
+            parts = self._parts
+            names = self._row_names[with_rows] = sum((parts[k][1].rows for k in with_rows), ())
         return names
