@@ -1,11 +1,13 @@
 <!--
   wmm_gen3: a 4-wheel mecanum base carrying a Kinova Gen3 7-DoF arm and a cane handle.
 
-  Written for wmm_qp from shared/robot_facts.md (Kinova's published Gen3 kinematic and
-  inertial parameters; joint frames given there as URDF xyz + rpy are written here as
+  Written for wmm_qp from Kinova's published Gen3 kinematic and inertial parameters (the
+  Gen3 user guide and its URDF; joint frames given there as URDF xyz + rpy are written here as
   pos + quat). The world frame, the mobile base frame and the arm base frame coincide at
-  the start, as in the paper (sec. 4.1). Geometry is simple primitives, for looks only:
-  no arm geom collides (contype = conaffinity = 0); the base moves kinematically.
+  the start, as in the paper (sec. 4.1). Geometry is simple primitives: no robot geom
+  collides in the physics (contype = conaffinity = 0; the base moves kinematically); the
+  clearance queries (obstacles, self-collision) use the geoms that wmm_gen3.toml's
+  [collision] table names.
 
   Generalized coordinates q = [x_b, y_b, theta_b, q_1 .. q_7] (the paper's ordering).
   Base parameters (wheel radius, l1, l2) live in wmm_gen3.toml beside this file.
@@ -51,52 +53,52 @@
       <body name="base_link">
         <inertial pos="-0.000648 -0.000166 0.084487" mass="1.697"
                   fullinertia="0.004622 0.004495 0.002079 9e-6 6e-5 9e-6"/>
-        <geom class="actuator_ring" pos="0 0 0.075" size="0.05 0.075"/>
+        <geom class="actuator_ring" name="base_link_ring" pos="0 0 0.075" size="0.05 0.075"/>
 
         <body name="shoulder_link" pos="0 0 0.15643" quat="0 1 0 0">
           <joint name="joint_1" axis="0 0 1"/>
           <inertial pos="-2.3e-5 -0.010364 -0.07336" mass="1.3773"
                     fullinertia="0.00457 0.004831 0.001409 1e-6 2e-6 0.000448"/>
-          <geom class="link" fromto="0 0 0 0 0 -0.11"/>
+          <geom class="link" name="shoulder_capsule" fromto="0 0 0 0 0 -0.11"/>
 
           <body name="half_arm_1_link" pos="0 0.005375 -0.12838" quat="0.7071067811865476 0.7071067811865476 0 0">
             <joint name="joint_2" axis="0 0 1" range="-2.24 2.24"/>
             <inertial pos="-4.4e-5 -0.09958 -0.013278" mass="1.1636"
                       fullinertia="0.011088 0.001072 0.011255 5e-6 0 -0.000691"/>
-            <geom class="actuator_ring"/>
-            <geom class="link" fromto="0 0 0 0 -0.21 0"/>
+            <geom class="actuator_ring" name="half_arm_1_ring"/>
+            <geom class="link" name="half_arm_1_capsule" fromto="0 0 0 0 -0.21 0"/>
 
             <body name="half_arm_2_link" pos="0 -0.21038 -0.006375" quat="0.7071067811865476 -0.7071067811865476 0 0">
               <joint name="joint_3" axis="0 0 1"/>
               <inertial pos="-4.4e-5 -0.006641 -0.117892" mass="1.1636"
                         fullinertia="0.010932 0.011127 0.001043 0 -7e-6 0.000606"/>
-              <geom class="link" fromto="0 0 0 0 0 -0.21"/>
+              <geom class="link" name="half_arm_2_capsule" fromto="0 0 0 0 0 -0.21"/>
 
               <body name="forearm_link" pos="0 0.006375 -0.21038" quat="0.7071067811865476 0.7071067811865476 0 0">
                 <joint name="joint_4" axis="0 0 1" range="-2.57 2.57"/>
                 <inertial pos="-1.8e-5 -0.075478 -0.015006" mass="0.9302"
                           fullinertia="0.008147 0.000631 0.008316 -1e-6 0 -0.0005"/>
-                <geom class="actuator_ring"/>
-                <geom class="link" size="0.035" fromto="0 0 0 0 -0.2 0"/>
+                <geom class="actuator_ring" name="forearm_ring"/>
+                <geom class="link" name="forearm_capsule" size="0.035" fromto="0 0 0 0 -0.2 0"/>
 
                 <body name="spherical_wrist_1_link" pos="0 -0.20843 -0.006375" quat="0.7071067811865476 -0.7071067811865476 0 0">
                   <joint name="joint_5" axis="0 0 1"/>
                   <inertial pos="1e-6 -0.009432 -0.063883" mass="0.6781"
                             fullinertia="0.001596 0.001607 0.000399 0 0 0.000256"/>
-                  <geom class="link" size="0.033" fromto="0 0 0 0 0 -0.1"/>
+                  <geom class="link" name="wrist_1_capsule" size="0.033" fromto="0 0 0 0 0 -0.1"/>
 
                   <body name="spherical_wrist_2_link" pos="0 0.00017505 -0.10593" quat="0.7071067811865476 0.7071067811865476 0 0">
                     <joint name="joint_6" axis="0 0 1" range="-2.09 2.09"/>
                     <inertial pos="1e-6 -0.045483 -0.00965" mass="0.6781"
                               fullinertia="0.001641 0.00041 0.001641 0 0 -0.000278"/>
-                    <geom class="actuator_ring" size="0.04 0.03"/>
-                    <geom class="link" size="0.033" fromto="0 0 0 0 -0.1 0"/>
+                    <geom class="actuator_ring" name="wrist_2_ring" size="0.04 0.03"/>
+                    <geom class="link" name="wrist_2_capsule" size="0.033" fromto="0 0 0 0 -0.1 0"/>
 
                     <body name="bracelet_link" pos="0 -0.10593 -0.00017505" quat="0.7071067811865476 -0.7071067811865476 0 0">
                       <joint name="joint_7" axis="0 0 1"/>
                       <inertial pos="-0.000281 -0.011402 -0.029798" mass="0.5006"
                                 fullinertia="0.000587 0.000369 0.000609 3e-6 3e-6 0.000118"/>
-                      <geom class="actuator_ring" size="0.04 0.03" pos="0 0 -0.03"/>
+                      <geom class="actuator_ring" name="bracelet_ring" size="0.04 0.03" pos="0 0 -0.03"/>
 
                       <body name="end_effector" pos="0 0 -0.061525" quat="0 1 0 0">
                         <!-- F/T sensor + cane handle as one rigid body; its mass makes joint_2

@@ -17,7 +17,7 @@ def feae(robot):
 
 
 def test_h_at_q0_is_the_papers_value(robot, feae):
-    # robot_facts.md: 0.00981 on the bare arm; the paper reports 0.978e-2
+    # Kinova's published Gen3 parameters: 0.00981 on the bare arm; the paper reports 0.978e-2
     assert abs(feae.value(robot.q0) - 0.00981) < 5e-5
 
 

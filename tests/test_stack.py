@@ -55,6 +55,10 @@ def test_the_default_stack_is_the_one_the_controller_options_describe():
         "torque",
         "acceleration_torque",
         "wheel_acceleration",
+        "collision",
+    ]
+    assert "collision" not in [
+        c.name for c in default_stack(ControllerConfig(collision=False)).constraints
     ]
     undamped = default_stack(ControllerConfig(headroom_damping=0.0))
     assert len(undamped.levels) == 3  # the headroom as a level of its own

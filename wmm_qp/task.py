@@ -8,8 +8,10 @@ A task file is TOML (documented in tasks/README.md). Top-level keys:
     q0                           10 numbers, or the name of a robot-file configuration
     duration_s, control_dt_s     positive numbers (s)
 
-Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults]`` hold exactly the
-options of their config classes; ``[[forces]]`` is a list of force segments; ``[stack]``
+Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults] [support]``
+hold exactly the options of their config classes; ``[[forces]]`` is a list of force
+segments; ``[[obstacles]]`` the surroundings (:class:`wmm_qp.robot.obstacle.Obstacle`);
+``[stack]``
 (optional) declares the controller's stack of objectives and constraints
 (:mod:`wmm_qp.control.stack.spec`; without it, the default stack that [controller]
 describes). Every error is a one-line :class:`TaskFileError` naming the file and the
@@ -31,11 +33,13 @@ from wmm_qp.control.admittance import AdmittanceConfig
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import FeaeConfig
 from wmm_qp.control.stack.spec import STACK_SHORTHANDS, StackSpec, parse_stack
+from wmm_qp.control.support import SupportConfig
 from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError
 from wmm_qp.estimation.config import ObserverConfig
 from wmm_qp.faults.config import FaultConfig
 from wmm_qp.options import coerce, from_table
 from wmm_qp.robot import DEFAULT_ROBOT, RobotParams
+from wmm_qp.robot.obstacle import Obstacle
 from wmm_qp.sim.config import PlantConfig, RealismConfig
 from wmm_qp.sim.forces import FORCE_KINDS, FORCE_SHAPES, ForceSchedule, ForceSegment
 
@@ -48,6 +52,7 @@ SECTIONS: dict[str, type] = {
     "plant": PlantConfig,
     "realism": RealismConfig,
     "faults": FaultConfig,
+    "support": SupportConfig,
 }
 TOP_LEVEL = (
     "name",
@@ -58,6 +63,7 @@ TOP_LEVEL = (
     "duration_s",
     "control_dt_s",
     "forces",
+    "obstacles",
     "stack",
 )
 _FORCE_KEYS = {
@@ -89,8 +95,10 @@ class Task:
     plant: PlantConfig = field(default_factory=PlantConfig)
     realism: RealismConfig = field(default_factory=RealismConfig)
     faults: FaultConfig = field(default_factory=FaultConfig)
+    support: SupportConfig = field(default_factory=SupportConfig)
     forces: ForceSchedule = field(default_factory=ForceSchedule)
     stack: StackSpec | None = None  # None: the default stack of the [controller] options
+    obstacles: tuple[Obstacle, ...] = ()  # the surroundings, world frame
 
     @property
     def n_ticks(self) -> int:
@@ -191,6 +199,38 @@ def _forces(raw: Any, path: Path) -> ForceSchedule:
     return ForceSchedule(segments)
 
 
+_OBSTACLE_KEYS = ("name", "shape", "pos_m", "size_m", "rpy_deg", "normal")
+
+
+def _obstacles(raw: Any, path: Path) -> tuple[Obstacle, ...]:
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        raise TaskFileError(path, "obstacles", "must be an array of tables ([[obstacles]])")
+    out: list[Obstacle] = []
+    for i, entry in enumerate(raw):
+        prefix = f"obstacles[{i}]"
+        if not isinstance(entry, dict):
+            raise TaskFileError(path, prefix, "must be a table")
+        for key in entry:
+            if key not in _OBSTACLE_KEYS:
+                valid = ", ".join(_OBSTACLE_KEYS)
+                raise TaskFileError(path, f"{prefix}.{key}", f"unknown key; valid keys: {valid}")
+        for key in ("shape", "pos_m"):
+            if key not in entry:
+                raise TaskFileError(path, f"{prefix}.{key}", "missing")
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in entry.items()}
+        values.setdefault("name", f"{entry['shape']}_{i}")
+        try:
+            ob = Obstacle(**values)
+        except (TypeError, ValueError) as exc:
+            raise TaskFileError(path, prefix, str(exc)) from exc
+        if any(o.name == ob.name for o in out):
+            raise TaskFileError(path, f"{prefix}.name", f"{ob.name!r} is named twice")
+        out.append(ob)
+    return tuple(out)
+
+
 def load_task(path: str | Path) -> Task:
     """Read and validate a task file."""
     path = Path(path)
@@ -254,6 +294,7 @@ def load_task(path: str | Path) -> Task:
         mode=mode,
         forces=_forces(data.get("forces"), path),
         stack=stack,
+        obstacles=_obstacles(data.get("obstacles"), path),
         **sections,
     )
 

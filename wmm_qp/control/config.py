@@ -82,6 +82,10 @@ class ControllerConfig:
         True, "bound the change of the commanded wheel speeds per tick by the robot file's"
         " [base] wheel_accel_max_rad_s2 (constraints/wheel_acceleration.py; QP controllers)",
     )  # fmt: skip
+    collision: bool = option(
+        True, "keep the robot clear of the task's [[obstacles]] and of itself (the robot"
+        " file's [collision] pairs; constraints/collision.py, at its defaults)",
+    )  # fmt: skip
     torque_recovery_gain: float = option(
         1.0, "fraction of a torque bound's violation the recovery level removes per tick",
         lo=1e-6, hi=1.0,

@@ -113,6 +113,8 @@ class Controller(abc.ABC):
         robot: the controller's RobotModel (may differ from the plant's).
         dt_s: control period (s); position bounds are velocity bounds over it.
         stack: the stack to solve (default: the one the [controller] options describe).
+        obstacles: the surroundings (:class:`wmm_qp.robot.clearance.Obstacle`), for the
+            collision constraint.
     """
 
     kind = ""
@@ -124,12 +126,14 @@ class Controller(abc.ABC):
         robot,
         dt_s: float,
         stack: StackSpec | None = None,
+        obstacles: tuple = (),
     ) -> None:
         if not (np.isfinite(dt_s) and dt_s > 0):
             raise ValueError(f"dt_s must be positive and finite, got {dt_s!r}")
         self.cfg, self.feae_cfg, self.robot, self.dt_s = cfg, feae, robot, float(dt_s)
         self.spec = stack if stack is not None else default_stack(cfg)
-        self.stack = build_stack(self.spec, BuildContext(robot, self.dt_s, cfg, feae))
+        ctx = BuildContext(robot, self.dt_s, cfg, feae, tuple(obstacles))
+        self.stack = build_stack(self.spec, ctx)
         self.assembler = BoundAssembler(self.stack.constraints, robot.nq, robot.n_base)
         self.kinematics = Kinematics(robot)
         self.feae = FeaeSchedule(Feae(robot, feae), self.dt_s)

@@ -12,11 +12,12 @@ _KINDS = {"pinv": PinvController, "hqp": StackController, "wqp": StackController
 
 
 def make_controller(
-    cfg: ControllerConfig, feae, robot, dt_s: float, *, stack=None, backend=None
+    cfg: ControllerConfig, feae, robot, dt_s: float, *, stack=None, backend=None, obstacles=()
 ) -> Controller:
     """The controller named by ``cfg.kind`` on ``robot``; ``stack``: a StackSpec (default:
     the one [controller] describes); ``backend``: a QpBackend (default: [controller]
-    ``solver``; pinv solves no QP)."""
+    ``solver``; pinv solves no QP); ``obstacles``: the surroundings."""
     if cfg.kind not in _KINDS:
         raise UnknownChoiceError("controller", cfg.kind, CONTROLLERS)
-    return _KINDS[cfg.kind](cfg, feae, robot, dt_s, stack=stack, backend=backend)
+    kind = _KINDS[cfg.kind]
+    return kind(cfg, feae, robot, dt_s, stack=stack, backend=backend, obstacles=obstacles)

@@ -48,8 +48,10 @@ class StackController(Controller):
     """``hqp`` (strict levels) or ``wqp`` (one level), on ``backend`` (default: the one
     [controller] ``solver`` names)."""
 
-    def __init__(self, cfg, feae, robot, dt_s: float, stack=None, backend=None) -> None:
-        super().__init__(cfg, feae, robot, dt_s, stack)
+    def __init__(
+        self, cfg, feae, robot, dt_s: float, stack=None, backend=None, obstacles=()
+    ) -> None:
+        super().__init__(cfg, feae, robot, dt_s, stack, obstacles)
         self.kind = cfg.kind
         if cfg.kind == "wqp" and len(self.stack.levels) != 1:
             raise WmmError(

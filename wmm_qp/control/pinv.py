@@ -23,8 +23,10 @@ class PinvController(Controller):
 
     kind = "pinv"
 
-    def __init__(self, cfg, feae, robot, dt_s: float, stack=None, backend=None) -> None:
-        super().__init__(cfg, feae, robot, dt_s, stack)
+    def __init__(
+        self, cfg, feae, robot, dt_s: float, stack=None, backend=None, obstacles=()
+    ) -> None:
+        super().__init__(cfg, feae, robot, dt_s, stack, obstacles)
         self.joint_weight = np.ones(robot.nq)
         self.joint_weight[robot.n_base :] = cfg.arm_velocity_weight
 

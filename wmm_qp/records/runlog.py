@@ -47,6 +47,23 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
         " or 8 the controller raised (the zero command was sent); 16 force estimate"
         " implausible (withheld from the admittance), 32 the observer raised",
     ),
+    "clearance_m": (
+        1,
+        "m",
+        "smallest true distance between a robot geom and an obstacle (negative: in"
+        " collision; NaN: none within 1 m, or no obstacles)",
+    ),
+    "self_clearance_m": (
+        1,
+        "m",
+        "smallest true distance of the robot file's self-collision pairs (NaN: none within 0.1 m)",
+    ),
+    "closest_pair_m": (
+        6,
+        "m",
+        "witness points [robot; obstacle] of the closest robot-obstacle pair within 0.3 m",
+    ),
+    "support_mode": (1, "bool", "the support mode holds the handle (a stumble)"),
     "bound_excess": (
         1,
         "rad/s|Nm",

@@ -51,6 +51,9 @@ class RobotParams:
     wheel_speed_max_rad_s: float
     wheel_accel_max_rad_s2: float
     configurations: dict[str, np.ndarray] = field(default_factory=dict)
+    #: [collision]: geoms kept clear of obstacles, and self-collision pairs (geom names)
+    collision_geoms: tuple[str, ...] = ()
+    self_pairs: tuple[tuple[str, str], ...] = ()
 
     @classmethod
     def load(cls, path: str | Path = DEFAULT_ROBOT) -> RobotParams:
@@ -63,6 +66,7 @@ class RobotParams:
             raise RobotFileError(path, f"not valid TOML: {exc}") from exc
         try:
             model, arm, base = data["model"], data["arm"], data["base"]
+            collision = data.get("collision", {})
             configurations = {
                 name: np.asarray(value, dtype=float)
                 for name, value in data.get("configurations", {}).items()
@@ -85,6 +89,8 @@ class RobotParams:
                 wheel_speed_max_rad_s=float(base["wheel_speed_max_rad_s"]),
                 wheel_accel_max_rad_s2=float(base["wheel_accel_max_rad_s2"]),
                 configurations=configurations,
+                collision_geoms=tuple(str(g) for g in collision.get("geoms", ())),
+                self_pairs=tuple((str(a), str(b)) for a, b in collision.get("self_pairs", ())),
             )
         except KeyError as exc:
             raise RobotFileError(path, f"missing key {exc.args[0]!r}") from exc
@@ -178,6 +184,13 @@ class RobotModel:
                 raise RobotFileError(mjcf, f"body {body!r} not found")
             if not self.pin_model.existFrame(body):
                 raise RobotFileError(mjcf, f"pinocchio has no frame {body!r}")
+        named = {m.geom(g).name for g in range(m.ngeom)} - {""}
+        listed = list(self.params.collision_geoms) + [g for p in self.params.self_pairs for g in p]
+        for geom in listed:
+            if geom not in named:
+                raise RobotFileError(
+                    self.params.path, f"[collision] names geom {geom!r}, which the model has not"
+                )
 
     def _joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
         lo = np.full(self.nq, -np.inf)

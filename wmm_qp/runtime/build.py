@@ -60,6 +60,7 @@ def build_parts(task: Task, robot_true: RobotModel, plant=None, backend=None) ->
     controller = None
     if task.mode != "hold":
         controller = make_controller(
-            task.controller, task.feae, robot, dt, stack=task.stack, backend=backend
-        )
+            task.controller, task.feae, robot, dt, stack=task.stack, backend=backend,
+            obstacles=task.obstacles,
+        )  # fmt: skip
     return Parts(robot, plant, observer, controller, injector)

@@ -5,7 +5,9 @@
     reference  admittance state' = next(state, F_e)            eq. 4
                x_d = x_d0 + dx_user t + x_e, dx_r = dx_d + K_x (x_d - x)   eq. 5, 3
     control    u = controller.step(q, dx_r, F_e)                eq. 2 or the stack
-    commit     the admittance and the reference advance only on a tick that moved
+    commit     the admittance and the reference advance only on a tick that moved; where
+               the bounds held the end effector back (primary_stuck), the admittance
+               state advances by the motion achieved, not the one asked (no wind-up)
     command    plant.command(u); the tick is logged; plant.step()
 
 What the tick does when something goes wrong, all decided in :meth:`Pipeline._control`:
@@ -41,11 +43,13 @@ import numpy as np
 from wmm_qp.control.admittance import AdmittanceFilter, AdmittanceState
 from wmm_qp.control.feae import Feae
 from wmm_qp.control.reference import EndEffectorReference
-from wmm_qp.control.status import FALLBACK, OK, status_code
+from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, status_code
+from wmm_qp.control.support import SupportMode
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
 from wmm_qp.robot.interface import SensorReading
 from wmm_qp.runtime.guard import CONTROLLER_RAISED, FORCE_IMPLAUSIBLE, OBSERVER_RAISED, SensorGuard
+from wmm_qp.sim.truth_clearance import TruthClearance
 
 if TYPE_CHECKING:
     from wmm_qp.task import Task
@@ -95,6 +99,12 @@ class Pipeline:
         self.controller, self.injector = parts.controller, parts.injector
         self.feae = Feae(self.robot, task.feae)
         self.admittance = AdmittanceFilter(task.admittance, self.dt)
+        self.support = (
+            SupportMode(task.support, task.admittance, self.dt)
+            if task.support.enabled and task.admittance.enabled and self.controller is not None
+            else None
+        )
+        self.clearance = TruthClearance(robot_true.params, task.obstacles)
         gains = task.controller
         self.reference = EndEffectorReference(self.robot, gains.K_x, gains.K_rot)
         q0 = np.asarray(task.q0, dtype=float)
@@ -159,20 +169,23 @@ class Pipeline:
         """The command, and every fault's reaction (the module's table)."""
         if refused:
             return self._hold(OK if self.controller is None else FALLBACK, np.zeros(6))
-        adm_next = self.admittance.next(self.adm_state, est.f_adm)
-        x_d = self.x_d0 + self.dx_user * (self.good_ticks * self.dt) + adm_next.x_e_m
-        if self.controller is None:  # hold mode: the servo holds, nothing follows
-            return ControlStep(self.u_zero, OK, x_d, np.zeros(6), False, adm_next)
-        dx_r = self.reference.twist(q, x_d, self.dx_user + adm_next.dx_e_m_s)
         # the torque bounds need the load the arm carries, deadband or not (the deadband is
         # the admittance's, sec. 4.3): the raw estimate unless it was withheld
         raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
+        adm_next = self._admittance_next(est, raw_ok)
+        x_d = self._desired(adm_next)
+        if self.controller is None:  # hold mode: the servo holds, nothing follows
+            return ControlStep(self.u_zero, OK, x_d, np.zeros(6), False, adm_next)
+        dx_r = self.reference.twist(q, x_d, self.dx_user + adm_next.dx_e_m_s)
         try:
             out = self.controller.step(q, dx_r, est.f_est if raw_ok else est.f_adm)
         except Exception:  # noqa: BLE001 - any controller failure: brake
             return self._hold(FALLBACK, dx_r, CONTROLLER_RAISED)
         finite = bool(np.isfinite(out.u).all())  # never send NaN: hold still instead
         hold = out.status == FALLBACK or not finite
+        if out.status == PRIMARY_STUCK and finite:
+            adm_next = self._achieved(adm_next, out.dq, dx_r)
+            x_d = self._desired(adm_next)
         return ControlStep(
             out.u if finite else self.u_zero,
             out.status,
@@ -186,6 +199,28 @@ class Pipeline:
             excess=out.bound_excess if finite else 0.0,
             nan_command=not finite,
         )
+
+    def _admittance_next(self, est: Estimate, raw_ok: bool) -> AdmittanceState:
+        """The admittance's next state: the support mode's (which watches the raw
+        estimate) where the task has one, else the compliant filter's."""
+        if self.support is None:
+            return self.admittance.next(self.adm_state, est.f_adm)
+        self.support.observe(est.f_est if raw_ok else None, self.adm_state)
+        return self.support.next(self.adm_state, est.f_adm)
+
+    def _desired(self, adm: AdmittanceState) -> np.ndarray:
+        """x_d of eq. 5 for this admittance state (the reference's clock: ticks moved)."""
+        return self.x_d0 + self.dx_user * (self.good_ticks * self.dt) + adm.x_e_m
+
+    def _achieved(self, adm_next: AdmittanceState, dq: np.ndarray, dx_r: np.ndarray):
+        """The admittance state advanced by the linear motion the command achieves rather
+        than the one asked: dx_e loses the shortfall (J dq - dx_r)_lin, x_e integrates
+        what is left (back-calculation). A bound that holds the handle back then leaves
+        no offset to catch up on once it lets go, and the handle stops when the push
+        does."""
+        shortfall = self.controller.state.J[:3] @ dq - dx_r[:3]
+        dx_e = adm_next.dx_e_m_s + shortfall
+        return AdmittanceState(self.adm_state.x_e_m + self.dt * dx_e, dx_e)
 
     def _hold(self, status: str, dx_r: np.ndarray, handled: int = 0) -> ControlStep:
         """A tick that holds still: the controller's braking command (zero if it has
@@ -239,4 +274,8 @@ class Pipeline:
         d["feae_h"][i] = step.feae_h if np.isfinite(step.feae_h) else self.feae.value(tr.q)
         # gravity-related ||W_tau g|| on FEAE's own model (Fig. 6b), not the loaded torque
         d["tau_w_norm"][i] = self.feae.gravity_torque_norm(tr.q)
+        d["clearance_m"][i], d["self_clearance_m"][i], d["closest_pair_m"][i] = (
+            self.clearance.measure(tr.q)
+        )
+        d["support_mode"][i] = self.support is not None and self.support.on
         log.commit()

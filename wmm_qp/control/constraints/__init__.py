@@ -1,8 +1,9 @@
 """The built-in constraints of the stack, in velocity units: joint position, joint speed,
 wheel speed and acceleration, joint torque (quasi-static, and the acceleration torque of
-a command change)."""
+a command change), and the clearance to obstacles and between the robot's own links."""
 
 from wmm_qp.control.constraints.acceleration_torque import AccelerationTorqueLimit
+from wmm_qp.control.constraints.collision import CollisionAvoidance
 from wmm_qp.control.constraints.joint_position import JointPositionLimit
 from wmm_qp.control.constraints.joint_speed import JointSpeedLimit
 from wmm_qp.control.constraints.torque import TorqueLimit
@@ -11,6 +12,7 @@ from wmm_qp.control.constraints.wheel_speed import WheelSpeedLimit
 
 __all__ = [
     "AccelerationTorqueLimit",
+    "CollisionAvoidance",
     "JointPositionLimit",
     "JointSpeedLimit",
     "TorqueLimit",

@@ -249,7 +249,7 @@ class BoundAssembler:
             if ineq.G is not None and ineq.G.shape[0]:
                 Gs.append(ineq.G)
                 hs.append(ineq.h)
-                with_rows.append(k)
+                with_rows.append(k if ineq.row_names is None else ineq.row_names)
         if not self._with_rate:
             n_soft_boxes, n_soft_rows = len(lbs), sum(h.shape[0] for h in hs)
         box = (np.array(lbs), np.array(ubs)) if lbs else self._no_box
@@ -261,10 +261,13 @@ class BoundAssembler:
         d = d_ref if self._with_rate else None
         return BoundSet(lb, ub, G, h, h_raw, violated, tuple(boxes), names, d)
 
-    def _names_of(self, with_rows: tuple[int, ...]) -> tuple[str, ...]:
-        """The row names of the constraints that gave rows, in order (kept per set)."""
+    def _names_of(self, with_rows: tuple) -> tuple[str, ...]:
+        """The row names of the constraints that gave rows, in order: each entry the
+        constraint's index (its fixed names, the set kept) or this tick's own names."""
         names = self._row_names.get(with_rows)
         if names is None:
             parts = self._parts
-            names = self._row_names[with_rows] = sum((parts[k][1].rows for k in with_rows), ())
+            names = sum((k if isinstance(k, tuple) else parts[k][1].rows for k in with_rows), ())
+            if all(isinstance(k, int) for k in with_rows):
+                self._row_names[with_rows] = names
         return names

@@ -44,12 +44,14 @@ SOFTENINGS = (NO_WORSE, ADMIT_PREVIOUS)
 @dataclass
 class Inequalities:
     """One constraint's bounds at a tick: a box (lb, ub: 10 entries, +-inf where free)
-    and rows (G: k x 10, h: k), each optional."""
+    and rows (G: k x 10, h: k), each optional; ``row_names``: this tick's names of the
+    rows, for a constraint whose rows vary from tick to tick (else ``names().rows``)."""
 
     lb: np.ndarray | None = None
     ub: np.ndarray | None = None
     G: np.ndarray | None = None
     h: np.ndarray | None = None
+    row_names: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)

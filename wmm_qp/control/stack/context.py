@@ -9,9 +9,11 @@ from typing import Any
 @dataclass(frozen=True)
 class BuildContext:
     """What an element is built with: the controller's robot model, the control period,
-    and the task's [controller] and [feae] options (for controller-wide settings)."""
+    the task's [controller] and [feae] options (for controller-wide settings), and the
+    obstacles around the robot (the task's ``[[obstacles]]``)."""
 
     robot: Any
     dt_s: float
     controller: Any
     feae: Any
+    obstacles: tuple = ()

@@ -20,6 +20,7 @@ from importlib import metadata
 
 from wmm_qp.control.constraints import (
     AccelerationTorqueLimit,
+    CollisionAvoidance,
     JointPositionLimit,
     JointSpeedLimit,
     TorqueLimit,
@@ -57,6 +58,7 @@ BUILTIN_CONSTRAINTS: dict[str, type[Constraint]] = {
     "torque": TorqueLimit,
     "acceleration_torque": AccelerationTorqueLimit,
     "wheel_acceleration": WheelAccelerationLimit,
+    "collision": CollisionAvoidance,
 }
 _REGISTERED: dict[str, dict[str, type]] = {"objective": {}, "constraint": {}}
 _KINDS = {

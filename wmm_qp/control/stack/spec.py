@@ -51,6 +51,7 @@ STACK_SHORTHANDS = (
     "accel_torque_margin",
     "wheel_accel_bound",
     "speed_scale",
+    "collision",
 )
 
 
@@ -89,8 +90,8 @@ class StackSpec:
 def default_stack(cfg) -> StackSpec:
     """Today's hqp (or wqp) from the [controller] options: level 1 the end-effector
     twist, level 2 the torque headroom damped by FEAE (or FEAE alone), and the joint
-    position, speed, wheel speed, torque, acceleration-torque and wheel-acceleration
-    bounds as the options switch them on."""
+    position, speed, wheel speed, torque, acceleration-torque, wheel-acceleration and
+    collision bounds as the options switch them on."""
     headroom = ElementSpec(
         "torque_headroom",
         "torque_headroom",
@@ -128,6 +129,8 @@ def default_stack(cfg) -> StackSpec:
         constraints.append(ElementSpec("acceleration_torque", "acceleration_torque", accel))
     if cfg.wheel_accel_bound:
         constraints.append(ElementSpec("wheel_acceleration", "wheel_acceleration"))
+    if cfg.collision:
+        constraints.append(ElementSpec("collision", "collision"))
     return StackSpec(levels, tuple(constraints))
 
 

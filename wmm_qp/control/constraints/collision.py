@@ -1,0 +1,94 @@
+"""Collision avoidance: a velocity damper on every close pair's distance."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.options import option
+from wmm_qp.robot.clearance import ClearanceScene
+
+
+class CollisionAvoidance(Constraint):
+    """For each pair (robot geom, obstacle) closer than d_i, and each self-collision pair
+    closer than its own d_i, the distance may shrink only at a rate that goes to zero at
+    the safety distance d_s (Faverjon and Tournassoud's velocity damper):
+
+        dd/dt = n^T (J_2(p_2) - J_1(p_1)) dq  >=  -xi (d - d_s) / (d_i - d_s),
+
+    one row per pair (its closest points; :mod:`wmm_qp.robot.clearance`):
+    n^T (J_1 - J_2) dq <= xi (d - d_s) / (d_i - d_s). Beyond d_i a pair gives no row.
+    Inside d_s the right side is negative: the stack's ``no worse than now`` softening
+    holds the distance and its recovery level pushes the pair back out. Obstacles come
+    from the task file's ``[[obstacles]]``, the robot's geoms and self pairs from its
+    robot file's ``[collision]`` table.
+    """
+
+    @dataclass(frozen=True)
+    class Options:
+        safety_m: float = option(
+            0.05, "robot-obstacle distance the damper stops at", unit="m", nonnegative=True
+        )
+        influence_m: float = option(
+            0.30, "robot-obstacle distance below which the damper acts", unit="m", positive=True
+        )
+        gain_m_s: float = option(
+            0.25, "approach speed allowed at the influence distance", unit="m/s", positive=True
+        )
+        self_collision: bool = option(True, "also the robot file's self-collision pairs")
+        self_safety_m: float = option(
+            0.02, "self-collision distance the damper stops at", unit="m", nonnegative=True
+        )
+        self_influence_m: float = option(
+            0.08, "self-collision distance below which the damper acts", unit="m",
+            positive=True,
+        )  # fmt: skip
+
+    def __init__(
+        self,
+        robot,
+        obstacles=(),
+        safety_m: float = 0.05,
+        influence_m: float = 0.30,
+        gain_m_s: float = 0.25,
+        self_collision: bool = True,
+        self_safety_m: float = 0.02,
+        self_influence_m: float = 0.08,
+    ) -> None:
+        super().__init__()
+        for name, d_s, d_i in (("", safety_m, influence_m),
+                               ("self_", self_safety_m, self_influence_m)):  # fmt: skip
+            if not (np.isfinite(d_s) and np.isfinite(d_i) and 0 <= d_s < d_i):
+                raise ValueError(
+                    f"need 0 <= {name}safety_m < {name}influence_m, got {d_s!r}, {d_i!r}"
+                )
+        if not (np.isfinite(gain_m_s) and gain_m_s > 0):
+            raise ValueError(f"gain_m_s must be positive, got {gain_m_s!r}")
+        self.gain_m_s = float(gain_m_s)
+        self.scene = ClearanceScene(
+            robot.params, obstacles, influence_m, self_influence_m if self_collision else 0.0
+        )
+        self.safety_m, self.influence_m = float(safety_m), float(influence_m)
+        self.self_safety_m, self.self_influence_m = float(self_safety_m), float(self_influence_m)
+        self.last_contacts = None  # the last tick's close pairs (for the log)
+
+    @classmethod
+    def from_params(cls, ctx, **params) -> CollisionAvoidance:
+        return cls(ctx.robot, ctx.obstacles, **params)
+
+    def names(self) -> Names:
+        return Names()  # the rows are the close pairs of the tick (Inequalities.row_names)
+
+    def compute(self, state) -> Inequalities:
+        c = self.scene.contacts(state.q)
+        self.last_contacts = c
+        if not len(c):
+            return Inequalities()
+        d_s = np.where(c.is_self, self.self_safety_m, self.safety_m)
+        d_i = np.where(c.is_self, self.self_influence_m, self.influence_m)
+        h = self.gain_m_s * (c.dist_m - d_s) / (d_i - d_s)
+        G = -self.scene.rate_rows(c)
+        names = tuple(f"clearance_{self.scene.pair_name(c, i)}" for i in range(len(c)))
+        return Inequalities(G=G, h=h, row_names=names)

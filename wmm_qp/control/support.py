@@ -1,0 +1,123 @@
+"""Support mode: a supervisor over the admittance that catches a user who stumbles.
+
+A stumble loads the handle suddenly, downward and with a horizontal component (the user
+falls onto the cane and forward). The compliant horizontal admittance would follow that
+push at F / B_d; the support mode instead holds the handle where the stumble began:
+
+- **trigger** (all at once, on the force estimate): the downward load is at least
+  ``trigger_down_n``, the horizontal load at least ``trigger_horizontal_n``, and the
+  downward load rose by at least ``trigger_rise_n`` within the last ``rise_window_s``
+  (sudden, not a slow lean);
+- **on**: the horizontal axes become a stiff, damped spring about the admittance offset
+  where it triggered, M_d ddx + B_s dx + K_s (x - x_anchor) = F with K_s =
+  ``stiffness_n_m`` and B_s = 2 zeta sqrt(K_s M_d) (``damping_ratio`` zeta); the vertical
+  axis keeps its admittance (it carries the weight). The stack's wheel-acceleration
+  bound makes the base brake within its limits;
+- **release**: once the downward load has stayed below ``release_down_n`` for
+  ``release_hold_s``, the compliant admittance takes over from the state the spring left
+  (position and velocity continuous: no jump in the command).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmm_qp.control.admittance import AdmittanceConfig, AdmittanceFilter, AdmittanceState
+from wmm_qp.options import option
+
+
+@dataclass(frozen=True)
+class SupportConfig:
+    """The ``[support]`` table."""
+
+    enabled: bool = option(True, "hold the handle when the user stumbles (control/support.py)")
+    trigger_down_n: float = option(
+        40.0, "downward load that can trigger the mode", unit="N", positive=True
+    )
+    trigger_horizontal_n: float = option(
+        20.0, "horizontal load that must come with it", unit="N", positive=True
+    )
+    trigger_rise_n: float = option(
+        30.0, "rise of the downward load within rise_window_s (sudden)", unit="N", positive=True
+    )
+    rise_window_s: float = option(0.5, "window of that rise", unit="s", positive=True)
+    release_down_n: float = option(
+        20.0, "downward load below which the stumble is over", unit="N", positive=True
+    )
+    release_hold_s: float = option(
+        1.0, "how long it must stay below before the mode releases", unit="s", positive=True
+    )
+    stiffness_n_m: float = option(
+        3000.0, "horizontal stiffness about the anchor while on", unit="N/m", positive=True
+    )
+    damping_ratio: float = option(1.0, "damping ratio of that spring", positive=True)
+
+
+class SupportMode:
+    """The mode's state machine and its stiff horizontal admittance (module docstring).
+
+    ``observe(f, t)`` once per tick with the force estimate; ``next(state, f)`` is the
+    admittance step to use (the compliant one while off)."""
+
+    def __init__(self, cfg: SupportConfig, admittance: AdmittanceConfig, dt_s: float) -> None:
+        if cfg.release_down_n >= cfg.trigger_down_n:
+            raise ValueError("release_down_n must be below trigger_down_n")
+        self.cfg, self.dt_s = cfg, float(dt_s)
+        self.compliant = AdmittanceFilter(admittance, dt_s)
+        M = np.asarray(admittance.M_d, dtype=float)
+        B = np.asarray(admittance.B_d, dtype=float).copy()
+        K = np.asarray(admittance.K_d, dtype=float).copy()
+        K[:2] = cfg.stiffness_n_m
+        B[:2] = 2.0 * cfg.damping_ratio * np.sqrt(cfg.stiffness_n_m * M[:2])
+        stiff = AdmittanceConfig(M_d=tuple(M), B_d=tuple(B), K_d=tuple(K))
+        self.stiff = AdmittanceFilter(stiff, dt_s)
+        self._window = max(1, int(round(cfg.rise_window_s / self.dt_s)) + 1)
+        self.reset()
+
+    def reset(self) -> None:
+        self.on = False
+        self.triggers = 0
+        self.anchor = np.zeros(3)  # the admittance offset held (horizontal; z: 0)
+        self._down = np.full(self._window, np.nan)  # the recent downward loads, a ring
+        self._k = 0
+        self._calm_s = 0.0
+
+    def observe(self, f_world_n: np.ndarray | None, state: AdmittanceState) -> bool:
+        """Advance the state machine with this tick's estimate (None: no estimate, the
+        mode keeps its state); whether the mode is on. ``state``: the admittance's state
+        now (where the handle is held if the mode triggers)."""
+        if f_world_n is None or not np.isfinite(f_world_n).all():
+            return self.on
+        cfg = self.cfg
+        down = -float(f_world_n[2])
+        oldest = self._down[self._k]  # the load rise_window_s ago (NaN early on)
+        self._down[self._k] = down
+        self._k = (self._k + 1) % self._window
+        if self.on:
+            self._calm_s = self._calm_s + self.dt_s if down < cfg.release_down_n else 0.0
+            if self._calm_s >= cfg.release_hold_s:
+                self.on = False
+            return self.on
+        if down < cfg.trigger_down_n or math.hypot(f_world_n[0], f_world_n[1]) < (
+            cfg.trigger_horizontal_n
+        ):
+            return False
+        lowest = np.nanmin(self._down) if np.isfinite(oldest) else np.nan
+        if not (down - lowest >= cfg.trigger_rise_n):
+            return False
+        self.on, self._calm_s = True, 0.0
+        self.triggers += 1
+        self.anchor = np.array([state.x_e_m[0], state.x_e_m[1], 0.0])
+        return True
+
+    def next(self, state: AdmittanceState, f_world_n: np.ndarray) -> AdmittanceState:
+        """The admittance's next state: the compliant filter while off; while on, the stiff
+        one about the anchor."""
+        if not self.on:
+            return self.compliant.next(state, f_world_n)
+        a = self.anchor
+        held = self.stiff.next(AdmittanceState(state.x_e_m - a, state.dx_e_m_s), f_world_n)
+        return AdmittanceState(held.x_e_m + a, held.dx_e_m_s)
