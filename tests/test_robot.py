@@ -119,7 +119,7 @@ def test_mujoco_and_pinocchio_agree_on_mass_matrix_gravity_and_coriolis(robot):
 def test_joint2_gravity_torque_with_the_handle_at_q0_is_26nm(robot):
     tau_g = robot.gravity(robot.q0[3:])
     assert abs(abs(tau_g[1]) - 26.0) <= 1.0
-    # the bare arm (Kinova's published parameters) carries 14.47 Nm: the handle is what adds the rest
+    # the bare arm (Kinova's published parameters) carries 14.47 Nm: the handle adds the rest
     assert robot.handle_mass_kg() > 1.0
 
 

@@ -16,7 +16,11 @@ Ray. Each scenario draws, on top of the base task (``tasks/campaign.toml``):
 - a fault (five runs in six): stale or NaN readings, a torque-sensor spike (+-60 Nm on
   a random joint), the solver raising, or an infeasible QP (wmm_qp.faults), 0.05-0.4 s;
 - model error: its own [realism] seed, link mass error 0-10%, COM error 0-1 cm,
-  friction-parameter error 0-30%.
+  friction-parameter error 0-30%;
+- obstacles (from a stream of their own, ``default_rng([s, k, 1])``, so the draws above
+  are those of a campaign without obstacles): 1-3 boxes, cylinders or walls (planes)
+  around the start, each 8-40 cm clear of the robot, the first in the push's direction
+  where there is a push (the push then leads the robot towards it).
 
 Why a start-up: a payload is a load the user puts on a cane that is ready for it. From
 q0 no controller can carry 30 N at once: the static torque of joint 2 is then 45 Nm
@@ -79,6 +83,9 @@ ROW_METRICS = (
     "controller_exceptions",
     "interrupted",
     "plant_diverged_s",
+    "collision_ticks",
+    "self_collision_ticks",
+    "min_clearance_m",
 )
 # (row label, per-run metric) of the count rows of the table
 COUNT_ROWS = (
@@ -93,6 +100,8 @@ COUNT_ROWS = (
     ("force estimates withheld (ticks)", "estimates_withheld"),
     ("controller exceptions caught (ticks)", "controller_exceptions"),
     ("runs stopped: the simulated robot diverged", "plant_diverged"),
+    ("collisions with obstacles (ticks, true clearance < 0)", "collision_ticks"),
+    ("self-collisions (ticks)", "self_collision_ticks"),
 )  # fmt: skip
 
 
@@ -155,6 +164,7 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
         start = f"{start}+joint{j - 2}_at_limit"
 
     segments, desc = [], {"index": index, "start": start}
+    push_dir = None
     if rng.random() < 0.5:
         f = float(rng.uniform(5.0, 30.0))
         ready = min(spec.startup_s, 0.5 * T)  # a short --duration keeps half of it
@@ -167,6 +177,7 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
         t0 = float(rng.uniform(0.0, 0.5 * T))
         length = float(rng.uniform(0.5, 1.5))
         force = (f * np.cos(a), f * np.sin(a), 0.0)
+        push_dir = a
         segments.append(ForceSegment(t0, t0 + length, force, ramp_s=0.2, kind="user"))
         desc["push_n"] = round(f, 2)
 
@@ -193,14 +204,52 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
         "friction_error": float(rng.uniform(0.0, 0.3)),
     }
     desc["mass_error"] = round(realism["mass_error"], 3)
+    obstacles = obstacles_around(np.random.default_rng([spec.seed, index, 1]), q0, robot, push_dir)
+    desc["obstacles"] = len(obstacles)
     task = task.with_overrides(
         name=f"campaign_{spec.seed}_{index}",
         q0=q0,
         forces=ForceSchedule(segments),
         faults=faults,
         realism=realism,
+        obstacles=obstacles,
     )
     return task, desc
+
+
+def obstacles_around(rng, q0: np.ndarray, robot, toward: float | None = None) -> tuple:
+    """1-3 obstacles around the robot at q0, each 8-40 cm clear of it (the robot file's
+    collision geoms): boxes, cylinders or walls, in random directions, the first in the
+    direction ``toward`` (rad, world) if given."""
+    from wmm_qp.robot.clearance import ClearanceScene
+    from wmm_qp.robot.obstacle import Obstacle
+
+    placed: list = []
+    for k in range(int(rng.integers(1, 4))):
+        a = toward if (k == 0 and toward is not None) else float(rng.uniform(-np.pi, np.pi))
+        shape = str(rng.choice(["box", "cylinder", "plane"]))
+        want = float(rng.uniform(0.08, 0.40))
+        u = np.array([np.cos(a), np.sin(a), 0.0])
+
+        def at(r: float, a=a, u=u, shape=shape, k=k) -> Obstacle:
+            centre = (q0[0] + r * u[0], q0[1] + r * u[1], 0.0)
+            name = f"{shape}_{k}"
+            if shape == "plane":  # a wall facing the robot
+                return Obstacle(name, "plane", centre, normal=(-u[0], -u[1], 0.0))
+            size = (0.15, 0.6, 1.0) if shape == "box" else (0.12, 1.0)
+            return Obstacle(name, shape, centre, size, rpy_deg=(0.0, 0.0, np.degrees(a)))
+
+        r = 2.0
+        for _ in range(3):  # the clearance shrinks about one for one as the obstacle nears
+            scene = ClearanceScene(robot.params, (at(r),), margin_m=3.0, self_margin_m=0.0)
+            c = scene.contacts(q0)
+            r -= float(c.dist_m.min()) - want if len(c) else 0.0
+        ob = at(r)
+        scene = ClearanceScene(robot.params, (*placed, ob), margin_m=3.0, self_margin_m=0.0)
+        c = scene.contacts(q0)
+        if len(c) and c.dist_m.min() >= 0.05:
+            placed.append(ob)
+    return tuple(placed)
 
 
 # ---- one run (in a worker) ---------------------------------------------------------------

@@ -1,7 +1,7 @@
 """The ``[controller]`` table of a task file.
 
 Besides the controller-wide settings (kind, solver, gains of eq. 3, regularisation,
-recovery, stuck tolerance, the arm's velocity weight), several options configure the
+recovery, stuck tolerance, the joint-velocity weights), several options configure the
 elements of the default stack (:func:`wmm_qp.control.stack.default_stack`; listed in
 ``STACK_SHORTHANDS`` there). A task file that declares its own ``[stack]`` sets those in
 the stack's blocks instead, and [controller] refuses them.
@@ -10,6 +10,8 @@ the stack's blocks instead, and [controller] refuses them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
 
 from wmm_qp.options import option
 
@@ -100,6 +102,13 @@ class ControllerConfig:
         " the base, so the arm does not creep while the user leads; 1 is the paper's eq. 2",
         positive=True,
     )
+    base_yaw_weight: float = option(
+        1.0,
+        "weight of the base's yaw rate in the same places: >> arm_velocity_weight keeps the"
+        " heading, so that the base gets round an obstacle by moving sideways rather than"
+        " by pivoting about the handle; 1 is the paper's eq. 2",
+        positive=True,
+    )
     regularisation: float = option(
         1e-10, "damping added to every QP level's Hessian (keeps it positive definite)",
         positive=True,
@@ -111,3 +120,13 @@ class ControllerConfig:
         1e-4, "primary-task residual ||J dq - dx_r|| above which a tick is 'primary_stuck'",
         positive=True,
     )  # fmt: skip
+
+
+def velocity_weights(cfg: ControllerConfig, robot) -> np.ndarray:
+    """W = diag(1, 1, w_yaw, w_arm, ..., w_arm) (10): the joint-velocity weights of the
+    secondary level and of eq. 2's weighted pseudoinverse (``base_yaw_weight``,
+    ``arm_velocity_weight``; all 1 is the paper's)."""
+    w = np.ones(robot.nq)
+    w[robot.n_base - 1] = cfg.base_yaw_weight
+    w[robot.n_base :] = cfg.arm_velocity_weight
+    return w

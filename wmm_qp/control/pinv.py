@@ -1,7 +1,8 @@
 """The baseline: eq. 2, dq = J+ dx_r + (I - J+ J) dq_N, with dq_N from eq. 30.
 
-With ``arm_velocity_weight`` w != 1 the pseudoinverse is the weighted one,
-J+_W = W^-1 J^T (J W^-1 J^T)^-1, W = diag(1, 1, 1, w, ..., w): the minimiser of
+With joint-velocity weights other than 1 (``arm_velocity_weight``, ``base_yaw_weight``)
+the pseudoinverse is the weighted one, J+_W = W^-1 J^T (J W^-1 J^T)^-1, W =
+diag(1, 1, w_yaw, w, ..., w): the minimiser of
 (dq - dq_N)^T W (dq - dq_N) subject to J dq = dx_r, as in the stack's FEAE objective.
 """
 
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from wmm_qp.control.config import velocity_weights
 from wmm_qp.control.controller import Controller, Decision
 from wmm_qp.control.stack import BoundSet
 from wmm_qp.control.status import BOUNDS_VIOLATED, OK
@@ -27,15 +29,15 @@ class PinvController(Controller):
         self, cfg, feae, robot, dt_s: float, stack=None, backend=None, obstacles=()
     ) -> None:
         super().__init__(cfg, feae, robot, dt_s, stack, obstacles)
-        self.joint_weight = np.ones(robot.nq)
-        self.joint_weight[robot.n_base :] = cfg.arm_velocity_weight
+        self.joint_weight = velocity_weights(cfg, robot)
+        self._weighted = not (self.joint_weight == 1.0).all()
 
     def _needs_load_rate(self) -> bool:
         return self.assembler.needs_load_rate  # no objective is solved
 
     def _solve(self, state, bounds: BoundSet) -> Decision:
         J, dq_n = state.J, state.dq_n
-        if self.cfg.arm_velocity_weight == 1.0:
+        if not self._weighted:
             J_pinv = np.linalg.pinv(J)
         else:
             JWi = J / self.joint_weight  # J W^-1

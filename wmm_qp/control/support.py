@@ -7,7 +7,9 @@ push at F / B_d; the support mode instead holds the handle where the stumble beg
 - **trigger** (all at once, on the force estimate): the downward load is at least
   ``trigger_down_n``, the horizontal load at least ``trigger_horizontal_n``, and the
   downward load rose by at least ``trigger_rise_n`` within the last ``rise_window_s``
-  (sudden, not a slow lean);
+  (sudden, not a slow lean); never while a joint's measured torque is at its limit (a
+  saturated joint carries a torque the observer cannot see, so the estimate is not the
+  handle's force then: a controller that overloads the arm is not a stumble);
 - **on**: the horizontal axes become a stiff, damped spring about the admittance offset
   where it triggered, M_d ddx + B_s dx + K_s (x - x_anchor) = F with K_s =
   ``stiffness_n_m`` and B_s = 2 zeta sqrt(K_s M_d) (``damping_ratio`` zeta); the vertical
@@ -27,6 +29,8 @@ import numpy as np
 
 from wmm_qp.control.admittance import AdmittanceConfig, AdmittanceFilter, AdmittanceState
 from wmm_qp.options import option
+
+_SATURATED = 0.98  # of tau_lim: a measured torque this high is taken as saturated
 
 
 @dataclass(frozen=True)
@@ -62,10 +66,17 @@ class SupportMode:
     ``observe(f, t)`` once per tick with the force estimate; ``next(state, f)`` is the
     admittance step to use (the compliant one while off)."""
 
-    def __init__(self, cfg: SupportConfig, admittance: AdmittanceConfig, dt_s: float) -> None:
+    def __init__(
+        self,
+        cfg: SupportConfig,
+        admittance: AdmittanceConfig,
+        dt_s: float,
+        tau_lim_nm: np.ndarray | None = None,
+    ) -> None:
         if cfg.release_down_n >= cfg.trigger_down_n:
             raise ValueError("release_down_n must be below trigger_down_n")
         self.cfg, self.dt_s = cfg, float(dt_s)
+        self._tau_near_lim = None if tau_lim_nm is None else _SATURATED * np.asarray(tau_lim_nm)
         self.compliant = AdmittanceFilter(admittance, dt_s)
         M = np.asarray(admittance.M_d, dtype=float)
         B = np.asarray(admittance.B_d, dtype=float).copy()
@@ -85,10 +96,11 @@ class SupportMode:
         self._k = 0
         self._calm_s = 0.0
 
-    def observe(self, f_world_n: np.ndarray | None, state: AdmittanceState) -> bool:
+    def observe(self, f_world_n: np.ndarray | None, state: AdmittanceState, tau_m_nm=None) -> bool:
         """Advance the state machine with this tick's estimate (None: no estimate, the
         mode keeps its state); whether the mode is on. ``state``: the admittance's state
-        now (where the handle is held if the mode triggers)."""
+        now (where the handle is held if the mode triggers); ``tau_m_nm``: the measured
+        joint torques (no trigger while one is at its limit)."""
         if f_world_n is None or not np.isfinite(f_world_n).all():
             return self.on
         cfg = self.cfg
@@ -108,6 +120,9 @@ class SupportMode:
         lowest = np.nanmin(self._down) if np.isfinite(oldest) else np.nan
         if not (down - lowest >= cfg.trigger_rise_n):
             return False
+        if self._tau_near_lim is not None and tau_m_nm is not None:
+            if (np.abs(tau_m_nm) >= self._tau_near_lim).any():
+                return False
         self.on, self._calm_s = True, 0.0
         self.triggers += 1
         self.anchor = np.array([state.x_e_m[0], state.x_e_m[1], 0.0])

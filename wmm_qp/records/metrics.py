@@ -45,6 +45,12 @@ METRIC_KEYS = (
     "own_command_bound_violations",
     "max_bound_excess",
     "plant_diverged_s",
+    "min_clearance_m",
+    "collision_ticks",
+    "min_self_clearance_m",
+    "self_collision_ticks",
+    "support_mode_triggers",
+    "support_mode_ticks",
 )
 BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
@@ -90,7 +96,8 @@ def _z_before(log: RunLog, seg: dict) -> float:
 
 
 def segment_summaries(log: RunLog) -> list[dict[str, Any]]:
-    """Per force segment: its steady end-effector velocity (m/s) and z offset (m)."""
+    """Per force segment: its steady end-effector velocity (m/s) and z offset (m), and the
+    handle's horizontal travel from the segment's start to its end (m)."""
     t = log["t_s"]
     x = log["x_ee_m"]
     out = []
@@ -105,7 +112,11 @@ def segment_summaries(log: RunLog) -> list[dict[str, Any]]:
             "force_world_n": list(seg["force_world_n"]),
             "steady_velocity_m_s": None,
             "steady_dz_m": None,
+            "travel_xy_m": None,
         }
+        during = np.flatnonzero((t >= seg["start_s"]) & (t <= seg["end_s"]))
+        if during.size >= 2:
+            entry["travel_xy_m"] = float(np.linalg.norm(x[during[-1], :2] - x[during[0], :2]))
         idx = np.flatnonzero(mask)
         if idx.size >= 2 and t[idx[-1]] > t[idx[0]]:
             v = (x[idx[-1]] - x[idx[0]]) / (t[idx[-1]] - t[idx[0]])
@@ -213,5 +224,25 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     if tick.size:
         m["tick_time_median_us"] = float(np.median(tick))
         m["tick_time_p99_us"] = float(np.percentile(tick, 99))
+    m.update(_clearance_metrics(log))
     m["segments"] = segment_summaries(log)
+    return m
+
+
+def _clearance_metrics(log: RunLog) -> dict[str, Any]:
+    """Collisions from the true clearances (obstacles: None without any; NaN ticks, with
+    nothing within range, count as clear) and the support mode's use (None when off)."""
+    m: dict[str, Any] = {}
+    clearance, own = log["clearance_m"], log["self_clearance_m"]
+    if log.meta.get("obstacles"):
+        near = clearance[np.isfinite(clearance)]
+        m["min_clearance_m"] = _float(near.min()) if near.size else None
+        m["collision_ticks"] = int(np.sum(near < 0.0))
+    near = own[np.isfinite(own)]
+    m["min_self_clearance_m"] = _float(near.min()) if near.size else None
+    m["self_collision_ticks"] = int(np.sum(near < 0.0))
+    if log.meta.get("support_mode"):
+        on = np.nan_to_num(log["support_mode"], nan=0.0) > 0.5
+        m["support_mode_ticks"] = int(on.sum())
+        m["support_mode_triggers"] = int(on[0]) + int(np.sum(on[1:] & ~on[:-1]))
     return m

@@ -74,6 +74,9 @@ RRD_MAGIC = b"RRF2"  # the FourCC an .rrd file starts with (rerun >= 0.23)
 _AXES = ("x", "y", "z")
 _RGB = {"x": (230, 60, 60), "y": (60, 170, 60), "z": (60, 90, 230)}
 _EST_COLOR = (240, 140, 20)
+_OBSTACLE_COLOR = (165, 145, 120)
+_CLEARANCE_COLOR = (230, 40, 40)
+_SUPPORT_COLOR = (250, 200, 30)
 _TRUE_COLOR = (40, 40, 40)
 _JOINT_COLORS = [
     (31, 119, 180),
@@ -246,6 +249,7 @@ class Recorder:
         self._last_vis_k: int | None = None
         self._closed = False
         self._col = _ColumnFactory()
+        self._shown_before = self._support_before = False  # the last frame showed one
 
         # an explicit id: rerun's default is one id per process, which would merge the
         # recordings of a `compare` run into one when opened together
@@ -301,6 +305,38 @@ class Recorder:
             rr.Arrows3D.from_fields(colors=[(150, 60, 200)], labels=["FEAE delta"], radii=[0.004]),
             static=True,
         )
+        self._log_obstacles(meta.get("obstacles") or [])
+        log(
+            "/world/clearance/closest",
+            rr.Arrows3D.from_fields(colors=[_CLEARANCE_COLOR], labels=["closest"], radii=[0.004]),
+            static=True,
+        )
+        log(
+            "/world/support_mode",
+            rr.Points3D.from_fields(
+                colors=[_SUPPORT_COLOR], labels=["support mode"], radii=[0.035]
+            ),
+            static=True,
+        )
+
+    def _log_obstacles(self, obstacles: list[dict[str, Any]]) -> None:
+        """The surroundings (the task's [[obstacles]]), once."""
+        for ob in obstacles:
+            size = ob["size_m"]
+            if ob["shape"] == "box":
+                shape = rr.Boxes3D(half_sizes=[size], colors=[_OBSTACLE_COLOR], fill_mode=_SOLID)
+            elif ob["shape"] == "cylinder":
+                shape = rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]],
+                                       colors=[_OBSTACLE_COLOR], fill_mode=_SOLID)  # fmt: skip
+            else:  # a plane: a patch of it, seen from its free side
+                shape = rr.Boxes3D(half_sizes=[(1.5, 1.5, 0.002)], centers=[(0, 0, -0.002)],
+                                   colors=[_OBSTACLE_COLOR], fill_mode=_SOLID)  # fmt: skip
+            self.rec.log(
+                f"/world/obstacles/{ob['name']}",
+                rr.Transform3D(translation=ob["pos_m"], quaternion=_quat_xyzw(ob["quat_wxyz"])),
+                shape,
+                static=True,
+            )
 
     def _log_geometry(self) -> None:
         m = self._model
@@ -511,6 +547,7 @@ class Recorder:
                     col("Ellipsoids3D:quaternions", ell_quat[ell_rows]),
                 ],
             )
+        self._send_clearance(runlog, start + rows, idx, handle)
         if self._delta is not None:
             vec = np.tile(self._delta * FEAE_ARROW_M, (rows.size, 1))
             send(
@@ -518,6 +555,33 @@ class Recorder:
                 indexes=idx,
                 columns=[col("Arrows3D:origins", handle), col("Arrows3D:vectors", vec)],
             )
+
+    def _send_clearance(self, runlog: RunLog, rows: np.ndarray, idx, handle: np.ndarray) -> None:
+        """The closest robot-obstacle pair as an arrow (robot to obstacle) where it is within
+        the shown distance, and the support mode as a marker on the handle while it is on:
+        rows without one clear the entity."""
+        send, col = self.rec.send_columns, self._col
+        pair = runlog.data["closest_pair_m"][rows]
+        shown = np.isfinite(pair).all(axis=1)
+        if shown.any() or self._shown_before:
+            p = pair[shown]
+            send(
+                "/world/clearance/closest",
+                indexes=idx,
+                columns=[
+                    col("Arrows3D:origins", p[:, :3], lengths=shown.astype(int)),
+                    col("Arrows3D:vectors", p[:, 3:] - p[:, :3], lengths=shown.astype(int)),
+                ],
+            )
+            self._shown_before = bool(shown[-1])
+        on = np.nan_to_num(runlog.data["support_mode"][rows], nan=0.0) > 0.5
+        if on.any() or self._support_before:
+            send(
+                "/world/support_mode",
+                indexes=idx,
+                columns=[col("Points3D:positions", handle[on], lengths=on.astype(int))],
+            )
+            self._support_before = bool(on[-1])
 
     # ---- end -------------------------------------------------------------------------
     def close(self, summary: dict[str, Any] | None, interrupted: bool = False) -> None:
@@ -579,6 +643,7 @@ class _ColumnFactory:
             rr.Transform3D.columns(translation=z3, quaternion=q4),
             rr.Arrows3D.columns(origins=z3, vectors=z3),
             rr.Ellipsoids3D.columns(centers=z3, half_sizes=z3 + 1.0, quaternions=q4),
+            rr.Points3D.columns(positions=z3),
         ]
         spec: dict[str, tuple[Any, pa.DataType]] = {}
         for cols in templates:
@@ -587,8 +652,11 @@ class _ColumnFactory:
                 spec[str(d)] = (d, c.component_batch.as_arrow_array().type)
         return spec
 
-    def __call__(self, key: str, values: np.ndarray, per_row: int = 1) -> rr.ComponentColumn:
-        """Column ``key`` (e.g. "Scalars:scalars") with ``per_row`` instances per row."""
+    def __call__(
+        self, key: str, values: np.ndarray, per_row: int = 1, lengths: np.ndarray | None = None
+    ) -> rr.ComponentColumn:
+        """Column ``key`` (e.g. "Scalars:scalars") with ``per_row`` instances per row, or
+        ``lengths[i]`` instances in row i (0: the row clears the entity)."""
         descriptor, arrow_type = self.spec[key]
         if pa.types.is_fixed_size_list(arrow_type):
             flat = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
@@ -598,8 +666,11 @@ class _ColumnFactory:
         else:
             flat = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
             arr = pa.array(flat, type=arrow_type)
-        n_rows = len(arr) // per_row
-        offsets = np.arange(0, n_rows * per_row + 1, per_row, dtype=np.int32)
+        if lengths is not None:
+            offsets = np.concatenate(([0], np.cumsum(lengths))).astype(np.int32)
+        else:
+            n_rows = len(arr) // per_row
+            offsets = np.arange(0, n_rows * per_row + 1, per_row, dtype=np.int32)
         return rr.ComponentColumn(descriptor, _ArrowBatch(arr), offsets=offsets)
 
 

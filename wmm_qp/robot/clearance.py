@@ -1,12 +1,18 @@
 """Clearances between the robot and its surroundings, and between its own links.
 
 One MuJoCo model holds the robot (from its MJCF) and the obstacles (a task file's
-``[[obstacles]]``); MuJoCo's collision pipeline (``mj_collision``: broad phase, then the
-primitive pairs' exact distance) reports every pair closer than a margin in one call:
+``[[obstacles]]``). The pairs asked about:
 
-- robot geom against obstacle (the robot file's ``[collision] geoms``), within
+- each robot geom of the robot file's ``[collision] geoms`` against each obstacle, within
   ``margin_m``;
 - the robot file's ``[collision] self_pairs``, within ``self_margin_m``.
+
+A broad phase bounds each pair's distance from below in one vectorised pass (the robot
+geom's bounding sphere against the obstacle's box, or against the plane, or two bounding
+spheres); the pairs it cannot rule out go to MuJoCo's exact distance query
+(``mj_geomDistance``: the closest points, and the penetration depth where they overlap).
+MuJoCo's contact pipeline is not used for this: its box-box collider reports a margin
+only in some configurations (two boxes 6 cm apart went unreported until 1 cm).
 
 Each close pair gives its signed distance d (negative: penetrating) and witness points
 p_1, p_2 on the two surfaces, with n the unit normal from geom 1 to geom 2, so that
@@ -30,7 +36,6 @@ import numpy as np
 from wmm_qp.errors import WmmError
 from wmm_qp.robot.obstacle import Obstacle
 
-_ROBOT_BIT, _OBSTACLE_BIT = 2, 2
 _CCD_TOLERANCE, _CCD_ITERATIONS = 1e-10, 200
 
 
@@ -55,11 +60,52 @@ def add_obstacles(spec: mujoco.MjSpec, obstacles: tuple[Obstacle, ...], **geom) 
         )
 
 
+_CORNER_RADIUS_M = 1e-3
+
+
+def _add_features(spec: mujoco.MjSpec, geoms) -> dict[str, tuple[str, ...]]:
+    """Spheres on the extreme points of the robot's capsules (their two end spheres) and
+    boxes (their eight corners), named ``<geom>#<k>``, on the geom's body.
+
+    A geom's closest points are not unique where a capsule or a box face lies parallel to
+    an obstacle's face, and then a rotation brings one end (one corner) closer at a rate
+    that the closest points' row does not see: the distance to a face is linear along a
+    segment or over a box, so its rate is the smallest of the extreme points' rates, and
+    a row for each of them bounds it."""
+    m = spec.compile()
+    out: dict[str, tuple[str, ...]] = {}
+    for name in geoms:
+        g = m.geom(name)
+        kind, size = int(g.type[0]), g.size
+        if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            local = [(0.0, 0.0, -size[1]), (0.0, 0.0, size[1])]
+            radius = float(size[0])
+        elif kind == mujoco.mjtGeom.mjGEOM_BOX:
+            local = [(sx * size[0], sy * size[1], sz * size[2])
+                     for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]  # fmt: skip
+            radius = _CORNER_RADIUS_M
+        else:
+            continue
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, g.quat)
+        body = spec.body(m.body(int(g.bodyid[0])).name)
+        names = []
+        for k, p in enumerate(local):
+            pos = g.pos + R.reshape(3, 3) @ np.asarray(p)
+            fname = f"{name}#{k}"
+            body.add_geom(name=fname, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0],
+                          pos=pos.tolist(), contype=0, conaffinity=0, group=5)  # fmt: skip
+            names.append(fname)
+        out[name] = tuple(names)
+    return out
+
+
 @dataclass
 class Contacts:
     """The close pairs of one configuration (k of them): distances (m), witness points
     (k x 3, world), the unit normal from point 1 to point 2, and the geoms' ids and
-    bodies; ``is_self``: a self-collision pair."""
+    bodies; ``is_self``: a self-collision pair; ``is_feature``: the pair of one of a
+    geom's features (:func:`_add_features`), not of the geom itself."""
 
     dist_m: np.ndarray
     p1_m: np.ndarray
@@ -68,9 +114,17 @@ class Contacts:
     geom1: np.ndarray
     geom2: np.ndarray
     is_self: np.ndarray
+    is_feature: np.ndarray
 
     def __len__(self) -> int:
         return self.dist_m.shape[0]
+
+
+_NO_CONTACTS = Contacts(
+    np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)),
+    np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0, dtype=bool),
+    np.zeros(0, dtype=bool),
+)  # fmt: skip
 
 
 class ClearanceScene:
@@ -88,22 +142,15 @@ class ClearanceScene:
             raise ValueError("margins must be non-negative")
         self.obstacles = tuple(obstacles)
         spec = mujoco.MjSpec.from_file(str(params.mjcf_path))
-        robot_geoms = set(params.collision_geoms)
-        for g in spec.geoms:
-            on = g.name in robot_geoms and bool(self.obstacles)
-            g.contype, g.conaffinity, g.margin = (_ROBOT_BIT if on else 0), 0, 0.0
-        add_obstacles(spec, self.obstacles, contype=0, conaffinity=_OBSTACLE_BIT,
-                      margin=float(margin_m))  # fmt: skip
-        if self_margin_m > 0:
-            for a, b in params.self_pairs:
-                spec.add_pair(geomname1=a, geomname2=b, margin=float(self_margin_m))
+        for g in spec.geoms:  # nothing here is simulated: no contacts
+            g.contype, g.conaffinity = 0, 0
+        add_obstacles(spec, self.obstacles, contype=0, conaffinity=0)
+        features = _add_features(spec, params.collision_geoms)
         try:
             self.model = spec.compile()
         except ValueError as exc:
             raise WmmError(f"the robot with its obstacles does not compile: {exc}") from exc
         m = self.model
-        # a robot body's parent may be the world, where the obstacles are
-        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_FILTERPARENT
         # the convex solver (cylinders) to well below a millimetre per second of rate error
         m.opt.ccd_tolerance, m.opt.ccd_iterations = _CCD_TOLERANCE, _CCD_ITERATIONS
         self.data = mujoco.MjData(m)
@@ -112,41 +159,105 @@ class ClearanceScene:
         self.geom_names = tuple(n.removeprefix("obstacle/") for n in names)
         self.is_obstacle = np.array([n.startswith("obstacle/") for n in names])
         self.geom_body = np.array(m.geom_bodyid)
+        gid = {n: i for i, n in enumerate(names)}
+        # each geom's pairs, then its features' (a capsule's end spheres, a box's corners)
+        robot = [gid[g] for g in params.collision_geoms]
+        parts = [gid[f] for g in params.collision_geoms for f in features.get(g, ())]
+        pairs = [(r, gid[f"obstacle/{o.name}"]) for o in self.obstacles for r in robot]
+        feature = [False] * len(pairs)
+        pairs += [(r, gid[f"obstacle/{o.name}"]) for o in self.obstacles for r in parts]
+        feature += [True] * (len(pairs) - len(feature))
+        n_obstacle = len(pairs)
+        if self_margin_m > 0:
+            for a, b in params.self_pairs:
+                own = [(gid[a], gid[b])] + [(gid[f], gid[b]) for f in features.get(a, ())]
+                pairs += own
+                feature += [False] + [True] * (len(own) - 1)
+        self._g1 = np.array([p[0] for p in pairs], dtype=int)
+        self._g2 = np.array([p[1] for p in pairs], dtype=int)
+        n_self = len(pairs) - n_obstacle
+        self._margin = np.array([margin_m] * n_obstacle + [self_margin_m] * n_self)
+        self._is_self = np.arange(len(pairs)) >= n_obstacle
+        self._is_feature = np.array(feature, dtype=bool)
+        self._n_obstacle = n_obstacle
+        self._obstacle_frames(m)
         self._jac = np.zeros((3, m.nv))
-        self._q = None
+        self._fromto = np.zeros(6)
+        self._com_done = False
+
+    def _obstacle_frames(self, m: mujoco.MjModel) -> None:
+        """Per robot-obstacle pair: the obstacle's centre, rotation and half extents (a
+        cylinder by its box; a plane a half-space: its local z is the distance)."""
+        d = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, d)
+        g2 = self._g2[: self._n_obstacle]
+        self._o_pos = d.geom_xpos[g2].copy()
+        self._o_rot = d.geom_xmat[g2].reshape(-1, 3, 3).copy()
+        size = m.geom_size[g2]
+        kind = m.geom_type[g2]
+        half = size.copy()
+        cyl = kind == mujoco.mjtGeom.mjGEOM_CYLINDER
+        half[cyl] = np.column_stack((size[cyl, 0], size[cyl, 0], size[cyl, 1]))
+        self._o_half = half
+        self._o_plane = kind == mujoco.mjtGeom.mjGEOM_PLANE
+        self._rbound = np.array(m.geom_rbound)
+
+    def _lower_bounds(self) -> np.ndarray:
+        """A lower bound on every pair's distance (m) from the geoms' placement now."""
+        d, k = self.data, self._n_obstacle
+        c1 = d.geom_xpos[self._g1]
+        r1 = self._rbound[self._g1]
+        low = np.linalg.norm(c1 - d.geom_xpos[self._g2], axis=1) - r1 - self._rbound[self._g2]
+        if k:
+            local = np.einsum("pi,pij->pj", c1[:k] - self._o_pos, self._o_rot)
+            outside = np.maximum(np.abs(local) - self._o_half, 0.0)
+            box = np.linalg.norm(outside, axis=1)
+            low[:k] = np.where(self._o_plane, local[:, 2], box) - r1[:k]
+        return low
 
     def contacts(self, q: np.ndarray) -> Contacts:
         """The close pairs at configuration q (10): each pair's closest points."""
         m, d = self.model, self.data
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
-        mujoco.mj_collision(m, d)
-        self._q = None  # the Jacobians need mj_comPos at this q (done on demand)
-        c = d.contact
-        n = d.ncon
-        if n == 0:
-            empty = np.zeros((0, 3))
-            none = np.zeros(0, dtype=int)
-            return Contacts(np.zeros(0), empty, empty, empty, none, none, np.zeros(0, bool))
-        dist, g1, g2 = c.dist[:n], c.geom1[:n], c.geom2[:n]
-        # the closest point of each pair (a box face gives one contact per corner)
-        order = np.lexsort((dist, g2, g1))
-        first = np.ones(n, dtype=bool)
-        first[1:] = (g1[order][1:] != g1[order][:-1]) | (g2[order][1:] != g2[order][:-1])
-        keep = order[first]
-        dist, g1, g2 = dist[keep], g1[keep], g2[keep]
-        pos, normal = c.pos[keep], c.frame[keep, :3]
-        half = 0.5 * dist[:, None] * normal
-        is_self = ~(self.is_obstacle[g1] | self.is_obstacle[g2])
-        return Contacts(dist, pos - half, pos + half, normal, g1, g2, is_self)
+        self._com_done = False  # the Jacobians need mj_comPos at this q (done on demand)
+        if not self._g1.size:
+            return _NO_CONTACTS
+        near = np.flatnonzero(self._lower_bounds() < self._margin)
+        dist, p1, p2, keep = [], [], [], []
+        ft = self._fromto
+        for k in near.tolist():
+            margin = float(self._margin[k])
+            dk = mujoco.mj_geomDistance(m, d, int(self._g1[k]), int(self._g2[k]), margin, ft)
+            if dk < margin:
+                dist.append(dk)
+                p1.append(ft[:3].copy())
+                p2.append(ft[3:].copy())
+                keep.append(k)
+        if not keep:
+            return _NO_CONTACTS
+        dist_m, p1_m, p2_m = np.array(dist), np.array(p1), np.array(p2)
+        gap = p2_m - p1_m
+        sep = np.where(np.abs(dist_m) > 1e-9, dist_m, 1.0)[:, None]
+        normal = gap / sep
+        # touching (d ~ 0): the witness points coincide; the centres' direction instead
+        touch = np.abs(dist_m) <= 1e-9
+        if touch.any():
+            g1, g2 = self._g1[keep], self._g2[keep]
+            axis = d.geom_xpos[g2] - d.geom_xpos[g1]
+            normal[touch] = axis[touch]
+        normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-12)[:, None]
+        k = np.array(keep)
+        return Contacts(dist_m, p1_m, p2_m, normal, self._g1[k], self._g2[k], self._is_self[k],
+                        self._is_feature[k])  # fmt: skip
 
     def rate_rows(self, contacts: Contacts) -> np.ndarray:
         """k x nv: row i is n_i^T (J_2(p_2) - J_1(p_1)), so that dd_i/dt = row_i dq (at
         the configuration of the last :meth:`contacts` call)."""
         m, d = self.model, self.data
-        if self._q is None:
+        if not self._com_done:
             mujoco.mj_comPos(m, d)  # mj_jac reads the dofs' motion axes
-            self._q = True
+            self._com_done = True
         rows = np.zeros((len(contacts), self.nv))
         jac = self._jac
         for i in range(len(contacts)):

@@ -100,7 +100,7 @@ class Pipeline:
         self.feae = Feae(self.robot, task.feae)
         self.admittance = AdmittanceFilter(task.admittance, self.dt)
         self.support = (
-            SupportMode(task.support, task.admittance, self.dt)
+            SupportMode(task.support, task.admittance, self.dt, self.robot.params.tau_lim_nm)
             if task.support.enabled and task.admittance.enabled and self.controller is not None
             else None
         )
@@ -144,7 +144,7 @@ class Pipeline:
             est = Estimate(self.f_est_last, self.f_zero, refused)
         else:
             est = self._estimate(r, t)
-        step = self._control(r.q, refused, est)
+        step = self._control(r.q, refused, est, r.tau_m_nm)
         self._commit(step)
         self.plant.command(step.u)
         return r, est, step, injected
@@ -165,14 +165,14 @@ class Pipeline:
             return Estimate(est.f_world_n, self.f_zero, FORCE_IMPLAUSIBLE)
         return Estimate(est.f_world_n, est.f_deadbanded_n if self.follows else self.f_zero)
 
-    def _control(self, q: np.ndarray, refused: int, est: Estimate) -> ControlStep:
+    def _control(self, q: np.ndarray, refused: int, est: Estimate, tau_m_nm=None) -> ControlStep:
         """The command, and every fault's reaction (the module's table)."""
         if refused:
             return self._hold(OK if self.controller is None else FALLBACK, np.zeros(6))
         # the torque bounds need the load the arm carries, deadband or not (the deadband is
         # the admittance's, sec. 4.3): the raw estimate unless it was withheld
         raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
-        adm_next = self._admittance_next(est, raw_ok)
+        adm_next = self._admittance_next(est, raw_ok, tau_m_nm)
         x_d = self._desired(adm_next)
         if self.controller is None:  # hold mode: the servo holds, nothing follows
             return ControlStep(self.u_zero, OK, x_d, np.zeros(6), False, adm_next)
@@ -200,12 +200,13 @@ class Pipeline:
             nan_command=not finite,
         )
 
-    def _admittance_next(self, est: Estimate, raw_ok: bool) -> AdmittanceState:
+    def _admittance_next(self, est: Estimate, raw_ok: bool, tau_m_nm) -> AdmittanceState:
         """The admittance's next state: the support mode's (which watches the raw
-        estimate) where the task has one, else the compliant filter's."""
+        estimate and the measured torques) where the task has one, else the compliant
+        filter's."""
         if self.support is None:
             return self.admittance.next(self.adm_state, est.f_adm)
-        self.support.observe(est.f_est if raw_ok else None, self.adm_state)
+        self.support.observe(est.f_est if raw_ok else None, self.adm_state, tau_m_nm)
         return self.support.next(self.adm_state, est.f_adm)
 
     def _desired(self, adm: AdmittanceState) -> np.ndarray:

@@ -112,6 +112,17 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
         ],
         "faults": task.faults.as_table() if task.faults.any else None,
         "stack": _stack_table(task),
+        "obstacles": [
+            {
+                "name": o.name,
+                "shape": o.shape,
+                "pos_m": list(o.pos_m),
+                "size_m": list(o.size_m),
+                "quat_wxyz": o.quat_wxyz.tolist(),
+            }
+            for o in task.obstacles
+        ],
+        "support_mode": task.support.enabled and task.admittance.enabled and task.mode != "hold",
         "interrupted": False,
     }
 

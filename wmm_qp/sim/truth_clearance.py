@@ -30,7 +30,7 @@ class TruthClearance:
         if not len(c):
             return math.nan, math.nan, self._nan6
         clearance, self_clearance, witness = math.nan, math.nan, self._nan6
-        obstacle = ~c.is_self
+        obstacle = ~c.is_self & ~c.is_feature
         if obstacle.any():
             k = int(np.flatnonzero(obstacle)[np.argmin(c.dist_m[obstacle])])
             clearance = float(c.dist_m[k])
@@ -38,6 +38,7 @@ class TruthClearance:
                 robot_first = not self.scene.is_obstacle[c.geom1[k]]
                 p_r, p_o = (c.p1_m[k], c.p2_m[k]) if robot_first else (c.p2_m[k], c.p1_m[k])
                 witness = np.concatenate((p_r, p_o))
-        if c.is_self.any():
-            self_clearance = float(c.dist_m[c.is_self].min())
+        own = c.is_self & ~c.is_feature
+        if own.any():
+            self_clearance = float(c.dist_m[own].min())
         return clearance, self_clearance, witness

@@ -37,13 +37,16 @@ def make(
     feae: FeaeConfig | dict | None = None,
     dt_s: float = DT_S,
     backend=None,
+    obstacles: tuple = (),
     **options: Any,
 ) -> Controller:
     """A controller of ``kind`` (pinv, hqp, wqp) on ``robot`` (default: the project's
     robot). ``solver``: a backend name; ``stack``: a StackSpec or a ``[stack]`` table as
     a dict (default: the stack the [controller] options describe); ``feae``: FeaeConfig
     or a dict of [feae] options; ``backend``: a QpBackend object instead of ``solver``'s;
-    ``options``: [controller] options, validated like a task file's."""
+    ``obstacles``: :class:`wmm_qp.robot.obstacle.Obstacle` s around the robot (for the
+    ``collision`` constraint); ``options``: [controller] options, validated like a task
+    file's."""
     from wmm_qp.control.factory import make_controller
     from wmm_qp.control.stack import parse_stack
     from wmm_qp.options import from_table
@@ -58,7 +61,9 @@ def make(
     if isinstance(stack, dict):
         stack = parse_stack(stack, "<testing.make>")
     robot = robot or RobotModel()
-    return make_controller(cfg, feae or FeaeConfig(), robot, dt_s, stack=stack, backend=backend)
+    return make_controller(
+        cfg, feae or FeaeConfig(), robot, dt_s, stack=stack, backend=backend, obstacles=obstacles
+    )
 
 
 def command_at(

@@ -16,26 +16,27 @@ from __future__ import annotations
 
 import numpy as np
 
+from wmm_qp.control.config import velocity_weights
 from wmm_qp.control.stack.objective import Objective
 
 
 class FeaeVelocity(Objective):
-    """sqrt(W) dq = sqrt(W) dq_N (10 rows). W = diag(1, 1, 1, w, ..., w) weighs the arm's
-    joint velocities against the base's (w = [controller] ``arm_velocity_weight``; 1 is
-    eq. 2); dq_N is the state's (``state.dq_n``, computed by the controller's FEAE)."""
+    """sqrt(W) dq = sqrt(W) dq_N (10 rows). W = diag(1, 1, w_yaw, w, ..., w) weighs the
+    arm's joint velocities and the base's yaw rate against the base's translation
+    (:func:`wmm_qp.control.config.velocity_weights`; all 1 is eq. 2); dq_N is the state's
+    (``state.dq_n``, computed by the controller's FEAE)."""
 
-    def __init__(self, robot, arm_velocity_weight: float = 1.0, weight: float = 1.0) -> None:
+    def __init__(self, robot, joint_weights: np.ndarray | None = None, weight: float = 1.0):
         super().__init__(weight)
-        if not (np.isfinite(arm_velocity_weight) and arm_velocity_weight > 0):
-            raise ValueError(f"arm_velocity_weight must be positive, got {arm_velocity_weight!r}")
-        w = np.ones(robot.nq)
-        w[robot.n_base :] = arm_velocity_weight
+        w = np.ones(robot.nq) if joint_weights is None else np.asarray(joint_weights, float)
+        if w.shape != (robot.nq,) or not (np.isfinite(w).all() and (w > 0).all()):
+            raise ValueError(f"joint_weights must be {robot.nq} positive numbers")
         self._sqrt_w = np.sqrt(w)
         self._A = np.diag(self._sqrt_w)
 
     @classmethod
     def from_params(cls, ctx, weight: float = 1.0, **params) -> FeaeVelocity:
-        return cls(ctx.robot, ctx.controller.arm_velocity_weight, weight=weight)
+        return cls(ctx.robot, velocity_weights(ctx.controller, ctx.robot), weight=weight)
 
     def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
         return self._A, self._sqrt_w * state.dq_n
