@@ -80,3 +80,19 @@ def test_missing_task_file_exits_2(tmp_path, capsys):
 def test_the_good_file_runs(tmp_path, capsys):
     rc, captured, _, out = _run(tmp_path, capsys, GOOD)
     assert rc == 0 and out.is_file()
+
+
+def test_set_overrides_one_option_and_refuses_a_bad_one_in_one_line(tmp_path, capsys):
+    import json
+
+    rc, cap, _, out = _run(tmp_path, capsys, GOOD, "--set", "support.enabled=false",
+                           "--set", "controller.base_yaw_weight=1e4")  # fmt: skip
+    assert rc == 0
+    out.unlink()
+    assert json.loads(cap.out)["support_mode_triggers"] is None  # the mode was off
+    for bad, words in (("bogus.x=1", "unknown section 'bogus'"), ("support=1", "SECTION.KEY"),
+                       ("support.colour=1", "support.colour"),
+                       ("controller.base_yaw_weight=-1", "base_yaw_weight")):  # fmt: skip
+        rc, cap, _, out = _run(tmp_path, capsys, GOOD, "--set", bad)
+        assert rc == 2 and words in cap.err and cap.err.count("\n") == 1
+        assert not out.exists()

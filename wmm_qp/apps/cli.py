@@ -51,6 +51,25 @@ def _default_rrd(task_name: str, controller: str | None) -> Path:
     return LOGS_DIR / f"{task_name}_{controller or 'hold'}_{stamp}.rrd"
 
 
+def _setting(item: str) -> tuple[str, str, object]:
+    """(section, key, value) of a ``--set SECTION.KEY=VALUE`` (the value in TOML syntax)."""
+    from wmm_qp import tomlfile
+    from wmm_qp.task import SECTIONS
+
+    name, sep, text = item.partition("=")
+    section, dot, key = name.strip().partition(".")
+    if not sep or not dot or not key:
+        raise WmmError(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. support.enabled=false")
+    if section not in SECTIONS:
+        valid = ", ".join(SECTIONS)
+        raise WmmError(f"--set {item!r}: unknown section {section!r}; valid: {valid}")
+    try:
+        value = tomlfile.loads(f"v = {text.strip()}")["v"]
+    except tomlfile.TOMLDecodeError:
+        value = text.strip()  # a bare word: a string
+    return section, key.strip(), value
+
+
 def _load_task_with_overrides(args: argparse.Namespace):
     from wmm_qp.task import load_task
 
@@ -60,7 +79,12 @@ def _load_task_with_overrides(args: argparse.Namespace):
         controller["kind"] = args.controller
     if getattr(args, "solver", None):
         controller["solver"] = args.solver
-    overrides: dict = {"controller": controller} if controller else {}
+    overrides: dict = {}
+    for item in getattr(args, "set", None) or ():
+        section, key, value = _setting(item)
+        overrides.setdefault(section, {})[key] = value
+    if controller:
+        overrides["controller"] = {**overrides.get("controller", {}), **controller}
     if getattr(args, "duration", None) is not None:
         if not np.isfinite(args.duration) or args.duration <= 0:
             raise WmmError(f"--duration must be a positive number of seconds, got {args.duration}")
@@ -174,6 +198,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _run_options(p: argparse.ArgumentParser, json_help: str) -> None:
     """The options run and compare share."""
     p.add_argument("--duration", type=float, help="override the task's duration (s)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="SECTION.KEY=VALUE",
+        help="override one option of the task file, e.g. --set support.enabled=false"
+        " --set controller.base_yaw_weight=1e4 (repeatable; the value in TOML syntax)",
+    )
     p.add_argument("--no-rrd", action="store_true", help="do not record")
     p.add_argument("--json", action="store_true", help=json_help)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
