@@ -157,22 +157,9 @@ def _string(data: dict, key: str, path: Path, default: str) -> str:
 
 
 def _forces(raw: Any, path: Path) -> ForceSchedule:
-    if raw is None:
-        return ForceSchedule()
-    if not isinstance(raw, list):
-        raise TaskFileError(path, "forces", "must be an array of tables ([[forces]])")
     segments = []
-    for i, entry in enumerate(raw):
-        prefix = f"forces[{i}]"
-        if not isinstance(entry, dict):
-            raise TaskFileError(path, prefix, "must be a table")
-        for key in entry:
-            if key not in _FORCE_KEYS:
-                valid = ", ".join(_FORCE_KEYS)
-                raise TaskFileError(path, f"{prefix}.{key}", f"unknown key; valid keys: {valid}")
-        for key in ("start_s", "end_s", "force_world_n"):
-            if key not in entry:
-                raise TaskFileError(path, f"{prefix}.{key}", "missing")
+    required = ("start_s", "end_s", "force_world_n")
+    for prefix, entry in _entries(raw, path, "forces", tuple(_FORCE_KEYS), required):
         values = {}
         for key, default in _FORCE_KEYS.items():
             if key not in entry:
@@ -202,23 +189,34 @@ def _forces(raw: Any, path: Path) -> ForceSchedule:
 _OBSTACLE_KEYS = ("name", "shape", "pos_m", "size_m", "rpy_deg", "normal")
 
 
-def _obstacles(raw: Any, path: Path) -> tuple[Obstacle, ...]:
+def _entries(raw: Any, path: Path, section: str, keys, required) -> list[tuple[str, dict]]:
+    """The tables of an array of tables ``[[section]]``: (dotted prefix, table) each, with
+    unknown and missing keys refused in one line."""
     if raw is None:
-        return ()
+        return []
     if not isinstance(raw, list):
-        raise TaskFileError(path, "obstacles", "must be an array of tables ([[obstacles]])")
-    out: list[Obstacle] = []
+        raise TaskFileError(path, section, f"must be an array of tables ([[{section}]])")
+    out = []
     for i, entry in enumerate(raw):
-        prefix = f"obstacles[{i}]"
+        prefix = f"{section}[{i}]"
         if not isinstance(entry, dict):
             raise TaskFileError(path, prefix, "must be a table")
         for key in entry:
-            if key not in _OBSTACLE_KEYS:
-                valid = ", ".join(_OBSTACLE_KEYS)
+            if key not in keys:
+                valid = ", ".join(keys)
                 raise TaskFileError(path, f"{prefix}.{key}", f"unknown key; valid keys: {valid}")
-        for key in ("shape", "pos_m"):
+        for key in required:
             if key not in entry:
                 raise TaskFileError(path, f"{prefix}.{key}", "missing")
+        out.append((prefix, entry))
+    return out
+
+
+def _obstacles(raw: Any, path: Path) -> tuple[Obstacle, ...]:
+    out: list[Obstacle] = []
+    for i, (prefix, entry) in enumerate(
+        _entries(raw, path, "obstacles", _OBSTACLE_KEYS, ("shape", "pos_m"))
+    ):
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in entry.items()}
         values.setdefault("name", f"{entry['shape']}_{i}")
         try:
