@@ -8,7 +8,8 @@ Ray. Each scenario draws, on top of the base task (``tasks/campaign.toml``):
 - the start: ``q0`` or ``q_feae`` of the robot file, arm joints perturbed (sigma 0.1 rad,
   kept 0.1 rad inside their limits), base pose anywhere in a 2 m square with any heading;
   one run in 20 starts with the arm stretched (a singularity), one in 20 with a limited
-  joint 0.01 rad from its limit;
+  joint 0.01 rad from its limit (from the other limit where the drawn one would put the
+  arm inside the robot: the robot file's self-collision pairs);
 - a payload (half the runs): 5-30 N down (up to the rated load, ``rated_load_n`` of the
   base task), ramped in over 0.3 s and held to the end, starting after the start-up
   (``startup_s``, below);
@@ -160,7 +161,7 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
         start, q0[3:] = "stretched", 0.0
     elif special < 0.10:
         j = int(rng.choice(limited))
-        q0[j] = robot.q_upper[j] - 0.01 if q0[j] > 0 else robot.q_lower[j] + 0.01
+        q0[j] = _at_limit(robot, q0, j, upper=q0[j] > 0)
         start = f"{start}+joint{j - 2}_at_limit"
 
     segments, desc = [], {"index": index, "start": start}
@@ -215,6 +216,36 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
         obstacles=obstacles,
     )
     return task, desc
+
+
+def _self_clear(robot, q: np.ndarray) -> bool:
+    """Whether no self-collision pair of the robot file overlaps at q."""
+    from wmm_qp.robot.clearance import ClearanceScene
+
+    if robot not in _SELF_SCENES:
+        _SELF_SCENES[robot] = ClearanceScene(robot.params, (), margin_m=0.0, self_margin_m=0.01)
+    c = _SELF_SCENES[robot].contacts(q)
+    return not (len(c) and (c.dist_m[~c.is_feature] < 0.0).any())
+
+
+def _at_limit(robot, q0: np.ndarray, j: int, upper: bool) -> float:
+    """Joint j 0.01 rad inside a limit: the drawn one, else the other, where the arm does
+    not pass through the robot there (the robot file's self-collision pairs: a start
+    inside the base is no start); failing both, the drawn one moved inward until clear."""
+    q = q0.copy()
+    sides = [robot.q_upper[j] - 0.01, robot.q_lower[j] + 0.01]
+    for value in sides if upper else sides[::-1]:
+        q[j] = value
+        if _self_clear(robot, q):
+            return float(value)
+    q[j] = sides[0] if upper else sides[1]
+    step = -0.05 if upper else 0.05
+    while not _self_clear(robot, q) and abs(q[j]) > 0.05:
+        q[j] += step
+    return float(q[j])
+
+
+_SELF_SCENES: dict = {}
 
 
 def obstacles_around(rng, q0: np.ndarray, robot, toward: float | None = None) -> tuple:

@@ -20,8 +20,13 @@ class CollisionAvoidance(Constraint):
 
     one row per pair (its closest points; :mod:`wmm_qp.robot.clearance`):
     n^T (J_1 - J_2) dq <= xi (d - d_s) / (d_i - d_s). Beyond d_i a pair gives no row.
-    Inside d_s the right side is negative: the stack's ``no worse than now`` softening
-    holds the distance and its recovery level pushes the pair back out. Obstacles come
+    Inside d_s the right side would be negative (separate); it is floored at
+    -``recovery_m_s``. The default 0 holds such a pair's distance (no further approach)
+    without pushing it apart: the damper keeps pairs outside d_s in operation, so a pair
+    inside it comes from a start or a disturbance, and pushing several overlapping
+    features apart at once asks for joint speeds and torques the arm should not spend on
+    it (the stack's recovery level, which a negative right side starts, would). A
+    positive ``recovery_m_s`` separates such a pair at up to that speed. Obstacles come
     from the task file's ``[[obstacles]]``, the robot's geoms and self pairs from its
     robot file's ``[collision]`` table.
     """
@@ -45,6 +50,10 @@ class CollisionAvoidance(Constraint):
             0.08, "self-collision distance below which the damper acts", unit="m",
             positive=True,
         )  # fmt: skip
+        recovery_m_s: float = option(
+            0.0, "separation speed asked of a pair inside its safety distance (0: hold it)",
+            unit="m/s", nonnegative=True,
+        )  # fmt: skip
 
     def __init__(
         self,
@@ -56,6 +65,7 @@ class CollisionAvoidance(Constraint):
         self_collision: bool = True,
         self_safety_m: float = 0.02,
         self_influence_m: float = 0.08,
+        recovery_m_s: float = 0.0,
     ) -> None:
         super().__init__()
         for name, d_s, d_i in (("", safety_m, influence_m),
@@ -66,7 +76,9 @@ class CollisionAvoidance(Constraint):
                 )
         if not (np.isfinite(gain_m_s) and gain_m_s > 0):
             raise ValueError(f"gain_m_s must be positive, got {gain_m_s!r}")
-        self.gain_m_s = float(gain_m_s)
+        if not (np.isfinite(recovery_m_s) and recovery_m_s >= 0):
+            raise ValueError(f"recovery_m_s must be >= 0, got {recovery_m_s!r}")
+        self.gain_m_s, self.recovery_m_s = float(gain_m_s), float(recovery_m_s)
         self.scene = ClearanceScene(
             robot.params, obstacles, influence_m, self_influence_m if self_collision else 0.0
         )
@@ -88,7 +100,7 @@ class CollisionAvoidance(Constraint):
             return Inequalities()
         d_s = np.where(c.is_self, self.self_safety_m, self.safety_m)
         d_i = np.where(c.is_self, self.self_influence_m, self.influence_m)
-        h = self.gain_m_s * (c.dist_m - d_s) / (d_i - d_s)
+        h = np.maximum(self.gain_m_s * (c.dist_m - d_s) / (d_i - d_s), -self.recovery_m_s)
         G = -self.scene.rate_rows(c)
         names = tuple(f"clearance_{self.scene.pair_name(c, i)}" for i in range(len(c)))
         return Inequalities(G=G, h=h, row_names=names)
