@@ -28,9 +28,11 @@ plant's contact model, so a collision is measured, not simulated.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 
 from wmm_qp.errors import WmmError
@@ -202,18 +204,12 @@ class ClearanceScene:
         self._o_plane = kind == mujoco.mjtGeom.mjGEOM_PLANE
         self._rbound = np.array(m.geom_rbound)
 
-    def _lower_bounds(self) -> np.ndarray:
-        """A lower bound on every pair's distance (m) from the geoms' placement now."""
-        d, k = self.data, self._n_obstacle
-        c1 = d.geom_xpos[self._g1]
-        r1 = self._rbound[self._g1]
-        low = np.linalg.norm(c1 - d.geom_xpos[self._g2], axis=1) - r1 - self._rbound[self._g2]
-        if k:
-            local = np.einsum("pi,pij->pj", c1[:k] - self._o_pos, self._o_rot)
-            outside = np.maximum(np.abs(local) - self._o_half, 0.0)
-            box = np.linalg.norm(outside, axis=1)
-            low[:k] = np.where(self._o_plane, local[:, 2], box) - r1[:k]
-        return low
+    def _near(self) -> np.ndarray:
+        """The pairs whose distance may be below their margin (the broad phase)."""
+        return _near_pairs(
+            self.data.geom_xpos, self._g1, self._g2, self._rbound, self._o_pos, self._o_rot,
+            self._o_half, self._o_plane, self._n_obstacle, self._margin,
+        )  # fmt: skip
 
     def contacts(self, q: np.ndarray) -> Contacts:
         """The close pairs at configuration q (10): each pair's closest points."""
@@ -223,7 +219,7 @@ class ClearanceScene:
         self._com_done = False  # the Jacobians need mj_comPos at this q (done on demand)
         if not self._g1.size:
             return _NO_CONTACTS
-        near = np.flatnonzero(self._lower_bounds() < self._margin)
+        near = self._near()
         dist, p1, p2, keep = [], [], [], []
         ft = self._fromto
         for k in near.tolist():
@@ -272,3 +268,37 @@ class ClearanceScene:
 
     def pair_name(self, contacts: Contacts, i: int) -> str:
         return f"{self.geom_names[contacts.geom1[i]]}|{self.geom_names[contacts.geom2[i]]}"
+
+
+@numba.njit(cache=True)
+def _near_pairs(xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane, n_obstacle, margin):
+    """Indices of the pairs whose distance is not ruled out below their margin: a robot
+    geom's bounding sphere against the obstacle's box (a cylinder by its box) or plane
+    (its local z), two bounding spheres for the self pairs (compiled)."""
+    out = np.empty(g1.size, np.int64)
+    n = 0
+    for k in range(g1.size):
+        c = xpos[g1[k]]
+        if k < n_obstacle:
+            lx, ly, lz = 0.0, 0.0, 0.0
+            for i in range(3):
+                dc = c[i] - o_pos[k, i]
+                lx += dc * o_rot[k, i, 0]
+                ly += dc * o_rot[k, i, 1]
+                lz += dc * o_rot[k, i, 2]
+            if o_plane[k]:
+                low = lz
+            else:
+                ex = max(abs(lx) - o_half[k, 0], 0.0)
+                ey = max(abs(ly) - o_half[k, 1], 0.0)
+                ez = max(abs(lz) - o_half[k, 2], 0.0)
+                low = math.sqrt(ex * ex + ey * ey + ez * ez)
+            low -= rbound[g1[k]]
+        else:
+            other = xpos[g2[k]]
+            dx, dy, dz = c[0] - other[0], c[1] - other[1], c[2] - other[2]
+            low = math.sqrt(dx * dx + dy * dy + dz * dz) - rbound[g1[k]] - rbound[g2[k]]
+        if low < margin[k]:
+            out[n] = k
+            n += 1
+    return out[:n]
