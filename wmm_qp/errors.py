@@ -68,6 +68,20 @@ class PlantDivergedError(WmmError):
         self.t_s = float(t_s)
 
 
+class OutputPathError(WmmError):
+    """An output path the command refuses to write (it exists, is a link, a directory, a
+    device, an input of the run, or its folder cannot be written)."""
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = str(path)
+        self.reason = _one_line(reason)
+        super().__init__(f"{self.path}: {self.reason}")
+
+
+class ResourceError(WmmError):
+    """A run that cannot fit this machine (memory), refused before it starts."""
+
+
 class RecordingError(WmmError):
     """A file is not a readable wmm_qp recording (empty, not an .rrd, truncated, other kind)."""
 

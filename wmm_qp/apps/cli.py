@@ -1,9 +1,18 @@
-"""The `wmm-qp` command line. Each subcommand is a small function; exit 2 on bad input."""
+"""The `wmm-qp` command line. Each subcommand is a small function.
+
+Exit codes (README, "Commands"): 0 done; 1 the simulated robot diverged (the run stopped
+there); 2 bad input or a refused output path, before anything ran; 3 a file could not be
+written completely (full disk, I/O error) although the command ran: what it computed is
+printed; 130 interrupted (Ctrl-C, SIGTERM): what ran is kept; 141 stdout was closed
+(``| head``). Several at once: the first of 130, 3, 1.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -11,10 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
+from wmm_qp.apps.terminal import markup, plain
 from wmm_qp.errors import WmmError
 from wmm_qp.records.metrics import METRIC_KEYS
 
-EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_WRITE_FAILED = 0, 1, 2, 3
+EXIT_INTERRUPTED, EXIT_PIPE_CLOSED = 130, 141
 LOGS_DIR = Path("logs")
 
 
@@ -46,9 +57,30 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _default_rrd(task_name: str, controller: str | None) -> Path:
+def _default_rrd(task) -> Path:
+    """``logs/<task>_<controller>_<solver>_<time>.rrd``; created with ``unique`` (the next
+    free ``-2``, ``-3`` ... when a run started in the same second took it)."""
+    from wmm_qp.records.output import safe_stem
+
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    return LOGS_DIR / f"{task_name}_{controller or 'hold'}_{stamp}.rrd"
+    who = "hold" if task.mode == "hold" else task.controller.kind
+    if task.mode != "hold" and task.controller.kind != "pinv":
+        who += f"_{task.controller.solver}"
+    return LOGS_DIR / f"{safe_stem(task.name, 'task')}_{safe_stem(who)}_{stamp}.rrd"
+
+
+def _rrd_target(args: argparse.Namespace, task) -> tuple[Path | None, bool]:
+    """(recording path, unique name) of a run, checked before anything runs."""
+    from wmm_qp.records.output import check_folder, check_output
+    from wmm_qp.runtime.run import run_inputs
+
+    if args.no_rrd:
+        return None, False
+    if args.rrd is not None:
+        path = check_output(args.rrd, overwrite=args.overwrite, protected=run_inputs(task))
+        return path, False
+    check_folder(LOGS_DIR)
+    return _default_rrd(task), True
 
 
 def _setting(item: str) -> tuple[str, str, object]:
@@ -75,9 +107,9 @@ def _load_task_with_overrides(args: argparse.Namespace):
 
     task = load_task(args.task)
     controller: dict = {}
-    if getattr(args, "controller", None):
+    if getattr(args, "controller", None) is not None:
         controller["kind"] = args.controller
-    if getattr(args, "solver", None):
+    if getattr(args, "solver", None) is not None:
         controller["solver"] = args.solver
     overrides: dict = {}
     for item in getattr(args, "set", None) or ():
@@ -110,11 +142,12 @@ def _progress_bar(description: str, quiet: bool):
     return bar, job
 
 
-def _run_with_progress(task, rrd: Path | None, description: str, quiet: bool):
-    """run_task with a progress bar on stderr (none when quiet)."""
+def _run_with_progress(task, rrd: Path | None, description: str, quiet: bool, **rrd_options):
+    """run_task with a progress bar on stderr (none when quiet); ``rrd_options``:
+    run_task's ``overwrite`` and ``unique``."""
     from wmm_qp.runtime.run import run_task
 
-    bar, job = _progress_bar(description, quiet)
+    bar, job = _progress_bar(markup(description), quiet)
 
     def progress(i: int, n: int) -> None:
         if bar is not None and (i % 50 == 0 or i == n):
@@ -123,7 +156,7 @@ def _run_with_progress(task, rrd: Path | None, description: str, quiet: bool):
     if bar is not None:
         bar.start()
     try:
-        return run_task(task, rrd_path=rrd, progress=progress)
+        return run_task(task, rrd_path=rrd, progress=progress, **rrd_options)
     finally:
         if bar is not None:
             bar.stop()
@@ -138,13 +171,13 @@ def _stderr_console():
 def _summary_table(metrics: dict, title: str):
     from rich.table import Table
 
-    table = Table(title=title, show_header=True, header_style="bold")
+    table = Table(title=markup(title), show_header=True, header_style="bold")
     table.add_column("metric")
     table.add_column("value", justify="right")
     for key, value in metrics.items():
         if key == "segments":
             continue
-        table.add_row(key, _fmt(value))
+        table.add_row(key, markup(_fmt(value)))
     return table
 
 
@@ -158,14 +191,17 @@ def _fmt(value) -> str:
     return str(value)
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
+def _say(line: str) -> None:
+    """One line on stderr, without escape sequences or control characters."""
+    print(plain(line), file=sys.stderr)
 
+
+def _cmd_run(args: argparse.Namespace) -> int:
     task = _load_task_with_overrides(args)
-    rrd = None
-    if not args.no_rrd:
-        controller = task.controller.kind if task.mode != "hold" else None
-        rrd = Path(args.rrd) if args.rrd else _default_rrd(task.name, controller)
-    result = _run_with_progress(task, rrd, task.name, args.quiet)
+    rrd, unique = _rrd_target(args, task)
+    result = _run_with_progress(
+        task, rrd, task.name, args.quiet, overwrite=args.overwrite, unique=unique
+    )
     metrics = result.metrics
     if args.json:
         print(json.dumps(metrics))
@@ -176,23 +212,42 @@ def _cmd_run(args: argparse.Namespace) -> int:
         console.print(_summary_table(metrics, f"{task.name} ({metrics['controller']})"))
         for seg in metrics.get("segments", []):
             console.print(
-                f"  {seg['kind']:8s} {seg['start_s']:6.1f}-{seg['end_s']:6.1f} s "
-                f"F={_fmt(seg['force_world_n'])} N  "
-                f"v={_fmt(seg['steady_velocity_m_s'])} m/s  dz={_fmt(seg['steady_dz_m'])} m"
+                markup(
+                    f"  {seg['kind']:8s} {seg['start_s']:6.1f}-{seg['end_s']:6.1f} s "
+                    f"F={_fmt(seg['force_world_n'])} N  "
+                    f"v={_fmt(seg['steady_velocity_m_s'])} m/s  dz={_fmt(seg['steady_dz_m'])} m"
+                )
             )
-    if rrd is not None:
-        print(f"recording: {rrd}  (open with: rerun {rrd})", file=sys.stderr)
+    return _run_outcome("run", result)
+
+
+def _run_outcome(command: str, result, label: str = "") -> int:
+    """The stderr lines after a run (its recording, how it ended) and its exit code."""
+    import shlex
+
+    what = f"run {label}" if label else "run"
+    if result.rrd_path is not None:
+        _say(f"recording{' ' + label if label else ''}: {result.rrd_path}"
+             f"  (open with: rerun {shlex.quote(str(result.rrd_path))})")  # fmt: skip
+    if result.recording_error is not None:
+        _say(f"wmm-qp {command}: error: {result.rrd_path}: {result.recording_error}; the"
+             f" metrics of the whole {what} are printed")  # fmt: skip
+    codes = []
     if result.interrupted:
-        print("run interrupted: the recording and metrics hold what ran", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    if metrics.get("plant_diverged_s") is not None:
-        print(
-            f"run stopped: the simulated robot diverged at t = {metrics['plant_diverged_s']:.3f}"
-            " s (the commands drove it unstable); the recording and metrics hold what ran",
-            file=sys.stderr,
-        )
-        return EXIT_FAIL
-    return EXIT_OK
+        if result.log.n == 0:
+            _say(f"{what} interrupted before its first tick: nothing recorded")
+        else:
+            _say(f"{what} interrupted: the recording and metrics hold what ran")
+        codes.append(EXIT_INTERRUPTED)
+    if result.recording_error is not None:
+        codes.append(EXIT_WRITE_FAILED)
+    diverged = result.metrics.get("plant_diverged_s")
+    if diverged is not None:
+        cause = result.log.meta.get("plant_diverged_cause") or "the commands drove it unstable"
+        _say(f"{what} stopped: the simulated robot diverged at t = {diverged:.3f} s ({cause});"
+             " the recording and metrics hold what ran")  # fmt: skip
+        codes.append(EXIT_FAIL)
+    return codes[0] if codes else EXIT_OK
 
 
 def _run_options(p: argparse.ArgumentParser, json_help: str) -> None:
@@ -206,6 +261,8 @@ def _run_options(p: argparse.ArgumentParser, json_help: str) -> None:
         " --set controller.base_yaw_weight=1e4 (repeatable; the value in TOML syntax)",
     )
     p.add_argument("--no-rrd", action="store_true", help="do not record")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing recording (or a link, not its target)")  # fmt: skip
     p.add_argument("--json", action="store_true", help=json_help)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -237,6 +294,10 @@ def _solvers_args(p: argparse.ArgumentParser) -> None:
 def _cmd_inspect(args: argparse.Namespace) -> int:
     from wmm_qp.records.inspection import inspect_recording
 
+    if args.plot is not None:
+        from wmm_qp.records.output import check_folder
+
+        check_folder(args.plot)
     log, metrics = inspect_recording(args.recording)
     if args.json:
         print(json.dumps(metrics))
@@ -244,14 +305,14 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         from rich.console import Console
 
         Console().print(_summary_table(metrics, f"{args.recording} ({log.n} ticks)"))
-    if args.plot:
+    if args.plot is not None:
         from wmm_qp.records.plots import render_figures
 
         figures = render_figures(log, args.plot)
         for path in figures.written:
-            print(f"figure: {path}", file=sys.stderr)
+            _say(f"figure: {path}")
         for name, why in figures.skipped.items():
-            print(f"skipped {name}: {why}", file=sys.stderr)
+            _say(f"skipped {name}: {why}")
     return EXIT_OK
 
 
@@ -267,48 +328,101 @@ COMPARE_KEYS = tuple(
 )
 
 
+def _compare_plan(args: argparse.Namespace, base) -> list[tuple[str, object]]:
+    """(label, task) of every run of a compare, all validated before the first runs."""
+    from wmm_qp.control.config import CONTROLLERS
+    from wmm_qp.errors import UnknownChoiceError
+    from wmm_qp.records.memory import check_log_fits
+
+    controllers = [c.strip() for c in args.controllers.split(",")]
+    solvers = [s.strip() for s in args.solvers.split(",")] if args.solvers is not None else [None]
+    if not any(controllers) or not all(controllers):
+        raise WmmError(f"--controllers needs comma-separated names from {', '.join(CONTROLLERS)},"
+                       f" got {args.controllers!r}")  # fmt: skip
+    if solvers != [None] and not all(solvers):
+        raise WmmError(f"--solvers needs comma-separated backend names, got {args.solvers!r}")
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise UnknownChoiceError("controller", c, CONTROLLERS)
+    plan = []
+    for controller in dict.fromkeys(controllers):
+        for solver in dict.fromkeys(solvers) if controller != "pinv" else [None]:
+            overrides = {"kind": controller} | ({"solver": solver} if solver else {})
+            task = base.with_overrides(controller=overrides)  # validates the solver
+            label = controller + (f"/{task.controller.solver}" if controller != "pinv" else "")
+            plan.append((label, task))
+    check_log_fits(base.n_ticks, f"duration_s {base.duration_s:g} / control_dt_s"
+                   f" {base.control_dt_s:g}")  # fmt: skip
+    return plan
+
+
+def _compare_folder(args: argparse.Namespace, base, labels: list[str]) -> Path | None:
+    """The compare's folder, checked (``--out``) or made anew (the default)."""
+    from wmm_qp.records.output import check_folder, check_output, make_folder, safe_stem
+    from wmm_qp.runtime.run import run_inputs
+
+    if args.no_rrd:
+        return None
+    if args.out is None:
+        check_folder(LOGS_DIR)
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        return make_folder(LOGS_DIR / f"compare_{safe_stem(base.name, 'task')}_{stamp}")
+    for label in labels:
+        check_output(Path(args.out) / f"{label.replace('/', '_')}.rrd",
+                     overwrite=args.overwrite, protected=run_inputs(base))  # fmt: skip
+    return Path(args.out)
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
     base = _load_task_with_overrides(args)
-    controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    solvers = [s.strip() for s in args.solvers.split(",")] if args.solvers else [None]
-    out_dir = (
-        Path(args.out)
-        if args.out
-        else LOGS_DIR / f"compare_{base.name}_{time.strftime('%Y%m%d-%H%M%S')}"
-    )
-    runs = []
-    for controller in controllers:
-        for solver in solvers if controller != "pinv" else [None]:
-            overrides = {"kind": controller} | ({"solver": solver} if solver else {})
-            task = base.with_overrides(controller=overrides)
-            label = controller + (f"/{task.controller.solver}" if controller != "pinv" else "")
-            rrd = None if args.no_rrd else out_dir / f"{label.replace('/', '_')}.rrd"
-            result = _run_with_progress(task, rrd, f"{base.name} {label}", args.quiet)
-            runs.append((label, result.metrics, rrd))
+    plan = _compare_plan(args, base)
+    out_dir = _compare_folder(args, base, [label for label, _ in plan])
+    runs, code = [], EXIT_OK
+    for label, task in plan:
+        rrd = None if out_dir is None else out_dir / f"{label.replace('/', '_')}.rrd"
+        try:
+            result = _run_with_progress(
+                task, rrd, f"{base.name} {label}", args.quiet, overwrite=args.overwrite
+            )
+        except KeyboardInterrupt:  # between two runs: the finished ones are kept
+            code = EXIT_INTERRUPTED
+            break
+        runs.append((label, result))
+        code = _first_code(code, _run_outcome("compare", result, label))
+        if result.interrupted:
+            break
+    if len(runs) < len(plan):
+        _say(f"compare interrupted: {len(runs)} of {len(plan)} runs")
     if args.json:
-        print(json.dumps({label: m | {"rrd": str(r) if r else None} for label, m, r in runs}))
-        return EXIT_OK
-    table = Table(title=f"{base.name}: side by side", header_style="bold")
+        print(json.dumps({label: r.metrics | {"rrd": str(r.rrd_path) if r.rrd_path else None}
+                          for label, r in runs}))  # fmt: skip
+        return code
+    partial = f" (partial: {len(runs)} of {len(plan)} runs)" if len(runs) < len(plan) else ""
+    table = Table(title=markup(f"{base.name}: side by side{partial}"), header_style="bold")
     table.add_column("metric")
-    for label, _, _ in runs:
-        table.add_column(label, justify="right")
+    for label, _ in runs:
+        table.add_column(markup(label), justify="right")
     for key in COMPARE_KEYS:
-        table.add_row(key, *[_fmt(m.get(key)) for _, m, _ in runs])
+        table.add_row(key, *[markup(_fmt(r.metrics.get(key))) for _, r in runs])
     Console().print(table)
-    for label, _, rrd in runs:
-        if rrd is not None:
-            print(f"recording {label}: {rrd}", file=sys.stderr)
-    return EXIT_OK
+    return code
+
+
+def _first_code(a: int, b: int) -> int:
+    """The exit code that wins (130, then 3, then 1, then 0)."""
+    order = (EXIT_INTERRUPTED, EXIT_WRITE_FAILED, EXIT_FAIL, EXIT_OK)
+    return min(a, b, key=lambda c: order.index(c) if c in order else len(order))
 
 
 def _compare_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", help="task file (TOML)")
     p.add_argument("--controllers", default="pinv,hqp", help="comma-separated, e.g. pinv,hqp,wqp")
     p.add_argument("--solvers", help="comma-separated QP backends for the QP controllers")
-    p.add_argument("--out", help="folder for the recordings (default logs/compare_<task>_<time>)")
+    p.add_argument("--out", help="folder for the recordings (default: a new"
+                   " logs/compare_<task>_<time>)")  # fmt: skip
     _run_options(p, "print {run label: metrics} as JSON")
 
 
@@ -421,11 +535,39 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on bad usage already
         return int(exc.code or 0)
+    previous = _sigterm_interrupts()
     try:
         return int(args._fn(args))
     except WmmError as exc:
-        print(f"wmm-qp {args.command}: error: {exc}", file=sys.stderr)
+        _say(f"wmm-qp {args.command}: error: {exc}")
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM outside a run's own handling
+        _say(f"wmm-qp {args.command}: interrupted")
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # stdout closed (| head): nothing more to say, nowhere to say it
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_PIPE_CLOSED
+    except OSError as exc:  # a file failed mid-way (full disk, I/O error)
+        where = f": {exc.filename}" if exc.filename else ""
+        _say(f"wmm-qp {args.command}: error: {exc.strerror or exc}{where}")
+        return EXIT_WRITE_FAILED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _sigterm_interrupts():
+    """SIGTERM raises KeyboardInterrupt like Ctrl-C does (main thread only): a command
+    stopped by it ends the way Ctrl-C ends it. Returns the handler it replaced."""
+
+    def interrupt(signum, frame):  # noqa: ARG001
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread
+        return None
 
 
 if __name__ == "__main__":

@@ -23,7 +23,11 @@ versions; rerun-sdk 0.41 is the pinned one). A recording is an ``.rrd`` file hol
 
 Files are written through rerun's file sink and flushed after every batch sent (at most
 ``send_interval_s`` of wall time apart), so a killed process leaves a file that reads back
-up to its last flushed batch.
+up to its last flushed batch. The file is created exclusively
+(:func:`wmm_qp.records.output.create_exclusive`: an existing file is refused unless
+``overwrite``) and the sink writes it through a :class:`~wmm_qp.records.file_relay.FileRelay`,
+so a full disk or an I/O error stops the recording (:attr:`Recorder.failure`, the file cut
+back to its last complete batch) instead of hanging the process; the run goes on.
 """
 
 from __future__ import annotations
@@ -49,6 +53,8 @@ import rerun.blueprint as rrb  # noqa: E402
 
 from wmm_qp.control.status import STATUS_CODES, legend  # noqa: E402
 from wmm_qp.errors import RecordingError  # noqa: E402
+from wmm_qp.records.file_relay import FileRelay  # noqa: E402
+from wmm_qp.records.output import create_exclusive  # noqa: E402
 from wmm_qp.records.runlog import COLUMNS, RunLog  # noqa: E402
 
 if TYPE_CHECKING:
@@ -70,6 +76,7 @@ FEAE_ARROW_M = 0.15
 _SCALARS = "Scalars:scalars"
 _SOLID = rr.components.FillMode.Solid
 RRD_MAGIC = b"RRF2"  # the FourCC an .rrd file starts with (rerun >= 0.23)
+FLUSH_TIMEOUT_S = 30.0  # a batch is on disk in milliseconds; past this the disk is stuck
 
 _AXES = ("x", "y", "z")
 _RGB = {"x": (230, 60, 60), "y": (60, 170, 60), "z": (60, 90, 230)}
@@ -208,6 +215,12 @@ class Recorder:
     passed since the last send (or ``max_batch_rows`` are pending), then flushed to disk.
     A killed process thus loses at most the last ``send_interval_s`` of wall time; 0 sends
     and flushes on every append. :meth:`flush` sends at once.
+
+    The file is created exclusively: an existing ``path`` is refused
+    (:class:`~wmm_qp.errors.OutputPathError`) unless ``overwrite``; ``unique`` takes the
+    first free name ``<stem>-2.rrd``, ... instead; ``protected`` files are never written.
+    A file that cannot be written (full disk, I/O error) sets :attr:`failure` and the
+    recorder drops what comes after; nothing raises once the first batch is on disk.
     """
 
     def __init__(
@@ -217,6 +230,10 @@ class Recorder:
         meta: dict[str, Any],
         send_interval_s: float = 0.5,
         max_batch_rows: int = 20_000,
+        *,
+        overwrite: bool = False,
+        unique: bool = False,
+        protected: tuple = (),
     ) -> None:
         if not send_interval_s >= 0.0:
             raise ValueError(f"send_interval_s must be >= 0, got {send_interval_s!r}")
@@ -228,7 +245,8 @@ class Recorder:
         self.rows_appended = 0  # rows [0, rows_appended) of the run's log were handed over
         self._last_send = time.monotonic()
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.failure: RecordingError | None = None  # why the file stopped short, if it did
+        self.rows_on_disk = 0  # rows [0, rows_on_disk) are in the file
         self.robot = robot
         self._model = robot.mj_model
         if self._model.nq != robot.nq:
@@ -254,7 +272,11 @@ class Recorder:
         # an explicit id: rerun's default is one id per process, which would merge the
         # recordings of a `compare` run into one when opened together
         self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()))
-        self.rec.save(str(self.path), default_blueprint=blueprint())
+        self.path = create_exclusive(
+            self.path, overwrite=overwrite, unique=unique, protected=protected
+        )
+        self._relay = FileRelay(self.path)
+        self.rec.save(self._relay.sink_path, default_blueprint=blueprint())
         name = " / ".join(str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k))
         if name:
             self.rec.send_recording_name(name)
@@ -262,7 +284,12 @@ class Recorder:
         # close(), which logs it again; the reader prefers that final version
         self._meta = meta
         self._log_static(meta)
-        self.rec.flush()
+        self._sync()
+        self._relay.connected()
+        if self.failure is not None:  # not even the scene fits: leave no file behind
+            self._close_sink()
+            self.path.unlink(missing_ok=True)
+            raise self.failure
 
     # ---- static ------------------------------------------------------------------
     def _log_static(self, meta: dict[str, Any]) -> None:
@@ -413,6 +440,8 @@ class Recorder:
         if stop == start:
             return
         self.rows_appended = stop
+        if self.failure is not None:  # the file stopped: the rows are not sent
+            return
         pending = self._pending
         if pending is not None and (pending[0] is not runlog or pending[2] != start):
             self.flush()  # not a continuation: send what is pending first
@@ -424,12 +453,42 @@ class Recorder:
 
     def flush(self) -> None:
         """Send the pending rows now and flush the file."""
+        stop = self.rows_on_disk
         if self._pending is not None:
             runlog, start, stop = self._pending
             self._pending = None
-            self._send(runlog, start, stop)
-        self.rec.flush()
+            if self.failure is None:
+                self._send(runlog, start, stop)
+        if self.failure is None:
+            self._sync(stop)
         self._last_send = time.monotonic()
+
+    def _sync(self, rows: int = 0) -> None:
+        """rerun's flush, then the relay's: what was sent is in the file (``rows`` rows)."""
+        try:
+            self.rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
+            on_disk = self._relay.sync(FLUSH_TIMEOUT_S)
+        except RuntimeError:  # rerun's flush timed out
+            on_disk = False
+        if on_disk:
+            self.rows_on_disk = max(self.rows_on_disk, rows)
+        else:
+            self._failed()
+
+    def _failed(self) -> None:
+        if self.failure is not None:
+            return
+        err = self._relay.error
+        why = err.strerror if err is not None else f"the disk took over {FLUSH_TIMEOUT_S:g} s"
+        self.failure = RecordingError(
+            self.path,
+            f"could not write the recording ({why}); it keeps the first"
+            f" {self.rows_on_disk} ticks, readable",
+        )
+
+    def _close_sink(self) -> None:
+        self.rec.disconnect()  # the relay keeps reading: this never waits on the disk
+        self._relay.close(FLUSH_TIMEOUT_S)
 
     def _send(self, runlog: RunLog, start: int, stop: int) -> None:
         m = stop - start
@@ -590,12 +649,15 @@ class Recorder:
             return
         if self._pending is not None:
             self.flush()
-        doc = {"summary": summary, "interrupted": bool(interrupted), "meta": self._meta}
-        self.rec.log(
-            SUMMARY_PATH, rr.TextDocument(_dumps(doc), media_type="text/plain"), static=True
-        )
-        self.rec.flush()
-        self.rec.disconnect()
+        if self.failure is None:
+            doc = {"summary": summary, "interrupted": bool(interrupted), "meta": self._meta}
+            self.rec.log(
+                SUMMARY_PATH, rr.TextDocument(_dumps(doc), media_type="text/plain"), static=True
+            )
+            self._sync(self.rows_on_disk)
+        self._close_sink()
+        if self._relay.error is not None:  # e.g. the file's footer did not fit
+            self._failed()
         self._closed = True
 
     def __enter__(self) -> Recorder:

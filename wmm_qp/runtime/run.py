@@ -2,10 +2,14 @@
 the recording, signals, and the run's result.
 
 Interruption (Ctrl-C, SIGTERM) is not an error: the loop stops between ticks, the
-recording is closed with what ran, and the metrics say ``interrupted: true``. A simulated
-robot that goes numerically unstable (``PlantDivergedError``) stops the run at that tick
-(``plant_diverged_s``). Any other exception out of the loop stops the run the same way
-and then propagates.
+recording is closed with what ran, and the metrics say ``interrupted: true`` (a run
+stopped before its first tick leaves no recording). A simulated robot that goes
+numerically unstable (``PlantDivergedError``) stops the run at that tick
+(``plant_diverged_s``, and ``plant_diverged_cause`` in the meta). Any other exception out
+of the loop stops the run the same way and then propagates. A recording that cannot be
+written (full disk) does not stop the run: ``RunResult.recording_error`` says why, the
+file keeps its complete prefix. A run whose log cannot fit in memory is refused before
+anything is built (:func:`wmm_qp.records.memory.check_log_fits`).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from wmm_qp.errors import PlantDivergedError
+from wmm_qp.records.memory import check_log_fits
 from wmm_qp.records.metrics import compute_metrics
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
@@ -36,6 +41,7 @@ class RunResult:
     rrd_path: Path | None = None
     interrupted: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
+    recording_error: str | None = None  # the recording stopped short (full disk, I/O error)
 
 
 class _StopRequest:
@@ -135,10 +141,23 @@ def _stack_table(task: Task) -> dict[str, Any] | None:
     return (task.stack or default_stack(task.controller)).as_table()
 
 
+def run_inputs(task: Task) -> tuple[Path | None, ...]:
+    """The files a run reads (the task, the robot's parameters and model): never written."""
+    from wmm_qp.robot import RobotParams
+
+    try:
+        mjcf = RobotParams.load(task.robot_file).mjcf_path
+    except Exception:  # noqa: BLE001 - a broken robot file fails later, with its own error
+        mjcf = None
+    return (task.path, task.robot_file, mjcf)
+
+
 def run_task(
     task: Task,
     *,
     rrd_path: str | Path | None = None,
+    overwrite: bool = False,
+    unique: bool = False,
     progress: Callable[[int, int], None] | None = None,
     robot: RobotModel | None = None,
 ) -> RunResult:
@@ -151,7 +170,13 @@ def run_task(
     the loop stops the run the same way (the recording is closed, marked interrupted,
     with the error in its meta), then propagates. Nothing is written before the pipeline
     is built, so a bad task (unknown solver, ...) leaves no file behind.
+
+    The recording is created exclusively (an existing ``rrd_path`` is refused unless
+    ``overwrite``; ``unique`` takes the next free numbered name; the task and robot files
+    are never written); ``RunResult.rrd_path`` is the file written.
     """
+    ticks_from = f"duration_s {task.duration_s:g} / control_dt_s {task.control_dt_s:g}"
+    check_log_fits(task.n_ticks, ticks_from)
     robot = robot or RobotModel(task.robot_file)
     pipe = Pipeline(task, robot)
     observer_kind = task.observer.kind if pipe.observer is not None else None
@@ -164,9 +189,15 @@ def run_task(
             if rrd_path is not None:
                 from wmm_qp.records.recording import Recorder
 
-                rrd_path = Path(rrd_path)
-                rrd_path.parent.mkdir(parents=True, exist_ok=True)
-                recorder = Recorder(rrd_path, robot, log.meta)
+                recorder = Recorder(
+                    rrd_path,
+                    robot,
+                    log.meta,
+                    overwrite=overwrite,
+                    unique=unique,
+                    protected=run_inputs(task),
+                )
+                rrd_path = recorder.path
             interrupted = _run_ticks(pipe, log, recorder, stop, progress)
     except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
         interrupted = True
@@ -174,14 +205,25 @@ def run_task(
         interrupted, failure = True, exc
         log.meta["error"] = f"{type(exc).__name__}: {exc}"
     log.meta["interrupted"] = interrupted
+    recording_error = None
     with _signals_deferred():  # a second Ctrl-C must not cut the closing of the file
         metrics = compute_metrics(log)
         if recorder is not None:
             recorder.append(log, recorder.rows_appended, log.n)
             recorder.close(metrics, interrupted=interrupted)
+            recording_error = recorder.failure and recorder.failure.reason
+            if log.n == 0:  # stopped before its first tick: nothing to keep
+                recorder.path.unlink(missing_ok=True)
+                rrd_path = None
     if failure is not None:
         raise failure
-    return RunResult(log=log, metrics=metrics, rrd_path=rrd_path, interrupted=interrupted)
+    return RunResult(
+        log=log,
+        metrics=metrics,
+        rrd_path=rrd_path if recorder is not None else None,
+        interrupted=interrupted,
+        recording_error=recording_error,
+    )
 
 
 def _run_ticks(pipe: Pipeline, log: RunLog, recorder, stop: _StopRequest, progress) -> bool:
@@ -195,9 +237,32 @@ def _run_ticks(pipe: Pipeline, log: RunLog, recorder, stop: _StopRequest, progre
             pipe.tick(i, log)
         except PlantDivergedError as exc:  # the row of that tick is logged; stop there
             log.meta["plant_diverged_s"] = exc.t_s
+            log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log)
             return False
         if recorder is not None and log.n - recorder.rows_appended >= flush_every:
             recorder.append(log, recorder.rows_appended, log.n)
         if progress is not None:
             progress(i + 1, task.n_ticks)
     return False
+
+
+def divergence_cause(robot: RobotModel, log: RunLog) -> str:
+    """Why the simulated robot most likely diverged, from the last logged tick: an external
+    force on the handle that the joint torque limits cannot hold (the force), or else the
+    commands it was given."""
+    i = log.n - 1
+    if i < 0:
+        return "the commands drove it unstable"
+    f = log.data["f_true_world_n"][i]
+    q = log.data["q"][i]
+    if not (np.isfinite(f).all() and np.isfinite(q).all()) or not np.any(f):
+        return "the commands drove it unstable"
+    tau = robot.jacobian(q)[:3, robot.nq - robot.n_arm :].T @ f  # the arm's static load (Nm)
+    ratio = np.abs(tau) / np.asarray(robot.params.tau_lim_nm, dtype=float)
+    j = int(np.argmax(ratio))
+    if ratio[j] <= 1.0:
+        return "the commands drove it unstable"
+    return (
+        f"under an external force of {np.linalg.norm(f):.3g} N on the handle, {ratio[j]:.3g}"
+        f" times what joint {j + 1}'s torque limit can hold"
+    )
