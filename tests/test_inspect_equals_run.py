@@ -12,6 +12,8 @@ import pytest
 from wmm_qp.apps.cli import main
 
 TASKS = sorted((Path(__file__).resolve().parent.parent / "tasks").glob("*.toml"))
+# shortened, but long enough for every fault window to fire (a window that cannot is refused)
+DURATION_S = {"faults_demo": 5.5}
 
 
 def _assert_same(a, b, path="metrics"):
@@ -32,15 +34,14 @@ def _assert_same(a, b, path="metrics"):
 @pytest.mark.parametrize("task_file", TASKS, ids=[t.stem for t in TASKS])
 def test_inspect_json_of_the_recording_equals_run_json(task_file, tmp_path, capsys):
     rrd = tmp_path / "run.rrd"
-    assert (
-        main(["run", str(task_file), "--duration", "1.5", "--rrd", str(rrd), "--json", "--quiet"])
-        == 0
-    )
+    duration = DURATION_S.get(task_file.stem, 1.5)
+    argv = ["run", str(task_file), "--duration", str(duration), "--rrd", str(rrd), "--json"]
+    assert main([*argv, "--quiet"]) == 0
     ran = json.loads(capsys.readouterr().out)
     assert main(["inspect", str(rrd), "--json"]) == 0
     inspected = json.loads(capsys.readouterr().out)
     _assert_same(ran, inspected)
-    assert ran["duration_s"] == pytest.approx(1.5)
+    assert ran["duration_s"] == pytest.approx(duration)
 
 
 def test_inspect_refuses_a_file_that_is_not_a_recording_with_exit_code_2(tmp_path, capsys):

@@ -6,7 +6,8 @@ A task file is TOML (documented in tasks/README.md). Top-level keys:
     mode                         "closed_loop" (default) | "kinematic" | "hold"
     robot                        robot TOML, relative to the task file (default: the project's)
     q0                           10 numbers, or the name of a robot-file configuration
-    duration_s, control_dt_s     positive numbers (s)
+    duration_s, control_dt_s     positive numbers (s); control_dt_s at most CONTROL_DT_MAX_S
+                                 and a whole number of [plant] physics_dt_s steps
 
 Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults] [support]``
 hold exactly the options of their config classes; ``[[forces]]`` is a list of force
@@ -44,6 +45,8 @@ from wmm_qp.sim.config import PlantConfig, RealismConfig
 from wmm_qp.sim.forces import FORCE_KINDS, FORCE_SHAPES, ForceSchedule, ForceSegment
 
 MODES = ("closed_loop", "kinematic", "hold")
+CONTROL_DT_MAX_S = 0.1  # a 10 Hz loop: the admittance and observer are discretised at it
+PHYSICS_DT_MIN_S = 1e-5
 SECTIONS: dict[str, type] = {
     "controller": ControllerConfig,
     "feae": FeaeConfig,
@@ -100,6 +103,9 @@ class Task:
     stack: StackSpec | None = None  # None: the default stack of the [controller] options
     obstacles: tuple[Obstacle, ...] = ()  # the surroundings, world frame
 
+    def __post_init__(self) -> None:
+        check_timing(self)
+
     @property
     def n_ticks(self) -> int:
         return int(round(self.duration_s / self.control_dt_s))
@@ -125,6 +131,65 @@ class Task:
             else:
                 raise TaskFileError(where, key, "unknown override")
         return dataclasses.replace(self, **changes)
+
+
+def check_timing(task: Task) -> None:
+    """The clocks of a task agree: a control period of whole physics steps, within
+    (PHYSICS_DT_MIN_S, CONTROL_DT_MAX_S), and every fault window holding a control tick
+    (one that holds none would never fire)."""
+    where = task.path or "<overrides>"
+    dt, h = task.control_dt_s, task.plant.physics_dt_s
+    if dt > CONTROL_DT_MAX_S:
+        raise TaskFileError(where, "control_dt_s", f"must be at most {CONTROL_DT_MAX_S:g} s"
+                            f" (a {1 / CONTROL_DT_MAX_S:g} Hz loop), got {dt:g}")  # fmt: skip
+    if dt < PHYSICS_DT_MIN_S:
+        raise TaskFileError(where, "control_dt_s",
+                            f"must be at least {PHYSICS_DT_MIN_S:g} s, got {dt:g}")  # fmt: skip
+    if task.mode != "kinematic":  # the MuJoCo plant steps h at a time
+        if h < PHYSICS_DT_MIN_S:
+            raise TaskFileError(where, "plant.physics_dt_s",
+                                f"must be at least {PHYSICS_DT_MIN_S:g} s, got {h:g}")  # fmt: skip
+        if dt < h:
+            raise TaskFileError(where, "control_dt_s", f"{dt:g} s is shorter than the physics"
+                                f" step [plant] physics_dt_s = {h:g} s")  # fmt: skip
+        steps = dt / h
+        if abs(steps - round(steps)) > 1e-6 * steps:
+            raise TaskFileError(
+                where,
+                "plant.physics_dt_s",
+                f"must divide control_dt_s = {dt:g} s into whole steps ({dt:g} / {h:g} ="
+                f" {steps:.4g}; the plant would run {round(steps) * h / dt:.3g} s per second)",
+            )
+    _check_fault_windows(task, where)
+
+
+def _holds_a_tick(window: tuple, dt: float, n: int) -> bool:
+    """Whether some tick time ``i * dt`` (0 <= i < n), as the loop computes it, lies in
+    ``[start, end)``."""
+    start, end = window
+    i0 = max(0, math.ceil(start / dt) - 1)
+    return any(start <= i * dt < end for i in range(i0, min(n, i0 + 3)))
+
+
+def _check_fault_windows(task: Task, where: object) -> None:
+    from wmm_qp.faults.config import WINDOWS
+
+    f = task.faults
+    windows = {name: getattr(f, name) for name in WINDOWS if getattr(f, name)}
+    if f.tau_spike_nm != 0.0:
+        windows["tau_spike_at_s"] = (f.tau_spike_at_s, f.tau_spike_at_s + f.tau_spike_duration_s)
+    for name, window in windows.items():
+        if not _holds_a_tick(window, task.control_dt_s, task.n_ticks):
+            last = (task.n_ticks - 1) * task.control_dt_s
+            raise TaskFileError(
+                where,
+                f"faults.{name}",
+                f"[{window[0]:g}, {window[1]:g}] s holds no control tick (one every"
+                f" {task.control_dt_s:g} s from 0 to {last:g} s): it would never fire",
+            )
+        if task.mode == "hold" and name in ("solver_raises_s", "infeasible_s"):
+            raise TaskFileError(where, f"faults.{name}",
+                                "a hold task runs no controller: it would never fire")  # fmt: skip
 
 
 def _check_solver(name: str, path: object) -> None:

@@ -184,6 +184,7 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
 
     kind = str(rng.choice(FAULT_KINDS))
     t0 = float(rng.uniform(0.2, max(0.25, T - 0.5)))
+    t0 = max(0.0, min(t0, T - 0.05))  # inside a short run (changes nothing from T = 0.3 s)
     window = [t0, t0 + float(rng.uniform(0.05, 0.4))]
     faults: dict[str, Any] = {
         "none": {},

@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 import threading
 import time
 from pathlib import Path
+
+from wmm_qp.records.scratch import make_scratch
 
 _CHUNK = 1 << 20
 _PIPE_BYTES = 1 << 20  # a bigger pipe: fewer wake-ups of the copying thread
@@ -40,7 +41,7 @@ class FileRelay:
             self.sink_path = str(self.path)
             self._thread = None
             return
-        self._dir = tempfile.mkdtemp(prefix="wmm-qp-sink-")
+        self._dir = make_scratch("sink")
         self.sink_path = os.path.join(self._dir, "sink.rrd")
         os.mkfifo(self.sink_path, 0o600)
         self._rfd = os.open(self.sink_path, os.O_RDONLY | os.O_NONBLOCK)

@@ -54,8 +54,12 @@ import rerun.blueprint as rrb  # noqa: E402
 from wmm_qp.control.status import STATUS_CODES, legend  # noqa: E402
 from wmm_qp.errors import RecordingError  # noqa: E402
 from wmm_qp.records.file_relay import FileRelay  # noqa: E402
+from wmm_qp.records.memory import check_log_fits  # noqa: E402
+from wmm_qp.records.meta_check import check_columns, check_meta  # noqa: E402
 from wmm_qp.records.output import create_exclusive  # noqa: E402
 from wmm_qp.records.runlog import COLUMNS, RunLog  # noqa: E402
+from wmm_qp.records.scratch import private_tmpdir  # noqa: E402
+from wmm_qp.signals import StopRequest  # noqa: E402
 
 if TYPE_CHECKING:
     import mujoco
@@ -799,10 +803,25 @@ def read_recording_contents(path: str | Path) -> RecordingContents:
     Every RunLog column comes back bit-identical (float64). A recording cut short (a
     killed process, a truncated copy) is read up to its last complete tick: the rows where
     every column is present; ``complete`` is then False. Raises :class:`RecordingError`
-    (one line) for anything that is not a wmm_qp recording.
+    (one line) for anything that is not a wmm_qp recording, or whose meta does not match
+    this run log (:mod:`wmm_qp.records.meta_check`), before allocating from it; rows that
+    would not fit in memory raise :class:`~wmm_qp.errors.ResourceError`.
+
+    The server keeps its temporary files in a private folder, and Ctrl-C / SIGTERM wait
+    for it to shut down (then KeyboardInterrupt): nothing is left in ``$TMPDIR``.
     """
     path = Path(path)
     _check_header(path)
+    with StopRequest().installed() as stop:
+        with private_tmpdir("read"):
+            meta_text, summary_text, ticks = _query(path)
+        if stop.signum is not None:
+            raise KeyboardInterrupt
+    return _contents(path, meta_text, summary_text, ticks)
+
+
+def _query(path: Path) -> tuple[str, str | None, pa.Table]:
+    """The meta and summary documents and the runlog's table, from rerun's local server."""
     try:
         with rr.server.Server(host="127.0.0.1", datasets={"runs": [str(path)]}) as server:
             dataset = server.client().get_dataset("runs")
@@ -824,13 +843,22 @@ def read_recording_contents(path: str | Path) -> RecordingContents:
         raise
     except Exception as exc:  # rerun / datafusion raise their own types for unreadable data
         raise RecordingError(path, f"unreadable recording: {exc}") from exc
+    return meta_text, summary_text, ticks
+
+
+def _contents(
+    path: Path, meta_text: str, summary_text: str | None, ticks: pa.Table
+) -> RecordingContents:
     try:
         doc = json.loads(meta_text)
     except json.JSONDecodeError as exc:
         raise RecordingError(path, f"/run/meta is not JSON: {exc}") from exc
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         fmt = doc.get("format") if isinstance(doc, dict) else None
-        raise RecordingError(path, f"recording format {fmt!r}, expected {FORMAT!r}")
+        raise RecordingError(path, f"recording format {str(fmt)[:60]!r}, expected {FORMAT!r}")
+    check_columns(doc.get("columns", _column_spec()), path)
+    check_meta(doc.get("meta"), path, "/run/meta")
+    check_log_fits(ticks.num_rows, "rows in the recording")
     if TICK in ticks.column_names and ticks.num_rows:
         ticks = ticks.sort_by(TICK)
         tick = ticks.column(TICK).to_numpy()
@@ -862,7 +890,10 @@ def read_recording_contents(path: str | Path) -> RecordingContents:
     except json.JSONDecodeError as exc:
         raise RecordingError(path, f"/run/summary is not JSON: {exc}") from exc
     complete = summary_doc is not None
+    if complete and not isinstance(summary_doc, dict):
+        raise RecordingError(path, "/run/summary is not a table")
     meta = summary_doc.get("meta") if complete and "meta" in summary_doc else doc.get("meta")
+    check_meta(meta, path, "/run/summary" if complete and "meta" in summary_doc else "/run/meta")
     runlog = RunLog.from_columns(cols, meta or {})
     return RecordingContents(
         runlog=runlog,

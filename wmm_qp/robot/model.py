@@ -25,6 +25,12 @@ from wmm_qp.errors import RobotFileError
 from wmm_qp.paths import DEFAULT_ROBOT, ROBOTS_DIR  # noqa: F401
 from wmm_qp.robot.mecanum import MecanumBase
 
+# MuJoCo writes its warnings (e.g. an unstable simulation) into MUJOCO_LOG.TXT in the
+# working directory; the plant reports them itself (PlantDivergedError), so no file.
+_log_config = mujoco.MjLogConfig.get()
+_log_config.logto_file = False
+_log_config.set()
+
 N_BASE = 3
 N_ARM = 7
 N_WHEELS = 4

@@ -29,6 +29,7 @@ from wmm_qp.records.metrics import compute_metrics
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
 from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.signals import StopRequest as _StopRequest
 from wmm_qp.task import Task
 
 FLUSH_PERIOD_S = 0.25  # simulated time between recording batches (crash safety)
@@ -42,31 +43,6 @@ class RunResult:
     interrupted: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
     recording_error: str | None = None  # the recording stopped short (full disk, I/O error)
-
-
-class _StopRequest:
-    """Ctrl-C (SIGINT) and SIGTERM during a run set a flag that the loop reads between
-    ticks: a signal never interrupts a tick, a solver or the recorder half-way (an
-    exception raised inside rerun's writer could leave it unable to close the file)."""
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-
-    def _handler(self, signum, frame) -> None:  # noqa: ARG002
-        self.signum = signum
-
-    @contextmanager
-    def installed(self):
-        try:
-            previous = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
-        except ValueError:  # not the main thread: leave signals alone
-            yield self
-            return
-        try:
-            yield self
-        finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
 
 
 @contextmanager
@@ -237,7 +213,8 @@ def _run_ticks(pipe: Pipeline, log: RunLog, recorder, stop: _StopRequest, progre
             pipe.tick(i, log)
         except PlantDivergedError as exc:  # the row of that tick is logged; stop there
             log.meta["plant_diverged_s"] = exc.t_s
-            log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log)
+            f_then = pipe.task.forces.force_at(exc.t_s) if len(pipe.task.forces) else None
+            log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log, f_then)
             return False
         if recorder is not None and log.n - recorder.rows_appended >= flush_every:
             recorder.append(log, recorder.rows_appended, log.n)
@@ -246,14 +223,17 @@ def _run_ticks(pipe: Pipeline, log: RunLog, recorder, stop: _StopRequest, progre
     return False
 
 
-def divergence_cause(robot: RobotModel, log: RunLog) -> str:
-    """Why the simulated robot most likely diverged, from the last logged tick: an external
-    force on the handle that the joint torque limits cannot hold (the force), or else the
+def divergence_cause(robot: RobotModel, log: RunLog, f_then: np.ndarray | None = None) -> str:
+    """Why the simulated robot most likely diverged: an external force on the handle (the
+    last logged one, or ``f_then``, the force at the divergence, whichever is larger) that
+    the joint torque limits cannot hold at the last logged configuration, or else the
     commands it was given."""
     i = log.n - 1
     if i < 0:
         return "the commands drove it unstable"
-    f = log.data["f_true_world_n"][i]
+    f = np.nan_to_num(log.data["f_true_world_n"][i])
+    if f_then is not None and np.linalg.norm(f_then) > np.linalg.norm(f):
+        f = np.asarray(f_then, dtype=float)
     q = log.data["q"][i]
     if not (np.isfinite(f).all() and np.isfinite(q).all()) or not np.any(f):
         return "the commands drove it unstable"
