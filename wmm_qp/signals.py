@@ -18,7 +18,9 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 class StopRequest:
     """``with StopRequest().installed() as stop:`` ... ``stop.signum`` is the signal
-    received (None if none). Outside the main thread signals are left alone."""
+    received (None if none). Outside the main thread signals are left alone, and so is a
+    signal the process ignores (as Python itself leaves an ignored SIGINT ignored: a
+    campaign's workers leave Ctrl-C to their parent)."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
@@ -29,7 +31,8 @@ class StopRequest:
     @contextmanager
     def installed(self) -> Iterator[StopRequest]:
         try:
-            previous = {s: signal.signal(s, self._handler) for s in SIGNALS}
+            taken = [s for s in SIGNALS if signal.getsignal(s) is not signal.SIG_IGN]
+            previous = {s: signal.signal(s, self._handler) for s in taken}
         except ValueError:  # not the main thread: leave signals alone
             yield self
             return

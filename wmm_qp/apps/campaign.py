@@ -52,6 +52,8 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
+import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -300,16 +302,20 @@ def _base_and_robot(path: str):
 
 def run_scenario(spec: CampaignSpec, index: int) -> dict[str, Any]:
     """Run scenario ``index`` and return its row (description and deterministic metrics).
-    An exception out of the run is caught and reported in the row (``error``)."""
+    An exception out of the run is caught and reported in the row (``error``); a run
+    stopped by Ctrl-C / SIGTERM did not finish: KeyboardInterrupt."""
     from wmm_qp.runtime.run import run_task
 
     base, robot = _base_and_robot(spec.base_task)
     task, row = make_scenario(spec, index, base, robot)
     try:
-        metrics = run_task(task, robot=robot).metrics
+        result = run_task(task, robot=robot)
     except Exception as exc:  # noqa: BLE001 - one broken run must not end the campaign
         row["error"] = f"{type(exc).__name__}: {exc}"
         return row
+    if result.interrupted:
+        raise KeyboardInterrupt
+    metrics = result.metrics
     row.update({k: metrics.get(k) for k in ROW_METRICS})
     row["plant_diverged"] = int(metrics.get("plant_diverged_s") is not None)
     row["controller"] = metrics.get("controller")
@@ -317,25 +323,32 @@ def run_scenario(spec: CampaignSpec, index: int) -> dict[str, Any]:
 
 
 # ---- executors -----------------------------------------------------------------------------
-def _run_local(spec: CampaignSpec, workers: int, progress: Callable[[int], None]) -> list[dict]:
+# Each runs the scenarios ``todo`` and hands every finished row to ``done`` as it comes;
+# Ctrl-C / SIGTERM (KeyboardInterrupt) stops the workers and propagates.
+def _run_local(spec: CampaignSpec, todo: list[int], workers: int, done: Callable) -> None:
     if workers == 1:
-        rows = []
-        for k in range(spec.runs):
-            rows.append(run_scenario(spec, k))
-            progress(1)
-        return rows
+        for k in todo:
+            done(run_scenario(spec, k))
+        return
+    from wmm_qp.apps.workers import stop_workers, worker_init
+
     # spawn, not fork: the parent may run threads (the progress bar)
     ctx = multiprocessing.get_context("spawn")
-    rows = []
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(run_scenario, spec, k) for k in range(spec.runs)]
+    pool = cf.ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=worker_init, initargs=(os.getpid(),)
+    )
+    try:
+        futures = [pool.submit(run_scenario, spec, k) for k in todo]
         for fut in cf.as_completed(futures):
-            rows.append(fut.result())
-            progress(1)
-    return rows
+            done(fut.result())
+    except BaseException:
+        stop_workers()  # their runs are abandoned; the finished rows are kept
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
-def _run_ray(spec: CampaignSpec, address: str, progress: Callable[[int], None]) -> list[dict]:
+def _run_ray(spec: CampaignSpec, todo: list[int], address: str, done: Callable) -> None:
     try:
         import ray
     except ImportError as exc:
@@ -347,15 +360,18 @@ def _run_ray(spec: CampaignSpec, address: str, progress: Callable[[int], None]) 
             kwargs["address"] = address
         ray.init(**kwargs)
         started = True
+    pending = []
     try:
         remote = ray.remote(run_scenario)
-        pending = [remote.remote(spec, k) for k in range(spec.runs)]
-        rows = []
+        pending = [remote.remote(spec, k) for k in todo]
         while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            rows.extend(ray.get(done))
-            progress(len(done))
-        return rows
+            finished, pending = ray.wait(pending, num_returns=1)
+            for row in ray.get(finished):
+                done(row)
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
     finally:
         if started:
             ray.shutdown()
@@ -367,19 +383,37 @@ def run_campaign(
     workers: int = 2,
     ray_address: str | None = None,
     progress: Callable[[int], None] | None = None,
+    rows=None,
 ) -> dict[str, Any]:
     """Run every scenario (local process pool, or Ray at ``ray_address``; "local"
-    starts a local Ray instance) and return ``{"table": summarize(rows), "runs": rows}``."""
+    starts a local Ray instance) and return ``{"table": summarize(rows), "runs": rows,
+    "partial": ...}``. ``rows``: a :class:`~wmm_qp.apps.campaign_rows.RowsFile` that
+    gets each finished row as it completes, and whose rows are not run again (a resumed
+    campaign). Ctrl-C / SIGTERM stop it: the result holds the finished runs, ``partial``."""
     if workers < 1:
         raise WmmError(f"--workers must be at least 1, got {workers}")
     _base_and_robot(spec.base_task)  # a bad base task fails here, before any worker starts
     tick = progress or (lambda n: None)
-    if ray_address:
-        rows = _run_ray(spec, ray_address, tick)
-    else:
-        rows = _run_local(spec, workers, tick)
-    rows.sort(key=lambda r: r["index"])
-    return {"table": summarize(rows, spec), "runs": rows}
+    finished = list(rows.rows) if rows is not None else []
+    todo = [k for k in range(spec.runs) if k not in {int(r["index"]) for r in finished}]
+
+    def done(row: dict[str, Any]) -> None:
+        finished.append(row)
+        if rows is not None:
+            rows.append(row)
+        tick(1)
+
+    interrupted = False
+    try:
+        if ray_address:
+            _run_ray(spec, todo, ray_address, done)
+        else:
+            _run_local(spec, todo, workers, done)
+    except KeyboardInterrupt:
+        interrupted = True
+    finished.sort(key=lambda r: r["index"])
+    partial = interrupted or len(finished) < spec.runs
+    return {"table": summarize(finished, spec), "runs": finished, "partial": partial}
 
 
 # ---- the table -----------------------------------------------------------------------------
@@ -389,6 +423,7 @@ def summarize(rows: list[dict], spec: CampaignSpec | None = None) -> dict[str, A
     ok = [r for r in rows if "error" not in r]
     table: dict[str, Any] = {
         "runs": len(rows),
+        "runs_planned": spec.runs if spec else len(rows),
         "runs_failed": len(rows) - len(ok),
         "controller": ok[0]["controller"] if ok else None,
         "seed": spec.seed if spec else None,
@@ -424,18 +459,28 @@ def summarize(rows: list[dict], spec: CampaignSpec | None = None) -> dict[str, A
 
 
 # ---- command line ----------------------------------------------------------------------------
+# the spec's options: taken from the rows file with --resume, so not given with it
+SPEC_OPTIONS = ("runs", "seed", "controller", "duration", "startup", "task")
+
+
 def add_campaign_args(p) -> None:
     """Options of ``wmm-qp campaign``."""
-    p.add_argument("--runs", type=int, default=200, help="number of scenarios (default 200)")
-    p.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
+    p.add_argument("--runs", type=int, help="number of scenarios (default 200)")
+    p.add_argument("--seed", type=int, help="campaign seed (default 0)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--ray", metavar="ADDRESS", help='run on Ray: a cluster address, or "local"')
     p.add_argument("--controller", help="override the base task's controller: pinv, hqp or wqp")
     p.add_argument("--duration", type=float, help="simulated seconds per scenario (default 5)")
-    p.add_argument("--startup", type=float, default=STARTUP_S,
+    p.add_argument("--startup", type=float,
                    help=f"no payload before this many seconds (default {STARTUP_S:g}: the"
                    " start-up in which the cane gets ready for its rated load)")  # fmt: skip
-    p.add_argument("--task", default=str(BASE_TASK), help="base task file")
+    p.add_argument("--task", help=f"base task file (default {BASE_TASK.name})")
+    p.add_argument("--out", metavar="FILE",
+                   help="rows file, one line per finished run (default: a new"
+                   " logs/campaign_<controller>_seed<S>_<time>.jsonl)")  # fmt: skip
+    p.add_argument("--resume", metavar="FILE",
+                   help="continue the campaign of this rows file (its options; the missing"
+                   " runs are run and appended)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the table and every run as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -444,10 +489,13 @@ def table_text(table: dict[str, Any]):
     """The campaign table as a rich Table."""
     from rich.table import Table
 
-    title = (
-        f"campaign: {table['runs']} runs, controller {table['controller']}, seed {table['seed']}"
-    )
-    t = Table(title=title, show_header=True, header_style="bold")
+    from wmm_qp.apps.terminal import markup
+
+    runs = f"{table['runs']} runs"
+    if table.get("partial"):
+        runs = f"{table['runs']} of {table['runs_planned']} runs (partial: interrupted)"
+    title = f"campaign: {runs}, controller {table['controller']}, seed {table['seed']}"
+    t = Table(title=markup(title), show_header=True, header_style="bold")
     t.add_column("")
     t.add_column("total", justify="right")
     t.add_column("runs with any", justify="right")
@@ -474,27 +522,61 @@ def table_text(table: dict[str, Any]):
     return t
 
 
-def cmd_campaign(args) -> int:
-    """``wmm-qp campaign``: run, show a progress bar, print the table (or JSON)."""
-    import json
+def _campaign_rows(args):
+    """The rows file of a new campaign (its spec validated and the file created before any
+    run), or of the one ``--resume`` continues."""
+    import time
 
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+    from wmm_qp.apps.campaign_rows import RowsFile
+    from wmm_qp.records.output import check_folder, check_output, safe_stem
 
+    if args.workers < 1:
+        raise WmmError(f"--workers must be at least 1, got {args.workers}")
+    if args.resume is not None:
+        given = [f"--{o}" for o in (*SPEC_OPTIONS, "out") if getattr(args, o) is not None]
+        if given:
+            raise WmmError("--resume takes the campaign's options from its rows file; drop"
+                           f" {', '.join(given)}")  # fmt: skip
+        rows = RowsFile.resume(args.resume, CampaignSpec)
+        _base_and_robot(rows.spec.base_task)
+        return rows
     spec = CampaignSpec(
-        runs=args.runs,
-        seed=args.seed,
+        runs=200 if args.runs is None else args.runs,
+        seed=0 if args.seed is None else args.seed,
         controller=args.controller,
         duration_s=args.duration,
-        startup_s=args.startup,
-        base_task=str(Path(args.task).resolve()),
+        startup_s=STARTUP_S if args.startup is None else args.startup,
+        base_task=str(Path(args.task or BASE_TASK).resolve()),
     )
-    if args.controller:
+    if args.controller is not None:
         from wmm_qp.control.config import CONTROLLERS
         from wmm_qp.errors import UnknownChoiceError
 
         if args.controller not in CONTROLLERS:
             raise UnknownChoiceError("controller", args.controller, CONTROLLERS)
+    _base_and_robot(spec.base_task)  # a bad base task fails before the rows file is made
+    if args.out is not None:
+        check_output(args.out, protected=(spec.base_task,))
+        return RowsFile.create(args.out, spec)
+    check_folder("logs")
+    who = safe_stem(spec.controller or Path(spec.base_task).stem)
+    name = f"campaign_{who}_seed{spec.seed}_{time.strftime('%Y%m%d-%H%M%S')}.jsonl"
+    return RowsFile.create(Path("logs") / name, spec, unique=True)
+
+
+def cmd_campaign(args) -> int:
+    """``wmm-qp campaign``: run, show a progress bar, write each finished row to the rows
+    file, print the table (or JSON); interrupted: the finished runs' table, exit 130."""
+    import json
+    import shlex
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    from wmm_qp.apps.terminal import plain
+
+    rows = _campaign_rows(args)
+    spec = rows.spec
     bar = None
     if not args.quiet:
         bar = Progress(
@@ -505,7 +587,7 @@ def cmd_campaign(args) -> int:
             console=Console(stderr=True),
             transient=True,
         )
-        job = bar.add_task("runs", total=spec.runs)
+        job = bar.add_task("runs", total=spec.runs, completed=len(rows.rows))
         bar.start()
 
     def progress(n: int) -> None:
@@ -513,12 +595,23 @@ def cmd_campaign(args) -> int:
             bar.advance(job, n)
 
     try:
-        result = run_campaign(spec, workers=args.workers, ray_address=args.ray, progress=progress)
+        result = run_campaign(
+            spec, workers=args.workers, ray_address=args.ray, progress=progress, rows=rows
+        )
     finally:
         if bar is not None:
             bar.stop()
+        rows.close()
+    result["table"]["partial"] = result["partial"]
+    result["rows_file"] = str(rows.path)
     if args.json:
         print(json.dumps(result))
     else:
         Console().print(table_text(result["table"]))
+    print(plain(f"rows: {rows.path}"), file=sys.stderr)
+    if result["partial"]:
+        print(plain(f"campaign interrupted: {len(result['runs'])} of {spec.runs} runs; continue"
+                    f" with: wmm-qp campaign --resume {shlex.quote(str(rows.path))}"),
+              file=sys.stderr)  # fmt: skip
+        return 130
     return 0
