@@ -548,6 +548,10 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_PIPE_CLOSED
+    except SystemExit as exc:  # rich exits 1 on a closed stdout (after the same dup2)
+        if isinstance(exc.__context__, BrokenPipeError):
+            return EXIT_PIPE_CLOSED
+        raise
     except OSError as exc:  # a file failed mid-way (full disk, I/O error)
         where = f": {exc.filename}" if exc.filename else ""
         _say(f"wmm-qp {args.command}: error: {exc.strerror or exc}{where}")
