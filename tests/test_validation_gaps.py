@@ -23,8 +23,8 @@ CASES = {
                                    "faults.stale_s"),
     "a spike after the end": (BASE + "[faults]\ntau_spike_at_s = 5.0\ntau_spike_nm = 10.0\n",
                               "faults.tau_spike_at_s"),
-    "a solver fault in a hold task": (BASE + 'mode = "hold"\n[faults]\nsolver_raises_s = [0.2, 0.4]\n',
-                                      "faults.solver_raises_s"),
+    "a solver fault in a hold task": (
+        BASE + 'mode = "hold"\n[faults]\nsolver_raises_s = [0.2, 0.4]\n', "faults.solver_raises_s"),
 }  # fmt: skip
 
 
@@ -58,8 +58,8 @@ def test_an_empty_solver_or_controller_is_refused_not_ignored(capsys, option):
 
 @pytest.mark.parametrize(
     ("controllers", "solvers", "match"),
-    [("pinv,hqp,magic", None, "magic"), (",", None, "--controllers"), ("hqp", "osqp,,daqp", "--solvers"),
-     ("hqp", "osqp,gurobi", "gurobi")],
+    [("pinv,hqp,magic", None, "magic"), (",", None, "--controllers"),
+     ("hqp", "osqp,,daqp", "--solvers"), ("hqp", "osqp,gurobi", "gurobi")],
 )  # fmt: skip
 def test_compare_refuses_a_bad_list_before_running_anything(
     tmp_path, capsys, controllers, solvers, match
