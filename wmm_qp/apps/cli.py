@@ -530,13 +530,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    from wmm_qp.signals import StopRequest
+
     try:
+        with StopRequest().installed() as stop:  # imports the lazily registered modules
+            parser = build_parser()
+        if stop.signum is not None:
+            raise KeyboardInterrupt
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on bad usage already
         return int(exc.code or 0)
+    except KeyboardInterrupt:
+        _say("wmm-qp: interrupted")
+        return EXIT_INTERRUPTED
     previous = _sigterm_interrupts()
     try:
+        _preload(args)
         return int(args._fn(args))
     except WmmError as exc:
         _say(f"wmm-qp {args.command}: error: {exc}")
@@ -559,6 +568,37 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+_SIMULATION = ("wmm_qp.task", "wmm_qp.runtime.run", "wmm_qp.records.recording")
+PRELOAD = {
+    "run": _SIMULATION,
+    "compare": _SIMULATION,
+    "reproduce": ("wmm_qp.apps.reproduce", *_SIMULATION),
+    "campaign": ("wmm_qp.apps.campaign", *_SIMULATION),
+    "bench": ("wmm_qp.apps.bench", *_SIMULATION),
+    "inspect": ("wmm_qp.records.inspection",),
+    "kinematics": ("wmm_qp.robot",),
+    "solvers": ("wmm_qp.control.qp",),
+}
+
+
+def _preload(args: argparse.Namespace) -> None:
+    """Import the command's compiled dependencies with Ctrl-C / SIGTERM held back: one
+    landing inside an extension module's import makes it fail (ImportError) instead of
+    interrupting. A signal received meanwhile interrupts right after."""
+    import importlib
+
+    from wmm_qp.signals import StopRequest
+
+    modules = PRELOAD.get(args.command, ())
+    if args.command == "inspect" and getattr(args, "plot", None) is not None:
+        modules = (*modules, "wmm_qp.records.plots")
+    with StopRequest().installed() as stop:
+        for module in modules:
+            importlib.import_module(module)
+    if stop.signum is not None:
+        raise KeyboardInterrupt
 
 
 def _sigterm_interrupts():

@@ -153,16 +153,18 @@ def run_task(
     """
     ticks_from = f"duration_s {task.duration_s:g} / control_dt_s {task.control_dt_s:g}"
     check_log_fits(task.n_ticks, ticks_from)
-    robot = robot or RobotModel(task.robot_file)
-    pipe = Pipeline(task, robot)
-    observer_kind = task.observer.kind if pipe.observer is not None else None
-    log = RunLog(capacity=task.n_ticks, meta=run_meta(task, robot, observer_kind))
     recorder = None
     interrupted = False
     failure: Exception | None = None
-    try:
-        with _StopRequest().installed() as stop:
-            if rrd_path is not None:
+    # from here a signal only sets stop.signum, set-up included: one landing in a compiled
+    # module's import or initialisation would break it (an ImportError, not an interrupt)
+    with _StopRequest().installed() as stop:
+        robot = robot or RobotModel(task.robot_file)
+        pipe = Pipeline(task, robot)
+        observer_kind = task.observer.kind if pipe.observer is not None else None
+        log = RunLog(capacity=task.n_ticks, meta=run_meta(task, robot, observer_kind))
+        try:
+            if rrd_path is not None and stop.signum is None:
                 from wmm_qp.records.recording import Recorder
 
                 recorder = Recorder(
@@ -175,11 +177,11 @@ def run_task(
                 )
                 rrd_path = recorder.path
             interrupted = _run_ticks(pipe, log, recorder, stop, progress)
-    except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
-        interrupted = True
-    except Exception as exc:  # noqa: BLE001 - closed like an interruption, then re-raised
-        interrupted, failure = True, exc
-        log.meta["error"] = f"{type(exc).__name__}: {exc}"
+        except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
+            interrupted = True
+        except Exception as exc:  # noqa: BLE001 - closed like an interruption, then re-raised
+            interrupted, failure = True, exc
+            log.meta["error"] = f"{type(exc).__name__}: {exc}"
     log.meta["interrupted"] = interrupted
     recording_error = None
     with _signals_deferred():  # a second Ctrl-C must not cut the closing of the file

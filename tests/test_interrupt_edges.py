@@ -1,0 +1,152 @@
+"""Signals and pipes at the edges: Ctrl-C or SIGTERM while a run starts, during `inspect`,
+SIGKILL during `inspect`, a closed stdout. Each ends in at most one line, never a
+traceback, and leaves neither a recording without ticks nor temporary folders behind.
+Real processes, real signals."""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from wmm_qp.records.inspection import inspect_recording
+
+TASKS = Path(__file__).resolve().parent.parent / "tasks"
+TASK = TASKS / "admittance_feae.toml"
+WAIT_S = 120.0
+CLI = [sys.executable, "-m", "wmm_qp.apps.cli"]
+ENTRY = [sys.executable, "-c", "import sys; from wmm_qp.apps.entry import main; sys.exit(main())"]
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # as a terminal's Ctrl-C finds it
+
+
+def _start(argv: list[str], cwd: Path | None = None) -> subprocess.Popen:
+    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=cwd, preexec_fn=_default_sigint)  # fmt: skip
+
+
+def _wait_for(predicate, proc: subprocess.Popen) -> None:
+    deadline = time.monotonic() + WAIT_S
+    while not predicate():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "the moment never came"
+        time.sleep(0.005)
+
+
+def _ended_quietly(proc: subprocess.Popen) -> tuple[int, str, str]:
+    out, err = proc.communicate(timeout=WAIT_S)
+    assert "Traceback" not in err, err
+    assert len(err.strip().splitlines()) <= 2, err
+    return proc.returncode, out, err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("delay_s", [0.3, 1.0])
+def test_a_signal_while_a_run_starts_ends_in_one_line(tmp_path, sig, delay_s):
+    rrd = tmp_path / "early.rrd"
+    proc = _start(ENTRY + ["run", str(TASK), "--rrd", str(rrd), "--json", "--quiet"])
+    time.sleep(delay_s)  # imports, the robot model, the pipeline: before any tick
+    proc.send_signal(sig)
+    rc, _, _ = _ended_quietly(proc)
+    assert rc == 130
+    assert not rrd.exists() or inspect_recording(rrd)[0].n > 0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_as_the_recording_opens_leaves_no_recording_without_ticks(tmp_path, sig):
+    rrd = tmp_path / "opening.rrd"
+    proc = _start(CLI + ["run", str(TASK), "--rrd", str(rrd), "--json", "--quiet"])
+    _wait_for(rrd.exists, proc)  # the recorder opened the file; the first tick is not in it
+    proc.send_signal(sig)
+    rc, out, _ = _ended_quietly(proc)
+    assert rc == 130 and json.loads(out)["interrupted"] is True
+    assert not rrd.exists() or inspect_recording(rrd)[0].n > 0
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    rrd = tmp_path_factory.mktemp("rec") / "run.rrd"
+    subprocess.run(CLI + ["run", str(TASK), "--rrd", str(rrd), "--quiet", "--duration", "10"],
+                   check=True, capture_output=True)  # fmt: skip
+    return rrd
+
+
+def _scratch_of(pid: int) -> list[str]:
+    """Temporary folders of process ``pid``: ours, or the reading server's own."""
+    tmp = tempfile.gettempdir()
+    return glob.glob(f"{tmp}/wmm-qp-read-{pid}-*") + glob.glob(f"{tmp}/rerun-data-{pid}-*")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_inspect_ends_in_one_line_and_leaves_no_temporary_folder(recording, sig):
+    proc = _start(CLI + ["inspect", str(recording), "--json"])
+    _wait_for(lambda: _scratch_of(proc.pid), proc)  # the reading server is up
+    proc.send_signal(sig)
+    rc, _, err = _ended_quietly(proc)
+    assert rc == 130, err
+    assert "DataFusion" not in err
+    assert not _scratch_of(proc.pid)
+
+
+def test_inspect_killed_hard_leaves_folders_that_the_next_inspect_removes(recording):
+    proc = _start(CLI + ["inspect", str(recording), "--json"])
+    _wait_for(lambda: _scratch_of(proc.pid), proc)
+    proc.kill()
+    proc.wait()
+    after = subprocess.run(CLI + ["inspect", str(recording), "--json"], capture_output=True,
+                           text=True, timeout=WAIT_S)  # fmt: skip
+    assert after.returncode == 0, after.stderr
+    assert not _scratch_of(proc.pid)
+
+
+def _closed_pipe() -> int:
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # every write to write_end now fails: a reader that went away
+    return write_end
+
+
+@pytest.mark.parametrize("json_flag", [["--json"], []], ids=["json", "table"])
+def test_a_closed_stdout_ends_quietly(recording, json_flag):
+    write_end = _closed_pipe()
+    try:
+        proc = subprocess.run(CLI + ["inspect", str(recording), *json_flag], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True, timeout=WAIT_S)  # fmt: skip
+    finally:
+        os.close(write_end)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr == ""
+
+
+def test_a_run_whose_stdout_is_closed_still_closes_its_recording(tmp_path):
+    rrd = tmp_path / "r.rrd"
+    write_end = _closed_pipe()
+    try:
+        proc = subprocess.run(CLI + ["run", str(TASK), "--rrd", str(rrd), "--json", "--quiet",
+                                     "--duration", "0.5"], stdout=write_end,
+                              stderr=subprocess.PIPE, text=True, timeout=WAIT_S)  # fmt: skip
+    finally:
+        os.close(write_end)
+    assert proc.returncode == 141 and "Traceback" not in proc.stderr, proc.stderr
+    log, metrics = inspect_recording(rrd)
+    assert log.n == 50 and metrics["interrupted"] is False
+
+
+def test_mujoco_writes_no_log_file_into_the_working_folder(tmp_path):
+    task = tmp_path / "unstable.toml"
+    task.write_text('name = "unstable"\nduration_s = 0.5\ncontrol_dt_s = 0.01\n[[forces]]\n'
+                    "start_s = 0.1\nend_s = 0.4\nramp_s = 0.05\n"
+                    "force_world_n = [0.0, 0.0, -1e9]\n")  # fmt: skip
+    proc = subprocess.run(CLI + ["run", str(task), "--no-rrd", "--quiet"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=WAIT_S)  # fmt: skip
+    assert proc.returncode == 1, proc.stderr  # it diverged, as it should
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["unstable.toml"]
