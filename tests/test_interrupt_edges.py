@@ -51,10 +51,11 @@ def _ended_quietly(proc: subprocess.Popen) -> tuple[int, str, str]:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-@pytest.mark.parametrize("delay_s", [0.3, 1.0])
-def test_a_signal_while_a_run_starts_ends_in_one_line(tmp_path, sig, delay_s):
+@pytest.mark.parametrize(("entry", "delay_s"), [(ENTRY, 0.15), (CLI, 0.5), (CLI, 1.0)],
+                         ids=["console script 0.15 s", "0.5 s", "1.0 s"])  # fmt: skip
+def test_a_signal_while_a_run_starts_ends_in_one_line(tmp_path, sig, entry, delay_s):
     rrd = tmp_path / "early.rrd"
-    proc = _start(ENTRY + ["run", str(TASK), "--rrd", str(rrd), "--json", "--quiet"])
+    proc = _start(entry + ["run", str(TASK), "--rrd", str(rrd), "--json", "--quiet"])
     time.sleep(delay_s)  # imports, the robot model, the pipeline: before any tick
     proc.send_signal(sig)
     rc, _, _ = _ended_quietly(proc)
