@@ -4,6 +4,12 @@ and Ray, and a command line that prints it."""
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -41,7 +47,10 @@ def test_the_table_is_the_same_with_one_and_two_workers(one_worker):
 
 
 def test_the_table_is_the_same_on_a_local_ray_instance(one_worker):
-    pytest.importorskip("ray")
+    if os.environ.get("CI"):  # CI installs the ray extra: the distributed path is checked
+        import ray  # noqa: F401
+    else:
+        pytest.importorskip("ray")
     on_ray = run_campaign(SPEC, ray_address="local")
     assert on_ray["runs"] == one_worker["runs"]
     assert on_ray["table"] == one_worker["table"]
@@ -108,3 +117,81 @@ def test_no_payload_arrives_before_the_start_up_and_startup_zero_allows_it_early
     assert min(starts_early) < 1.0
     with pytest.raises(WmmError, match="--startup"):
         CampaignSpec(startup_s=-1.0)
+
+
+# ---- interruption, orphans, resume (real processes and signals) ----------------------------
+def _children(pid: int) -> list[int]:
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # as a terminal's Ctrl-C finds it
+
+
+def _campaign_until_rows(rows: Path, n_rows: int) -> tuple[subprocess.Popen, list[int]]:
+    """SPEC's campaign on 2 workers, once ``n_rows`` rows are in its rows file."""
+    cmd = [sys.executable, "-m", "wmm_qp.apps.cli", "campaign", "--runs", str(SPEC.runs),
+           "--seed", str(SPEC.seed), "--duration", str(SPEC.duration_s), "--workers", "2",
+           "--quiet", "--out", str(rows)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,  # its own group, as a terminal's job
+                            preexec_fn=_default_sigint)  # fmt: skip
+    deadline = time.monotonic() + 300
+    while not (rows.exists() and len(rows.read_text().splitlines()) > n_rows):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    return proc, _children(proc.pid)
+
+
+def _gone(pids: list[int], wait_s: float = 30.0) -> bool:
+    deadline = time.monotonic() + wait_s
+    while any(Path(f"/proc/{p}").exists() for p in pids):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_ctrl_c_prints_the_finished_runs_marked_partial_and_resume_completes_the_table(
+    tmp_path, capsys, one_worker
+):
+    rows = tmp_path / "rows.jsonl"
+    proc, workers = _campaign_until_rows(rows, 1)
+    assert len(workers) >= 2  # the pool's workers (and the resource tracker)
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole group
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "partial" in out and "--resume" in err
+    assert _gone(workers)
+    assert len(rows.read_text().splitlines()) - 1 >= 1
+    rc = cli.main(["campaign", "--resume", str(rows), "--workers", "1", "--json", "--quiet"])
+    resumed = json.loads(capsys.readouterr().out)
+    assert rc == 0 and resumed["partial"] is False
+    table = {k: v for k, v in resumed["table"].items() if k != "partial"}
+    assert table == one_worker["table"]  # as if it had never stopped
+    assert len(rows.read_text().splitlines()) - 1 == SPEC.runs
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_the_workers_end_with_their_parent_and_the_finished_rows_stay(tmp_path, sig):
+    rows = tmp_path / "rows.jsonl"
+    proc, workers = _campaign_until_rows(rows, 1)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == (130 if sig == signal.SIGTERM else -signal.SIGKILL), err
+    assert _gone(workers)  # no orphan: neither a worker nor the resource tracker
+    kept = [json.loads(line) for line in rows.read_text().splitlines()[1:]]
+    assert kept and all("index" in r for r in kept)
+    if sig == signal.SIGTERM:
+        assert "partial" in out
