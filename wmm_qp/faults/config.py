@@ -1,7 +1,9 @@
 """The ``[faults]`` table of a task file: faults injected into a run, on purpose.
 
 Every fault is off by default. A window is ``[start_s, end_s]`` (simulation time, s;
-an empty array means off). During a window:
+an empty array means off); it must hold a control tick of the run (a window that holds
+none would never fire: the task is refused, :func:`wmm_qp.task.check_timing`). During a
+window:
 
 - ``stale_s``: sensor dropout. The plant keeps returning the last reading it took before
   the window (same time stamp, same values): stale readings.
