@@ -22,7 +22,7 @@ from wmm_qp.records.inspection import inspect_recording
 TASKS = Path(__file__).resolve().parent.parent / "tasks"
 TASK = TASKS / "admittance_feae.toml"
 WAIT_S = 120.0
-CLI = [sys.executable, "-m", "wmm_qp.apps.cli"]
+CLI = [sys.executable, "-m", "wmm_qp"]
 ENTRY = [sys.executable, "-c", "import sys; from wmm_qp.apps.entry import main; sys.exit(main())"]
 
 
@@ -50,12 +50,34 @@ def _ended_quietly(proc: subprocess.Popen) -> tuple[int, str, str]:
     return proc.returncode, out, err
 
 
+def _catches(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` has a handler for ``sig`` (Linux: /proc's SigCgt mask)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    mask = int(next(ln for ln in status.splitlines() if ln.startswith("SigCgt:")).split()[1], 16)
+    return bool(mask >> (sig - 1) & 1)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-@pytest.mark.parametrize(("entry", "delay_s"), [(ENTRY, 0.15), (CLI, 0.5), (CLI, 1.0)],
-                         ids=["console script 0.15 s", "0.5 s", "1.0 s"])  # fmt: skip
-def test_a_signal_while_a_run_starts_ends_in_one_line(tmp_path, sig, entry, delay_s):
+def test_a_signal_during_the_console_scripts_imports_ends_in_one_line(tmp_path, sig):
     rrd = tmp_path / "early.rrd"
-    proc = _start(entry + ["run", str(TASK), "--rrd", str(rrd), "--json", "--quiet"])
+    proc = _start(ENTRY + ["run", str(TASK), "--rrd", str(rrd), "--json", "--quiet"])
+    # the entry point took SIGTERM (Python itself never does): its imports are under way;
+    # a signal before that lands in the interpreter's own start-up, which no program sees
+    _wait_for(lambda: _catches(proc.pid, signal.SIGTERM), proc)
+    proc.send_signal(sig)
+    rc, _, _ = _ended_quietly(proc)
+    assert rc == 130
+    assert not rrd.exists() or inspect_recording(rrd)[0].n > 0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("delay_s", [0.5, 1.0], ids=["0.5 s", "1.0 s"])
+def test_a_signal_while_a_run_starts_ends_in_one_line(tmp_path, sig, delay_s):
+    rrd = tmp_path / "early.rrd"
+    proc = _start(CLI + ["run", str(TASK), "--rrd", str(rrd), "--json", "--quiet"])
     time.sleep(delay_s)  # imports, the robot model, the pipeline: before any tick
     proc.send_signal(sig)
     rc, _, _ = _ended_quietly(proc)

@@ -1,22 +1,21 @@
-"""The ``wmm-qp`` console script: :func:`wmm_qp.apps.cli.main`, with Ctrl-C or SIGTERM
-during its imports (the first few tenths of a second) ending in one line and exit 130,
-not a traceback. Light: it imports nothing before it has taken the signals."""
+"""The ``wmm-qp`` console script (and ``python -m wmm_qp``): :func:`wmm_qp.apps.cli.main`,
+with Ctrl-C or SIGTERM during its imports (the first few tenths of a second, longer on a
+loaded machine) ending in one line and exit 130, not a traceback. Light: it imports
+nothing heavy before it has taken the signals, and it only records them while the
+imports run (an interrupt raised inside a compiled module's import, numpy's, turns into
+an ImportError with a page of advice)."""
 
 from __future__ import annotations
 
-import signal
 import sys
 
-
-def _interrupt(signum, frame) -> None:  # noqa: ARG001
-    raise KeyboardInterrupt
+from wmm_qp.signals import StopRequest
 
 
 def main() -> int:
-    signal.signal(signal.SIGTERM, _interrupt)
-    try:
+    with StopRequest().installed() as stop:
         from wmm_qp.apps.cli import main as cli_main
-    except KeyboardInterrupt:
+    if stop.signum is not None:
         print("wmm-qp: interrupted", file=sys.stderr)
         return 130
     return cli_main()
