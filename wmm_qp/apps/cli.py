@@ -144,7 +144,7 @@ def _progress_bar(description: str, quiet: bool):
 
 def _run_with_progress(task, rrd: Path | None, description: str, quiet: bool, **rrd_options):
     """run_task with a progress bar on stderr (none when quiet); ``rrd_options``:
-    run_task's ``overwrite`` and ``unique``."""
+    run_task's ``overwrite``, ``unique``, ``live`` and ``tick_hooks``."""
     from wmm_qp.runtime.run import run_task
 
     bar, job = _progress_bar(markup(description), quiet)
@@ -199,9 +199,9 @@ def _say(line: str) -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     task = _load_task_with_overrides(args)
     rrd, unique = _rrd_target(args, task)
-    result = _run_with_progress(
-        task, rrd, task.name, args.quiet, overwrite=args.overwrite, unique=unique
-    )
+    live, hooks = _live_target(args), _pacing(args, task)
+    result = _run_with_progress(task, rrd, task.name, args.quiet, overwrite=args.overwrite,
+                                unique=unique, live=live, tick_hooks=hooks)  # fmt: skip
     metrics = result.metrics
     if args.json:
         print(json.dumps(metrics))
@@ -265,6 +265,56 @@ def _run_options(p: argparse.ArgumentParser, json_help: str) -> None:
                    help="replace an existing recording (or a link, not its target)")  # fmt: skip
     p.add_argument("--json", action="store_true", help=json_help)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _live_options(p)
+
+
+def _live_options(p: argparse.ArgumentParser) -> None:
+    """Streaming the recording while it is written (alongside the file) and pacing."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--spawn", action="store_true", help="start a rerun viewer and stream to it")
+    g.add_argument(
+        "--connect",
+        metavar="URL",
+        help="stream to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy",
+    )
+    g.add_argument(
+        "--serve-web",
+        action="store_true",
+        help="serve a web viewer on 127.0.0.1 (gRPC --port, web --web-port)",
+    )
+    p.add_argument("--port", type=int, default=9876, help="gRPC port of --spawn / --serve-web")
+    p.add_argument("--web-port", type=int, default=9090, help="HTTP port of --serve-web")
+    p.add_argument("--realtime", nargs="?", type=float, const=1.0, metavar="SPEED",
+                   help="pace the run at wall-clock speed (times SPEED)")  # fmt: skip
+
+
+def _live_target(args: argparse.Namespace):
+    """The LiveStream of --spawn / --connect / --serve-web, or None."""
+    from wmm_qp.records.live_stream import LiveStream
+
+    mode = ("spawn" if getattr(args, "spawn", False) else "connect" if getattr(args, "connect",
+            None) else "serve" if getattr(args, "serve_web", False) else None)  # fmt: skip
+    if mode is None:
+        return None
+    if args.no_rrd:
+        raise WmmError("--spawn / --connect / --serve-web stream the recording: drop --no-rrd")
+    live = LiveStream(mode, args.connect, port=args.port, web_port=args.web_port)
+    if mode == "serve":
+        _say(f"web viewer: http://127.0.0.1:{live.web_port}/?url=rerun%2Bhttp://127.0.0.1:"
+             f"{live.port}/proxy (gRPC rerun+http://127.0.0.1:{live.port}/proxy)")  # fmt: skip
+    return live
+
+
+def _pacing(args: argparse.Namespace, task) -> tuple:
+    """The tick hooks of --realtime."""
+    speed = getattr(args, "realtime", None)
+    if speed is None:
+        return ()
+    if not np.isfinite(speed) or speed <= 0:
+        raise WmmError(f"--realtime needs a speed > 0, got {speed}")
+    from wmm_qp.runtime.pacing import RealTimePacer
+
+    return (RealTimePacer(task.control_dt_s, speed),)
 
 
 def _run_args(p: argparse.ArgumentParser) -> None:
@@ -379,14 +429,15 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     base = _load_task_with_overrides(args)
     plan = _compare_plan(args, base)
+    live, hooks = _live_target(args), _pacing(args, base)
     out_dir = _compare_folder(args, base, [label for label, _ in plan])
     runs, code = [], EXIT_OK
     for label, task in plan:
         rrd = None if out_dir is None else out_dir / f"{label.replace('/', '_')}.rrd"
         try:
-            result = _run_with_progress(
-                task, rrd, f"{base.name} {label}", args.quiet, overwrite=args.overwrite
-            )
+            result = _run_with_progress(task, rrd, f"{base.name} {label}", args.quiet,
+                                        overwrite=args.overwrite, live=live,
+                                        tick_hooks=hooks)  # fmt: skip
         except KeyboardInterrupt:  # between two runs: the finished ones are kept
             code = EXIT_INTERRUPTED
             break
@@ -511,6 +562,10 @@ _register("bench", "per-tick latency benchmark against pinv and mink (BENCHMARKS
           *_lazy("wmm_qp.apps.bench", "add_bench_args", "cmd_bench"))  # fmt: skip
 _register("campaign", "randomized safety scenarios in parallel, and a table of what broke",
           *_lazy("wmm_qp.apps.campaign", "add_campaign_args", "cmd_campaign"))  # fmt: skip
+_register("screenshot", "PNG screenshots of a recording's layout at given times (rerun viewer)",
+          *_lazy("wmm_qp.apps.screenshot", "add_screenshot_args", "cmd_screenshot"))  # fmt: skip
+_register("live", "push the simulated robot yourself in MuJoCo's viewer; recorded like a run",
+          *_lazy("wmm_qp.apps.live", "add_live_args", "cmd_live"))  # fmt: skip
 _register(
     "kinematics",
     "forward kinematics, gravity and Jacobian rank at a configuration",
@@ -580,6 +635,8 @@ PRELOAD = {
     "inspect": ("wmm_qp.records.inspection",),
     "kinematics": ("wmm_qp.robot",),
     "solvers": ("wmm_qp.control.qp",),
+    "live": ("wmm_qp.apps.live", *_SIMULATION),
+    "screenshot": ("wmm_qp.records.recording",),
 }
 
 

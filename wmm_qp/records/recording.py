@@ -54,6 +54,7 @@ import rerun.blueprint as rrb  # noqa: E402
 from wmm_qp.control.status import STATUS_CODES, legend  # noqa: E402
 from wmm_qp.errors import RecordingError  # noqa: E402
 from wmm_qp.records.file_relay import FileRelay  # noqa: E402
+from wmm_qp.records.live_stream import LiveStream  # noqa: E402
 from wmm_qp.records.memory import check_log_fits  # noqa: E402
 from wmm_qp.records.meta_check import check_columns, check_meta  # noqa: E402
 from wmm_qp.records.output import create_exclusive  # noqa: E402
@@ -75,20 +76,28 @@ META_PATH = "/run/meta"
 SUMMARY_PATH = "/run/summary"
 VIS_RATE_HZ = 30.0
 ELLIPSOID_EVERY = 3  # display frames per force-ellipsoid update (10 Hz)
-FORCE_M_PER_N = 0.005  # arrows and ellipsoid: 10 N is drawn 5 cm long
-FEAE_ARROW_M = 0.15
+FORCE_M_PER_N = 0.01  # arrows and ellipsoid: 10 N is drawn 10 cm long
+PAYLOAD_OFFSET_M = (0.05, 0.0, 0.0)  # the payload arrow hangs beside the estimate's
+TRAIL_STEP_M = 0.01  # a trail gets a point where it moved this far from its last one
+EYE_OFFSET_M = (2.2, -2.6, 1.3)  # the camera, from the handle at the start (follows the base)
 _SCALARS = "Scalars:scalars"
 _SOLID = rr.components.FillMode.Solid
 RRD_MAGIC = b"RRF2"  # the FourCC an .rrd file starts with (rerun >= 0.23)
 FLUSH_TIMEOUT_S = 30.0  # a batch is on disk in milliseconds; past this the disk is stuck
+LIVE_FLUSH_TIMEOUT_S = 5.0  # a viewer that does not take the end of a run in this is left
+OPTIMIZE_TIMEOUT_S = 120.0
 
 _AXES = ("x", "y", "z")
 _RGB = {"x": (230, 60, 60), "y": (60, 170, 60), "z": (60, 90, 230)}
-_EST_COLOR = (240, 140, 20)
+_EST_COLOR = (255, 150, 30)  # the estimate: orange, everywhere
+_PUSH_COLOR = (90, 220, 255)  # the user's push (true): light cyan, readable on the dark theme
+_PAYLOAD_COLOR = (235, 90, 235)  # the payload (true): magenta
+_LIMIT_COLOR = (230, 50, 50)
+_REFERENCE_COLOR = (200, 200, 200)
 _OBSTACLE_COLOR = (165, 145, 120)
 _CLEARANCE_COLOR = (230, 40, 40)
 _SUPPORT_COLOR = (250, 200, 30)
-_TRUE_COLOR = (40, 40, 40)
+_TRUE_COLOR = _PUSH_COLOR  # the true force (push + payload) in the plots
 _JOINT_COLORS = [
     (31, 119, 180),
     (255, 127, 14),
@@ -166,43 +175,138 @@ def _body_path(model: mujoco.MjModel, b: int) -> str:
     return "/world" if b == 0 else f"/world/robot/{model.body(b).name or f'body_{b}'}"
 
 
-def blueprint() -> rrb.Blueprint:
-    """The viewer layout a recording opens on."""
-    force_views = [
-        rrb.TimeSeriesView(
-            origin=f"/plots/force_{a}",
-            name=f"force {a} (N): estimated vs true",
-        )
-        for a in _AXES
-    ]
+def _base_body(model: mujoco.MjModel) -> int:
+    """The body the base's heading joint (qpos index 2) moves: the whole base."""
+    j = int(np.flatnonzero(model.jnt_qposadr == 2)[0])
+    return int(model.jnt_bodyid[j])
+
+
+def _arm_joint_bodies(model: mujoco.MjModel, n_arm: int) -> list[int]:
+    """The body each arm joint moves (joint i: the i-th of the last ``n_arm`` qpos)."""
+    first = model.nq - n_arm
+    return [int(model.jnt_bodyid[np.flatnonzero(model.jnt_qposadr == first + i)[0]])
+            for i in range(n_arm)]  # fmt: skip
+
+
+class _Tee:
+    """The file's stream and, when a run is watched live, the live one: every log and
+    column batch goes to each."""
+
+    def __init__(self, streams: list[rr.RecordingStream]) -> None:
+        self.streams = streams
+
+    def log(self, *args, **kwargs) -> None:
+        for rec in self.streams:
+            rec.log(*args, **kwargs)
+
+    def send_columns(self, *args, **kwargs) -> None:
+        for rec in self.streams:
+            rec.send_columns(*args, **kwargs)
+
+
+def _open_live(
+    live: LiveStream, recording_id: str, layout: rrb.Blueprint
+) -> tuple[rr.RecordingStream, str]:
+    """The live stream of ``live`` (see :mod:`wmm_qp.records.live_stream`) and the URL a
+    viewer connects to."""
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+    try:
+        if live.mode == "connect":
+            url = live.url
+            rec.connect_grpc(url, default_blueprint=layout)
+        elif live.mode == "spawn":
+            rr.spawn(port=live.port, connect=False, hide_welcome_screen=True)
+            url = f"rerun+http://127.0.0.1:{live.port}/proxy"
+            rec.connect_grpc(url, default_blueprint=layout)
+        else:  # serve: a gRPC server on 127.0.0.1 and a web viewer connected to it
+            sink = rr.GrpcServerSink(bind_ip="127.0.0.1", port=live.port)
+            rec.set_sinks(sink, default_blueprint=layout)
+            url = sink.uri
+            rr.serve_web_viewer(web_port=live.web_port, open_browser=False, connect_to=url)
+    except Exception as exc:  # noqa: BLE001 - rerun raises its own types: one line
+        raise RecordingError(Path(live.url or live.mode), f"cannot stream live: {exc}") from exc
+    return rec, url
+
+
+def _whole_run() -> rrb.VisibleTimeRange:
+    """Plots show the whole run, not a sliding window."""
+    inf = rrb.TimeRangeBoundary.infinite()
+    return rrb.VisibleTimeRange(SIM_TIME, start=inf, end=inf)
+
+
+def _plot(origin: str, name: str, *, contents=None, y_range=None, legend=True):
+    return rrb.TimeSeriesView(
+        origin=origin if contents is None else "/",
+        contents=contents if contents is not None else "$origin/**",
+        name=name,
+        time_ranges=_whole_run(),
+        axis_y=rrb.ScalarAxis(range=y_range) if y_range is not None else None,
+        plot_legend=rrb.PlotLegend(rrb.components.Corner2D.LeftTop, visible=legend),
+    )
+
+
+def blueprint(
+    eye_target_m=(0.6, 0.0, 0.9), control_dt_s: float = 0.01, track: str | None = None
+) -> rrb.Blueprint:
+    """The viewer layout a recording opens on: the robot (the camera aimed at the handle,
+    following the base ``track``), the forces per axis, the motion against the admittance,
+    the torque ratios and limits, and the run's status and summary; every plot over the
+    whole run. The solve-time axis is the control period (an outlier goes off the top
+    instead of flattening the rest)."""
+    target = np.asarray(eye_target_m, dtype=float)
+    eye = rrb.EyeControls3D(
+        position=target + np.asarray(EYE_OFFSET_M),
+        look_target=target,
+        eye_up=(0.0, 0.0, 1.0),
+        tracking_entity=track,
+    )
+    scene = rrb.Spatial3DView(
+        origin="/world",
+        name=f"robot (forces and ellipsoid: {FORCE_M_PER_N * 1000:g} mm per N)",
+        eye_controls=eye,
+    )
+    forces = [_plot(f"/plots/force_{a}", f"force {a} (N)") for a in _AXES]
+    forces.append(_plot("/plots/force_error_n", "|estimate - true| (N)", legend=False))
+    motion = rrb.Tabs(
+        _plot("/plots/handle_z_m", "handle height vs reference (m)"),
+        _plot("/plots/velocity", "handle speed vs F/B_d (m/s)"),
+        _plot("/plots/trail_xy", "base and handle x, y (m)"),
+        name="motion",
+    )
+    joints = rrb.Tabs(
+        _plot("/plots/torque_ratio", "|tau| / tau_lim (1 = saturated)", y_range=(0.0, 1.1)),
+        _plot("/plots/joint_range", "joint position in its range (0..1)", y_range=(-0.05, 1.05)),
+        _plot("/plots/wheel_speed", "wheel speed command (rad/s)"),
+        _plot(f"{RUNLOG}/tau_applied_nm", "joint torques (Nm)"),
+        name="joints",
+    )
+    feae = rrb.Tabs(
+        _plot("/plots/feae_h_x100", "FEAE H (x 1e-2)", legend=False),
+        _plot(f"{RUNLOG}/tau_w_norm", "||W_tau g|| (Nm)", legend=False),
+        name="FEAE",
+    )
+    status = rrb.Tabs(
+        rrb.TextDocumentView(origin="/run/summary_table", name="summary"),
+        _plot(f"{RUNLOG}/status", f"status ({legend()})", legend=False),
+        _plot(
+            f"{RUNLOG}/solve_time_us",
+            "solve time (us; axis: the control period)",
+            y_range=(0.0, control_dt_s * 1e6),
+            legend=False,
+        ),
+        _plot(f"{RUNLOG}/active_bounds", "active bounds", legend=False),
+        name="run",
+    )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial3DView(origin="/world", name="robot (forces and ellipsoid: 5 mm per N)"),
-                rrb.Tabs(
-                    rrb.TimeSeriesView(
-                        origin=f"{RUNLOG}/status",
-                        name=f"status ({legend()})",
-                    ),
-                    rrb.TimeSeriesView(origin=f"{RUNLOG}/active_bounds", name="active bounds"),
-                    rrb.TimeSeriesView(origin=f"{RUNLOG}/solve_time_us", name="solve time (us)"),
-                ),
-                row_shares=[3, 1],
-            ),
-            rrb.Vertical(*force_views),
-            rrb.Vertical(
-                rrb.TimeSeriesView(
-                    origin="/",
-                    contents=[f"{RUNLOG}/tau_applied_nm", "/plots/tau_limit_nm"],
-                    name="joint torques (Nm) and limits",
-                ),
-                rrb.TimeSeriesView(origin=f"{RUNLOG}/feae_h", name="FEAE H (-)"),
-                rrb.TimeSeriesView(origin=f"{RUNLOG}/tau_w_norm", name="||W_tau g|| (Nm)"),
-            ),
-            column_shares=[3, 2, 2],
+            rrb.Vertical(scene, status, row_shares=[3, 1]),
+            rrb.Vertical(*forces, row_shares=[3, 3, 3, 2]),
+            rrb.Vertical(motion, joints, feae, row_shares=[3, 3, 2]),
+            column_shares=[5, 3, 3],
         ),
-        rrb.TimePanel(timeline=SIM_TIME),
-        collapse_panels=False,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline=SIM_TIME, state="collapsed"),
     )
 
 
@@ -238,12 +342,15 @@ class Recorder:
         overwrite: bool = False,
         unique: bool = False,
         protected: tuple = (),
+        live: LiveStream | None = None,
+        optimize: bool = True,
     ) -> None:
         if not send_interval_s >= 0.0:
             raise ValueError(f"send_interval_s must be >= 0, got {send_interval_s!r}")
         if max_batch_rows < 1:
             raise ValueError(f"max_batch_rows must be >= 1, got {max_batch_rows!r}")
         self.send_interval_s = float(send_interval_s)
+        self.optimize = optimize  # compact the chunks at close (rerun rrd optimize)
         self.max_batch_rows = int(max_batch_rows)
         self._pending: tuple[RunLog, int, int] | None = None
         self.rows_appended = 0  # rows [0, rows_appended) of the run's log were handed over
@@ -263,27 +370,43 @@ class Recorder:
         self._handle_body = self._model.body(robot.params.handle_body).id
         self._w_tau = np.asarray(robot.params.w_tau, dtype=float)
         self._tau_lim = np.asarray(robot.params.tau_lim_nm, dtype=float)
-        feae = meta.get("feae") if isinstance(meta.get("feae"), dict) else {}
-        delta = np.asarray(feae.get("delta", meta.get("feae_delta", (0.0, 0.0, 1.0))), dtype=float)
-        self._delta = delta / np.linalg.norm(delta) if np.linalg.norm(delta) > 0 else None
+        self._arm_bodies = _arm_joint_bodies(self._model, robot.n_arm)
+        self._base_body = _base_body(self._model)
+        b_d = meta.get("B_d")
+        self._b_d = np.asarray(b_d, dtype=float) if b_d is not None else None
+        q_lo, q_hi = np.asarray(robot.q_lower, float), np.asarray(robot.q_upper, float)
+        self._q_lo, self._q_span = q_lo, np.where(np.isfinite(q_hi - q_lo), q_hi - q_lo, np.nan)
+        self._trails: dict[str, list[np.ndarray]] = {"base": [], "handle": []}
+        self._x_prev: tuple[float, np.ndarray] | None = None  # last row's (t, x_ee): speed
         self._vis_dt = 1.0 / VIS_RATE_HZ
         self._vis_frame = 0
         self._last_vis_k: int | None = None
         self._closed = False
         self._col = _ColumnFactory()
         self._shown_before = self._support_before = False  # the last frame showed one
+        self._saturated_before = False
 
         # an explicit id: rerun's default is one id per process, which would merge the
         # recordings of a `compare` run into one when opened together
-        self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()))
+        recording_id = str(uuid.uuid4())
+        self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
         self.path = create_exclusive(
             self.path, overwrite=overwrite, unique=unique, protected=protected
         )
         self._relay = FileRelay(self.path)
-        self.rec.save(self._relay.sink_path, default_blueprint=blueprint())
+        layout = self._blueprint(meta)
+        self.rec.save(self._relay.sink_path, default_blueprint=layout)
+        # the live stream is a second stream of the same recording id, so a viewer that is
+        # slow or gone never holds back the file's flushes
+        self.live_url: str | None = None
+        self._live = _open_live(live, recording_id, layout) if live is not None else None
+        if self._live is not None:
+            self._live, self.live_url = self._live
+        self._out = _Tee([self.rec] if self._live is None else [self.rec, self._live])
         name = " / ".join(str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k))
         if name:
-            self.rec.send_recording_name(name)
+            for rec in self._out.streams:
+                rec.send_recording_name(name)
         # kept by reference: the loop may complete the meta (e.g. "interrupted") before
         # close(), which logs it again; the reader prefers that final version
         self._meta = meta
@@ -296,8 +419,21 @@ class Recorder:
             raise self.failure
 
     # ---- static ------------------------------------------------------------------
+    def _blueprint(self, meta: dict[str, Any]) -> rrb.Blueprint:
+        """The layout, its camera aimed at the handle at the run's start."""
+        import mujoco
+
+        q0 = meta.get("q0")
+        q0 = np.asarray(q0 if q0 is not None else self.robot.q0, dtype=float)
+        self._data.qpos[:] = q0
+        mujoco.mj_kinematics(self._model, self._data)
+        target = 0.5 * (self._data.xpos[self._handle_body] + self._data.xpos[self._base_body])
+        target[2] = 0.6 * self._data.xpos[self._handle_body][2]
+        track = _body_path(self._model, self._base_body)
+        return blueprint(target, float(meta.get("control_dt_s") or 0.01), track)
+
     def _log_static(self, meta: dict[str, Any]) -> None:
-        log = self.rec.log
+        log = self._out.log
         robot_info = {
             "tau_lim_nm": self._tau_lim,
             "w_tau": self._w_tau,
@@ -316,24 +452,37 @@ class Recorder:
             static=True,
         )
         self._log_series_styles()
-        # colours and labels of the time-varying scene, once
-        for name, color in (("true", _TRUE_COLOR), ("estimated", _EST_COLOR)):
+        # colours and labels of the time-varying scene, once: the push ends at the grip
+        # (the hand pushes it), the estimate starts there, the payload hangs beside it
+        for name, color, label in (
+            ("push", _PUSH_COLOR, "push (true)"),
+            ("payload", _PAYLOAD_COLOR, "payload (true)"),
+            ("estimated", _EST_COLOR, "estimate"),
+        ):
             log(
                 f"/world/forces/{name}",
-                rr.Arrows3D.from_fields(colors=[color], labels=[f"{name} force"], radii=[0.006]),
+                rr.Arrows3D.from_fields(colors=[color], labels=[label], radii=[0.008]),
                 static=True,
             )
         log(
             "/world/force_ellipsoid",
             rr.Ellipsoids3D.from_fields(
-                colors=[(90, 160, 230, 70)],
-                fill_mode=rr.components.FillMode.TransparentFillMajorWireframe,
+                colors=[(90, 160, 230, 60)],
+                fill_mode=rr.components.FillMode.MajorWireframe,
             ),
             static=True,
         )
+        for name, color in (("base", (120, 200, 120)), ("handle", _PUSH_COLOR)):
+            log(
+                f"/world/trails/{name}",
+                rr.LineStrips3D.from_fields(
+                    colors=[color], radii=[0.006], labels=[f"{name} trail"]
+                ),
+                static=True,
+            )
         log(
-            "/world/feae_direction",
-            rr.Arrows3D.from_fields(colors=[(150, 60, 200)], labels=["FEAE delta"], radii=[0.004]),
+            "/world/saturated",
+            rr.Points3D.from_fields(colors=[_LIMIT_COLOR], radii=[0.05]),
             static=True,
         )
         self._log_obstacles(meta.get("obstacles") or [])
@@ -362,7 +511,7 @@ class Recorder:
             else:  # a plane: a patch of it, seen from its free side
                 shape = rr.Boxes3D(half_sizes=[(1.5, 1.5, 0.002)], centers=[(0, 0, -0.002)],
                                    colors=[_OBSTACLE_COLOR], fill_mode=_SOLID)  # fmt: skip
-            self.rec.log(
+            self._out.log(
                 f"/world/obstacles/{ob['name']}",
                 rr.Transform3D(translation=ob["pos_m"], quaternion=_quat_xyzw(ob["quat_wxyz"])),
                 shape,
@@ -382,7 +531,7 @@ class Recorder:
             if path in used:
                 path = f"{path}_{g}"
             used.add(path)
-            self.rec.log(
+            self._out.log(
                 path,
                 rr.Transform3D(translation=m.geom_pos[g], quaternion=_quat_xyzw(m.geom_quat[g])),
                 arche,
@@ -393,32 +542,44 @@ class Recorder:
         self._posed_bodies = sorted(set(self._posed_bodies))
 
     def _log_series_styles(self) -> None:
-        log = self.rec.log
+        log = self._out.log
+        thick = [2.0, 2.0, 1.5]
         for a in _AXES:
             log(
                 f"/plots/force_{a}",
                 rr.SeriesLines(
-                    names=[f"estimated f_{a}", f"true f_{a}"],
-                    colors=[_EST_COLOR, _TRUE_COLOR],
-                    widths=[1.5, 1.5],
+                    names=[f"estimate f_{a}", f"true f_{a} (push + payload)", f"payload f_{a}"],
+                    colors=[_EST_COLOR, _PUSH_COLOR, _PAYLOAD_COLOR],
+                    widths=thick,
                 ),
                 static=True,
             )
+        log("/plots/force_error_n", rr.SeriesLines(names=["|f_est - f_true|"],
+            colors=[_EST_COLOR]), static=True)  # fmt: skip
+        log("/plots/handle_z_m", rr.SeriesLines(names=["handle z", "reference z (x_d)"],
+            colors=[_PUSH_COLOR, _REFERENCE_COLOR], widths=[2.0, 1.5]), static=True)  # fmt: skip
+        log("/plots/velocity", rr.SeriesLines(
+            names=["handle v_x", "F_x/B_d", "handle v_y", "F_y/B_d"],
+            colors=[_RGB["x"], (255, 170, 170), _RGB["y"], (170, 240, 170)],
+            widths=[2.0, 1.2, 2.0, 1.2]), static=True)  # fmt: skip
+        log("/plots/trail_xy", rr.SeriesLines(names=["base x", "base y", "handle x", "handle y"],
+            colors=[_RGB["x"], _RGB["y"], (255, 170, 170), (170, 240, 170)]),
+            static=True)  # fmt: skip
         joints = [f"joint {j + 1}" for j in range(self.robot.n_arm)]
-        log(
-            f"{RUNLOG}/tau_applied_nm",
-            rr.SeriesLines(names=[f"tau {j}" for j in joints], colors=_JOINT_COLORS),
-            static=True,
-        )
-        log(
-            "/plots/tau_limit_nm",
-            rr.SeriesLines(
-                names=[f"+limit {j}" for j in joints] + [f"-limit {j}" for j in joints],
-                colors=_JOINT_COLORS * 2,
-                widths=[0.75] * (2 * self.robot.n_arm),
-            ),
-            static=True,
-        )
+        log(f"{RUNLOG}/tau_applied_nm", rr.SeriesLines(names=[f"tau {j}" for j in joints],
+            colors=_JOINT_COLORS), static=True)  # fmt: skip
+        log("/plots/torque_ratio/joints", rr.SeriesLines(names=joints, colors=_JOINT_COLORS,
+            aggregation_policy="Max"), static=True)  # fmt: skip
+        log("/plots/joint_range/joints", rr.SeriesLines(names=joints, colors=_JOINT_COLORS),
+            static=True)  # fmt: skip
+        for where, names in (("torque_ratio", ["limit"]), ("joint_range", ["lower", "upper"])):
+            log(f"/plots/{where}/limit", rr.SeriesLines(names=names,
+                colors=[_LIMIT_COLOR] * len(names), widths=[1.5] * len(names)),
+                static=True)  # fmt: skip
+        log("/plots/wheel_speed", rr.SeriesLines(names=["front left", "front right", "back left",
+            "back right"], colors=_JOINT_COLORS[:4]), static=True)  # fmt: skip
+        log("/plots/feae_h_x100", rr.SeriesLines(names=["H x 100"], colors=[(150, 120, 230)],
+            widths=[2.0]), static=True)  # fmt: skip
         for name, width in ((n, w) for n, (w, _, _) in COLUMNS.items()):
             if name in ("tau_applied_nm",):
                 continue
@@ -426,9 +587,11 @@ class Recorder:
             names = [name] if width == 1 else [f"{name}[{i}]" for i in range(width)]
             if width == 3:
                 names = [f"{name} {a}" for a in _AXES]
+            # events of a few ticks (status, bounds) stay visible when zoomed out
+            policy = "Max" if name in ("status", "active_bounds", "solve_time_us") else None
             log(
                 f"{RUNLOG}/{name}",
-                rr.SeriesLines(names=[f"{s} ({unit})" for s in names]),
+                rr.SeriesLines(names=[f"{s} ({unit})" for s in names], aggregation_policy=policy),
                 static=True,
             )
 
@@ -502,26 +665,57 @@ class Recorder:
         t_s = runlog.data["t_s"][start:stop]
         ticks = np.arange(start, stop, dtype=np.int64)
         idx = [rr.TimeColumn(SIM_TIME, duration=t_s), rr.TimeColumn(TICK, sequence=ticks)]
-        send = self.rec.send_columns
+        send = self._out.send_columns
         for name, (width, _, _) in COLUMNS.items():
             send(
                 f"{RUNLOG}/{name}",
                 indexes=idx,
                 columns=[col(_SCALARS, runlog.data[name][start:stop], width)],
             )
-        f_est = runlog.data["f_est_world_n"][start:stop]
-        f_true = runlog.data["f_true_world_n"][start:stop]
-        for i, a in enumerate(_AXES):
-            pair = np.stack([f_est[:, i], f_true[:, i]], axis=1)
-            send(f"/plots/force_{a}", indexes=idx, columns=[col(_SCALARS, pair, 2)])
+        for entity, values in self._display_series(runlog, start, stop).items():
+            send(entity, indexes=idx, columns=[col(_SCALARS, values, values.shape[1])])
         ends = [0, m - 1] if m > 1 else [0]
-        lim = np.tile(np.concatenate([self._tau_lim, -self._tau_lim]), (len(ends), 1))
-        lim_idx = [
+        end_idx = [
             rr.TimeColumn(SIM_TIME, duration=t_s[ends]),
             rr.TimeColumn(TICK, sequence=ticks[ends]),
         ]
-        send("/plots/tau_limit_nm", indexes=lim_idx, columns=[col(_SCALARS, lim, lim.shape[1])])
+        for entity, level in (("torque_ratio", [1.0]), ("joint_range", [0.0, 1.0])):
+            lines = np.tile(level, (len(ends), 1))
+            send(f"/plots/{entity}/limit", indexes=end_idx,
+                 columns=[col(_SCALARS, lines, len(level))])  # fmt: skip
         self._append_scene(runlog, start, stop)
+
+    def _display_series(self, runlog: RunLog, start: int, stop: int) -> dict[str, np.ndarray]:
+        """The plots' series of rows ``[start, stop)``, derived from the log's columns (the
+        columns stay the data of record)."""
+        d = {name: runlog.data[name][start:stop] for name in (
+            "t_s", "f_est_world_n", "f_true_world_n", "f_payload_world_n", "f_adm_world_n",
+            "x_ee_m", "x_d_m", "tau_applied_nm", "q", "u_cmd", "feae_h")}  # fmt: skip
+        out: dict[str, np.ndarray] = {}
+        f_est, f_true, f_pay = d["f_est_world_n"], d["f_true_world_n"], d["f_payload_world_n"]
+        for i, a in enumerate(_AXES):
+            out[f"/plots/force_{a}"] = np.stack([f_est[:, i], f_true[:, i], f_pay[:, i]], axis=1)
+        out["/plots/force_error_n"] = np.linalg.norm(f_est - f_true, axis=1)[:, None]
+        out["/plots/handle_z_m"] = np.stack([d["x_ee_m"][:, 2], d["x_d_m"][:, 2]], axis=1)
+        # the handle's speed (backward difference of its position, across batches too)
+        t, x = d["t_s"], d["x_ee_m"]
+        t_prev = np.concatenate(([self._x_prev[0]] if self._x_prev else [np.nan], t[:-1]))
+        x_prev = np.vstack(([self._x_prev[1]] if self._x_prev else [np.full(3, np.nan)], x[:-1]))
+        v = (x - x_prev) / (t - t_prev)[:, None]
+        self._x_prev = (float(t[-1]), x[-1].copy())
+        b_d = self._b_d if self._b_d is not None else np.full(3, np.nan)
+        f_b = d["f_adm_world_n"] / b_d
+        out["/plots/velocity"] = np.stack([v[:, 0], f_b[:, 0], v[:, 1], f_b[:, 1]], axis=1)
+        q = d["q"]
+        out["/plots/trail_xy"] = np.column_stack([q[:, 0], q[:, 1], x[:, 0], x[:, 1]])
+        out["/plots/torque_ratio/joints"] = np.abs(d["tau_applied_nm"]) / self._tau_lim
+        n_arm = self.robot.n_arm
+        out["/plots/joint_range/joints"] = (q[:, -n_arm:] - self._q_lo[-n_arm:]) / self._q_span[
+            -n_arm:
+        ]
+        out["/plots/wheel_speed"] = d["u_cmd"][:, :4]
+        out["/plots/feae_h_x100"] = 100.0 * d["feae_h"][:, None]
+        return out
 
     def _vis_rows(self, t_s: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Rows where the 30 Hz display clock ticks (the first row of each 1/30 s bin)."""
@@ -552,6 +746,8 @@ class Recorder:
         ell_center = np.empty((rows.size, 3))
         ell_quat = np.empty((rows.size, 4))
         handle = np.empty((rows.size, 3))
+        base = np.empty((rows.size, 3))
+        joint_pos = np.empty((rows.size, len(self._arm_bodies), 3))
         # the ellipsoid changes slowly and costs ~0.1 ms: every ELLIPSOID_EVERY-th frame
         ell_rows = (self._vis_frame + np.arange(rows.size)) % ELLIPSOID_EVERY == 0
         self._vis_frame += rows.size
@@ -561,6 +757,8 @@ class Recorder:
             pos[k] = d.xpos[bodies]
             quat[k] = d.xquat[bodies]
             handle[k] = d.xpos[self._handle_body]
+            base[k] = d.xpos[self._base_body] * (1.0, 1.0, 0.0) + (0.0, 0.0, 0.01)
+            joint_pos[k] = d.xpos[self._arm_bodies]
             if not ell_rows[k]:
                 continue
             # drawn for the external force f_ext = -f_e: centre +G_q, same axes
@@ -576,7 +774,7 @@ class Recorder:
             rr.TimeColumn(SIM_TIME, duration=t_s[rows]),
             rr.TimeColumn(TICK, sequence=np.arange(start, stop, dtype=np.int64)[rows]),
         ]
-        send, col = self.rec.send_columns, self._col
+        send, col = self._out.send_columns, self._col
         for j, b in enumerate(bodies):
             send(
                 _body_path(m, b),
@@ -586,15 +784,25 @@ class Recorder:
                     col("Transform3D:quaternion", quat[:, j]),
                 ],
             )
-        for name, column in (("true", "f_true_world_n"), ("estimated", "f_est_world_n")):
-            f = runlog.data[column][start:stop][rows]
+        data = runlog.data
+        f_true = data["f_true_world_n"][start:stop][rows]
+        f_pay = data["f_payload_world_n"][start:stop][rows]
+        f_est = data["f_est_world_n"][start:stop][rows]
+        arrows = {
+            "push": (f_true - np.nan_to_num(f_pay), -1.0, 0.0),  # its tip at the grip
+            "payload": (f_pay, 0.0, 1.0),
+            "estimated": (f_est, 0.0, 0.0),
+        }
+        offset = np.asarray(PAYLOAD_OFFSET_M)
+        for name, (f, tip, beside) in arrows.items():
             if not np.any(np.isfinite(f)):
                 continue
             vec = np.where(np.isfinite(f), f, 0.0) * FORCE_M_PER_N
+            origins = handle + tip * vec + beside * offset
             send(
                 f"/world/forces/{name}",
                 indexes=idx,
-                columns=[col("Arrows3D:origins", handle), col("Arrows3D:vectors", vec)],
+                columns=[col("Arrows3D:origins", origins), col("Arrows3D:vectors", vec)],
             )
         if ell_rows.any():
             ell_idx = [
@@ -611,19 +819,46 @@ class Recorder:
                 ],
             )
         self._send_clearance(runlog, start + rows, idx, handle)
-        if self._delta is not None:
-            vec = np.tile(self._delta * FEAE_ARROW_M, (rows.size, 1))
-            send(
-                "/world/feae_direction",
-                indexes=idx,
-                columns=[col("Arrows3D:origins", handle), col("Arrows3D:vectors", vec)],
-            )
+        self._send_saturation(runlog, start + rows, idx, joint_pos)
+        self._send_trails(t_s[rows], start + rows, base, handle)
+
+    def _send_saturation(self, runlog: RunLog, rows, idx, joint_pos: np.ndarray) -> None:
+        """A red marker on each joint at its torque limit (every frame: none clears it)."""
+        sat = np.nan_to_num(runlog.data["saturated"][rows]) > 0.5
+        if not sat.any() and not self._saturated_before:
+            return
+        self._out.send_columns(
+            "/world/saturated",
+            indexes=idx,
+            columns=[self._col("Points3D:positions", joint_pos[sat], lengths=sat.sum(axis=1))],
+        )
+        self._saturated_before = bool(sat[-1].any())
+
+    def _send_trails(self, t_s: np.ndarray, rows, base: np.ndarray, handle: np.ndarray) -> None:
+        """The base's (on the floor) and the handle's paths so far, once per batch."""
+        moved = False
+        for name, points in (("base", base), ("handle", handle)):
+            trail = self._trails[name]
+            for p in points:
+                if not trail or np.linalg.norm(p - trail[-1]) >= TRAIL_STEP_M:
+                    trail.append(p.copy())
+                    moved = True
+        if not moved or len(self._trails["base"]) < 2:
+            return
+        for rec in self._out.streams:
+            rec.set_time(SIM_TIME, duration=float(t_s[-1]))
+            rec.set_time(TICK, sequence=int(rows[-1]))
+        for name, trail in self._trails.items():
+            self._out.log(f"/world/trails/{name}", rr.LineStrips3D.from_fields(
+                strips=[np.asarray(trail)]))  # fmt: skip
+        for rec in self._out.streams:
+            rec.reset_time()
 
     def _send_clearance(self, runlog: RunLog, rows: np.ndarray, idx, handle: np.ndarray) -> None:
         """The closest robot-obstacle pair as an arrow (robot to obstacle) where it is within
         the shown distance, and the support mode as a marker on the handle while it is on:
         rows without one clear the entity."""
-        send, col = self.rec.send_columns, self._col
+        send, col = self._out.send_columns, self._col
         pair = runlog.data["closest_pair_m"][rows]
         shown = np.isfinite(pair).all(axis=1)
         if shown.any() or self._shown_before:
@@ -655,13 +890,21 @@ class Recorder:
             self.flush()
         if self.failure is None:
             doc = {"summary": summary, "interrupted": bool(interrupted), "meta": self._meta}
-            self.rec.log(
+            self._out.log(
                 SUMMARY_PATH, rr.TextDocument(_dumps(doc), media_type="text/plain"), static=True
             )
+            table = rr.TextDocument(_summary_markdown(summary, interrupted),
+                                    media_type=rr.MediaType.MARKDOWN)  # fmt: skip
+            self._out.log("/run/summary_table", table, static=True)
             self._sync(self.rows_on_disk)
         self._close_sink()
+        if self._live is not None:
+            self._live.flush(timeout_sec=LIVE_FLUSH_TIMEOUT_S)
+            self._live.disconnect()
         if self._relay.error is not None:  # e.g. the file's footer did not fit
             self._failed()
+        if self.failure is None and self.optimize:
+            _optimize(self.path)
         self._closed = True
 
     def __enter__(self) -> Recorder:
@@ -670,6 +913,50 @@ class Recorder:
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         if not self._closed:
             self.close(None, interrupted=exc_type is not None)
+
+
+def _summary_markdown(summary: dict[str, Any] | None, interrupted: bool) -> str:
+    """The run's summary as a markdown table (the viewer's "summary" tab)."""
+    if not summary:
+        return "run not finished" if interrupted else "no summary"
+    lines = ["| metric | value |", "|---|---|"]
+    for key, value in summary.items():
+        if key == "segments":
+            continue
+        if isinstance(value, float):
+            value = f"{value:.4g}"
+        elif isinstance(value, list):
+            value = ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in value)
+        lines.append(f"| {key} | {value} |")
+    head = "**interrupted**\n\n" if interrupted else ""
+    return head + "\n".join(lines)
+
+
+def _optimize(path: Path) -> bool:
+    """Compact a closed recording's chunks (``rerun rrd optimize``: one chunk per entity
+    and timeline instead of one per batch sent; the data are the same) in place, through
+    a temporary file beside it that replaces it only when complete. A failure leaves the
+    file as it was (it was complete already); returns whether it was compacted."""
+    import shutil
+    import subprocess
+    import sys
+
+    exe = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
+    if exe is None:
+        return False
+    tmp = path.with_name(f".{path.name}.optimize-{uuid.uuid4().hex[:8]}")
+    try:
+        done = subprocess.run([exe, "rrd", "optimize", str(path), "-o", str(tmp)],
+                              capture_output=True, timeout=OPTIMIZE_TIMEOUT_S,
+                              env={**os.environ, "RERUN_ANALYTICS": "false"})  # fmt: skip
+        if done.returncode != 0 or not tmp.is_file() or tmp.stat().st_size == 0:
+            return False
+        os.replace(tmp, path)
+        return True
+    except (OSError, subprocess.SubprocessError):
+        return False
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 class _ArrowBatch:
@@ -907,3 +1194,63 @@ def _contents(
 def read_recording(path: str | Path) -> RunLog:
     """The :class:`RunLog` of a recording (see :func:`read_recording_contents`)."""
     return read_recording_contents(path).runlog
+
+
+# ---- screenshots -----------------------------------------------------------------------
+def screenshot_recording(
+    path: str | Path,
+    shots: list[tuple[float, Path]],
+    *,
+    view: str | None = None,
+    settle_s: float = 8.0,
+    port: int = 9877,
+) -> list[Path]:
+    """PNG screenshots of a recording's layout (or of the view named ``view``) at the
+    given simulation times, rendered by rerun's own viewer, headless (``shots``: (time in
+    s, PNG path)). Raises :class:`RecordingError` (one line) where no viewer can start
+    or the view does not exist; the names of the layout's views are listed."""
+    import sys
+
+    import rerun.experimental as rrx
+
+    path = Path(path)
+    _check_header(path)
+    exe = Path(sys.executable).parent / "rerun"
+    try:
+        viewer = rrx.ViewerClient.spawn(
+            headless=True, port=port, hide_welcome_screen=True, detach_process=False,
+            executable_path=str(exe) if exe.is_file() else None,
+        )  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 - rerun raises its own types
+        raise RecordingError(path, f"no rerun viewer could start: {_one_line(exc)}") from exc
+    written = []
+    try:
+        viewer.open(str(path.resolve()))
+        time.sleep(settle_s)  # the viewer answers before the file is all in
+        view_id = None
+        if view is not None:
+            views = {v.name: v.view_id for v in viewer.get_state().views}
+            if view not in views:
+                names = ", ".join(repr(n) for n in sorted(views))
+                raise RecordingError(path, f"no view named {view!r}; views: {names}")
+            view_id = views[view]
+        for t_s, out in shots:
+            viewer.set_time(SIM_TIME, duration=float(t_s), play_state="paused")
+            time.sleep(1.0)
+            viewer.save_screenshot(str(Path(out).resolve()), view_id=view_id)
+            written.append(Path(out))
+    except RecordingError:
+        raise
+    except Exception as exc:  # noqa: BLE001
+        raise RecordingError(path, f"the viewer failed: {_one_line(exc)}") from exc
+    finally:
+        try:
+            viewer.quit()
+        except Exception:  # noqa: BLE001 - it is going away anyway
+            pass
+    return written
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text[:200] or type(exc).__name__

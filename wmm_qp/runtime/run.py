@@ -80,6 +80,8 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
         "q_lower": _limits_json(robot.q_lower),
         "q_upper": _limits_json(robot.q_upper),
         "K_d": list(task.admittance.K_d) if task.admittance.enabled else None,
+        "B_d": list(task.admittance.B_d) if task.admittance.enabled else None,
+        "q0": [float(v) for v in task.q0],
         "feae": {"enabled": task.feae.enabled, "delta": list(task.feae.delta)},
         "forces": [
             {
@@ -136,6 +138,9 @@ def run_task(
     unique: bool = False,
     progress: Callable[[int, int], None] | None = None,
     robot: RobotModel | None = None,
+    live=None,
+    tick_hooks: tuple[Callable[[int, RunLog], None], ...] = (),
+    external_force=None,
 ) -> RunResult:
     """Run a task to the end (or to Ctrl-C / SIGTERM), recording if ``rrd_path`` is set.
 
@@ -146,6 +151,12 @@ def run_task(
     the loop stops the run the same way (the recording is closed, marked interrupted,
     with the error in its meta), then propagates. Nothing is written before the pipeline
     is built, so a bad task (unknown solver, ...) leaves no file behind.
+
+    ``live`` (a :class:`~wmm_qp.records.live_stream.LiveStream`) streams the recording
+    to a viewer while it is written; ``tick_hooks`` are called after every tick with
+    ``(i, log)`` (e.g. :class:`~wmm_qp.runtime.pacing.RealTimePacer`, a viewer's sync);
+    ``external_force`` (``force_world_n(t_s)``) adds a force at the handle to the task's
+    (:mod:`wmm_qp.runtime.external_force`).
 
     The recording is created exclusively (an existing ``rrd_path`` is refused unless
     ``overwrite``; ``unique`` takes the next free numbered name; the task and robot files
@@ -161,6 +172,10 @@ def run_task(
     with _StopRequest().installed() as stop:
         robot = robot or RobotModel(task.robot_file)
         pipe = Pipeline(task, robot)
+        if external_force is not None:
+            from wmm_qp.runtime.external_force import with_external_force
+
+            with_external_force(pipe.plant, external_force)
         observer_kind = task.observer.kind if pipe.observer is not None else None
         log = RunLog(capacity=task.n_ticks, meta=run_meta(task, robot, observer_kind))
         try:
@@ -174,9 +189,10 @@ def run_task(
                     overwrite=overwrite,
                     unique=unique,
                     protected=run_inputs(task),
+                    live=live,
                 )
                 rrd_path = recorder.path
-            interrupted = _run_ticks(pipe, log, recorder, stop, progress)
+            interrupted = _run_ticks(pipe, log, recorder, stop, progress, tick_hooks)
         except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
             interrupted = True
         except Exception as exc:  # noqa: BLE001 - closed like an interruption, then re-raised
@@ -204,7 +220,9 @@ def run_task(
     )
 
 
-def _run_ticks(pipe: Pipeline, log: RunLog, recorder, stop: _StopRequest, progress) -> bool:
+def _run_ticks(
+    pipe: Pipeline, log: RunLog, recorder, stop: _StopRequest, progress, hooks=()
+) -> bool:
     """Tick until the end, a stop request (returns True) or a diverged plant."""
     task = pipe.task
     flush_every = max(1, int(round(FLUSH_PERIOD_S / task.control_dt_s)))
@@ -222,6 +240,8 @@ def _run_ticks(pipe: Pipeline, log: RunLog, recorder, stop: _StopRequest, progre
             recorder.append(log, recorder.rows_appended, log.n)
         if progress is not None:
             progress(i + 1, task.n_ticks)
+        for hook in hooks:
+            hook(i, log)
     return False
 
 

@@ -1,0 +1,49 @@
+"""``wmm-qp screenshot RUN.rrd --at T1,T2 [--view NAME] [--out DIR]``: the recording's
+default layout (or one view) at the given simulation times, as PNG files rendered by the
+rerun viewer itself (headless; it needs a Vulkan or GL driver, software ones work, e.g.
+Mesa's llvmpipe). Where no viewer can start: one line, exit 2."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from wmm_qp.errors import WmmError
+
+
+def _times(text: str) -> list[float]:
+    try:
+        times = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise WmmError(f"--at {text!r}: expected comma-separated times in s, e.g. 12,50") from None
+    if not times or any(not t >= 0 for t in times):
+        raise WmmError(f"--at {text!r}: expected times >= 0 s, e.g. 12,50")
+    return times
+
+
+def add_screenshot_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("recording", help="a .rrd file written by `wmm-qp run`")
+    p.add_argument("--at", required=True, help="simulation times (s), comma-separated")
+    p.add_argument("--view", help="one view by its title (default: the whole layout)")
+    p.add_argument("--out", default=".", help="folder for the PNG files (default: here)")
+    p.add_argument("--settle", type=float, default=8.0,
+                   help="seconds the viewer gets to load the file")  # fmt: skip
+    p.add_argument("--overwrite", action="store_true", help="replace existing PNG files")
+
+
+def cmd_screenshot(args: argparse.Namespace) -> int:
+    from wmm_qp.records.output import check_folder, check_output, safe_stem
+    from wmm_qp.records.recording import screenshot_recording
+
+    times = _times(args.at)
+    out = Path(args.out)
+    check_folder(out)
+    stem = safe_stem(Path(args.recording).stem)
+    view = f"_{safe_stem(args.view)}" if args.view else ""
+    shots = [(t, out / f"{stem}{view}_t{t:g}s.png") for t in times]
+    for _, png in shots:
+        check_output(png, overwrite=args.overwrite)
+        png.unlink(missing_ok=True)
+    for png in screenshot_recording(args.recording, shots, view=args.view, settle_s=args.settle):
+        print(png)
+    return 0
