@@ -1,0 +1,59 @@
+"""``wmm-qp live`` without a display: the same session (the perturbation of each display
+frame mapped to a force by MuJoCo's own mjv_applyPerturbForce, acting on the simulated
+robot at the handle) driven by a scripted mouse drag instead of the viewer's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wmm_qp.apps.live import run_live, scripted_drag
+from wmm_qp.paths import TASKS_DIR
+from wmm_qp.records.recording import read_recording
+from wmm_qp.robot import RobotModel
+from wmm_qp.task import load_task
+
+PULL = (1.5, 3.7, (0.0, 0.06, 0.0))  # a 6 cm drag in +y (the task pushes from 4 s)
+
+
+@pytest.fixture(scope="module")
+def live_run(tmp_path_factory):
+    task = load_task(TASKS_DIR / "admittance_feae.toml").with_overrides(duration_s=3.95)
+    robot = RobotModel(task.robot_file)
+    drag = scripted_drag(robot.mj_model, robot.params.handle_body, [PULL])
+    rrd = tmp_path_factory.mktemp("live") / "live.rrd"
+    result = run_live(task, perturb_of=drag, rrd=rrd, speed=None, robot=robot)
+    return task, robot, result
+
+
+def test_the_scripted_drag_pushes_the_handle_with_mujocos_spring_force(live_run):
+    _, robot, result = live_run
+    log = result.log
+    t, f = log["t_s"], log["f_true_world_n"]
+    during = (t > PULL[0] + 0.5) & (t < PULL[1])
+    b = robot.mj_model.body(robot.params.handle_body).id
+    k_m = robot.mj_model.vis.map.stiffness * robot.mj_model.body_subtreemass[b]
+    # the spring k m offset (the damping of the handle's slow motion is a few percent)
+    assert np.median(f[during, 1]) == pytest.approx(k_m * PULL[2][1], rel=0.1)
+    assert np.all(np.abs(f[t < PULL[0], :]) == 0.0)  # no pull, no force
+    assert np.all(np.abs(f[t > PULL[1] + 0.02, :]) == 0.0)
+
+
+def test_the_observer_estimates_the_drag_and_the_handle_moves_at_force_over_damping(live_run):
+    task, _, result = live_run
+    log = result.log
+    t, f_true, f_est = log["t_s"], log["f_true_world_n"], log["f_est_world_n"]
+    late = (t > PULL[0] + 1.0) & (t < PULL[1])
+    assert np.median(np.abs(f_est[late, 1] - f_true[late, 1])) < 0.1 * np.median(f_true[late, 1])
+    x = log["x_ee_m"]
+    v_y = np.gradient(x[:, 1], t)
+    expected = log["f_adm_world_n"][late, 1] / task.admittance.B_d[1]
+    assert np.median(v_y[late]) == pytest.approx(np.median(expected), rel=0.15)
+    assert np.median(v_y[late]) > 0.02  # it really moved: several cm/s
+
+
+def test_the_live_run_is_recorded_like_any_other(live_run):
+    _, _, result = live_run
+    back = read_recording(result.rrd_path)
+    assert back.n == result.log.n
+    assert np.array_equal(back["f_true_world_n"], result.log["f_true_world_n"])
