@@ -202,23 +202,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
     live, hooks = _live_target(args), _pacing(args, task)
     result = _run_with_progress(task, rrd, task.name, args.quiet, overwrite=args.overwrite,
                                 unique=unique, live=live, tick_hooks=hooks)  # fmt: skip
-    metrics = result.metrics
+    print_metrics(args, task, result.metrics)
+    return _run_outcome("run", result)
+
+
+def print_metrics(args: argparse.Namespace, task, metrics: dict) -> None:
+    """A run's metrics: one JSON object (--json) or the summary table and the segments."""
     if args.json:
         print(json.dumps(metrics))
-    else:
-        from rich.console import Console
+        return
+    from rich.console import Console
 
-        console = Console()
-        console.print(_summary_table(metrics, f"{task.name} ({metrics['controller']})"))
-        for seg in metrics.get("segments", []):
-            console.print(
-                markup(
-                    f"  {seg['kind']:8s} {seg['start_s']:6.1f}-{seg['end_s']:6.1f} s "
-                    f"F={_fmt(seg['force_world_n'])} N  "
-                    f"v={_fmt(seg['steady_velocity_m_s'])} m/s  dz={_fmt(seg['steady_dz_m'])} m"
-                )
+    console = Console()
+    console.print(_summary_table(metrics, f"{task.name} ({metrics['controller']})"))
+    for seg in metrics.get("segments", []):
+        console.print(
+            markup(
+                f"  {seg['kind']:8s} {seg['start_s']:6.1f}-{seg['end_s']:6.1f} s "
+                f"F={_fmt(seg['force_world_n'])} N  "
+                f"v={_fmt(seg['steady_velocity_m_s'])} m/s  dz={_fmt(seg['steady_dz_m'])} m"
             )
-    return _run_outcome("run", result)
+        )
 
 
 def _run_outcome(command: str, result, label: str = "") -> int:

@@ -50,15 +50,18 @@ class LiveSession:
             self.sync(data)
 
 
-def scripted_drag(model: mujoco.MjModel, body: str, pulls: list[tuple[float, float, tuple]]):
+def scripted_drag(model: mujoco.MjModel, body: str, pulls: list[tuple[float, float, tuple]],
+                  pert: mujoco.MjvPerturb | None = None):  # fmt: skip
     """A ``perturb_of`` that grabs ``body`` at its origin and holds the mouse's reference
     ``offset_m`` away from it during each ``(start_s, end_s, offset_m)`` (a hand that
-    keeps pulling as the body moves): the force is MuJoCo's spring, k m offset."""
+    keeps pulling as the body moves): the force is MuJoCo's spring, k m offset. ``pert``:
+    the perturbation state to drive (the viewer's own, which then draws the drag)."""
     import mujoco
 
     b = model.body(body).id
-    pert = mujoco.MjvPerturb()
-    mujoco.mjv_defaultPerturb(pert)
+    if pert is None:
+        pert = mujoco.MjvPerturb()
+        mujoco.mjv_defaultPerturb(pert)
     pert.select = b
     pert.localmass = float(model.body_subtreemass[b])
 
@@ -101,6 +104,23 @@ def add_live_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="times wall-clock (default 1)")
     p.add_argument("--max-force", type=float, default=60.0,
                    help="the mouse force is clipped to this (N)")  # fmt: skip
+    p.add_argument("--drag", action="append", metavar="START,END,DX,DY,DZ",
+                   help="a scripted drag of the handle through the viewer's perturbation"
+                   " (s, s, m): for demos and review without a mouse; repeatable")  # fmt: skip
+
+
+def _drags(items: list[str] | None) -> list[tuple[float, float, tuple]]:
+    out = []
+    for item in items or ():
+        try:
+            start, end, *offset = (float(v) for v in item.split(","))
+        except ValueError:
+            offset = []
+        if len(offset) != 3 or not end > start or not np.all(np.isfinite(offset)):
+            raise WmmError(f"--drag {item!r}: expected START,END,DX,DY,DZ with END > START,"
+                           " e.g. 2,6,0,0.06,0")  # fmt: skip
+        out.append((start, end, tuple(offset)))
+    return out
 
 
 def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
@@ -111,6 +131,36 @@ def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
     except Exception as exc:  # noqa: BLE001 - no display, no GL: one line
         why = " ".join(str(exc).split())[:160] or type(exc).__name__
         raise WmmError(f"MuJoCo's viewer could not start ({why}); it needs a display") from exc
+
+
+PUSH_M_PER_N = 0.01  # the push arrow in the viewer: 10 N is drawn 10 cm long, as in rerun
+
+
+def _draw_push(scene, handle_m: np.ndarray, f_world_n: np.ndarray) -> None:
+    """The push as a cyan arrow ending at the handle (the viewer's own drag line is thin)."""
+    import mujoco
+
+    scene.ngeom = 0
+    if not np.linalg.norm(f_world_n) > 0.1 or scene.maxgeom < 1:
+        return
+    g = scene.geoms[0]
+    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9),
+                        np.array([0.35, 0.86, 1.0, 1.0], dtype=np.float32))  # fmt: skip
+    tail = handle_m - PUSH_M_PER_N * np.asarray(f_world_n)
+    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.012, tail, np.asarray(handle_m, float))
+    scene.ngeom = 1
+
+
+def _aim(viewer, lock, model: mujoco.MjModel, data: mujoco.MjData, handle: int) -> None:
+    """A three-quarter view of the robot that follows the base (a push along x or y is
+    seen from the side), as the rerun layout's camera."""
+    import mujoco
+
+    with lock():
+        cam = viewer.cam
+        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        cam.trackbodyid = int(model.jnt_bodyid[np.flatnonzero(model.jnt_qposadr == 2)[0]])
+        cam.azimuth, cam.elevation, cam.distance = 130.0, -22.0, 2.6
 
 
 def cmd_live(args: argparse.Namespace) -> int:
@@ -125,6 +175,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     live = cli._live_target(args)
     if not np.isfinite(args.speed) or args.speed <= 0:
         raise WmmError(f"--speed needs a number > 0, got {args.speed}")
+    drags = _drags(args.drag)
     robot = RobotModel(task.robot_file)
     force = PerturbationForce(robot.mj_model, args.max_force)
     force.pose(np.asarray(task.q0, dtype=float), np.zeros(robot.mj_model.nv))
@@ -132,12 +183,20 @@ def cmd_live(args: argparse.Namespace) -> int:
     lock = viewer.lock if hasattr(viewer, "lock") else nullcontext
     cli._say("drag the handle: double-click it, then Ctrl + right mouse; close the window to stop")
 
-    def perturb_of(t_s: float, data: mujoco.MjData):  # noqa: ARG001
+    script = (scripted_drag(robot.mj_model, robot.params.handle_body, drags, viewer.perturb)
+              if drags else None)  # fmt: skip
+
+    def perturb_of(t_s: float, data: mujoco.MjData):
         if not viewer.is_running():
             raise KeyboardInterrupt  # the window was closed: end the run like Ctrl-C
-        return viewer.perturb
+        return viewer.perturb if script is None else script(t_s, data)
 
-    def sync(data: mujoco.MjData) -> None:  # noqa: ARG001 - the viewer holds the same data
+    handle = robot.mj_model.body(robot.params.handle_body).id
+    _aim(viewer, lock, robot.mj_model, force.data, handle)
+
+    def sync(data: mujoco.MjData) -> None:  # the viewer draws the same data
+        with lock():
+            _draw_push(viewer.user_scn, data.xpos[handle], force.f_world_n)
         viewer.sync()
 
     try:
@@ -146,4 +205,5 @@ def cmd_live(args: argparse.Namespace) -> int:
                           robot=robot, lock=lock)  # fmt: skip
     finally:
         viewer.close()
+    cli.print_metrics(args, task, result.metrics)
     return cli._run_outcome("live", result)

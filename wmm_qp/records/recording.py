@@ -77,9 +77,10 @@ SUMMARY_PATH = "/run/summary"
 VIS_RATE_HZ = 30.0
 ELLIPSOID_EVERY = 3  # display frames per force-ellipsoid update (10 Hz)
 FORCE_M_PER_N = 0.01  # arrows and ellipsoid: 10 N is drawn 10 cm long
+ARROW_MIN_N = 0.5  # smaller forces are not drawn (the estimate's noise)
 PAYLOAD_OFFSET_M = (0.05, 0.0, 0.0)  # the payload arrow hangs beside the estimate's
 TRAIL_STEP_M = 0.01  # a trail gets a point where it moved this far from its last one
-EYE_OFFSET_M = (2.2, -2.6, 1.3)  # the camera, from the handle at the start (follows the base)
+EYE_OFFSET_M = (1.5, -1.8, 0.8)  # the camera, from the handle at the start (follows the base)
 _SCALARS = "Scalars:scalars"
 _SOLID = rr.components.FillMode.Solid
 RRD_MAGIC = b"RRF2"  # the FourCC an .rrd file starts with (rerun >= 0.23)
@@ -234,19 +235,30 @@ def _whole_run() -> rrb.VisibleTimeRange:
     return rrb.VisibleTimeRange(SIM_TIME, start=inf, end=inf)
 
 
-def _plot(origin: str, name: str, *, contents=None, y_range=None, legend=True):
+def _plot(origin: str, name: str, *, contents=None, y_range=None, legend=True, span_s=None):
+    axis_x = None
+    if span_s:  # the x axis spans the whole run from the start, linked across the plots
+        b = rrb.TimeRangeBoundary
+        axis_x = rrb.TimeAxis(
+            view_range=rrb.TimeRange(start=b.infinite(), end=b.infinite()),
+            link=rrb.components.LinkAxis.LinkToGlobal,
+        )
     return rrb.TimeSeriesView(
         origin=origin if contents is None else "/",
         contents=contents if contents is not None else "$origin/**",
         name=name,
         time_ranges=_whole_run(),
+        axis_x=axis_x,
         axis_y=rrb.ScalarAxis(range=y_range) if y_range is not None else None,
         plot_legend=rrb.PlotLegend(rrb.components.Corner2D.LeftTop, visible=legend),
     )
 
 
 def blueprint(
-    eye_target_m=(0.6, 0.0, 0.9), control_dt_s: float = 0.01, track: str | None = None
+    eye_target_m=(0.6, 0.0, 0.9),
+    control_dt_s: float = 0.01,
+    track: str | None = None,
+    duration_s: float | None = None,
 ) -> rrb.Blueprint:
     """The viewer layout a recording opens on: the robot (the camera aimed at the handle,
     following the base ``track``), the forces per axis, the motion against the admittance,
@@ -260,41 +272,44 @@ def blueprint(
         eye_up=(0.0, 0.0, 1.0),
         tracking_entity=track,
     )
+    import functools
+
+    _p = functools.partial(_plot, span_s=duration_s)
     scene = rrb.Spatial3DView(
         origin="/world",
         name=f"robot (forces and ellipsoid: {FORCE_M_PER_N * 1000:g} mm per N)",
         eye_controls=eye,
     )
-    forces = [_plot(f"/plots/force_{a}", f"force {a} (N)") for a in _AXES]
-    forces.append(_plot("/plots/force_error_n", "|estimate - true| (N)", legend=False))
+    forces = [_p(f"/plots/force_{a}", f"force {a} (N)") for a in _AXES]
+    forces.append(_p("/plots/force_error_n", "|estimate - true| (N)", legend=False))
     motion = rrb.Tabs(
-        _plot("/plots/handle_z_m", "handle height vs reference (m)"),
-        _plot("/plots/velocity", "handle speed vs F/B_d (m/s)"),
-        _plot("/plots/trail_xy", "base and handle x, y (m)"),
+        _p("/plots/handle_z_m", "handle height vs reference (m)"),
+        _p("/plots/velocity", "handle speed vs F/B_d (m/s)"),
+        _p("/plots/trail_xy", "base and handle x, y (m)"),
         name="motion",
     )
     joints = rrb.Tabs(
-        _plot("/plots/torque_ratio", "|tau| / tau_lim (1 = saturated)", y_range=(0.0, 1.1)),
-        _plot("/plots/joint_range", "joint position in its range (0..1)", y_range=(-0.05, 1.05)),
-        _plot("/plots/wheel_speed", "wheel speed command (rad/s)"),
-        _plot(f"{RUNLOG}/tau_applied_nm", "joint torques (Nm)"),
+        _p("/plots/torque_ratio", "|tau| / tau_lim (1 = saturated)", y_range=(0.0, 1.1)),
+        _p("/plots/joint_range", "joint position in its range (0..1)", y_range=(-0.05, 1.05)),
+        _p("/plots/wheel_speed", "wheel speed command (rad/s)"),
+        _p(f"{RUNLOG}/tau_applied_nm", "joint torques (Nm)"),
         name="joints",
     )
     feae = rrb.Tabs(
-        _plot("/plots/feae_h_x100", "FEAE H (x 1e-2)", legend=False),
-        _plot(f"{RUNLOG}/tau_w_norm", "||W_tau g|| (Nm)", legend=False),
+        _p("/plots/feae_h_x100", "FEAE H (x 1e-2)", legend=False),
+        _p(f"{RUNLOG}/tau_w_norm", "||W_tau g|| (Nm)", legend=False),
         name="FEAE",
     )
     status = rrb.Tabs(
         rrb.TextDocumentView(origin="/run/summary_table", name="summary"),
-        _plot(f"{RUNLOG}/status", f"status ({legend()})", legend=False),
-        _plot(
+        _p(f"{RUNLOG}/status", f"status ({legend()})", legend=False),
+        _p(
             f"{RUNLOG}/solve_time_us",
             "solve time (us; axis: the control period)",
             y_range=(0.0, control_dt_s * 1e6),
             legend=False,
         ),
-        _plot(f"{RUNLOG}/active_bounds", "active bounds", legend=False),
+        _p(f"{RUNLOG}/active_bounds", "active bounds", legend=False),
         name="run",
     )
     return rrb.Blueprint(
@@ -430,7 +445,9 @@ class Recorder:
         target = 0.5 * (self._data.xpos[self._handle_body] + self._data.xpos[self._base_body])
         target[2] = 0.6 * self._data.xpos[self._handle_body][2]
         track = _body_path(self._model, self._base_body)
-        return blueprint(target, float(meta.get("control_dt_s") or 0.01), track)
+        duration = meta.get("duration_s")
+        return blueprint(target, float(meta.get("control_dt_s") or 0.01), track,
+                         float(duration) if duration else None)  # fmt: skip
 
     def _log_static(self, meta: dict[str, Any]) -> None:
         log = self._out.log
@@ -467,7 +484,7 @@ class Recorder:
         log(
             "/world/force_ellipsoid",
             rr.Ellipsoids3D.from_fields(
-                colors=[(90, 160, 230, 60)],
+                colors=[(90, 160, 230, 80)],
                 fill_mode=rr.components.FillMode.MajorWireframe,
             ),
             static=True,
@@ -475,9 +492,7 @@ class Recorder:
         for name, color in (("base", (120, 200, 120)), ("handle", _PUSH_COLOR)):
             log(
                 f"/world/trails/{name}",
-                rr.LineStrips3D.from_fields(
-                    colors=[color], radii=[0.006], labels=[f"{name} trail"]
-                ),
+                rr.LineStrips3D.from_fields(colors=[color], radii=[0.006]),
                 static=True,
             )
         log(
@@ -799,10 +814,15 @@ class Recorder:
                 continue
             vec = np.where(np.isfinite(f), f, 0.0) * FORCE_M_PER_N
             origins = handle + tip * vec + beside * offset
+            # an arrow under ARROW_MIN_N is cleared: no label piled on the grip
+            shown = (np.linalg.norm(vec, axis=1) >= ARROW_MIN_N * FORCE_M_PER_N).astype(int)
             send(
                 f"/world/forces/{name}",
                 indexes=idx,
-                columns=[col("Arrows3D:origins", origins), col("Arrows3D:vectors", vec)],
+                columns=[
+                    col("Arrows3D:origins", origins[shown > 0], lengths=shown),
+                    col("Arrows3D:vectors", vec[shown > 0], lengths=shown),
+                ],
             )
         if ell_rows.any():
             ell_idx = [
@@ -1216,13 +1236,20 @@ def screenshot_recording(
     path = Path(path)
     _check_header(path)
     exe = Path(sys.executable).parent / "rerun"
+    saved = os.dup(2)  # the viewer's own log lines would flood the terminal
+    devnull = os.open(os.devnull, os.O_WRONLY)
     try:
+        os.dup2(devnull, 2)
         viewer = rrx.ViewerClient.spawn(
             headless=True, port=port, hide_welcome_screen=True, detach_process=False,
             executable_path=str(exe) if exe.is_file() else None,
         )  # fmt: skip
     except Exception as exc:  # noqa: BLE001 - rerun raises its own types
         raise RecordingError(path, f"no rerun viewer could start: {_one_line(exc)}") from exc
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
     written = []
     try:
         viewer.open(str(path.resolve()))
