@@ -56,3 +56,32 @@ def test_empty_log_draws_nothing(robot, tmp_path):
     result = render_figures(log, tmp_path)
     assert result.written == []
     assert len(result.skipped) == 4
+
+
+def test_fig11_compares_two_runs_in_two_even_columns(sample, tmp_path):
+    from PIL import Image
+
+    one = render_figures(sample, tmp_path / "one").written
+    two = render_figures(sample, tmp_path / "two", against=sample).written
+    w1 = Image.open(next(p for p in one if p.name.startswith("fig11"))).size[0]
+    w2 = Image.open(next(p for p in two if p.name.startswith("fig11"))).size[0]
+    assert w2 == pytest.approx(2 * w1, rel=0.02)
+
+
+def test_fig9_10_plots_the_estimate_as_the_paper_does(sample, tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    drawn = []
+    real_plot = matplotlib.axes.Axes.plot
+
+    def plot(self, *args, **kwargs):
+        drawn.append(np.asarray(args[1]) if len(args) > 1 else None)
+        return real_plot(self, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", plot)
+    from wmm_qp.records import plots
+
+    plots._fig9_10(sample, tmp_path / "f.png")
+    est = sample["f_est_world_n"]
+    assert any(d is not None and d.shape == est[:, 0].shape and np.array_equal(d, est[:, 0],
+               equal_nan=True) for d in drawn)  # fmt: skip

@@ -362,7 +362,12 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     if args.plot is not None:
         from wmm_qp.records.plots import render_figures
 
-        figures = render_figures(log, args.plot)
+        against = None
+        if args.against is not None:
+            from wmm_qp.records.inspection import inspect_recording as _read
+
+            against = _read(args.against)[0]
+        figures = render_figures(log, args.plot, against=against)
         for path in figures.written:
             _say(f"figure: {path}")
         for name, why in figures.skipped.items():
@@ -374,6 +379,11 @@ def _inspect_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("recording", help="a .rrd file written by `wmm-qp run`")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.add_argument("--plot", metavar="DIR", help="write the paper's figures as PNG files to DIR")
+    p.add_argument(
+        "--against",
+        metavar="OTHER.rrd",
+        help="a second run that Fig. 11 shows beside this one (e.g. FEAE off / on)",
+    )
 
 
 # every metric but the run's identity, in METRIC_KEYS' order

@@ -134,10 +134,11 @@ def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
 
 
 PUSH_M_PER_N = 0.01  # the push arrow in the viewer: 10 N is drawn 10 cm long, as in rerun
+PUSH_ABOVE_M = np.array([0.0, 0.0, 0.12])
 
 
 def _draw_push(scene, handle_m: np.ndarray, f_world_n: np.ndarray) -> None:
-    """The push as a cyan arrow ending at the handle (the viewer's own drag line is thin)."""
+    """The push as a cyan arrow ending above the handle (the viewer's own drag line is thin)."""
     import mujoco
 
     scene.ngeom = 0
@@ -146,8 +147,9 @@ def _draw_push(scene, handle_m: np.ndarray, f_world_n: np.ndarray) -> None:
     g = scene.geoms[0]
     mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9),
                         np.array([0.35, 0.86, 1.0, 1.0], dtype=np.float32))  # fmt: skip
-    tail = handle_m - PUSH_M_PER_N * np.asarray(f_world_n)
-    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.012, tail, np.asarray(handle_m, float))
+    head = np.asarray(handle_m, float) + PUSH_ABOVE_M  # above the grip: the arm is not in the way
+    tail = head - PUSH_M_PER_N * np.asarray(f_world_n)
+    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.018, tail, head)
     scene.ngeom = 1
 
 
@@ -160,7 +162,7 @@ def _aim(viewer, lock, model: mujoco.MjModel, data: mujoco.MjData, handle: int) 
         cam = viewer.cam
         cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = int(model.jnt_bodyid[np.flatnonzero(model.jnt_qposadr == 2)[0]])
-        cam.azimuth, cam.elevation, cam.distance = 130.0, -22.0, 2.6
+        cam.azimuth, cam.elevation, cam.distance = 115.0, -18.0, 2.4
 
 
 def cmd_live(args: argparse.Namespace) -> int:

@@ -806,7 +806,7 @@ class Recorder:
         arrows = {
             "push": (f_true - np.nan_to_num(f_pay), -1.0, 0.0),  # its tip at the grip
             "payload": (f_pay, 0.0, 1.0),
-            "estimated": (f_est, 0.0, 0.0),
+            "estimated": (f_est, 0.0, -1.0),  # beside the grip, the other side
         }
         offset = np.asarray(PAYLOAD_OFFSET_M)
         for name, (f, tip, beside) in arrows.items():
