@@ -27,9 +27,9 @@ from wmm_qp.records.runlog import COLUMNS
 BATCH = 250  # ticks per append: 0.25 s at 1 kHz, as the loop sends them
 
 
-def _write(path: Path, robot, log, summary=None, close=True) -> Path:
+def _write(path: Path, robot, log, summary=None, close=True, optimize=True) -> Path:
     # send_interval_s=0: every append goes to disk, as batches of a slow (wall-clock) run
-    rec = Recorder(path, robot, log.meta, send_interval_s=0.0)
+    rec = Recorder(path, robot, log.meta, send_interval_s=0.0, optimize=optimize)
     for start in range(0, log.n, BATCH):
         rec.append(log, start, min(log.n, start + BATCH))
     if close:
@@ -82,8 +82,10 @@ def test_closed_recording_is_complete_and_carries_the_summary(written):
     assert contents.robot["tau_lim_nm"] == [40.0, 40.0, 40.0, 40.0, 16.0, 16.0, 16.0]
 
 
-def test_truncated_recording_reads_back_its_complete_ticks_only(written, sample, tmp_path):
-    path, _, _ = written
+def test_truncated_recording_reads_back_its_complete_ticks_only(robot, sample, tmp_path):
+    # the file as its run writes it (batch after batch); closed, its chunks are compacted
+    # per entity and a copy cut short may hold no complete tick
+    path = _write(tmp_path / "uncompacted.rrd", robot, sample, {}, optimize=False)
     data = path.read_bytes()
     cut = tmp_path / "cut.rrd"
     cut.write_bytes(data[: len(data) // 2])
@@ -259,3 +261,27 @@ def test_appends_within_the_send_interval_reach_the_disk_together(robot, tmp_pat
 def test_recorder_refuses_a_negative_send_interval(robot, tmp_path):
     with pytest.raises(ValueError, match="send_interval_s"):
         Recorder(tmp_path / "x.rrd", robot, {}, send_interval_s=-1.0)
+
+
+def test_a_closed_recording_is_compacted_into_few_chunks_and_reads_back_the_same(
+    robot, sample, tmp_path, written
+):
+    import subprocess
+    import sys
+
+    loose = _write(tmp_path / "loose.rrd", robot, sample, {}, optimize=False)
+    rerun = Path(sys.executable).parent / "rerun"
+
+    def stat(p: Path, key: str) -> int:
+        out = subprocess.run([str(rerun), "rrd", "stats", str(p)], capture_output=True,
+                             text=True).stdout  # fmt: skip
+        line = next(x for x in out.splitlines() if x.startswith(key + " "))
+        return int("".join(c for c in line.split("=")[1] if c.isdigit()))
+
+    compact, _, contents = written
+    # about one chunk per entity (a few have two timelines' worth), not one per batch
+    assert stat(compact, "num_chunks") <= 1.5 * stat(compact, "num_entity_paths")
+    assert stat(loose, "num_chunks") > 1.5 * stat(loose, "num_entity_paths")
+    back = read_recording_contents(loose)
+    for name in COLUMNS:
+        assert np.array_equal(contents.runlog[name], back.runlog[name], equal_nan=True), name

@@ -69,7 +69,7 @@ def _default_rrd(task) -> Path:
     return LOGS_DIR / f"{safe_stem(task.name, 'task')}_{safe_stem(who)}_{stamp}.rrd"
 
 
-def _rrd_target(args: argparse.Namespace, task) -> tuple[Path | None, bool]:
+def rrd_target(args: argparse.Namespace, task) -> tuple[Path | None, bool]:
     """(recording path, unique name) of a run, checked before anything runs."""
     from wmm_qp.records.output import check_folder, check_output
     from wmm_qp.runtime.run import run_inputs
@@ -102,7 +102,7 @@ def _setting(item: str) -> tuple[str, str, object]:
     return section, key.strip(), value
 
 
-def _load_task_with_overrides(args: argparse.Namespace):
+def load_task_with_overrides(args: argparse.Namespace):
     from wmm_qp.task import load_task
 
     task = load_task(args.task)
@@ -191,19 +191,19 @@ def _fmt(value) -> str:
     return str(value)
 
 
-def _say(line: str) -> None:
+def say(line: str) -> None:
     """One line on stderr, without escape sequences or control characters."""
     print(plain(line), file=sys.stderr)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    task = _load_task_with_overrides(args)
-    rrd, unique = _rrd_target(args, task)
-    live, hooks = _live_target(args), _pacing(args, task)
+    task = load_task_with_overrides(args)
+    rrd, unique = rrd_target(args, task)
+    live, hooks = live_target(args), _pacing(args, task)
     result = _run_with_progress(task, rrd, task.name, args.quiet, overwrite=args.overwrite,
                                 unique=unique, live=live, tick_hooks=hooks)  # fmt: skip
     print_metrics(args, task, result.metrics)
-    return _run_outcome("run", result)
+    return run_outcome("run", result)
 
 
 def print_metrics(args: argparse.Namespace, task, metrics: dict) -> None:
@@ -225,30 +225,30 @@ def print_metrics(args: argparse.Namespace, task, metrics: dict) -> None:
         )
 
 
-def _run_outcome(command: str, result, label: str = "") -> int:
+def run_outcome(command: str, result, label: str = "") -> int:
     """The stderr lines after a run (its recording, how it ended) and its exit code."""
     import shlex
 
     what = f"run {label}" if label else "run"
     if result.rrd_path is not None:
-        _say(f"recording{' ' + label if label else ''}: {result.rrd_path}"
+        say(f"recording{' ' + label if label else ''}: {result.rrd_path}"
              f"  (open with: rerun {shlex.quote(str(result.rrd_path))})")  # fmt: skip
     if result.recording_error is not None:
-        _say(f"wmm-qp {command}: error: {result.rrd_path}: {result.recording_error}; the"
+        say(f"wmm-qp {command}: error: {result.rrd_path}: {result.recording_error}; the"
              f" metrics of the whole {what} are printed")  # fmt: skip
     codes = []
     if result.interrupted:
         if result.log.n == 0:
-            _say(f"{what} interrupted before its first tick: nothing recorded")
+            say(f"{what} interrupted before its first tick: nothing recorded")
         else:
-            _say(f"{what} interrupted: the recording and metrics hold what ran")
+            say(f"{what} interrupted: the recording and metrics hold what ran")
         codes.append(EXIT_INTERRUPTED)
     if result.recording_error is not None:
         codes.append(EXIT_WRITE_FAILED)
     diverged = result.metrics.get("plant_diverged_s")
     if diverged is not None:
         cause = result.log.meta.get("plant_diverged_cause") or "the commands drove it unstable"
-        _say(f"{what} stopped: the simulated robot diverged at t = {diverged:.3f} s ({cause});"
+        say(f"{what} stopped: the simulated robot diverged at t = {diverged:.3f} s ({cause});"
              " the recording and metrics hold what ran")  # fmt: skip
         codes.append(EXIT_FAIL)
     return codes[0] if codes else EXIT_OK
@@ -292,7 +292,7 @@ def _live_options(p: argparse.ArgumentParser) -> None:
                    help="pace the run at wall-clock speed (times SPEED)")  # fmt: skip
 
 
-def _live_target(args: argparse.Namespace):
+def live_target(args: argparse.Namespace):
     """The LiveStream of --spawn / --connect / --serve-web, or None."""
     from wmm_qp.records.live_stream import LiveStream
 
@@ -304,7 +304,7 @@ def _live_target(args: argparse.Namespace):
         raise WmmError("--spawn / --connect / --serve-web stream the recording: drop --no-rrd")
     live = LiveStream(mode, args.connect, port=args.port, web_port=args.web_port)
     if mode == "serve":
-        _say(f"web viewer: http://127.0.0.1:{live.web_port}/?url=rerun%2Bhttp://127.0.0.1:"
+        say(f"web viewer: http://127.0.0.1:{live.web_port}/?url=rerun%2Bhttp://127.0.0.1:"
              f"{live.port}/proxy (gRPC rerun+http://127.0.0.1:{live.port}/proxy)")  # fmt: skip
     return live
 
@@ -321,7 +321,7 @@ def _pacing(args: argparse.Namespace, task) -> tuple:
     return (RealTimePacer(task.control_dt_s, speed),)
 
 
-def _run_args(p: argparse.ArgumentParser) -> None:
+def run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", help="task file (TOML), e.g. tasks/admittance_feae.toml")
     p.add_argument("--controller", help="override the task's controller: pinv, hqp or wqp")
     p.add_argument("--solver", help="override the QP backend (see `wmm-qp solvers`)")
@@ -369,9 +369,9 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             against = _read(args.against)[0]
         figures = render_figures(log, args.plot, against=against)
         for path in figures.written:
-            _say(f"figure: {path}")
+            say(f"figure: {path}")
         for name, why in figures.skipped.items():
-            _say(f"skipped {name}: {why}")
+            say(f"skipped {name}: {why}")
     return EXIT_OK
 
 
@@ -441,9 +441,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    base = _load_task_with_overrides(args)
+    base = load_task_with_overrides(args)
     plan = _compare_plan(args, base)
-    live, hooks = _live_target(args), _pacing(args, base)
+    live, hooks = live_target(args), _pacing(args, base)
     out_dir = _compare_folder(args, base, [label for label, _ in plan])
     runs, code = [], EXIT_OK
     for label, task in plan:
@@ -456,11 +456,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             code = EXIT_INTERRUPTED
             break
         runs.append((label, result))
-        code = _first_code(code, _run_outcome("compare", result, label))
+        code = _first_code(code, run_outcome("compare", result, label))
         if result.interrupted:
             break
     if len(runs) < len(plan):
-        _say(f"compare interrupted: {len(runs)} of {len(plan)} runs")
+        say(f"compare interrupted: {len(runs)} of {len(plan)} runs")
     if args.json:
         print(json.dumps({label: r.metrics | {"rrd": str(r.rrd_path) if r.rrd_path else None}
                           for label, r in runs}))  # fmt: skip
@@ -542,7 +542,7 @@ def _kinematics_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-_register("run", "run a task file (an experiment) and record it", _run_args, _cmd_run)
+_register("run", "run a task file (an experiment) and record it", run_args, _cmd_run)
 _register("inspect", "metrics and figures from a recording alone", _inspect_args, _cmd_inspect)
 _register(
     "compare",
@@ -610,17 +610,17 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # argparse exits 2 on bad usage already
         return int(exc.code or 0)
     except KeyboardInterrupt:
-        _say("wmm-qp: interrupted")
+        say("wmm-qp: interrupted")
         return EXIT_INTERRUPTED
     previous = _sigterm_interrupts()
     try:
         _preload(args)
         return int(args._fn(args))
     except WmmError as exc:
-        _say(f"wmm-qp {args.command}: error: {exc}")
+        say(f"wmm-qp {args.command}: error: {exc}")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM outside a run's own handling
-        _say(f"wmm-qp {args.command}: interrupted")
+        say(f"wmm-qp {args.command}: interrupted")
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # stdout closed (| head): nothing more to say, nowhere to say it
         devnull = os.open(os.devnull, os.O_WRONLY)
@@ -632,7 +632,7 @@ def main(argv: list[str] | None = None) -> int:
         raise
     except OSError as exc:  # a file failed mid-way (full disk, I/O error)
         where = f": {exc.filename}" if exc.filename else ""
-        _say(f"wmm-qp {args.command}: error: {exc.strerror or exc}{where}")
+        say(f"wmm-qp {args.command}: error: {exc.strerror or exc}{where}")
         return EXIT_WRITE_FAILED
     finally:
         if previous is not None:

@@ -98,9 +98,9 @@ def run_live(task, *, perturb_of: Callable, sync: Callable | None = None, rrd=No
 
 
 def add_live_args(p: argparse.ArgumentParser) -> None:
-    from wmm_qp.apps.cli import _run_args
+    from wmm_qp.apps.cli import run_args
 
-    _run_args(p)
+    run_args(p)
     p.add_argument("--speed", type=float, default=1.0, help="times wall-clock (default 1)")
     p.add_argument("--max-force", type=float, default=60.0,
                    help="the mouse force is clipped to this (N)")  # fmt: skip
@@ -172,9 +172,9 @@ def cmd_live(args: argparse.Namespace) -> int:
     from wmm_qp.apps.live_force import PerturbationForce
     from wmm_qp.robot import RobotModel
 
-    task = cli._load_task_with_overrides(args)
-    rrd, unique = cli._rrd_target(args, task)
-    live = cli._live_target(args)
+    task = cli.load_task_with_overrides(args)
+    rrd, unique = cli.rrd_target(args, task)
+    live = cli.live_target(args)
     if not np.isfinite(args.speed) or args.speed <= 0:
         raise WmmError(f"--speed needs a number > 0, got {args.speed}")
     drags = _drags(args.drag)
@@ -183,7 +183,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     force.pose(np.asarray(task.q0, dtype=float), np.zeros(robot.mj_model.nv))
     viewer = _open_viewer(robot.mj_model, force.data)  # it draws the display copy
     lock = viewer.lock if hasattr(viewer, "lock") else nullcontext
-    cli._say("drag the handle: double-click it, then Ctrl + right mouse; close the window to stop")
+    cli.say("drag the handle: double-click it, then Ctrl + right mouse; close the window to stop")
 
     script = (scripted_drag(robot.mj_model, robot.params.handle_body, drags, viewer.perturb)
               if drags else None)  # fmt: skip
@@ -208,4 +208,4 @@ def cmd_live(args: argparse.Namespace) -> int:
     finally:
         viewer.close()
     cli.print_metrics(args, task, result.metrics)
-    return cli._run_outcome("live", result)
+    return cli.run_outcome("live", result)

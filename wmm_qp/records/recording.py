@@ -13,13 +13,22 @@ versions; rerun-sdk 0.41 is the pinned one). A recording is an ``.rrd`` file hol
   meta as it stood at the end, e.g. ``plant_diverged_s`` of a run stopped by an unstable
   simulation), written by :meth:`Recorder.close`.
   A recording without ``/run/summary`` was not closed (the process died or it was cut).
-- ``/plots/...``: display-only series (per-axis estimated vs true force, torque limit
-  lines) and ``/world/...``: the 3-D scene (robot geometry posed at ``VIS_RATE_HZ``, the
-  end-effector frame, true and estimated force arrows at the handle, the force
-  manipulability ellipsoid of :func:`wmm_qp.control.feae.force_ellipsoid` (torque-limit scaled,
-  centred on the gravity load) drawn for the external force on the handle, so a force
-  arrow whose tip leaves it loads a joint beyond its limit in the 2-norm sense, and the
-  FEAE direction delta). Arrows and ellipsoid share the scale ``FORCE_M_PER_N`` (m/N).
+- ``/plots/...``: display-only series derived from the columns (per-axis estimate, true
+  and payload force, the force error, the handle's height against the reference x_d and
+  its speed against F/B_d, |tau| / tau_lim per joint, the joints in their ranges, wheel
+  speeds, H x 100) and ``/world/...``: the 3-D scene (robot geometry posed at
+  ``VIS_RATE_HZ``, the end-effector frame, the user's push (ending at the grip), the
+  payload and the estimate as three arrows, red markers on joints at their torque limit,
+  the base's and the handle's trails, the force manipulability ellipsoid of
+  :func:`wmm_qp.control.feae.force_ellipsoid` (torque-limit scaled, centred on the gravity
+  load) drawn for the external force on the handle, so a force arrow whose tip leaves it
+  loads a joint beyond its limit in the 2-norm sense). Arrows and ellipsoid share the scale
+  ``FORCE_M_PER_N`` (m/N). ``/run/summary_table``: the summary as markdown, for the view.
+
+The layout (:func:`blueprint`) is built in code; the recording can be streamed live to a
+viewer besides the file (:class:`~wmm_qp.records.live_stream.LiveStream`), and
+:func:`screenshot_recording` renders it to PNG through rerun's own viewer. A closed file's
+chunks are compacted (``rerun rrd optimize``: one chunk per entity instead of one per batch).
 
 Files are written through rerun's file sink and flushed after every batch sent (at most
 ``send_interval_s`` of wall time apart), so a killed process leaves a file that reads back
