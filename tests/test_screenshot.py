@@ -1,0 +1,45 @@
+"""``wmm-qp screenshot``: the rerun viewer's own render of a recording's layout at a given
+time, to PNG; bad input and a viewer that cannot start are one line, exit 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from wmm_qp.apps.cli import main
+from wmm_qp.errors import RecordingError
+from wmm_qp.paths import TASKS_DIR
+from wmm_qp.records.recording import screenshot_recording
+from wmm_qp.runtime.run import run_task
+from wmm_qp.task import load_task
+
+
+def test_a_screenshot_of_a_file_that_is_not_a_recording_is_one_line_exit_2(tmp_path, capsys):
+    bad = tmp_path / "x.rrd"
+    bad.write_text("not a recording")
+    assert main(["screenshot", str(bad), "--at", "1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a rerun .rrd file" in err[0]
+
+
+@pytest.mark.parametrize("at", ["", "a,b", "-1"])
+def test_screenshot_times_must_be_non_negative_numbers(tmp_path, capsys, at):
+    assert main(["screenshot", str(tmp_path / "x.rrd"), "--at", at]) == 2
+    assert "--at" in capsys.readouterr().err
+
+
+def test_the_viewer_renders_the_layout_at_a_time_to_png(tmp_path):
+    task = load_task(TASKS_DIR / "admittance_feae.toml").with_overrides(duration_s=0.5)
+    rrd = run_task(task, rrd_path=tmp_path / "run.rrd").rrd_path
+    png = tmp_path / "shot.png"
+    try:
+        screenshot_recording(rrd, [(0.3, png)], settle_s=2.0)
+    except RecordingError as exc:
+        if "no rerun viewer could start" in str(exc) or "the viewer failed" in str(exc):
+            pytest.skip(f"no viewer here: {exc}")
+        raise
+    from PIL import Image
+
+    with Image.open(png) as im:
+        assert im.size[0] >= 800 and im.size[1] >= 600
+        # a real render: many colours (a black window or an empty canvas has a handful)
+        assert len(im.convert("RGB").resize((200, 120)).getcolors(maxcolors=100_000)) > 200
