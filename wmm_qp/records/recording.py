@@ -88,7 +88,9 @@ ELLIPSOID_EVERY = 3  # display frames per force-ellipsoid update (10 Hz)
 FORCE_M_PER_N = 0.01  # arrows and ellipsoid: 10 N is drawn 10 cm long
 ARROW_MIN_N = 0.5  # smaller forces are not drawn (the estimate's noise)
 PAYLOAD_OFFSET_M = (0.05, 0.0, 0.0)  # the payload arrow hangs beside the estimate's
+ESTIMATE_OFFSET_M = (0.0, 0.0, 0.06)  # the estimate starts above the grip: labels apart
 TRAIL_STEP_M = 0.01  # a trail gets a point where it moved this far from its last one
+TRAIL_EVERY_S = 0.25  # and is logged at most this often (simulated time)
 EYE_OFFSET_M = (1.5, -1.8, 0.8)  # the camera, from the handle at the start (follows the base)
 _SCALARS = "Scalars:scalars"
 _SOLID = rr.components.FillMode.Solid
@@ -401,6 +403,8 @@ class Recorder:
         q_lo, q_hi = np.asarray(robot.q_lower, float), np.asarray(robot.q_upper, float)
         self._q_lo, self._q_span = q_lo, np.where(np.isfinite(q_hi - q_lo), q_hi - q_lo, np.nan)
         self._trails: dict[str, list[np.ndarray]] = {"base": [], "handle": []}
+        self._trail_t: float | None = None  # when the trails were last logged
+        self._trail_moved = False
         self._x_prev: tuple[float, np.ndarray] | None = None  # last row's (t, x_ee): speed
         self._vis_dt = 1.0 / VIS_RATE_HZ
         self._vis_frame = 0
@@ -423,9 +427,14 @@ class Recorder:
         # the live stream is a second stream of the same recording id, so a viewer that is
         # slow or gone never holds back the file's flushes
         self.live_url: str | None = None
-        self._live = _open_live(live, recording_id, layout) if live is not None else None
-        if self._live is not None:
-            self._live, self.live_url = self._live
+        self._live = None
+        if live is not None:
+            try:
+                self._live, self.live_url = _open_live(live, recording_id, layout)
+            except RecordingError:  # no stream: leave no file behind either
+                self._close_sink()
+                self.path.unlink(missing_ok=True)
+                raise
         self._out = _Tee([self.rec] if self._live is None else [self.rec, self._live])
         name = " / ".join(str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k))
         if name:
@@ -813,16 +822,15 @@ class Recorder:
         f_pay = data["f_payload_world_n"][start:stop][rows]
         f_est = data["f_est_world_n"][start:stop][rows]
         arrows = {
-            "push": (f_true - np.nan_to_num(f_pay), -1.0, 0.0),  # its tip at the grip
-            "payload": (f_pay, 0.0, 1.0),
-            "estimated": (f_est, 0.0, -1.0),  # beside the grip, the other side
+            "push": (f_true - np.nan_to_num(f_pay), -1.0, np.zeros(3)),  # its tip at the grip
+            "payload": (f_pay, 0.0, np.asarray(PAYLOAD_OFFSET_M)),
+            "estimated": (f_est, 0.0, np.asarray(ESTIMATE_OFFSET_M)),  # above the grip
         }
-        offset = np.asarray(PAYLOAD_OFFSET_M)
-        for name, (f, tip, beside) in arrows.items():
+        for name, (f, tip, offset) in arrows.items():
             if not np.any(np.isfinite(f)):
                 continue
             vec = np.where(np.isfinite(f), f, 0.0) * FORCE_M_PER_N
-            origins = handle + tip * vec + beside * offset
+            origins = handle + tip * vec + offset
             # an arrow under ARROW_MIN_N is cleared: no label piled on the grip
             shown = (np.linalg.norm(vec, axis=1) >= ARROW_MIN_N * FORCE_M_PER_N).astype(int)
             send(
@@ -864,24 +872,29 @@ class Recorder:
         self._saturated_before = bool(sat[-1].any())
 
     def _send_trails(self, t_s: np.ndarray, rows, base: np.ndarray, handle: np.ndarray) -> None:
-        """The base's (on the floor) and the handle's paths so far, once per batch."""
-        moved = False
-        for name, points in (("base", base), ("handle", handle)):
-            trail = self._trails[name]
-            for p in points:
+        """The base's (on the floor) and the handle's paths so far: a point where either
+        moved ``TRAIL_STEP_M``, the strips logged at most every ``TRAIL_EVERY_S`` of
+        simulated time (whatever the batches' length)."""
+        for k in range(len(t_s)):
+            moved = False
+            for name, p in (("base", base[k]), ("handle", handle[k])):
+                trail = self._trails[name]
                 if not trail or np.linalg.norm(p - trail[-1]) >= TRAIL_STEP_M:
                     trail.append(p.copy())
                     moved = True
-        if not moved or len(self._trails["base"]) < 2:
-            return
-        for rec in self._out.streams:
-            rec.set_time(SIM_TIME, duration=float(t_s[-1]))
-            rec.set_time(TICK, sequence=int(rows[-1]))
-        for name, trail in self._trails.items():
-            self._out.log(f"/world/trails/{name}", rr.LineStrips3D.from_fields(
-                strips=[np.asarray(trail)]))  # fmt: skip
-        for rec in self._out.streams:
-            rec.reset_time()
+            self._trail_moved |= moved
+            due = self._trail_t is None or t_s[k] - self._trail_t >= TRAIL_EVERY_S
+            if not (self._trail_moved and due) or len(self._trails["base"]) < 2:
+                continue
+            for rec in self._out.streams:
+                rec.set_time(SIM_TIME, duration=float(t_s[k]))
+                rec.set_time(TICK, sequence=int(rows[k]))
+            for name, trail in self._trails.items():
+                strip = rr.LineStrips3D.from_fields(strips=[np.asarray(trail)])
+                self._out.log(f"/world/trails/{name}", strip)
+            for rec in self._out.streams:
+                rec.reset_time()
+            self._trail_t, self._trail_moved = float(t_s[k]), False
 
     def _send_clearance(self, runlog: RunLog, rows: np.ndarray, idx, handle: np.ndarray) -> None:
         """The closest robot-obstacle pair as an arrow (robot to obstacle) where it is within
