@@ -57,3 +57,17 @@ def test_the_live_run_is_recorded_like_any_other(live_run):
     back = read_recording(result.rrd_path)
     assert back.n == result.log.n
     assert np.array_equal(back["f_true_world_n"], result.log["f_true_world_n"])
+
+
+def test_live_without_a_display_is_one_line_exit_2():
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    done = subprocess.run([sys.executable, "-m", "wmm_qp.apps.entry", "live",
+                           str(TASKS_DIR / "live.toml"), "--no-rrd", "--duration", "1"],
+                          capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "needs a display" in lines[0]

@@ -124,6 +124,19 @@ def _drags(items: list[str] | None) -> list[tuple[float, float, tuple]]:
 
 
 def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
+    import warnings
+
+    try:  # MuJoCo's viewer exits the process where GLFW cannot start: ask GLFW first
+        import glfw
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ready = glfw.init()
+    except Exception:  # noqa: BLE001 - no GLFW library at all
+        ready = False
+    if not ready:
+        raise WmmError("MuJoCo's viewer needs a display and none could be opened (is DISPLAY"
+                       " set? Xvfb works); the run needs no display: wmm-qp run")  # fmt: skip
     try:
         import mujoco.viewer
 
