@@ -219,6 +219,18 @@ def cmd_live(args: argparse.Namespace) -> int:
                           overwrite=args.overwrite, unique=unique, live=live, speed=args.speed,
                           robot=robot, lock=lock)  # fmt: skip
     finally:
-        viewer.close()
+        _close(viewer)
     cli.print_metrics(args, task, result.metrics)
     return cli.run_outcome("live", result)
+
+
+def _close(viewer, timeout_s: float = 5.0) -> None:
+    """Close the viewer and wait for its thread to stop drawing: a window torn down while
+    it swaps buffers crashes the process (seen with software GL under Xvfb)."""
+    import time
+
+    viewer.close()
+    deadline = time.monotonic() + timeout_s
+    while viewer.is_running() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.2)
