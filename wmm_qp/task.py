@@ -42,7 +42,15 @@ from wmm_qp.options import coerce, from_table
 from wmm_qp.robot import DEFAULT_ROBOT, RobotParams
 from wmm_qp.robot.obstacle import Obstacle
 from wmm_qp.sim.config import PlantConfig, RealismConfig
-from wmm_qp.sim.forces import FORCE_KINDS, FORCE_SHAPES, ForceSchedule, ForceSegment
+from wmm_qp.sim.forces import (
+    FORCE_KINDS,
+    FORCE_SHAPES,
+    HANDLE,
+    SWEEPS,
+    ForceSchedule,
+    ForceSegment,
+)
+from wmm_qp.sim.recorded_force import RecordedForce
 
 MODES = ("closed_loop", "kinematic", "hold")
 CONTROL_DT_MAX_S = 0.1  # a 10 Hz loop: the admittance and observer are discretised at it
@@ -76,6 +84,13 @@ _FORCE_KEYS = {
     "kind": "user",
     "shape": "trapezoid",
     "force_world_n": (0.0, 0.0, 0.0),
+    "frequency_hz": 0.0,
+    "frequency_end_hz": 0.0,
+    "phase_deg": 0.0,
+    "offset_world_n": (0.0, 0.0, 0.0),
+    "sweep": "linear",
+    "file": "",
+    "body": "",
 }
 
 
@@ -221,10 +236,10 @@ def _string(data: dict, key: str, path: Path, default: str) -> str:
     return value
 
 
-def _forces(raw: Any, path: Path) -> ForceSchedule:
+def _forces(raw: Any, path: Path, robot: RobotParams) -> ForceSchedule:
     segments = []
-    required = ("start_s", "end_s", "force_world_n")
-    for prefix, entry in _entries(raw, path, "forces", tuple(_FORCE_KEYS), required):
+    bodies: tuple[str, ...] | None = None  # the arm's bodies, read once if a segment names one
+    for prefix, entry in _entries(raw, path, "forces", tuple(_FORCE_KEYS), ("start_s",)):
         values = {}
         for key, default in _FORCE_KEYS.items():
             if key not in entry:
@@ -236,19 +251,75 @@ def _forces(raw: Any, path: Path) -> ForceSchedule:
             meta = {
                 "length": 3,
                 "nonnegative": key in ("start_s", "ramp_s", "end_s"),
-                "choices": {"kind": FORCE_KINDS, "shape": FORCE_SHAPES}.get(key),
+                "choices": {"kind": FORCE_KINDS, "shape": FORCE_SHAPES, "sweep": SWEEPS}.get(key),
             }
             values[key] = coerce(entry[key], default, meta, fail)
-        ramp = values.get("ramp_s", min(0.5, (values["end_s"] - values["start_s"]) / 2))
-        values["ramp_s"] = ramp
-        seg = ForceSegment(**values)
+        shape = values.get("shape", "trapezoid")
+        if shape == "csv":
+            _recorded(values, entry, path, prefix)
+        else:
+            for key in ("end_s", "force_world_n"):
+                if key not in entry:
+                    raise TaskFileError(path, f"{prefix}.{key}", "missing")
+            if "file" in entry:
+                raise TaskFileError(path, f"{prefix}.file", f"not used by shape {shape!r}")
+        if "ramp_s" not in values:
+            values["ramp_s"] = min(0.5, (values["end_s"] - values["start_s"]) / 2)
+        body = values.pop("body", HANDLE)
+        if body not in (HANDLE, robot.handle_body):
+            bodies = bodies or _arm_bodies(robot)
+            if body not in bodies:
+                raise TaskFileError(path, f"{prefix}.body", f"unknown body {body!r}; valid"
+                                    f" choices: {', '.join(bodies)}")  # fmt: skip
+            values["body"] = body
         try:
+            seg = ForceSegment(**values)
             seg.validate()
         except ValueError as exc:
             key, _, reason = str(exc).partition(": ")
             raise TaskFileError(path, f"{prefix}.{key}", reason) from exc
         segments.append(seg)
     return ForceSchedule(segments)
+
+
+def _recorded(values: dict, entry: dict, path: Path, prefix: str) -> None:
+    """A csv segment's recorded force into ``values``: the file relative to the task
+    file, ``end_s`` at its last sample unless given, and its peak as the segment's force."""
+    if "file" not in entry:
+        raise TaskFileError(
+            path, f"{prefix}.file", "missing (a csv segment reads its force from it)"
+        )
+    if "force_world_n" in entry:
+        raise TaskFileError(path, f"{prefix}.force_world_n", "not used by shape 'csv' (the file"
+                            " gives the force)")  # fmt: skip
+    name = values.pop("file")
+    try:
+        rec = RecordedForce.from_csv(path.parent / name)
+    except ValueError as exc:
+        raise TaskFileError(path, f"{prefix}.file", f"{name}: {exc}") from exc
+    values["recording"] = rec
+    values.setdefault("end_s", values["start_s"] + rec.end_s)
+    values["force_world_n"] = rec.peak_world_n()
+    values.setdefault("ramp_s", 0.0)
+
+
+def _arm_bodies(robot: RobotParams) -> tuple[str, ...]:
+    """The names of the bodies the arm's joints move (where a force can act: the base is
+    kinematic), from the robot's model file."""
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_path(str(robot.mjcf_path))
+    arm = {m.joint(name).id for name in robot.arm_joints}
+    out = []
+    for b in range(1, m.nbody):
+        chain, moved = b, False
+        while chain > 0 and not moved:
+            adr, n = m.body_jntadr[chain], m.body_jntnum[chain]
+            moved = any(j in arm for j in range(adr, adr + n))
+            chain = m.body_parentid[chain]
+        if moved:
+            out.append(m.body(b).name)
+    return tuple(out)
 
 
 _OBSTACLE_KEYS = ("name", "shape", "pos_m", "size_m", "rpy_deg", "normal")
@@ -355,7 +426,7 @@ def load_task(path: str | Path) -> Task:
         duration_s=duration,
         control_dt_s=control_dt,
         mode=mode,
-        forces=_forces(data.get("forces"), path),
+        forces=_forces(data.get("forces"), path, robot_params),
         stack=stack,
         obstacles=_obstacles(data.get("obstacles"), path),
         **sections,

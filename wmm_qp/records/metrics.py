@@ -75,15 +75,66 @@ def _first_last(col: np.ndarray) -> tuple[float | None, float | None]:
     return _float(vals[0]), _float(vals[-1])
 
 
-def _steady_window(seg: dict, t: np.ndarray) -> np.ndarray:
-    """Mask of the ticks in the last part of a segment's constant-force window (none for
-    a bump, which never holds)."""
+def _holds(seg: dict) -> tuple[float, float] | None:
+    """The interval (s) over which a segment's force is constant (a trapezoid's hold),
+    or None (a shape that never holds)."""
     if seg.get("shape", "trapezoid") != "trapezoid":
-        return np.zeros(t.shape, dtype=bool)
-    hold_start = seg["start_s"] + seg["ramp_s"]
-    hold_end = seg["end_s"] - seg["ramp_s"]
-    t0 = hold_start + SETTLE_FRACTION * (hold_end - hold_start)
-    return (t >= t0) & (t <= hold_end)
+        return None
+    return seg["start_s"] + seg["ramp_s"], seg["end_s"] - seg["ramp_s"]
+
+
+def force_windows(segments: list[dict], i: int) -> list[dict[str, Any]]:
+    """The pieces of segment i's hold in each of which one combination of forces acts:
+    ``window_s`` [a, b] (s), ``with`` the other segments acting (their indices), and
+    ``constant`` whether every one of them is constant there (each holds over the whole
+    piece). The pieces are cut at every other segment's start, end and ramp ends."""
+    hold = _holds(segments[i])
+    if hold is None or hold[1] <= hold[0]:
+        return []
+    cuts = {hold[0], hold[1]}
+    for j, other in enumerate(segments):
+        if j != i:
+            edges = [other["start_s"], other["end_s"], *(_holds(other) or ())]
+            cuts.update(c for c in edges if hold[0] < c < hold[1])
+    bounds = sorted(cuts)
+    out: list[dict[str, Any]] = []
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        acting = [
+            j for j, o in enumerate(segments) if j != i and o["start_s"] < b and o["end_s"] > a
+        ]
+        constant = all((h := _holds(segments[j])) and h[0] <= a and h[1] >= b for j in acting)
+        if out and out[-1]["with"] == acting and out[-1]["constant"] and constant:
+            out[-1]["window_s"][1] = b  # a cut that changed nothing (a zero-length ramp)
+        else:
+            out.append({"window_s": [a, b], "with": acting, "constant": bool(constant)})
+    return out
+
+
+def _steady_mask(window: list[float], t: np.ndarray) -> np.ndarray:
+    """Mask of the ticks in the last part (SETTLE_FRACTION) of a window of constant force."""
+    a, b = window
+    return (t >= a + SETTLE_FRACTION * (b - a)) & (t <= b)
+
+
+def _reported(windows: list[dict]) -> dict | None:
+    """The window a segment's steady numbers come from: the longest where it acts alone,
+    else the longest where it acts with other constant forces (the mixture named), else
+    none."""
+    for pick in (lambda w: not w["with"], lambda w: w["constant"]):
+        chosen = [w for w in windows if pick(w)]
+        if chosen:
+            return max(chosen, key=lambda w: w["window_s"][1] - w["window_s"][0])
+    return None
+
+
+def _steady(log: RunLog, seg: dict, mask: np.ndarray) -> tuple[list[float] | None, float | None]:
+    """Mean end-effector velocity (m/s) and height change (m) over the masked ticks."""
+    t, x = log["t_s"], log["x_ee_m"]
+    idx = np.flatnonzero(mask)
+    if idx.size < 2 or t[idx[-1]] <= t[idx[0]]:
+        return None, None
+    v = (x[idx[-1]] - x[idx[0]]) / (t[idx[-1]] - t[idx[0]])
+    return [float(c) for c in v], float(np.mean(x[idx, 2]) - _z_before(log, seg))
 
 
 def _z_before(log: RunLog, seg: dict) -> float:
@@ -96,49 +147,77 @@ def _z_before(log: RunLog, seg: dict) -> float:
 
 
 def segment_summaries(log: RunLog) -> list[dict[str, Any]]:
-    """Per force segment: its steady end-effector velocity (m/s) and z offset (m), and the
-    handle's horizontal travel from the segment's start to its end (m)."""
+    """Per force segment: its steady end-effector velocity (m/s) and z offset (m) over
+    the last half of the longest piece of its hold where it acts alone (else where it
+    acts with other constant forces: ``steady_with`` names them), each piece of its hold
+    with the forces acting there (``windows``), and the handle's horizontal travel from
+    the segment's start to its end (m, whatever else acts)."""
     t = log["t_s"]
     x = log["x_ee_m"]
     out = []
     if log.n < 2:
         return out
-    for seg in log.meta.get("forces", []):
-        mask = _steady_window(seg, t)
+    forces = log.meta.get("forces", [])
+    for i, seg in enumerate(forces):
         entry: dict[str, Any] = {
             "kind": seg["kind"],
+            "shape": seg.get("shape", "trapezoid"),
+            "body": seg.get("body", "handle"),
             "start_s": seg["start_s"],
             "end_s": seg["end_s"],
             "force_world_n": list(seg["force_world_n"]),
             "steady_velocity_m_s": None,
             "steady_dz_m": None,
+            "steady_window_s": None,
+            "steady_with": None,
             "travel_xy_m": None,
+            "windows": [],
         }
         during = np.flatnonzero((t >= seg["start_s"]) & (t <= seg["end_s"]))
         if during.size >= 2:
             entry["travel_xy_m"] = float(np.linalg.norm(x[during[-1], :2] - x[during[0], :2]))
-        idx = np.flatnonzero(mask)
-        if idx.size >= 2 and t[idx[-1]] > t[idx[0]]:
-            v = (x[idx[-1]] - x[idx[0]]) / (t[idx[-1]] - t[idx[0]])
-            entry["steady_velocity_m_s"] = [float(c) for c in v]
-            entry["steady_dz_m"] = float(np.mean(x[idx, 2]) - _z_before(log, seg))
+        windows = force_windows(forces, i)
+        for w in windows:
+            mask = _steady_mask(w["window_s"], t)
+            w["steady_velocity_m_s"], w["steady_dz_m"] = (
+                _steady(log, seg, mask) if w["constant"] else (None, None)
+            )
+            # the forces acting there, summed (N, world; None while one of them varies)
+            w["force_world_n"] = (
+                [
+                    float(c)
+                    for c in np.sum([forces[j]["force_world_n"] for j in [i, *w["with"]]], axis=0)
+                ]
+                if w["constant"]
+                else None
+            )
+        chosen = _reported(windows)
+        if chosen is not None and chosen["steady_velocity_m_s"] is not None:
+            a, b = chosen["window_s"]
+            entry["steady_velocity_m_s"] = chosen["steady_velocity_m_s"]
+            entry["steady_dz_m"] = chosen["steady_dz_m"]
+            entry["steady_window_s"] = [a + SETTLE_FRACTION * (b - a), b]
+            entry["steady_with"] = list(chosen["with"])
+        entry["windows"] = windows
         out.append(entry)
     return out
 
 
 def fit_stiffness_z(log: RunLog) -> float | None:
     """K_z (N/m) from the payload segments: least squares of F_z = K dz through the
-    origin over the steady part of each payload hold, dz from the height just before
-    that payload (a
+    origin over the steady window of each payload (that of ``segment_summaries``: where
+    it acts alone if it does anywhere), dz from the height just before that payload (a
     payload pushing down, F_z < 0, sinks the handle, dz < 0)."""
     t = log["t_s"]
     payloads = [s for s in log.meta.get("forces", []) if s["kind"] == "payload"]
     if not payloads or log.n < 2:
         return None
+    forces = log.meta.get("forces", [])
     f_parts, dz_parts = [], []
-    for seg in payloads:
-        if abs(seg["force_world_n"][2]) > 0:
-            mask = _steady_window(seg, t)
+    for i, seg in enumerate(forces):
+        chosen = _reported(force_windows(forces, i)) if seg["kind"] == "payload" else None
+        if chosen is not None and abs(seg["force_world_n"][2]) > 0:
+            mask = _steady_mask(chosen["window_s"], t)
             f_parts.append(log["f_true_world_n"][mask, 2])
             dz_parts.append(log["x_ee_m"][mask, 2] - _z_before(log, seg))
     if sum(p.size for p in f_parts) < 2:

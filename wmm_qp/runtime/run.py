@@ -81,17 +81,7 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
         "q_upper": _limits_json(robot.q_upper),
         "K_d": list(task.admittance.K_d) if task.admittance.enabled else None,
         "feae": {"enabled": task.feae.enabled, "delta": list(task.feae.delta)},
-        "forces": [
-            {
-                "start_s": s.start_s,
-                "end_s": s.end_s,
-                "ramp_s": s.ramp_s,
-                "kind": s.kind,
-                "shape": s.shape,
-                "force_world_n": list(s.force_world_n),
-            }
-            for s in task.forces.segments
-        ],
+        "forces": [s.as_table() for s in task.forces.segments],
         "faults": task.faults.as_table() if task.faults.any else None,
         "stack": _stack_table(task),
         "obstacles": [

@@ -44,7 +44,9 @@ class MujocoPlant(Plant):
     arm with unbounded inertial force; the QP controllers bound the command's change by the
     same number, limits/wheel_acceleration.py).
     External forces: ``forces.force_at(t)`` at the handle body's origin
-    (world frame), applied through ``xfrc_applied`` with the moment about the body's COM.
+    (world frame), applied through ``xfrc_applied`` with the moment about the body's COM;
+    a segment on another body (``body``) likewise at that body's origin (not in the
+    truth's ``f_ext_world_n``, the handle's force).
 
     Sensors: q, dq and the actuator torque tau_m, each with Gaussian noise of the
     ``[realism]`` sigmas (arm joints; the base state is odometry, exact).
@@ -106,6 +108,14 @@ class MujocoPlant(Plant):
         self._frictionloss_m = m.dof_frictionloss[N_BASE:]
         self._xpos_h, self._xipos_h = d.xpos[self._handle_id], d.xipos[self._handle_id]
         self._xfrc_h = d.xfrc_applied[self._handle_id]
+        # forces on other bodies (a push on the forearm): (name, origin, COM, xfrc) views
+        self._others = tuple(
+            (name, d.xpos[i], d.xipos[i], d.xfrc_applied[i])
+            for name in self.forces.bodies
+            if name != handle
+            for i in (self._body_id(name),)
+        )
+        self._handle_named = handle in self.forces.bodies  # segments naming the handle
         self._u_b, self._u_m = self._u[:N_WHEELS], self._u[N_WHEELS:]
         self._base = copy.copy(robot.base)  # its own last-heading cache
         self._wheel_step = self._wheel_accel * self.physics_dt_s
@@ -199,16 +209,20 @@ class MujocoPlant(Plant):
         np.minimum(tau, lim, out=self._tau)
         return sat, e
 
+    def _body_id(self, name: str) -> int:
+        i = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if i < 0:
+            raise ValueError(f"a force acts on body {name!r}, which the robot has not")
+        return i
+
     def _apply_force(self, t_s: float) -> None:
         f = self._f_ext
         f[:] = self.forces.force_at(t_s) if len(self.forces) else 0.0
-        # force at the handle origin = same force at the COM plus its moment about the COM;
-        # lever x f written out on floats (np.cross's axis handling costs more than it)
-        l0, l1, l2 = (self._xpos_h - self._xipos_h).tolist()
-        f0, f1, f2 = f.tolist()
-        x = self._xfrc_h
-        x[:3] = f
-        x[3:] = (l1 * f2 - l2 * f1, l2 * f0 - l0 * f2, l0 * f1 - l1 * f0)
+        if self._handle_named:
+            f += self.forces.force_on(t_s, self.robot.params.handle_body)
+        _set_wrench(self._xfrc_h, f, self._xpos_h, self._xipos_h)
+        for name, xpos, xipos, xfrc in self._others:
+            _set_wrench(xfrc, self.forces.force_on(t_s, name), xpos, xipos)
 
     def _physics_step(self) -> None:
         dt = self.physics_dt_s
@@ -250,3 +264,13 @@ class MujocoPlant(Plant):
         self._qpos_b[:] = q_b_next
         self._qvel_b[:] = self._base.base_velocity(u_w, float(q_b_next[2]))
         self.t_s += dt
+
+
+def _set_wrench(xfrc: np.ndarray, f: np.ndarray, xpos: np.ndarray, xipos: np.ndarray) -> None:
+    """xfrc_applied of a force f at a body's origin: the same force at its COM plus its
+    moment about the COM; lever x f written out on floats (np.cross's axis handling costs
+    more than it)."""
+    l0, l1, l2 = (xpos - xipos).tolist()
+    f0, f1, f2 = f.tolist()
+    xfrc[:3] = f
+    xfrc[3:] = (l1 * f2 - l2 * f1, l2 * f0 - l0 * f2, l0 * f1 - l1 * f0)
