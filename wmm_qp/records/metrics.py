@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from wmm_qp.control.status import STATUS_CODES
+from wmm_qp.records.frequency_response import sine_response
 from wmm_qp.records.runlog import RunLog
 
 METRIC_KEYS = (
@@ -199,6 +200,8 @@ def segment_summaries(log: RunLog) -> list[dict[str, Any]]:
             entry["steady_window_s"] = [a + SETTLE_FRACTION * (b - a), b]
             entry["steady_with"] = list(chosen["with"])
         entry["windows"] = windows
+        if seg.get("shape") == "sine":
+            entry["response"] = sine_response(log, seg)
         out.append(entry)
     return out
 
