@@ -211,14 +211,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
         console = Console()
         console.print(_summary_table(metrics, f"{task.name} ({metrics['controller']})"))
         for seg in metrics.get("segments", []):
-            console.print(
-                markup(
-                    f"  {seg['kind']:8s} {seg['start_s']:6.1f}-{seg['end_s']:6.1f} s "
-                    f"F={_fmt(seg['force_world_n'])} N  "
-                    f"v={_fmt(seg['steady_velocity_m_s'])} m/s  dz={_fmt(seg['steady_dz_m'])} m"
-                )
-            )
+            console.print(markup(_segment_line(seg)))
     return _run_outcome("run", result)
+
+
+def _segment_line(seg: dict) -> str:
+    """One force segment's summary: its steady numbers (with the other segments acting
+    in their window, when it never acts alone), or a sine's gain and phase."""
+    line = (f"  {seg['kind']:8s} {seg['start_s']:6.1f}-{seg['end_s']:6.1f} s "
+            f"F={_fmt(seg['force_world_n'])} N  ")  # fmt: skip
+    r = seg.get("response")
+    if r is not None:
+        return line + (f"{r['frequency_hz']:g} Hz: |v/F| = {_fmt(r['gain_m_s_per_n'])} m/s/N,"
+                       f" phase {_fmt(r['phase_deg'])} deg")  # fmt: skip
+    line += f"v={_fmt(seg['steady_velocity_m_s'])} m/s  dz={_fmt(seg['steady_dz_m'])} m"
+    if seg.get("steady_with"):
+        line += "  (with segment " + ", ".join(str(j) for j in seg["steady_with"]) + " acting)"
+    return line
 
 
 def _run_outcome(command: str, result, label: str = "") -> int:
