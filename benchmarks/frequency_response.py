@@ -87,6 +87,13 @@ def plot(rows: list[dict], task, png: Path) -> None:
         label = f"model 1/(M_d s + B_d), M_d = {m_d:g}, B_d = {b_d:g}"
         ax_g.loglog(f, [1e3 * g for g, _ in model], "k-", label=label)
         ax_p.semilogx(f, [p for _, p in model], "k-")
+        # the observer as a first-order lag at its pole: what the true force's points add
+        pole = task.observer.pole_1_s
+        lagged = [
+            p - math.degrees(math.atan(2 * math.pi * x / pole))
+            for x, (_, p) in zip(f, model, strict=True)
+        ]
+        ax_p.semilogx(f, lagged, "k--", label=f"model x observer 1/(1 + s/{pole:g})")
     fr = [r["frequency_hz"] for r in rows]
     for gkey, pkey, style, label in (
         ("gain_m_s_per_n", "phase_deg", "o", "measured, from the true force"),
@@ -101,6 +108,7 @@ def plot(rows: list[dict], task, png: Path) -> None:
     for ax in (ax_g, ax_p):
         ax.grid(True, which="both", alpha=0.3)
     ax_g.legend(fontsize=8)
+    ax_p.legend(fontsize=8)
     ax_g.set_title(f"{task.name}: end-effector velocity per push force")
     fig.tight_layout()
     png.parent.mkdir(parents=True, exist_ok=True)
