@@ -16,12 +16,7 @@ from wmm_qp.task import load_task
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks"
 
-BASE = """
-name = "probe"
-q0 = "q0"
-duration_s = 4.0
-control_dt_s = 0.01
-"""
+BASE = 'name = "probe"\nduration_s = 4.0\ncontrol_dt_s = 0.01\n'  # from q0
 
 
 def _task(tmp_path: Path, forces: str, csv: str | None = None) -> Path:
