@@ -59,6 +59,15 @@ def test_a_segments_steady_velocity_comes_from_where_it_acts_alone():
     np.testing.assert_allclose(stumble["steady_velocity_m_s"], [0.0, 0.05, 0.0], atol=1e-9)
 
 
+def test_a_moment_alone_gives_way_to_a_long_window_with_the_mixture_named():
+    payload = ForceSegment(2.0, 20.0, (0.0, 0.0, -30.0), ramp_s=0.5, kind="payload")
+    push = ForceSegment(2.6, 19.4, (10.0, 0.0, 0.0), ramp_s=0.4)  # alone 0.1 s at each end
+    s = segment_summaries(_log([payload, push], 21.0, lambda t: (0.05, 0.0, 0.0)))[0]
+    assert [w["with"] for w in s["windows"]] == [[], [1], [1], [1], []]
+    assert s["steady_with"] == [1]
+    assert s["steady_window_s"] == pytest.approx([11.0, 19.0])
+
+
 def test_every_window_of_a_hold_names_the_forces_acting_there():
     lead = segment_summaries(_log([LEAD, STUMBLE], 20.0, _lead_then_sideways))[0]
     got = [(w["window_s"], w["with"], w["constant"], w["force_world_n"]) for w in lead["windows"]]

@@ -57,6 +57,9 @@ BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a 
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
 SETTLE_FRACTION = 0.5  # of a segment's hold window: the part counted as steady
 BASELINE_S = 0.5  # s before a segment: its unloaded reference
+# s: a window of a segment alone shorter than this (its last half would not be steady:
+# the horizontal admittance's M_d / B_d is 0.5 s) gives way to a longer mixed one
+MIN_ALONE_S = 1.0
 
 
 def _finite(x: np.ndarray) -> bool:
@@ -118,14 +121,18 @@ def _steady_mask(window: list[float], t: np.ndarray) -> np.ndarray:
 
 
 def _reported(windows: list[dict]) -> dict | None:
-    """The window a segment's steady numbers come from: the longest where it acts alone,
-    else the longest where it acts with other constant forces (the mixture named), else
-    none."""
-    for pick in (lambda w: not w["with"], lambda w: w["constant"]):
-        chosen = [w for w in windows if pick(w)]
-        if chosen:
-            return max(chosen, key=lambda w: w["window_s"][1] - w["window_s"][0])
-    return None
+    """The window a segment's steady numbers come from: the longest where it acts alone
+    if that lasts MIN_ALONE_S, else the longest where only constant forces act with it
+    (the mixture named), else none."""
+
+    def length(w: dict) -> float:
+        return w["window_s"][1] - w["window_s"][0]
+
+    alone = [w for w in windows if not w["with"]]
+    if alone and length(best := max(alone, key=length)) >= MIN_ALONE_S:
+        return best
+    constant = [w for w in windows if w["constant"]]
+    return max(constant, key=length) if constant else None
 
 
 def _steady(log: RunLog, seg: dict, mask: np.ndarray) -> tuple[list[float] | None, float | None]:
