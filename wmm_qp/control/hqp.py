@@ -8,7 +8,9 @@ Each tick, on the bounds of the stack's constraints (:mod:`wmm_qp.control.stack.
    remove this tick) within every other bound; those rows are then bounded by what this
    level reached, so the levels below keep it;
 1. the stack's levels, each at the optimum it can reach while the levels above keep
-   theirs (``QpBackend.solve_hierarchy``: one QP per level, or daqp's prioritised call);
+   theirs (``QpBackend.solve_hierarchy``: one well-conditioned QP per level, the
+   sequential formulation of :mod:`wmm_qp.control.qp.levels`, or daqp's prioritised
+   call, which falls back to it); level 0 is solved the same way;
    if the solve fails, it is retried without its lowest level, then the next, down to
    the first (status ``secondary_failed`` when a lower level was dropped);
 2. checks: finite, inside every bound (box clipped; a row broken by more than 1e-6 means
@@ -17,7 +19,10 @@ Each tick, on the bounds of the stack's constraints (:mod:`wmm_qp.control.stack.
    0's solution if there was one, else the braking command (status ``fallback``).
 
 ``primary_stuck``: the stack's first objective (the end effector's twist) is not met,
-||A_1 dq - b_1|| > ``stuck_tol``. With no bound active the default two-level stack gives
+||A_1 dq - b_1|| > ``stuck_tol``. The sequential formulation only leaves the first level
+unmet after a solve of its own (``min ||dq||^2`` with every row met, the Hessian I) found
+the bounds forbid it, so a stuck tick is one where the task cannot be met within the
+bounds. With no bound active the default two-level stack gives
 eq. 2 exactly (a property test).
 
 ``wqp``, the default one-level stack (mink's way):
@@ -36,7 +41,8 @@ from __future__ import annotations
 import numpy as np
 
 from wmm_qp.control.controller import Controller, Decision, norm
-from wmm_qp.control.qp import HardConstraints, QpBackend, QpProblem, make_backend
+from wmm_qp.control.qp import HardConstraints, QpBackend, make_backend
+from wmm_qp.control.qp.levels import least_squares
 from wmm_qp.control.stack import BoundSet
 from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED
 from wmm_qp.errors import LevelFailedError, SolverError, WmmError
@@ -59,7 +65,6 @@ class StackController(Controller):
                 " (declare one level, or use hqp)"
             )
         self.backend: QpBackend = backend if backend is not None else make_backend(cfg.solver)
-        self._eye = np.eye(robot.nq)
 
     def reset(self, dq_prev: np.ndarray | None = None) -> None:
         super().reset(dq_prev)
@@ -141,9 +146,8 @@ class StackController(Controller):
         # remove a fraction of the violation per tick: a full step in one tick would
         # ask the arm for a fast, torque-hungry motion exactly when it has no torque left
         b0 = self.cfg.torque_recovery_gain * bounds.h_raw[rows]
-        P = A0.T @ A0 + self.cfg.regularisation * self._eye
-        problem = QpProblem(P, -(A0.T @ b0), bounds.G, bounds.h, None, None, bounds.lb, bounds.ub)
-        x0 = self.backend.solve(problem, slot="recovery")
+        hard = HardConstraints(bounds.G, bounds.h, bounds.lb, bounds.ub)
+        x0 = least_squares(self.backend, A0, b0, hard, self.cfg.regularisation, "recovery")
         h = bounds.h.copy()
         # a little room (1e-4 Nm) so the later levels are not pinned to a single point
         h[rows] = np.maximum(A0 @ x0, b0) + 1e-4

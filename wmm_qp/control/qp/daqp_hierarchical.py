@@ -28,19 +28,15 @@ from __future__ import annotations
 
 import math
 
-import daqp
 import numba
 import numpy as np
 
-from wmm_qp.control.qp.backend import QpBackend, checked
-from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
-from wmm_qp.errors import LevelFailedError, SolverError
+from wmm_qp.control.qp.daqp_direct import _MAX_SHAPES, BIG, OPTIMAL, DaqpDirectBackend
+from wmm_qp.control.qp.levels import level_met, solve_sequential
+from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel
 
-_BIG = 1e30
-_OK = (1, 2)  # optimal; optimal with soft constraints relaxed
 _HARD_TOL = 1e-6
-_LOWER_LEVEL_FAILED = 3
-_MAX_SHAPES = 64
+_MET_RTOL = 1e-6  # the first level counts as met by the prioritised call to this
 
 
 def _violation(x: np.ndarray, hard: HardConstraints) -> float:
@@ -119,7 +115,7 @@ class _Stacked:
         self.A = np.zeros((m, n))
         self.bu = np.zeros(n + m)
         self.bl = np.zeros(n + m)
-        self.bl[n : n + m_g] = -_BIG
+        self.bl[n : n + m_g] = -BIG
         self.sense = np.zeros(n + m, dtype=np.int32)
         self.breaks = np.cumsum([n + m_g, *sizes]).astype(np.int32)
         self.H = regularisation * np.eye(n)
@@ -128,16 +124,16 @@ class _Stacked:
     def fill(self, levels: list[LeastSquaresLevel], hard: HardConstraints) -> None:
         n, m_g, A, bu, bl = self.n, self.m_g, self.A, self.bu, self.bl
         if hard.ub is None:
-            bu[:n] = _BIG
+            bu[:n] = BIG
         else:
-            np.minimum(hard.ub, _BIG, out=bu[:n])
+            np.minimum(hard.ub, BIG, out=bu[:n])
         if hard.lb is None:
-            bl[:n] = -_BIG
+            bl[:n] = -BIG
         else:
-            np.maximum(hard.lb, -_BIG, out=bl[:n])
+            np.maximum(hard.lb, -BIG, out=bl[:n])
         if m_g:
             A[:m_g] = hard.G
-            np.minimum(hard.h, _BIG, out=bu[n : n + m_g])
+            np.minimum(hard.h, BIG, out=bu[n : n + m_g])
         row = m_g
         for level in levels:
             _put_level(A, bu, bl, n + row, row, level.A, level.b)
@@ -156,64 +152,16 @@ def _put_level(A, bu, bl, at_b, at_a, A_k, b_k):  # pragma: no cover - compiled
     bl[at_b : at_b + m] = b_dst
 
 
-class _Single:
-    """daqp's arrays for one QP shape (n variables, m_g rows of G, m_a of A): A = [G; A],
-    bu = [ub; h; b], bl = [lb; -inf; b], sense 0 on the bounds and G, 5 (equality) on A;
-    built once, a call copies the problem's numbers in (np.vstack's arrays)."""
-
-    def __init__(self, n: int, m_g: int, m_a: int) -> None:
-        self.n, self.m_g = n, m_g
-        self.A = np.zeros((m_g + m_a, n))
-        self.bu = np.zeros(n + m_g + m_a)
-        self.bl = np.zeros(n + m_g + m_a)
-        self.bl[n : n + m_g] = -_BIG
-        self.sense = np.zeros(n + m_g + m_a, dtype=np.int32)
-        self.sense[n + m_g :] = 5
-
-    def fill(self, problem: QpProblem) -> None:
-        n, m_g, A, bu, bl = self.n, self.m_g, self.A, self.bu, self.bl
-        if problem.lb is None:
-            bl[:n] = -_BIG
-        else:
-            np.maximum(problem.lb, -_BIG, out=bl[:n])
-        if problem.ub is None:
-            bu[:n] = _BIG
-        else:
-            np.minimum(problem.ub, _BIG, out=bu[:n])
-        if m_g:
-            A[:m_g] = problem.G
-            np.minimum(problem.h, _BIG, out=bu[n : n + m_g])
-        if problem.A is not None and problem.A.shape[0]:
-            A[m_g:] = problem.A
-            bu[n + m_g :] = problem.b
-            bl[n + m_g :] = problem.b
-
-
-class DaqpHierarchicalBackend(QpBackend):
-    """daqp called directly: single QPs and the hierarchical solve with break points."""
+class DaqpHierarchicalBackend(DaqpDirectBackend):
+    """daqp called directly: the hierarchical solve with break points (single QPs and the
+    fallback: daqp-direct's sequential levels)."""
 
     name = "daqp-hier"
 
-    def __init__(self, rho_soft: float = 1e-9) -> None:
-        self.rho_soft = rho_soft
+    def __init__(self, primal_tol: float = 1e-9, rho_soft: float = 1e-9) -> None:
+        super().__init__(primal_tol, rho_soft)
         self._stacked: dict[tuple, _Stacked] = {}
-        self._single: dict[tuple, _Single] = {}
-
-    def reset(self) -> None:
-        """daqp keeps nothing between calls (each call starts cold)."""
-
-    def solve(self, problem: QpProblem, slot: str = "") -> np.ndarray:
-        n = problem.n
-        m_g = 0 if problem.G is None else problem.G.shape[0]
-        m_a = 0 if problem.A is None else problem.A.shape[0]
-        key = (n, m_g, m_a)
-        st = self._single.get(key)
-        if st is None:
-            if len(self._single) >= _MAX_SHAPES:
-                self._single.clear()
-            st = self._single[key] = _Single(n, m_g, m_a)
-        st.fill(problem)
-        return self._call(problem.P, problem.c, st.A, st.bu, st.bl, st.sense, None)
+        self.sequential_ticks = 0  # hierarchies re-solved sequentially (diagnostics)
 
     def solve_hierarchy(
         self,
@@ -221,6 +169,10 @@ class DaqpHierarchicalBackend(QpBackend):
         hard: HardConstraints,
         regularisation: float,
     ) -> list[np.ndarray]:
+        """One prioritised call; the sequential formulation instead where that call fails
+        (a lower level's least-distance solve, exit flag 3, or any other failure) or
+        leaves the first level unmet (then the sequential one either meets it or confirms
+        that the bounds forbid it)."""
         n = levels[0].A.shape[1]
         m_g = 0 if hard.G is None else hard.G.shape[0]
         sizes = tuple(level.A.shape[0] for level in levels)
@@ -231,30 +183,14 @@ class DaqpHierarchicalBackend(QpBackend):
                 self._stacked.clear()
             st = self._stacked[key] = _Stacked(n, m_g, sizes, regularisation)
         st.fill(levels, hard)
-        try:
-            x = self._call(st.H, st.f, st.A, st.bu, st.bl, st.sense, st.breaks, partial=True)
-        except LevelFailedError as exc:
-            # the point daqp gave back is the levels above's only if it keeps the hard
-            # constraints (on an infeasible problem it need not)
-            if _violation(exc.solutions[0], hard) > _HARD_TOL:
-                raise SolverError(f"{self.name}: infeasible ({exc})") from exc
-            raise
-        # one call gives the final point only; it is also each level's optimum point
-        return [x] * len(levels)
-
-    def _call(self, H, f, A, bu, bl, sense, breaks, partial: bool = False) -> np.ndarray:
-        kwargs = {"rho_soft": self.rho_soft}
-        if breaks is not None:
-            kwargs["break_points"] = breaks
-        try:
-            x, _, flag, _ = daqp.solve(H, f, A, bu, bl, sense, **kwargs)
-        except Exception as exc:
-            raise SolverError(f"{self.name}: {exc}") from exc
-        if partial and flag == _LOWER_LEVEL_FAILED:
-            # a level below the first failed and daqp gave back the point of the levels
-            # above it (src/hierarchical.c): theirs to send, as a re-solve would
-            point = checked(np.array(x), self.name)
-            raise LevelFailedError(f"{self.name}: exit flag {flag}", [point])
-        if flag not in _OK:
-            raise SolverError(f"{self.name}: exit flag {flag}")
-        return checked(np.array(x), self.name)
+        x, flag = self.call(st.H, st.f, st.A, st.bu, st.bl, st.sense, break_points=st.breaks)
+        if (
+            flag in OPTIMAL
+            and np.isfinite(x).all()
+            and _violation(x, hard) <= _HARD_TOL
+            and level_met(levels[0], x, _MET_RTOL)
+        ):
+            # one call gives the final point only; it is also each level's optimum point
+            return [x] * len(levels)
+        self.sequential_ticks += 1
+        return solve_sequential(self, levels, hard, regularisation)

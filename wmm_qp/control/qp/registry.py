@@ -1,8 +1,10 @@
 """QP backends by name.
 
-- through qpsolvers: proxsuite (default), osqp, daqp, quadprog, clarabel, piqp;
-- direct: ``proxsuite-warm`` (dense QP objects kept and warm-started per level) and
-  ``daqp-hier`` (the whole hierarchy in one daqp call with break points).
+- direct: ``daqp-direct`` (the default: daqp's dense solver on each level of the
+  sequential formulation), ``daqp-hier`` (the whole hierarchy in one daqp call with
+  break points, the sequential levels where it fails) and ``proxsuite-warm`` (dense QP
+  objects kept and warm-started per level);
+- through qpsolvers: proxsuite, osqp, daqp, quadprog, clarabel, piqp.
 """
 
 from __future__ import annotations
@@ -12,13 +14,15 @@ import importlib.util
 import qpsolvers
 
 from wmm_qp.control.qp.backend import QpBackend
+from wmm_qp.control.qp.daqp_direct import DaqpDirectBackend
 from wmm_qp.control.qp.daqp_hierarchical import DaqpHierarchicalBackend
 from wmm_qp.control.qp.proxsuite_dense import ProxsuiteDenseBackend
 from wmm_qp.control.qp.qpsolvers_backend import QPSOLVERS_BACKENDS, QpsolversBackend
 from wmm_qp.errors import UnknownChoiceError
 
-DEFAULT_SOLVER = "proxsuite"
+DEFAULT_SOLVER = "daqp-direct"
 DIRECT_BACKENDS = {
+    "daqp-direct": ("daqp", DaqpDirectBackend),
     "proxsuite-warm": ("proxsuite", ProxsuiteDenseBackend),
     "daqp-hier": ("daqp", DaqpHierarchicalBackend),
 }
