@@ -95,25 +95,35 @@ def samples(n: int, seed: int, solvers: list[str]) -> None:
               f"{1e3 * worst:>8.2f}")  # fmt: skip
 
 
-def trajectory(ticks: int, solvers: list[str]) -> None:
+def trajectory(
+    ticks: int, solvers: list[str], follow: bool, options: dict, ramp: float = 1.0
+) -> None:
     from wmm_qp.robot import RobotModel
     from wmm_qp.testing import make
 
     robot = RobotModel()
     q_a, q_b = robot.q0, robot.params.configuration("q_feae")
-    print(f"q0 -> q_feae in {ticks} ticks, downward load ramping 0 -> 31 N")
+
+    def q_at(k: int) -> np.ndarray:
+        s = min(k, ticks - 1) / (ticks - 1)
+        return q_a + s * s * (3.0 - 2.0 * s) * (q_b - q_a)
+
+    print(f"q0 -> q_feae in {ticks} ticks, downward load ramping 0 -> 31 N over the first"
+          f" {100 * ramp:g}%; twist: "
+          f"{'the trajectory' if follow else 'zero'}; options {options}")  # fmt: skip
     for name in solvers:
-        ctrl = make("hqp", robot=robot, solver=name, feae=FEAE, **OPTIONS)
+        ctrl = make("hqp", robot=robot, solver=name, feae=FEAE, **options)
         ctrl.reset()
         counts: Counter = Counter()
         worst = 0.0
         for k in range(ticks):
-            s = k / (ticks - 1)
-            s = s * s * (3.0 - 2.0 * s)
-            q = q_a + s * (q_b - q_a)
+            q = q_at(k)
+            s = min(1.0, k / (ramp * (ticks - 1)))
+            twist = robot.jacobian(q) @ (q_at(k + 1) - q) / ctrl.dt_s if follow else np.zeros(6)
             t0 = time.perf_counter()
-            out = ctrl.step(q, np.zeros(6), np.array([0.0, 0.0, -31.0 * s]))
-            worst = max(worst, time.perf_counter() - t0)
+            out = ctrl.step(q, twist, np.array([0.0, 0.0, -31.0 * s * s * (3.0 - 2.0 * s)]))
+            if k:  # the first tick compiles
+                worst = max(worst, time.perf_counter() - t0)
             counts[out.status] += 1
         share = ", ".join(f"{k} {v} ({100 * v / ticks:.1f}%)" for k, v in sorted(counts.items()))
         print(f"{name:>16}: {share}; worst tick {1e3 * worst:.2f} ms")
@@ -186,6 +196,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ticks", type=int, default=3100)
     p.add_argument("--solvers", default="")
     p.add_argument("--tasks", default="")
+    p.add_argument("--follow", action="store_true", help="trajectory: the twist follows it")
+    p.add_argument("--ramp", type=float, default=1.0,
+                   help="trajectory: the load ramps over this fraction of the ticks")
+    p.add_argument("--rated", action="store_true",
+                   help="trajectory: tasks/campaign.toml's rated_load_n 30, accel_torque_margin 0.8")
+    p.add_argument("--paper-weights", action="store_true",
+                   help="trajectory: arm_velocity_weight 1 (else 100, as admittance_feae)")
     a = p.parse_args(argv)
     from wmm_qp.control.qp import DEFAULT_SOLVER, available_solvers
 
@@ -202,7 +219,10 @@ def main(argv: list[str] | None = None) -> int:
     if a.what == "samples":
         samples(a.n, a.seed, solvers)
     else:
-        trajectory(a.ticks, solvers)
+        options = {} if a.paper_weights else dict(OPTIONS)
+        if a.rated:
+            options.update(rated_load_n=30.0, accel_torque_margin=0.8)
+        trajectory(a.ticks, solvers, a.follow, options, a.ramp)
     return 0
 
 

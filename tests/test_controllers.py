@@ -208,6 +208,36 @@ def test_brake_without_a_reading_decelerates_inside_the_bounds_and_reaches_rest(
         assert np.linalg.norm(u) > 0.1  # it was moving
 
 
+def test_the_brake_never_loads_a_torque_row_that_q_already_breaks(robot):
+    """Random states with a fast previous command (base turning, arm moving) and up to
+    40 N: wherever q breaks a torque row, the braking command does not load it further
+    (G_v dq <= 0), and it stays inside the tick's bounds. Slowing down along the previous
+    command alone, t* d_ref, loaded such a row in about a quarter of them (the base's
+    turn rotates a horizontal force in the arm's frame, and the wheels cannot stop in
+    one tick)."""
+    from wmm_qp.testing import random_configuration
+
+    ctrl = _ctrl(robot, "hqp", feae={"enabled": True, "k_N": 5.0}, arm_velocity_weight=100.0)
+    rng = np.random.default_rng(0)
+    broken = loaded_along_d_ref = 0
+    for _ in range(700):
+        q = random_configuration(robot, rng)
+        direction = rng.normal(size=3)
+        f = rng.uniform(0.0, 40.0) * direction / np.linalg.norm(direction)
+        dq_prev = rng.uniform(-1.0, 1.0, size=robot.nq) * np.r_[0.5, 0.5, np.ones(8)]
+        ctrl.reset(dq_prev)
+        b = ctrl.assembler.assemble(ctrl.state_at(q, np.zeros(6), f))
+        if not b.violated.size:
+            continue
+        broken += 1
+        brake = b.braking_command()
+        G_v = b.G[b.violated]
+        assert np.max(G_v @ brake) <= 1e-9
+        assert b.excess(brake) <= 1e-9
+        loaded_along_d_ref += bool(np.max(G_v @ b.d_ref) > 1e-6 and np.any(brake != 0.0))
+    assert broken > 30 and loaded_along_d_ref > 5  # the states the old brake loaded
+
+
 # One tick of tasks/payload_30n_from_q0.toml (t = 2.35 s, the payload ramping in at 30 N/s):
 # the controller's inputs and state, on the run's model (the [realism] seed-0 perturbation).
 # The torque-headroom target for joint 2 is just out of reach within the bounds there.

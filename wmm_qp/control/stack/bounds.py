@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint
+from wmm_qp.control.stack.unloading import unloaded
 
 _ACTIVE_TOL = 1e-7
 
@@ -93,7 +94,9 @@ class BoundSet:
         allows (zero when they allow it). The bounds are convex and hold at d_ref, so they
         hold on an interval [t*, 1] of the segment; t* > 0 only where a rate bound
         forbids stopping within one tick: every joint and wheel then slows down along
-        its previous command as fast as the tightest of them allows."""
+        its previous command as fast as the tightest of them allows, and where that
+        loads a row q already breaks, the arm takes it up (:mod:`.unloading`): the brake
+        never increases a violation the arm's bounds let it avoid."""
         d = self.d_ref
         if d is None:
             return np.zeros_like(self.lb)
@@ -105,7 +108,7 @@ class BoundSet:
             # t g_k <= h_k with h_k < 0 (so g_k <= h_k < 0)
             g = self.G @ d
             t = max(t, float(np.max(np.where(self.h < 0, self.h / g, 0.0), initial=0.0)))
-        return min(t, 1.0) * d
+        return unloaded(min(t, 1.0) * d, self.lb, self.ub, self.G, self.h, self.violated)
 
 
 @numba.njit(cache=True)
