@@ -103,3 +103,68 @@ def test_a_strict_stack_of_levels_reaches_its_known_lexicographic_optimum(solver
     levels, hard, optimum = case
     solutions = make_backend(solver).solve_hierarchy(levels, hard, 1e-10)
     np.testing.assert_allclose(solutions[-1], optimum, atol=2e-5)
+
+
+def _reference_levels(levels, bounds):
+    """The tick's first two levels solved as they are posed, by an interior-point
+    solver through qpsolvers (clarabel, else piqp; singular Hessians are no trouble to
+    them):
+    (the first level's least residual, the second level's least objective keeping it)."""
+    import qpsolvers
+
+    def solve(P, c, G_more=np.zeros((0, 10)), h_more=np.zeros(0)):
+        G, h = np.vstack([bounds.G, G_more]), np.concatenate([bounds.h, h_more])
+        args = (P, c, G, h, None, None, bounds.lb, bounds.ub)
+        tight = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+        x = qpsolvers.solve_qp(*args, solver="clarabel", **tight)
+        x = qpsolvers.solve_qp(*args, solver="clarabel") if x is None else x
+        x = qpsolvers.solve_qp(*args, solver="piqp") if x is None else x  # the next one
+        assert x is not None
+        return x
+
+    A1, b1 = levels[0].A, levels[0].b
+    x1 = solve(A1.T @ A1, -(A1.T @ b1))
+    r1 = float(np.linalg.norm(A1 @ x1 - b1))
+    A2, b2 = levels[1].A, levels[1].b
+    # the first level kept to 1e-7 per row (equality rows, dependent at a singularity,
+    # are what an interior-point solver chokes on)
+    kept = A1 @ x1
+    x2 = solve(A2.T @ A2, -(A2.T @ b2), np.vstack([A1, -A1]),
+               np.concatenate([kept + 1e-7, 1e-7 - kept]))  # fmt: skip
+    return r1, float(np.sum((A2 @ x2 - b2) ** 2))
+
+
+def test_the_default_backend_solves_every_random_feasible_tick_at_an_independent_optimum(robot):
+    """Random ticks from rest (dq = 0 is inside every bound, so each has a feasible
+    point): joints within their limits, up to 40 N in any direction, a twist of up to
+    0.1 m/s and rad/s per axis. The default backend solves every one (no fallback:
+    proxsuite through qpsolvers fell back on 20 of 500, daqp-hier on 44), its first
+    level's residual is the reference's, and where the first level is met so is the
+    second level's objective (to 1e-4: the reference keeps the first level to 1e-7 per
+    row, which leaves the second a little more room; proxsuite's was off by up to 5e-2,
+    piqp's by 0.9); a
+    tick is primary_stuck exactly where the reference's residual is past stuck_tol."""
+    from wmm_qp.control.qp import DEFAULT_SOLVER
+    from wmm_qp.testing import command_at, make, random_configuration
+
+    ctrl = make("hqp", robot=robot, solver=DEFAULT_SOLVER, feae={"enabled": True, "k_N": 5.0},
+                arm_velocity_weight=100.0)  # fmt: skip
+    rng = np.random.default_rng(1)
+    statuses = set()
+    for _ in range(200):
+        q = random_configuration(robot, rng)
+        direction = rng.normal(size=3)
+        f = rng.uniform(0.0, 40.0) * direction / np.linalg.norm(direction)
+        out = command_at(ctrl, q, rng.uniform(-0.1, 0.1, size=6), f)
+        assert not out.qp_failed and out.status != "fallback"
+        statuses.add(out.status)
+        levels, _ = ctrl.stack.level_rows(ctrl.state)
+        r1_ref, f2_ref = _reference_levels(levels, out.bounds)
+        assert out.primary_residual == pytest.approx(r1_ref, abs=1e-6)
+        assert (out.status == "primary_stuck") == (r1_ref > ctrl.cfg.stuck_tol + 1e-6)
+        if out.status == "ok":
+            # (on a stuck tick the second level's room is a sliver of a face of the
+            # bounds, which moves with the last digits of the first level's optimum)
+            f2 = float(np.sum((levels[1].A @ out.dq - levels[1].b) ** 2))
+            assert f2 == pytest.approx(f2_ref, rel=1e-4, abs=1e-6)
+    assert {"ok", "primary_stuck"} <= statuses  # both kinds of tick were met

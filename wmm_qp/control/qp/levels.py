@@ -25,11 +25,18 @@ feasible problems):
 2. **well conditioned**: M has full column rank with sigma_min^2 >= 1e-4 sigma_max^2
    (FEAE's level, full rank): one QP, P = M^T M + regularisation I;
 3. **proximal point** otherwise (more free directions than independent rows, the bounds
-   active): z_(j+1) = argmin ||M z - r||^2 + mu ||z - z_j||^2 within the bounds, z_0 = 0,
-   mu = 1e-7 sigma_max(M)^2 + regularisation: every QP has condition <= 1e7, and the
-   iterates converge to a minimiser of the level itself (a direction of singular value
-   sigma by a factor mu / (sigma^2 + mu) per step; the directions M does not see stay at
-   z_0's). Stops when a step moves z by at most 1e-8 (rad/s), at most 20 QPs.
+   active): z_(j+1) = argmin ||M z - r||^2 + mu_j ||z - z_j||^2 within the bounds,
+   z_0 = 0, mu_j = max(1e-4 x 0.1^j, 1e-9) sigma_max(M)^2 + regularisation. The first
+   QP has condition <= 1e4 and is solved from nothing; each later one starts next to
+   its answer. The iterates converge to a minimiser of the level itself (a direction of
+   singular value sigma by a factor mu_j / (sigma^2 + mu_j) per step; the directions M
+   does not see stay at z_0's). Stops when a step moves z by at most 1e-8 (rad/s), at
+   most 30 QPs; a later QP that fails ends it at the last iterate (feasible: a QP's
+   solution). A constant mu converges too slowly in the weak directions (a residual
+   0.6% above the optimum on a stuck tick at 1e-4), and a small first mu is fragile (at
+   1e-7 sigma_max^2, condition 1e7, daqp called a feasible level 1 infeasible where
+   recovery had left a sliver of room between pairs of opposite rows: 24 fallbacks on
+   the q0 -> q_feae trajectory of benchmarks/qp_levels.py; none from 1e-5 up).
 """
 
 from __future__ import annotations
@@ -42,9 +49,11 @@ from wmm_qp.errors import LevelFailedError, SolverError
 EXACT_TOL = 1e-9  # a met row: |m z - r| <= EXACT_TOL (1 + ||r||_inf)
 _RANK_RTOL = 1e-9  # singular values below this x the largest are zero
 _WELL_CONDITIONED = 1e-4  # sigma_min^2 / sigma_max^2 above which one plain QP is solved
-_PROX_REL = 1e-7  # mu / sigma_max^2 of the proximal iterations
+_PROX_REL = 1e-4  # mu / sigma_max^2 of the first proximal iteration,
+_PROX_SHRINK = 0.1  # shrunk by this each iteration
+_PROX_MIN = 1e-9  # down to this
 _STEP_TOL = 1e-8  # rad/s: a proximal step this small has converged
-_MAX_PROX = 20
+_MAX_PROX = 30
 
 
 def solve_sequential(
@@ -96,12 +105,17 @@ def least_squares(
     c = -(M.T @ r)
     if rank == p and s[-1] ** 2 >= _WELL_CONDITIONED * s[0] ** 2:
         return backend.solve(_problem(P + regularisation * np.eye(p), c, hard), slot=slot)
-    mu = _PROX_REL * s[0] ** 2 + regularisation
-    P = P + mu * np.eye(p)
-    z = np.zeros(p)
-    for _ in range(_MAX_PROX):
-        z_next = backend.solve(_problem(P, c - mu * z, hard), slot=slot)
-        if float(np.abs(z_next - z).max()) <= _STEP_TOL:
+    z = None
+    for j in range(_MAX_PROX):
+        mu = max(_PROX_REL * _PROX_SHRINK**j, _PROX_MIN) * s[0] ** 2 + regularisation
+        centre = np.zeros(p) if z is None else z
+        try:
+            z_next = backend.solve(_problem(P + mu * np.eye(p), c - mu * centre, hard), slot=slot)
+        except SolverError:
+            if z is None:
+                raise
+            return z  # a later, less damped QP failed: the last iterate is feasible
+        if z is not None and float(np.abs(z_next - z).max()) <= _STEP_TOL:
             return z_next
         z = z_next
     return z
