@@ -4,7 +4,12 @@
 the first group (simple bounds, then G x <= h) is kept, each following group (a
 level's A_k x = b_k) is met as well as the groups above allow, in the least-squares
 sense; the Hessian term (here regularisation * I) is the lowest priority. A single
-QP goes to plain ``daqp.solve``.
+QP goes to plain ``daqp.solve`` (daqp-direct's). Where the call fails (exit flag 3, a
+lower level's least-distance solve failed; any other flag), breaks the hard bounds, or
+leaves the first level unmet, the tick is solved by the sequential formulation
+(:mod:`wmm_qp.control.qp.levels`) instead: on the q0 -> q_feae trajectory of
+benchmarks/qp_levels.py the call alone gave 291 fallbacks and 184 ``secondary_failed``
+ticks in 3100, with the fallback none of either.
 
 daqp normalises every constraint row (its least-distance form divides row i by its
 norm), so a soft group on its own minimises sum_i ((a_i x - b_i) / ||a_i||)^2, a
