@@ -197,12 +197,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--solvers", default="")
     p.add_argument("--tasks", default="")
     p.add_argument("--follow", action="store_true", help="trajectory: the twist follows it")
-    p.add_argument("--ramp", type=float, default=1.0,
-                   help="trajectory: the load ramps over this fraction of the ticks")
-    p.add_argument("--rated", action="store_true",
-                   help="trajectory: tasks/campaign.toml's rated_load_n 30, accel_torque_margin 0.8")
-    p.add_argument("--paper-weights", action="store_true",
-                   help="trajectory: arm_velocity_weight 1 (else 100, as admittance_feae)")
+    p.add_argument(
+        "--ramp",
+        type=float,
+        default=1.0,
+        help="trajectory: the load ramps over this fraction of the ticks",
+    )
+    p.add_argument(
+        "--rated",
+        action="store_true",
+        help="trajectory: tasks/campaign.toml's rated_load_n 30, accel_torque_margin 0.8",
+    )
+    p.add_argument(
+        "--paper-weights",
+        action="store_true",
+        help="trajectory: arm_velocity_weight 1 (else 100, as admittance_feae)",
+    )
     a = p.parse_args(argv)
     from wmm_qp.control.qp import DEFAULT_SOLVER, available_solvers
 

@@ -112,8 +112,10 @@ def _reference_levels(levels, bounds):
     (the first level's least residual, the second level's least objective keeping it)."""
     import qpsolvers
 
-    def solve(P, c, G_more=np.zeros((0, 10)), h_more=np.zeros(0)):
-        G, h = np.vstack([bounds.G, G_more]), np.concatenate([bounds.h, h_more])
+    def solve(P, c, G_more=None, h_more=None):
+        G, h = bounds.G, bounds.h
+        if G_more is not None:
+            G, h = np.vstack([G, G_more]), np.concatenate([h, h_more])
         args = (P, c, G, h, None, None, bounds.lb, bounds.ub)
         tight = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
         x = qpsolvers.solve_qp(*args, solver="clarabel", **tight)
