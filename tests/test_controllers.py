@@ -234,7 +234,7 @@ def test_the_brake_never_loads_a_torque_row_that_q_already_breaks(robot):
         G_v = b.G[b.violated]
         assert np.max(G_v @ brake) <= 1e-9
         assert b.excess(brake) <= 1e-9
-        loaded_along_d_ref += bool(np.max(G_v @ b.d_ref) > 1e-6 and np.any(brake != 0.0))
+        loaded_along_d_ref += bool(np.max(G_v @ b.slow_down()) > 1e-6)
     assert broken > 30 and loaded_along_d_ref > 5  # the states the old brake loaded
 
 

@@ -90,13 +90,19 @@ class BoundSet:
         return worst
 
     def braking_command(self) -> np.ndarray:
-        """The safe command: t* d_ref with the smallest t in [0, 1] that every bound
-        allows (zero when they allow it). The bounds are convex and hold at d_ref, so they
-        hold on an interval [t*, 1] of the segment; t* > 0 only where a rate bound
-        forbids stopping within one tick: every joint and wheel then slows down along
-        its previous command as fast as the tightest of them allows, and where that
-        loads a row q already breaks, the arm takes it up (:mod:`.unloading`): the brake
-        never increases a violation the arm's bounds let it avoid."""
+        """The safe command: the slow-down along the previous command
+        (:meth:`slow_down`), and where that loads a row q already breaks, corrected so
+        that it does not (the arm takes up what the wheels cannot stop within a tick,
+        :mod:`.unloading`): the brake never increases a violation that the bounds let
+        it avoid."""
+        return unloaded(self.slow_down(), self.lb, self.ub, self.G, self.h, self.violated)
+
+    def slow_down(self) -> np.ndarray:
+        """t* d_ref with the smallest t in [0, 1] that every bound allows (zero when they
+        allow it). The bounds are convex and hold at d_ref, so they hold on an interval
+        [t*, 1] of the segment; t* > 0 only where a rate bound forbids stopping within
+        one tick: every joint and wheel then slows down along its previous command as
+        fast as the tightest of them allows."""
         d = self.d_ref
         if d is None:
             return np.zeros_like(self.lb)
@@ -108,7 +114,7 @@ class BoundSet:
             # t g_k <= h_k with h_k < 0 (so g_k <= h_k < 0)
             g = self.G @ d
             t = max(t, float(np.max(np.where(self.h < 0, self.h / g, 0.0), initial=0.0)))
-        return unloaded(min(t, 1.0) * d, self.lb, self.ub, self.G, self.h, self.violated)
+        return min(t, 1.0) * d
 
 
 @numba.njit(cache=True)
