@@ -25,7 +25,8 @@ STATUSES: tuple[Status, ...] = (
         1,
         "primary_stuck",
         "primary stuck",
-        "the bounds won: the first level's residual is above stuck_tol",
+        "the bounds won: the first level's residual is above stuck_tol (a solve that meets"
+        " every row of it found the bounds forbid it)",
     ),
     Status(
         2,
