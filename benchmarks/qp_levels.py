@@ -24,6 +24,7 @@ percentile per task.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections import Counter
@@ -130,30 +131,35 @@ def trajectory(
 
 
 class _Timed:
-    """A backend whose QP calls are timed (delegates everything)."""
+    """A backend whose QP calls are timed (delegates everything): each call is made
+    ``repeat`` times and its fastest time kept (on a loaded machine the minimum is what
+    the solve costs; the rest is other processes' time)."""
 
-    def __init__(self, inner) -> None:
-        self.inner, self.times = inner, []
+    def __init__(self, inner, repeat: int = 1) -> None:
+        self.inner, self.times, self.repeat = inner, [], repeat
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
 
+    def _timed(self, call, *args):
+        best = math.inf
+        for _ in range(self.repeat):
+            t0 = time.perf_counter()
+            try:
+                out = call(*args)
+            finally:
+                best = min(best, time.perf_counter() - t0)
+        self.times.append(best)
+        return out
+
     def solve(self, problem, slot=""):
-        t0 = time.perf_counter()
-        try:
-            return self.inner.solve(problem, slot)
-        finally:
-            self.times.append(time.perf_counter() - t0)
+        return self._timed(self.inner.solve, problem, slot)
 
     def solve_hierarchy(self, levels, hard, regularisation):
-        t0 = time.perf_counter()
-        try:
-            return self.inner.solve_hierarchy(levels, hard, regularisation)
-        finally:
-            self.times.append(time.perf_counter() - t0)
+        return self._timed(self.inner.solve_hierarchy, levels, hard, regularisation)
 
 
-def tasks(paths: list[Path], solvers: list[str]) -> None:
+def tasks(paths: list[Path], solvers: list[str], repeat: int = 1) -> None:
     import wmm_qp.control.qp as qp
     from wmm_qp.control.qp import QpBackend
     from wmm_qp.runtime import run_task
@@ -163,7 +169,7 @@ def tasks(paths: list[Path], solvers: list[str]) -> None:
     original = qp.make_backend
 
     def timed(name: str) -> QpBackend:
-        backend = _Timed(original(name))
+        backend = _Timed(original(name), repeat)
         made.append(backend)
         return backend
 
@@ -196,6 +202,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ticks", type=int, default=3100)
     p.add_argument("--solvers", default="")
     p.add_argument("--tasks", default="")
+    p.add_argument(
+        "--repeat", type=int, default=1, help="tasks: each QP call made N times, the fastest kept"
+    )
     p.add_argument("--follow", action="store_true", help="trajectory: the twist follows it")
     p.add_argument(
         "--ramp",
@@ -220,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
         solvers = a.solvers.split(",") if a.solvers else ["own"]
         names = a.tasks.split(",") if a.tasks else []
         paths = [Path(n) for n in names] or sorted((ROOT / "tasks").glob("*.toml"))
-        tasks(paths, solvers)
+        tasks(paths, solvers, a.repeat)
         return 0
     solvers = a.solvers.split(",") if a.solvers else available_solvers()
     if DEFAULT_SOLVER in solvers:  # the default first
