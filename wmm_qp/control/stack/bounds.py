@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint
+from wmm_qp.control.stack.unloading import unloaded
 
 _ACTIVE_TOL = 1e-7
 
@@ -89,11 +90,19 @@ class BoundSet:
         return worst
 
     def braking_command(self) -> np.ndarray:
-        """The safe command: t* d_ref with the smallest t in [0, 1] that every bound
-        allows (zero when they allow it). The bounds are convex and hold at d_ref, so they
-        hold on an interval [t*, 1] of the segment; t* > 0 only where a rate bound
-        forbids stopping within one tick: every joint and wheel then slows down along
-        its previous command as fast as the tightest of them allows."""
+        """The safe command: the slow-down along the previous command
+        (:meth:`slow_down`), and where that loads a row q already breaks, corrected so
+        that it does not (the arm takes up what the wheels cannot stop within a tick,
+        :mod:`.unloading`): the brake never increases a violation that the bounds let
+        it avoid."""
+        return unloaded(self.slow_down(), self.lb, self.ub, self.G, self.h, self.violated)
+
+    def slow_down(self) -> np.ndarray:
+        """t* d_ref with the smallest t in [0, 1] that every bound allows (zero when they
+        allow it). The bounds are convex and hold at d_ref, so they hold on an interval
+        [t*, 1] of the segment; t* > 0 only where a rate bound forbids stopping within
+        one tick: every joint and wheel then slows down along its previous command as
+        fast as the tightest of them allows."""
         d = self.d_ref
         if d is None:
             return np.zeros_like(self.lb)
