@@ -8,10 +8,14 @@ any time step and any M_d, B_d > 0, K_d >= 0:
     v+ = (M_d v / dt + f - K_d x) / (M_d / dt + B_d + K_d dt),     x+ = x + dt v+
 
 With K_d = 0 an axis is pure damping: a steady force f gives the steady speed f / B_d.
+The horizontal speed is capped at ``max_speed_m_s`` (v_xy scaled down to that norm, the
+state itself, so nothing winds up): whatever the estimate says, a cane never leads
+faster than a person walks with one.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -33,6 +37,13 @@ class AdmittanceConfig:
     )
     K_d: tuple = option(
         (0.0, 0.0, 1500.0), "desired stiffness per axis", unit="N/m", nonnegative=True
+    )
+    max_speed_m_s: float = option(
+        0.3,
+        "top horizontal speed of the admittance's velocity (a cane's walking pace; bounds"
+        " what a wrong estimate can make the robot do)",
+        unit="m/s",
+        positive=True,
     )
     user_velocity_m_s: tuple = option(
         (0.0, 0.0, 0.0), "the user's own reference velocity dx_user (eq. 5)", unit="m/s"
@@ -66,9 +77,13 @@ class AdmittanceFilter:
         self.B = np.asarray(config.B_d, dtype=float)
         self.K = np.asarray(config.K_d, dtype=float)
         self._den = self.M / self.dt_s + self.B + self.K * self.dt_s
+        self.v_max = float(config.max_speed_m_s)
 
     def next(self, state: AdmittanceState, f_world_n: np.ndarray) -> AdmittanceState:
         """One step with force f (N): v+ = (M v / dt + f - K x) / (M / dt + B + K dt),
-        x+ = x + dt v+."""
+        x+ = x + dt v+, with ||v+_xy|| <= max_speed_m_s."""
         v = (self.M * state.dx_e_m_s / self.dt_s + f_world_n - self.K * state.x_e_m) / self._den
+        s2 = v[0] * v[0] + v[1] * v[1]
+        if s2 > self.v_max * self.v_max:
+            v[:2] *= self.v_max / math.sqrt(s2)
         return AdmittanceState(state.x_e_m + self.dt_s * v, v)

@@ -11,7 +11,9 @@ __getattr__, __all__ = lazy(
     {
         "ForceEstimate": "wmm_qp.estimation.base",
         "ForceObserver": "wmm_qp.estimation.base",
-        "deadband": "wmm_qp.estimation.base",
+        "deadband": "wmm_qp.estimation.deadband",
+        "Deadband": "wmm_qp.estimation.deadband",
+        "Tare": "wmm_qp.estimation.tare",
         "ObserverConfig": "wmm_qp.estimation.config",
         "OBSERVERS": "wmm_qp.estimation.config",
         "MomentumObserver": "wmm_qp.estimation.momentum",

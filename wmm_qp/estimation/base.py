@@ -1,8 +1,10 @@
 """The force-observer interface, and what every observer shares: the arm's dynamics
-terms from the observer's own model, friction compensation, the force map and deadband."""
+terms from the observer's own model, friction compensation, the tare, the force map, its
+residual and the deadband."""
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -11,6 +13,8 @@ import pinocchio as pin
 from scipy.linalg import get_lapack_funcs
 
 from wmm_qp.estimation.config import ObserverConfig
+from wmm_qp.estimation.deadband import Deadband
+from wmm_qp.estimation.tare import Tare
 from wmm_qp.robot import N_ARM, N_BASE, RobotModel
 from wmm_qp.robot.friction import FrictionParams
 from wmm_qp.robot.interface import SensorReading
@@ -30,21 +34,18 @@ class ForceEstimate:
     """An observer's output at time ``t_s`` (s).
 
     tau_d_nm (7): estimated external joint torque, tau_ext = J_m^T F_e (the torque of the
-    force ON the robot, sign of eq. 6). f_world_n (3): F_e = pinv(J_m^T) tau_d, the force
-    on the robot at the end effector, world frame (N), raw. f_deadbanded_n: each axis
-    set to 0 where |f| < deadband_n (sec. 4.3).
+    force ON the robot, sign of eq. 6), tared. f_world_n (3): F_e = pinv(J_m^T) tau_d, the
+    force on the robot at the end effector, world frame (N), raw. f_deadbanded_n: the
+    deadband's output (sec. 4.3, :class:`~wmm_qp.estimation.deadband.Deadband`).
+    residual_nm: ||tau_d - J_m^T F_e||, the part of the seven torques that no force at
+    the handle explains (a sensor fault, a contact elsewhere on the arm, model error).
     """
 
     t_s: float
     f_world_n: np.ndarray
     f_deadbanded_n: np.ndarray
     tau_d_nm: np.ndarray
-
-
-def deadband(f: np.ndarray, width: float) -> np.ndarray:
-    """The paper's deadband (sec. 4.3): an axis below ``width`` in magnitude is zero."""
-    f = np.asarray(f)
-    return np.where(np.abs(f) < width, 0.0, f)
+    residual_nm: float = 0.0
 
 
 class ForceObserver(ABC):
@@ -79,20 +80,26 @@ class ForceObserver(ABC):
         self._v = np.zeros(N_BASE + N_ARM)
         self._t_last: float | None = None
         self._t_first = 0.0
-        self._tare_sum = np.zeros(N_ARM)
-        self._tare_n = 0
-        self.tau_offset_nm = np.zeros(N_ARM)  # the tare, once taken
-        self.tared = False
+        self.tare = Tare(cfg.tare_s, cfg.tare_still_rad_s)
+        self.deadband = Deadband(cfg.deadband_n, cfg.deadband_filter_s, cfg.deadband_hysteresis_n)
 
     # ---- interface -------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the state; the next reading starts the observer from tau_d = 0."""
         self._t_last = None
-        self._tare_sum[:] = 0.0
-        self._tare_n = 0
-        self.tau_offset_nm[:] = 0.0
-        self.tared = False
+        self.tare.reset()
+        self.deadband.reset()
         self._reset()
+
+    @property
+    def tared(self) -> bool:
+        """Whether the tare has been taken."""
+        return self.tare.taken
+
+    @property
+    def tau_offset_nm(self) -> np.ndarray:
+        """The tare subtracted from tau_d (7, Nm; zero until taken)."""
+        return self.tare.offset_nm
 
     def update(self, r: SensorReading) -> ForceEstimate:
         """One observer step with the reading of this tick; returns the estimate."""
@@ -105,20 +112,15 @@ class ForceObserver(ABC):
         self._t_last = r.t_s
         q_m, dq_m = r.q[N_BASE:], r.dq[N_BASE:]
         tau_d = self._update(q_m, dq_m, np.asarray(r.tau_m_nm, dtype=float), dt, first)
-        if self.cfg.tare_s > 0 and not self.tared:
-            self._tare(r.t_s - self._t_first, tau_d)
-        tau_d = tau_d - self.tau_offset_nm  # a new array: the estimate may keep it
-        f = self.force_from_torque(r.q, tau_d)
-        return ForceEstimate(r.t_s, f, deadband(f, self.cfg.deadband_n), tau_d)
-
-    def _tare(self, elapsed_s: float, tau_d: np.ndarray) -> None:
-        # the first half of the window lets the observer converge from tau_d = 0
-        if elapsed_s >= 0.5 * self.cfg.tare_s:
-            self._tare_sum += tau_d
-            self._tare_n += 1
-        if elapsed_s >= self.cfg.tare_s and self._tare_n:
-            self.tau_offset_nm[:] = self._tare_sum / self._tare_n
-            self.tared = True
+        if self.cfg.tare_s > 0 and not self.tare.taken:
+            self.tare.add(r.t_s - self._t_first, q_m, tau_d)
+        tau_d = tau_d - self.tare.offset_nm  # a new array: the estimate may keep it
+        J_m = self.robot.jacobian(r.q)[:3, N_BASE:]
+        f = self._fit(J_m, tau_d)
+        residual = tau_d - J_m.T @ f
+        return ForceEstimate(
+            r.t_s, f, self.deadband.apply(f, dt), tau_d, math.sqrt(residual @ residual)
+        )
 
     @abstractmethod
     def _reset(self) -> None: ...
@@ -151,7 +153,11 @@ class ForceObserver(ABC):
         singularity (sigma_min(J_m) < SIGMA_DAMP_M) the damped fit
         F_e = (J_m J_m^T + lambda^2 I)^-1 J_m tau_d, which leaves out what the joints
         cannot sense instead of amplifying noise into it."""
-        J_m = self.robot.jacobian(q)[:3, N_BASE:]
+        return self._fit(self.robot.jacobian(q)[:3, N_BASE:], tau_d)
+
+    @staticmethod
+    def _fit(J_m: np.ndarray, tau_d: np.ndarray) -> np.ndarray:
+        """:meth:`force_from_torque` with the 3x7 J_m given."""
         a, b = J_m @ J_m.T, J_m @ tau_d
         # lambda_min(a) >= 4 det(a) / trace(a)^2 (3x3 SPD): the eigenvalues only near it
         (a00, a01, a02), (_, a11, a12), (_, _, a22) = a.tolist()

@@ -40,11 +40,60 @@ class ObserverConfig:
         unit="rad/s",
         nonnegative=True,
     )
+    deadband_filter_s: float = option(
+        0.2,
+        "time constant of the low-pass the deadband decides on (the raw estimate passes);"
+        " 0 = decide on each tick's estimate",
+        unit="s",
+        nonnegative=True,
+    )
+    deadband_hysteresis_n: float = option(
+        0.3,
+        "an axis that is on stays on until its low-passed estimate is below deadband_n minus"
+        " this",
+        unit="N",
+        nonnegative=True,
+    )
     tare_s: float = option(
         0.0,
-        "zero the estimate at start: the mean tau_d over the second half of the first tare_s"
-        " seconds (nobody may touch the handle then) is subtracted from then on; removes the"
-        " static bias of the model error at the start configuration; 0 = off",
+        "zero the estimate at start: after tare_s / 2 (the observer converging), the mean"
+        " tau_d over the first tare_s / 2 in which the arm is still (nobody may touch the"
+        " handle then) is subtracted from then on; removes the static bias of the model"
+        " error; 0 = off",
+        unit="s",
+        nonnegative=True,
+    )
+    tare_still_rad_s: float = option(
+        0.001,
+        "the tare's stillness: every arm joint's speed, fitted over 0.25 s blocks of the"
+        " measured positions, below this",
+        unit="rad/s",
+        positive=True,
+    )
+    residual_max_nm: float = option(
+        4.0,
+        "the estimate check: ||tau_d - J_m^T f_e|| (what no force at the handle explains: a"
+        " torque-sensor fault, a contact elsewhere on the arm) above this stops following",
+        unit="Nm",
+        positive=True,
+    )
+    force_max_n: float = option(
+        80.0,
+        "the estimate check: an estimated handle force above this in norm stops following",
+        unit="N",
+        positive=True,
+    )
+    onset_rate_max_n_s: float = option(
+        500.0,
+        "the estimate check: the estimate changing faster than this (over 0.1 s) stops"
+        " following",
+        unit="N/s",
+        positive=True,
+    )
+    check_release_s: float = option(
+        1.0,
+        "after the estimate check tripped, following resumes once the estimate has passed"
+        " it and stayed within the deadband for this long",
         unit="s",
         nonnegative=True,
     )

@@ -11,6 +11,8 @@ window:
 - ``tau_spike_at_s`` / ``tau_spike_duration_s`` / ``tau_spike_joint`` /
   ``tau_spike_nm``: the torque sensor of one arm joint (1..7) reads ``tau_spike_nm``
   (Nm) more than the truth for ``tau_spike_duration_s``; off when ``tau_spike_nm`` is 0.
+  ``tau_spike_ramp_s`` > 0 makes it a ramp: the offset grows linearly to ``tau_spike_nm``
+  over that time (a drifting sensor), then stays until the end of the duration.
 - ``solver_raises_s``: the controller's QP backend raises instead of solving;
   ``solver_exception`` chooses what it raises: ``solver_error`` (the package's
   SolverError, what a backend raises on a failed solve) or ``unexpected`` (a
@@ -48,6 +50,10 @@ class FaultConfig:
     )
     tau_spike_joint: int = option(2, "arm joint of the torque-sensor spike (1..7)", lo=1, hi=7)
     tau_spike_nm: float = option(0.0, "torque-sensor spike height (0 = off)", unit="Nm")
+    tau_spike_ramp_s: float = option(
+        0.0, "the spike grows linearly to its height over this time (0 = a step)", unit="s",
+        nonnegative=True,
+    )  # fmt: skip
     solver_raises_s: tuple = option(
         (), "window in which the QP backend raises", unit="s", nonnegative=True, length=None
     )

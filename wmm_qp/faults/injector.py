@@ -37,6 +37,17 @@ class FaultInjector:
             else ()
         )
 
+    def spike_nm(self, t_s: float | None = None) -> float:
+        """The torque-sensor offset at t_s (Nm): the spike's height, times the ramp's
+        fraction while it ramps; 0 outside its window."""
+        t = self.t_s if t_s is None else t_s
+        c = self.cfg
+        if not _inside(self._spike, t):
+            return 0.0
+        if c.tau_spike_ramp_s > 0.0:
+            return c.tau_spike_nm * min(1.0, (t - c.tau_spike_at_s) / c.tau_spike_ramp_s)
+        return c.tau_spike_nm
+
     def now(self, t_s: float) -> None:
         self.t_s = float(t_s)
 

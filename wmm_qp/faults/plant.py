@@ -16,7 +16,7 @@ class FaultyPlant(Plant):
     - stale: the last reading returned before the window, again (same t_s and values;
       the first reading of the run if the window starts at 0);
     - NaN: q, dq and tau_m of the arm joints are NaN (the base odometry too: q, dq);
-    - torque spike: tau_m[j - 1] += tau_spike_nm (Nm).
+    - torque spike: tau_m[j - 1] += tau_spike_nm (Nm), ramped in over tau_spike_ramp_s.
     """
 
     def __init__(self, inner: Plant, injector: FaultInjector) -> None:
@@ -24,7 +24,6 @@ class FaultyPlant(Plant):
         self.injector = injector
         cfg = injector.cfg
         self._spike_joint = cfg.tau_spike_joint - 1
-        self._spike_nm = cfg.tau_spike_nm
         self._last: SensorReading | None = None
         self._frozen: SensorReading | None = None
 
@@ -51,7 +50,7 @@ class FaultyPlant(Plant):
             r = SensorReading(r.t_s, q, dq, np.full_like(r.tau_m_nm, np.nan))
         elif mask & TAU_SPIKE:
             tau = r.tau_m_nm.copy()
-            tau[self._spike_joint] += self._spike_nm
+            tau[self._spike_joint] += self.injector.spike_nm()
             r = SensorReading(r.t_s, r.q, r.dq, tau)
         self._last = r
         return r

@@ -51,6 +51,9 @@ METRIC_KEYS = (
     "self_collision_ticks",
     "support_mode_triggers",
     "support_mode_ticks",
+    "residual_max_nm",
+    "estimate_held_ticks",
+    "estimate_check_trips",
 )
 BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
@@ -210,6 +213,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     m["controller_exceptions"] = int(np.sum((handled & 8) > 0))
     m["estimates_withheld"] = int(np.sum((handled & 16) > 0))
     m["observer_exceptions"] = int(np.sum((handled & 32) > 0))
+    m.update(_estimate_check_metrics(log))
     excess = log["bound_excess"]
     if np.isfinite(excess).any():
         m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))
@@ -227,6 +231,20 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     m.update(_clearance_metrics(log))
     m["segments"] = segment_summaries(log)
     return m
+
+
+def _estimate_check_metrics(log: RunLog) -> dict[str, Any]:
+    """The estimate check's: the largest fit residual (Nm; None without an observer),
+    the ticks it held the robot and the times it tripped from following."""
+    residual = log["residual_nm"]
+    if not np.isfinite(residual).any():
+        return {}
+    held = np.nan_to_num(log["estimate_held"], nan=0.0) > 0.5
+    return {
+        "residual_max_nm": _float(np.nanmax(residual)),
+        "estimate_held_ticks": int(held.sum()),
+        "estimate_check_trips": int(held[0]) + int(np.sum(held[1:] & ~held[:-1])),
+    }
 
 
 def _clearance_metrics(log: RunLog) -> dict[str, Any]:

@@ -28,6 +28,16 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     "f_payload_world_n": (3, "N", "true payload part of f_true_world_n"),
     "f_est_world_n": (3, "N", "observer estimate, before the deadband"),
     "f_adm_world_n": (3, "N", "estimate after the deadband: the admittance input"),
+    "residual_nm": (
+        1,
+        "Nm",
+        "||tau_d - J_m^T f_est||: what of the observer's joint torques no handle force explains",
+    ),
+    "estimate_held": (
+        1,
+        "bool",
+        "the estimate check (residual, magnitude, onset rate) holds the robot this tick",
+    ),
     "x_ee_m": (3, "m", "end-effector position"),
     "x_d_m": (3, "m", "desired end-effector position (admittance output, eq. 5)"),
     "dx_r": (6, "m/s|rad/s", "reference twist of eq. 3 [v; w]"),
@@ -45,7 +55,8 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
         "bits",
         "the loop's reaction: reading refused (1 non-finite, 2 stale, 4 implausible torque)"
         " or 8 the controller raised (the zero command was sent); 16 force estimate"
-        " implausible (withheld from the admittance), 32 the observer raised",
+        " implausible (withheld from the admittance), 32 the observer raised, 64 the"
+        " estimate check holds the robot (braking)",
     ),
     "clearance_m": (
         1,

@@ -35,6 +35,7 @@ NONFINITE, STALE, IMPLAUSIBLE = 1, 2, 4
 CONTROLLER_RAISED = 8  # not a reading check: the loop's bit when controller.step raised
 FORCE_IMPLAUSIBLE = 16  # the observer's estimate, not the reading
 OBSERVER_RAISED = 32  # the observer's update raised (with FORCE_IMPLAUSIBLE: withheld)
+ESTIMATE_HELD = 64  # the estimate check (runtime/estimate_check.py) holds the robot
 TAU_PLAUSIBLE = 1.25  # x tau_lim
 # Twice the largest user force the campaign and the tests push with (200 N). (Undamped, the
 # force map pinv(J_m^T) made 10^3..10^4 N of sensor noise at the stretched arm.)

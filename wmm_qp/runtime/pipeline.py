@@ -16,6 +16,7 @@ What the tick does when something goes wrong, all decided in :meth:`Pipeline._co
 |--------------------------------------------------|-------------------------|-----------|
 | reading refused (non-finite, stale, implausible) | braking command         | frozen    |
 | observer raised / estimate implausible (0.5 s)   | the controller's (*)    | runs      |
+| estimate check tripped (until released)          | braking command         | frozen    |
 | controller raised                                | braking command         | frozen    |
 | controller's own fallback (QP failed)            | its safe command        | frozen    |
 | non-finite command                               | zero                    | frozen    |
@@ -48,7 +49,14 @@ from wmm_qp.control.support import SupportMode
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
 from wmm_qp.robot.interface import SensorReading
-from wmm_qp.runtime.guard import CONTROLLER_RAISED, FORCE_IMPLAUSIBLE, OBSERVER_RAISED, SensorGuard
+from wmm_qp.runtime.estimate_check import EstimateCheck
+from wmm_qp.runtime.guard import (
+    CONTROLLER_RAISED,
+    ESTIMATE_HELD,
+    FORCE_IMPLAUSIBLE,
+    OBSERVER_RAISED,
+    SensorGuard,
+)
 from wmm_qp.sim.truth_clearance import TruthClearance
 
 if TYPE_CHECKING:
@@ -58,11 +66,14 @@ if TYPE_CHECKING:
 @dataclass
 class Estimate:
     """The force this tick: the raw estimate (logged, and what the controller's torque
-    bounds carry), what the admittance gets, and the guard's reaction bits."""
+    bounds carry), what the admittance gets, the guard's reaction bits, the fit's
+    residual (Nm) and whether the estimate check holds the robot."""
 
     f_est: np.ndarray | None
     f_adm: np.ndarray
     handled: int = 0
+    residual_nm: float = math.nan
+    held: bool = False
 
 
 @dataclass
@@ -113,6 +124,9 @@ class Pipeline:
         self.dx_user = np.asarray(task.admittance.user_velocity_m_s, dtype=float)
         self.follows = task.admittance.enabled and self.controller is not None
         self.guard = SensorGuard(robot_true.params.tau_lim_nm)
+        self.estimate_check = (
+            EstimateCheck(task.observer, self.dt) if self.observer is not None else None
+        )
         self.u_zero = np.zeros(robot_true.n_wheels + robot_true.n_arm)
         self.f_zero = np.zeros(3)
         self._f_nan = np.full(3, np.nan)
@@ -141,7 +155,8 @@ class Pipeline:
         r = self.plant.read()
         refused = self.guard.check(r)
         if refused:
-            est = Estimate(self.f_est_last, self.f_zero, refused)
+            held = self.estimate_check is not None and self.estimate_check.held and self.follows
+            est = Estimate(self.f_est_last, self.f_zero, refused, held=held)
         else:
             est = self._estimate(r, t)
         step = self._control(r.q, refused, est, r.tau_m_nm)
@@ -161,14 +176,21 @@ class Pipeline:
             self.guard.check_estimate(self._f_nan, t)  # starts the hold-off
             return Estimate(self.f_est_last, self.f_zero, FORCE_IMPLAUSIBLE | OBSERVER_RAISED)
         self.f_est_last = est.f_world_n
+        self.estimate_check.check(t, est.f_world_n, est.residual_nm)
+        held = self.estimate_check.held and self.follows
         if self.guard.check_estimate(est.f_world_n, t):
-            return Estimate(est.f_world_n, self.f_zero, FORCE_IMPLAUSIBLE)
-        return Estimate(est.f_world_n, est.f_deadbanded_n if self.follows else self.f_zero)
+            return Estimate(
+                est.f_world_n, self.f_zero, FORCE_IMPLAUSIBLE, est.residual_nm, held
+            )
+        f_adm = est.f_deadbanded_n if self.follows else self.f_zero
+        return Estimate(est.f_world_n, f_adm, 0, est.residual_nm, held)
 
     def _control(self, q: np.ndarray, refused: int, est: Estimate, tau_m_nm=None) -> ControlStep:
         """The command, and every fault's reaction (the module's table)."""
         if refused:
             return self._hold(OK if self.controller is None else FALLBACK, np.zeros(6))
+        if est.held:  # the estimate check: the robot does not follow this estimate
+            return self._hold(FALLBACK, np.zeros(6), ESTIMATE_HELD)
         # the torque bounds need the load the arm carries, deadband or not (the deadband is
         # the admittance's, sec. 4.3): the raw estimate unless it was withheld
         raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
@@ -270,6 +292,8 @@ class Pipeline:
             d["f_payload_world_n"][i] = tr.f_payload_world_n
             d["f_est_world_n"][i] = est.f_est
             d["f_adm_world_n"][i] = est.f_adm
+            d["residual_nm"][i] = est.residual_nm
+            d["estimate_held"][i] = est.held
         d["x_ee_m"][i] = self.robot_true.fk(tr.q)[0]
         # the controller did not evaluate FEAE: the log still shows it
         d["feae_h"][i] = step.feae_h if np.isfinite(step.feae_h) else self.feae.value(tr.q)

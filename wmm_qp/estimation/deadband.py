@@ -1,0 +1,59 @@
+"""The deadband on the force estimate (paper sec. 4.3), decided on a low-passed estimate
+with hysteresis so that sensor noise near the threshold does not pass in bursts."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def deadband(f: np.ndarray, width: float) -> np.ndarray:
+    """The paper's deadband (sec. 4.3): an axis below ``width`` in magnitude is zero."""
+    f = np.asarray(f)
+    return np.where(np.abs(f) < width, 0.0, f)
+
+
+class Deadband:
+    """Per world axis: the estimate passes unchanged while the axis is *on*, else 0.
+
+        f_lp+ = f_lp + (1 - exp(-dt / filter_s)) (f - f_lp)       (the decision only)
+        on    <- |f_lp| >= width_n,   off <- |f_lp| < max(0, width_n - hysteresis_n)
+
+    Why: the raw estimate carries about 0.4 N rms of noise. A per-tick threshold on it
+    lets a push just below the width through on every tick the noise lifts it above
+    (2.5 N against 3 N: 8-21 mm of travel in 10 s); the low-passed decision sees the
+    push's level, and the hysteresis keeps an axis near the threshold from chattering.
+    What passes is the raw estimate, so a real push is followed as before, from a
+    slightly later onset (the filter's lag to the threshold). ``filter_s = 0`` and
+    ``hysteresis_n = 0`` give the paper's per-tick deadband.
+    """
+
+    def __init__(self, width_n: float, filter_s: float, hysteresis_n: float) -> None:
+        if not (width_n >= 0 and filter_s >= 0 and hysteresis_n >= 0):
+            raise ValueError(
+                f"deadband: width, filter time and hysteresis must be >= 0, got"
+                f" {width_n!r}, {filter_s!r}, {hysteresis_n!r}"
+            )
+        self.width_n = float(width_n)
+        self.filter_s = float(filter_s)
+        self.off_n = max(0.0, float(width_n - hysteresis_n))
+        self.f_lp_n = np.zeros(3)
+        self.on = np.zeros(3, dtype=bool)
+        self._started = False
+
+    def reset(self) -> None:
+        self.f_lp_n[:] = 0.0
+        self.on[:] = False
+        self._started = False
+
+    def apply(self, f_world_n: np.ndarray, dt_s: float) -> np.ndarray:
+        """This tick's admittance input (N) for the raw estimate ``f_world_n``."""
+        if self.filter_s > 0 and self._started:
+            self.f_lp_n += (1.0 - math.exp(-dt_s / self.filter_s)) * (f_world_n - self.f_lp_n)
+        else:
+            self.f_lp_n[:] = f_world_n
+        self._started = True
+        level = np.abs(self.f_lp_n)
+        self.on = np.where(self.on, level >= self.off_n, level >= self.width_n)
+        return np.where(self.on, f_world_n, 0.0)

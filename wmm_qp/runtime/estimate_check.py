@@ -1,0 +1,84 @@
+"""The loop's check of every force estimate before the robot follows it.
+
+A torque-sensor bias below the reading guard's plausibility bound (1.25 tau_lim) passes
+into the observer as if it were a force at the handle: 30 Nm on joint 2 reads as 91 N
+and the robot drives itself. Three tests, every tick:
+
+- ``RESIDUAL``: consistency. The observer's seven disturbance torques over-determine a
+  force at the handle (three unknowns): the residual r = tau_d - J_m^T f_e of the fit is
+  what no handle force explains: a sensor fault, or a contact elsewhere on the arm
+  (a push on the forearm), where the joints can see it. ||r|| > ``residual_max_nm``.
+- ``MAGNITUDE``: ||f_e|| > ``force_max_n`` (a cane's user leans and leads with tens of
+  newtons; a bias that looks exactly like a handle force shows as a large one).
+- ``ONSET``: ||f_e(t) - f_e(t - 0.1 s)|| / 0.1 s > ``onset_rate_max_n_s`` (a sensor
+  step reaches the estimate at the observer's 20 1/s; a stumble's 56 N in 0.2 s is
+  below 300 N/s).
+
+A trip (any of them) makes the loop hold the robot (braking command, the reference
+frozen) until every test has passed and the estimate has stayed within the deadband for
+``check_release_s``: a fault that stays keeps the robot held, a user who lets go gets it
+back. What a bias that passes all three can still do is bounded by the admittance's top
+speed (``[admittance] max_speed_m_s``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from wmm_qp.estimation.config import ObserverConfig
+
+RESIDUAL, MAGNITUDE, ONSET = 1, 2, 4
+RATE_WINDOW_S = 0.1  # the onset rate's difference span (s): 10 ticks of noise averaging
+
+
+class EstimateCheck:
+    """``check(t_s, f_world_n, residual_nm, deadband_n)`` -> the tripped bits of this
+    tick; ``held`` says whether the robot must hold this tick."""
+
+    def __init__(self, cfg: ObserverConfig, dt_s: float) -> None:
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be positive, got {dt_s!r}")
+        self.residual_max_nm = float(cfg.residual_max_nm)
+        self.force_max2 = float(cfg.force_max_n) ** 2
+        self.rate_max_n_s = float(cfg.onset_rate_max_n_s)
+        self.release_s = float(cfg.check_release_s)
+        self.deadband_n = float(cfg.deadband_n)
+        self._past: deque[tuple[float, np.ndarray]] = deque()
+        self.held = False
+        self.rate_n_s = 0.0
+        self.trips = 0  # times it went from following to held
+        self._quiet_since_s: float | None = None
+
+    def check(self, t_s: float, f_world_n: np.ndarray, residual_nm: float) -> int:
+        """The bits this estimate trips (0: none), and ``held`` updated."""
+        past = self._past
+        past.append((t_s, f_world_n))
+        while len(past) > 1 and t_s - past[1][0] >= RATE_WINDOW_S - 1e-9:
+            past.popleft()
+        t0, f0 = past[0]
+        d = f_world_n - f0
+        self.rate_n_s = math.sqrt(d @ d) / (t_s - t0) if t_s - t0 >= RATE_WINDOW_S - 1e-9 else 0.0
+        bits = 0
+        if not residual_nm <= self.residual_max_nm:  # NaN trips
+            bits |= RESIDUAL
+        if not f_world_n @ f_world_n <= self.force_max2:
+            bits |= MAGNITUDE
+        if self.rate_n_s > self.rate_max_n_s:
+            bits |= ONSET
+        if bits:
+            if not self.held:
+                self.trips += 1
+            self.held = True
+            self._quiet_since_s = None
+        elif self.held:
+            if np.abs(f_world_n).max() >= self.deadband_n:
+                self._quiet_since_s = None
+            elif self._quiet_since_s is None:
+                self._quiet_since_s = t_s
+            if self._quiet_since_s is not None and t_s - self._quiet_since_s >= self.release_s:
+                self.held = False
+                self._quiet_since_s = None
+        return bits
