@@ -52,7 +52,7 @@ def one(args: tuple[int, float, str, tuple]) -> dict:
         "held_s": m["estimate_held_ticks"] * task.control_dt_s,
         "travel_mm": 1e3 * float(np.max(np.linalg.norm(x - x[0], axis=1))),
         "f_est_max_n": float(np.nanmax(np.linalg.norm(res.log["f_est_world_n"], axis=1))),
-        "residual_max_nm": m["residual_max_nm"],
+        "residual_max": m["residual_max"],
     }
 
 
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> None:
         print(
             f"joint {r['joint']} {r['bias_nm']:5.1f} Nm {r['shape']:4}: caught={r['caught']!s:5}"
             f" held {r['held_s']:4.2f} s, travel {r['travel_mm']:7.1f} mm,"
-            f" |f_est| max {r['f_est_max_n']:6.1f} N, residual max {r['residual_max_nm']:5.2f} Nm",
+            f" |f_est| max {r['f_est_max_n']:6.1f} N, residual max {r['residual_max']:5.3f} tau_lim",
             file=sys.stderr,
         )
     # the summary: per joint and shape, the heights caught and the worst travel

@@ -143,3 +143,52 @@ def test_force_map_is_the_plain_pseudoinverse_away_from_singularities_and_damped
         f = obs.force_from_torque(q, tau_noise)
         assert np.all(np.isfinite(f))
         assert np.linalg.norm(f) < 0.5 * np.linalg.norm(tau_noise) / 0.1 + 1e-9
+
+
+def test_the_deadband_decides_on_the_low_passed_estimate_and_passes_a_real_push_raw():
+    from wmm_qp.estimation import Deadband
+
+    rng = np.random.default_rng(0)
+    db = Deadband(3.0, 0.2, 0.3)
+    below = [db.apply(np.array([2.5, 0.0, 0.0]) + rng.normal(0.0, 0.4, 3), 0.01) for _ in range(1000)]
+    # the paper's per-tick deadband lets about one tick in ten of the 2.5 N push through
+    assert np.count_nonzero(np.array(below)[:, 0]) == 0
+    per_tick = Deadband(3.0, 0.0, 0.0)
+    assert sum(per_tick.apply(np.array([2.5, 0, 0]) + rng.normal(0, 0.4, 3), 0.01)[0] != 0
+               for _ in range(1000)) > 50  # fmt: skip
+    db.reset()
+    push = [db.apply(np.array([0.0, 10.9, 0.0]), 0.01) for _ in range(20)]
+    np.testing.assert_array_equal(push[-1], [0.0, 10.9, 0.0])  # raw, not shrunk
+    assert next(k for k, f in enumerate(push) if f[1]) <= 7  # on after 0.07 s for a step
+
+
+def _run_arm_moving_then_still(robot, cfg, move_until_s, duration_s, realism):
+    """The hold plant with arm joints 2 and 3 driven at 5 mrad/s until ``move_until_s``
+    (FEAE's start-up reconfiguration), then held; true friction, the observer's
+    perturbed."""
+    from wmm_qp.sim.realism import perturbed_friction
+
+    plant_cfg = PlantConfig()
+    plant = make_plant(
+        robot=robot, plant_cfg=plant_cfg, realism_cfg=realism, forces=ForceSchedule()
+    )
+    fr = perturbed_friction(FrictionParams.from_config(plant_cfg), realism)
+    obs = make_observer(cfg, perturbed_robot(robot, realism), 0.01, fr)
+    out = []
+    u = np.zeros(11)
+    for k in range(int(round(duration_s / 0.01))):
+        r = plant.read()
+        out.append((r.t_s, obs.update(r)))
+        u[5:7] = 0.005 if r.t_s < move_until_s else 0.0
+        plant.command(u)
+        plant.step()
+    return out, obs
+
+
+def test_the_tare_waits_until_the_arm_is_still_so_no_friction_bias_stays(robot):
+    real = dataclasses.replace(RealismConfig(), seed=2)
+    out, obs = _run_arm_moving_then_still(robot, ObserverConfig(tare_s=1.0), 1.0, 4.5, real)
+    assert obs.tared and obs.tare.taken_at_s > 1.0  # not while the joints moved
+    late = np.array([e.f_world_n for t, e in out if t >= 3.0])
+    # a tare over 0.5-1.0 s, while they moved, leaves 1.0-1.5 N (seeds 0-3); still, 0.2 N
+    assert np.linalg.norm(late.mean(axis=0)) < 0.3

@@ -89,6 +89,9 @@ ROW_METRICS = (
     "collision_ticks",
     "self_collision_ticks",
     "min_clearance_m",
+    "estimate_held_ticks",
+    "estimate_check_trips",
+    "residual_max",
 )
 # (row label, per-run metric) of the count rows of the table
 COUNT_ROWS = (
@@ -102,6 +105,8 @@ COUNT_ROWS = (
     ("readings refused (ticks)", "readings_refused"),
     ("force estimates withheld (ticks)", "estimates_withheld"),
     ("controller exceptions caught (ticks)", "controller_exceptions"),
+    ("estimate check: robot held (ticks)", "estimate_held_ticks"),
+    ("  ... in runs without a torque-sensor fault (false alarms)", "estimate_false_alarms"),
     ("runs stopped: the simulated robot diverged", "plant_diverged"),
     ("collisions with obstacles (ticks, true clearance < 0)", "collision_ticks"),
     ("self-collisions (ticks)", "self_collision_ticks"),
@@ -318,6 +323,10 @@ def run_scenario(spec: CampaignSpec, index: int) -> dict[str, Any]:
     metrics = result.metrics
     row.update({k: metrics.get(k) for k in ROW_METRICS})
     row["plant_diverged"] = int(metrics.get("plant_diverged_s") is not None)
+    # the check has nothing to catch where no torque sensor was faulted
+    row["estimate_false_alarms"] = (
+        0 if row["fault"] == "tau_spike" else int(metrics.get("estimate_held_ticks") or 0)
+    )
     row["controller"] = metrics.get("controller")
     return row
 

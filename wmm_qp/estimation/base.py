@@ -4,7 +4,6 @@ residual and the deadband."""
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -37,15 +36,17 @@ class ForceEstimate:
     force ON the robot, sign of eq. 6), tared. f_world_n (3): F_e = pinv(J_m^T) tau_d, the
     force on the robot at the end effector, world frame (N), raw. f_deadbanded_n: the
     deadband's output (sec. 4.3, :class:`~wmm_qp.estimation.deadband.Deadband`).
-    residual_nm: ||tau_d - J_m^T F_e||, the part of the seven torques that no force at
-    the handle explains (a sensor fault, a contact elsewhere on the arm, model error).
+    residual: max_j |r_j| / tau_lim_j of r = tau_d - J_m^T F_e, the part of the seven
+    torques that no force at the handle explains (a sensor fault, a contact elsewhere on
+    the arm, model error), per joint as a fraction of what the joint can carry: a wrist
+    joint's torques are small, and so is what the model gets wrong there.
     """
 
     t_s: float
     f_world_n: np.ndarray
     f_deadbanded_n: np.ndarray
     tau_d_nm: np.ndarray
-    residual_nm: float = 0.0
+    residual: float = 0.0
 
 
 class ForceObserver(ABC):
@@ -80,6 +81,7 @@ class ForceObserver(ABC):
         self._v = np.zeros(N_BASE + N_ARM)
         self._t_last: float | None = None
         self._t_first = 0.0
+        self._tau_lim_inv = 1.0 / np.asarray(robot_est.params.tau_lim_nm, dtype=float)
         self.tare = Tare(cfg.tare_s, cfg.tare_still_rad_s)
         self.deadband = Deadband(cfg.deadband_n, cfg.deadband_filter_s, cfg.deadband_hysteresis_n)
 
@@ -118,9 +120,8 @@ class ForceObserver(ABC):
         J_m = self.robot.jacobian(r.q)[:3, N_BASE:]
         f = self._fit(J_m, tau_d)
         residual = tau_d - J_m.T @ f
-        return ForceEstimate(
-            r.t_s, f, self.deadband.apply(f, dt), tau_d, math.sqrt(residual @ residual)
-        )
+        ratio = float(np.max(np.abs(residual) * self._tau_lim_inv))
+        return ForceEstimate(r.t_s, f, self.deadband.apply(f, dt), tau_d, ratio)
 
     @abstractmethod
     def _reset(self) -> None: ...

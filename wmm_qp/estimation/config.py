@@ -70,11 +70,11 @@ class ObserverConfig:
         unit="rad/s",
         positive=True,
     )
-    residual_max_nm: float = option(
-        4.0,
-        "the estimate check: ||tau_d - J_m^T f_e|| (what no force at the handle explains: a"
-        " torque-sensor fault, a contact elsewhere on the arm) above this stops following",
-        unit="Nm",
+    residual_max: float = option(
+        0.1,
+        "the estimate check: r = tau_d - J_m^T f_e (what no force at the handle explains: a"
+        " torque-sensor fault, a contact elsewhere on the arm) above this fraction of"
+        " tau_lim on any joint for 0.1 s stops following",
         positive=True,
     )
     force_max_n: float = option(

@@ -8,6 +8,10 @@ import numpy as np
 # least-squares slope of its measured position over a block. With 1e-4 rad of encoder
 # noise a 0.25 s block at 100 Hz fits a slope to about 3e-4 rad/s (1 sigma).
 BLOCK_S = 0.25
+# A block whose mean tau_d differs from the run's by more than this on any joint (Nm)
+# starts the run again: a hand that arrives during the tare (about 0.3 Nm per newton on
+# the shoulder and elbow joints). Block means at rest stay within 0.1 Nm of each other.
+STEADY_NM = 0.3
 
 
 class Tare:
@@ -22,7 +26,10 @@ class Tare:
     with hqp, 1.1 N in x with pinv for the whole run. The arm is still over a block when
     every joint's fitted speed |s_j| = |sum (t - t_bar)(q_j - q_bar)| / sum (t - t_bar)^2
     is below ``still_rad_s``; the tare is the mean over consecutive still blocks, and a
-    moving block starts the count again. Until it is taken the offset is zero.
+    moving block starts the count again, as does a block whose mean tau_d left the run's
+    by ``STEADY_NM`` (a hand arriving). Until it is taken the offset is zero. A hand that
+    rests steadily on the handle throughout is indistinguishable from a bias: nobody may
+    touch the handle until the tare is taken.
     """
 
     def __init__(self, tare_s: float, still_rad_s: float) -> None:
@@ -70,6 +77,12 @@ class Tare:
             self._run_n = 0
             self._run_s = 0.0
             return
+        if self._run_n and np.abs(tau.mean(axis=0) - self._run_sum / self._run_n).max() > (
+            STEADY_NM
+        ):  # the load changed: this block starts a new run
+            self._run_sum[:] = 0.0
+            self._run_n = 0
+            self._run_s = 0.0
         self._run_sum += tau.sum(axis=0)
         self._run_n += len(t)
         self._run_s += t[-1] - t0

@@ -51,7 +51,7 @@ METRIC_KEYS = (
     "self_collision_ticks",
     "support_mode_triggers",
     "support_mode_ticks",
-    "residual_max_nm",
+    "residual_max",
     "estimate_held_ticks",
     "estimate_check_trips",
 )
@@ -234,14 +234,15 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
 
 
 def _estimate_check_metrics(log: RunLog) -> dict[str, Any]:
-    """The estimate check's: the largest fit residual (Nm; None without an observer),
+    """The estimate check's: the largest fit residual (fraction of tau_lim; None without
+    an observer),
     the ticks it held the robot and the times it tripped from following."""
-    residual = log["residual_nm"]
+    residual = log["residual"]
     if not np.isfinite(residual).any():
         return {}
     held = np.nan_to_num(log["estimate_held"], nan=0.0) > 0.5
     return {
-        "residual_max_nm": _float(np.nanmax(residual)),
+        "residual_max": _float(np.nanmax(residual)),
         "estimate_held_ticks": int(held.sum()),
         "estimate_check_trips": int(held[0]) + int(np.sum(held[1:] & ~held[:-1])),
     }

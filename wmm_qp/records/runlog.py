@@ -28,10 +28,11 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     "f_payload_world_n": (3, "N", "true payload part of f_true_world_n"),
     "f_est_world_n": (3, "N", "observer estimate, before the deadband"),
     "f_adm_world_n": (3, "N", "estimate after the deadband: the admittance input"),
-    "residual_nm": (
+    "residual": (
         1,
-        "Nm",
-        "||tau_d - J_m^T f_est||: what of the observer's joint torques no handle force explains",
+        "tau_lim",
+        "max_j |r_j| / tau_lim_j, r = tau_d - J_m^T f_est: what of the observer's joint"
+        " torques no handle force explains",
     ),
     "estimate_held": (
         1,

@@ -7,7 +7,9 @@ and the robot drives itself. Three tests, every tick:
 - ``RESIDUAL``: consistency. The observer's seven disturbance torques over-determine a
   force at the handle (three unknowns): the residual r = tau_d - J_m^T f_e of the fit is
   what no handle force explains: a sensor fault, or a contact elsewhere on the arm
-  (a push on the forearm), where the joints can see it. ||r|| > ``residual_max_nm``.
+  (a push on the forearm), where the joints can see it. max_j |r_j| / tau_lim_j >
+  ``residual_max`` for ``RESIDUAL_PERSIST_S`` (a fault stays; the observer's transient
+  after a one-tick spike does not, and that spike is harmless: the admittance's inertia).
 - ``MAGNITUDE``: ||f_e|| > ``force_max_n`` (a cane's user leans and leads with tens of
   newtons; a bias that looks exactly like a handle force shows as a large one).
 - ``ONSET``: ||f_e(t) - f_e(t - 0.1 s)|| / 0.1 s > ``onset_rate_max_n_s`` (a sensor
@@ -32,16 +34,18 @@ from wmm_qp.estimation.config import ObserverConfig
 
 RESIDUAL, MAGNITUDE, ONSET = 1, 2, 4
 RATE_WINDOW_S = 0.1  # the onset rate's difference span (s): 10 ticks of noise averaging
+RESIDUAL_PERSIST_S = 0.1  # the residual must stay above its bound this long (s)
 
 
 class EstimateCheck:
-    """``check(t_s, f_world_n, residual_nm, deadband_n)`` -> the tripped bits of this
-    tick; ``held`` says whether the robot must hold this tick."""
+    """``check(t_s, f_world_n, residual)`` -> the tripped bits of this tick; ``held``
+    says whether the robot must hold this tick."""
 
     def __init__(self, cfg: ObserverConfig, dt_s: float) -> None:
         if not (math.isfinite(dt_s) and dt_s > 0):
             raise ValueError(f"dt_s must be positive, got {dt_s!r}")
-        self.residual_max_nm = float(cfg.residual_max_nm)
+        self.residual_max = float(cfg.residual_max)
+        self._residual_since_s: float | None = None
         self.force_max2 = float(cfg.force_max_n) ** 2
         self.rate_max_n_s = float(cfg.onset_rate_max_n_s)
         self.release_s = float(cfg.check_release_s)
@@ -52,7 +56,7 @@ class EstimateCheck:
         self.trips = 0  # times it went from following to held
         self._quiet_since_s: float | None = None
 
-    def check(self, t_s: float, f_world_n: np.ndarray, residual_nm: float) -> int:
+    def check(self, t_s: float, f_world_n: np.ndarray, residual: float) -> int:
         """The bits this estimate trips (0: none), and ``held`` updated."""
         past = self._past
         past.append((t_s, f_world_n))
@@ -62,8 +66,13 @@ class EstimateCheck:
         d = f_world_n - f0
         self.rate_n_s = math.sqrt(d @ d) / (t_s - t0) if t_s - t0 >= RATE_WINDOW_S - 1e-9 else 0.0
         bits = 0
-        if not residual_nm <= self.residual_max_nm:  # NaN trips
-            bits |= RESIDUAL
+        if residual <= self.residual_max:
+            self._residual_since_s = None
+        else:  # NaN counts as above
+            if self._residual_since_s is None:
+                self._residual_since_s = t_s
+            if t_s - self._residual_since_s >= RESIDUAL_PERSIST_S - 1e-9:
+                bits |= RESIDUAL
         if not f_world_n @ f_world_n <= self.force_max2:
             bits |= MAGNITUDE
         if self.rate_n_s > self.rate_max_n_s:

@@ -67,12 +67,12 @@ if TYPE_CHECKING:
 class Estimate:
     """The force this tick: the raw estimate (logged, and what the controller's torque
     bounds carry), what the admittance gets, the guard's reaction bits, the fit's
-    residual (Nm) and whether the estimate check holds the robot."""
+    residual (fraction of tau_lim) and whether the estimate check holds the robot."""
 
     f_est: np.ndarray | None
     f_adm: np.ndarray
     handled: int = 0
-    residual_nm: float = math.nan
+    residual: float = math.nan
     held: bool = False
 
 
@@ -176,14 +176,14 @@ class Pipeline:
             self.guard.check_estimate(self._f_nan, t)  # starts the hold-off
             return Estimate(self.f_est_last, self.f_zero, FORCE_IMPLAUSIBLE | OBSERVER_RAISED)
         self.f_est_last = est.f_world_n
-        self.estimate_check.check(t, est.f_world_n, est.residual_nm)
+        self.estimate_check.check(t, est.f_world_n, est.residual)
         held = self.estimate_check.held and self.follows
         if self.guard.check_estimate(est.f_world_n, t):
             return Estimate(
-                est.f_world_n, self.f_zero, FORCE_IMPLAUSIBLE, est.residual_nm, held
+                est.f_world_n, self.f_zero, FORCE_IMPLAUSIBLE, est.residual, held
             )
         f_adm = est.f_deadbanded_n if self.follows else self.f_zero
-        return Estimate(est.f_world_n, f_adm, 0, est.residual_nm, held)
+        return Estimate(est.f_world_n, f_adm, 0, est.residual, held)
 
     def _control(self, q: np.ndarray, refused: int, est: Estimate, tau_m_nm=None) -> ControlStep:
         """The command, and every fault's reaction (the module's table)."""
@@ -292,7 +292,7 @@ class Pipeline:
             d["f_payload_world_n"][i] = tr.f_payload_world_n
             d["f_est_world_n"][i] = est.f_est
             d["f_adm_world_n"][i] = est.f_adm
-            d["residual_nm"][i] = est.residual_nm
+            d["residual"][i] = est.residual
             d["estimate_held"][i] = est.held
         d["x_ee_m"][i] = self.robot_true.fk(tr.q)[0]
         # the controller did not evaluate FEAE: the log still shows it

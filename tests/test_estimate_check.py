@@ -1,0 +1,142 @@
+"""The estimate check: a torque-sensor bias or a contact off the handle stops the robot
+following; real pushes, payloads and stumbles do not trip it. Real plant, real solvers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wmm_qp.estimation import ObserverConfig
+from wmm_qp.paths import TASKS_DIR
+from wmm_qp.records.runlog import RunLog
+from wmm_qp.runtime.estimate_check import MAGNITUDE, ONSET, RESIDUAL, EstimateCheck
+from wmm_qp.runtime.guard import ESTIMATE_HELD
+from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.runtime.run import run_task
+from wmm_qp.sim.forces import ForceSchedule, ForceSegment
+from wmm_qp.task import load_task
+
+BIAS_30NM_JOINT_2 = {
+    "tau_spike_at_s": 0.0,
+    "tau_spike_duration_s": 5.0,
+    "tau_spike_joint": 2,
+    "tau_spike_nm": 30.0,
+}
+
+
+def _travel_m(log) -> float:
+    x = log["x_ee_m"][:, :2]
+    return float(np.max(np.linalg.norm(x - x[0], axis=1)))
+
+
+@pytest.fixture(scope="module")
+def campaign():
+    return load_task(TASKS_DIR / "campaign.toml")
+
+
+def test_a_30nm_bias_on_joint_2_with_nobody_touching_moves_the_robot_under_1cm(campaign, robot):
+    task = campaign.with_overrides(duration_s=6.0, faults=BIAS_30NM_JOINT_2)
+    result = run_task(task, robot=robot)
+    m, log = result.metrics, result.log
+    assert np.nanmax(np.linalg.norm(log["f_est_world_n"], axis=1)) > 50.0  # it looks like a push
+    assert m["estimate_check_trips"] >= 1 and m["estimate_held_ticks"] > 100
+    assert _travel_m(log) < 0.01
+    held = log["estimate_held"] > 0.5
+    assert np.all(log["fault_handled"][held].astype(int) & ESTIMATE_HELD)
+
+
+def test_the_bias_under_a_payload_and_a_small_push_does_not_drive_the_robot(campaign, robot):
+    # a 30 N payload and a 5 N sideways push, which alone move the cane a few cm
+    forces = ForceSchedule(
+        [
+            ForceSegment(0.0, 6.0, (0.0, 0.0, -30.0), ramp_s=0.5, kind="payload"),
+            ForceSegment(0.0, 6.0, (0.0, 5.0, 0.0), ramp_s=0.5, kind="user"),
+        ]
+    )
+    task = campaign.with_overrides(duration_s=6.0, forces=forces, faults=BIAS_30NM_JOINT_2)
+    log = run_task(task, robot=robot).log
+    assert _travel_m(log) < 0.05
+    speed = np.linalg.norm(np.diff(log["x_ee_m"][:, :2], axis=0), axis=1) / task.control_dt_s
+    assert speed.max() < 0.1
+
+
+def _pipeline_with_forearm_push(robot, on_forearm: bool, force_n=(40.0, 0.0, 0.0)):
+    """The campaign's base task at q_feae with a horizontal push from 1.5 s: on the forearm
+    body (through MuJoCo's xfrc_applied, which the plant leaves alone for other bodies)
+    or, for comparison, at the handle (the task's forces)."""
+    base = load_task(TASKS_DIR / "campaign.toml").with_overrides(
+        duration_s=4.0, realism={"seed": 3}
+    )
+    if not on_forearm:
+        base = base.with_overrides(
+            forces=ForceSchedule([ForceSegment(1.5, 4.0, force_n, ramp_s=0.3)])
+        )
+    pipe = Pipeline(base, robot)
+    log = RunLog(base.n_ticks)
+    forearm = pipe.plant.model.body("forearm_link").id
+    for i in range(base.n_ticks):
+        t = i * base.control_dt_s
+        if on_forearm:
+            ramp = min(1.0, max(0.0, (t - 1.5) / 0.3))
+            pipe.plant.data.xfrc_applied[forearm, :3] = ramp * np.asarray(force_n)
+        pipe.tick(i, log)
+    return log
+
+
+def test_a_push_on_the_forearm_is_detected_and_the_same_push_at_the_handle_is_followed(robot):
+    arm = _pipeline_with_forearm_push(robot, on_forearm=True)
+    handle = _pipeline_with_forearm_push(robot, on_forearm=False)
+    assert np.nanmax(arm["residual"]) > 2.0 * np.nanmax(handle["residual"])
+    assert np.any(arm["estimate_held"] > 0.5)
+    assert not np.any(handle["estimate_held"] > 0.5)
+    assert _travel_m(handle) > 0.05  # the handle push leads the cane
+
+
+def _check(**options) -> EstimateCheck:
+    return EstimateCheck(ObserverConfig(**options), 0.01)
+
+
+def test_the_check_trips_on_each_test_and_releases_after_a_quiet_second():
+    c = _check()
+    assert c.check(0.0, np.zeros(3), 0.5) == 0 and not c.held  # not yet: it must persist
+    t = 0.0
+    while not c.held:
+        t += 0.01
+        bits = c.check(t, np.zeros(3), 0.5)
+    assert bits == RESIDUAL and t == pytest.approx(0.1)
+    f = np.zeros(3)
+    for k in range(1, 150):  # consistent and quiet: released after check_release_s
+        t = 0.01 * k
+        c.check(t + 0.1, f, 0.02)
+    assert not c.held and c.trips == 1
+    assert c.check(t + 0.2, np.array([0.0, 90.0, 0.0]), 0.02) & MAGNITUDE
+    c = _check()
+    for k in range(20):  # 60 N in 0.1 s: 600 N/s
+        bits = c.check(0.01 * k, np.array([0.0, 0.0, -6.0 * min(k, 10)]), 0.01)
+    assert c.trips == 1 and ONSET & c.check(0.2, np.array([0.0, 0.0, -120.0]), 0.01)
+
+
+def test_a_held_robot_stays_held_while_the_estimate_stays_above_the_deadband():
+    c = _check()
+    c.check(0.0, np.array([0.0, 0.0, 0.0]), 0.01)
+    c.check(0.01, np.array([0.0, 95.0, 0.0]), 0.01)  # implausibly large
+    for k in range(2, 300):
+        c.check(0.01 * k, np.array([5.0, 0.0, 0.0]), 0.01)  # consistent, but a lean
+    assert c.held
+
+
+@pytest.mark.parametrize("stumble", [False, True])
+def test_pushes_payloads_and_a_stumble_do_not_trip_the_check(robot, stumble):
+    if stumble:
+        task = load_task(TASKS_DIR / "stumble.toml").with_overrides(duration_s=12.0)
+    else:  # the campaign's heaviest: 30 N in 0.3 s after a 15 N push in 0.2 s
+        forces = ForceSchedule(
+            [
+                ForceSegment(0.5, 2.0, (15.0, 0.0, 0.0), ramp_s=0.2),
+                ForceSegment(2.5, 4.0, (0.0, 0.0, -30.0), ramp_s=0.3, kind="payload"),
+            ]
+        )
+        task = load_task(TASKS_DIR / "campaign.toml").with_overrides(duration_s=4.0, forces=forces)
+    m = run_task(task, robot=robot).metrics
+    assert m["estimate_check_trips"] == 0 and m["estimate_held_ticks"] == 0
+    assert m["residual_max"] < 0.5 * ObserverConfig().residual_max
