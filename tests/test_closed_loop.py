@@ -21,15 +21,41 @@ def _task(name: str, duration_s: float, *segments: ForceSegment, **overrides):
     return task.with_overrides(duration_s=duration_s, forces=ForceSchedule(segments), **overrides)
 
 
+@pytest.mark.parametrize("controller", ["hqp", "pinv"])
 @pytest.mark.parametrize(("axis", "force_n"), [(0, 14.0), (1, 10.9)])
-def test_a_steady_horizontal_push_gives_the_speed_force_over_damping(axis, force_n):
+def test_a_steady_horizontal_push_gives_the_speed_force_over_damping_within_1pct(
+    axis, force_n, controller
+):
+    # the task tares its estimate once the arm stands still after FEAE's start-up (about
+    # 3 s): the push comes after it. A tare taken while the arm still moved left 0.4 N
+    # (hqp) to 1.1 N (pinv) of bias: 3.7% too fast in y, 8% too slow in x.
     f = [0.0, 0.0, 0.0]
     f[axis] = force_n
-    task = _task("admittance_feae.toml", 8.0, ForceSegment(1.5, 8.0, tuple(f), ramp_s=0.5))
+    task = _task(
+        "admittance_feae.toml",
+        11.0,
+        ForceSegment(3.5, 11.0, tuple(f), ramp_s=0.5),
+        controller={"kind": controller},
+    )
     m = run_task(task).metrics
     v = m["segments"][0]["steady_velocity_m_s"]
-    assert v[axis] == pytest.approx(force_n / 200.0, rel=0.05)
+    assert v[axis] == pytest.approx(force_n / 200.0, rel=0.01)
     assert m["nan_commands"] == 0 and m["joint_limit_violations"] == 0
+
+
+@pytest.mark.parametrize("feae", [True, False])
+def test_a_push_below_the_deadband_leaves_the_cane_still(feae):
+    # 2.5 N against the 3 N deadband for 10 s: the per-tick deadband let the estimate's
+    # noise through in bursts (8 mm of travel with FEAE, 21 mm without)
+    task = _task(
+        "admittance_feae.toml",
+        13.5,
+        ForceSegment(3.5, 13.5, (2.5, 0.0, 0.0), ramp_s=0.5),
+        feae={"enabled": feae},
+    )
+    log = run_task(task).log
+    x = log["x_ee_m"][:, :2]
+    assert np.max(np.linalg.norm(x - x[0], axis=1)) < 1e-3
 
 
 def test_without_feae_a_10n_payload_sinks_the_handle_about_force_over_stiffness():
@@ -55,7 +81,7 @@ def test_without_feae_a_30n_payload_saturates_joint_2():
 
 def test_with_feae_a_31n_payload_gives_the_desired_stiffness_without_saturation():
     task = _task(
-        "admittance_feae.toml", 10.0, ForceSegment(1.5, 10.0, (0, 0, -31.0), 0.5, "payload")
+        "admittance_feae.toml", 12.0, ForceSegment(3.5, 12.0, (0, 0, -31.0), 0.5, "payload")
     )
     m = run_task(task).metrics
     assert m["torque_saturation_ticks"] == 0

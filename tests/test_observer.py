@@ -150,7 +150,9 @@ def test_the_deadband_decides_on_the_low_passed_estimate_and_passes_a_real_push_
 
     rng = np.random.default_rng(0)
     db = Deadband(3.0, 0.2, 0.3)
-    below = [db.apply(np.array([2.5, 0.0, 0.0]) + rng.normal(0.0, 0.4, 3), 0.01) for _ in range(1000)]
+    below = [
+        db.apply(np.array([2.5, 0.0, 0.0]) + rng.normal(0.0, 0.4, 3), 0.01) for _ in range(1000)
+    ]
     # the paper's per-tick deadband lets about one tick in ten of the 2.5 N push through
     assert np.count_nonzero(np.array(below)[:, 0]) == 0
     per_tick = Deadband(3.0, 0.0, 0.0)
@@ -176,7 +178,7 @@ def _run_arm_moving_then_still(robot, cfg, move_until_s, duration_s, realism):
     obs = make_observer(cfg, perturbed_robot(robot, realism), 0.01, fr)
     out = []
     u = np.zeros(11)
-    for k in range(int(round(duration_s / 0.01))):
+    for _ in range(int(round(duration_s / 0.01))):
         r = plant.read()
         out.append((r.t_s, obs.update(r)))
         u[5:7] = 0.005 if r.t_s < move_until_s else 0.0

@@ -49,8 +49,7 @@ class ObserverConfig:
     )
     deadband_hysteresis_n: float = option(
         0.3,
-        "an axis that is on stays on until its low-passed estimate is below deadband_n minus"
-        " this",
+        "an axis that is on stays on until its low-passed estimate is below deadband_n minus this",
         unit="N",
         nonnegative=True,
     )
@@ -85,8 +84,7 @@ class ObserverConfig:
     )
     onset_rate_max_n_s: float = option(
         500.0,
-        "the estimate check: the estimate changing faster than this (over 0.1 s) stops"
-        " following",
+        "the estimate check: the estimate changing faster than this (over 0.1 s) stops following",
         unit="N/s",
         positive=True,
     )

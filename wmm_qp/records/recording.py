@@ -88,6 +88,7 @@ _EST_COLOR = (240, 140, 20)
 _OBSTACLE_COLOR = (165, 145, 120)
 _CLEARANCE_COLOR = (230, 40, 40)
 _SUPPORT_COLOR = (250, 200, 30)
+_HELD_COLOR = (230, 40, 40)
 _TRUE_COLOR = (40, 40, 40)
 _JOINT_COLORS = [
     (31, 119, 180),
@@ -185,6 +186,11 @@ def blueprint() -> rrb.Blueprint:
                         name=f"status ({legend()})",
                     ),
                     rrb.TimeSeriesView(origin=f"{RUNLOG}/active_bounds", name="active bounds"),
+                    rrb.TimeSeriesView(
+                        origin="/",
+                        contents=[f"{RUNLOG}/residual", f"{RUNLOG}/estimate_held"],
+                        name="estimate check: residual (x tau_lim), held",
+                    ),
                     rrb.TimeSeriesView(origin=f"{RUNLOG}/solve_time_us", name="solve time (us)"),
                 ),
                 row_shares=[3, 1],
@@ -272,6 +278,7 @@ class Recorder:
         self._closed = False
         self._col = _ColumnFactory()
         self._shown_before = self._support_before = False  # the last frame showed one
+        self._held_before = False
 
         # an explicit id: rerun's default is one id per process, which would merge the
         # recordings of a `compare` run into one when opened together
@@ -346,6 +353,13 @@ class Recorder:
             "/world/support_mode",
             rr.Points3D.from_fields(
                 colors=[_SUPPORT_COLOR], labels=["support mode"], radii=[0.035]
+            ),
+            static=True,
+        )
+        log(
+            "/world/estimate_held",
+            rr.Points3D.from_fields(
+                colors=[_HELD_COLOR], labels=["estimate check: held"], radii=[0.045]
             ),
             static=True,
         )
@@ -621,7 +635,8 @@ class Recorder:
 
     def _send_clearance(self, runlog: RunLog, rows: np.ndarray, idx, handle: np.ndarray) -> None:
         """The closest robot-obstacle pair as an arrow (robot to obstacle) where it is within
-        the shown distance, and the support mode as a marker on the handle while it is on:
+        the shown distance, and the support mode and the estimate check's hold as markers
+        on the handle while they are on:
         rows without one clear the entity."""
         send, col = self.rec.send_columns, self._col
         pair = runlog.data["closest_pair_m"][rows]
@@ -645,6 +660,14 @@ class Recorder:
                 columns=[col("Points3D:positions", handle[on], lengths=on.astype(int))],
             )
             self._support_before = bool(on[-1])
+        held = np.nan_to_num(runlog.data["estimate_held"][rows], nan=0.0) > 0.5
+        if held.any() or self._held_before:
+            send(
+                "/world/estimate_held",
+                indexes=idx,
+                columns=[col("Points3D:positions", handle[held], lengths=held.astype(int))],
+            )
+            self._held_before = bool(held[-1])
 
     # ---- end -------------------------------------------------------------------------
     def close(self, summary: dict[str, Any] | None, interrupted: bool = False) -> None:

@@ -179,9 +179,7 @@ class Pipeline:
         self.estimate_check.check(t, est.f_world_n, est.residual)
         held = self.estimate_check.held and self.follows
         if self.guard.check_estimate(est.f_world_n, t):
-            return Estimate(
-                est.f_world_n, self.f_zero, FORCE_IMPLAUSIBLE, est.residual, held
-            )
+            return Estimate(est.f_world_n, self.f_zero, FORCE_IMPLAUSIBLE, est.residual, held)
         f_adm = est.f_deadbanded_n if self.follows else self.f_zero
         return Estimate(est.f_world_n, f_adm, 0, est.residual, held)
 
