@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-BIAS_S, AFTER_S, RAMP_S = 5.0, 2.0, 2.0
+BIAS_S, AFTER_S, RAMP_S = 3.0, 1.0, 1.5
 
 
 def one(args: tuple[int, float, str, tuple]) -> dict:
