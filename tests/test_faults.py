@@ -185,8 +185,10 @@ def test_joints_at_their_limits_stay_inside_them_with_qp_controllers(base, robot
 
 
 def test_a_200n_push_is_followed_within_every_bound(base, robot):
+    # the estimate check would hold the robot at 80 N: raised, to see the bounds at work
     task = base.with_overrides(
-        forces=ForceSchedule([ForceSegment(0.1, DURATION_S, (0.0, 200.0, 0.0), ramp_s=0.2)])
+        forces=ForceSchedule([ForceSegment(0.1, DURATION_S, (0.0, 200.0, 0.0), ramp_s=0.2)]),
+        observer={"force_max_n": 1000.0, "onset_rate_max_n_s": 1e5},
     )
     result = _run(task, robot)
     log, m = result.log, result.metrics

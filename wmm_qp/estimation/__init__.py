@@ -11,8 +11,8 @@ __getattr__, __all__ = lazy(
     {
         "ForceEstimate": "wmm_qp.estimation.base",
         "ForceObserver": "wmm_qp.estimation.base",
-        "deadband": "wmm_qp.estimation.deadband",
-        "Deadband": "wmm_qp.estimation.deadband",
+        "deadband": "wmm_qp.estimation.axis_deadband",
+        "Deadband": "wmm_qp.estimation.axis_deadband",
         "Tare": "wmm_qp.estimation.tare",
         "ObserverConfig": "wmm_qp.estimation.config",
         "OBSERVERS": "wmm_qp.estimation.config",

@@ -12,7 +12,7 @@ import pinocchio as pin
 from scipy.linalg import get_lapack_funcs
 
 from wmm_qp.estimation.config import ObserverConfig
-from wmm_qp.estimation.deadband import Deadband
+from wmm_qp.estimation.axis_deadband import Deadband
 from wmm_qp.estimation.tare import Tare
 from wmm_qp.robot import N_ARM, N_BASE, RobotModel
 from wmm_qp.robot.friction import FrictionParams
@@ -35,7 +35,7 @@ class ForceEstimate:
     tau_d_nm (7): estimated external joint torque, tau_ext = J_m^T F_e (the torque of the
     force ON the robot, sign of eq. 6), tared. f_world_n (3): F_e = pinv(J_m^T) tau_d, the
     force on the robot at the end effector, world frame (N), raw. f_deadbanded_n: the
-    deadband's output (sec. 4.3, :class:`~wmm_qp.estimation.deadband.Deadband`).
+    deadband's output (sec. 4.3, :class:`~wmm_qp.estimation.axis_deadband.Deadband`).
     residual: max_j |r_j| / tau_lim_j of r = tau_d - J_m^T F_e, the part of the seven
     torques that no force at the handle explains (a sensor fault, a contact elsewhere on
     the arm, model error), per joint as a fraction of what the joint can carry: a wrist
