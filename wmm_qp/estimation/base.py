@@ -11,8 +11,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import get_lapack_funcs
 
-from wmm_qp.estimation.config import ObserverConfig
 from wmm_qp.estimation.axis_deadband import Deadband
+from wmm_qp.estimation.config import ObserverConfig
 from wmm_qp.estimation.tare import Tare
 from wmm_qp.robot import N_ARM, N_BASE, RobotModel
 from wmm_qp.robot.friction import FrictionParams
