@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-BIAS_S, AFTER_S, RAMP_S = 3.0, 1.0, 1.5
+BIAS_S, AFTER_S, RAMP_S = 2.0, 0.5, 1.0
 
 
 def one(args: tuple[int, float, str, tuple]) -> dict:
@@ -65,17 +65,21 @@ def main(argv: list[str] | None = None) -> None:
     a = ap.parse_args(argv)
     heights = [float(h) for h in a.heights.split(",")]
     joints = [int(j) for j in a.joints.split(",")]
-    jobs = [(j, h, s, ()) for j in joints for h in heights for s in ("step", "ramp")]
+    # the largest first: they say most, should the run be cut short
+    jobs = [(j, h, s, ()) for h in sorted(heights)[::-1] for j in joints for s in ("step", "ramp")]
+    rows = []
     with cf.ProcessPoolExecutor(a.workers) as pool:
-        rows = list(pool.map(one, jobs))
-    for r in rows:
-        print(
-            f"joint {r['joint']} {r['bias_nm']:5.1f} Nm {r['shape']:4}: caught={r['caught']!s:5}"
-            f" held {r['held_s']:4.2f} s, travel {r['travel_mm']:7.1f} mm,"
-            f" |f_est| max {r['f_est_max_n']:6.1f} N,"
-            f" residual max {r['residual_max']:5.3f} tau_lim",
-            file=sys.stderr,
-        )
+        for fut in cf.as_completed([pool.submit(one, job) for job in jobs]):
+            r = fut.result()
+            rows.append(r)
+            print(
+                f"joint {r['joint']} {r['bias_nm']:5.1f} Nm {r['shape']:4}: caught={r['caught']!s:5}"
+                f" held {r['held_s']:4.2f} s, travel {r['travel_mm']:7.1f} mm,"
+                f" |f_est| max {r['f_est_max_n']:6.1f} N,"
+                f" residual max {r['residual_max']:5.3f} tau_lim",
+                file=sys.stderr,
+                flush=True,
+            )
     # the summary: per joint and shape, the heights caught and the worst travel
     print("| joint | shape | " + " | ".join(f"{h:g} Nm" for h in heights) + " |")
     print("|---|---|" + "---:|" * len(heights))
