@@ -73,7 +73,8 @@ def main(argv: list[str] | None = None) -> None:
             r = fut.result()
             rows.append(r)
             print(
-                f"joint {r['joint']} {r['bias_nm']:5.1f} Nm {r['shape']:4}: caught={r['caught']!s:5}"
+                f"joint {r['joint']} {r['bias_nm']:5.1f} Nm {r['shape']:4}:"
+                f" caught={r['caught']!s:5}"
                 f" held {r['held_s']:4.2f} s, travel {r['travel_mm']:7.1f} mm,"
                 f" |f_est| max {r['f_est_max_n']:6.1f} N,"
                 f" residual max {r['residual_max']:5.3f} tau_lim",
