@@ -237,6 +237,11 @@ def test_a_plant_that_diverges_under_pinv_stops_the_run_there_and_the_recording_
     base = load_task(spec.base_task)
     task, desc = make_scenario(spec, 176, base, robot)
     assert desc["start"] == "stretched"
+    # the estimate check and the top speed now stop eq. 2 first: lifted, to reach the plant
+    task = task.with_overrides(
+        observer={"residual_max": 1e9, "force_max_n": 1e9, "onset_rate_max_n_s": 1e9},
+        admittance={"max_speed_m_s": 1e3},
+    )
     rrd = tmp_path / "diverged.rrd"
     result = run_task(task, robot=robot, rrd_path=rrd)
     m = result.metrics

@@ -57,8 +57,8 @@ class ObserverConfig:
         0.0,
         "zero the estimate at start: after tare_s / 2 (the observer converging), the mean"
         " tau_d over the first tare_s / 2 in which the arm is still (nobody may touch the"
-        " handle then) is subtracted from then on; removes the static bias of the model"
-        " error; 0 = off",
+        " handle then) is subtracted from then on (not taken if the arm is not still by"
+        " 2 tare_s); removes the static bias of the model error; 0 = off",
         unit="s",
         nonnegative=True,
     )

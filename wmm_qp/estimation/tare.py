@@ -29,7 +29,8 @@ class Tare:
     moving block starts the count again, as does a block whose mean tau_d left the run's
     by ``STEADY_NM`` (a hand arriving). Until it is taken the offset is zero. A hand that
     rests steadily on the handle throughout is indistinguishable from a bias: nobody may
-    touch the handle until the tare is taken.
+    touch the handle until the tare is taken. A tare not taken by ``2 tare_s`` is not
+    taken at all (the offset stays zero): a load that came later must not be tared out.
     """
 
     def __init__(self, tare_s: float, still_rad_s: float) -> None:
@@ -60,7 +61,7 @@ class Tare:
     def add(self, elapsed_s: float, q_m: np.ndarray, tau_d: np.ndarray) -> None:
         """One tick's measured arm position (7, rad) and tau_d (7, Nm), ``elapsed_s`` after
         the first reading."""
-        if self.taken or elapsed_s < self.settle_s:
+        if self.taken or elapsed_s < self.settle_s or elapsed_s > 4.0 * self.settle_s:
             return
         self._block.append((elapsed_s, q_m.copy(), tau_d.copy()))
         t0 = self._block[0][0]
