@@ -5,8 +5,9 @@ A bias of each height on each arm joint's torque sensor, as a step or a ramp (ov
 ``RAMP_S``), from t = 0 for ``BIAS_S`` seconds, on the campaign's base task
 (``tasks/campaign.toml``: hqp on daqp-hier from q_feae, no tare) with nobody touching the
 handle; the run goes on ``AFTER_S`` seconds past the bias. "caught": the estimate check
-held the robot at least once; "travel": the largest horizontal distance of the handle
-from where it started (mm), over the whole run.
+held the robot at least once; "refused": the reading guard refused the readings instead
+(a bias beyond 1.25 tau_lim: the wrist joints' 20 Nm); "travel": the largest horizontal
+distance of the handle from where it started (mm), over the whole run.
 
     python benchmarks/sensor_bias.py [--workers 2] [--heights 5,10,20,30,40] [--markdown]
 """
@@ -49,6 +50,7 @@ def one(args: tuple[int, float, str, tuple]) -> dict:
         "bias_nm": height,
         "shape": shape,
         "caught": bool(m["estimate_check_trips"]),
+        "refused": bool(m["readings_refused"]),
         "held_s": m["estimate_held_ticks"] * task.control_dt_s,
         "travel_mm": 1e3 * float(np.max(np.linalg.norm(x - x[0], axis=1))),
         "f_est_max_n": float(np.nanmax(np.linalg.norm(res.log["f_est_world_n"], axis=1))),
@@ -89,13 +91,14 @@ def main(argv: list[str] | None = None) -> None:
             cells = []
             for h in heights:
                 (r,) = [r for r in rows if (r["joint"], r["bias_nm"], r["shape"]) == (j, h, s)]
-                cells.append(f"{'caught' if r['caught'] else 'passed'}, {r['travel_mm']:.1f} mm")
+                what = "caught" if r["caught"] else "refused" if r["refused"] else "passed"
+                cells.append(f"{what}, {r['travel_mm']:.1f} mm")
             print(f"| {j} | {s} | " + " | ".join(cells) + " |")
     worst = max(rows, key=lambda r: r["travel_mm"])
     print(
         f"\nworst travel {worst['travel_mm']:.1f} mm: joint {worst['joint']},"
-        f" {worst['bias_nm']:g} Nm {worst['shape']}; caught {sum(r['caught'] for r in rows)}"
-        f" of {len(rows)}"
+        f" {worst['bias_nm']:g} Nm {worst['shape']}; caught {sum(r['caught'] for r in rows)},"
+        f" refused {sum(r['refused'] and not r['caught'] for r in rows)} of {len(rows)}"
     )
 
 

@@ -63,7 +63,7 @@ class ObserverConfig:
         nonnegative=True,
     )
     tare_still_rad_s: float = option(
-        0.001,
+        0.002,
         "the tare's stillness: every arm joint's speed, fitted over 0.25 s blocks of the"
         " measured positions, below this",
         unit="rad/s",
