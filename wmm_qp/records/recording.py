@@ -277,8 +277,8 @@ class Recorder:
         self._last_vis_k: int | None = None
         self._closed = False
         self._col = _ColumnFactory()
-        self._shown_before = self._support_before = False  # the last frame showed one
-        self._held_before = False
+        self._shown_before = False  # the last frame showed one
+        self._marker_before = {"support_mode": False, "estimate_held": False}
 
         # an explicit id: rerun's default is one id per process, which would merge the
         # recordings of a `compare` run into one when opened together
@@ -652,22 +652,16 @@ class Recorder:
                 ],
             )
             self._shown_before = bool(shown[-1])
-        on = np.nan_to_num(runlog.data["support_mode"][rows], nan=0.0) > 0.5
-        if on.any() or self._support_before:
-            send(
-                "/world/support_mode",
-                indexes=idx,
-                columns=[col("Points3D:positions", handle[on], lengths=on.astype(int))],
-            )
-            self._support_before = bool(on[-1])
-        held = np.nan_to_num(runlog.data["estimate_held"][rows], nan=0.0) > 0.5
-        if held.any() or self._held_before:
-            send(
-                "/world/estimate_held",
-                indexes=idx,
-                columns=[col("Points3D:positions", handle[held], lengths=held.astype(int))],
-            )
-            self._held_before = bool(held[-1])
+        for column, entity in (("support_mode", "/world/support_mode"),
+                               ("estimate_held", "/world/estimate_held")):  # fmt: skip
+            on = np.nan_to_num(runlog.data[column][rows], nan=0.0) > 0.5
+            if on.any() or self._marker_before[column]:
+                send(
+                    entity,
+                    indexes=idx,
+                    columns=[col("Points3D:positions", handle[on], lengths=on.astype(int))],
+                )
+                self._marker_before[column] = bool(on[-1])
 
     # ---- end -------------------------------------------------------------------------
     def close(self, summary: dict[str, Any] | None, interrupted: bool = False) -> None:
