@@ -185,8 +185,10 @@ def test_joints_at_their_limits_stay_inside_them_with_qp_controllers(base, robot
 
 
 def test_a_200n_push_is_followed_within_every_bound(base, robot):
+    # the estimate check would hold the robot at 80 N: raised, to see the bounds at work
     task = base.with_overrides(
-        forces=ForceSchedule([ForceSegment(0.1, DURATION_S, (0.0, 200.0, 0.0), ramp_s=0.2)])
+        forces=ForceSchedule([ForceSegment(0.1, DURATION_S, (0.0, 200.0, 0.0), ramp_s=0.2)]),
+        observer={"force_max_n": 1000.0, "onset_rate_max_n_s": 1e5},
     )
     result = _run(task, robot)
     log, m = result.log, result.metrics
@@ -235,6 +237,11 @@ def test_a_plant_that_diverges_under_pinv_stops_the_run_there_and_the_recording_
     base = load_task(spec.base_task)
     task, desc = make_scenario(spec, 176, base, robot)
     assert desc["start"] == "stretched"
+    # the estimate check and the top speed now stop eq. 2 first: lifted, to reach the plant
+    task = task.with_overrides(
+        observer={"residual_max": 1e9, "force_max_n": 1e9, "onset_rate_max_n_s": 1e9},
+        admittance={"max_speed_m_s": 1e3},
+    )
     rrd = tmp_path / "diverged.rrd"
     result = run_task(task, robot=robot, rrd_path=rrd)
     m = result.metrics

@@ -110,6 +110,7 @@ _OBSTACLE_COLOR = (165, 145, 120)
 _CLEARANCE_COLOR = (230, 40, 40)
 _SUPPORT_COLOR = (250, 200, 30)
 _TRUE_COLOR = _PUSH_COLOR  # the true force (push + payload) in the plots
+_HELD_COLOR = (230, 40, 40)
 _JOINT_COLORS = [
     (31, 119, 180),
     (255, 127, 14),
@@ -321,6 +322,11 @@ def blueprint(
             legend=False,
         ),
         _p(f"{RUNLOG}/active_bounds", "active bounds", legend=False),
+        _p(
+            "/",
+            "estimate check: residual (x tau_lim), held",
+            contents=[f"{RUNLOG}/residual", f"{RUNLOG}/estimate_held"],
+        ),
         name="run",
     )
     return rrb.Blueprint(
@@ -411,7 +417,8 @@ class Recorder:
         self._last_vis_k: int | None = None
         self._closed = False
         self._col = _ColumnFactory()
-        self._shown_before = self._support_before = False  # the last frame showed one
+        self._shown_before = False  # the last frame showed one
+        self._marker_before = {"support_mode": False, "estimate_held": False}
         self._saturated_before = False
 
         # an explicit id: rerun's default is one id per process, which would merge the
@@ -528,6 +535,13 @@ class Recorder:
             "/world/support_mode",
             rr.Points3D.from_fields(
                 colors=[_SUPPORT_COLOR], labels=["support mode"], radii=[0.035]
+            ),
+            static=True,
+        )
+        log(
+            "/world/estimate_held",
+            rr.Points3D.from_fields(
+                colors=[_HELD_COLOR], labels=["estimate check: held"], radii=[0.045]
             ),
             static=True,
         )
@@ -898,7 +912,8 @@ class Recorder:
 
     def _send_clearance(self, runlog: RunLog, rows: np.ndarray, idx, handle: np.ndarray) -> None:
         """The closest robot-obstacle pair as an arrow (robot to obstacle) where it is within
-        the shown distance, and the support mode as a marker on the handle while it is on:
+        the shown distance, and the support mode and the estimate check's hold as markers
+        on the handle while they are on:
         rows without one clear the entity."""
         send, col = self._out.send_columns, self._col
         pair = runlog.data["closest_pair_m"][rows]
@@ -914,14 +929,16 @@ class Recorder:
                 ],
             )
             self._shown_before = bool(shown[-1])
-        on = np.nan_to_num(runlog.data["support_mode"][rows], nan=0.0) > 0.5
-        if on.any() or self._support_before:
-            send(
-                "/world/support_mode",
-                indexes=idx,
-                columns=[col("Points3D:positions", handle[on], lengths=on.astype(int))],
-            )
-            self._support_before = bool(on[-1])
+        for column, entity in (("support_mode", "/world/support_mode"),
+                               ("estimate_held", "/world/estimate_held")):  # fmt: skip
+            on = np.nan_to_num(runlog.data[column][rows], nan=0.0) > 0.5
+            if on.any() or self._marker_before[column]:
+                send(
+                    entity,
+                    indexes=idx,
+                    columns=[col("Points3D:positions", handle[on], lengths=on.astype(int))],
+                )
+                self._marker_before[column] = bool(on[-1])
 
     # ---- end -------------------------------------------------------------------------
     def close(self, summary: dict[str, Any] | None, interrupted: bool = False) -> None:
