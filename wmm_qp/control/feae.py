@@ -32,21 +32,140 @@ import math
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import get_lapack_funcs
 
 from wmm_qp.options import option
 
 N_BASE = 3
 N_ARM = 7
-# [c]x = c @ _EPS reshaped 3x3 (Levi-Civita: [c]x[a, b] = eps[a, r, b] c_r)
-_EPS = np.zeros((3, 9))
-for _r, _a, _b, _sgn in ((2, 1, 0, 1.0), (1, 0, 2, 1.0), (0, 2, 1, 1.0)):
-    _EPS[_r, 3 * _a + _b], _EPS[_r, 3 * _b + _a] = _sgn, -_sgn
-_I_MAX = np.maximum.outer(np.arange(N_ARM), np.arange(N_ARM))
-_I_MIN = np.minimum.outer(np.arange(N_ARM), np.arange(N_ARM))
-_dpotrf, _dpotrs = get_lapack_funcs(("potrf", "potrs"), (np.zeros(1),))
+_OUT_SIZE = 3 + 3 + 2 * N_ARM  # an evaluation's numbers (``Feae.evaluate``)
+
+
+@numba.njit(cache=True)
+def _solve3(a_mat, rhs, x):  # pragma: no cover - compiled
+    """x = a_mat^-1 rhs for the 3x3 SPD a_mat = J_m J_m^T + 1e-12 I (Cholesky; Gaussian
+    elimination with partial pivoting where it is not numerically SPD)."""
+    l00 = a_mat[0, 0]
+    if l00 > 0.0:
+        l00 = math.sqrt(l00)
+        l10, l20 = a_mat[1, 0] / l00, a_mat[2, 0] / l00
+        d1 = a_mat[1, 1] - l10 * l10
+        if d1 > 0.0:
+            l11 = math.sqrt(d1)
+            l21 = (a_mat[2, 1] - l20 * l10) / l11
+            d2 = a_mat[2, 2] - l20 * l20 - l21 * l21
+            if d2 > 0.0:
+                l22 = math.sqrt(d2)
+                y0 = rhs[0] / l00
+                y1 = (rhs[1] - l10 * y0) / l11
+                y2 = (rhs[2] - l20 * y0 - l21 * y1) / l22
+                x[2] = y2 / l22
+                x[1] = (y1 - l21 * x[2]) / l11
+                x[0] = (y0 - l10 * x[1] - l20 * x[2]) / l00
+                return
+    x[:] = np.linalg.solve(a_mat, rhs)
+
+
+@numba.njit(cache=True)
+def _feae_terms(J, tau_g, consts, out, rows):  # pragma: no cover - compiled
+    """H, H1, H2 and G_q into ``out`` (layout of ``Feae.evaluate``), tau_g's arm part
+    into out[13:20], and the gradient's three (c, v) pairs into ``rows`` (c_p in
+    rows[p, :3], v_p in rows[3 + p]), from J (6x10) and tau_g (10).
+
+    u = J_m^T K_c delta, H1 = 1 / (u^T W^2 u) (eq. 27), G_q = (J_m J_m^T)^-1 J_m tau_g,
+    H2 = |K_c^-1 G_q|^2 / alpha (eq. 28), H = w1 H1 - w2 H2 (eq. 29);
+    b = (J_m J_m^T)^-1 K_c^-2 G_q; pairs (K_c delta, W^2 u), (b, tau_g - J_m^T G_q),
+    (G_q, J_m^T b)."""
+    nb = J.shape[1] - N_ARM
+    a_mat = np.empty((3, 3))
+    jt = np.empty(3)
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for k in range(N_ARM):
+                acc += J[r, nb + k] * J[c, nb + k]
+            a_mat[r, c] = acc
+        a_mat[r, r] += 1e-12  # keeps the solve defined at a singularity
+        acc = 0.0
+        for k in range(N_ARM):
+            acc += J[r, nb + k] * tau_g[nb + k]
+        jt[r] = acc
+    s = 0.0
+    for k in range(N_ARM):
+        u = J[0, nb + k] * consts[0] + J[1, nb + k] * consts[1] + J[2, nb + k] * consts[2]
+        rows[3, k] = consts[9 + k] * u  # W^2 u
+        s += u * rows[3, k]
+        out[13 + k] = tau_g[nb + k]
+    h1 = 1.0 / max(s, 1e-12)  # s = 0 only where J_m^T K_c delta = 0 (a singularity)
+    g_q = out[3:6]
+    _solve3(a_mat, jt, g_q)
+    h2 = 0.0
+    for r in range(3):
+        dx_g = g_q[r] * consts[3 + r]
+        h2 += dx_g * dx_g
+        jt[r] = consts[6 + r] * g_q[r]
+    h2 /= consts[16]
+    out[0], out[1], out[2] = consts[17] * h1 - consts[18] * h2, h1, h2
+    b = rows[1, :3]
+    _solve3(a_mat, jt, b)
+    for r in range(3):
+        rows[0, r], rows[2, r] = consts[r], g_q[r]
+    for k in range(N_ARM):
+        jg, jb = 0.0, 0.0
+        for r in range(3):
+            jg += J[r, nb + k] * g_q[r]
+            jb += J[r, nb + k] * b[r]
+        rows[4, k] = tau_g[nb + k] - jg
+        rows[5, k] = jb
+
+
+@numba.njit(cache=True)
+def _dj_closed(J, c_rows, v_rows, dj):  # pragma: no cover - compiled
+    """dj[p, k] = c_p^T (dJ_m/dq_k) v_p for the pairs (c_rows[p], v_rows[p]), closed
+    form for a serial chain of revolute joints (``Feae._dj_contract_many``).
+
+    With Q_p[i, k] = J_i . (c_p x z_k): dj[p, k] = sum_i v_p[i] Q_p[max(i, k), min(i, k)]."""
+    nb = J.shape[1] - N_ARM
+    q_mat = np.empty((N_ARM, N_ARM))
+    for p in range(dj.shape[0]):
+        c0, c1, c2 = c_rows[p, 0], c_rows[p, 1], c_rows[p, 2]
+        for k in range(N_ARM):
+            z0, z1, z2 = J[3, nb + k], J[4, nb + k], J[5, nb + k]
+            x0, x1, x2 = c1 * z2 - c2 * z1, c2 * z0 - c0 * z2, c0 * z1 - c1 * z0
+            for i in range(k, N_ARM):  # the lower triangle i >= k is all R reads
+                q_mat[i, k] = J[0, nb + i] * x0 + J[1, nb + i] * x1 + J[2, nb + i] * x2
+        for k in range(N_ARM):
+            acc = 0.0
+            for i in range(N_ARM):
+                acc += v_rows[p, i] * (q_mat[i, k] if i >= k else q_mat[k, i])
+            dj[p, k] = acc
+
+
+@numba.njit(cache=True)
+def _feae_gradient(dg, dj, consts, out, rows):  # pragma: no cover - compiled
+    """dH/dq_m into out[6:13] from the contractions dj (3x7) and dtau_g/dq (10x10):
+    dH1/dq_k = -2 H1^2 a^T dJ_k W^2 J^T a, dH2/dq_k = 2/alpha [b^T dJ_k (g - J^T G) +
+    (J^T b)^T dg_k - G^T dJ_k J^T b]."""
+    nb = dg.shape[0] - N_ARM
+    h1 = out[1]
+    for k in range(N_ARM):
+        jdg = 0.0
+        for i in range(N_ARM):
+            jdg += rows[5, i] * dg[nb + i, nb + k]
+        grad_h1 = -2.0 * h1 * h1 * dj[0, k]
+        grad_h2 = (2.0 / consts[16]) * (dj[1, k] + jdg - dj[2, k])
+        out[6 + k] = consts[17] * grad_h1 - consts[18] * grad_h2
+
+
+@numba.njit(cache=True)
+def _feae_closed_form(J, tau_g, dg, consts, out, rows):  # pragma: no cover - compiled
+    """``_feae_terms``, the closed-form contractions and ``_feae_gradient`` in one call."""
+    _feae_terms(J, tau_g, consts, out, rows)
+    dj = np.empty((3, N_ARM))
+    _dj_closed(J, rows[:3, :3], rows[3:], dj)
+    _feae_gradient(dg, dj, consts, out, rows)
 
 
 @dataclass(frozen=True)
@@ -168,10 +287,11 @@ class Feae:
         self.k_c_inv = 1.0 / k_c
         self._v = np.zeros(self.nv)
         self._zero = np.zeros(self.nv)
-        self._eps_eye = 1e-12 * np.eye(3)
-        self._c_rows = np.zeros((3, 3))  # the three (c, v) pairs of the gradient
-        self._v_rows = np.zeros((3, N_ARM))
-        self._a_mat = self._chol = None
+        # the compiled calls' constants: K_c delta, K_c^-1, K_c^-2, W_tau^2, alpha, w1, w2
+        self._consts = np.concatenate(
+            [self.a, self.k_c_inv, self.k_c_inv2, self.w2_tau, [cfg.alpha, cfg.w1, cfg.w2]]
+        )
+        self._rows = np.zeros((6, N_ARM))  # the gradient's three (c, v) pairs
         self._closed_form = _revolute_serial_arm(self.model, self.frame_id)
 
     # c^T (dJ_m/dq_k) v for all arm joints k, with c (3) and v (7) held fixed: pinocchio's
@@ -190,7 +310,8 @@ class Feae:
         return c @ dv
 
     def _dj_contract_many(self, c: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """c_p^T (dJ_m/dq_k) v_p (p pairs x 7) for the rows c (p x 3) and v (p x 7).
+        """c_p^T (dJ_m/dq_k) v_p (p pairs x 7) for the rows c (p x 3) and v (p x 7), at
+        the Jacobian of the last evaluation.
 
         Closed form for a serial chain of revolute joints, from the Jacobian alone: with
         J_i = z_i x (p_e - p_i) (linear column) and z_i (axis, both world), turning joint
@@ -198,25 +319,14 @@ class Feae:
         z_i x J_k for k > i. Summed against v:
 
             c^T (dJ/dq_k) v = c . (z_k x S_k + T_k x J_k),
-            S_k = sum_{i >= k} v_i J_i,   T_k = sum_{i < k} v_i z_i.
+            S_k = sum_{i >= k} v_i J_i,   T_k = sum_{i < k} v_i z_i,
 
-        Exact (the same second derivatives pinocchio's kinematic derivatives give), at
-        the cost of a few 3x7 array operations instead of three derivative passes."""
-        jl, z = self._j6[:3, N_BASE:], self._j6[3:, N_BASE:]
-        # c . (z_k x S_k) = sum_{i >= k} v_i Q[i, k] and c . (T_k x J_k) = sum_{i < k}
-        # v_i Q[k, i] with Q[i, k] = J_i . (c x z_k) = (J^T [c]x Z)[i, k]: both sums are
-        # v^T R, R[i, k] = Q[max(i, k), min(i, k)] (Q's lower triangle, mirrored)
-        cx = (c @ _EPS).reshape(-1, 3, 3)  # [c_p]x
-        q_mat = jl.T @ cx @ z  # (p, 7, 7)
-        r_mat = q_mat[:, _I_MAX, _I_MIN]
-        return (v[:, None, :] @ r_mat)[:, 0, :]
-
-    def _solve_a(self, rhs: np.ndarray) -> np.ndarray:
-        """a_mat^-1 rhs with the Cholesky factor of this evaluation's a_mat."""
-        if self._chol is None:
-            return np.linalg.solve(self._a_mat, rhs)
-        x, _ = _dpotrs(self._chol, rhs)
-        return x
+        that is sum_i v_i R[i, k] with R[i, k] = Q[max(i, k), min(i, k)] and
+        Q[i, k] = J_i . (c x z_k) (compiled: ``_dj_closed``). Exact (the same second
+        derivatives pinocchio's kinematic derivatives give)."""
+        dj = np.empty((c.shape[0], N_ARM))
+        _dj_closed(self._j6, np.asarray(c, float), np.asarray(v, float), dj)
+        return dj
 
     def evaluate(
         self, q: np.ndarray, gradient: bool = True, jacobian: np.ndarray | None = None
@@ -227,55 +337,45 @@ class Feae:
         has it (the controller's configuration does), so it is not computed twice. The
         bare-arm model differs from the robot's in one inertia only, so its kinematics and
         its Jacobian are the same numbers (tests/test_feae.py). Not used on the pinocchio
-        derivative path, which reads this model's own frame placement."""
+        derivative path, which reads this model's own frame placement.
+
+        Everything after pinocchio's calls is one compiled call (``_feae_closed_form``, or
+        ``_feae_terms`` and ``_feae_gradient`` around the pinocchio derivative path): the
+        formulas are a few dozen operations on 3- and 7-element arrays, which cost more in
+        numpy's per-call overhead than in arithmetic."""
         q = np.asarray(q, dtype=float)
-        m, d, cfg = self.model, self.data, self.cfg
+        m, d = self.model, self.data
         if jacobian is not None and self._closed_form:
             self._j6 = jacobian
         else:
             self._j6 = pin.computeFrameJacobian(m, d, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        jm = self._j6[:3, N_BASE:]
-        tau_g = pin.computeGeneralizedGravity(m, d, q)[N_BASE:].copy()
-        u = jm.T @ self.a  # J_m^T K_c delta
-        s = float(u @ (self.w2_tau * u))
-        h1 = 1.0 / max(s, 1e-12)  # s = 0 only where J_m^T K_c delta = 0 (a singularity)
-        a_mat = jm @ jm.T
-        a_mat += self._eps_eye  # keeps the solve defined at a singularity
-        # one Cholesky of the 3x3 SPD a_mat for both solves (LU if it is not numerically SPD)
-        self._a_mat = a_mat
-        chol, info = _dpotrf(a_mat, lower=0, clean=1)
-        self._chol = chol if info == 0 else None
-        g_q = self._solve_a(jm @ tau_g)  # pinv(J_m^T) tau_g, J_m full row rank
-        dx_g = g_q * self.k_c_inv
-        h2 = float(dx_g @ dx_g) / cfg.alpha
-        h = cfg.w1 * h1 - cfg.w2 * h2
-        if gradient:
-            # dH1/dq_k = -H1^2 * 2 a^T dJ_k W^2 J^T a
-            # dH2/dq_k = 2/alpha [b^T dJ_k (g - J^T G) + (J^T b)^T dg_k - G^T dJ_k J^T b],
-            # b = (J J^T)^-1 K_c^-2 G_q
-            b = self._solve_a(self.k_c_inv2 * g_q)
-            jtb = jm.T @ b
-            dg = pin.computeGeneralizedGravityDerivatives(m, d, q)[N_BASE:, N_BASE:]
-            c_rows, v_rows = self._c_rows, self._v_rows
-            c_rows[0], c_rows[1], c_rows[2] = self.a, b, g_q
-            v_rows[0] = self.w2_tau * u
-            v_rows[1] = tau_g - jm.T @ g_q
-            v_rows[2] = jtb
+        tau_g = pin.computeGeneralizedGravity(m, d, q)
+        out = np.empty(_OUT_SIZE)  # [h, h1, h2, G_q (3), grad (7), tau_g (7)]: fresh per value
+        if not gradient:
+            _feae_terms(self._j6, tau_g, self._consts, out, self._rows)
+            out[6:13] = 0.0
+        else:
+            dg = pin.computeGeneralizedGravityDerivatives(m, d, q)
             if self._closed_form:
-                dj = self._dj_contract_many(c_rows, v_rows)
+                _feae_closed_form(self._j6, tau_g, dg, self._consts, out, self._rows)
             else:
+                _feae_terms(self._j6, tau_g, self._consts, out, self._rows)
+                c_rows, v_rows = self._rows[:3, :3], self._rows[3:]
                 dj = np.array(
                     [
                         self._dj_contract_pinocchio(q, c, v)
                         for c, v in zip(c_rows, v_rows, strict=True)
                     ]
                 )
-            grad_h1 = -2.0 * h1 * h1 * dj[0]
-            grad_h2 = (2.0 / cfg.alpha) * (dj[1] + jtb @ dg - dj[2])
-            grad = cfg.w1 * grad_h1 - cfg.w2 * grad_h2
-        else:
-            grad = np.zeros(N_ARM)
-        return FeaeValue(h=h, h1=h1, h2=h2, grad_qm=grad, g_q_n=g_q, tau_g_nm=tau_g)
+                _feae_gradient(dg, dj, self._consts, out, self._rows)
+        return FeaeValue(
+            h=float(out[0]),
+            h1=float(out[1]),
+            h2=float(out[2]),
+            grad_qm=out[6:13],
+            g_q_n=out[3:6],
+            tau_g_nm=out[13:20],
+        )
 
     def value(self, q: np.ndarray) -> float:
         """H (eq. 29) at q, no gradient."""
