@@ -191,6 +191,10 @@ class Candidate:
     def count(self, status: str) -> None:
         self.statuses[status] = self.statuses.get(status, 0) + 1
 
+    def reset_counts(self) -> None:
+        """Forget the counters (after the untimed warm-up round)."""
+        self.statuses = {}
+
 
 class PipelineTick(Candidate):
     """The loop's tick (``Pipeline.control_tick``) on the replayed readings, one pipeline
@@ -295,6 +299,11 @@ class ProbedPipelineTick(PipelineTick):
     def extra(self) -> dict[str, Any]:
         return super().extra() | {"phases": {n: stats_us(v) for n, v in self.phase_ns.items()}}
 
+    def reset_counts(self) -> None:
+        super().reset_counts()
+        for v in self.phase_ns.values():
+            v.clear()
+
 
 def _targets(workload: list[Scenario], robot) -> list[tuple[np.ndarray, Any]]:
     """Per replayed tick: q and an end-effector target 1 cm and 2 degrees off its pose."""
@@ -350,70 +359,52 @@ class PeerProblem(Candidate):
     def run(self, k: int) -> None:
         q, (x_d, R_d) = self.targets[k % len(self.targets)]
         dx_r = self.reference.twist(q, x_d, R_d=R_d)
-        self.count(self.controller.step(q, dx_r, self.f0).status)
+        step = self.controller.step(q, dx_r, self.f0)
+        self.count(step.status)
+        self.dq = step.dq
+
+
+def mink_params(robot, solver: str) -> dict:
+    """``MinkTick``'s parameters from the controller's defaults (JSON-ready)."""
+    from wmm_qp.control.config import ControllerConfig
+
+    cfg = ControllerConfig()
+    return {
+        "dt_s": CONTROL_DT_S,
+        "K_x": cfg.K_x,
+        "w_task": cfg.wqp_task_weight,
+        "limit_gain": cfg.joint_limit_gain,
+        "limit_margin_rad": cfg.joint_limit_margin_rad,
+        "dq_max": {
+            k: float(v)
+            for k, v in zip(robot.params.arm_joints, robot.params.dq_max_rad_s, strict=True)
+        },
+        "mink_solver": solver,
+    }
 
 
 class MinkSolveIk(Candidate):
-    """mink's own tick: Configuration.update(q), the FrameTask target, the PostureTask
-    target (= q: pure ||v||^2 regularisation), ``mink.solve_ik``.
-
-    The same problem as ``PeerProblem``'s wqp: FrameTask gain K_x dt makes J v = K_x (x_d -
-    x) (mink's Delta q = v dt); costs 1 (frame) and 1/sqrt(w) (posture) give the weights
-    w : 1; ConfigurationLimit (gain 0.5, margin 0.08 rad, as our joint_position);
-    VelocityLimit on the seven arm joints at dq_max. mink has no wheel-speed rows (ours
-    has 8 more inequality rows)."""
+    """mink's own tick (``bench_peer.MinkTick``) on the replayed targets."""
 
     def __init__(self, name, group, robot, targets, solver: str) -> None:
         super().__init__(name, group)
-        import mink
+        from wmm_qp.apps.bench_peer import MinkTick
 
-        from wmm_qp.control.config import ControllerConfig
-
-        cfg = ControllerConfig()
-        self.mink, self.solver, self.targets = mink, solver, targets
-        model = robot.mj_model
-        self.configuration = mink.Configuration(model, robot.q0.copy())
-        self.frame_task = mink.FrameTask(
-            robot.params.ee_frame,
-            "body",
-            position_cost=1.0,
-            orientation_cost=1.0,
-            gain=cfg.K_x * CONTROL_DT_S,
+        self.targets = targets
+        self.tick = MinkTick(
+            robot.mj_model, robot.q0, robot.params.ee_frame, mink_params(robot, solver), solver
         )
-        self.posture_task = mink.PostureTask(model, cost=1.0 / np.sqrt(cfg.wqp_task_weight))
-        vmax = dict(zip(robot.params.arm_joints, robot.params.dq_max_rad_s, strict=True))
-        self.limits = [
-            mink.ConfigurationLimit(
-                model,
-                gain=cfg.joint_limit_gain,
-                min_distance_from_limits=cfg.joint_limit_margin_rad,
-            ),
-            mink.VelocityLimit(model, {k: float(v) for k, v in vmax.items()}),
-        ]
-        self.se3 = [
-            mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(R), x)
-            for _, (x, R) in targets
-        ]
-        self.failures = 0
+        self.se3 = self.tick.targets([x for _, (x, _) in targets], [R for _, (_, R) in targets])
 
     def run(self, k: int) -> None:
-        q = self.targets[k % len(self.targets)][0]
-        self.configuration.update(q)
-        self.frame_task.set_target(self.se3[k % len(self.se3)])
-        self.posture_task.set_target(q)
-        try:
-            self.mink.solve_ik(
-                self.configuration,
-                [self.frame_task, self.posture_task],
-                CONTROL_DT_S,
-                self.solver,
-                limits=self.limits,
-            )
-        except self.mink.NoSolutionFound:
-            self.failures += 1
+        self.tick(self.targets[k % len(self.targets)][0], self.se3[k % len(self.se3)])
 
     def extra(self) -> dict[str, Any]:
-        return {"failures": self.failures}
+        return {"failures": self.tick.failures}
+
+    def reset_counts(self) -> None:
+        super().reset_counts()
+        self.tick.failures = 0
 
 
 def recording_daqp():
@@ -450,6 +441,140 @@ class DaqpFloor(Candidate):
             self.daqp.solve(H, f, A, bu, bl, sense, **kw)
 
 
+# ---- the peer environment (PlaCo) ------------------------------------------------------
+PEER_PACKAGES = ("placo", "mink", "daqp", "qpsolvers", "mujoco")
+
+
+def ensure_peer_env(path: Path, python: str, say: Callable[[str], None]) -> Path:
+    """The peer environment's interpreter, the environment created first if it is not
+    there (``python -m venv``, then pip: PlaCo, and mink, daqp, qpsolvers and mujoco at
+    this environment's versions, so that mink is the same yardstick in both)."""
+    import subprocess
+    from importlib.metadata import PackageNotFoundError, version
+
+    from wmm_qp.errors import WmmError
+
+    exe = path / "bin" / "python"
+    if exe.is_file():
+        return exe
+    pins = []
+    for pkg in PEER_PACKAGES:
+        try:
+            pins.append(f"{pkg}=={version(pkg)}" if pkg != "placo" else pkg)
+        except PackageNotFoundError:
+            pins.append(pkg)
+    say(f"creating the peer environment {path} ({python}; {' '.join(pins)})")
+    for cmd in ([python, "-m", "venv", str(path)], [str(exe), "-m", "pip", "install", *pins]):
+        try:
+            done = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as exc:
+            raise WmmError(f"--peer-env: cannot run {cmd[0]}: {exc}") from None
+        if done.returncode != 0:
+            tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or [""]
+            raise WmmError(f"--peer-env: {' '.join(cmd[:3])} failed: {tail[0]}")
+    return exe
+
+
+class PeerProcess:
+    """The script ``bench_peer.py`` running in the peer environment on the bench's
+    problem; one command at a time (the bench waits for each answer)."""
+
+    def __init__(self, exe: Path, problem: Path) -> None:
+        import subprocess
+
+        from wmm_qp.apps import bench_peer
+
+        self.proc = subprocess.Popen(
+            [str(exe), bench_peer.__file__, str(problem)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+
+    def ask(self, line: str) -> dict:
+        import json
+
+        from wmm_qp.errors import WmmError
+
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        answer = self.proc.stdout.readline()
+        if not answer:
+            raise WmmError(f"the peer process ended (exit {self.proc.wait()}) on {line!r}")
+        return json.loads(answer)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self.ask("quit")
+            except (OSError, ValueError, Exception):
+                pass
+            try:
+                self.proc.wait(timeout=10)
+            except Exception:
+                self.proc.kill()
+
+
+class RemoteTick(Candidate):
+    """A tick timed in the peer process (``pass NAME N``): a whole pass at once."""
+
+    def __init__(self, name, group, peer: PeerProcess, remote_name: str) -> None:
+        super().__init__(name, group)
+        self.peer, self.remote_name = peer, remote_name
+        self.failures = 0
+
+    def remote_pass(self, n: int) -> list[int]:
+        answer = self.peer.ask(f"pass {self.remote_name} {n}")
+        self.failures = answer["failures"][self.remote_name]
+        return answer["ns"]
+
+    def reset_counts(self) -> None:
+        super().reset_counts()
+        self._failures_before = self.failures
+
+    def extra(self) -> dict[str, Any]:
+        return {"failures": self.failures - getattr(self, "_failures_before", 0)}
+
+
+def peer_problem_file(path: Path, robot, targets) -> dict[str, np.ndarray]:
+    """Write the peers' problem (``bench_peer.write_problem``); returns its ticks."""
+    from wmm_qp.apps.bench_peer import write_problem
+    from wmm_qp.control.reference import EndEffectorReference
+
+    reference = EndEffectorReference(robot, 10.0, 10.0)  # as PeerProblem's
+    ticks = {
+        "q": np.array([q for q, _ in targets]),
+        "x_d": np.array([x for _, (x, _) in targets]),
+        "R_d": np.array([R for _, (_, R) in targets]),
+        "dx_r": np.array([reference.twist(q, x, R_d=R) for q, (x, R) in targets]),
+    }
+    params = mink_params(robot, "daqp")
+    write_problem(path, str(robot.params.mjcf_path), robot.params.ee_frame, robot.q0, ticks, params)
+    return ticks
+
+
+def compare_commands(ours: list, theirs: list) -> dict[str, Any]:
+    """How far the peer's dq is from ours, tick by tick: the median and max of
+    |dq_peer - dq_ours| / max(|dq_ours|, 1e-9) (inf-norms), and how many ticks agree to
+    1e-6 relative; ticks where either has no solution are counted apart."""
+    rel, missing = [], 0
+    for a, b in zip(ours, theirs, strict=True):
+        if a is None or b is None:
+            missing += 1
+            continue
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        rel.append(float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(a))), 1e-9)))
+    r = np.asarray(rel)
+    return {
+        "ticks": len(ours),
+        "compared": int(r.size),
+        "no_solution": missing,
+        "median_rel": float(np.median(r)) if r.size else float("nan"),
+        "max_rel": float(np.max(r)) if r.size else float("nan"),
+        "within_1e-6": int(np.count_nonzero(r <= 1e-6)),
+    }
+
+
 # ---- the timing loop -------------------------------------------------------------------
 def time_rounds(
     candidates: list[Candidate],
@@ -483,7 +608,12 @@ def time_rounds(
             gc.collect()
             gc.disable()
             try:
-                for k in range(n_pass):
+                if isinstance(c, RemoteTick):
+                    ns = c.remote_pass(n_pass)
+                    if timed:
+                        c.cold_ns.append(ns[0])
+                        c.samples_ns.extend(ns[1:])
+                for k in range(0 if isinstance(c, RemoteTick) else n_pass):
                     t0 = clock()
                     c.run(k)
                     dt = clock() - t0
@@ -497,11 +627,7 @@ def time_rounds(
                 c.truncated = True
         if r == 0:  # forget the warm-up's side effects on the counters
             for c in candidates:
-                c.statuses = {}
-                for v in getattr(c, "phase_ns", {}).values():
-                    v.clear()
-                if hasattr(c, "failures"):
-                    c.failures = 0
+                c.reset_counts()
     return orders
 
 
@@ -671,10 +797,14 @@ def run_bench(
     long_solver: str | None = None,
     progress: Callable[[str], None] | None = None,
     rtf_solver: str | None = None,
+    peer_env: str | Path | None = None,
+    peer_python: str = "python3.11",
 ) -> dict[str, Any]:
     """The whole benchmark; returns the JSON-ready result (times in us). ``rtf_solver``:
     the real-time factor also with the task's controller on this backend (the runs
-    alternate with the task's own)."""
+    alternate with the task's own). ``peer_env``: PlaCo (and mink as the yardstick) timed
+    in that environment (created with ``peer_python`` if missing), its passes in the same
+    random rounds, and its commands compared with ours."""
     from wmm_qp.control.qp import available_solvers
     from wmm_qp.robot import RobotModel
     from wmm_qp.task import load_task
@@ -690,24 +820,63 @@ def run_bench(
     candidates = _candidates(workload, robot, names)
     if "daqp-hier" in installed:
         candidates.append(DaqpFloor("daqp-hier", "floor", _floor_calls(workload, robot)))
-    say(f"{len(candidates)} candidates x {ticks} ticks, a pass = {n_replay} replayed ticks")
-    t_start = time.perf_counter()
-    time_rounds(candidates, n_replay, ticks, progress=say, budget_s=budget_s, seed=seed)
-    timed_s = time.perf_counter() - t_start
+    with tempfile.TemporaryDirectory(prefix="wmm_bench_") as tmp:
+        peer = None
+        if peer_env is not None:
+            exe = ensure_peer_env(Path(peer_env).expanduser().resolve(), peer_python, say)
+            targets = _targets(workload, robot)
+            problem = peer_problem_file(Path(tmp) / "peer_problem.npz", robot, targets)
+            peer = PeerProcess(exe, Path(tmp) / "peer_problem.npz")
+            candidates += [
+                RemoteTick("placo@peer", "peer_env", peer, "placo"),
+                RemoteTick("mink@peer/daqp", "peer_env", peer, "mink"),
+            ]
+        say(f"{len(candidates)} candidates x {ticks} ticks, a pass = {n_replay} replayed ticks")
+        t_start = time.perf_counter()
+        try:
+            time_rounds(candidates, n_replay, ticks, progress=say, budget_s=budget_s, seed=seed)
+            timed_s = time.perf_counter() - t_start
+            peer_info = _peer_commands(peer, problem, candidates, robot, targets) if peer else None
+        finally:
+            if peer is not None:
+                peer.close()
     result: dict[str, Any] = {
         "meta": _meta(ticks, n_replay, seed, task_path, names, timed_s, workload),
-        **{g: _section(candidates, g) for g in ("full_tick", "single_level", "floor")},
+        **{g: _section(candidates, g) for g in ("full_tick", "single_level", "floor", "peer_env")},
         "phases": {
             n: e.pop("phases", {}) | {"_statuses": e.get("statuses", {})}
             for n, e in _section(candidates, "phases").items()
         },
     }
+    if peer_info is not None:
+        result["meta"]["peer_env"] = str(peer_env)
+        result["peer_commands"] = peer_info
     result["long_ticks"] = _long(result, workload, robot, long_ticks_n, long_solver, say)
     result["rtf"] = _rtf(task_file, robot, rtf_seconds, rtf_repeats, rtf_solver, say)
     result["meta"]["loadavg_end"] = list(os.getloadavg())
     result["ratios"] = ratios(result)
     result["targets"] = targets(result)
     return result
+
+
+def _peer_commands(peer: PeerProcess, problem: dict, candidates, robot, targets) -> dict:
+    """The peer environment's versions and its commands against ours: PlaCo against
+    peer2/daqp-hier (the same two-level problem; ours also has the wheel-speed rows), the
+    peer process's mink against this process's (the same library: equal)."""
+    ours_cands = {c.name: c for c in candidates}
+    out: dict[str, Any] = {"versions": peer.ask("versions")}
+    ours = ours_cands.get("peer2/daqp-hier")
+    if ours is not None:
+        dq = []
+        for k in range(len(problem["q"])):
+            ours.run(k)
+            dq.append(ours.dq.copy())
+        out["placo_vs_peer2/daqp-hier"] = compare_commands(dq, peer.ask("commands placo")["dq"])
+    mink = ours_cands.get("mink/daqp")
+    if mink is not None:
+        dq = [mink.tick(q, t) for (q, _), t in zip(targets, mink.se3, strict=True)]
+        out["mink@peer_vs_mink"] = compare_commands(dq, peer.ask("commands mink")["dq"])
+    return out
 
 
 def _section(candidates: list[Candidate], group: str) -> dict[str, Any]:
@@ -829,6 +998,12 @@ def ratios(result: dict[str, Any]) -> dict[str, Any]:
                 out[f"{prefix}_over_mink"][n] = _median(single, n) / best
     for n in result.get("floor", {}):
         out["floor_over_mink"][n] = _median(result["floor"], n) / best
+    peer = result.get("peer_env") or {}
+    if peer:
+        # each library against the mink timed in its own process (the common yardstick)
+        yard = _median(peer, "mink@peer/daqp")
+        out["peer_env_over_its_mink"] = {n: _median(peer, n) / yard for n in peer}
+        out["mink@peer_over_mink"] = yard / _median(single, "mink/daqp")
     return out
 
 
@@ -932,6 +1107,20 @@ def format_table(result: dict[str, Any]) -> str:
             head,
             _row(n, e, f"/mink {r['floor_over_mink'].get(n, float('nan')):.2f}"),
         ]
+    if result.get("peer_env"):
+        yard = "each / the mink in its process"
+        lines += ["", f"the peer environment's process ({yard}; mink/daqp here = 1)", head]
+        for n, e in result["peer_env"].items():
+            ratio = f"/mink {r['peer_env_over_its_mink'].get(n, float('nan')):.2f}"
+            lines.append(_row(n, e, ratio, _statuses(e)))
+        lines.append(f"  mink there / mink here: {r['mink@peer_over_mink']:.2f}")
+        for k, c in result.get("peer_commands", {}).items():
+            if k != "versions":
+                lines.append(
+                    f"  commands {k}: median rel. difference {c['median_rel']:.2g}, max "
+                    f"{c['max_rel']:.2g}, {c['within_1e-6']}/{c['compared']} ticks within "
+                    f"1e-6 ({c['no_solution']} without a solution)"
+                )
     lines += ["", "hqp tick phases (median / p99 us; exclusive of the nested calls)"]
     for n, ph in result["phases"].items():
         cells = [
@@ -1017,6 +1206,12 @@ def add_bench_args(p) -> None:
     a("--seed", type=int, default=0, help="seed of the round orders")
     a("--task", default=str(DEFAULT_TASK), help="task file of the workload and the RTF runs")
     a("--solvers", help="comma-separated backends (default: every installed one)")
+    a(
+        "--peer-env",
+        help="PlaCo's environment (created if missing: python -m venv, pip install placo and"
+        " mink): PlaCo and mink timed there, alternating with this process",
+    )
+    a("--peer-python", default="python3.11", help="the interpreter that creates --peer-env")
     a("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -1062,6 +1257,8 @@ def cmd_bench(args) -> int:
         long_solver=args.long_solver,
         progress=progress,
         rtf_solver=args.rtf_solver,
+        peer_env=args.peer_env,
+        peer_python=args.peer_python,
     )
     if args.json:
         print(json.dumps(result, default=_json_default))
