@@ -6,6 +6,8 @@ q_b = [x_b, y_b, theta_b] in the world frame (m, m, rad).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -42,7 +44,7 @@ class MecanumBase:
     @staticmethod
     def J_I(theta_b: float) -> np.ndarray:
         """Rotation from the base frame to the world frame (3x3, planar + yaw)."""
-        c, s = np.cos(theta_b), np.sin(theta_b)
+        c, s = math.cos(theta_b), math.sin(theta_b)  # a scalar: math's, not numpy's ufunc
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
     def _at(self, theta_b: float) -> None:
