@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 from conftest import random_configuration
 
-from wmm_qp.control.constraints import JointPositionLimit
+from wmm_qp.control.constraints import AccelerationTorqueLimit, JointPositionLimit
 from wmm_qp.control.feae import Feae, FeaeConfig
 from wmm_qp.testing import make
 
@@ -38,7 +38,9 @@ def test_lazy_static_torque_derivative_equals_the_eager_np_cross_formula(robot):
         fext[jid] = d.oMi[jid].actInv(pin.Force(f, np.cross(p, f)))
         dtau = pin.computeStaticTorqueDerivatives(m, d, q, fext)
         expected = (dtau - J[:3].T @ _skew(f) @ J[3:])[3:]
-        assert np.array_equal(c.dtau_s_dq, expected)
+        # the world-force term is compiled (summed without BLAS's fused multiply-adds)
+        scale = np.abs(expected).max()
+        np.testing.assert_allclose(c.dtau_s_dq, expected, rtol=0, atol=1e-12 * scale)
         assert np.array_equal(c.J, J)
 
 
@@ -410,3 +412,23 @@ def test_arm_mass_in_one_take_equals_the_mirrored_crba_block(robot):
         M_full = pin.crba(m, d, q)
         M = M_full[3:, 3:]
         assert arm_mass(M_full).tobytes() == (np.triu(M) + np.triu(M, 1).T).tobytes()
+
+
+def test_acceleration_torque_box_equals_the_plain_formula_bit_for_bit(robot):
+    # the plain numpy formula (the module docstring), the braking room included
+    rng = np.random.default_rng(8)
+    lim = np.asarray(robot.params.tau_lim_nm, dtype=float)
+    for margin in (1.0, 0.8):
+        c = AccelerationTorqueLimit(robot, margin=margin)
+        for _ in range(50):
+            tau = rng.normal(0.0, 0.7, 7) * lim  # some past s tau_lim, some past tau_lim
+            dq_prev = rng.normal(0.0, 0.3, robot.nq)
+            state = SimpleNamespace(dq_prev=dq_prev, tau_s_nm=tau)
+            box = c.compute(state)
+            room = margin * lim
+            a = np.abs(tau)
+            if margin < 1.0:
+                room = np.where(a >= room, a + 0.5 * np.maximum(lim - a, 0.0), room)
+            lo = np.concatenate((np.full(3, -np.inf), dq_prev[3:] + (-room - tau) / c.k_v))
+            hi = np.concatenate((np.full(3, np.inf), dq_prev[3:] + (room - tau) / c.k_v))
+            assert np.array_equal(box.lb, lo) and np.array_equal(box.ub, hi)

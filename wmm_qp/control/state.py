@@ -18,6 +18,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable
 
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -53,7 +54,6 @@ class Kinematics:
         self.joint_id = robot.pin_model.frames[self.frame_id].parentJoint
         self.nq = robot.nq
         self._fext = [pin.Force.Zero() for _ in range(robot.pin_model.njoints)]
-        self._skew = np.zeros((3, 3))
 
     def jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
         """(J (6x10), end-effector position (m), placement of its joint) at q."""
@@ -80,10 +80,23 @@ class Kinematics:
         self._fext[jid] = oMj.actInv(pin.Force(f, p_x_f))
         dtau = pin.computeStaticTorqueDerivatives(self.model, self.data, q, self._fext)
         self._fext[jid] = pin.Force.Zero()
-        sk = self._skew
-        sk[0, 1], sk[0, 2], sk[1, 2] = -f2, f1, -f0
-        sk[1, 0], sk[2, 0], sk[2, 1] = f2, -f1, f0
-        return (dtau - J[:3].T @ sk @ J[3:])[N_BASE:]
+        out = np.empty((dtau.shape[0] - N_BASE, dtau.shape[1]))
+        _world_force_term(dtau, J, f0, f1, f2, out)
+        return out
+
+
+@numba.njit(cache=True)
+def _world_force_term(dtau, J, f0, f1, f2, out):  # pragma: no cover - compiled
+    """out = (dtau - J_lin^T [f]x J_ang)[N_BASE:] (compiled: five numpy calls in one),
+    summed in numpy's order: (J_lin^T [f]x) first, then times J_ang."""
+    n = J.shape[1]
+    sk = np.array([[0.0, -f2, f1], [f2, 0.0, -f0], [-f1, f0, 0.0]])
+    for i in range(N_BASE, n):
+        t0 = J[0, i] * sk[0, 0] + J[1, i] * sk[1, 0] + J[2, i] * sk[2, 0]
+        t1 = J[0, i] * sk[0, 1] + J[1, i] * sk[1, 1] + J[2, i] * sk[2, 1]
+        t2 = J[0, i] * sk[0, 2] + J[1, i] * sk[1, 2] + J[2, i] * sk[2, 2]
+        for k in range(n):
+            out[i - N_BASE, k] = dtau[i, k] - (t0 * J[3, k] + t1 * J[4, k] + t2 * J[5, k])
 
 
 class TickState:

@@ -43,8 +43,10 @@ so it can always brake, gently (at s = 1 nothing changes).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint, Inequalities, Names
@@ -82,26 +84,32 @@ class AccelerationTorqueLimit(Constraint):
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
         self.k_v = np.diag(robot.mass_matrix(robot.q0[robot.n_base :])) / self.time_constant_s
         self._tau_lim_nm = np.asarray(robot.params.tau_lim_nm, dtype=float)
-        self._free = np.full(robot.n_base, np.inf)
         self._names = tuple(f"{n}_accel_torque" for n in robot.joint_names)
 
     def names(self) -> Names:
         return Names(box=self._names)
 
     def compute(self, state) -> Inequalities:
-        prev = state.dq_prev[self.n_base :]
-        tau = state.tau_s_nm
-        tau_max = self._room_nm(tau)
-        lo = np.concatenate((-self._free, prev + (-tau_max - tau) / self.k_v))
-        hi = np.concatenate((self._free, prev + (tau_max - tau) / self.k_v))
+        n = state.dq_prev.shape[0]
+        lo, hi = np.empty(n), np.empty(n)
+        _box(state.dq_prev, state.tau_s_nm, self.tau_max_nm, self._tau_lim_nm, self.k_v,
+             self.margin < 1.0, self.n_base, lo, hi)  # fmt: skip
         return Inequalities(lb=lo, ub=hi)
 
-    def _room_nm(self, tau: np.ndarray) -> np.ndarray:
-        """Per joint: s tau_lim, or past it the braking room (module docstring)."""
-        tau_max = self.tau_max_nm
-        if self.margin < 1.0:
-            a = np.abs(tau)
-            over = a >= tau_max
-            if over.any():
-                tau_max = np.where(over, a + 0.5 * np.maximum(self._tau_lim_nm - a, 0.0), tau_max)
-        return tau_max
+
+@numba.njit(cache=True)
+def _box(dq_prev, tau, tau_max_nm, tau_lim_nm, k_v, braking, nb, lo, hi):  # pragma: no cover
+    """The box of ``AccelerationTorqueLimit`` into lo, hi (compiled: a dozen 7-element
+    numpy operations in one call). Per arm joint i, the room s tau_lim,i, or past it
+    (``braking``: s < 1 and |tau_s,i| >= s tau_lim,i) |tau_s,i| + max(tau_lim,i -
+    |tau_s,i|, 0) / 2; lo = dq_prev + (-room - tau_s) / K_v, hi = dq_prev + (room -
+    tau_s) / K_v; the base entries free."""
+    for i in range(nb):
+        lo[i], hi[i] = -math.inf, math.inf
+    for i in range(tau.shape[0]):
+        room = tau_max_nm[i]
+        a = abs(tau[i])
+        if braking and a >= room:
+            room = a + 0.5 * max(tau_lim_nm[i] - a, 0.0)
+        lo[nb + i] = dq_prev[nb + i] + (-room - tau[i]) / k_v[i]
+        hi[nb + i] = dq_prev[nb + i] + (room - tau[i]) / k_v[i]
