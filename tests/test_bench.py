@@ -123,3 +123,50 @@ def test_bench_rtf_on_another_solver_reports_both_and_names_them(capsys):
     assert {run["solver"] for run in rtf["runs"]} == {own, "daqp-hier"}
     assert main(["bench", "--quiet", "--rtf-solver", "nope"]) == 2
     assert "daqp-hier" in capsys.readouterr().err
+
+
+def test_the_peer_process_answers_mink_commands_equal_to_this_process(robot, tmp_path):
+    # this environment as the "peer environment" (it has mink, not PlaCo): the script's
+    # protocol, its timing passes, and mink's commands equal to the in-process tick's
+    import sys
+    from pathlib import Path
+
+    from wmm_qp.apps.bench import MinkSolveIk, PeerProcess, _targets, peer_problem_file
+    from wmm_qp.errors import WmmError
+
+    targets = _targets(record_workload(load_task(DEFAULT_TASK), robot, seconds=0.005), robot)
+    peer_problem_file(tmp_path / "problem.npz", robot, targets)
+    peer = PeerProcess(Path(sys.executable), tmp_path / "problem.npz")
+    try:
+        ns = peer.ask("pass mink 3")["ns"]
+        assert len(ns) == 3 and all(isinstance(t, int) and t > 0 for t in ns)
+        theirs = peer.ask("commands mink")["dq"]
+        with pytest.raises(WmmError, match="valid ticks: mink"):
+            peer.ask("pass placo 1")  # no PlaCo here: refused, the process goes on
+        assert peer.ask("versions")["mink"]
+    finally:
+        peer.close()
+    assert peer.proc.returncode == 0
+    ours = MinkSolveIk("mink/daqp", "t", robot, targets, "daqp")
+    assert len(theirs) == len(targets)
+    for k, dq in enumerate(theirs):
+        expected = ours.tick(targets[k][0], ours.se3[k])
+        np.testing.assert_allclose(dq, expected, rtol=1e-9, atol=1e-12)
+
+
+def test_compare_commands_counts_equal_ticks_and_ticks_without_a_solution():
+    from wmm_qp.apps.bench import compare_commands
+
+    ours = [np.array([1.0, 2.0]), np.array([1.0, 0.0]), None]
+    theirs = [[1.0, 2.0 + 1e-9], [1.5, 0.0], [0.0, 0.0]]
+    c = compare_commands(ours, theirs)
+    assert (c["compared"], c["no_solution"], c["within_1e-6"]) == (2, 1, 1)
+    assert c["max_rel"] == pytest.approx(0.5)
+
+
+def test_a_peer_environment_that_cannot_be_made_is_a_one_line_error(tmp_path, capsys):
+    code = main(["bench", *QUICK, "--solvers", "daqp-hier", "--peer-env",
+                 str(tmp_path / "env"), "--peer-python", str(tmp_path / "no_python")])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--peer-env" in err[0], err
+    assert not (tmp_path / "env").exists()

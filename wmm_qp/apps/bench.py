@@ -501,17 +501,23 @@ class PeerProcess:
         answer = self.proc.stdout.readline()
         if not answer:
             raise WmmError(f"the peer process ended (exit {self.proc.wait()}) on {line!r}")
-        return json.loads(answer)
+        out = json.loads(answer)
+        if "error" in out:
+            raise WmmError(f"the peer process: {out['error']}")
+        return out
 
     def close(self) -> None:
+        import subprocess
+
         if self.proc.poll() is None:
-            try:
-                self.ask("quit")
-            except (OSError, ValueError, Exception):
+            try:  # "quit" has no answer: the script ends
+                self.proc.stdin.write("quit\n")
+                self.proc.stdin.close()
+            except (OSError, ValueError):  # it is gone already
                 pass
             try:
                 self.proc.wait(timeout=10)
-            except Exception:
+            except subprocess.TimeoutExpired:
                 self.proc.kill()
 
 

@@ -157,11 +157,12 @@ def _serve(problem_path: str) -> None:
     qs, dx_r = p["q"], p["dx_r"]
     mink = MinkTick(mujoco.MjModel.from_xml_path(mjcf), q0, ee, params, params["mink_solver"])
     mink_targets = mink.targets(p["x_d"], p["R_d"])
-    placo = PlacoTick(mjcf, ee, q0, params["dt_s"])
-    ticks = {
-        "mink": lambda k: mink(qs[k], mink_targets[k]),
-        "placo": lambda k: placo(qs[k], dx_r[k]),
-    }
+    ticks = {"mink": lambda k: mink(qs[k], mink_targets[k])}
+    try:
+        placo = PlacoTick(mjcf, ee, q0, params["dt_s"])
+        ticks["placo"] = lambda k: placo(qs[k], dx_r[k])
+    except ImportError:  # an environment without PlaCo still times mink
+        placo = None
     clock, n = time.perf_counter_ns, len(qs)
     for line in sys.stdin:
         cmd = line.split()
@@ -169,20 +170,28 @@ def _serve(problem_path: str) -> None:
             continue
         if cmd[0] == "quit":
             break
-        if cmd[0] == "pass":
+        if cmd[0] in ("pass", "commands") and (len(cmd) < 2 or cmd[1] not in ticks):
+            answer = {"error": f"{line.strip()!r}: valid ticks: {', '.join(ticks)}"}
+        elif cmd[0] == "pass":
             tick, count, out = ticks[cmd[1]], int(cmd[2]), []
             for k in range(count):
                 t0 = clock()
                 tick(k % n)
                 out.append(clock() - t0)
-            answer = {"ns": out, "failures": {"mink": mink.failures, "placo": placo.failures}}
+            failures = {"mink": mink.failures, "placo": placo.failures if placo else 0}
+            answer = {"ns": out, "failures": failures}
         elif cmd[0] == "commands":
             dqs = [ticks[cmd[1]](k) for k in range(n)]
             answer = {"dq": [None if d is None else np.asarray(d).tolist() for d in dqs]}
         elif cmd[0] == "versions":
-            from importlib.metadata import version
+            from importlib.metadata import PackageNotFoundError, version
 
-            answer = {k: version(k) for k in ("placo", "pin", "mink", "mujoco", "daqp", "numpy")}
+            answer = {}
+            for k in ("placo", "pin", "mink", "mujoco", "daqp", "numpy"):
+                try:
+                    answer[k] = version(k)
+                except PackageNotFoundError:
+                    pass
         else:
             answer = {"error": f"unknown command {cmd[0]!r}"}
         print(json.dumps(answer), file=answers, flush=True)
