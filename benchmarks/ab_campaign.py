@@ -18,21 +18,19 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-REV = sys.argv[1] if len(sys.argv) > 1 else "HEAD"
-RUNS = sys.argv[2] if len(sys.argv) > 2 else "20"
-WORKERS = sys.argv[3] if len(sys.argv) > 3 else "2"
-REPEATS = int(sys.argv[4]) if len(sys.argv) > 4 else 2
-SEED = sys.argv[5] if len(sys.argv) > 5 else "0"
+from old_tree import ROOT, old_tree
 
-old = Path(tempfile.mkdtemp(prefix="wmm_ab_campaign_"))
-archive = subprocess.run(["git", "-C", str(ROOT), "archive", REV], capture_output=True,
-                         check=True).stdout  # fmt: skip
-subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+ARGS = dict(zip(("rev", "runs", "workers", "repeats", "seed"), sys.argv[1:], strict=False))
+REV, RUNS = ARGS.get("rev", "HEAD"), ARGS.get("runs", "20")
+WORKERS, REPEATS, SEED = (
+    ARGS.get("workers", "2"),
+    int(ARGS.get("repeats", 2)),
+    ARGS.get("seed", "0"),
+)
+old = old_tree(REV, "wmm_ab_campaign_")
 
 
 def one(root: Path, label: str, k: int) -> dict:

@@ -17,20 +17,17 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from old_tree import ROOT, old_tree
+
 REV = sys.argv[1] if len(sys.argv) > 1 else "HEAD"
 TASK = sys.argv[2] if len(sys.argv) > 2 else "admittance_feae.toml"
 SECONDS = sys.argv[3] if len(sys.argv) > 3 else "6"
 REPEATS = int(sys.argv[4]) if len(sys.argv) > 4 else 4
 
-old = Path(tempfile.mkdtemp(prefix="wmm_ab_runs_"))
-archive = subprocess.run(["git", "-C", str(ROOT), "archive", REV], capture_output=True,
-                         check=True).stdout  # fmt: skip
-subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+old = old_tree(REV, "wmm_ab_runs_")
 task_1khz = old / "task_1khz.toml"
 text = (ROOT / "tasks" / TASK).read_text().replace("control_dt_s = 0.01", "control_dt_s = 0.001")
 task_1khz.write_text(text + "\n[plant]\nphysics_dt_s = 0.001\n" if "[plant]" not in text else text)
