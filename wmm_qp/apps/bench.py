@@ -20,6 +20,11 @@ One run, one machine, every candidate interleaved:
   both with joint position, speed and wheel-speed bounds, from q to dq;
 - ``floor``: daqp's hierarchical call alone on the arrays the hqp/daqp-hier tick handed it
   (what the tick costs beyond the QP);
+- ``peer_env`` (``--peer-env DIR``): PlaCo's kinematics solver on the peers' strict
+  two-level problem, and mink's ``solve_ik`` again as the yardstick, timed in another
+  environment (PlaCo pins pinocchio 3.x) by ``bench_peer.py``; their passes take their
+  places in the same random rounds (the two processes alternate, never time at once),
+  and ``peer_commands`` compares PlaCo's dq with peer2/daqp-hier's tick by tick;
 - ``rtf``: the closed-loop real-time factor of the task at 1 kHz, recording on and off;
 - ``long_ticks``: consecutive ``hqp`` full ticks, counting those over 1 ms.
 
