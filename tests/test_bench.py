@@ -170,3 +170,18 @@ def test_a_peer_environment_that_cannot_be_made_is_a_one_line_error(tmp_path, ca
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "--peer-env" in err[0], err
     assert not (tmp_path / "env").exists()
+
+
+def test_bench_with_a_peer_environment_times_its_mink_and_compares_the_commands(capsys):
+    # this environment as the peer's (mink, no PlaCo): the peer section, its mink's
+    # commands equal to ours, PlaCo reported as an error, the targets still computed
+    import sys
+
+    r = _run(capsys, "--solvers", "daqp-hier", "--peer-env", sys.prefix)
+    peer = r["peer_env"]
+    _finite_stats(peer["mink@peer/daqp"])
+    assert "valid ticks: mink" in peer["placo@peer"]["error"]
+    same = r["peer_commands"]["mink@peer_vs_mink"]
+    assert same["compared"] == same["within_1e-6"] > 0
+    assert r["ratios"]["peer_env_over_its_mink"]["mink@peer/daqp"] == pytest.approx(1.0)
+    assert set(r["targets"]) >= {"hqp_over_mink_median", "peer2_over_mink_median"}

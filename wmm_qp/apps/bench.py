@@ -835,8 +835,8 @@ def run_bench(
         peer = None
         if peer_env is not None:
             exe = ensure_peer_env(Path(peer_env).expanduser().resolve(), peer_python, say)
-            targets = _targets(workload, robot)
-            problem = peer_problem_file(Path(tmp) / "peer_problem.npz", robot, targets)
+            peer_targets = _targets(workload, robot)
+            problem = peer_problem_file(Path(tmp) / "peer_problem.npz", robot, peer_targets)
             peer = PeerProcess(exe, Path(tmp) / "peer_problem.npz")
             candidates += [
                 RemoteTick("placo@peer", "peer_env", peer, "placo"),
@@ -847,7 +847,9 @@ def run_bench(
         try:
             time_rounds(candidates, n_replay, ticks, progress=say, budget_s=budget_s, seed=seed)
             timed_s = time.perf_counter() - t_start
-            peer_info = _peer_commands(peer, problem, candidates, robot, targets) if peer else None
+            peer_info = None
+            if peer is not None:
+                peer_info = _peer_commands(peer, problem, candidates, peer_targets)
         finally:
             if peer is not None:
                 peer.close()
@@ -870,23 +872,28 @@ def run_bench(
     return result
 
 
-def _peer_commands(peer: PeerProcess, problem: dict, candidates, robot, targets) -> dict:
+def _peer_commands(peer: PeerProcess, problem: dict, candidates, targets) -> dict:
     """The peer environment's versions and its commands against ours: PlaCo against
     peer2/daqp-hier (the same two-level problem; ours also has the wheel-speed rows), the
-    peer process's mink against this process's (the same library: equal)."""
-    ours_cands = {c.name: c for c in candidates}
+    peer process's mink against this process's (the same library: equal). A peer tick
+    that failed its timing (no PlaCo there) is left out."""
+    by_name = {c.name: c for c in candidates}
     out: dict[str, Any] = {"versions": peer.ask("versions")}
-    ours = ours_cands.get("peer2/daqp-hier")
-    if ours is not None:
+    for remote, ours_name, key in (
+        ("placo@peer", "peer2/daqp-hier", "placo_vs_peer2/daqp-hier"),
+        ("mink@peer/daqp", "mink/daqp", "mink@peer_vs_mink"),
+    ):
+        theirs, ours = by_name.get(remote), by_name.get(ours_name)
+        if theirs is None or ours is None or theirs.error or ours.error:
+            continue
         dq = []
         for k in range(len(problem["q"])):
-            ours.run(k)
-            dq.append(ours.dq.copy())
-        out["placo_vs_peer2/daqp-hier"] = compare_commands(dq, peer.ask("commands placo")["dq"])
-    mink = ours_cands.get("mink/daqp")
-    if mink is not None:
-        dq = [mink.tick(q, t) for (q, _), t in zip(targets, mink.se3, strict=True)]
-        out["mink@peer_vs_mink"] = compare_commands(dq, peer.ask("commands mink")["dq"])
+            if isinstance(ours, MinkSolveIk):
+                dq.append(ours.tick(targets[k][0], ours.se3[k]))
+            else:
+                ours.run(k)
+                dq.append(ours.dq.copy())
+        out[key] = compare_commands(dq, peer.ask(f"commands {theirs.remote_name}")["dq"])
     return out
 
 
