@@ -821,6 +821,12 @@ def run_bench(
     from wmm_qp.task import load_task
 
     say = progress or (lambda msg: None)
+    # the peer environment first: a bad one fails before minutes of work
+    exe = (
+        ensure_peer_env(Path(peer_env).expanduser().resolve(), peer_python, say)
+        if peer_env
+        else None
+    )
     task_file = load_task(task_path)  # read once: the file may change during a long run
     robot = RobotModel(task_file.robot_file)
     say(f"recording the workload: {replay_s:g} s of closed loop per scenario at 1 kHz")
@@ -833,8 +839,7 @@ def run_bench(
         candidates.append(DaqpFloor("daqp-hier", "floor", _floor_calls(workload, robot)))
     with tempfile.TemporaryDirectory(prefix="wmm_bench_") as tmp:
         peer = None
-        if peer_env is not None:
-            exe = ensure_peer_env(Path(peer_env).expanduser().resolve(), peer_python, say)
+        if exe is not None:
             peer_targets = _targets(workload, robot)
             problem = peer_problem_file(Path(tmp) / "peer_problem.npz", robot, peer_targets)
             peer = PeerProcess(exe, Path(tmp) / "peer_problem.npz")
