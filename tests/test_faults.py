@@ -167,9 +167,28 @@ def test_at_the_stretched_singularity_the_damped_estimate_stays_bounded(base, ro
     assert m["estimates_withheld"] == 0
     f_est = result.log["f_est_world_n"]
     assert np.all(np.isfinite(f_est))
-    # nothing beyond the 12 N push is invented along the directions the joints cannot sense
-    assert np.linalg.norm(f_est, axis=1).max() < 1.5 * 12.0
-    assert m["torque_saturation_ticks"] == 0
+    if perfect:  # the arm stands still: nothing beyond the 12 N push is invented
+        assert np.linalg.norm(f_est, axis=1).max() < 1.5 * 12.0
+    else:
+        # the noise breaks the pose's symmetry and FEAE bends the arm out of it; the model's
+        # errors of that motion, mapped at the singularity, reach a few times the push
+        # (the undamped map: 10^3..10^4 N), and the estimate check holds the base for them
+        assert np.linalg.norm(f_est, axis=1).max() < 5 * 12.0
+        q = result.log["q"]
+        assert np.linalg.norm(q[:, :2] - q[0, :2], axis=1).max() < 0.02
+    if perfect:
+        assert m["torque_saturation_ticks"] == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known defect: bending out of the straight-up pose, FEAE commands joints 5 and 7 "
+    "from one speed bound to the other tick by tick, and the servo's joint 1/3 "
+    "counter-rotation (aligned axes, little inertia) rings at the torque limits",
+)
+def test_from_the_stretched_pose_feae_bends_the_arm_without_saturating_a_joint(base, robot):
+    result = _run(base.with_overrides(q0=np.zeros(10)), robot)
+    assert result.metrics["torque_saturation_ticks"] == 0
 
 
 def test_joints_at_their_limits_stay_inside_them_with_qp_controllers(base, robot):

@@ -24,7 +24,7 @@ from wmm_qp.errors import SolverError
 
 BIG = 1e30  # daqp's stand-in for an infinite bound
 OPTIMAL = (1, 2)  # optimal; optimal with soft constraints relaxed
-_MAX_SHAPES = 64
+MAX_SHAPES = 64
 
 
 class _Single:
@@ -81,7 +81,7 @@ class DaqpDirectBackend(QpBackend):
         key = (n, m_g, m_a)
         st = self._single.get(key)
         if st is None:
-            if len(self._single) >= _MAX_SHAPES:
+            if len(self._single) >= MAX_SHAPES:
                 self._single.clear()
             st = self._single[key] = _Single(n, m_g, m_a)
         st.fill(problem)

@@ -36,7 +36,7 @@ import math
 import numba
 import numpy as np
 
-from wmm_qp.control.qp.daqp_direct import _MAX_SHAPES, BIG, OPTIMAL, DaqpDirectBackend
+from wmm_qp.control.qp.daqp_direct import BIG, MAX_SHAPES, OPTIMAL, DaqpDirectBackend
 from wmm_qp.control.qp.levels import level_met, solve_sequential
 from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel
 
@@ -184,7 +184,7 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
         key = (n, m_g, sizes, regularisation)
         st = self._stacked.get(key)
         if st is None:
-            if len(self._stacked) >= _MAX_SHAPES:  # the headroom level's rows vary
+            if len(self._stacked) >= MAX_SHAPES:  # the headroom level's rows vary
                 self._stacked.clear()
             st = self._stacked[key] = _Stacked(n, m_g, sizes, regularisation)
         st.fill(levels, hard)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import proxsuite
 import qpsolvers
 import scipy.sparse as sp
 
@@ -12,7 +13,17 @@ from wmm_qp.errors import SolverError
 
 # our name -> (qpsolvers name, settings for tight, comparable solutions)
 QPSOLVERS_BACKENDS: dict[str, tuple[str, dict]] = {
-    "proxsuite": ("proxqp", {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 100000}),
+    # proxqp's default start, the unconstrained minimiser, lies far out where P is nearly
+    # singular (a proximal level's), and from there it called feasible levels infeasible
+    "proxsuite": (
+        "proxqp",
+        {
+            "eps_abs": 1e-10,
+            "eps_rel": 0.0,
+            "max_iter": 100000,
+            "initial_guess": proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS,
+        },
+    ),
     "osqp": (
         "osqp",
         {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 50000},
