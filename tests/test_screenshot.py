@@ -6,9 +6,7 @@ from __future__ import annotations
 import pytest
 
 from wmm_qp.apps.cli import main
-from wmm_qp.errors import RecordingError
 from wmm_qp.paths import TASKS_DIR
-from wmm_qp.records.recording import screenshot_recording
 from wmm_qp.runtime.run import run_task
 from wmm_qp.task import load_task
 
@@ -27,16 +25,16 @@ def test_screenshot_times_must_be_non_negative_numbers(tmp_path, capsys, at):
     assert "--at" in capsys.readouterr().err
 
 
-def test_the_viewer_renders_the_layout_at_a_time_to_png(tmp_path):
+def test_the_viewer_renders_the_layout_at_a_time_to_png_in_a_folder_it_makes(tmp_path, capsys):
     task = load_task(TASKS_DIR / "admittance_feae.toml").with_overrides(duration_s=0.5)
     rrd = run_task(task, rrd_path=tmp_path / "run.rrd").rrd_path
-    png = tmp_path / "shot.png"
-    try:
-        screenshot_recording(rrd, [(0.3, png)], settle_s=2.0)
-    except RecordingError as exc:
-        if "no rerun viewer could start" in str(exc) or "the viewer failed" in str(exc):
-            pytest.skip(f"no viewer here: {exc}")
-        raise
+    out = tmp_path / "shots" / "new"
+    code = main(["screenshot", str(rrd), "--at", "0.3", "--out", str(out), "--settle", "2"])
+    err = capsys.readouterr().err
+    if code and ("no rerun viewer could start" in err or "the viewer failed" in err):
+        pytest.skip(f"no viewer here: {err.strip()}")
+    assert code == 0, err
+    png = out / "run_t0.3s.png"
     from PIL import Image
 
     with Image.open(png) as im:

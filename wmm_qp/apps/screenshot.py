@@ -38,6 +38,7 @@ def cmd_screenshot(args: argparse.Namespace) -> int:
     times = _times(args.at)
     out = Path(args.out)
     check_folder(out)
+    out.mkdir(parents=True, exist_ok=True)
     stem = safe_stem(Path(args.recording).stem)
     view = f"_{safe_stem(args.view)}" if args.view else ""
     shots = [(t, out / f"{stem}{view}_t{t:g}s.png") for t in times]
