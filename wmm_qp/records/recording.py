@@ -251,10 +251,8 @@ def _plot(origin: str, name: str, *, contents=None, y_range=None, legend=True, s
     axis_x = None
     if span_s:  # the x axis spans the whole run from the start, linked across the plots
         b = rrb.TimeRangeBoundary
-        axis_x = rrb.TimeAxis(
-            view_range=rrb.TimeRange(start=b.infinite(), end=b.infinite()),
-            link=rrb.components.LinkAxis.LinkToGlobal,
-        )
+        # the view's own range: linking to the global one would replace it
+        axis_x = rrb.TimeAxis(view_range=rrb.TimeRange(start=b.infinite(), end=b.infinite()))
     return rrb.TimeSeriesView(
         origin=origin if contents is None else "/",
         contents=contents if contents is not None else "$origin/**",
