@@ -10,7 +10,8 @@ common yardstick (old/mink and new/mink).
     python benchmarks/ab_commits.py OLD_REV [SOLVER] [TASK] [SECONDS] > ab.json
 
 The old commit's package is taken with ``git archive`` into a temporary folder as
-``wmm_qp_old``. SOLVER "pinv" runs the pseudoinverse; TASK is a file name in tasks/.
+``wmm_qp_old``. SOLVER "pinv" runs the pseudoinverse, "task" each side's own task-file
+backend (the old and the new default); TASK is a file name in tasks/.
 """
 
 import json
@@ -64,6 +65,8 @@ def old_parts():
 
 def overrides() -> dict:
     ctl = {"kind": "pinv"} if SOLVER == "pinv" else {"solver": SOLVER}
+    if SOLVER == "task":
+        ctl = {}
     return {
         "duration_s": SECONDS,
         "control_dt_s": 0.001,
