@@ -30,7 +30,11 @@ feasible problems):
    QP has condition <= 1e4 and is solved from nothing; each later one starts next to
    its answer. The iterates converge to a minimiser of the level itself (a direction of
    singular value sigma by a factor mu_j / (sigma^2 + mu_j) per step; the directions M
-   does not see stay at z_0's). Stops when a step moves z by at most 1e-8 (rad/s), at
+   does not see stay at z_0's). Stops when a step moves z by at most 1e-8 (rad/s), or,
+   once mu is at its floor, when a step lowers the objective by at most 1e-12 of it
+   (the steps left only drift along directions M barely sees: on `three_level_stack`
+   the third level's objective was converged to 1e-14 after six QPs while the iterate
+   crept by 6e-7 per step up to the cap, 32 QPs a tick on a fifth of its ticks); at
    most 30 QPs; a later QP that fails ends it at the last iterate (feasible: a QP's
    solution). A constant mu converges too slowly in the weak directions (a residual
    0.6% above the optimum on a stuck tick at 1e-4), and a small first mu is fragile (at
@@ -53,6 +57,7 @@ _PROX_REL = 1e-4  # mu / sigma_max^2 of the first proximal iteration,
 _PROX_SHRINK = 0.1  # shrunk by this each iteration
 _PROX_MIN = 1e-9  # down to this
 _STEP_TOL = 1e-8  # rad/s: a proximal step this small has converged
+_OBJ_RTOL = 1e-12  # at the floor of mu: a step that lowers ||M z - r||^2 by less has converged
 _MAX_PROX = 30
 
 
@@ -107,6 +112,7 @@ def least_squares(
         return backend.solve(_problem(P + regularisation * np.eye(p), c, hard), slot=slot)
     z = None
     for j in range(_MAX_PROX):
+        mu_is_floor = _PROX_REL * _PROX_SHRINK**j <= _PROX_MIN
         mu = max(_PROX_REL * _PROX_SHRINK**j, _PROX_MIN) * s[0] ** 2 + regularisation
         centre = np.zeros(p) if z is None else z
         try:
@@ -115,10 +121,21 @@ def least_squares(
             if z is None:
                 raise
             return z  # a later, less damped QP failed: the last iterate is feasible
-        if z is not None and float(np.abs(z_next - z).max()) <= _STEP_TOL:
-            return z_next
+        if z is not None:
+            if float(np.abs(z_next - z).max()) <= _STEP_TOL:
+                return z_next
+            # at the floor of mu the steps only move directions M barely sees: once the
+            # level's objective has stopped falling, they do not change the level
+            f, f_next = _objective(M, r, z), _objective(M, r, z_next)
+            if mu_is_floor and f - f_next <= _OBJ_RTOL * (1.0 + f_next):
+                return z_next
         z = z_next
     return z
+
+
+def _objective(M: np.ndarray, r: np.ndarray, z: np.ndarray) -> float:
+    e = M @ z - r
+    return float(e @ e)
 
 
 def _problem(P, c, hard: HardConstraints, G_more=None, h_more=None) -> QpProblem:
