@@ -26,7 +26,7 @@ feasible problems):
    (FEAE's level, full rank): one QP, P = M^T M + regularisation I;
 3. **proximal point** otherwise (more free directions than independent rows, the bounds
    active): z_(j+1) = argmin ||M z - r||^2 + mu_j ||z - z_j||^2 within the bounds,
-   z_0 = 0, mu_j = max(1e-4 x 0.1^j, 1e-9) sigma_max(M)^2 + regularisation. The first
+   z_0 = 0, mu_j = max(1e-4 x 0.01^j, 1e-9) sigma_max(M)^2 + regularisation. The first
    QP has condition <= 1e4 and is solved from nothing; each later one starts next to
    its answer. The iterates converge to a minimiser of the level itself (a direction of
    singular value sigma by a factor mu_j / (sigma^2 + mu_j) per step; the directions M
@@ -34,7 +34,8 @@ feasible problems):
    once mu is at its floor, when a step lowers the objective by at most 1e-12 of it
    (the steps left only drift along directions M barely sees: on `three_level_stack`
    the third level's objective was converged to 1e-14 after six QPs while the iterate
-   crept by 6e-7 per step up to the cap, 32 QPs a tick on a fifth of its ticks); at
+   crept by 6e-7 per step up to the cap, 32 QPs a tick on a fifth of its ticks; now at
+   most 6); at
    most 30 QPs; a later QP that fails ends it at the last iterate (feasible: a QP's
    solution). A constant mu converges too slowly in the weak directions (a residual
    0.6% above the optimum on a stuck tick at 1e-4), and a small first mu is fragile (at
@@ -54,7 +55,7 @@ EXACT_TOL = 1e-9  # a met row: |m z - r| <= EXACT_TOL (1 + ||r||_inf)
 _RANK_RTOL = 1e-9  # singular values below this x the largest are zero
 _WELL_CONDITIONED = 1e-4  # sigma_min^2 / sigma_max^2 above which one plain QP is solved
 _PROX_REL = 1e-4  # mu / sigma_max^2 of the first proximal iteration,
-_PROX_SHRINK = 0.1  # shrunk by this each iteration
+_PROX_SHRINK = 0.01  # shrunk by this each iteration
 _PROX_MIN = 1e-9  # down to this
 _STEP_TOL = 1e-8  # rad/s: a proximal step this small has converged
 _OBJ_RTOL = 1e-12  # at the floor of mu: a step that lowers ||M z - r||^2 by less has converged
