@@ -419,30 +419,30 @@ def recording_daqp():
     class Recording(DaqpHierarchicalBackend):
         calls: list = []
 
-        def _call(self, H, f, A, bu, bl, sense, breaks, **kwargs):
-            Recording.calls.append(
-                tuple(None if a is None else a.copy() for a in (H, f, A, bu, bl, sense, breaks))
-            )
-            return super()._call(H, f, A, bu, bl, sense, breaks, **kwargs)
+        def call(self, H, f, A, bu, bl, sense, **kwargs):
+            arrays = tuple(None if a is None else a.copy() for a in (H, f, A, bu, bl, sense))
+            Recording.calls.append((*arrays, {**self.settings, **kwargs}))
+            return super().call(H, f, A, bu, bl, sense, **kwargs)
 
     return Recording
 
 
 class DaqpFloor(Candidate):
-    """daqp's call alone (``daqp.solve``) on arrays an hqp/daqp-hier pass handed it, one
-    recorded tick per bench tick (a tick with a recovery level made two calls)."""
+    """daqp's calls alone (``daqp.solve``, the backend's settings) on the arrays an
+    hqp/daqp-hier pass handed it, one recorded tick per bench tick (a tick with a recovery
+    level, or one solved by the sequential levels where the prioritised call failed, made
+    several)."""
 
-    def __init__(self, name, group, calls: list[list[tuple]], rho_soft: float = 1e-9) -> None:
+    def __init__(self, name, group, calls: list[list[tuple]]) -> None:
         super().__init__(name, group)
         import daqp
 
-        self.daqp, self.calls, self.rho_soft = daqp, calls, rho_soft
+        if not any(calls):
+            raise RuntimeError("the floor recorded no daqp call (the backend's hook moved?)")
+        self.daqp, self.calls = daqp, calls
 
     def run(self, k: int) -> None:
-        for H, f, A, bu, bl, sense, breaks in self.calls[k % len(self.calls)]:
-            kw = {"rho_soft": self.rho_soft}
-            if breaks is not None:
-                kw["break_points"] = breaks
+        for H, f, A, bu, bl, sense, kw in self.calls[k % len(self.calls)]:
             self.daqp.solve(H, f, A, bu, bl, sense, **kw)
 
 
