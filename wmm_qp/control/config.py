@@ -21,7 +21,7 @@ CONTROLLERS = ("pinv", "hqp", "wqp")
 @dataclass(frozen=True)
 class ControllerConfig:
     kind: str = option("hqp", "redundancy resolution", choices=CONTROLLERS)
-    solver: str = option("daqp-direct", "QP backend (see `wmm-qp solvers`)")
+    solver: str = option("daqp-hier", "QP backend (see `wmm-qp solvers`)")
     K_x: float = option(10.0, "closed-loop gain of eq. 3, position", unit="1/s", positive=True)
     K_rot: float = option(10.0, "orientation hold gain", unit="1/s", positive=True)
     joint_limit_margin_rad: float = option(

@@ -1,8 +1,8 @@
 """QP backends by name.
 
-- direct: ``daqp-direct`` (the default: daqp's dense solver on each level of the
-  sequential formulation), ``daqp-hier`` (the whole hierarchy in one daqp call with
-  break points, the sequential levels where it fails) and ``proxsuite-warm`` (dense QP
+- direct: ``daqp-hier`` (the default: the whole hierarchy in one daqp call with break
+  points, the sequential levels where it fails), ``daqp-direct`` (daqp's dense solver on
+  each level of the sequential formulation) and ``proxsuite-warm`` (dense QP
   objects kept and warm-started per level);
 - through qpsolvers: proxsuite, osqp, daqp, quadprog, clarabel, piqp.
 """
@@ -20,7 +20,7 @@ from wmm_qp.control.qp.proxsuite_dense import ProxsuiteDenseBackend
 from wmm_qp.control.qp.qpsolvers_backend import QPSOLVERS_BACKENDS, QpsolversBackend
 from wmm_qp.errors import UnknownChoiceError
 
-DEFAULT_SOLVER = "daqp-direct"
+DEFAULT_SOLVER = "daqp-hier"
 DIRECT_BACKENDS = {
     "daqp-direct": ("daqp", DaqpDirectBackend),
     "proxsuite-warm": ("proxsuite", ProxsuiteDenseBackend),
