@@ -44,18 +44,6 @@ _HARD_TOL = 1e-6
 _MET_RTOL = 1e-6  # the first level counts as met by the prioritised call to this
 
 
-def _violation(x: np.ndarray, hard: HardConstraints) -> float:
-    """How far x breaks the hard constraints (0 inside)."""
-    worst = 0.0
-    if hard.G is not None and hard.G.shape[0]:
-        worst = max(worst, float((hard.G @ x - hard.h).max()))
-    if hard.lb is not None:
-        worst = max(worst, float((hard.lb - x).max()))
-    if hard.ub is not None:
-        worst = max(worst, float((x - hard.ub).max()))
-    return worst
-
-
 def equal_norm_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(U A, U b) with U orthogonal and every row of U A of the same norm.
 
@@ -192,7 +180,7 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
         if (
             flag in OPTIMAL
             and np.isfinite(x).all()
-            and _violation(x, hard) <= _HARD_TOL
+            and hard.violation(x) <= _HARD_TOL
             and level_met(levels[0], x, _MET_RTOL)
         ):
             # one call gives the final point only; it is also each level's optimum point

@@ -31,16 +31,22 @@ class QpProblem:
 
     def violation(self, x: np.ndarray) -> float:
         """The largest constraint violation of x (0 when x is feasible)."""
-        worst = 0.0
-        if self.G is not None and self.G.shape[0]:
-            worst = max(worst, float(np.max(self.G @ x - self.h, initial=0.0)))
+        worst = _inequality_violation(self.G, self.h, self.lb, self.ub, x)
         if self.A is not None and self.A.shape[0]:
             worst = max(worst, float(np.max(np.abs(self.A @ x - self.b), initial=0.0)))
-        if self.lb is not None:
-            worst = max(worst, float(np.max(self.lb - x, initial=0.0)))
-        if self.ub is not None:
-            worst = max(worst, float(np.max(x - self.ub, initial=0.0)))
         return worst
+
+
+def _inequality_violation(G, h, lb, ub, x: np.ndarray) -> float:
+    """The largest violation of G x <= h and lb <= x <= ub (0 inside; None: absent)."""
+    worst = 0.0
+    if G is not None and G.shape[0]:
+        worst = max(worst, float(np.max(G @ x - h, initial=0.0)))
+    if lb is not None:
+        worst = max(worst, float(np.max(lb - x, initial=0.0)))
+    if ub is not None:
+        worst = max(worst, float(np.max(x - ub, initial=0.0)))
+    return worst
 
 
 @dataclass
@@ -62,3 +68,7 @@ class HardConstraints:
     h: np.ndarray | None = None
     lb: np.ndarray | None = None
     ub: np.ndarray | None = None
+
+    def violation(self, x: np.ndarray) -> float:
+        """How far x breaks these constraints (0 inside)."""
+        return _inequality_violation(self.G, self.h, self.lb, self.ub, x)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from wmm_qp.control.qp.problem import HardConstraints
+
 _BIG = 1e30
 _TOL = 1e-9  # a broken row loaded by at most this (Nm) is not loaded
 _PRIMAL_TOL = 1e-10
@@ -58,7 +60,7 @@ def unloaded(dq: np.ndarray, lb, ub, G, h, violated) -> np.ndarray:
         x = x[:n]
     out = dq + x
     # kept only if it is inside the bounds and loads the broken rows less
-    inside = (out >= lb - 1e-9).all() and (out <= ub + 1e-9).all() and (G @ out <= h + 1e-9).all()
+    inside = HardConstraints(G, h, lb, ub).violation(out) <= 1e-9
     return out if inside and float((G[violated] @ out).max()) < float(g_v.max()) else dq
 
 
