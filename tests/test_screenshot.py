@@ -41,3 +41,19 @@ def test_the_viewer_renders_the_layout_at_a_time_to_png_in_a_folder_it_makes(tmp
         assert im.size[0] >= 800 and im.size[1] >= 600
         # a real render: many colours (a black window or an empty canvas has a handful)
         assert len(im.convert("RGB").resize((200, 120)).getcolors(maxcolors=100_000)) > 200
+
+
+def test_a_view_in_a_tab_that_is_not_shown_is_brought_forward_and_rendered(tmp_path, capsys):
+    task = load_task(TASKS_DIR / "admittance_feae.toml").with_overrides(duration_s=0.3)
+    rrd = run_task(task, rrd_path=tmp_path / "run.rrd").rrd_path
+    view = "active bounds"  # the last tab of the run's tabs: hidden in the default layout
+    code = main(["screenshot", str(rrd), "--at", "0.2", "--view", view, "--out", str(tmp_path),
+                 "--settle", "2"])  # fmt: skip
+    err = capsys.readouterr().err
+    if code and "no rerun viewer could start" in err:
+        pytest.skip(f"no viewer here: {err.strip()}")
+    assert code == 0, err
+    from PIL import Image
+
+    with Image.open(tmp_path / "run_active_bounds_t0.2s.png") as im:
+        assert im.size[0] > 100 and im.size[1] > 50

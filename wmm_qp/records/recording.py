@@ -1254,6 +1254,21 @@ def read_recording(path: str | Path) -> RunLog:
 
 
 # ---- screenshots -----------------------------------------------------------------------
+def _show_tab(viewer, view_id: str) -> None:
+    """Make the tab that holds the view the one shown: the viewer draws (and screenshots)
+    only the shown tab of a container."""
+    doc = viewer.get_blueprint(of="recording").blueprint
+    target = f"/view/{view_id}"
+    changed = False
+    for entry in doc.values():
+        tabs = entry.get("ContainerBlueprint") if isinstance(entry, dict) else None
+        if tabs and target in tabs.get("contents", ()) and tabs.get("active_tab") != target:
+            tabs["active_tab"] = target
+            changed = True
+    if changed:
+        viewer.set_blueprint(doc, of="recording")
+
+
 def screenshot_recording(
     path: str | Path,
     shots: list[tuple[float, Path]],
@@ -1298,6 +1313,7 @@ def screenshot_recording(
                 names = ", ".join(repr(n) for n in sorted(views))
                 raise RecordingError(path, f"no view named {view!r}; views: {names}")
             view_id = views[view]
+            _show_tab(viewer, view_id)
         for t_s, out in shots:
             viewer.set_time(SIM_TIME, duration=float(t_s), play_state="paused")
             time.sleep(1.0)
