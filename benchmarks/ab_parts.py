@@ -1,7 +1,7 @@
 # ruff: noqa: E402 - a measurement script: the old package is put on the path first
 """The tick's parts that the fast paths replaced, old commit against the working tree, in
 one process: FEAE's evaluation, the static torque derivative, the acceleration-torque
-box, the mecanum wheel matrix, on 200 random configurations.
+box, the mecanum wheel matrix, the plant's physics step, on 200 random configurations.
 
 Old and new alternate in batches of 200 calls (the order swapped every batch); printed per
 part: the medians, the paired new/old median (and quartiles), and the fastest batch of
@@ -29,11 +29,13 @@ import wmm_qp_old.control.feae as old_feae
 import wmm_qp_old.control.state as old_state
 from wmm_qp_old.control.constraints import AccelerationTorqueLimit as OldAccel
 from wmm_qp_old.robot import RobotModel as OldRobotModel
+from wmm_qp_old.sim import MujocoPlant as OldPlant
 
 import wmm_qp.control.feae as new_feae
 import wmm_qp.control.state as new_state
 from wmm_qp.control.constraints import AccelerationTorqueLimit as NewAccel
 from wmm_qp.robot import RobotModel
+from wmm_qp.sim import MujocoPlant
 
 robot_file = ROOT / "robots" / "wmm_gen3.toml"
 new, old = RobotModel(robot_file), OldRobotModel(robot_file)
@@ -47,6 +49,16 @@ accel_new, accel_old = NewAccel(new, margin=0.8), OldAccel(old, margin=0.8)
 states = [
     types.SimpleNamespace(dq_prev=rng.normal(0, 0.3, 10), tau_s_nm=rng.normal(0, 20, 7)) for _ in qs
 ]
+plant_new, plant_old = MujocoPlant(new, new.q0), OldPlant(old, old.q0)
+# wheel and joint commands, a few of them saturating the servo
+us = [np.r_[rng.normal(0, 3, 4), rng.normal(0, 0.3 if k % 10 else 3.0, 7)] for k in range(200)]
+
+
+def plant_step(plant, k):
+    plant.command(us[k])
+    plant._physics_step()
+
+
 parts = {
     "Feae.evaluate": (
         lambda k: feae_old.evaluate(qs[k], jacobian=placements[k][0]),
@@ -59,6 +71,10 @@ parts = {
     "AccelerationTorqueLimit.compute": (
         lambda k: accel_old.compute(states[k]),
         lambda k: accel_new.compute(states[k]),
+    ),
+    "MujocoPlant._physics_step": (
+        lambda k: plant_step(plant_old, k),
+        lambda k: plant_step(plant_new, k),
     ),
     "MecanumBase.wheel_matrix": (
         lambda k: old.base.wheel_matrix(qs[k][2]),

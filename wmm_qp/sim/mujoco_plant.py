@@ -6,6 +6,7 @@ import copy
 import math
 
 import mujoco
+import numba
 import numpy as np
 
 from wmm_qp.errors import PlantDivergedError
@@ -95,6 +96,9 @@ class MujocoPlant(Plant):
         self._q_ref = np.zeros(N_ARM)
         self._tau = np.zeros(N_ARM)
         self._sat_tick = np.zeros(N_ARM, dtype=bool)
+        self._sat = np.zeros(N_ARM, dtype=bool)  # this physics step's saturated joints
+        self._e = np.zeros(N_ARM)  # this physics step's position error (rad)
+        self._g = np.zeros(N_ARM)  # the servo's gravity feed-forward (Nm; zero without)
         self._f_ext = np.zeros(3)
         self.saturation_ticks = np.zeros(N_ARM, dtype=int)
         # Per-step constants and kept views (MjData / MjModel arrays never move; the
@@ -120,9 +124,11 @@ class MujocoPlant(Plant):
         self._base = copy.copy(robot.base)  # its own last-heading cache
         self._wheel_step = self._wheel_accel * self.physics_dt_s
         self._half_dt = 0.5 * self.physics_dt_s
-        self._neg_lim = -self.tau_lim_nm
         self._damping_free = self._fv + self.kd  # the joint damping of an unsaturated joint
         self._damping_is_free = False  # dof_damping holds _damping_free (first step: no)
+        self._gains = np.array(
+            [self.kp, self.ki, self.kd, self.tau_lim_nm, self._fv, self._damping_free]
+        )
         self.ticks = 0
         self.t_s = 0.0
         self.reset(q0)
@@ -195,19 +201,13 @@ class MujocoPlant(Plant):
         )
 
     # ---- internals -------------------------------------------------------------------
-    def _servo_torque(self) -> tuple[np.ndarray, np.ndarray]:
-        """The servo's torque at the present state into ``_tau``, saturated at tau_lim
-        (np.clip's numbers); returns (which joints saturated, the position error e)."""
-        qpos_m, qvel_m = self._qpos_m, self._qvel_m
-        e = self._q_ref - qpos_m
-        tau = self.kp * e + self.ki * self._e_int + self.kd * (self._u_m - qvel_m)
+    def _servo_torque(self) -> None:
+        """The servo's torque at the present state into ``_tau``, saturated at tau_lim;
+        the saturated joints into ``_sat``, the position error e into ``_e``."""
         if self.cfg.servo_gravity_ff:
-            tau += self.robot.gravity(qpos_m)
-        lim = self.tau_lim_nm
-        sat = np.abs(tau) > lim
-        np.maximum(tau, self._neg_lim, out=tau)
-        np.minimum(tau, lim, out=self._tau)
-        return sat, e
+            self._g[:] = self.robot.gravity(self._qpos_m)
+        _servo(self._gains, self._q_ref, self._qpos_m, self._qvel_m, self._u_m, self._e_int,
+               self._g, self._tau, self._sat, self._e)  # fmt: skip
 
     def _body_id(self, name: str) -> int:
         i = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
@@ -235,27 +235,16 @@ class MujocoPlant(Plant):
         dq_b = self._base.base_velocity(u_w, theta + self._half_dt * float(dq_b[2]))
         q_b_next = self._qpos_b + dt * dq_b
         self._qvel_b[:] = dq_b
-        # arm: servo reference, torque, saturation
+        # arm: servo reference, torque, saturation; the servo's -K_d dq part goes to
+        # MuJoCo's implicit joint damping (see _arm_step)
         self._q_ref += dt * self._u_m
-        sat, e = self._servo_torque()
-        tau = self._tau
-        self._sat_tick |= sat
-        # The servo's -K_d dq part goes to MuJoCo's implicit joint damping: explicit, it
-        # is unstable at 1 ms (max eig of M^-1 K_d dt is ~4 at q0). A saturated joint's
-        # torque is constant, so it has no damping part; and its integral is frozen
-        # (conditional integration, anti-windup).
-        if sat.any():
-            self._e_int += np.where(sat, 0.0, dt * e)
-            kd_implicit = np.where(sat, 0.0, self.kd)
-            self._damping_m[:] = self._fv + kd_implicit
-            self._damping_is_free = False
-        else:  # the same numbers without the masks
-            self._e_int += dt * e
-            kd_implicit = self.kd
-            if not self._damping_is_free:
-                self._damping_m[:] = self._damping_free
-                self._damping_is_free = True
-        self._qfrc_m[:] = tau + kd_implicit * qvel_m
+        if self.cfg.servo_gravity_ff:
+            self._g[:] = self.robot.gravity(self._qpos_m)
+        self._damping_is_free = _arm_step(
+            self._gains, self._q_ref, self._qpos_m, qvel_m, self._u_m, self._e_int, self._g,
+            dt, self._damping_is_free, self._tau, self._sat, self._e, self._sat_tick,
+            self._damping_m, self._qfrc_m,
+        )  # fmt: skip
         # the base's qfrc_applied stays zero: mj_resetData zeroed it, nothing writes it
         if self.friction is not None:
             self._frictionloss_m[:] = self.friction.magnitude_nm(qvel_m)
@@ -266,11 +255,57 @@ class MujocoPlant(Plant):
         self.t_s += dt
 
 
-def _set_wrench(xfrc: np.ndarray, f: np.ndarray, xpos: np.ndarray, xipos: np.ndarray) -> None:
+# the rows of MujocoPlant._gains (7 each): K_p, K_i, K_d, tau_lim, f_v, f_v + K_d
+_KP, _KI, _KD, _LIM, _FV, _FREE = range(6)
+
+
+@numba.njit(cache=True)
+def _servo(gains, q_ref, qpos_m, qvel_m, u_m, e_int, g, tau, sat, e):  # pragma: no cover
+    """tau = sat(K_p e + K_i int(e) + K_d (dq_cmd - dq) + g), e = q_ref - q (the class
+    docstring), np.clip's numbers; sat: |tau| > tau_lim before the clip."""
+    kp, ki, kd, lim = gains[_KP], gains[_KI], gains[_KD], gains[_LIM]
+    for i in range(tau.shape[0]):
+        e[i] = q_ref[i] - qpos_m[i]
+        t = kp[i] * e[i] + ki[i] * e_int[i] + kd[i] * (u_m[i] - qvel_m[i]) + g[i]
+        sat[i] = abs(t) > lim[i]
+        tau[i] = min(max(t, -lim[i]), lim[i])
+
+
+@numba.njit(cache=True)
+def _arm_step(gains, q_ref, qpos_m, qvel_m, u_m, e_int, g, dt, damping_is_free, tau, sat, e,
+              sat_tick, damping_m, qfrc_m):  # fmt: skip  # pragma: no cover - compiled
+    """The servo's torque, its integral and MuJoCo's inputs for one physics step; returns
+    whether ``damping_m`` now holds f_v + K_d.
+
+    The servo's -K_d dq part goes to MuJoCo's implicit joint damping: explicit, it is
+    unstable at 1 ms (max eig of M^-1 K_d dt is ~4 at q0). A saturated joint's torque is
+    constant, so it has no damping part; and its integral is frozen (conditional
+    integration, anti-windup): qfrc = tau + K_d' dq, damping = f_v + K_d', K_d' = 0 on a
+    saturated joint, else K_d."""
+    _servo(gains, q_ref, qpos_m, qvel_m, u_m, e_int, g, tau, sat, e)
+    kd, fv, free = gains[_KD], gains[_FV], gains[_FREE]
+    any_sat = False
+    for i in range(tau.shape[0]):
+        sat_tick[i] |= sat[i]
+        any_sat |= sat[i]
+    for i in range(tau.shape[0]):
+        kd_i = 0.0 if sat[i] else kd[i]
+        if any_sat:
+            e_int[i] += 0.0 if sat[i] else dt * e[i]
+            damping_m[i] = fv[i] + kd_i
+        else:
+            e_int[i] += dt * e[i]
+            if not damping_is_free:
+                damping_m[i] = free[i]
+        qfrc_m[i] = tau[i] + kd_i * qvel_m[i]
+    return not any_sat
+
+
+@numba.njit(cache=True)
+def _set_wrench(xfrc, f, xpos, xipos) -> None:  # pragma: no cover - compiled
     """xfrc_applied of a force f at a body's origin: the same force at its COM plus its
-    moment about the COM; lever x f written out on floats (np.cross's axis handling costs
-    more than it)."""
-    l0, l1, l2 = (xpos - xipos).tolist()
-    f0, f1, f2 = f.tolist()
-    xfrc[:3] = f
-    xfrc[3:] = (l1 * f2 - l2 * f1, l2 * f0 - l0 * f2, l0 * f1 - l1 * f0)
+    moment (xpos - xipos) x f about the COM."""
+    l0, l1, l2 = xpos[0] - xipos[0], xpos[1] - xipos[1], xpos[2] - xipos[2]
+    f0, f1, f2 = f[0], f[1], f[2]
+    xfrc[0], xfrc[1], xfrc[2] = f0, f1, f2
+    xfrc[3], xfrc[4], xfrc[5] = l1 * f2 - l2 * f1, l2 * f0 - l0 * f2, l0 * f1 - l1 * f0
