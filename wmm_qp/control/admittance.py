@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from wmm_qp.options import option
@@ -82,8 +83,21 @@ class AdmittanceFilter:
     def next(self, state: AdmittanceState, f_world_n: np.ndarray) -> AdmittanceState:
         """One step with force f (N): v+ = (M v / dt + f - K x) / (M / dt + B + K dt),
         x+ = x + dt v+, with ||v+_xy|| <= max_speed_m_s."""
-        v = (self.M * state.dx_e_m_s / self.dt_s + f_world_n - self.K * state.x_e_m) / self._den
-        s2 = v[0] * v[0] + v[1] * v[1]
-        if s2 > self.v_max * self.v_max:
-            v[:2] *= self.v_max / math.sqrt(s2)
-        return AdmittanceState(state.x_e_m + self.dt_s * v, v)
+        x, v = np.empty(3), np.empty(3)
+        _step(self.M, self.K, self._den, self.dt_s, self.v_max, state.x_e_m, state.dx_e_m_s,
+              np.asarray(f_world_n, dtype=float), x, v)  # fmt: skip
+        return AdmittanceState(x, v)
+
+
+@numba.njit(cache=True)
+def _step(M, K, den, dt, v_max, x_e, dx_e, f, x, v) -> None:  # pragma: no cover - compiled
+    """AdmittanceFilter.next into x, v (numpy's order of operations)."""
+    for i in range(3):
+        v[i] = (M[i] * dx_e[i] / dt + f[i] - K[i] * x_e[i]) / den[i]
+    s2 = v[0] * v[0] + v[1] * v[1]
+    if s2 > v_max * v_max:
+        scale = v_max / math.sqrt(s2)
+        v[0] *= scale
+        v[1] *= scale
+    for i in range(3):
+        x[i] = x_e[i] + dt * v[i]

@@ -14,6 +14,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from wmm_qp.control.config import ControllerConfig
@@ -98,10 +99,18 @@ class LoadRate:
         if self._f_last is None:
             self._f_last = np.array(f_world_n, dtype=float)
             return self.rate_n_s
-        tau = self.filter_s
-        self.rate_n_s = (tau * self.rate_n_s + (f_world_n - self._f_last)) / (tau + self.dt_s)
-        self._f_last[:] = f_world_n
+        self.rate_n_s = _rate_step(self.filter_s, self.dt_s, self.rate_n_s, f_world_n, self._f_last)
         return self.rate_n_s
+
+
+@numba.njit(cache=True)
+def _rate_step(tau, dt, rate, f, f_last):  # pragma: no cover - compiled
+    """LoadRate's backward-Euler step (a new array; f_last takes f)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = (tau * rate[i] + (f[i] - f_last[i])) / (tau + dt)
+        f_last[i] = f[i]
+    return out
 
 
 class Controller(abc.ABC):

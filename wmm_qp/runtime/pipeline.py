@@ -201,7 +201,9 @@ class Pipeline:
             out = self.controller.step(q, dx_r, est.f_est if raw_ok else est.f_adm)
         except Exception:  # noqa: BLE001 - any controller failure: brake
             return self._hold(FALLBACK, dx_r, CONTROLLER_RAISED)
-        finite = bool(np.isfinite(out.u).all())  # never send NaN: hold still instead
+        # never send NaN: hold still instead (one sum: NaN or inf anywhere makes it
+        # non-finite, as does an overflowing one, |u| ~ 1e308: the safe side)
+        finite = math.isfinite(out.u.sum())
         hold = out.status == FALLBACK or not finite
         if out.status == PRIMARY_STUCK and finite:
             adm_next = self._achieved(adm_next, out.dq, dx_r)
