@@ -155,3 +155,19 @@ def test_command_of_the_wrong_size_or_not_finite_is_refused(robot):
         plant.command(np.zeros(10))
     with pytest.raises(ValueError, match="finite"):
         plant.command(np.full(11, np.nan))
+
+
+def test_collision_detection_is_off_only_where_no_two_geoms_can_touch(robot):
+    import copy
+
+    import mujoco
+
+    off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    plant = make_plant(robot=robot, realism_cfg=CLEAN, control_dt_s=0.01)
+    assert plant.model.opt.disableflags & off  # the robot's geoms collide with nothing
+    touching = copy.copy(robot)
+    touching.mj_model = copy.deepcopy(robot.mj_model)
+    forearm = int(np.flatnonzero(touching.mj_model.geom_bodyid > 0)[-1])
+    touching.mj_model.geom_contype[forearm] = 1  # now it can touch the floor
+    plant = make_plant(robot=touching, realism_cfg=CLEAN, control_dt_s=0.01)
+    assert not plant.model.opt.disableflags & off

@@ -76,6 +76,8 @@ class MujocoPlant(Plant):
         self.model = copy.deepcopy(robot.mj_model)  # our own: we edit friction and armature
         self.model.opt.timestep = self.physics_dt_s
         self.model.dof_armature[:N_BASE] = _BASE_ARMATURE
+        if not _can_touch(self.model):  # collision detection could only ever find nothing
+            self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self._fv = (
             np.asarray(self.cfg.friction_fv_nm_s_rad) if self.cfg.friction else np.zeros(N_ARM)
         )
@@ -253,6 +255,15 @@ class MujocoPlant(Plant):
         self._qpos_b[:] = q_b_next
         self._qvel_b[:] = self._base.base_velocity(u_w, float(q_b_next[2]))
         self.t_s += dt
+
+
+def _can_touch(model: mujoco.MjModel) -> bool:
+    """Whether any two geoms on different bodies may collide by their contype and
+    conaffinity bits (MuJoCo's filter); none may: every step's collision search is empty."""
+    contype, conaffinity = model.geom_contype, model.geom_conaffinity
+    pairs = (contype[:, None] & conaffinity[None, :]) | (contype[None, :] & conaffinity[:, None])
+    different = model.geom_bodyid[:, None] != model.geom_bodyid[None, :]
+    return bool(np.any((pairs != 0) & different))
 
 
 # the rows of MujocoPlant._gains (7 each): K_p, K_i, K_d, tau_lim, f_v, f_v + K_d
