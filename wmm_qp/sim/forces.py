@@ -184,25 +184,27 @@ class ForceSchedule:
         # skipped (0 x a finite force adds +-0 to a sum that starts at +0: no change), and
         # whether its force is profile x force (else force_at gives it)
         self._parts = tuple(
-            (seg, seg.kind, f, bool(np.isfinite(f).all()), seg.shape in ("trapezoid", "bump"))
+            (seg, seg.kind, f, math.isfinite(sum(f)), seg.shape in ("trapezoid", "bump"))
             for seg in self.segments
             if seg.body == HANDLE
-            for f in (np.asarray(seg.force_world_n, dtype=float),)
+            for f in (tuple(float(x) for x in seg.force_world_n),)
         )
 
     def force_at(self, t_s: float, kind: str | None = None) -> np.ndarray:
         """The sum of the handle segments' forces (of one kind, if given) at t_s (N,
         world); the same numbers as adding every ``seg.force_at(t_s)`` to zeros."""
-        f = np.zeros(3)
+        f0 = f1 = f2 = 0.0  # floats: numpy's float64 sums, without its per-call cost
         for seg, seg_kind, force, finite, scaled in self._parts:
             if kind is None or seg_kind == kind:
-                if not scaled:
-                    f += seg.force_at(t_s)
-                    continue
-                p = seg.profile(t_s)
-                if p != 0.0 or not finite:
-                    f += p * force
-        return f
+                if scaled:
+                    p = seg.profile(t_s)
+                    if p == 0.0 and finite:
+                        continue
+                    g0, g1, g2 = p * force[0], p * force[1], p * force[2]
+                else:
+                    g0, g1, g2 = seg.force_at(t_s).tolist()
+                f0, f1, f2 = f0 + g0, f1 + g1, f2 + g2
+        return np.array((f0, f1, f2))
 
     def force_on(self, t_s: float, body: str) -> np.ndarray:
         """The sum of the forces on a named body at t_s (N, world)."""
