@@ -15,6 +15,7 @@ anything is built (:func:`wmm_qp.records.memory.check_log_fits`).
 from __future__ import annotations
 
 import signal
+import time
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -32,7 +33,11 @@ from wmm_qp.runtime.pipeline import Pipeline
 from wmm_qp.signals import StopRequest as _StopRequest
 from wmm_qp.task import Task
 
-FLUSH_PERIOD_S = 0.25  # simulated time between recording batches (crash safety)
+# the recording takes a batch of ticks once both have passed since the last: at most
+# this much of a run is lost if the process dies, and a fast run does not spend its
+# time in many small batches (each costs a send per entity)
+FLUSH_PERIOD_S = 0.25  # simulated time
+FLUSH_WALL_S = 0.25  # wall-clock time
 
 
 @dataclass
@@ -216,6 +221,7 @@ def _run_ticks(
     """Tick until the end, a stop request (returns True) or a diverged plant."""
     task = pipe.task
     flush_every = max(1, int(round(FLUSH_PERIOD_S / task.control_dt_s)))
+    flush_after = time.monotonic() + FLUSH_WALL_S
     for i in range(task.n_ticks):
         if stop.signum is not None:
             return True
@@ -227,7 +233,9 @@ def _run_ticks(
             log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log, f_then)
             return False
         if recorder is not None and log.n - recorder.rows_appended >= flush_every:
-            recorder.append(log, recorder.rows_appended, log.n)
+            if (now := time.monotonic()) >= flush_after:
+                recorder.append(log, recorder.rows_appended, log.n)
+                flush_after = now + FLUSH_WALL_S
         if progress is not None:
             progress(i + 1, task.n_ticks)
         for hook in hooks:
