@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from wmm_qp.paths import PROJECT_DIR, TASKS_DIR
+from wmm_qp.runtime.heap import frozen_heap
 
 DEFAULT_TASK = TASKS_DIR / "admittance_feae.toml"
 CONTROL_DT_S = 0.001
@@ -643,8 +644,9 @@ def time_rounds(
 
 
 def long_ticks(candidate: Candidate, n_ticks: int) -> dict[str, Any]:
-    """``n_ticks`` consecutive ticks, garbage collector on (as in the loop); the count
-    over 1 ms, the worst, and how many of the slow ones a collection fell into."""
+    """``n_ticks`` consecutive ticks, the garbage collector on over a frozen heap (as in
+    the loop, :mod:`wmm_qp.runtime.heap`); the count over 1 ms, the worst, and how many
+    of the slow ones a collection fell into."""
     clock = time.perf_counter_ns
     gc_ns: list[tuple[int, int]] = []
     starts: dict[int, int] = {}
@@ -657,14 +659,14 @@ def long_ticks(candidate: Candidate, n_ticks: int) -> dict[str, Any]:
 
     times = np.zeros(n_ticks, dtype=np.int64)
     ends = np.zeros(n_ticks, dtype=np.int64)
-    gc.collect()
     gc.callbacks.append(on_gc)
     try:
-        for i in range(n_ticks):
-            t0 = clock()
-            candidate.run(i)
-            t1 = clock()
-            times[i], ends[i] = t1 - t0, t1
+        with frozen_heap():  # as the run loop does
+            for i in range(n_ticks):
+                t0 = clock()
+                candidate.run(i)
+                t1 = clock()
+                times[i], ends[i] = t1 - t0, t1
     finally:
         gc.callbacks.remove(on_gc)
     slow = np.flatnonzero(times > 1_000_000)

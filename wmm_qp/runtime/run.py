@@ -29,6 +29,7 @@ from wmm_qp.records.memory import check_log_fits
 from wmm_qp.records.metrics import compute_metrics
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
+from wmm_qp.runtime.heap import frozen_heap
 from wmm_qp.runtime.pipeline import Pipeline
 from wmm_qp.signals import StopRequest as _StopRequest
 from wmm_qp.task import Task
@@ -187,7 +188,8 @@ def run_task(
                     live=live,
                 )
                 rrd_path = recorder.path
-            interrupted = _run_ticks(pipe, log, recorder, stop, progress, tick_hooks)
+            with frozen_heap():
+                interrupted = _run_ticks(pipe, log, recorder, stop, progress, tick_hooks)
         except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
             interrupted = True
         except Exception as exc:  # noqa: BLE001 - closed like an interruption, then re-raised
