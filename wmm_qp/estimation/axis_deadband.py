@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 
@@ -48,12 +49,30 @@ class Deadband:
         self._started = False
 
     def apply(self, f_world_n: np.ndarray, dt_s: float) -> np.ndarray:
-        """This tick's admittance input (N) for the raw estimate ``f_world_n``."""
-        if self.filter_s > 0 and self._started:
-            self.f_lp_n += (1.0 - math.exp(-dt_s / self.filter_s)) * (f_world_n - self.f_lp_n)
-        else:
-            self.f_lp_n[:] = f_world_n
+        """This tick's admittance input (N) for the raw estimate ``f_world_n`` (a new array)."""
+        filtered = self.filter_s > 0 and self._started
+        alpha = 1.0 - math.exp(-dt_s / self.filter_s) if filtered else 1.0
         self._started = True
-        level = np.abs(self.f_lp_n)
-        self.on = np.where(self.on, level >= self.off_n, level >= self.width_n)
-        return np.where(self.on, f_world_n, 0.0)
+        out = np.empty(3)
+        _deadband_step(
+            np.asarray(f_world_n, dtype=float), filtered, alpha, self.width_n, self.off_n,
+            self.f_lp_n, self.on, out,
+        )  # fmt: skip
+        return out
+
+
+@numba.njit(cache=True)
+def _deadband_step(
+    f, filtered, alpha, width_n, off_n, f_lp, on, out
+):  # pragma: no cover - compiled
+    """:meth:`Deadband.apply` per axis, ``f_lp`` and ``on`` updated in place:
+    f_lp += alpha (f - f_lp) (filtered, else f_lp = f); on = |f_lp| >= (off_n if on else
+    width_n); out = f where on, else 0."""
+    for i in range(3):
+        if filtered:
+            f_lp[i] += alpha * (f[i] - f_lp[i])
+        else:
+            f_lp[i] = f[i]
+        level = abs(f_lp[i])
+        on[i] = level >= off_n if on[i] else level >= width_n
+        out[i] = f[i] if on[i] else 0.0

@@ -7,19 +7,19 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import get_lapack_funcs
 
 from wmm_qp.estimation.axis_deadband import Deadband
 from wmm_qp.estimation.config import ObserverConfig
+from wmm_qp.estimation.lapack import gesv, posv_upper
 from wmm_qp.estimation.tare import Tare
 from wmm_qp.robot import N_ARM, N_BASE, RobotModel
 from wmm_qp.robot.friction import FrictionParams
 from wmm_qp.robot.interface import SensorReading
 from wmm_qp.robot.model import arm_mass
 
-_dposv = get_lapack_funcs("posv", (np.zeros(1),))
 # Damped force map near a singularity of J_m (stretched arm): below SIGMA_DAMP_M of its
 # smallest singular value the fit is damped, lambda^2 = LAMBDA_M^2 (1 - (sigma/SIGMA)^2),
 # so noise along the direction the joints cannot sense gives at most 0.05/LAMBDA_M N per
@@ -113,14 +113,13 @@ class ForceObserver(ABC):
             self._t_first = r.t_s
         self._t_last = r.t_s
         q_m, dq_m = r.q[N_BASE:], r.dq[N_BASE:]
-        tau_d = self._update(q_m, dq_m, np.asarray(r.tau_m_nm, dtype=float), dt, first)
+        tau_raw = self._update(q_m, dq_m, np.asarray(r.tau_m_nm, dtype=float), dt, first)
         if self.cfg.tare_s > 0 and not self.tare.taken:
-            self.tare.add(r.t_s - self._t_first, q_m, tau_d)
-        tau_d = tau_d - self.tare.offset_nm  # a new array: the estimate may keep it
-        J_m = self.robot.jacobian(r.q)[:3, N_BASE:]
-        f = self._fit(J_m, tau_d)
-        residual = tau_d - J_m.T @ f
-        ratio = float(np.max(np.abs(residual) * self._tau_lim_inv))
+            self.tare.add(r.t_s - self._t_first, q_m, tau_raw)
+        J = self.robot.jacobian_kept(r.q)  # read here only: no copy
+        # new arrays: the estimate may keep them
+        tau_d, f = np.empty(N_ARM), np.empty(3)
+        ratio = _estimate_step(J, tau_raw, self.tare.offset_nm, self._tau_lim_inv, tau_d, f)
         return ForceEstimate(r.t_s, f, self.deadband.apply(f, dt), tau_d, ratio)
 
     @abstractmethod
@@ -154,28 +153,61 @@ class ForceObserver(ABC):
         singularity (sigma_min(J_m) < SIGMA_DAMP_M) the damped fit
         F_e = (J_m J_m^T + lambda^2 I)^-1 J_m tau_d, which leaves out what the joints
         cannot sense instead of amplifying noise into it."""
-        return self._fit(self.robot.jacobian(q)[:3, N_BASE:], tau_d)
+        return self._fit(self.robot.jacobian_kept(q)[:3, N_BASE:], tau_d)
 
     @staticmethod
     def _fit(J_m: np.ndarray, tau_d: np.ndarray) -> np.ndarray:
         """:meth:`force_from_torque` with the 3x7 J_m given."""
-        a, b = J_m @ J_m.T, J_m @ tau_d
-        # lambda_min(a) >= 4 det(a) / trace(a)^2 (3x3 SPD): the eigenvalues only near it
-        (a00, a01, a02), (_, a11, a12), (_, _, a22) = a.tolist()
-        tr = a00 + a11 + a22
-        det = (
-            a00 * (a11 * a22 - a12 * a12)
-            - a01 * (a01 * a22 - a12 * a02)
-            + a02 * (a01 * a12 - a11 * a02)
-        )  # written out: np.linalg.det costs more than the whole solve
-        if 4.0 * det < SIGMA_DAMP_M**2 * tr * tr:
-            s2 = max(float(np.linalg.eigvalsh(a)[0]), 0.0)
-            if s2 < SIGMA_DAMP_M**2:
-                lam2 = LAMBDA_M**2 * (1.0 - s2 / SIGMA_DAMP_M**2)
-                a = a + lam2 * np.eye(3)
-        # J_m J_m^T is 3x3 SPD away from singularities: one Cholesky solve; where the
-        # factorisation fails, np.linalg.solve decides (and raises if exactly singular)
-        _, f, info = _dposv(a, b)
-        if info != 0:
-            return np.linalg.solve(a, b)
+        f = np.empty(3)
+        _fit_into(np.ascontiguousarray(J_m, dtype=float), np.asarray(tau_d, dtype=float), f)
         return f
+
+
+@numba.njit(cache=True)
+def _fit_into(J_m, tau_d, f):  # pragma: no cover - compiled
+    """f (3) = the force map of :meth:`ForceObserver.force_from_torque` for the 3x7 J_m
+    (C order): a = J_m J_m^T, b = J_m tau_d, damped near a singularity, solved by
+    Cholesky (LAPACK posv); where that fails, by LU (gesv; raises if exactly singular)."""
+    a = np.dot(J_m, J_m.T)
+    b = np.dot(J_m, tau_d)
+    # lambda_min(a) >= 4 det(a) / trace(a)^2 (3x3 SPD): the eigenvalues only near it
+    a00, a01, a02, a11, a12, a22 = a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]
+    tr = a00 + a11 + a22
+    det = (
+        a00 * (a11 * a22 - a12 * a12)
+        - a01 * (a01 * a22 - a12 * a02)
+        + a02 * (a01 * a12 - a11 * a02)
+    )
+    if 4.0 * det < SIGMA_DAMP_M**2 * tr * tr:
+        s2 = max(np.linalg.eigvalsh(a)[0], 0.0)
+        if s2 < SIGMA_DAMP_M**2:
+            lam2 = LAMBDA_M**2 * (1.0 - s2 / SIGMA_DAMP_M**2)
+            for i in range(3):
+                a[i, i] += lam2
+    # J_m J_m^T is 3x3 SPD away from singularities: one Cholesky solve; where the
+    # factorisation fails, LU decides (and an exactly singular a raises)
+    f[:] = b
+    if posv_upper(np.asfortranarray(a), f) != 0:
+        f[:] = b
+        if gesv(np.asfortranarray(a), f) != 0:
+            raise np.linalg.LinAlgError("Singular matrix")
+
+
+@numba.njit(cache=True)
+def _estimate_step(J, tau_raw, offset, tau_lim_inv, tau_d, f):  # pragma: no cover - compiled
+    """One estimate from the observer's raw tau_d: tau_d = tau_raw - offset (the tare),
+    f = the force map of tau_d with J_m = J[:3, N_BASE:] (J the 6x10 Jacobian), written
+    into ``tau_d`` and ``f``; returns the residual ratio max_j |r_j| / tau_lim_j of
+    r = tau_d - J_m^T f (NaN if any r_j is)."""
+    for i in range(tau_d.size):
+        tau_d[i] = tau_raw[i] - offset[i]
+    J_m = np.ascontiguousarray(J[:3, N_BASE:])
+    _fit_into(J_m, tau_d, f)
+    jf = np.dot(J_m.T, f)
+    ratio = 0.0
+    for i in range(tau_d.size):
+        v = abs(tau_d[i] - jf[i]) * tau_lim_inv[i]
+        if np.isnan(v):
+            return v
+        ratio = max(ratio, v)
+    return ratio

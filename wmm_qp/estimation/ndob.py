@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-from scipy.linalg import get_lapack_funcs
+import pinocchio as pin
 
 from wmm_qp.estimation.base import ForceObserver
-from wmm_qp.robot import N_ARM
-
-_dgesv = get_lapack_funcs("gesv", (np.zeros(1),))
+from wmm_qp.estimation.lapack import gesv
+from wmm_qp.robot import N_ARM, N_BASE
+from wmm_qp.robot.model import arm_block, arm_mass
 
 
 def ndob_poles(M_hat: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -61,6 +62,7 @@ class Ndob(ForceObserver):
             self.set_X(self.cfg.x_scalar * np.eye(N_ARM))
         self._z = np.zeros(N_ARM)
         self._tau_d = np.zeros(N_ARM)
+        self._no_friction = np.zeros(N_ARM)
 
     def set_X(self, X: np.ndarray) -> None:
         """Fix the constant gain matrix X (7x7, invertible)."""
@@ -82,22 +84,49 @@ class Ndob(ForceObserver):
         self._tau_d[:] = 0.0
 
     def _update(self, q_m, dq_m, tau_m, dt, first):
-        M, nle = self._dynamics(q_m, dq_m)
+        self._q[N_BASE:] = q_m
+        self._v[N_BASE:] = dq_m
+        m, d = self.robot.pin_model, self.robot.pin_data
+        M_full = pin.crba(m, d, self._q)  # upper triangle; the arm block is read in the step
+        nle_full = pin.nonLinearEffects(m, d, self._q, self._v)
         if self.X is None:
-            self.set_X(np.linalg.inv(self.cfg.pole_1_s * M))
-        p = self.X_inv @ dq_m
-        if first:
-            self._z[:] = -p  # tau_d starts at 0
-        else:
-            w = nle + self._friction(dq_m) - tau_m - p
-            A = M @ self.X
-            rhs = A @ self._z
-            rhs += dt * w
-            A.ravel()[:: N_ARM + 1] += dt  # A + dt I in place (A: this tick's, contiguous)
-            # M X is not symmetric in general: LU (LAPACK gesv, what np.linalg.solve runs)
-            _, _, z, info = _dgesv(A, rhs, overwrite_a=1, overwrite_b=1)
-            if info != 0:
-                raise np.linalg.LinAlgError("NDOB: M X + dt I is singular")
-            self._z[:] = z
-        self._tau_d[:] = self._z + p
+            self.set_X(np.linalg.inv(self.cfg.pole_1_s * arm_mass(M_full)))
+        F = self._no_friction if first else self._friction(dq_m)  # not used on the first
+        if not _ndob_step(
+            M_full, nle_full, dq_m, tau_m, F, self.X, self.X_inv, dt, first, self._z, self._tau_d
+        ):
+            raise np.linalg.LinAlgError("NDOB: M X + dt I is singular")
         return self._tau_d
+
+
+@numba.njit(cache=True)
+def _ndob_step(
+    M_full, nle_full, dq_m, tau_m, F, X, X_inv, dt, first, z, tau_d
+):  # pragma: no cover - compiled
+    """One NDOB step (the class's discretization), z and tau_d written in place; False
+    where M_hat X + dt I is singular (z then unchanged).
+
+        p = X^-1 dq;  first: z = -p (tau_d = 0);  else w = N_hat - tau_m - p,
+        (M_hat X + dt I) z = M_hat X z_prev + dt w  (LU, LAPACK gesv);  tau_d = z + p
+
+    M_hat is the arm block of crba's M_full, N_hat = nle_full[N_BASE:] + F."""
+    M = np.empty((N_ARM, N_ARM))
+    arm_block(M_full, M)
+    p = np.dot(X_inv, dq_m)
+    if first:
+        for i in range(N_ARM):
+            z[i] = -p[i]
+    else:
+        A = np.dot(M, X)
+        rhs = np.dot(A, z)
+        for i in range(N_ARM):
+            rhs[i] += dt * (nle_full[N_BASE + i] + F[i] - tau_m[i] - p[i])
+            A[i, i] += dt
+        # M X is not symmetric in general: LU (LAPACK gesv, as np.linalg.solve)
+        if gesv(np.asfortranarray(A), rhs) != 0:
+            return False
+        for i in range(N_ARM):
+            z[i] = rhs[i]
+    for i in range(N_ARM):
+        tau_d[i] = z[i] + p[i]
+    return True

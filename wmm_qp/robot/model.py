@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -236,20 +237,26 @@ class RobotModel:
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """The generalized Jacobian J(q) (6x10), world-aligned at the end effector."""
+        return self.jacobian_kept(q).copy()
+
+    def jacobian_kept(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`jacobian` without the copy: the kept array itself, for a caller that
+        reads it at once and neither writes nor keeps it (the observer's force map)."""
         q = np.asarray(q, dtype=float)
         c = self._cache()
         key = q.tobytes()
         if key != c.jac_key:
+            # a fresh array from pinocchio (not a view of its data): kept as it is
             c.J = pin.computeFrameJacobian(
                 self.pin_model, self.pin_data, q, self.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
-            ).copy()
+            )
             c.jac_key = key
             if key != c.fk_key:
                 # the same forward pass placed the frame: fk(q) is known too (the very
                 # numbers forwardKinematics + updateFramePlacement give; test_robot.py)
                 pose = self.pin_data.oMf[self.ee_frame_id]
                 c.pos, c.rot, c.fk_key = pose.translation.copy(), pose.rotation.copy(), key
-        return c.J.copy()
+        return c.J
 
     def base_constraint(self, q: np.ndarray) -> np.ndarray:
         """P(q_b) = J_I(theta_b) J_B (3x4), eq. 31."""
@@ -328,19 +335,24 @@ class _KinematicsCache:
         self.pos = self.rot = self.J = None
 
 
-_ARM_BLOCK_INDEX: dict[int, np.ndarray] = {}
-
-
 def arm_mass(M_full: np.ndarray) -> np.ndarray:
     """The arm's block (7x7) of crba's M (nv x nv; crba fills its upper triangle),
-    symmetric, as a new array, in one take of the upper entries (pinocchio's M is not
-    written). The + 0.0 makes a -0.0 entry +0.0, as np.triu(M) + np.triu(M, 1).T does."""
-    nv = M_full.shape[0]
-    idx = _ARM_BLOCK_INDEX.get(nv)
-    if idx is None:
-        i, j = np.meshgrid(np.arange(N_ARM), np.arange(N_ARM), indexing="ij")
-        idx = _ARM_BLOCK_INDEX[nv] = (np.minimum(i, j) + N_BASE) * nv + np.maximum(i, j) + N_BASE
-    return M_full.take(idx) + 0.0
+    symmetric, as a new array (pinocchio's M is not written)."""
+    out = np.empty((N_ARM, N_ARM))
+    arm_block(M_full, out)
+    return out
+
+
+@numba.njit(cache=True)
+def arm_block(M_full, out):  # pragma: no cover - compiled
+    """out (7x7) = the arm's block of crba's upper-triangular M_full, mirrored:
+    out[i, j] = M_full[N_BASE + min(i, j), N_BASE + max(i, j)]. The + 0.0 makes a -0.0
+    entry +0.0, as np.triu(M) + np.triu(M, 1).T does."""
+    for i in range(N_ARM):
+        for j in range(i, N_ARM):
+            v = M_full[N_BASE + i, N_BASE + j] + 0.0
+            out[i, j] = v
+            out[j, i] = v
 
 
 def load_robot(robot_file: str | Path = DEFAULT_ROBOT) -> RobotModel:
