@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 
@@ -58,8 +59,7 @@ class FrictionParams:
 
     def magnitude_nm(self, dq_rad_s: np.ndarray) -> np.ndarray:
         """The dry part's magnitude f_c + (f_s - f_c) exp(-|dq / v_s|^2) (Nm)."""
-        x = dq_rad_s / self.vs_rad_s
-        return self.fc_nm + self._dfs * np.exp(-(x * x))
+        return self._eval(np.asarray(dq_rad_s, dtype=float), 0.0, False)
 
     def torque_nm(self, dq_rad_s: np.ndarray, sign_velocity_rad_s: float = 0.0) -> np.ndarray:
         """F(dq) of eq. 8 (Nm), the torque friction opposes motion with.
@@ -68,6 +68,42 @@ class FrictionParams:
         observer fed noisy velocities uses it so that noise around rest does not flip the
         sign of the Coulomb term every tick.
         """
-        dq = np.asarray(dq_rad_s, dtype=float)
-        sgn = np.tanh(dq / sign_velocity_rad_s) if sign_velocity_rad_s > 0 else np.sign(dq)
-        return self.magnitude_nm(dq) * sgn + self.fv_nm_s_rad * dq
+        return self._eval(np.asarray(dq_rad_s, dtype=float), sign_velocity_rad_s, True)
+
+    def _eval(self, dq: np.ndarray, sign_velocity_rad_s: float, signed: bool) -> np.ndarray:
+        """The magnitude, or (``signed``) F(dq), in four calls: the elementwise arithmetic
+        compiled, exp and tanh numpy's own (so the numbers are numpy's formula's)."""
+        t = np.empty((2, dq.size))  # [-(dq / v_s)^2, dq / v_sign or sgn(dq)]
+        _friction_args(dq, self.vs_rad_s, sign_velocity_rad_s, signed, t)
+        e = t[0]
+        np.exp(e, out=e)
+        if signed and sign_velocity_rad_s > 0:
+            s = t[1]
+            np.tanh(s, out=s)
+        out = np.empty(dq.size)
+        _friction_sum(self.fc_nm, self._dfs, self.fv_nm_s_rad, dq, t, signed, out)
+        return out
+
+
+@numba.njit(cache=True)
+def _friction_args(dq, vs, sign_velocity, signed, t):  # pragma: no cover - compiled
+    """t[0] = -(x * x), x = dq / v_s (exp's argument); signed: t[1] = dq / sign_velocity
+    (tanh's argument) if sign_velocity > 0, else sgn(dq)."""
+    for i in range(dq.size):
+        x = dq[i] / vs[i]
+        t[0, i] = -(x * x)
+        if signed:
+            if sign_velocity > 0:
+                t[1, i] = dq[i] / sign_velocity
+            else:  # numpy's sign: +0.0 at -0.0 as at +0.0, NaN at NaN
+                v = dq[i]
+                t[1, i] = 1.0 if v > 0 else (-1.0 if v < 0 else (0.0 if v == 0 else v))
+    return t
+
+
+@numba.njit(cache=True)
+def _friction_sum(fc, dfs, fv, dq, t, signed, out):  # pragma: no cover - compiled
+    """out = f_c + (f_s - f_c) t[0] (t[0] = exp(...)); signed: out * t[1] + f_v dq."""
+    for i in range(dq.size):
+        m = fc[i] + dfs[i] * t[0, i]
+        out[i] = m * t[1, i] + fv[i] * dq[i] if signed else m

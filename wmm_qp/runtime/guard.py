@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from wmm_qp.robot.interface import SensorReading
@@ -51,36 +52,24 @@ class SensorGuard:
     def __init__(self, tau_lim_nm: np.ndarray) -> None:
         self.tau_max_nm = TAU_PLAUSIBLE * np.asarray(tau_lim_nm, dtype=float)
         self._f_max2 = F_EST_PLAUSIBLE_N**2
-        self._ones: dict[int, np.ndarray] = {}
-        self._abs = np.zeros_like(self.tau_max_nm)
         self.t_last_s = -math.inf
         self.t_implausible_s = -math.inf
         self.refused = {NONFINITE: 0, STALE: 0, IMPLAUSIBLE: 0, FORCE_IMPLAUSIBLE: 0}
 
     def check(self, r: SensorReading) -> int:
-        # a dot product with ones per array: NaN and inf make it non-finite, and on arrays
-        # this small it costs a fraction of np.isfinite(...).all()
-        if not (
-            math.isfinite(r.t_s)
-            and math.isfinite(r.q @ self._one(r.q.size))
-            and math.isfinite(r.dq @ self._one(r.dq.size))
-            and math.isfinite(r.tau_m_nm @ self._one(r.tau_m_nm.size))
-        ):
+        # the arrays' tests in one compiled call (they were seven numpy calls)
+        arrays = _reading_code(r.q, r.dq, r.tau_m_nm, self.tau_max_nm)
+        if arrays == NONFINITE or not math.isfinite(r.t_s):
             code = NONFINITE
         elif r.t_s <= self.t_last_s:
             code = STALE
-        elif np.greater(np.abs(r.tau_m_nm, out=self._abs), self.tau_max_nm).any():
+        elif arrays == IMPLAUSIBLE:
             code = IMPLAUSIBLE
         else:
             self.t_last_s = r.t_s
             return 0
         self.refused[code] += 1
         return code
-
-    def _one(self, n: int) -> np.ndarray:
-        if n not in self._ones:
-            self._ones[n] = np.ones(n)
-        return self._ones[n]
 
     def check_estimate(self, f_world_n: np.ndarray, t_s: float) -> int:
         """0, or FORCE_IMPLAUSIBLE for a force estimate (N) whose norm is beyond
@@ -91,3 +80,23 @@ class SensorGuard:
             return 0
         self.refused[FORCE_IMPLAUSIBLE] += 1
         return FORCE_IMPLAUSIBLE
+
+
+@numba.njit(cache=True)
+def _reading_code(q, dq, tau_m, tau_max):  # pragma: no cover - compiled
+    """NONFINITE if q, dq or tau_m holds a NaN or inf, else IMPLAUSIBLE if some
+    |tau_m_j| > tau_max_j, else 0."""
+    if not (_all_finite(q) and _all_finite(dq) and _all_finite(tau_m)):
+        return NONFINITE
+    for j in range(tau_m.size):
+        if abs(tau_m[j]) > tau_max[j]:
+            return IMPLAUSIBLE
+    return 0
+
+
+@numba.njit(cache=True)
+def _all_finite(a):  # pragma: no cover - compiled
+    for x in a.flat:
+        if not np.isfinite(x):
+            return False
+    return True
