@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
+import numba
 import numpy as np
 
 from wmm_qp.estimation.config import ObserverConfig
@@ -63,8 +64,8 @@ class EstimateCheck:
         while len(past) > 1 and t_s - past[1][0] >= RATE_WINDOW_S - 1e-9:
             past.popleft()
         t0, f0 = past[0]
-        d = f_world_n - f0
-        self.rate_n_s = math.sqrt(d @ d) / (t_s - t0) if t_s - t0 >= RATE_WINDOW_S - 1e-9 else 0.0
+        d2, f2 = _squared_norms(f_world_n, f0)
+        self.rate_n_s = math.sqrt(d2) / (t_s - t0) if t_s - t0 >= RATE_WINDOW_S - 1e-9 else 0.0
         bits = 0
         if residual <= self.residual_max:
             self._residual_since_s = None
@@ -73,7 +74,7 @@ class EstimateCheck:
                 self._residual_since_s = t_s
             if t_s - self._residual_since_s >= RESIDUAL_PERSIST_S - 1e-9:
                 bits |= RESIDUAL
-        if not f_world_n @ f_world_n <= self.force_max2:
+        if not f2 <= self.force_max2:
             bits |= MAGNITUDE
         if self.rate_n_s > self.rate_max_n_s:
             bits |= ONSET
@@ -91,3 +92,10 @@ class EstimateCheck:
                 self.held = False
                 self._quiet_since_s = None
         return bits
+
+
+@numba.njit(cache=True)
+def _squared_norms(f, f0):  # pragma: no cover - compiled
+    """(||f - f0||^2, ||f||^2), the dot products BLAS's (np.dot), as numpy's ``@`` gives."""
+    d = f - f0
+    return np.dot(d, d), np.dot(f, f)
