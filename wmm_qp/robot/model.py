@@ -216,9 +216,16 @@ class RobotModel:
     def _cache(self) -> _KinematicsCache:
         c = self._kin
         # a shallow copy (plant.realism.perturbed_robot) or a swapped model gets its own
-        if c.owner is not self or c.model is not self.pin_model:
+        if c.owner is not self or c.model is not self.pin_model or c.data is not self.pin_data:
             c = self._kin = _KinematicsCache(self)
         return c
+
+    def _keep_pose(self, c: _KinematicsCache, key: bytes) -> None:
+        """Keep the end-effector placement pinocchio's data now holds, as fk's result: one
+        copy out of pinocchio (the 4x4 homogeneous matrix; translation and rotation
+        copied apart cost three), its exact numbers."""
+        H = c.oMf[self.ee_frame_id].homogeneous
+        c.pos, c.rot, c.fk_key = H[:3, 3], H[:3, :3], key
 
     def _fk_update(self, q: np.ndarray) -> None:
         pin.forwardKinematics(self.pin_model, self.pin_data, q)
@@ -231,8 +238,7 @@ class RobotModel:
         key = q.tobytes()
         if key != c.fk_key:
             self._fk_update(q)
-            pose = self.pin_data.oMf[self.ee_frame_id]
-            c.pos, c.rot, c.fk_key = pose.translation.copy(), pose.rotation.copy(), key
+            self._keep_pose(c, key)
         return c.pos.copy(), c.rot.copy()
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -254,8 +260,7 @@ class RobotModel:
             if key != c.fk_key:
                 # the same forward pass placed the frame: fk(q) is known too (the very
                 # numbers forwardKinematics + updateFramePlacement give; test_robot.py)
-                pose = self.pin_data.oMf[self.ee_frame_id]
-                c.pos, c.rot, c.fk_key = pose.translation.copy(), pose.rotation.copy(), key
+                self._keep_pose(c, key)
         return c.J
 
     def base_constraint(self, q: np.ndarray) -> np.ndarray:
@@ -325,12 +330,15 @@ class RobotModel:
 
 
 class _KinematicsCache:
-    """The last fk and Jacobian results of one RobotModel, keyed by q's bytes."""
+    """The last fk and Jacobian results of one RobotModel, keyed by q's bytes, and the
+    handle on its pinocchio data's frame placements (fetched once: a fetch costs as much
+    as the copy out of it)."""
 
-    __slots__ = ("owner", "model", "fk_key", "pos", "rot", "jac_key", "J")
+    __slots__ = ("owner", "model", "data", "oMf", "fk_key", "pos", "rot", "jac_key", "J")
 
     def __init__(self, owner: RobotModel) -> None:
-        self.owner, self.model = owner, owner.pin_model
+        self.owner, self.model, self.data = owner, owner.pin_model, owner.pin_data
+        self.oMf = owner.pin_data.oMf
         self.fk_key = self.jac_key = None
         self.pos = self.rot = self.J = None
 
