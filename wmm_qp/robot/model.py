@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -215,9 +216,16 @@ class RobotModel:
     def _cache(self) -> _KinematicsCache:
         c = self._kin
         # a shallow copy (plant.realism.perturbed_robot) or a swapped model gets its own
-        if c.owner is not self or c.model is not self.pin_model:
+        if c.owner is not self or c.model is not self.pin_model or c.data is not self.pin_data:
             c = self._kin = _KinematicsCache(self)
         return c
+
+    def _keep_pose(self, c: _KinematicsCache, key: bytes) -> None:
+        """Keep the end-effector placement pinocchio's data now holds, as fk's result: one
+        copy out of pinocchio (the 4x4 homogeneous matrix; translation and rotation
+        copied apart cost three), its exact numbers."""
+        H = c.oMf[self.ee_frame_id].homogeneous
+        c.pos, c.rot, c.fk_key = H[:3, 3], H[:3, :3], key
 
     def _fk_update(self, q: np.ndarray) -> None:
         pin.forwardKinematics(self.pin_model, self.pin_data, q)
@@ -230,26 +238,30 @@ class RobotModel:
         key = q.tobytes()
         if key != c.fk_key:
             self._fk_update(q)
-            pose = self.pin_data.oMf[self.ee_frame_id]
-            c.pos, c.rot, c.fk_key = pose.translation.copy(), pose.rotation.copy(), key
+            self._keep_pose(c, key)
         return c.pos.copy(), c.rot.copy()
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """The generalized Jacobian J(q) (6x10), world-aligned at the end effector."""
+        return self.jacobian_kept(q).copy()
+
+    def jacobian_kept(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`jacobian` without the copy: the kept array itself, for a caller that
+        reads it at once and neither writes nor keeps it (the observer's force map)."""
         q = np.asarray(q, dtype=float)
         c = self._cache()
         key = q.tobytes()
         if key != c.jac_key:
+            # a fresh array from pinocchio (not a view of its data): kept as it is
             c.J = pin.computeFrameJacobian(
                 self.pin_model, self.pin_data, q, self.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
-            ).copy()
+            )
             c.jac_key = key
             if key != c.fk_key:
                 # the same forward pass placed the frame: fk(q) is known too (the very
                 # numbers forwardKinematics + updateFramePlacement give; test_robot.py)
-                pose = self.pin_data.oMf[self.ee_frame_id]
-                c.pos, c.rot, c.fk_key = pose.translation.copy(), pose.rotation.copy(), key
-        return c.J.copy()
+                self._keep_pose(c, key)
+        return c.J
 
     def base_constraint(self, q: np.ndarray) -> np.ndarray:
         """P(q_b) = J_I(theta_b) J_B (3x4), eq. 31."""
@@ -318,29 +330,37 @@ class RobotModel:
 
 
 class _KinematicsCache:
-    """The last fk and Jacobian results of one RobotModel, keyed by q's bytes."""
+    """The last fk and Jacobian results of one RobotModel, keyed by q's bytes, and the
+    handle on its pinocchio data's frame placements (fetched once: a fetch costs as much
+    as the copy out of it)."""
 
-    __slots__ = ("owner", "model", "fk_key", "pos", "rot", "jac_key", "J")
+    __slots__ = ("owner", "model", "data", "oMf", "fk_key", "pos", "rot", "jac_key", "J")
 
     def __init__(self, owner: RobotModel) -> None:
-        self.owner, self.model = owner, owner.pin_model
+        self.owner, self.model, self.data = owner, owner.pin_model, owner.pin_data
+        self.oMf = owner.pin_data.oMf
         self.fk_key = self.jac_key = None
         self.pos = self.rot = self.J = None
 
 
-_ARM_BLOCK_INDEX: dict[int, np.ndarray] = {}
-
-
 def arm_mass(M_full: np.ndarray) -> np.ndarray:
     """The arm's block (7x7) of crba's M (nv x nv; crba fills its upper triangle),
-    symmetric, as a new array, in one take of the upper entries (pinocchio's M is not
-    written). The + 0.0 makes a -0.0 entry +0.0, as np.triu(M) + np.triu(M, 1).T does."""
-    nv = M_full.shape[0]
-    idx = _ARM_BLOCK_INDEX.get(nv)
-    if idx is None:
-        i, j = np.meshgrid(np.arange(N_ARM), np.arange(N_ARM), indexing="ij")
-        idx = _ARM_BLOCK_INDEX[nv] = (np.minimum(i, j) + N_BASE) * nv + np.maximum(i, j) + N_BASE
-    return M_full.take(idx) + 0.0
+    symmetric, as a new array (pinocchio's M is not written)."""
+    out = np.empty((N_ARM, N_ARM))
+    arm_block(M_full, out)
+    return out
+
+
+@numba.njit(cache=True)
+def arm_block(M_full, out):  # pragma: no cover - compiled
+    """out (7x7) = the arm's block of crba's upper-triangular M_full, mirrored:
+    out[i, j] = M_full[N_BASE + min(i, j), N_BASE + max(i, j)]. The + 0.0 makes a -0.0
+    entry +0.0, as np.triu(M) + np.triu(M, 1).T does."""
+    for i in range(N_ARM):
+        for j in range(i, N_ARM):
+            v = M_full[N_BASE + i, N_BASE + j] + 0.0
+            out[i, j] = v
+            out[j, i] = v
 
 
 def load_robot(robot_file: str | Path = DEFAULT_ROBOT) -> RobotModel:
