@@ -49,11 +49,12 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint, Inequalities, Names
+from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Names
+from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option
 
 
-class AccelerationTorqueLimit(Constraint):
+class AccelerationTorqueLimit(FixedShapeConstraint):
     """|tau_s,i + K_v,i (dq_i - dq_prev,i)| bounded on the seven arm joints, as a box on
     the arm entries of dq (K_v is diagonal):
 
@@ -61,6 +62,7 @@ class AccelerationTorqueLimit(Constraint):
         tau_s,i) / K_v,i;  the base entries are free."""
 
     softening = ADMIT_PREVIOUS
+    has_box = True
 
     @dataclass(frozen=True)
     class Options:
@@ -73,7 +75,7 @@ class AccelerationTorqueLimit(Constraint):
         )  # fmt: skip
 
     def __init__(self, robot, margin: float = 1.0, time_constant_s: float = 0.011) -> None:
-        super().__init__()
+        super().__init__(robot.nq)
         if not 0 < margin <= 1:
             raise ValueError(f"margin must be in (0, 1], got {margin!r}")
         if not (np.isfinite(time_constant_s) and time_constant_s > 0):
@@ -89,12 +91,9 @@ class AccelerationTorqueLimit(Constraint):
     def names(self) -> Names:
         return Names(box=self._names)
 
-    def compute(self, state) -> Inequalities:
-        n = state.dq_prev.shape[0]
-        lo, hi = np.empty(n), np.empty(n)
+    def write(self, state, lb, ub, G, h) -> None:
         _box(state.dq_prev, state.tau_s_nm, self.tau_max_nm, self._tau_lim_nm, self.k_v,
-             self.margin < 1.0, self.n_base, lo, hi)  # fmt: skip
-        return Inequalities(lb=lo, ub=hi)
+             self.margin < 1.0, self.n_base, lb, ub)  # fmt: skip
 
 
 @numba.njit(cache=True)

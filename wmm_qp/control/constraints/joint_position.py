@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.control.stack.constraint import Names
+from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option
 
 
-class JointPositionLimit(Constraint):
+class JointPositionLimit(FixedShapeConstraint):
     """For each limited joint i, with q_hi = q_upper - margin, q_lo = q_lower + margin:
 
         max(0, gain (q_hi - q_i) / dt)  >=  dq_i  >=  min(0, gain (q_lo - q_i) / dt)
@@ -20,6 +22,8 @@ class JointPositionLimit(Constraint):
     margin band, or beyond) gets the bound 0 there: it may not go further, may go back,
     and zero velocity stays feasible. Continuous joints and the base are unbounded.
     """
+
+    has_box = True
 
     @dataclass(frozen=True)
     class Options:
@@ -32,7 +36,7 @@ class JointPositionLimit(Constraint):
         )
 
     def __init__(self, robot, margin_rad: float = 0.08, gain: float = 0.5) -> None:
-        super().__init__()
+        super().__init__(robot.nq)
         if not (np.isfinite(margin_rad) and margin_rad >= 0):
             raise ValueError(f"margin_rad must be >= 0, got {margin_rad!r}")
         if not 0 < gain <= 1:
@@ -46,10 +50,15 @@ class JointPositionLimit(Constraint):
     def names(self) -> Names:
         return Names(box=self._names)
 
-    def compute(self, state) -> Inequalities:
-        # on whole vectors: an unbounded entry gives +-inf from q_hi = inf / q_lo = -inf,
-        # the value it keeps (q is finite); bounded entries get the same arithmetic
-        q, dt = state.q, state.dt_s
-        ub = np.maximum(0.0, self.gain * (self.q_hi - q) / dt)
-        lb = np.minimum(0.0, self.gain * (self.q_lo - q) / dt)
-        return Inequalities(lb=lb, ub=ub)
+    def write(self, state, lb, ub, G, h) -> None:
+        _box(state.q, self.q_lo, self.q_hi, self.gain, state.dt_s, lb, ub)
+
+
+@numba.njit(cache=True)
+def _box(q, q_lo, q_hi, gain, dt, lb, ub):  # pragma: no cover - compiled
+    """ub = max(0, gain (q_hi - q) / dt), lb = min(0, gain (q_lo - q) / dt) into lb, ub.
+    On every entry: an unbounded one gives +-inf from q_hi = inf / q_lo = -inf, the value
+    it keeps (q is finite)."""
+    for i in range(q.shape[0]):
+        ub[i] = max(0.0, gain * (q_hi[i] - q[i]) / dt)
+        lb[i] = min(0.0, gain * (q_lo[i] - q[i]) / dt)

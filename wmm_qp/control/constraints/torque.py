@@ -34,13 +34,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.control.stack.constraint import Names
+from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option
 
 
-class TorqueLimit(Constraint):
+class TorqueLimit(FixedShapeConstraint):
     """Linearised static-torque bound on the seven arm joints (14 rows)."""
 
     @dataclass(frozen=True)
@@ -55,7 +57,8 @@ class TorqueLimit(Constraint):
     def __init__(
         self, robot, margin: float = 0.95, horizon_s: float = 0.0, load_rate: bool = False
     ) -> None:
-        super().__init__()
+        n_arm = len(robot.params.arm_joints)
+        super().__init__(robot.nq, 2 * n_arm)
         if not 0 < margin <= 1:
             raise ValueError(f"margin must be in (0, 1], got {margin!r}")
         if not (np.isfinite(horizon_s) and horizon_s >= 0):
@@ -65,27 +68,30 @@ class TorqueLimit(Constraint):
         self.needs_load_rate = bool(load_rate)
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
         self._joints = tuple(robot.params.arm_joints)
-        n_arm = len(self._joints)
-        self._G = np.zeros((2 * n_arm, robot.nq))
-        self._h = np.zeros(2 * n_arm)
+        self._no_rate = np.zeros(n_arm)
 
     def names(self) -> Names:
         return Names(
             rows=tuple(f"{n}_torque_{s}" for s in ("upper", "lower") for n in self._joints)
         )
 
-    def compute(self, state) -> Inequalities:
-        n = len(self._joints)
+    def write(self, state, lb, ub, G, h) -> None:
         T = max(self.horizon_s, state.dt_s)
-        tau = state.tau_s_nm
-        np.multiply(state.dtau_s_dq, T, out=self._G[:n])
-        np.negative(self._G[:n], out=self._G[n:])
-        h = self._h
-        if self.needs_load_rate:
-            rate_t = state.tau_s_rate_nm_s * T
-            h[:n] = self.tau_max_nm - tau - np.maximum(rate_t, 0.0)
-            h[n:] = self.tau_max_nm + tau + np.minimum(rate_t, 0.0)
-        else:
-            h[:n] = self.tau_max_nm - tau
-            h[n:] = self.tau_max_nm + tau
-        return Inequalities(G=self._G, h=h)
+        rate = state.tau_s_rate_nm_s if self.needs_load_rate else self._no_rate
+        _rows(state.dtau_s_dq, state.tau_s_nm, rate, T, self.tau_max_nm, G, h)
+
+
+@numba.njit(cache=True)
+def _rows(dtau, tau, rate, T, tau_max, G, h):  # pragma: no cover - compiled
+    """The 2n rows of ``TorqueLimit`` into G, h (n = 7 arm joints; compiled: a dozen
+    numpy calls in one): G = [T dtau; -T dtau], h = [s tau_lim - tau_s - max(r T, 0);
+    s tau_lim + tau_s + min(r T, 0)] (r = 0 without the load rate)."""
+    n, m = dtau.shape
+    for i in range(n):
+        for k in range(m):
+            g = dtau[i, k] * T
+            G[i, k] = g
+            G[n + i, k] = -g
+        r = rate[i] * T
+        h[i] = tau_max[i] - tau[i] - max(r, 0.0)
+        h[n + i] = tau_max[i] + tau[i] + min(r, 0.0)

@@ -22,12 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmm_qp.control.constraints.wheel_speed import WHEELS
-from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint, Inequalities, Names
+from wmm_qp.control.constraints.wheel_speed import WHEELS, wheel_rows
+from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Names
+from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option
 
 
-class WheelAccelerationLimit(Constraint):
+class WheelAccelerationLimit(FixedShapeConstraint):
     """|B dq_b - u_prev| <= a_max dt on the four wheels (8 rows).
 
     Args:
@@ -45,24 +46,16 @@ class WheelAccelerationLimit(Constraint):
         )  # fmt: skip
 
     def __init__(self, robot, accel_max_rad_s2: float | None = None) -> None:
-        super().__init__()
+        super().__init__(robot.nq, 8)
         a = accel_max_rad_s2 or robot.params.wheel_accel_max_rad_s2
         if not (np.isfinite(a) and a > 0):
             raise ValueError(f"accel_max_rad_s2 must be positive and finite, got {a!r}")
         self.n_base = robot.n_base
         self.accel_max_rad_s2 = float(a)
-        self._G = np.zeros((8, robot.nq))
-        self._h = np.zeros(8)
 
     def names(self) -> Names:
         return Names(rows=tuple(f"{w}_accel_{s}" for s in ("upper", "lower") for w in WHEELS))
 
-    def compute(self, state) -> Inequalities:
-        B = state.wheel_matrix
+    def write(self, state, lb, ub, G, h) -> None:
         step = self.accel_max_rad_s2 * state.dt_s
-        u_prev = state.wheel_speed_prev_rad_s
-        self._G[:4, : self.n_base] = B
-        self._G[4:, : self.n_base] = -B
-        self._h[:4] = u_prev + step
-        self._h[4:] = step - u_prev
-        return Inequalities(G=self._G, h=self._h)
+        wheel_rows(state.wheel_matrix, step, state.wheel_speed_prev_rad_s, G, h)

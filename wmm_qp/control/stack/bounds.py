@@ -19,12 +19,14 @@ bound after step 2, so the bounds are never empty.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
 
 from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint
+from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.control.stack.unloading import unloaded
 
 _ACTIVE_TOL = 1e-7
@@ -40,7 +42,7 @@ class BoundSet:
     h: np.ndarray  # softened (and, after a recovery level, tightened)
     h_raw: np.ndarray  # the constraints' own right sides (negative: broken at q)
     violated: np.ndarray  # indices of the rows softened because q breaks them
-    boxes: tuple  # ((names per dq entry, lb or None, ub or None), ...) of each box, in order
+    boxes: Sequence  # ((names per dq entry, lb or None, ub or None), ...) of each box, in order
     row_names: tuple[str, ...]
     d_ref: np.ndarray | None = None  # the reachable previous command (with rate bounds)
 
@@ -221,62 +223,140 @@ def _assemble(lbs, ubs, n_soft_boxes, G, h_raw, n_soft_rows, dq_prev, nb, with_r
     return lb, ub, h, violated[:n_violated], d
 
 
+class _StackedBoxes:
+    """A BoundSet's boxes as (names per dq entry, lb, ub) triples, kept as the rows of
+    two stacked arrays (a free side +-inf)."""
+
+    __slots__ = ("lbs", "names", "ubs")
+
+    def __init__(self, names: tuple, lbs: np.ndarray, ubs: np.ndarray) -> None:
+        self.names, self.lbs, self.ubs = names, lbs, ubs
+
+    def __iter__(self):
+        return zip(self.names, self.lbs, self.ubs, strict=True)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, k: int) -> tuple:
+        return self.names[k], self.lbs[k], self.ubs[k]
+
+
 class BoundAssembler:
     """Assembles a stack's constraints into a :class:`BoundSet` each tick (the arithmetic
     of the module docstring's steps in one compiled call).
 
-    A constraint's box arrays are kept by reference in the BoundSet (for the names of the
-    active bounds): a constraint returns new box arrays each tick, or arrays that never
-    change; its rows may reuse their buffers (they are copied)."""
+    A :class:`~wmm_qp.control.stack.fixed_shape.FixedShapeConstraint` writes its box and
+    rows into its own slices of stacked buffers, given to it once (each tick copies the
+    buffers out once, so a BoundSet never changes afterwards); any other constraint's
+    ``compute`` is spliced in at its place in the order (a free side of its box as
+    +-inf). Its arrays are copied: a constraint may reuse its buffers."""
 
     def __init__(self, constraints: list[Constraint], nq: int, n_base: int) -> None:
         self.constraints = list(constraints)
         self.nq, self.n_base = nq, n_base
         soft = [c for c in self.constraints if c.softening != ADMIT_PREVIOUS]
         rate = [c for c in self.constraints if c.softening == ADMIT_PREVIOUS]
-        self._parts = [(c, c.names()) for c in soft + rate]  # the NO_WORSE ones first
+        parts = soft + rate  # the NO_WORSE ones first
         self._n_soft = len(soft)
         self._with_rate = bool(rate)
+        self.needs_load_rate = any(c.needs_load_rate for c in self.constraints)
+        fixed = [c for c in parts if isinstance(c, FixedShapeConstraint)]
+        n_boxes = sum(c.has_box for c in fixed)
+        n_rows = sum(c.n_rows for c in fixed)
+        self._lbs, self._ubs = np.full((n_boxes, nq), -math.inf), np.full((n_boxes, nq), math.inf)
+        self._G, self._h = np.zeros((n_rows, nq)), np.zeros(n_rows)
         self._inf = np.full(nq, math.inf)
         self._neg_inf = -self._inf
-        self._no_rows = (np.zeros((0, nq)), np.zeros(0))
-        self._no_box = (np.zeros((0, nq)), np.zeros((0, nq)))
-        self._row_names: dict[tuple[int, ...], tuple[str, ...]] = {}
-        self.needs_load_rate = any(c.needs_load_rate for c in self.constraints)
+        # per constraint in order: (constraint, its names, its buffer views or None)
+        self._parts: list[tuple] = []
+        self._writes: list[tuple] = []  # (write, lb, ub, G, h) of the fixed-shape ones
+        self._others: list[int] = []  # the indices in _parts of the others
+        kb = kr = 0
+        n_soft_boxes = n_soft_rows = 0
+        box_names, row_names = [], []
+        for k, c in enumerate(parts):
+            names = c.names()
+            if k == self._n_soft:
+                n_soft_boxes, n_soft_rows = kb, kr
+            if not isinstance(c, FixedShapeConstraint):
+                self._parts.append((c, names, None))
+                self._others.append(k)
+                continue
+            lb = ub = G = h = None
+            if c.has_box:
+                lb, ub = self._lbs[kb], self._ubs[kb]
+                box_names.append(names.box)
+                kb += 1
+            if c.n_rows:
+                G, h = self._G[kr : kr + c.n_rows], self._h[kr : kr + c.n_rows]
+                row_names += names.rows
+                kr += c.n_rows
+            self._writes.append((c.write, lb, ub, G, h))
+            self._parts.append((c, names, (lb, ub, G, h)))
+        if not self._with_rate:
+            n_soft_boxes, n_soft_rows = kb, kr
+        # the layout when the other constraints give nothing (the fixed-shape ones alone)
+        self._fixed_layout = (n_soft_boxes, n_soft_rows, tuple(box_names), tuple(row_names))
 
     def assemble(self, state) -> BoundSet:
-        lbs, ubs, Gs, hs, boxes, with_rows = [], [], [], [], [], []
+        for write, lb, ub, G, h in self._writes:
+            write(state, lb, ub, G, h)
+        given = [(k, self._parts[k][0].compute(state)) for k in self._others]
+        given = [(k, i) for k, i in given if _gives(i)]
+        if given:
+            lbs, ubs, G, h_raw, layout = self._spliced(dict(given))
+        else:
+            lbs, ubs = self._lbs.copy(), self._ubs.copy()
+            G, h_raw, layout = self._G.copy(), self._h.copy(), self._fixed_layout
+        n_soft_boxes, n_soft_rows, box_names, row_names = layout
+        dq_prev = np.ascontiguousarray(state.dq_prev, dtype=float)
+        lb, ub, h, violated, d_ref = _assemble(lbs, ubs, n_soft_boxes, G, h_raw, n_soft_rows,
+                                               dq_prev, self.n_base, self._with_rate)  # fmt: skip
+        d = d_ref if self._with_rate else None
+        boxes = _StackedBoxes(box_names, lbs, ubs)
+        return BoundSet(lb, ub, G, h, h_raw, violated, boxes, row_names, d)
+
+    def _spliced(self, given: dict) -> tuple:
+        """(lbs, ubs, G, h_raw, layout) with the other constraints' bounds of this tick
+        (``given``: index in the order -> Inequalities) at their places."""
+        lbs, ubs, Gs, hs, box_names, row_names = [], [], [], [], [], []
         n_soft_boxes = n_soft_rows = 0
-        for k, (c, names) in enumerate(self._parts):
+        for k, (_, names, views) in enumerate(self._parts):
             if k == self._n_soft:
                 n_soft_boxes, n_soft_rows = len(lbs), sum(h.shape[0] for h in hs)
-            ineq = c.compute(state)
-            if ineq.lb is not None or ineq.ub is not None:
-                lbs.append(self._neg_inf if ineq.lb is None else ineq.lb)
-                ubs.append(self._inf if ineq.ub is None else ineq.ub)
-                boxes.append((names.box, ineq.lb, ineq.ub))
-            if ineq.G is not None and ineq.G.shape[0]:
-                Gs.append(ineq.G)
-                hs.append(ineq.h)
-                with_rows.append(k if ineq.row_names is None else ineq.row_names)
+            if views is not None:
+                lb, ub, G, h = views
+                own = names.rows
+            elif k in given:
+                ineq = given[k]
+                lb, ub, G, h = ineq.lb, ineq.ub, ineq.G, ineq.h
+                if lb is not None or ub is not None:
+                    lb = self._neg_inf if lb is None else lb
+                    ub = self._inf if ub is None else ub
+                if G is not None and not G.shape[0]:
+                    G = None
+                own = names.rows if ineq.row_names is None else ineq.row_names
+            else:
+                continue
+            if lb is not None:
+                lbs.append(lb)
+                ubs.append(ub)
+                box_names.append(names.box)
+            if G is not None:
+                Gs.append(G)
+                hs.append(h)
+                row_names += own
         if not self._with_rate:
             n_soft_boxes, n_soft_rows = len(lbs), sum(h.shape[0] for h in hs)
-        box = (np.array(lbs), np.array(ubs)) if lbs else self._no_box
-        G, h_raw = (np.concatenate(Gs), np.concatenate(hs)) if Gs else self._no_rows
-        dq_prev = np.ascontiguousarray(state.dq_prev, dtype=float)
-        lb, ub, h, violated, d_ref = _assemble(*box, n_soft_boxes, G, h_raw, n_soft_rows,
-                                               dq_prev, self.n_base, self._with_rate)  # fmt: skip
-        names = self._names_of(tuple(with_rows))
-        d = d_ref if self._with_rate else None
-        return BoundSet(lb, ub, G, h, h_raw, violated, tuple(boxes), names, d)
+        none = np.zeros((0, self.nq))
+        box = (np.array(lbs), np.array(ubs)) if lbs else (none, none)
+        rows = (np.concatenate(Gs), np.concatenate(hs)) if Gs else (none, np.zeros(0))
+        layout = (n_soft_boxes, n_soft_rows, tuple(box_names), tuple(row_names))
+        return (*box, *rows, layout)
 
-    def _names_of(self, with_rows: tuple) -> tuple[str, ...]:
-        """The row names of the constraints that gave rows, in order: each entry the
-        constraint's index (its fixed names, the set kept) or this tick's own names."""
-        names = self._row_names.get(with_rows)
-        if names is None:
-            parts = self._parts
-            names = sum((k if isinstance(k, tuple) else parts[k][1].rows for k in with_rows), ())
-            if all(isinstance(k, int) for k in with_rows):
-                self._row_names[with_rows] = names
-        return names
+
+def _gives(ineq) -> bool:
+    """Whether a constraint's bounds of a tick have a box or a row."""
+    return (ineq.lb is not None or ineq.ub is not None
+            or (ineq.G is not None and ineq.G.shape[0] > 0))  # fmt: skip
