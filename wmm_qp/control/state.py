@@ -54,12 +54,18 @@ class Kinematics:
         self.joint_id = robot.pin_model.frames[self.frame_id].parentJoint
         self.nq = robot.nq
         self._fext = [pin.Force.Zero() for _ in range(robot.pin_model.njoints)]
+        self._zero_force = pin.Force.Zero()  # pinocchio copies each force it is given
+        self._p_x_f = np.empty(3)
+        # the data's placements of the end-effector frame and its joint, by reference (an
+        # index into pinocchio's vectors costs more than the copy)
+        self._oMf = self.data.oMf[self.frame_id]
+        self._oMi = self.data.oMi[self.joint_id]
 
     def jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
         """(J (6x10), end-effector position (m), placement of its joint) at q."""
         m, d, fid = self.model, self.data, self.frame_id
         J = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
-        return J, d.oMf[fid].translation.copy(), pin.SE3(d.oMi[self.joint_id])
+        return J, self._oMf.translation.copy(), self._oMi.copy()
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """g(q) (10): the generalized gravity force."""
@@ -71,25 +77,31 @@ class Kinematics:
         """d tau_s/dq (7x10) at q for the world-fixed end-effector force f (N).
 
         pinocchio's static-torque derivative holds f fixed in the joint's local frame; a
-        world-fixed f adds -J_lin^T [f]x J_ang (the force does not turn with the link).
-        p x f and [f]x are written out (np.cross's axis handling costs more than it)."""
-        p0, p1, p2 = p_ee
-        f0, f1, f2 = f
+        world-fixed f adds -J_lin^T [f]x J_ang (the force does not turn with the link)."""
         jid = self.joint_id
-        p_x_f = np.array([p1 * f2 - p2 * f1, p2 * f0 - p0 * f2, p0 * f1 - p1 * f0])
-        self._fext[jid] = oMj.actInv(pin.Force(f, p_x_f))
+        _cross(p_ee, f, self._p_x_f)
+        self._fext[jid] = oMj.actInv(pin.Force(f, self._p_x_f))
         dtau = pin.computeStaticTorqueDerivatives(self.model, self.data, q, self._fext)
-        self._fext[jid] = pin.Force.Zero()
+        self._fext[jid] = self._zero_force
         out = np.empty((dtau.shape[0] - N_BASE, dtau.shape[1]))
-        _world_force_term(dtau, J, f0, f1, f2, out)
+        _world_force_term(dtau, J, f, out)
         return out
 
 
 @numba.njit(cache=True)
-def _world_force_term(dtau, J, f0, f1, f2, out):  # pragma: no cover - compiled
+def _cross(p, f, out):  # pragma: no cover - compiled
+    """out = p x f, written out (np.cross's axis handling costs more than it)."""
+    out[0] = p[1] * f[2] - p[2] * f[1]
+    out[1] = p[2] * f[0] - p[0] * f[2]
+    out[2] = p[0] * f[1] - p[1] * f[0]
+
+
+@numba.njit(cache=True)
+def _world_force_term(dtau, J, f, out):  # pragma: no cover - compiled
     """out = (dtau - J_lin^T [f]x J_ang)[N_BASE:] (compiled: five numpy calls in one),
     summed in numpy's order: (J_lin^T [f]x) first, then times J_ang."""
     n = J.shape[1]
+    f0, f1, f2 = f[0], f[1], f[2]
     sk = np.array([[0.0, -f2, f1], [f2, 0.0, -f0], [-f1, f0, 0.0]])
     for i in range(N_BASE, n):
         t0 = J[0, i] * sk[0, 0] + J[1, i] * sk[1, 0] + J[2, i] * sk[2, 0]

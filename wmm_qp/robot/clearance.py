@@ -183,6 +183,11 @@ class ClearanceScene:
         self._is_feature = np.array(feature, dtype=bool)
         self._n_obstacle = n_obstacle
         self._obstacle_frames(m)
+        # views into the MjData's arrays (each attribute read makes a new one) and the
+        # broad phase's constant arguments
+        self._qpos, self._xpos = self.data.qpos, self.data.geom_xpos
+        self._near_args = (self._g1, self._g2, self._rbound, self._o_pos, self._o_rot,
+                           self._o_half, self._o_plane, self._n_obstacle, self._margin)  # fmt: skip
         self._jac = np.zeros((3, m.nv))
         self._fromto = np.zeros(6)
         self._com_done = False
@@ -206,15 +211,12 @@ class ClearanceScene:
 
     def _near(self) -> np.ndarray:
         """The pairs whose distance may be below their margin (the broad phase)."""
-        return _near_pairs(
-            self.data.geom_xpos, self._g1, self._g2, self._rbound, self._o_pos, self._o_rot,
-            self._o_half, self._o_plane, self._n_obstacle, self._margin,
-        )  # fmt: skip
+        return _near_pairs(self._xpos, *self._near_args)
 
     def contacts(self, q: np.ndarray) -> Contacts:
         """The close pairs at configuration q (10): each pair's closest points."""
         m, d = self.model, self.data
-        d.qpos[:] = q
+        self._qpos[:] = q
         mujoco.mj_kinematics(m, d)
         self._com_done = False  # the Jacobians need mj_comPos at this q (done on demand)
         if not self._g1.size:

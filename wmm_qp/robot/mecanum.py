@@ -52,16 +52,20 @@ class MecanumBase:
         if theta_b != self._theta:
             rot = self.J_I(theta_b)
             self._theta, self._J_I = theta_b, rot
-            self._P, self._B = rot @ self.J_B, self._J_B_pinv @ rot.T
+            self._P = self._B = None  # each on demand: the plant asks for P, a controller B
 
     def P(self, theta_b: float) -> np.ndarray:
         """The base constraint matrix P(q_b) = J_I(theta_b) J_B (3x4): dq_b = P u_b."""
         self._at(theta_b)
+        if self._P is None:
+            self._P = self._J_I @ self.J_B
         return self._P
 
     def wheel_matrix(self, theta_b: float) -> np.ndarray:
         """B (4x3) = J_B^+ J_I(theta_b)^T: the wheel speeds u_b = B dq_b."""
         self._at(theta_b)
+        if self._B is None:
+            self._B = self._J_B_pinv @ self._J_I.T
         return self._B
 
     def base_velocity(self, u_b_rad_s: np.ndarray, theta_b: float) -> np.ndarray:

@@ -164,7 +164,7 @@ def _reachable(dq_prev, lb, ub, G, h, nb, d) -> None:  # pragma: no cover - comp
         d[i] = min(max(dq_prev[i], lb[i]), ub[i])
     a_b = 1.0  # the base's own rows (no arm column)
     for j in range(m):
-        if np.any(G[j, nb:] != 0.0):
+        if _has_arm_column(G, j, nb):
             continue
         g = 0.0
         for i in range(nb):
@@ -190,6 +190,16 @@ def _reachable(dq_prev, lb, ub, G, h, nb, d) -> None:  # pragma: no cover - comp
     if a_a != 1.0:
         for i in range(nb, n):
             d[i] *= a_a
+
+
+@numba.njit(cache=True)
+def _has_arm_column(G, j, nb) -> bool:  # pragma: no cover - compiled
+    """Whether row j of G has a nonzero entry past the base's nb columns (without the
+    temporary array of np.any)."""
+    for i in range(nb, G.shape[1]):
+        if G[j, i] != 0.0:
+            return True
+    return False
 
 
 @numba.njit(cache=True)
