@@ -37,8 +37,8 @@ import numba
 import numpy as np
 
 from wmm_qp.control.qp.daqp_direct import BIG, MAX_SHAPES, OPTIMAL, DaqpDirectBackend
-from wmm_qp.control.qp.levels import level_met, solve_sequential
-from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel
+from wmm_qp.control.qp.levels import rows_met, solve_sequential
+from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, _inequality_violation
 
 _HARD_TOL = 1e-6
 _MET_RTOL = 1e-6  # the first level counts as met by the prioritised call to this
@@ -115,22 +115,26 @@ class _Stacked:
         self.f = np.zeros(n)
 
     def fill(self, levels: list[LeastSquaresLevel], hard: HardConstraints) -> None:
-        n, m_g, A, bu, bl = self.n, self.m_g, self.A, self.bu, self.bl
-        if hard.ub is None:
-            bu[:n] = BIG
-        else:
-            np.minimum(hard.ub, BIG, out=bu[:n])
-        if hard.lb is None:
-            bl[:n] = -BIG
-        else:
-            np.maximum(hard.lb, -BIG, out=bl[:n])
-        if m_g:
-            A[:m_g] = hard.G
-            np.minimum(hard.h, BIG, out=bu[n : n + m_g])
-        row = m_g
+        A, bu, bl = self.A, self.bu, self.bl
+        _put_hard(A, bu, bl, hard.G, hard.h, hard.lb, hard.ub)
+        row = self.m_g
         for level in levels:
-            _put_level(A, bu, bl, n + row, row, level.A, level.b)
+            _put_level(A, bu, bl, self.n + row, row, level.A, level.b)
             row += level.A.shape[0]
+
+
+@numba.njit(cache=True)
+def _put_hard(A, bu, bl, G, h, lb, ub):  # pragma: no cover - compiled
+    """The hard constraints into daqp's arrays: bu[:n] = min(ub, BIG), bl[:n] =
+    max(lb, -BIG) (+-BIG where absent), A[:m_g] = G, bu[n:n + m_g] = min(h, BIG)."""
+    n = A.shape[1]
+    for j in range(n):
+        bu[j] = BIG if ub is None else min(ub[j], BIG)
+        bl[j] = -BIG if lb is None else max(lb[j], -BIG)
+    if G is not None:
+        for i in range(G.shape[0]):
+            A[i] = G[i]
+            bu[n + i] = min(h[i], BIG)
 
 
 @numba.njit(cache=True)
@@ -143,6 +147,17 @@ def _put_level(A, bu, bl, at_b, at_a, A_k, b_k):  # pragma: no cover - compiled
     if m > 1:
         _equalize(A_dst, b_dst)
     bl[at_b : at_b + m] = b_dst
+
+
+@numba.njit(cache=True)
+def _accepted(x, G, h, lb, ub, A_1, b_1):  # pragma: no cover - compiled
+    """Whether the prioritised call's x is finite, inside the hard constraints (to
+    _HARD_TOL, :meth:`HardConstraints.violation`) and meets the first level (to
+    _MET_RTOL, :func:`~wmm_qp.control.qp.levels.level_met`): one compiled call."""
+    for v in x:
+        if not math.isfinite(v):
+            return False
+    return _inequality_violation(G, h, lb, ub, x) <= _HARD_TOL and rows_met(A_1, b_1, x, _MET_RTOL)
 
 
 class DaqpHierarchicalBackend(DaqpDirectBackend):
@@ -177,12 +192,8 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
             st = self._stacked[key] = _Stacked(n, m_g, sizes, regularisation)
         st.fill(levels, hard)
         x, flag = self.call(st.H, st.f, st.A, st.bu, st.bl, st.sense, break_points=st.breaks)
-        if (
-            flag in OPTIMAL
-            and np.isfinite(x).all()
-            and hard.violation(x) <= _HARD_TOL
-            and level_met(levels[0], x, _MET_RTOL)
-        ):
+        first = levels[0]
+        if flag in OPTIMAL and _accepted(x, hard.G, hard.h, hard.lb, hard.ub, first.A, first.b):
             # one call gives the final point only; it is also each level's optimum point
             return [x] * len(levels)
         self.sequential_ticks += 1

@@ -46,6 +46,7 @@ feasible problems):
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
@@ -175,5 +176,17 @@ def free_directions(A: np.ndarray, rtol: float = _RANK_RTOL) -> np.ndarray:
 
 def level_met(level: LeastSquaresLevel, x: np.ndarray, rtol: float = EXACT_TOL) -> bool:
     """Whether x meets every row of ``level``: |a_i x - b_i| <= rtol (1 + ||b||_inf)."""
-    worst = float(np.abs(level.A @ x - level.b).max(initial=0.0))
-    return worst <= rtol * (1.0 + float(np.abs(level.b).max(initial=0.0)))
+    return rows_met(level.A, level.b, x, rtol)
+
+
+@numba.njit(cache=True)
+def rows_met(A, b, x, rtol):  # pragma: no cover - compiled
+    """max_i |a_i x - b_i| <= rtol (1 + max_i |b_i|), in one compiled pass."""
+    worst, scale = 0.0, 0.0
+    for i in range(A.shape[0]):
+        e = -b[i]
+        for j in range(x.shape[0]):
+            e += A[i, j] * x[j]
+        worst = max(worst, abs(e))
+        scale = max(scale, abs(b[i]))
+    return worst <= rtol * (1.0 + scale)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 
@@ -37,15 +38,30 @@ class QpProblem:
         return worst
 
 
-def _inequality_violation(G, h, lb, ub, x: np.ndarray) -> float:
-    """The largest violation of G x <= h and lb <= x <= ub (0 inside; None: absent)."""
+@numba.njit(cache=True)
+def _inequality_violation(G, h, lb, ub, x):  # pragma: no cover - compiled
+    """The largest violation of G x <= h and lb <= x <= ub (0 inside; None: absent).
+
+    max(0, max_i (g_i x - h_i), max_j (lb_j - x_j), max_j (x_j - ub_j)), one compiled
+    pass (a NaN term counts as no violation, as max(0.0, nan) did)."""
     worst = 0.0
-    if G is not None and G.shape[0]:
-        worst = max(worst, float(np.max(G @ x - h, initial=0.0)))
+    if G is not None:
+        for i in range(G.shape[0]):
+            v = -h[i]
+            for j in range(x.shape[0]):
+                v += G[i, j] * x[j]
+            if v > worst:
+                worst = v
     if lb is not None:
-        worst = max(worst, float(np.max(lb - x, initial=0.0)))
+        for j in range(x.shape[0]):
+            v = lb[j] - x[j]
+            if v > worst:
+                worst = v
     if ub is not None:
-        worst = max(worst, float(np.max(x - ub, initial=0.0)))
+        for j in range(x.shape[0]):
+            v = x[j] - ub[j]
+            if v > worst:
+                worst = v
     return worst
 
 
