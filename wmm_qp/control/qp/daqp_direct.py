@@ -16,6 +16,7 @@ raises SolverError.
 from __future__ import annotations
 
 import daqp
+import numba
 import numpy as np
 
 from wmm_qp.control.qp.backend import QpBackend, checked
@@ -43,21 +44,25 @@ class _Single:
 
     def fill(self, problem: QpProblem) -> None:
         n, m_g, A, bu, bl = self.n, self.m_g, self.A, self.bu, self.bl
-        if problem.lb is None:
-            bl[:n] = -BIG
-        else:
-            np.maximum(problem.lb, -BIG, out=bl[:n])
-        if problem.ub is None:
-            bu[:n] = BIG
-        else:
-            np.minimum(problem.ub, BIG, out=bu[:n])
-        if m_g:
-            A[:m_g] = problem.G
-            np.minimum(problem.h, BIG, out=bu[n : n + m_g])
+        put_hard(A, bu, bl, problem.G, problem.h, problem.lb, problem.ub)
         if problem.A is not None and problem.A.shape[0]:
             A[m_g:] = problem.A
             bu[n + m_g :] = problem.b
             bl[n + m_g :] = problem.b
+
+
+@numba.njit(cache=True)
+def put_hard(A, bu, bl, G, h, lb, ub):  # pragma: no cover - compiled
+    """The hard constraints into daqp's arrays: bu[:n] = min(ub, BIG), bl[:n] =
+    max(lb, -BIG) (+-BIG where absent), A[:m_g] = G, bu[n:n + m_g] = min(h, BIG)."""
+    n = A.shape[1]
+    for j in range(n):
+        bu[j] = BIG if ub is None else min(ub[j], BIG)
+        bl[j] = -BIG if lb is None else max(lb[j], -BIG)
+    if G is not None:
+        for i in range(G.shape[0]):
+            A[i] = G[i]
+            bu[n + i] = min(h[i], BIG)
 
 
 class DaqpDirectBackend(QpBackend):

@@ -36,7 +36,7 @@ import math
 import numba
 import numpy as np
 
-from wmm_qp.control.qp.daqp_direct import BIG, MAX_SHAPES, OPTIMAL, DaqpDirectBackend
+from wmm_qp.control.qp.daqp_direct import BIG, MAX_SHAPES, OPTIMAL, DaqpDirectBackend, put_hard
 from wmm_qp.control.qp.levels import rows_met, solve_sequential
 from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, _inequality_violation
 
@@ -116,25 +116,11 @@ class _Stacked:
 
     def fill(self, levels: list[LeastSquaresLevel], hard: HardConstraints) -> None:
         A, bu, bl = self.A, self.bu, self.bl
-        _put_hard(A, bu, bl, hard.G, hard.h, hard.lb, hard.ub)
+        put_hard(A, bu, bl, hard.G, hard.h, hard.lb, hard.ub)
         row = self.m_g
         for level in levels:
             _put_level(A, bu, bl, self.n + row, row, level.A, level.b)
             row += level.A.shape[0]
-
-
-@numba.njit(cache=True)
-def _put_hard(A, bu, bl, G, h, lb, ub):  # pragma: no cover - compiled
-    """The hard constraints into daqp's arrays: bu[:n] = min(ub, BIG), bl[:n] =
-    max(lb, -BIG) (+-BIG where absent), A[:m_g] = G, bu[n:n + m_g] = min(h, BIG)."""
-    n = A.shape[1]
-    for j in range(n):
-        bu[j] = BIG if ub is None else min(ub[j], BIG)
-        bl[j] = -BIG if lb is None else max(lb[j], -BIG)
-    if G is not None:
-        for i in range(G.shape[0]):
-            A[i] = G[i]
-            bu[n + i] = min(h[i], BIG)
 
 
 @numba.njit(cache=True)

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from scipy.linalg.lapack import dgesdd as _gesdd
 
 from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
 from wmm_qp.errors import LevelFailedError, SolverError
@@ -67,51 +68,61 @@ def solve_sequential(
     backend, levels: list[LeastSquaresLevel], hard: HardConstraints, regularisation: float
 ) -> list[np.ndarray]:
     """The solution after each level (module docstring); LevelFailedError with the levels
-    above if a lower level fails, SolverError if the first does."""
+    above if a lower level fails, SolverError if the first does.
+
+    One SVD per level with a level below it: that of the levels above the next one gives
+    both the next level's free directions and, for level 1, its own rank."""
     solutions: list[np.ndarray] = []
     x = None
+    N = s = None
     for k, level in enumerate(levels):
         slot = f"level{k + 1}"
+        if k + 1 < len(levels):
+            above = level.A if k == 0 else np.vstack([lv.A for lv in levels[: k + 1]])
+            N_next, s = _null_space(above)
         try:
             if k == 0:
-                x = least_squares(backend, level.A, level.b, hard, regularisation, slot)
-            else:
-                N = free_directions(np.vstack([lv.A for lv in levels[:k]]))
-                if N.shape[1]:
-                    z = least_squares(backend, level.A @ N, level.b - level.A @ x,
-                                      rows_on(N, x, hard), regularisation, slot)  # fmt: skip
-                    x = x + N @ z
+                x = least_squares(backend, level.A, level.b, hard, regularisation, slot, s)
+            elif N.shape[1]:
+                M, r, G_z, h_z = _on_free_directions(N, x, level.A, level.b, hard.G, hard.h,
+                                                     hard.lb, hard.ub)  # fmt: skip
+                hard_z = HardConstraints(G_z, h_z) if h_z.size else HardConstraints()
+                z = least_squares(backend, M, r, hard_z, regularisation, slot)
+                x = x + N @ z
         except SolverError as exc:
             if not solutions:
                 raise
             raise LevelFailedError(f"{exc} (level {k + 1})", solutions) from exc
         solutions.append(x)
+        if k + 1 < len(levels):
+            N = N_next
     return solutions
 
 
 def least_squares(
     backend, M: np.ndarray, r: np.ndarray, hard: HardConstraints, regularisation: float,
-    slot: str = "",
+    slot: str = "", s: np.ndarray | None = None,
 ) -> np.ndarray:  # fmt: skip
     """A minimiser of ||M z - r||^2 within ``hard`` (the three ways of the module
-    docstring); SolverError if the backend fails."""
+    docstring); SolverError if the backend fails. ``s``: M's singular values, if the
+    caller has them (descending)."""
     m, p = M.shape
-    s = np.linalg.svd(M, compute_uv=False)
+    if s is None:
+        s = _singular_values(M)
     if not s.size or s[0] == 0.0:  # no row sees z: every feasible z is optimal
         return backend.solve(_problem(np.eye(p), np.zeros(p), hard), slot=slot)
     rank = int(np.count_nonzero(s > _RANK_RTOL * s[0]))
     if rank == m:
-        t = EXACT_TOL * (1.0 + float(np.abs(r).max()))
-        met = _problem(np.eye(p), np.zeros(p), hard, np.vstack([M, -M]),
-                       np.concatenate([r + t, t - r]))  # fmt: skip
+        G_met, h_met = _met_rows(hard.G, hard.h, M, r)
+        met = QpProblem(np.eye(p), np.zeros(p), G_met, h_met, None, None, hard.lb, hard.ub)
         try:
             return backend.solve(met, slot=slot + "-met")
         except SolverError:
             pass  # the bounds keep the level from being met: its least squares
-    P = M.T @ M
-    c = -(M.T @ r)
+    P, c = _normal_equations(M, r, regularisation)
     if rank == p and s[-1] ** 2 >= _WELL_CONDITIONED * s[0] ** 2:
-        return backend.solve(_problem(P + regularisation * np.eye(p), c, hard), slot=slot)
+        return backend.solve(_problem(P, c, hard), slot=slot)
+    P, c = _normal_equations(M, r, 0.0)  # M^T M: the proximal Hessians add their own mu
     z = None
     for j in range(_MAX_PROX):
         mu_is_floor = _PROX_REL * _PROX_SHRINK**j <= _PROX_MIN
@@ -140,38 +151,145 @@ def _objective(M: np.ndarray, r: np.ndarray, z: np.ndarray) -> float:
     return float(e @ e)
 
 
-def _problem(P, c, hard: HardConstraints, G_more=None, h_more=None) -> QpProblem:
-    G, h = hard.G, hard.h
-    if G_more is not None:
-        G = G_more if G is None or not G.shape[0] else np.vstack([G, G_more])
-        h = h_more if hard.h is None or not hard.h.shape[0] else np.concatenate([hard.h, h_more])
-    return QpProblem(P, c, G, h, None, None, hard.lb, hard.ub)
+def _problem(P, c, hard: HardConstraints) -> QpProblem:
+    return QpProblem(P, c, hard.G, hard.h, None, None, hard.lb, hard.ub)
+
+
+@numba.njit(cache=True)
+def _met_rows(G, h, M, r):  # pragma: no cover - compiled
+    """The met-exactly QP's rows: [G; M; -M] z <= [h; r + t; t - r], t = EXACT_TOL (1 +
+    ||r||_inf) (G, h: None or no rows for none)."""
+    m, p = M.shape
+    m_g = 0 if G is None else G.shape[0]
+    t = 0.0
+    for i in range(m):
+        t = max(t, abs(r[i]))
+    t = EXACT_TOL * (1.0 + t)
+    G_met = np.empty((m_g + 2 * m, p))
+    h_met = np.empty(m_g + 2 * m)
+    if G is not None:
+        G_met[:m_g] = G
+        h_met[:m_g] = h
+    for i in range(m):
+        G_met[m_g + i] = M[i]
+        G_met[m_g + m + i] = -M[i]
+        h_met[m_g + i] = r[i] + t
+        h_met[m_g + m + i] = t - r[i]
+    return G_met, h_met
+
+
+@numba.njit(cache=True)
+def _normal_equations(M, r, mu):  # pragma: no cover - compiled
+    """(M^T M + mu I, -M^T r): ||M z - r||^2 + mu ||z||^2 as 1/2 z^T P z + c^T z (halved),
+    P exactly symmetric."""
+    m, p = M.shape
+    P = np.empty((p, p))
+    c = np.empty(p)
+    for i in range(p):
+        for j in range(i, p):
+            v = 0.0
+            for k in range(m):
+                v += M[k, i] * M[k, j]
+            P[i, j] = v
+            P[j, i] = v
+        P[i, i] += mu
+        v = 0.0
+        for k in range(m):
+            v += M[k, i] * r[k]
+        c[i] = -v
+    return P, c
 
 
 def rows_on(N: np.ndarray, x0: np.ndarray, hard: HardConstraints) -> HardConstraints:
-    """The hard constraints on z for x = x0 + N z: G N z <= h - G x0 and the box as rows,
-    each right side at least 0 (z = 0 feasible even where x0 is out by a solver's
-    tolerance)."""
-    rows, rhs = [], []
-    if hard.G is not None and hard.G.shape[0]:
-        rows.append(hard.G @ N)
-        rhs.append(hard.h - hard.G @ x0)
-    for bound, sign in ((hard.ub, 1.0), (hard.lb, -1.0)):
-        if bound is not None:
-            finite = np.isfinite(bound)
-            rows.append(sign * N[finite])
-            rhs.append(sign * (bound[finite] - x0[finite]))
-    if not rows:
+    """The hard constraints on z for x = x0 + N z: G N z <= h - G x0 and the box as rows
+    (N_i z <= ub_i - x0_i, -N_i z <= x0_i - lb_i for the finite bounds), each right side
+    at least 0 (z = 0 feasible even where x0 is out by a solver's tolerance)."""
+    _, _, G_z, h_z = _on_free_directions(N, x0, N[:0], x0[:0], hard.G, hard.h, hard.lb, hard.ub)
+    if not h_z.size:
         return HardConstraints()
-    return HardConstraints(np.vstack(rows), np.maximum(np.concatenate(rhs), 0.0))
+    return HardConstraints(G_z, h_z)
+
+
+@numba.njit(cache=True)
+def _on_free_directions(N, x0, A, b, G, h, lb, ub):  # pragma: no cover - compiled
+    """A level and the hard constraints in z, x = x0 + N z, in one compiled call:
+    M = A N, r = b - A x0, and rows_on's (G_z, h_z)."""
+    n, p = N.shape
+    M = np.zeros((A.shape[0], p))
+    r = np.empty(A.shape[0])
+    for i in range(A.shape[0]):
+        _row_on(A[i], N, x0, b[i], M[i], r, i)
+    m_g = 0 if G is None else G.shape[0]
+    m_u = 0 if ub is None else int(np.isfinite(ub).sum())
+    m_l = 0 if lb is None else int(np.isfinite(lb).sum())
+    G_z = np.zeros((m_g + m_u + m_l, p))
+    h_z = np.empty(m_g + m_u + m_l)
+    if G is not None:
+        for i in range(m_g):
+            _row_on(G[i], N, x0, h[i], G_z[i], h_z, i)
+    row = m_g
+    if ub is not None:
+        for j in range(n):
+            if np.isfinite(ub[j]):
+                G_z[row] = N[j]
+                h_z[row] = ub[j] - x0[j]
+                row += 1
+    if lb is not None:
+        for j in range(n):
+            if np.isfinite(lb[j]):
+                G_z[row] = -N[j]
+                h_z[row] = x0[j] - lb[j]
+                row += 1
+    for i in range(h_z.size):
+        h_z[i] = max(h_z[i], 0.0)
+    return M, r, G_z, h_z
+
+
+@numba.njit(cache=True)
+def _row_on(a, N, x0, rhs, out, out_rhs, i):  # pragma: no cover - compiled
+    """out = a N, out_rhs[i] = rhs - a x0."""
+    n, p = N.shape
+    v = 0.0
+    for j in range(n):
+        v += a[j] * x0[j]
+        for c in range(p):
+            out[c] += a[j] * N[j, c]
+    out_rhs[i] = rhs - v
 
 
 def free_directions(A: np.ndarray, rtol: float = _RANK_RTOL) -> np.ndarray:
     """An orthonormal basis (n x p) of the null space of A (the directions that change no
     A x), for the singular values above rtol x the largest."""
-    _, s, vt = np.linalg.svd(A, full_matrices=True)
-    rank = int(np.count_nonzero(s > rtol * s[0])) if s.size and s[0] > 0.0 else 0
-    return vt[rank:].T
+    return _null_space(A, rtol)[0]
+
+
+def _null_space(A: np.ndarray, rtol: float = _RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
+    """(free_directions(A), A's singular values, descending), from one SVD."""
+    return _null_space_svd(np.ascontiguousarray(A, dtype=np.float64), rtol)
+
+
+@numba.njit(cache=True)
+def _null_space_svd(A, rtol):  # pragma: no cover - compiled
+    """The SVD A = U S V^T (LAPACK's gesdd, no numpy wrapper around it): (the rows of
+    V^T past A's rank, transposed and copied; S)."""
+    _, s, vt = np.linalg.svd(A)
+    rank = 0
+    if s.size and s[0] > 0.0:
+        for v in s:
+            if v > rtol * s[0]:
+                rank += 1
+    return vt[rank:].T.copy(), s
+
+
+def _singular_values(M: np.ndarray) -> np.ndarray:
+    """M's singular values, descending (LAPACK's gesdd without U and V, called directly:
+    numpy's svd wraps the same call in more Python than it costs)."""
+    if not M.size:
+        return np.zeros(0)
+    _, s, _, info = _gesdd(M, compute_uv=0)
+    if info:
+        raise np.linalg.LinAlgError("SVD did not converge")
+    return s
 
 
 def level_met(level: LeastSquaresLevel, x: np.ndarray, rtol: float = EXACT_TOL) -> bool:
