@@ -38,6 +38,9 @@ with w = 1e4. The strict hqp has no such error.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 from wmm_qp.control.controller import Controller, Decision, norm
@@ -125,10 +128,7 @@ class StackController(Controller):
         is."""
         candidates = [(solutions[-1], complete)] + [(x, False) for x in solutions[-2::-1]]
         for x, lowest in candidates:
-            dq = np.minimum(np.maximum(x, bounds.lb), bounds.ub)  # np.clip's numbers
-            if not bounds.G.shape[0]:
-                return dq, lowest, 0.0
-            worst = float((bounds.G @ dq - bounds.h).max())
+            dq, worst = _clipped(x, bounds.lb, bounds.ub, bounds.G, bounds.h)
             if worst <= _FEASIBILITY_TOL:
                 # inside the box (clipped): only the rows can be out, by at most the tol
                 return dq, lowest, max(worst, 0.0)
@@ -152,3 +152,26 @@ class StackController(Controller):
         # a little room (1e-4 Nm) so the later levels are not pinned to a single point
         h[rows] = np.maximum(A0 @ x0, b0) + 1e-4
         return np.clip(x0, bounds.lb, bounds.ub), bounds.with_h(h)
+
+
+@numba.njit(cache=True)
+def _clipped(x, lb, ub, G, h):  # pragma: no cover - compiled
+    """(dq = min(max(x, lb), ub) (np.clip's numbers, NaN kept), max_i (g_i dq - h_i),
+    -inf without rows, NaN if a row's is), in one compiled call."""
+    dq = np.empty(x.size)
+    for j in range(x.size):
+        v = x[j]
+        if v < lb[j]:
+            v = lb[j]
+        if v > ub[j]:
+            v = ub[j]
+        dq[j] = v
+    worst = -math.inf
+    for i in range(G.shape[0]):
+        v = -h[i]
+        for j in range(x.size):
+            v += G[i, j] * dq[j]
+        if math.isnan(v):
+            return dq, v
+        worst = max(worst, v)
+    return dq, worst

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from wmm_qp.control.stack.objective import Objective
@@ -82,21 +83,46 @@ class TorqueHeadroom(Objective):
 
     def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
         """(A, b): A (k x 10), b (k, Nm); k = 0 when every joint has headroom."""
-        T = self.horizon_s
         tau = state.tau_s_nm
         f = state.f_ext_world_n
         rated = self.rated_load_n > 0 and f[2] > -self.rated_load_n
         if rated:
             f_r = np.array((f[0], f[1], -self.rated_load_n))
             tau = state.static_torque_at(f_r, derivative=False)[0]
-        r = state.tau_s_rate_nm_s
-        # only the growth of |tau| counts
-        rising = np.where(np.sign(r) == np.sign(tau), r, 0.0)
-        tau_p = tau + rising * T
-        over = np.abs(tau_p) > self.tau_max_nm
-        if not over.any():
+        tau_p = _predicted(tau, state.tau_s_rate_nm_s, self.horizon_s, self.tau_max_nm)
+        if tau_p is None:
             return self._empty
         dtau = state.static_torque_at(f_r)[1] if rated else state.dtau_s_dq
-        A = dtau[over] * T
-        b = np.sign(tau_p[over]) * self.tau_max_nm[over] - tau_p[over]
-        return A, b
+        return _over_rows(dtau, tau_p, self.horizon_s, self.tau_max_nm)
+
+
+@numba.njit(cache=True)
+def _predicted(tau, r, T, tau_max):  # pragma: no cover - compiled
+    """tau_p = tau + r' T with r' = r where it raises |tau| (sign(r) = sign(tau)), else
+    0; None when |tau_p| <= tau_max on every joint."""
+    tau_p = np.empty(tau.size)
+    over = False
+    for i in range(tau.size):
+        rising = r[i] if np.sign(r[i]) == np.sign(tau[i]) else 0.0
+        tau_p[i] = tau[i] + rising * T
+        over |= abs(tau_p[i]) > tau_max[i]
+    return tau_p if over else None
+
+
+@numba.njit(cache=True)
+def _over_rows(dtau, tau_p, T, tau_max):  # pragma: no cover - compiled
+    """The rows of the joints with |tau_p| > tau_max: A = (d tau_s/dq) T, b = sign(tau_p)
+    tau_max - tau_p."""
+    k = 0
+    for i in range(tau_p.size):
+        k += abs(tau_p[i]) > tau_max[i]
+    A = np.empty((k, dtau.shape[1]))
+    b = np.empty(k)
+    row = 0
+    for i in range(tau_p.size):
+        if abs(tau_p[i]) > tau_max[i]:
+            for j in range(dtau.shape[1]):
+                A[row, j] = dtau[i, j] * T
+            b[row] = np.sign(tau_p[i]) * tau_max[i] - tau_p[i]
+            row += 1
+    return A, b

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from wmm_qp.control.qp.problem import LeastSquaresLevel
@@ -77,9 +78,11 @@ class Stack:
                 obj, A, b = parts[0]
                 out.append(LeastSquaresLevel(A, b, obj.name, k))
                 continue
-            scale = [math.sqrt(obj.weight) for obj, _, _ in parts]
-            A = np.vstack([s * A for s, (_, A, _) in zip(scale, parts, strict=True)])
-            b = np.concatenate([s * b for s, (_, _, b) in zip(scale, parts, strict=True)])
+            obj, A, b = parts[0]
+            scale = math.sqrt(obj.weight)
+            for obj, A_i, b_i in parts[1:]:
+                A, b = _stack_scaled(A, b, scale, A_i, b_i, math.sqrt(obj.weight))
+                scale = 1.0  # the rows stacked so far are scaled already
             name = "+".join(obj.name for obj, _, _ in parts)
             out.append(LeastSquaresLevel(A, b, name, k))
         return out, primary
@@ -90,3 +93,21 @@ class Stack:
             "levels": [[{"name": o.name, "weight": o.weight} for o in lv] for lv in self.levels],
             "constraints": [c.name for c in self.constraints],
         }
+
+
+@numba.njit(cache=True)
+def _stack_scaled(A_1, b_1, s_1, A_2, b_2, s_2):  # pragma: no cover - compiled
+    """([s_1 A_1; s_2 A_2], [s_1 b_1; s_2 b_2]) in one compiled call (np.vstack's and
+    np.concatenate's numbers)."""
+    m_1, m_2 = A_1.shape[0], A_2.shape[0]
+    A = np.empty((m_1 + m_2, A_1.shape[1]))
+    b = np.empty(m_1 + m_2)
+    for i in range(m_1):
+        for j in range(A.shape[1]):
+            A[i, j] = s_1 * A_1[i, j]
+        b[i] = s_1 * b_1[i]
+    for i in range(m_2):
+        for j in range(A.shape[1]):
+            A[m_1 + i, j] = s_2 * A_2[i, j]
+        b[m_1 + i] = s_2 * b_2[i]
+    return A, b
