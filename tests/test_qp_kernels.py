@@ -173,3 +173,19 @@ def test_the_clipped_command_and_its_worst_row_equal_the_numpy_formula():
             assert worst == pytest.approx(float((hard.G @ want - hard.h).max()), rel=1e-12)
         else:
             assert worst == -np.inf
+
+
+def test_the_proximal_step_terms_equal_the_numpy_formulas():
+    M, r, z, z2 = (
+        RNG.normal(size=(6, 4)),
+        RNG.normal(size=6),
+        RNG.normal(size=4),
+        RNG.normal(size=4),
+    )
+    P, c = M.T @ M, -(M.T @ r)
+    P_mu, c_mu = levels._proximal(P, c, 1e-3, z)
+    np.testing.assert_array_equal(P_mu, P + 1e-3 * np.eye(4))
+    np.testing.assert_array_equal(c_mu, c - 1e-3 * z)
+    e = M @ z - r
+    assert levels._objective(M, r, z) == pytest.approx(float(e @ e), rel=1e-12)
+    assert levels._max_step(z2, z) == float(np.abs(z2 - z).max())

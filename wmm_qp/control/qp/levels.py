@@ -119,8 +119,8 @@ def least_squares(
             return backend.solve(met, slot=slot + "-met")
         except SolverError:
             pass  # the bounds keep the level from being met: its least squares
-    P, c = _normal_equations(M, r, regularisation)
     if rank == p and s[-1] ** 2 >= _WELL_CONDITIONED * s[0] ** 2:
+        P, c = _normal_equations(M, r, regularisation)
         return backend.solve(_problem(P, c, hard), slot=slot)
     P, c = _normal_equations(M, r, 0.0)  # M^T M: the proximal Hessians add their own mu
     z = None
@@ -129,13 +129,13 @@ def least_squares(
         mu = max(_PROX_REL * _PROX_SHRINK**j, _PROX_MIN) * s[0] ** 2 + regularisation
         centre = np.zeros(p) if z is None else z
         try:
-            z_next = backend.solve(_problem(P + mu * np.eye(p), c - mu * centre, hard), slot=slot)
+            z_next = backend.solve(_problem(*_proximal(P, c, mu, centre), hard), slot=slot)
         except SolverError:
             if z is None:
                 raise
             return z  # a later, less damped QP failed: the last iterate is feasible
         if z is not None:
-            if float(np.abs(z_next - z).max()) <= _STEP_TOL:
+            if _max_step(z_next, z) <= _STEP_TOL:
                 return z_next
             # at the floor of mu the steps only move directions M barely sees: once the
             # level's objective has stopped falling, they do not change the level
@@ -146,9 +146,36 @@ def least_squares(
     return z
 
 
-def _objective(M: np.ndarray, r: np.ndarray, z: np.ndarray) -> float:
-    e = M @ z - r
-    return float(e @ e)
+@numba.njit(cache=True)
+def _objective(M, r, z):  # pragma: no cover - compiled
+    """||M z - r||^2."""
+    f = 0.0
+    for i in range(M.shape[0]):
+        e = -r[i]
+        for j in range(z.size):
+            e += M[i, j] * z[j]
+        f += e * e
+    return f
+
+
+@numba.njit(cache=True)
+def _proximal(P, c, mu, centre):  # pragma: no cover - compiled
+    """(P + mu I, c - mu centre): a proximal step's Hessian and linear term."""
+    P_mu = P.copy()
+    c_mu = np.empty(c.size)
+    for i in range(c.size):
+        P_mu[i, i] += mu
+        c_mu[i] = c[i] - mu * centre[i]
+    return P_mu, c_mu
+
+
+@numba.njit(cache=True)
+def _max_step(z_next, z):  # pragma: no cover - compiled
+    """max_i |z_next_i - z_i|."""
+    worst = 0.0
+    for i in range(z.size):
+        worst = max(worst, abs(z_next[i] - z[i]))
+    return worst
 
 
 def _problem(P, c, hard: HardConstraints) -> QpProblem:
