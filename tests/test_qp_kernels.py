@@ -175,6 +175,22 @@ def test_the_clipped_command_and_its_worst_row_equal_the_numpy_formula():
             assert worst == -np.inf
 
 
+def test_a_well_conditioned_lowest_level_becomes_the_cost_and_a_rank_deficient_one_not():
+    from wmm_qp.control.qp.daqp_hierarchical import _put_cost
+
+    H, f = np.empty((10, 10)), np.empty(10)
+    A, b = np.diag(RNG.uniform(1.0, 10.0, 10)), RNG.normal(size=10)
+    A = np.vstack([A, 0.3 * RNG.normal(size=(2, 10))])
+    b = np.concatenate([b, RNG.normal(size=2)])
+    assert _put_cost(A, b, 1e-10, H, f)
+    np.testing.assert_allclose(H, A.T @ A + 1e-10 * np.eye(10), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(f, -(A.T @ b), rtol=1e-12, atol=1e-14)
+    assert not _put_cost(A[:7], b[:7], 1e-10, H, f)  # fewer rows than variables
+    tall = np.vstack([A[:9], A[:3]])  # 12 rows of rank 9
+    assert not _put_cost(tall, np.zeros(12), 1e-10, H, f)
+    assert not _put_cost(np.diag([1.0] * 9 + [1e-3]), np.zeros(10), 1e-10, H, f)  # cond 1e6
+
+
 def test_the_proximal_step_terms_equal_the_numpy_formulas():
     M, r, z, z2 = (
         RNG.normal(size=(6, 4)),

@@ -21,6 +21,15 @@ so that every row of U A has the same norm (:func:`equal_norm_rows`): ||U (A x -
 speed-capped level-1 case of tests/test_hierarchy.py reaches the sequential optimum
 with it (1.056 without, 1.016 with and with the sequential QPs).
 
+A lowest level of full column rank and condition <= 1e4 (FEAE's, with or without the
+headroom rows) is not a group but the call's cost, H = A^T A + regularisation I, f = -A^T b
+(daqp's cost is its lowest priority, and a strictly convex one leaves no freedom for the
+regularisation): as a group of 10 to 12 soft rows on the 4 directions level 1 leaves, it
+made the least-distance solve fail (exit flag 3) on 191 of the 2000 bench ticks, which then
+cost the sequential fallback (4x the solve); as the cost, none (3 stuck ticks fall back:
+level 1 unmet). Its point differs from the soft group's by what both differ from the
+sequential levels' (1e-7 median, 6e-5 at most, relative, against 8e-5 for the group).
+
 A residual-variable reformulation (y = [x; r_k], A_k x - r_k = b_k hard, r_k = 0 as
 unit-row levels) was tried and not kept: daqp returned exit flag 3 ("a lower level's
 least-distance solve failed, the previous level's point restored", src/hierarchical.c)
@@ -37,7 +46,7 @@ import numba
 import numpy as np
 
 from wmm_qp.control.qp.daqp_direct import BIG, MAX_SHAPES, OPTIMAL, DaqpDirectBackend, put_hard
-from wmm_qp.control.qp.levels import rows_met, solve_sequential
+from wmm_qp.control.qp.levels import _WELL_CONDITIONED, rows_met, solve_sequential
 from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, _inequality_violation
 
 _HARD_TOL = 1e-6
@@ -155,6 +164,7 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
     def __init__(self, primal_tol: float = 1e-9, rho_soft: float = 1e-9) -> None:
         super().__init__(primal_tol, rho_soft)
         self._stacked: dict[tuple, _Stacked] = {}
+        self._cost: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # (H, f) per n
         self.sequential_ticks = 0  # hierarchies re-solved sequentially (diagnostics)
 
     def solve_hierarchy(
@@ -166,21 +176,65 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
         """One prioritised call; the sequential formulation instead where that call fails
         (a lower level's least-distance solve, exit flag 3, or any other failure) or
         leaves the first level unmet (then the sequential one either meets it or confirms
-        that the bounds forbid it)."""
+        that the bounds forbid it).
+
+        A lowest level of full column rank and condition <= 1e4 (sigma_min^2 >=
+        _WELL_CONDITIONED sigma_max^2: FEAE's, also with the headroom rows) is the call's
+        cost, H = A^T A + regularisation I, f = -A^T b, instead of a last group of soft
+        rows: daqp's cost is its lowest priority, and a strictly convex one has no
+        freedom left for the regularisation to pick from, so the point is the same
+        lexicographic optimum. As a group of 10 to 12 soft rows on the 4 directions level
+        1 leaves, that level made daqp's least-distance solve fail (exit flag 3) on 191 of
+        the 2000 bench ticks (the sequential fallback then, 4x the tick's solve); as the
+        cost, on none (the 3 left are stuck ticks, level 1 unmet)."""
         n = levels[0].A.shape[1]
         m_g = 0 if hard.G is None else hard.G.shape[0]
-        sizes = tuple(level.A.shape[0] for level in levels)
+        last = levels[-1]
+        cost = self._cost.get(n)
+        if cost is None:
+            cost = self._cost[n] = (np.empty((n, n)), np.empty(n))
+        as_cost = len(levels) > 1 and _put_cost(last.A, last.b, regularisation, *cost)
+        groups = levels[:-1] if as_cost else levels
+        sizes = tuple(level.A.shape[0] for level in groups)
         key = (n, m_g, sizes, regularisation)
         st = self._stacked.get(key)
         if st is None:
             if len(self._stacked) >= MAX_SHAPES:  # the headroom level's rows vary
                 self._stacked.clear()
             st = self._stacked[key] = _Stacked(n, m_g, sizes, regularisation)
-        st.fill(levels, hard)
-        x, flag = self.call(st.H, st.f, st.A, st.bu, st.bl, st.sense, break_points=st.breaks)
+        st.fill(groups, hard)
+        H, f = cost if as_cost else (st.H, st.f)
+        x, flag = self.call(H, f, st.A, st.bu, st.bl, st.sense, break_points=st.breaks)
         first = levels[0]
         if flag in OPTIMAL and _accepted(x, hard.G, hard.h, hard.lb, hard.ub, first.A, first.b):
             # one call gives the final point only; it is also each level's optimum point
             return [x] * len(levels)
         self.sequential_ticks += 1
         return solve_sequential(self, levels, hard, regularisation)
+
+
+@numba.njit(cache=True)
+def _put_cost(A, b, regularisation, H, f):  # pragma: no cover - compiled
+    """H = A^T A + regularisation I, f = -A^T b (||A x - b||^2 halved, less its constant)
+    when A^T A's eigenvalues are within a factor 1 / _WELL_CONDITIONED of each other
+    (True); False (H, f unspecified) otherwise."""
+    m, n = A.shape
+    if m < n:
+        return False
+    for i in range(n):
+        for j in range(i, n):
+            v = 0.0
+            for k in range(m):
+                v += A[k, i] * A[k, j]
+            H[i, j] = v
+            H[j, i] = v
+        v = 0.0
+        for k in range(m):
+            v += A[k, i] * b[k]
+        f[i] = -v
+    lam = np.linalg.eigvalsh(H)
+    if not lam[0] >= _WELL_CONDITIONED * lam[-1] > 0.0:
+        return False
+    for i in range(n):
+        H[i, i] += regularisation
+    return True
