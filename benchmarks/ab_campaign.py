@@ -3,9 +3,12 @@ working tree's, alternately, and their rows compared.
 
 Each campaign is a fresh ``wmm-qp campaign --runs RUNS --workers WORKERS --json`` process
 on the same seed; old and new alternate ``REPEATS`` times (the machine's drift hits both
-alike). Printed: per campaign its wall time and runs per minute; then the medians,
-new/old, and how far the new rows are from the old (every numeric field of every run,
-relative to max(|old|, 1e-9); the fields over 1e-6 listed).
+alike), after one untimed one-run campaign of each (their compiled kernels cached).
+Printed: per campaign its wall time and runs per minute; then the medians, new/old, and
+how far the new rows are from the old (every numeric field of every run, relative to
+max(|old|, 1e-9); the fields over 1e-6 listed). A campaign's processes start in a few
+seconds (imports, the kernels loaded, the workers spawned): with few runs that start-up,
+the same on both sides, is most of the wall time.
 
     python benchmarks/ab_campaign.py OLD_REV [RUNS] [WORKERS] [REPEATS] [SEED]
 
@@ -33,11 +36,11 @@ WORKERS, REPEATS, SEED = (
 old = old_tree(REV, "wmm_ab_campaign_")
 
 
-def one(root: Path, label: str, k: int) -> dict:
+def one(root: Path, label: str, k: int, runs: str = RUNS) -> dict:
     out_file = old / f"{label}_{k}.jsonl"
     env = dict(os.environ, PYTHONPATH=str(root))
     t0 = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "wmm_qp.apps.cli", "campaign", "--runs", RUNS,
+    done = subprocess.run([sys.executable, "-m", "wmm_qp.apps.cli", "campaign", "--runs", runs,
                            "--workers", WORKERS, "--seed", SEED, "--json", "--quiet",
                            "--out", str(out_file)],
                           capture_output=True, text=True, env=env, cwd=root)  # fmt: skip
@@ -45,7 +48,7 @@ def one(root: Path, label: str, k: int) -> dict:
     if done.returncode != 0:
         sys.exit(f"{label}: exit {done.returncode}: {done.stderr.strip()[-400:]}")
     rows = [json.loads(line) for line in out_file.read_text().splitlines() if line.strip()]
-    return {"label": label, "wall_s": wall, "runs_per_min": int(RUNS) / wall * 60, "rows": rows}
+    return {"label": label, "wall_s": wall, "runs_per_min": int(runs) / wall * 60, "rows": rows}
 
 
 def numbers(x, key=""):
@@ -84,6 +87,10 @@ def differences(old_rows: list, new_rows: list) -> dict:
             "n_over_1e-6": len(over)}  # fmt: skip
 
 
+# a tree's compiled kernels are cached by its first run (the old tree is a new folder):
+# one untimed run of each first, or the first old campaign pays for the compilation
+for root, label in ((old, "warm_old"), (ROOT, "warm_new")):
+    one(root, label, 0, runs="1")
 results = []
 for k in range(REPEATS):
     for root, label in (

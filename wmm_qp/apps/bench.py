@@ -659,6 +659,7 @@ def long_ticks(candidate: Candidate, n_ticks: int) -> dict[str, Any]:
 
     times = np.zeros(n_ticks, dtype=np.int64)
     ends = np.zeros(n_ticks, dtype=np.int64)
+    gc.collect()
     gc.callbacks.append(on_gc)
     try:
         with frozen_heap():  # as the run loop does

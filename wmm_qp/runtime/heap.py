@@ -16,9 +16,9 @@ from contextlib import contextmanager
 
 @contextmanager
 def frozen_heap() -> Iterator[None]:
-    """Collect once, then leave every object alive now out of the collections until the
-    block ends (they are collectable again after it)."""
-    gc.collect()
+    """Leave every object alive now out of the collections until the block ends (they are
+    collectable again after it). No collection first: a full one costs about 70 ms here,
+    a tenth of a short campaign run, and what it would free waits for the block's end."""
     gc.freeze()
     try:
         yield
