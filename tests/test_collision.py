@@ -79,6 +79,46 @@ def test_every_pair_within_the_margin_is_reported_with_mujocos_exact_distance(ro
     assert seen > 200
 
 
+def test_the_closest_pairs_are_the_minima_of_every_pair_within_range(robot):
+    # every robot geom against every obstacle and every self pair, queried exactly, the
+    # features left out: closest() prunes by the broad phase's bounds and must agree,
+    # overlapping pairs (negative distances) included
+    scene = ClearanceScene(robot.params, OBSTACLES, margin_m=1.0, self_margin_m=0.1)
+    m, d = scene.model, scene.data
+    gid = {m.geom(g).name: g for g in range(m.ngeom)}
+    robot_geoms = [gid[g] for g in robot.params.collision_geoms]
+    obstacles = [gid[f"obstacle/{o.name}"] for o in OBSTACLES]
+    self_pairs = [(gid[a], gid[b]) for a, b in robot.params.self_pairs]
+    rng = np.random.default_rng(7)
+    fromto = np.zeros(6)
+    overlapping = 0
+    for _ in range(200):
+        q = _near_start(robot, rng)
+        q[:2] += rng.normal(0.0, 0.3, 2)  # into the wall and the post too
+        obstacle, witness, own = scene.closest(q)  # also places the geoms at q
+        best, best_fromto = np.inf, None
+        for g1 in robot_geoms:
+            for g2 in obstacles:
+                dist = mujoco.mj_geomDistance(m, d, g1, g2, 1.0, fromto)
+                if dist < 1.0 and dist < best:
+                    best, best_fromto = dist, fromto.copy()
+        own_best = min(
+            (
+                x
+                for a, b in self_pairs
+                if (x := mujoco.mj_geomDistance(m, d, a, b, 0.1, fromto)) < 0.1
+            ),
+            default=np.nan,
+        )
+        if best_fromto is None:
+            assert np.isnan(obstacle) and witness is None
+        else:
+            assert obstacle == best and np.array_equal(witness, best_fromto)
+            overlapping += best < 0
+        assert own == own_best or (np.isnan(own) and np.isnan(own_best))
+    assert overlapping > 10
+
+
 def test_the_witness_points_are_the_distance_apart_along_the_normal(robot):
     scene = ClearanceScene(robot.params, OBSTACLES, margin_m=0.4, self_margin_m=0.15)
     rng = np.random.default_rng(5)

@@ -188,6 +188,12 @@ class ClearanceScene:
         self._qpos, self._xpos = self.data.qpos, self.data.geom_xpos
         self._near_args = (self._g1, self._g2, self._rbound, self._o_pos, self._o_rot,
                            self._o_half, self._o_plane, self._n_obstacle, self._margin)  # fmt: skip
+        # the pairs closest() minimises over: robot-obstacle, then self, features left out
+        pair = np.arange(len(pairs))
+        self._closest_groups = (
+            pair[~self._is_self & ~self._is_feature],
+            pair[self._is_self & ~self._is_feature],
+        )
         self._jac = np.zeros((3, m.nv))
         self._fromto = np.zeros(6)
         self._com_done = False
@@ -249,6 +255,39 @@ class ClearanceScene:
         return Contacts(dist_m, p1_m, p2_m, normal, self._g1[k], self._g2[k], self._is_self[k],
                         self._is_feature[k])  # fmt: skip
 
+    def closest(self, q: np.ndarray) -> tuple[float, np.ndarray | None, float]:
+        """At configuration q (10): the smallest robot-obstacle distance (m, NaN where no
+        pair is within its margin) with its pair's witness points [p_1, p_2] (6, world;
+        None with NaN), and the smallest self-pair distance (NaN likewise); a geom's
+        features left out. The minima of :meth:`contacts`'s pairs, with the exact query
+        made only for the pairs whose lower bound is below the smallest distance found
+        so far (taken in the order of their bounds), not for every pair in range; a
+        positive bound holds for the distance, a bound of 0 or less says nothing about
+        how deep two geoms overlap, so such pairs are all queried."""
+        m, d = self.model, self.data
+        self._qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        self._com_done = False
+        ft = self._fromto
+        out: list = []
+        for pairs in self._closest_groups:
+            low = _lower_bounds(pairs, self._xpos, *self._near_args[:-1])
+            best, witness = math.inf, None
+            for i in np.argsort(low, kind="stable").tolist():
+                if low[i] >= best and low[i] > 0.0:
+                    break  # every pair left is apart by at least this much (a pair whose
+                    # bound is not positive may overlap, by more than the bound says)
+                k = int(pairs[i])
+                margin = float(self._margin[k])
+                if low[i] >= margin:
+                    break
+                dk = mujoco.mj_geomDistance(m, d, int(self._g1[k]), int(self._g2[k]), margin, ft)
+                if dk < margin and dk < best:
+                    best, witness = dk, ft.copy()
+            out.append((best, witness) if witness is not None else (math.nan, None))
+        (obstacle, witness), (own, _) = out
+        return obstacle, witness, own
+
     def rate_rows(self, contacts: Contacts) -> np.ndarray:
         """k x nv: row i is n_i^T (J_2(p_2) - J_1(p_1)), so that dd_i/dt = row_i dq (at
         the configuration of the last :meth:`contacts` call)."""
@@ -273,34 +312,50 @@ class ClearanceScene:
 
 
 @numba.njit(cache=True)
+def _lower_bound(k, xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane, n_obstacle):
+    """A lower bound on pair k's distance: a robot geom's bounding sphere against the
+    obstacle's box (a cylinder by its box) or plane (its local z), two bounding spheres
+    for a self pair (compiled)."""
+    c = xpos[g1[k]]
+    if k < n_obstacle:
+        lx, ly, lz = 0.0, 0.0, 0.0
+        for i in range(3):
+            dc = c[i] - o_pos[k, i]
+            lx += dc * o_rot[k, i, 0]
+            ly += dc * o_rot[k, i, 1]
+            lz += dc * o_rot[k, i, 2]
+        if o_plane[k]:
+            low = lz
+        else:
+            ex = max(abs(lx) - o_half[k, 0], 0.0)
+            ey = max(abs(ly) - o_half[k, 1], 0.0)
+            ez = max(abs(lz) - o_half[k, 2], 0.0)
+            low = math.sqrt(ex * ex + ey * ey + ez * ez)
+        return low - rbound[g1[k]]
+    other = xpos[g2[k]]
+    dx, dy, dz = c[0] - other[0], c[1] - other[1], c[2] - other[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz) - rbound[g1[k]] - rbound[g2[k]]
+
+
+@numba.njit(cache=True)
 def _near_pairs(xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane, n_obstacle, margin):
-    """Indices of the pairs whose distance is not ruled out below their margin: a robot
-    geom's bounding sphere against the obstacle's box (a cylinder by its box) or plane
-    (its local z), two bounding spheres for the self pairs (compiled)."""
+    """Indices of the pairs whose distance is not ruled out below their margin by
+    :func:`_lower_bound` (compiled)."""
     out = np.empty(g1.size, np.int64)
     n = 0
     for k in range(g1.size):
-        c = xpos[g1[k]]
-        if k < n_obstacle:
-            lx, ly, lz = 0.0, 0.0, 0.0
-            for i in range(3):
-                dc = c[i] - o_pos[k, i]
-                lx += dc * o_rot[k, i, 0]
-                ly += dc * o_rot[k, i, 1]
-                lz += dc * o_rot[k, i, 2]
-            if o_plane[k]:
-                low = lz
-            else:
-                ex = max(abs(lx) - o_half[k, 0], 0.0)
-                ey = max(abs(ly) - o_half[k, 1], 0.0)
-                ez = max(abs(lz) - o_half[k, 2], 0.0)
-                low = math.sqrt(ex * ex + ey * ey + ez * ez)
-            low -= rbound[g1[k]]
-        else:
-            other = xpos[g2[k]]
-            dx, dy, dz = c[0] - other[0], c[1] - other[1], c[2] - other[2]
-            low = math.sqrt(dx * dx + dy * dy + dz * dz) - rbound[g1[k]] - rbound[g2[k]]
+        low = _lower_bound(k, xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane, n_obstacle)
         if low < margin[k]:
             out[n] = k
             n += 1
     return out[:n]
+
+
+@numba.njit(cache=True)
+def _lower_bounds(pairs, xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane, n_obstacle):
+    """:func:`_lower_bound` of each of ``pairs`` (compiled)."""
+    out = np.empty(pairs.size)
+    for i in range(pairs.size):
+        out[i] = _lower_bound(pairs[i], xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane,
+                              n_obstacle)  # fmt: skip
+    return out

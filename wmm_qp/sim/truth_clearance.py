@@ -3,8 +3,6 @@ controller's model or measurements): the truth the collision metrics are compute
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from wmm_qp.robot.clearance import ClearanceScene
@@ -26,19 +24,8 @@ class TruthClearance:
         self._nan6 = np.full(6, np.nan)
 
     def measure(self, q: np.ndarray) -> tuple[float, float, np.ndarray]:
-        c = self.scene.contacts(q)
-        if not len(c):
-            return math.nan, math.nan, self._nan6
-        clearance, self_clearance, witness = math.nan, math.nan, self._nan6
-        obstacle = ~c.is_self & ~c.is_feature
-        if obstacle.any():
-            k = int(np.flatnonzero(obstacle)[np.argmin(c.dist_m[obstacle])])
-            clearance = float(c.dist_m[k])
-            if clearance <= SHOWN_WITHIN_M:
-                robot_first = not self.scene.is_obstacle[c.geom1[k]]
-                p_r, p_o = (c.p1_m[k], c.p2_m[k]) if robot_first else (c.p2_m[k], c.p1_m[k])
-                witness = np.concatenate((p_r, p_o))
-        own = c.is_self & ~c.is_feature
-        if own.any():
-            self_clearance = float(c.dist_m[own].min())
+        clearance, witness, self_clearance = self.scene.closest(q)
+        if witness is None or clearance > SHOWN_WITHIN_M:
+            return clearance, self_clearance, self._nan6
+        # witness is [p_1, p_2] of the pair (robot geom, obstacle): robot first
         return clearance, self_clearance, witness
