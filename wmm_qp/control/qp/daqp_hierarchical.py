@@ -46,7 +46,12 @@ import numba
 import numpy as np
 
 from wmm_qp.control.qp.daqp_direct import BIG, MAX_SHAPES, OPTIMAL, DaqpDirectBackend, put_hard
-from wmm_qp.control.qp.levels import _WELL_CONDITIONED, rows_met, solve_sequential
+from wmm_qp.control.qp.levels import (
+    _WELL_CONDITIONED,
+    normal_equations_into,
+    rows_met,
+    solve_sequential,
+)
 from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, _inequality_violation
 
 _HARD_TOL = 1e-6
@@ -221,17 +226,7 @@ def _put_cost(A, b, regularisation, H, f):  # pragma: no cover - compiled
     m, n = A.shape
     if m < n:
         return False
-    for i in range(n):
-        for j in range(i, n):
-            v = 0.0
-            for k in range(m):
-                v += A[k, i] * A[k, j]
-            H[i, j] = v
-            H[j, i] = v
-        v = 0.0
-        for k in range(m):
-            v += A[k, i] * b[k]
-        f[i] = -v
+    normal_equations_into(A, b, 0.0, H, f)
     lam = np.linalg.eigvalsh(H)
     if not lam[0] >= _WELL_CONDITIONED * lam[-1] > 0.0:
         return False

@@ -206,12 +206,10 @@ def _met_rows(G, h, M, r):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _normal_equations(M, r, mu):  # pragma: no cover - compiled
-    """(M^T M + mu I, -M^T r): ||M z - r||^2 + mu ||z||^2 as 1/2 z^T P z + c^T z (halved),
-    P exactly symmetric."""
+def normal_equations_into(M, r, mu, P, c) -> None:  # pragma: no cover - compiled
+    """P = M^T M + mu I, c = -M^T r into P, c: ||M z - r||^2 + mu ||z||^2 as
+    1/2 z^T P z + c^T z (halved, less its constant), P exactly symmetric."""
     m, p = M.shape
-    P = np.empty((p, p))
-    c = np.empty(p)
     for i in range(p):
         for j in range(i, p):
             v = 0.0
@@ -224,6 +222,14 @@ def _normal_equations(M, r, mu):  # pragma: no cover - compiled
         for k in range(m):
             v += M[k, i] * r[k]
         c[i] = -v
+
+
+@numba.njit(cache=True)
+def _normal_equations(M, r, mu):  # pragma: no cover - compiled
+    """(P, c) of :func:`normal_equations_into`, new arrays."""
+    p = M.shape[1]
+    P, c = np.empty((p, p)), np.empty(p)
+    normal_equations_into(M, r, mu, P, c)
     return P, c
 
 
