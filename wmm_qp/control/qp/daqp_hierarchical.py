@@ -47,12 +47,12 @@ import numpy as np
 
 from wmm_qp.control.qp.daqp_direct import BIG, MAX_SHAPES, OPTIMAL, DaqpDirectBackend, put_hard
 from wmm_qp.control.qp.levels import (
-    _WELL_CONDITIONED,
+    WELL_CONDITIONED,
     normal_equations_into,
     rows_met,
     solve_sequential,
 )
-from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, _inequality_violation
+from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, inequality_violation
 
 _HARD_TOL = 1e-6
 _MET_RTOL = 1e-6  # the first level counts as met by the prioritised call to this
@@ -157,7 +157,7 @@ def _accepted(x, G, h, lb, ub, A_1, b_1):  # pragma: no cover - compiled
     for v in x:
         if not math.isfinite(v):
             return False
-    return _inequality_violation(G, h, lb, ub, x) <= _HARD_TOL and rows_met(A_1, b_1, x, _MET_RTOL)
+    return inequality_violation(G, h, lb, ub, x) <= _HARD_TOL and rows_met(A_1, b_1, x, _MET_RTOL)
 
 
 class DaqpHierarchicalBackend(DaqpDirectBackend):
@@ -184,7 +184,7 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
         that the bounds forbid it).
 
         A lowest level of full column rank and condition <= 1e4 (sigma_min^2 >=
-        _WELL_CONDITIONED sigma_max^2: FEAE's, also with the headroom rows) is the call's
+        WELL_CONDITIONED sigma_max^2: FEAE's, also with the headroom rows) is the call's
         cost, H = A^T A + regularisation I, f = -A^T b, instead of a last group of soft
         rows: daqp's cost is its lowest priority, and a strictly convex one has no
         freedom left for the regularisation to pick from, so the point is the same
@@ -221,14 +221,14 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
 @numba.njit(cache=True)
 def _put_cost(A, b, regularisation, H, f):  # pragma: no cover - compiled
     """H = A^T A + regularisation I, f = -A^T b (||A x - b||^2 halved, less its constant)
-    when A^T A's eigenvalues are within a factor 1 / _WELL_CONDITIONED of each other
+    when A^T A's eigenvalues are within a factor 1 / WELL_CONDITIONED of each other
     (True); False (H, f unspecified) otherwise."""
     m, n = A.shape
     if m < n:
         return False
     normal_equations_into(A, b, 0.0, H, f)
     lam = np.linalg.eigvalsh(H)
-    if not lam[0] >= _WELL_CONDITIONED * lam[-1] > 0.0:
+    if not lam[0] >= WELL_CONDITIONED * lam[-1] > 0.0:
         return False
     for i in range(n):
         H[i, i] += regularisation

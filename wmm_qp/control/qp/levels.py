@@ -55,7 +55,7 @@ from wmm_qp.errors import LevelFailedError, SolverError
 
 EXACT_TOL = 1e-9  # a met row: |m z - r| <= EXACT_TOL (1 + ||r||_inf)
 _RANK_RTOL = 1e-9  # singular values below this x the largest are zero
-_WELL_CONDITIONED = 1e-4  # sigma_min^2 / sigma_max^2 above which one plain QP is solved
+WELL_CONDITIONED = 1e-4  # sigma_min^2 / sigma_max^2 above which one plain QP is solved
 _PROX_REL = 1e-4  # mu / sigma_max^2 of the first proximal iteration,
 _PROX_SHRINK = 0.01  # shrunk by this each iteration
 _PROX_MIN = 1e-9  # down to this
@@ -119,7 +119,7 @@ def least_squares(
             return backend.solve(met, slot=slot + "-met")
         except SolverError:
             pass  # the bounds keep the level from being met: its least squares
-    if rank == p and s[-1] ** 2 >= _WELL_CONDITIONED * s[0] ** 2:
+    if rank == p and s[-1] ** 2 >= WELL_CONDITIONED * s[0] ** 2:
         P, c = _normal_equations(M, r, regularisation)
         return backend.solve(_problem(P, c, hard), slot=slot)
     P, c = _normal_equations(M, r, 0.0)  # M^T M: the proximal Hessians add their own mu

@@ -32,14 +32,14 @@ class QpProblem:
 
     def violation(self, x: np.ndarray) -> float:
         """The largest constraint violation of x (0 when x is feasible)."""
-        worst = _inequality_violation(self.G, self.h, self.lb, self.ub, x)
+        worst = inequality_violation(self.G, self.h, self.lb, self.ub, x)
         if self.A is not None and self.A.shape[0]:
             worst = max(worst, float(np.max(np.abs(self.A @ x - self.b), initial=0.0)))
         return worst
 
 
 @numba.njit(cache=True)
-def _inequality_violation(G, h, lb, ub, x):  # pragma: no cover - compiled
+def inequality_violation(G, h, lb, ub, x):  # pragma: no cover - compiled
     """The largest violation of G x <= h and lb <= x <= ub (0 inside; None: absent).
 
     max(0, max_i (g_i x - h_i), max_j (lb_j - x_j), max_j (x_j - ub_j)), one compiled
@@ -87,4 +87,4 @@ class HardConstraints:
 
     def violation(self, x: np.ndarray) -> float:
         """How far x breaks these constraints (0 inside)."""
-        return _inequality_violation(self.G, self.h, self.lb, self.ub, x)
+        return inequality_violation(self.G, self.h, self.lb, self.ub, x)

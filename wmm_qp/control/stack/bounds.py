@@ -271,11 +271,7 @@ class BoundAssembler:
         self._n_soft = len(soft)
         self._with_rate = bool(rate)
         self.needs_load_rate = any(c.needs_load_rate for c in self.constraints)
-        fixed = [c for c in parts if isinstance(c, FixedShapeConstraint)]
-        n_boxes = sum(c.has_box for c in fixed)
-        n_rows = sum(c.n_rows for c in fixed)
-        self._lbs, self._ubs = np.full((n_boxes, nq), -math.inf), np.full((n_boxes, nq), math.inf)
-        self._G, self._h = np.zeros((n_rows, nq)), np.zeros(n_rows)
+        self._stack_buffers([c for c in parts if isinstance(c, FixedShapeConstraint)])
         self._inf = np.full(nq, math.inf)
         self._neg_inf = -self._inf
         # per constraint in order: (constraint, its names, its buffer views or None)
@@ -308,6 +304,12 @@ class BoundAssembler:
             n_soft_boxes, n_soft_rows = kb, kr
         # the layout when the other constraints give nothing (the fixed-shape ones alone)
         self._fixed_layout = (n_soft_boxes, n_soft_rows, tuple(box_names), tuple(row_names))
+
+    def _stack_buffers(self, fixed: list[FixedShapeConstraint]) -> None:
+        """The stacked boxes and rows the fixed-shape constraints write into."""
+        n_boxes, n_rows, nq = sum(c.has_box for c in fixed), sum(c.n_rows for c in fixed), self.nq
+        self._lbs, self._ubs = np.full((n_boxes, nq), -math.inf), np.full((n_boxes, nq), math.inf)
+        self._G, self._h = np.zeros((n_rows, nq)), np.zeros(n_rows)
 
     def assemble(self, state) -> BoundSet:
         for write, lb, ub, G, h in self._writes:
