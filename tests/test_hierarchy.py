@@ -105,6 +105,29 @@ def test_a_strict_stack_of_levels_reaches_its_known_lexicographic_optimum(solver
     np.testing.assert_allclose(solutions[-1], optimum, atol=2e-5)
 
 
+def test_an_unmet_middle_level_is_not_traded_for_a_well_conditioned_last_one():
+    # three levels, the middle one out of reach within the box and rows, the last one a
+    # well-conditioned diagonal (as FEAE's): daqp-hier must keep the middle level at its
+    # optimum (here that of the sequential formulation, daqp-direct), not trade it
+    rng = np.random.default_rng(0)
+    hier, sequential = make_backend("daqp-hier"), make_backend("daqp-direct")
+    n, worst, unmet = 10, 0.0, 0
+    for _ in range(100):
+        A1, b1 = rng.normal(size=(4, n)), 0.1 * rng.normal(size=4)
+        A2, b2 = rng.normal(size=(4, n)), 3.0 * rng.normal(size=4)
+        A3, b3 = np.diag(rng.uniform(0.5, 2.0, n)), rng.normal(size=n)
+        levels = [LeastSquaresLevel(A1, b1), LeastSquaresLevel(A2, b2), LeastSquaresLevel(A3, b3)]
+        hard = HardConstraints(rng.normal(size=(6, n)), rng.uniform(0.2, 1.0, 6),
+                               np.full(n, -0.5), np.full(n, 0.5))  # fmt: skip
+        x = hier.solve_hierarchy(levels, hard, 1e-10)[-1]
+        x_ref = sequential.solve_hierarchy(levels, hard, 1e-10)[-1]
+        f2, f2_ref = np.sum((A2 @ x - b2) ** 2), np.sum((A2 @ x_ref - b2) ** 2)
+        unmet += f2_ref > 1e-3
+        worst = max(worst, (f2 - f2_ref) / max(f2_ref, 1e-9))
+    assert unmet > 90  # out of reach indeed
+    assert worst < 1e-5
+
+
 def _reference_levels(levels, bounds):
     """The tick's first two levels solved as they are posed, by an interior-point
     solver through qpsolvers (clarabel, else piqp; singular Hessians are no trouble to

@@ -183,12 +183,15 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
         leaves the first level unmet (then the sequential one either meets it or confirms
         that the bounds forbid it).
 
-        A lowest level of full column rank and condition <= 1e4 (sigma_min^2 >=
-        WELL_CONDITIONED sigma_max^2: FEAE's, also with the headroom rows) is the call's
-        cost, H = A^T A + regularisation I, f = -A^T b, instead of a last group of soft
-        rows: daqp's cost is its lowest priority, and a strictly convex one has no
-        freedom left for the regularisation to pick from, so the point is the same
-        lexicographic optimum. As a group of 10 to 12 soft rows on the 4 directions level
+        In a two-level hierarchy, a second level of full column rank and condition <= 1e4
+        (sigma_min^2 >= WELL_CONDITIONED sigma_max^2: FEAE's, also with the headroom rows)
+        is the call's cost, H = A^T A + regularisation I, f = -A^T b, instead of a group
+        of soft rows: daqp's cost is its lowest priority, and a strictly convex one has no
+        freedom left for the regularisation to pick from, so with the first level met
+        (which the check requires) the point is the same lexicographic optimum. Not with
+        more levels: a middle level that cannot be met is then traded against the cost
+        (its objective up to 25% above the sequential optimum on random three-level
+        problems). As a group of 10 to 12 soft rows on the 4 directions level
         1 leaves, that level made daqp's least-distance solve fail (exit flag 3) on 191 of
         the 2000 bench ticks (the sequential fallback then, 4x the tick's solve); as the
         cost, on none (the 3 left are stuck ticks, level 1 unmet)."""
@@ -198,7 +201,9 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
         cost = self._cost.get(n)
         if cost is None:
             cost = self._cost[n] = (np.empty((n, n)), np.empty(n))
-        as_cost = len(levels) > 1 and _put_cost(last.A, last.b, regularisation, *cost)
+        # two levels only: above a cost, daqp keeps a met first level exactly (the check
+        # below), but trades an unmet middle level against the cost
+        as_cost = len(levels) == 2 and _put_cost(last.A, last.b, regularisation, *cost)
         groups = levels[:-1] if as_cost else levels
         sizes = tuple(level.A.shape[0] for level in groups)
         key = (n, m_g, sizes, regularisation)
