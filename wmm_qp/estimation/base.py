@@ -132,14 +132,19 @@ class ForceObserver(ABC):
         """Advance the state; return tau_d (7, Nm)."""
 
     # ---- shared pieces ---------------------------------------------------------------
-    def _dynamics(self, q_m: np.ndarray, dq_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """M_hat(q_m) (7x7) and C_hat dq + g_hat (7) of the observer's model."""
+    def _dynamics_full(self, q_m: np.ndarray, dq_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """pinocchio's crba (10x10, its upper triangle) and nonLinearEffects (10) of the
+        observer's model with the base at rest at zero: views into its data, valid until
+        the next call."""
         self._q[N_BASE:] = q_m
         self._v[N_BASE:] = dq_m
         m, d = self.robot.pin_model, self.robot.pin_data
-        M = arm_mass(pin.crba(m, d, self._q))
-        nle = pin.nonLinearEffects(m, d, self._q, self._v)[N_BASE:]
-        return M, nle.copy()
+        return pin.crba(m, d, self._q), pin.nonLinearEffects(m, d, self._q, self._v)
+
+    def _dynamics(self, q_m: np.ndarray, dq_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """M_hat(q_m) (7x7) and C_hat dq + g_hat (7) of the observer's model."""
+        M_full, nle_full = self._dynamics_full(q_m, dq_m)
+        return arm_mass(M_full), nle_full[N_BASE:].copy()
 
     def _friction(self, dq_m: np.ndarray) -> np.ndarray:
         """F_hat(dq_m) (7, Nm): eq. 8 with the observer's parameters (dq_m a float array)."""

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-import pinocchio as pin
 
 from wmm_qp.estimation.base import ForceObserver
 from wmm_qp.estimation.lapack import gesv
@@ -84,11 +83,7 @@ class Ndob(ForceObserver):
         self._tau_d[:] = 0.0
 
     def _update(self, q_m, dq_m, tau_m, dt, first):
-        self._q[N_BASE:] = q_m
-        self._v[N_BASE:] = dq_m
-        m, d = self.robot.pin_model, self.robot.pin_data
-        M_full = pin.crba(m, d, self._q)  # upper triangle; the arm block is read in the step
-        nle_full = pin.nonLinearEffects(m, d, self._q, self._v)
+        M_full, nle_full = self._dynamics_full(q_m, dq_m)  # the arm block read in the step
         if self.X is None:
             self.set_X(np.linalg.inv(self.cfg.pole_1_s * arm_mass(M_full)))
         F = self._no_friction if first else self._friction(dq_m)  # not used on the first

@@ -219,12 +219,16 @@ class ClearanceScene:
         """The pairs whose distance may be below their margin (the broad phase)."""
         return _near_pairs(self._xpos, *self._near_args)
 
+    def _place(self, q: np.ndarray) -> None:
+        """The geoms at configuration q (10)."""
+        self._qpos[:] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        self._com_done = False  # the Jacobians need mj_comPos at this q (done on demand)
+
     def contacts(self, q: np.ndarray) -> Contacts:
         """The close pairs at configuration q (10): each pair's closest points."""
         m, d = self.model, self.data
-        self._qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        self._com_done = False  # the Jacobians need mj_comPos at this q (done on demand)
+        self._place(q)
         if not self._g1.size:
             return _NO_CONTACTS
         near = self._near()
@@ -265,9 +269,7 @@ class ClearanceScene:
         positive bound holds for the distance, a bound of 0 or less says nothing about
         how deep two geoms overlap, so such pairs are all queried."""
         m, d = self.model, self.data
-        self._qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        self._com_done = False
+        self._place(q)
         ft = self._fromto
         out: list = []
         for pairs in self._closest_groups:

@@ -206,10 +206,15 @@ class MujocoPlant(Plant):
     def _servo_torque(self) -> None:
         """The servo's torque at the present state into ``_tau``, saturated at tau_lim;
         the saturated joints into ``_sat``, the position error e into ``_e``."""
-        if self.cfg.servo_gravity_ff:
-            self._g[:] = self.robot.gravity(self._qpos_m)
+        self._feed_forward()
         _servo(self._gains, self._q_ref, self._qpos_m, self._qvel_m, self._u_m, self._e_int,
                self._g, self._tau, self._sat, self._e)  # fmt: skip
+
+    def _feed_forward(self) -> None:
+        """The servo's gravity feed-forward g(q) at the present state into ``_g`` (it
+        stays zero without ``servo_gravity_ff``)."""
+        if self.cfg.servo_gravity_ff:
+            self._g[:] = self.robot.gravity(self._qpos_m)
 
     def _body_id(self, name: str) -> int:
         i = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
@@ -240,8 +245,7 @@ class MujocoPlant(Plant):
         # arm: servo reference, torque, saturation; the servo's -K_d dq part goes to
         # MuJoCo's implicit joint damping (see _arm_step)
         self._q_ref += dt * self._u_m
-        if self.cfg.servo_gravity_ff:
-            self._g[:] = self.robot.gravity(self._qpos_m)
+        self._feed_forward()
         self._damping_is_free = _arm_step(
             self._gains, self._q_ref, self._qpos_m, qvel_m, self._u_m, self._e_int, self._g,
             dt, self._damping_is_free, self._tau, self._sat, self._e, self._sat_tick,

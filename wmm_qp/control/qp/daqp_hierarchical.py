@@ -153,7 +153,7 @@ def _put_level(A, bu, bl, at_b, at_a, A_k, b_k):  # pragma: no cover - compiled
 def _accepted(x, G, h, lb, ub, A_1, b_1):  # pragma: no cover - compiled
     """Whether the prioritised call's x is finite, inside the hard constraints (to
     _HARD_TOL, :meth:`HardConstraints.violation`) and meets the first level (to
-    _MET_RTOL, :func:`~wmm_qp.control.qp.levels.level_met`): one compiled call."""
+    _MET_RTOL, :func:`~wmm_qp.control.qp.levels.rows_met`): one compiled call."""
     for v in x:
         if not math.isfinite(v):
             return False

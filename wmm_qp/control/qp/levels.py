@@ -86,8 +86,7 @@ def solve_sequential(
             elif N.shape[1]:
                 M, r, G_z, h_z = _on_free_directions(N, x, level.A, level.b, hard.G, hard.h,
                                                      hard.lb, hard.ub)  # fmt: skip
-                hard_z = HardConstraints(G_z, h_z) if h_z.size else HardConstraints()
-                z = least_squares(backend, M, r, hard_z, regularisation, slot)
+                z = least_squares(backend, M, r, _hard(G_z, h_z), regularisation, slot)
                 x = x + N @ z
         except SolverError as exc:
             if not solutions:
@@ -238,9 +237,12 @@ def rows_on(N: np.ndarray, x0: np.ndarray, hard: HardConstraints) -> HardConstra
     (N_i z <= ub_i - x0_i, -N_i z <= x0_i - lb_i for the finite bounds), each right side
     at least 0 (z = 0 feasible even where x0 is out by a solver's tolerance)."""
     _, _, G_z, h_z = _on_free_directions(N, x0, N[:0], x0[:0], hard.G, hard.h, hard.lb, hard.ub)
-    if not h_z.size:
-        return HardConstraints()
-    return HardConstraints(G_z, h_z)
+    return _hard(G_z, h_z)
+
+
+def _hard(G: np.ndarray, h: np.ndarray) -> HardConstraints:
+    """Rows as hard constraints (none at all for no rows)."""
+    return HardConstraints(G, h) if h.size else HardConstraints()
 
 
 @numba.njit(cache=True)
@@ -290,14 +292,10 @@ def _row_on(a, N, x0, rhs, out, out_rhs, i):  # pragma: no cover - compiled
     out_rhs[i] = rhs - v
 
 
-def free_directions(A: np.ndarray, rtol: float = _RANK_RTOL) -> np.ndarray:
-    """An orthonormal basis (n x p) of the null space of A (the directions that change no
-    A x), for the singular values above rtol x the largest."""
-    return _null_space(A, rtol)[0]
-
-
 def _null_space(A: np.ndarray, rtol: float = _RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
-    """(free_directions(A), A's singular values, descending), from one SVD."""
+    """(an orthonormal basis (n x p) of A's null space: the directions that change no
+    A x, for the singular values above rtol x the largest; A's singular values,
+    descending), from one SVD."""
     return _null_space_svd(np.ascontiguousarray(A, dtype=np.float64), rtol)
 
 
@@ -323,11 +321,6 @@ def _singular_values(M: np.ndarray) -> np.ndarray:
     if info:
         raise np.linalg.LinAlgError("SVD did not converge")
     return s
-
-
-def level_met(level: LeastSquaresLevel, x: np.ndarray, rtol: float = EXACT_TOL) -> bool:
-    """Whether x meets every row of ``level``: |a_i x - b_i| <= rtol (1 + ||b||_inf)."""
-    return rows_met(level.A, level.b, x, rtol)
 
 
 @numba.njit(cache=True)
