@@ -242,15 +242,18 @@ def test_meta_completed_by_the_loop_before_close_is_what_reads_back(robot, tmp_p
     assert contents.runlog.n == 300
 
 
-def test_appends_within_the_send_interval_reach_the_disk_together(robot, tmp_path):
+def test_the_first_append_reaches_the_disk_at_once_later_ones_together(robot, tmp_path):
     log = kinematic_runlog(robot, n_ticks=600, seed=12)
     path = tmp_path / "deferred.rrd"
     rec = Recorder(path, robot, log.meta, send_interval_s=3600.0)
     rec.append(log, 0, 200)
+    assert rec.rows_on_disk == 200  # the first rows go out at once: the run's start
     rec.append(log, 200, 400)
+    assert rec.rows_on_disk == 200
     size_pending = path.stat().st_size
     rec.flush()
-    assert path.stat().st_size > size_pending  # the 400 rows were held, now written
+    assert path.stat().st_size > size_pending  # the next 200 rows were held, now written
+    assert rec.rows_on_disk == 400
     rec.append(log, 400, 600)
     rec.close(None)
     back = read_recording(path)

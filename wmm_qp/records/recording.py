@@ -351,8 +351,9 @@ class Recorder:
     Sending costs a roughly fixed ~5-10 ms per batch (about 45 entities), whatever its
     length, so appended rows are sent together once ``send_interval_s`` of wall time has
     passed since the last send (or ``max_batch_rows`` are pending), then flushed to disk.
-    A killed process thus loses at most the last ``send_interval_s`` of wall time; 0 sends
-    and flushes on every append. :meth:`flush` sends at once.
+    The first append is sent at once (the file, and a viewer, hold the run's start from
+    its first batch). A killed process thus loses at most the last ``send_interval_s`` of
+    wall time; 0 sends and flushes on every append. :meth:`flush` sends at once.
 
     The file is created exclusively: an existing ``path`` is refused
     (:class:`~wmm_qp.errors.OutputPathError`) unless ``overwrite``; ``unique`` takes the
@@ -384,7 +385,7 @@ class Recorder:
         self.max_batch_rows = int(max_batch_rows)
         self._pending: tuple[RunLog, int, int] | None = None
         self.rows_appended = 0  # rows [0, rows_appended) of the run's log were handed over
-        self._last_send = time.monotonic()
+        self._last_send = -float("inf")  # the first rows go out at once: the run's start
         self.path = Path(path)
         self.failure: RecordingError | None = None  # why the file stopped short, if it did
         self.rows_on_disk = 0  # rows [0, rows_on_disk) are in the file

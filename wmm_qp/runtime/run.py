@@ -36,7 +36,9 @@ from wmm_qp.task import Task
 
 # the recording takes a batch of ticks once both have passed since the last: at most
 # this much of a run is lost if the process dies, and a fast run does not spend its
-# time in many small batches (each costs a send per entity)
+# time in many small batches (each costs a send per entity); the first batch goes out
+# after the simulated time alone (a viewer shows the run from its start, and a disk that
+# fills early keeps the first ticks)
 FLUSH_PERIOD_S = 0.25  # simulated time
 FLUSH_WALL_S = 0.25  # wall-clock time
 
@@ -223,7 +225,7 @@ def _run_ticks(
     """Tick until the end, a stop request (returns True) or a diverged plant."""
     task = pipe.task
     flush_every = max(1, int(round(FLUSH_PERIOD_S / task.control_dt_s)))
-    flush_after = time.monotonic() + FLUSH_WALL_S
+    flush_after = time.monotonic()
     for i in range(task.n_ticks):
         if stop.signum is not None:
             return True
