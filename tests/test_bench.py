@@ -59,6 +59,7 @@ def test_bench_json_has_every_section_with_finite_numbers(capsys):
         assert parts == pytest.approx(phases["total"]["mean_us"], rel=1e-9)
     lt = r["long_ticks"]
     assert lt["ticks"] == 6 and 0 <= lt["over_1ms"] <= 6 and math.isfinite(lt["worst_us"])
+    assert 0 <= lt["over_1ms_cpu"] <= 6
     for key in ("recording_on", "recording_off"):
         assert math.isfinite(r["rtf"][key]["rtf"]) and r["rtf"][key]["rtf"] > 0
     pinv = r["full_tick"]["pinv"]["median_us"]

@@ -26,7 +26,8 @@ One run, one machine, every candidate interleaved:
   places in the same random rounds (the two processes alternate, never time at once),
   and ``peer_commands`` compares PlaCo's dq with peer2/daqp-hier's tick by tick;
 - ``rtf``: the closed-loop real-time factor of the task at 1 kHz, recording on and off;
-- ``long_ticks``: consecutive ``hqp`` full ticks, counting those over 1 ms.
+- ``long_ticks``: consecutive ``hqp`` full ticks, counting those over 1 ms (of wall time,
+  and of the thread's own CPU time: the rest waited for a core).
 
 Timing: ``time.perf_counter_ns`` around each tick; candidates run in rounds, each round
 one pass over the replay, in a random order drawn anew each round (a fixed order biases
@@ -646,8 +647,10 @@ def time_rounds(
 def long_ticks(candidate: Candidate, n_ticks: int) -> dict[str, Any]:
     """``n_ticks`` consecutive ticks, the garbage collector on over a frozen heap (as in
     the loop, :mod:`wmm_qp.runtime.heap`); the count over 1 ms, the worst, and how many
-    of the slow ones a collection fell into."""
-    clock = time.perf_counter_ns
+    of the slow ones a collection fell into, and how many took over 1 ms of the thread's
+    own CPU time (the others waited for a core: on a shared machine, another process's
+    time)."""
+    clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
     gc_ns: list[tuple[int, int]] = []
     starts: dict[int, int] = {}
 
@@ -659,15 +662,17 @@ def long_ticks(candidate: Candidate, n_ticks: int) -> dict[str, Any]:
 
     times = np.zeros(n_ticks, dtype=np.int64)
     ends = np.zeros(n_ticks, dtype=np.int64)
+    cpu = np.zeros(n_ticks, dtype=np.int64)
     gc.collect()
     gc.callbacks.append(on_gc)
     try:
         with frozen_heap():  # as the run loop does
             for i in range(n_ticks):
+                c0 = cpu_clock()
                 t0 = clock()
                 candidate.run(i)
                 t1 = clock()
-                times[i], ends[i] = t1 - t0, t1
+                times[i], ends[i], cpu[i] = t1 - t0, t1, cpu_clock() - c0
     finally:
         gc.callbacks.remove(on_gc)
     slow = np.flatnonzero(times > 1_000_000)
@@ -681,6 +686,7 @@ def long_ticks(candidate: Candidate, n_ticks: int) -> dict[str, Any]:
             "ticks": int(n_ticks),
             "over_1ms": int(slow.size),
             "over_1ms_during_gc": int(with_gc),
+            "over_1ms_cpu": int(np.count_nonzero(cpu > 1_000_000)),
             "over_500us": int(np.count_nonzero(times > 500_000)),
             "worst_us": float(times.max() / 1e3) if n_ticks else float("nan"),
             "gc_collections": len(gc_ns),
@@ -1072,6 +1078,7 @@ def targets(result: dict[str, Any]) -> dict[str, Any]:
         out["long_ticks_over_1ms"] = {
             "target": 0,
             "value": lt["over_1ms"],
+            "over_1ms_cpu": lt["over_1ms_cpu"],
             "ticks": lt["ticks"],
             "candidate": lt["candidate"],
             "met": lt["over_1ms"] == 0 and lt["ticks"] >= 100000,
@@ -1173,7 +1180,8 @@ def _long_and_rtf_lines(result: dict[str, Any]) -> list[str]:
         lines += [
             "",
             f"long run: {lt['ticks']} consecutive {lt['candidate']} ticks (gc on): "
-            f"{lt['over_1ms']} over 1 ms ({lt['over_1ms_during_gc']} during a gc), "
+            f"{lt['over_1ms']} over 1 ms ({lt['over_1ms_during_gc']} during a gc, "
+            f"{lt.get('over_1ms_cpu', 'n/a')} over 1 ms of CPU time), "
             f"{lt['over_500us']} over 500 us, worst {lt['worst_us']:.0f} us, "
             f"median {lt['median_us']:.1f}, p99 {lt['p99_us']:.1f}",
         ]
