@@ -19,9 +19,9 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import F8, V, kernel
 from wmm_qp.options import option
 
 
@@ -89,7 +89,7 @@ class AdmittanceFilter:
         return AdmittanceState(x, v)
 
 
-@numba.njit(cache=True)
+@kernel((V, V, V, F8, F8, V, V, V, V, V))
 def _step(M, K, den, dt, v_max, x_e, dx_e, f, x, v) -> None:  # pragma: no cover - compiled
     """AdmittanceFilter.next into x, v (numpy's order of operations)."""
     for i in range(3):

@@ -14,9 +14,9 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import F8, V, kernel
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
 from wmm_qp.control.stack import (
@@ -103,7 +103,7 @@ class LoadRate:
         return self.rate_n_s
 
 
-@numba.njit(cache=True)
+@kernel((F8, F8, V, V, V))
 def _rate_step(tau, dt, rate, f, f_last):  # pragma: no cover - compiled
     """LoadRate's backward-Euler step (a new array; f_last takes f)."""
     out = np.empty(3)

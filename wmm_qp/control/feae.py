@@ -36,6 +36,7 @@ import numba
 import numpy as np
 import pinocchio as pin
 
+from wmm_qp.compiled import MA, M, V, kernel
 from wmm_qp.options import option
 
 N_BASE = 3
@@ -68,7 +69,7 @@ def _solve3(a_mat, rhs, x):  # pragma: no cover - compiled
     x[:] = np.linalg.solve(a_mat, rhs)
 
 
-@numba.njit(cache=True)
+@kernel((M, V, V, V, M))
 def _feae_terms(J, tau_g, consts, out, rows):  # pragma: no cover - compiled
     """H, H1, H2 and G_q into ``out`` (layout of ``Feae.evaluate``), tau_g's arm part
     into out[13:20], and the gradient's three (c, v) pairs into ``rows`` (c_p in
@@ -121,7 +122,7 @@ def _feae_terms(J, tau_g, consts, out, rows):  # pragma: no cover - compiled
         rows[5, k] = jb
 
 
-@numba.njit(cache=True)
+@kernel((M, MA, MA, M))
 def _dj_closed(J, c_rows, v_rows, dj):  # pragma: no cover - compiled
     """dj[p, k] = c_p^T (dJ_m/dq_k) v_p for the pairs (c_rows[p], v_rows[p]), closed
     form for a serial chain of revolute joints (``Feae._dj_contract_many``).
@@ -143,7 +144,7 @@ def _dj_closed(J, c_rows, v_rows, dj):  # pragma: no cover - compiled
             dj[p, k] = acc
 
 
-@numba.njit(cache=True)
+@kernel((M, M, V, V, M))
 def _feae_gradient(dg, dj, consts, out, rows):  # pragma: no cover - compiled
     """dH/dq_m into out[6:13] from the contractions dj (3x7) and dtau_g/dq (10x10):
     dH1/dq_k = -2 H1^2 a^T dJ_k W^2 J^T a, dH2/dq_k = 2/alpha [b^T dJ_k (g - J^T G) +
@@ -159,7 +160,7 @@ def _feae_gradient(dg, dj, consts, out, rows):  # pragma: no cover - compiled
         out[6 + k] = consts[17] * grad_h1 - consts[18] * grad_h2
 
 
-@numba.njit(cache=True)
+@kernel((M, V, M, V, V, M))
 def _feae_closed_form(J, tau_g, dg, consts, out, rows):  # pragma: no cover - compiled
     """``_feae_terms``, the closed-form contractions and ``_feae_gradient`` in one call."""
     _feae_terms(J, tau_g, consts, out, rows)

@@ -40,9 +40,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import RV, M, V, kernel
 from wmm_qp.control.controller import Controller, Decision, norm
 from wmm_qp.control.qp import HardConstraints, QpBackend, make_backend
 from wmm_qp.control.qp.levels import least_squares
@@ -154,7 +154,7 @@ class StackController(Controller):
         return np.clip(x0, bounds.lb, bounds.ub), bounds.with_h(h)
 
 
-@numba.njit(cache=True)
+@kernel((RV, V, V, M, V))
 def _clipped(x, lb, ub, G, h):  # pragma: no cover - compiled
     """(dq = min(max(x, lb), ub) (np.clip's numbers, NaN kept), max_i (g_i dq - h_i),
     -inf without rows, NaN if a row's is), in one compiled call."""

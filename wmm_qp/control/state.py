@@ -18,10 +18,10 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable
 
-import numba
 import numpy as np
 import pinocchio as pin
 
+from wmm_qp.compiled import M, V, kernel
 from wmm_qp.robot.model import N_BASE
 
 FeaeSource = Callable[[np.ndarray, np.ndarray], tuple[object, np.ndarray]]
@@ -88,7 +88,7 @@ class Kinematics:
         return out
 
 
-@numba.njit(cache=True)
+@kernel((V, V, V))
 def _cross(p, f, out):  # pragma: no cover - compiled
     """out = p x f, written out (np.cross's axis handling costs more than it)."""
     out[0] = p[1] * f[2] - p[2] * f[1]
@@ -96,7 +96,7 @@ def _cross(p, f, out):  # pragma: no cover - compiled
     out[2] = p[0] * f[1] - p[1] * f[0]
 
 
-@numba.njit(cache=True)
+@kernel((M, M, V, M))
 def _world_force_term(dtau, J, f, out):  # pragma: no cover - compiled
     """out = (dtau - J_lin^T [f]x J_ang)[N_BASE:] (compiled: five numpy calls in one),
     summed in numpy's order: (J_lin^T [f]x) first, then times J_ang."""

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from wmm_qp.compiled import B1, BV, F8, V, kernel
 
 
 def deadband(f: np.ndarray, width: float) -> np.ndarray:
@@ -61,7 +62,7 @@ class Deadband:
         return out
 
 
-@numba.njit(cache=True)
+@kernel((V, B1, F8, F8, F8, V, BV, V))
 def _deadband_step(
     f, filtered, alpha, width_n, off_n, f_lp, on, out
 ):  # pragma: no cover - compiled

@@ -7,10 +7,10 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 import pinocchio as pin
 
+from wmm_qp.compiled import MA, M, V, kernel
 from wmm_qp.estimation.axis_deadband import Deadband
 from wmm_qp.estimation.config import ObserverConfig
 from wmm_qp.estimation.lapack import gesv, posv_upper
@@ -168,7 +168,7 @@ class ForceObserver(ABC):
         return f
 
 
-@numba.njit(cache=True)
+@kernel((M, V, V), (MA, V, V))
 def _fit_into(J_m, tau_d, f):  # pragma: no cover - compiled
     """f (3) = the force map of :meth:`ForceObserver.force_from_torque` for the 3x7 J_m
     (C order): a = J_m J_m^T, b = J_m tau_d, damped near a singularity, solved by
@@ -198,7 +198,7 @@ def _fit_into(J_m, tau_d, f):  # pragma: no cover - compiled
             raise np.linalg.LinAlgError("Singular matrix")
 
 
-@numba.njit(cache=True)
+@kernel((M, V, V, V, V, V))
 def _estimate_step(J, tau_raw, offset, tau_lim_inv, tau_d, f):  # pragma: no cover - compiled
     """One estimate from the observer's raw tau_d: tau_d = tau_raw - offset (the tare),
     f = the force map of tau_d with J_m = J[:3, N_BASE:] (J the 6x10 Jacobian), written

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import B1, F8, M, V, kernel
 from wmm_qp.estimation.base import ForceObserver
 from wmm_qp.estimation.lapack import gesv
 from wmm_qp.robot import N_ARM, N_BASE
@@ -94,7 +94,7 @@ class Ndob(ForceObserver):
         return self._tau_d
 
 
-@numba.njit(cache=True)
+@kernel((M, V, V, V, V, M, M, F8, B1, V, V))
 def _ndob_step(
     M_full, nle_full, dq_m, tau_m, F, X, X_inv, dt, first, z, tau_d
 ):  # pragma: no cover - compiled

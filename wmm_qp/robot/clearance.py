@@ -35,6 +35,7 @@ import mujoco
 import numba
 import numpy as np
 
+from wmm_qp.compiled import BV, I8, IV, M3, M, V, kernel
 from wmm_qp.errors import WmmError
 from wmm_qp.robot.obstacle import Obstacle
 
@@ -339,7 +340,7 @@ def _lower_bound(k, xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane, n_obsta
     return math.sqrt(dx * dx + dy * dy + dz * dz) - rbound[g1[k]] - rbound[g2[k]]
 
 
-@numba.njit(cache=True)
+@kernel((M, IV, IV, V, M, M3, M, BV, I8, V))
 def _near_pairs(xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane, n_obstacle, margin):
     """Indices of the pairs whose distance is not ruled out below their margin by
     :func:`_lower_bound` (compiled)."""
@@ -353,7 +354,7 @@ def _near_pairs(xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane, n_obstacle,
     return out[:n]
 
 
-@numba.njit(cache=True)
+@kernel((IV, M, IV, IV, V, M, M3, M, BV, I8))
 def _lower_bounds(pairs, xpos, g1, g2, rbound, o_pos, o_rot, o_half, o_plane, n_obstacle):
     """:func:`_lower_bound` of each of ``pairs`` (compiled)."""
     out = np.empty(pairs.size)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
+
+from wmm_qp.compiled import B1, F8, M, V, kernel
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,7 @@ class FrictionParams:
         return out
 
 
-@numba.njit(cache=True)
+@kernel((V, V, F8, B1, M))
 def _friction_args(dq, vs, sign_velocity, signed, t):  # pragma: no cover - compiled
     """t[0] = -(x * x), x = dq / v_s (exp's argument); signed: t[1] = dq / sign_velocity
     (tanh's argument) if sign_velocity > 0, else sgn(dq)."""
@@ -101,7 +102,7 @@ def _friction_args(dq, vs, sign_velocity, signed, t):  # pragma: no cover - comp
     return t
 
 
-@numba.njit(cache=True)
+@kernel((V, V, V, V, M, B1, V))
 def _friction_sum(fc, dfs, fv, dq, t, signed, out):  # pragma: no cover - compiled
     """out = f_c + (f_s - f_c) t[0] (t[0] = exp(...)); signed: out * t[1] + f_v dq."""
     for i in range(dq.size):

@@ -17,11 +17,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
-import numba
 import numpy as np
 import pinocchio as pin
 
 from wmm_qp import tomlfile
+from wmm_qp.compiled import M, kernel
 from wmm_qp.errors import RobotFileError
 from wmm_qp.paths import DEFAULT_ROBOT, ROBOTS_DIR  # noqa: F401
 from wmm_qp.robot.mecanum import MecanumBase
@@ -351,7 +351,7 @@ def arm_mass(M_full: np.ndarray) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True)
+@kernel((M, M))
 def arm_block(M_full, out):  # pragma: no cover - compiled
     """out (7x7) = the arm's block of crba's upper-triangular M_full, mirrored:
     out[i, j] = M_full[N_BASE + min(i, j), N_BASE + max(i, j)]. The + 0.0 makes a -0.0

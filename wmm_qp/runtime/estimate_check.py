@@ -28,9 +28,9 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import V, kernel
 from wmm_qp.estimation.config import ObserverConfig
 
 RESIDUAL, MAGNITUDE, ONSET = 1, 2, 4
@@ -94,7 +94,7 @@ class EstimateCheck:
         return bits
 
 
-@numba.njit(cache=True)
+@kernel((V, V))
 def _squared_norms(f, f0):  # pragma: no cover - compiled
     """(||f - f0||^2, ||f||^2), the dot products BLAS's (np.dot), as numpy's ``@`` gives."""
     d = f - f0

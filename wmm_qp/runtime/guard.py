@@ -30,6 +30,7 @@ import math
 import numba
 import numpy as np
 
+from wmm_qp.compiled import V, kernel
 from wmm_qp.robot.interface import SensorReading
 
 NONFINITE, STALE, IMPLAUSIBLE = 1, 2, 4
@@ -83,6 +84,14 @@ class SensorGuard:
 
 
 @numba.njit(cache=True)
+def _all_finite(a):  # pragma: no cover - compiled
+    for x in a.flat:
+        if not np.isfinite(x):
+            return False
+    return True
+
+
+@kernel((V, V, V, V))
 def _reading_code(q, dq, tau_m, tau_max):  # pragma: no cover - compiled
     """NONFINITE if q, dq or tau_m holds a NaN or inf, else IMPLAUSIBLE if some
     |tau_m_j| > tau_max_j, else 0."""
@@ -92,11 +101,3 @@ def _reading_code(q, dq, tau_m, tau_max):  # pragma: no cover - compiled
         if abs(tau_m[j]) > tau_max[j]:
             return IMPLAUSIBLE
     return 0
-
-
-@numba.njit(cache=True)
-def _all_finite(a):  # pragma: no cover - compiled
-    for x in a.flat:
-        if not np.isfinite(x):
-            return False
-    return True

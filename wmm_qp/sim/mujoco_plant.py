@@ -6,9 +6,9 @@ import copy
 import math
 
 import mujoco
-import numba
 import numpy as np
 
+from wmm_qp.compiled import B1, BV, F8, M, V, kernel
 from wmm_qp.errors import PlantDivergedError
 from wmm_qp.robot import N_ARM, N_BASE, N_WHEELS, RobotModel
 from wmm_qp.robot.friction import FrictionParams
@@ -274,7 +274,7 @@ def _can_touch(model: mujoco.MjModel) -> bool:
 _KP, _KI, _KD, _LIM, _FV, _FREE = range(6)
 
 
-@numba.njit(cache=True)
+@kernel((M, V, V, V, V, V, V, V, BV, V))
 def _servo(gains, q_ref, qpos_m, qvel_m, u_m, e_int, g, tau, sat, e):  # pragma: no cover
     """tau = sat(K_p e + K_i int(e) + K_d (dq_cmd - dq) + g), e = q_ref - q (the class
     docstring), np.clip's numbers; sat: |tau| > tau_lim before the clip."""
@@ -286,7 +286,7 @@ def _servo(gains, q_ref, qpos_m, qvel_m, u_m, e_int, g, tau, sat, e):  # pragma:
         tau[i] = min(max(t, -lim[i]), lim[i])
 
 
-@numba.njit(cache=True)
+@kernel((M, V, V, V, V, V, V, F8, B1, V, BV, V, BV, V, V))
 def _arm_step(gains, q_ref, qpos_m, qvel_m, u_m, e_int, g, dt, damping_is_free, tau, sat, e,
               sat_tick, damping_m, qfrc_m):  # fmt: skip  # pragma: no cover - compiled
     """The servo's torque, its integral and MuJoCo's inputs for one physics step; returns
@@ -316,7 +316,7 @@ def _arm_step(gains, q_ref, qpos_m, qvel_m, u_m, e_int, g, dt, damping_is_free, 
     return not any_sat
 
 
-@numba.njit(cache=True)
+@kernel((V, V, V, V))
 def _set_wrench(xfrc, f, xpos, xipos) -> None:  # pragma: no cover - compiled
     """xfrc_applied of a force f at a body's origin: the same force at its COM plus its
     moment (xpos - xipos) x f about the COM."""

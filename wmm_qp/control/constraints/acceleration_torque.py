@@ -46,9 +46,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import B1, I8, V, kernel
 from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Names
 from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option
@@ -96,7 +96,7 @@ class AccelerationTorqueLimit(FixedShapeConstraint):
              self.margin < 1.0, self.n_base, lb, ub)  # fmt: skip
 
 
-@numba.njit(cache=True)
+@kernel((V, V, V, V, V, B1, I8, V, V))
 def _box(dq_prev, tau, tau_max_nm, tau_lim_nm, k_v, braking, nb, lo, hi):  # pragma: no cover
     """The box of ``AccelerationTorqueLimit`` into lo, hi (compiled: a dozen 7-element
     numpy operations in one call). Per arm joint i, the room s tau_lim,i, or past it

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import F8, V, kernel
 from wmm_qp.control.stack.constraint import Names
 from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option
@@ -54,7 +54,7 @@ class JointPositionLimit(FixedShapeConstraint):
         _box(state.q, self.q_lo, self.q_hi, self.gain, state.dt_s, lb, ub)
 
 
-@numba.njit(cache=True)
+@kernel((V, V, V, F8, F8, V, V))
 def _box(q, q_lo, q_hi, gain, dt, lb, ub):  # pragma: no cover - compiled
     """ub = max(0, gain (q_hi - q) / dt), lb = min(0, gain (q_lo - q) / dt) into lb, ub.
     On every entry: an unbounded one gives +-inf from q_hi = inf / q_lo = -inf, the value

@@ -34,9 +34,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import F8, M, V, kernel
 from wmm_qp.control.stack.constraint import Names
 from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option
@@ -81,7 +81,7 @@ class TorqueLimit(FixedShapeConstraint):
         _rows(state.dtau_s_dq, state.tau_s_nm, rate, T, self.tau_max_nm, G, h)
 
 
-@numba.njit(cache=True)
+@kernel((M, V, V, F8, V, M, V))
 def _rows(dtau, tau, rate, T, tau_max, G, h):  # pragma: no cover - compiled
     """The 2n rows of ``TorqueLimit`` into G, h (n = 7 arm joints; compiled: a dozen
     numpy calls in one): G = [T dtau; -T dtau], h = [s tau_lim - tau_s - max(r T, 0);

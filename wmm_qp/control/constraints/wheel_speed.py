@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import F8, M, V, kernel
 from wmm_qp.control.stack.constraint import Names
 from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option
@@ -41,7 +41,7 @@ class WheelSpeedLimit(FixedShapeConstraint):
         wheel_rows(state.wheel_matrix, self.w_max, self._no_shift, G, h)
 
 
-@numba.njit(cache=True)
+@kernel((M, F8, V, M, V))
 def wheel_rows(B, room, shift, G, h):  # pragma: no cover - compiled
     """The rows [B 0; -B 0] dq <= [room + shift; room - shift] into G (8 x nq, the arm
     columns left at zero) and h, for the wheel matrix B (4 x n_base)."""

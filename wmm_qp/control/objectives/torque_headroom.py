@@ -35,9 +35,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import F8, M, V, kernel
 from wmm_qp.control.stack.objective import Objective
 from wmm_qp.options import option
 
@@ -96,7 +96,7 @@ class TorqueHeadroom(Objective):
         return _over_rows(dtau, tau_p, self.horizon_s, self.tau_max_nm)
 
 
-@numba.njit(cache=True)
+@kernel((V, V, F8, V))
 def _predicted(tau, r, T, tau_max):  # pragma: no cover - compiled
     """tau_p = tau + r' T with r' = r where it raises |tau| (sign(r) = sign(tau)), else
     0; None when |tau_p| <= tau_max on every joint."""
@@ -109,7 +109,7 @@ def _predicted(tau, r, T, tau_max):  # pragma: no cover - compiled
     return tau_p if over else None
 
 
-@numba.njit(cache=True)
+@kernel((M, V, F8, V))
 def _over_rows(dtau, tau_p, T, tau_max):  # pragma: no cover - compiled
     """The rows of the joints with |tau_p| > tau_max: A = (d tau_s/dq) T, b = sign(tau_p)
     tau_max - tau_p."""

@@ -16,9 +16,9 @@ raises SolverError.
 from __future__ import annotations
 
 import daqp
-import numba
 import numpy as np
 
+from wmm_qp.compiled import OM, OV, M, V, kernel
 from wmm_qp.control.qp.backend import QpBackend, checked
 from wmm_qp.control.qp.problem import QpProblem
 from wmm_qp.errors import SolverError
@@ -51,7 +51,7 @@ class _Single:
             bl[n + m_g :] = problem.b
 
 
-@numba.njit(cache=True)
+@kernel((M, V, V, OM, OV, OV, OV))
 def put_hard(A, bu, bl, G, h, lb, ub):  # pragma: no cover - compiled
     """The hard constraints into daqp's arrays: bu[:n] = min(ub, BIG), bl[:n] =
     max(lb, -BIG) (+-BIG where absent), A[:m_g] = G, bu[n:n + m_g] = min(h, BIG)."""

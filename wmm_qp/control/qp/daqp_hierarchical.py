@@ -42,9 +42,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import F8, I8, OM, OV, RV, M, V, kernel
 from wmm_qp.control.qp.daqp_direct import BIG, MAX_SHAPES, OPTIMAL, DaqpDirectBackend, put_hard
 from wmm_qp.control.qp.levels import (
     WELL_CONDITIONED,
@@ -72,7 +72,7 @@ def equal_norm_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return A2, b2
 
 
-@numba.njit(cache=True)
+@kernel((M, V))
 def _equalize(A: np.ndarray, b: np.ndarray) -> None:  # pragma: no cover - compiled
     m, n = A.shape
     d = np.empty(m)
@@ -137,7 +137,7 @@ class _Stacked:
             row += level.A.shape[0]
 
 
-@numba.njit(cache=True)
+@kernel((M, V, V, I8, I8, M, V))
 def _put_level(A, bu, bl, at_b, at_a, A_k, b_k):  # pragma: no cover - compiled
     """A level's rows into daqp's arrays, rotated to equal norms (U A_k, U b_k)."""
     m = A_k.shape[0]
@@ -149,7 +149,7 @@ def _put_level(A, bu, bl, at_b, at_a, A_k, b_k):  # pragma: no cover - compiled
     bl[at_b : at_b + m] = b_dst
 
 
-@numba.njit(cache=True)
+@kernel((RV, OM, OV, OV, OV, M, V))
 def _accepted(x, G, h, lb, ub, A_1, b_1):  # pragma: no cover - compiled
     """Whether the prioritised call's x is finite, inside the hard constraints (to
     _HARD_TOL, :meth:`HardConstraints.violation`) and meets the first level (to
@@ -223,7 +223,7 @@ class DaqpHierarchicalBackend(DaqpDirectBackend):
         return solve_sequential(self, levels, hard, regularisation)
 
 
-@numba.njit(cache=True)
+@kernel((M, V, F8, M, V))
 def _put_cost(A, b, regularisation, H, f):  # pragma: no cover - compiled
     """H = A^T A + regularisation I, f = -A^T b (||A x - b||^2 halved, less its constant)
     when A^T A's eigenvalues are within a factor 1 / WELL_CONDITIONED of each other

@@ -50,6 +50,7 @@ import numba
 import numpy as np
 from scipy.linalg.lapack import dgesdd as _gesdd
 
+from wmm_qp.compiled import F8, MA, OM, OV, RV, M, V, kernel
 from wmm_qp.control.qp.problem import HardConstraints, LeastSquaresLevel, QpProblem
 from wmm_qp.errors import LevelFailedError, SolverError
 
@@ -145,7 +146,7 @@ def least_squares(
     return z
 
 
-@numba.njit(cache=True)
+@kernel((M, V, RV))
 def _objective(M, r, z):  # pragma: no cover - compiled
     """||M z - r||^2."""
     f = 0.0
@@ -157,7 +158,7 @@ def _objective(M, r, z):  # pragma: no cover - compiled
     return f
 
 
-@numba.njit(cache=True)
+@kernel((M, V, F8, RV))
 def _proximal(P, c, mu, centre):  # pragma: no cover - compiled
     """(P + mu I, c - mu centre): a proximal step's Hessian and linear term."""
     P_mu = P.copy()
@@ -168,7 +169,7 @@ def _proximal(P, c, mu, centre):  # pragma: no cover - compiled
     return P_mu, c_mu
 
 
-@numba.njit(cache=True)
+@kernel((RV, RV))
 def _max_step(z_next, z):  # pragma: no cover - compiled
     """max_i |z_next_i - z_i|."""
     worst = 0.0
@@ -181,7 +182,7 @@ def _problem(P, c, hard: HardConstraints) -> QpProblem:
     return QpProblem(P, c, hard.G, hard.h, None, None, hard.lb, hard.ub)
 
 
-@numba.njit(cache=True)
+@kernel((OM, OV, M, V))
 def _met_rows(G, h, M, r):  # pragma: no cover - compiled
     """The met-exactly QP's rows: [G; M; -M] z <= [h; r + t; t - r], t = EXACT_TOL (1 +
     ||r||_inf) (G, h: None or no rows for none)."""
@@ -223,7 +224,7 @@ def normal_equations_into(M, r, mu, P, c) -> None:  # pragma: no cover - compile
         c[i] = -v
 
 
-@numba.njit(cache=True)
+@kernel((M, V, F8))
 def _normal_equations(M, r, mu):  # pragma: no cover - compiled
     """(P, c) of :func:`normal_equations_into`, new arrays."""
     p = M.shape[1]
@@ -246,6 +247,18 @@ def _hard(G: np.ndarray, h: np.ndarray) -> HardConstraints:
 
 
 @numba.njit(cache=True)
+def _row_on(a, N, x0, rhs, out, out_rhs, i):  # pragma: no cover - compiled
+    """out = a N, out_rhs[i] = rhs - a x0."""
+    n, p = N.shape
+    v = 0.0
+    for j in range(n):
+        v += a[j] * x0[j]
+        for c in range(p):
+            out[c] += a[j] * N[j, c]
+    out_rhs[i] = rhs - v
+
+
+@kernel((MA, RV, M, V, OM, OV, OV, OV))
 def _on_free_directions(N, x0, A, b, G, h, lb, ub):  # pragma: no cover - compiled
     """A level and the hard constraints in z, x = x0 + N z, in one compiled call:
     M = A N, r = b - A x0, and rows_on's (G_z, h_z)."""
@@ -280,18 +293,6 @@ def _on_free_directions(N, x0, A, b, G, h, lb, ub):  # pragma: no cover - compil
     return M, r, G_z, h_z
 
 
-@numba.njit(cache=True)
-def _row_on(a, N, x0, rhs, out, out_rhs, i):  # pragma: no cover - compiled
-    """out = a N, out_rhs[i] = rhs - a x0."""
-    n, p = N.shape
-    v = 0.0
-    for j in range(n):
-        v += a[j] * x0[j]
-        for c in range(p):
-            out[c] += a[j] * N[j, c]
-    out_rhs[i] = rhs - v
-
-
 def _null_space(A: np.ndarray, rtol: float = _RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
     """(an orthonormal basis (n x p) of A's null space: the directions that change no
     A x, for the singular values above rtol x the largest; A's singular values,
@@ -299,7 +300,7 @@ def _null_space(A: np.ndarray, rtol: float = _RANK_RTOL) -> tuple[np.ndarray, np
     return _null_space_svd(np.ascontiguousarray(A, dtype=np.float64), rtol)
 
 
-@numba.njit(cache=True)
+@kernel((M, F8))
 def _null_space_svd(A, rtol):  # pragma: no cover - compiled
     """The SVD A = U S V^T (LAPACK's gesdd, no numpy wrapper around it): (the rows of
     V^T past A's rank, transposed and copied; S)."""
@@ -323,7 +324,7 @@ def _singular_values(M: np.ndarray) -> np.ndarray:
     return s
 
 
-@numba.njit(cache=True)
+@kernel((M, V, RV, F8))
 def rows_met(A, b, x, rtol):  # pragma: no cover - compiled
     """max_i |a_i x - b_i| <= rtol (1 + max_i |b_i|), in one compiled pass."""
     worst, scale = 0.0, 0.0

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
+
+from wmm_qp.compiled import OM, OV, RV, kernel
 
 
 @dataclass
@@ -38,7 +39,7 @@ class QpProblem:
         return worst
 
 
-@numba.njit(cache=True)
+@kernel((OM, OV, OV, OV, RV))
 def inequality_violation(G, h, lb, ub, x):  # pragma: no cover - compiled
     """The largest violation of G x <= h and lb <= x <= ub (0 inside; None: absent).
 

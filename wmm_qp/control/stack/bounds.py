@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 import numba
 import numpy as np
 
+from wmm_qp.compiled import B1, I8, M, V, kernel
 from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint
 from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.control.stack.unloading import unloaded
@@ -119,7 +120,7 @@ class BoundSet:
         return min(t, 1.0) * d
 
 
-@numba.njit(cache=True)
+@kernel((V, V, V, M, V))
 def _active(dq, lb, ub, G, h):  # pragma: no cover - compiled
     """Indices of the upper and lower box entries and of the rows dq touches."""
     n, m = dq.shape[0], G.shape[0]
@@ -158,6 +159,16 @@ def reachable_previous(
 
 
 @numba.njit(cache=True)
+def _has_arm_column(G, j, nb) -> bool:  # pragma: no cover - compiled
+    """Whether row j of G has a nonzero entry past the base's nb columns (without the
+    temporary array of np.any)."""
+    for i in range(nb, G.shape[1]):
+        if G[j, i] != 0.0:
+            return True
+    return False
+
+
+@kernel((V, V, V, M, V, I8, V))
 def _reachable(dq_prev, lb, ub, G, h, nb, d) -> None:  # pragma: no cover - compiled
     n, m = lb.shape[0], G.shape[0]
     for i in range(n):
@@ -192,17 +203,7 @@ def _reachable(dq_prev, lb, ub, G, h, nb, d) -> None:  # pragma: no cover - comp
             d[i] *= a_a
 
 
-@numba.njit(cache=True)
-def _has_arm_column(G, j, nb) -> bool:  # pragma: no cover - compiled
-    """Whether row j of G has a nonzero entry past the base's nb columns (without the
-    temporary array of np.any)."""
-    for i in range(nb, G.shape[1]):
-        if G[j, i] != 0.0:
-            return True
-    return False
-
-
-@numba.njit(cache=True)
+@kernel((M, M, I8, M, V, I8, V, I8, B1))
 def _assemble(lbs, ubs, n_soft_boxes, G, h_raw, n_soft_rows, dq_prev, nb, with_rate):
     """(lb, ub, h, violated, d_ref) of the module docstring's steps (compiled): boxes
     ``lbs``/``ubs`` and rows ``G``/``h_raw`` stacked, the ``NO_WORSE`` ones first."""

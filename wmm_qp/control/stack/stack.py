@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from wmm_qp.compiled import F8, M, V, kernel
 from wmm_qp.control.qp.problem import LeastSquaresLevel
 from wmm_qp.control.stack.constraint import Constraint
 from wmm_qp.control.stack.objective import Objective
@@ -95,7 +95,7 @@ class Stack:
         }
 
 
-@numba.njit(cache=True)
+@kernel((M, V, F8, M, V, F8))
 def _stack_scaled(A_1, b_1, s_1, A_2, b_2, s_2):  # pragma: no cover - compiled
     """([s_1 A_1; s_2 A_2], [s_1 b_1; s_2 b_2]) in one compiled call (np.vstack's and
     np.concatenate's numbers)."""
