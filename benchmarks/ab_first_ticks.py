@@ -1,11 +1,12 @@
 """Where the compiled kernels are loaded: an old commit against the working tree, each a
 fresh process, alternately.
 
-Each process imports the runtime and the controllers, runs TASK for SECONDS headless, and
-reports: the import's time, the whole run's, the first tick's (``tick_time_us`` of tick
-0), the worst of the later ticks, and how many numba kernels of the package were compiled
-or loaded from the cache during the run (numba's own per-kernel counts, so not a timing:
-0 where every kernel is typed ahead). The kernels are in the on-disk cache for both trees
+Each process imports the library, the runtime and the simulator (every module of
+``wmm_qp.control``, ``estimation``, ``robot``, ``runtime``, ``sim``), runs TASK for SECONDS
+headless, and reports: the import's time, the whole run's, the first tick's
+(``tick_time_us`` of tick 0), the worst of the later ticks, and how many numba kernels of
+the package were compiled or loaded from the cache during the run (numba's own
+per-kernel counts, so not a timing: 0 where every kernel is typed ahead). The kernels are in the on-disk cache for both trees
 (one untimed run each first), as after any first run on a machine.
 
     python benchmarks/ab_first_ticks.py OLD_REV [TASK] [SECONDS] [REPEATS]
@@ -29,12 +30,15 @@ SECONDS = float(sys.argv[3]) if len(sys.argv) > 3 else 20.0
 REPEATS = int(sys.argv[4]) if len(sys.argv) > 4 else 4
 
 CHILD = r"""
-import json, sys, time
+import importlib, json, pkgutil, sys, time
 t0 = time.perf_counter()
 from numba.core.registry import CPUDispatcher
 from wmm_qp.runtime import run_task
 from wmm_qp.task import load_task
-import wmm_qp.control.hqp, wmm_qp.control.pinv, wmm_qp.control.qp.daqp_hierarchical
+for pkg in ("control", "estimation", "robot", "runtime", "sim"):
+    base = importlib.import_module("wmm_qp." + pkg)
+    for m in pkgutil.walk_packages(base.__path__, base.__name__ + "."):
+        importlib.import_module(m.name)
 t1 = time.perf_counter()
 
 def loads():

@@ -5,8 +5,8 @@ never in a control tick.
 numba compiles a function without declared types on its first call. A kernel first
 reached in the middle of a run (FEAE's value without its gradient, the hierarchy's
 sequential fallback, a recovery level) took 5 to 30 ms loading from the cache in that
-tick, and seconds compiling on a fresh install; the first tick of every run took 0.18 s
-loading the rest. Declared, that cost moves to the import, and a call with other types is
+tick, and seconds compiling on a fresh install; the first tick of every run took 0.1 to
+0.2 s loading the rest. Declared, that cost moves to the import, and a call with other types is
 refused (``TypeError``, "No matching definition") instead of compiling a new version in
 a tick. A kernel called only from other kernels needs no types: it is compiled into its
 callers.
