@@ -6,8 +6,9 @@ Each process imports the library, the runtime and the simulator (every module of
 headless, and reports: the import's time, the whole run's, the first tick's
 (``tick_time_us`` of tick 0), the worst of the later ticks, and how many numba kernels of
 the package were compiled or loaded from the cache during the run (numba's own
-per-kernel counts, so not a timing: 0 where every kernel is typed ahead). The kernels are in the on-disk cache for both trees
-(one untimed run each first), as after any first run on a machine.
+per-kernel counts, so not a timing: 0 where every kernel is typed ahead). The kernels
+are in the on-disk cache for both trees (one untimed run each first), as after any first
+run on a machine.
 
     python benchmarks/ab_first_ticks.py OLD_REV [TASK] [SECONDS] [REPEATS]
 
