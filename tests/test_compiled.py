@@ -9,10 +9,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
-from wmm_qp.compiled import V, kernel
+from wmm_qp.compiled import V, first_compile_calls, kernel
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks"
 
@@ -90,19 +91,32 @@ def test_the_tick_kernels_are_compiled_at_import(counts):
         assert declared[name] >= 1, name
 
 
-def test_a_kernel_refuses_undeclared_argument_types():
-    @kernel((V, V))
-    def dot(a, b):
-        return a @ b
+@kernel((V, V))
+def _dot(a, b):  # pragma: no cover - compiled
+    return a @ b
 
+
+def test_a_kernel_refuses_undeclared_argument_types():
     x = np.arange(3.0)
-    assert dot(x, x) == 5.0
+    assert _dot(x, x) == 5.0
     with pytest.raises(TypeError, match="No matching definition"):
-        dot(x.astype(np.float32), x)
+        _dot(x.astype(np.float32), x)
     with pytest.raises(TypeError, match="No matching definition"):
-        dot(x[::2], x[::2])  # not contiguous: declared vectors are
+        _dot(x[::2], x[::2])  # not contiguous: declared vectors are
 
 
 def test_a_kernel_without_a_signature_is_refused():
     with pytest.raises(ValueError, match="at least one signature"):
         kernel()
+
+
+def test_the_first_compilation_calls_back_once_and_a_compiled_kernel_never():
+    calls = []
+    with first_compile_calls(lambda: calls.append("compiling")):
+        assert numba.njit(lambda x: x + 1)(1) == 2
+        assert numba.njit(lambda x: x + 2)(1) == 3
+    assert calls == ["compiling"]
+    with first_compile_calls(lambda: calls.append("again")):
+        x = np.arange(3.0)
+        assert _dot(x, x) == 5.0  # typed ahead: compiled at import, nothing compiles now
+    assert calls == ["compiling"]

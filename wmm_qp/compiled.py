@@ -21,8 +21,12 @@ type is inferred)::
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from contextlib import contextmanager
+
 import numba
 from numba import types
+from numba.core import event
 
 F8 = types.float64
 I8 = types.int64
@@ -45,3 +49,29 @@ def kernel(*signatures: tuple):
     if not signatures:
         raise ValueError("kernel: declare at least one signature (a tuple of argument types)")
     return numba.njit(list(signatures), cache=True)
+
+
+class _FirstCompile(event.Listener):
+    """Calls ``callback`` once, as the first compilation starts."""
+
+    def __init__(self, callback: Callable[[], None]) -> None:
+        self.callback = callback
+        self.called = False
+
+    def on_start(self, ev: event.Event) -> None:
+        if not self.called:
+            self.called = True
+            self.callback()
+
+    def on_end(self, ev: event.Event) -> None:
+        """Nothing at the end."""
+
+
+@contextmanager
+def first_compile_calls(callback: Callable[[], None]):
+    """Within the block, ``callback()`` once if numba compiles anything (a kernel not in
+    its on-disk cache: the first run after an install or a change), so a command can say
+    why it pauses; nothing when every kernel loads from the cache."""
+    listener = _FirstCompile(callback)
+    with event.install_listener("numba:compile", listener):
+        yield listener

@@ -16,6 +16,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -648,7 +649,19 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
-_SIMULATION = ("wmm_qp.task", "wmm_qp.runtime.run", "wmm_qp.records.recording")
+_SIMULATION = (
+    "wmm_qp.task",
+    "wmm_qp.runtime.run",
+    "wmm_qp.records.recording",
+    # the default pipeline's parts, whose kernels compile on import (the first run)
+    "wmm_qp.runtime.build",
+    "wmm_qp.control.hqp",
+    "wmm_qp.control.pinv",
+    "wmm_qp.control.qp.daqp_hierarchical",
+    "wmm_qp.estimation.ndob",
+    "wmm_qp.estimation.axis_deadband",
+    "wmm_qp.sim.mujoco_plant",
+)
 PRELOAD = {
     "run": _SIMULATION,
     "compare": _SIMULATION,
@@ -674,11 +687,29 @@ def _preload(args: argparse.Namespace) -> None:
     modules = PRELOAD.get(args.command, ())
     if args.command == "inspect" and getattr(args, "plot", None) is not None:
         modules = (*modules, "wmm_qp.records.plots")
-    with StopRequest().installed() as stop:
+    with StopRequest().installed() as stop, _compile_notice(args, modules):
         for module in modules:
             importlib.import_module(module)
     if stop.signum is not None:
         raise KeyboardInterrupt
+
+
+@contextmanager
+def _compile_notice(args: argparse.Namespace, modules: tuple[str, ...]):
+    """One line on a terminal while the numeric kernels compile (the first run after an
+    install: a minute or so of silence otherwise); nothing when they load from the cache,
+    off a terminal or with --quiet."""
+    quiet = getattr(args, "quiet", False) or not sys.stderr.isatty()
+    if quiet or not set(modules) & set(_SIMULATION):
+        yield
+        return
+    from wmm_qp.compiled import first_compile_calls
+
+    def notice() -> None:
+        say(f"wmm-qp {args.command}: compiling the numeric kernels (once: they are cached)")
+
+    with first_compile_calls(notice):
+        yield
 
 
 def _sigterm_interrupts():

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from wmm_qp.compiled import MA, M, V, kernel
+from wmm_qp.compiled import M, V, kernel
 from wmm_qp.estimation.axis_deadband import Deadband
 from wmm_qp.estimation.config import ObserverConfig
 from wmm_qp.estimation.lapack import gesv, posv_upper
@@ -168,7 +168,7 @@ class ForceObserver(ABC):
         return f
 
 
-@kernel((M, V, V), (MA, V, V))
+@kernel((M, V, V))
 def _fit_into(J_m, tau_d, f):  # pragma: no cover - compiled
     """f (3) = the force map of :meth:`ForceObserver.force_from_torque` for the 3x7 J_m
     (C order): a = J_m J_m^T, b = J_m tau_d, damped near a singularity, solved by
