@@ -180,15 +180,15 @@ def test_at_the_stretched_singularity_the_damped_estimate_stays_bounded(base, ro
         assert m["torque_saturation_ticks"] == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known defect: bending out of the straight-up pose, FEAE commands joints 5 and 7 "
-    "from one speed bound to the other tick by tick, and the servo's joint 1/3 "
-    "counter-rotation (aligned axes, little inertia) rings at the torque limits",
-)
-def test_from_the_stretched_pose_feae_bends_the_arm_without_saturating_a_joint(base, robot):
+def test_from_the_stretched_pose_feae_holds_the_arm_still_without_saturating_a_joint(base, robot):
+    # H has a pole there (H1 = 1/|W J_m^T a|^2, 2e6 at q = 0): eq. 30 unbounded asked
+    # 4e11 rad/s, and the QP sent joints 5 and 7 from one speed bound to the other tick
+    # by tick while the servo's joint 1/3 counter-rotation rang at the torque limits
     result = _run(base.with_overrides(q0=np.zeros(10)), robot)
-    assert result.metrics["torque_saturation_ticks"] == 0
+    m, u_arm = result.metrics, result.log["u_cmd"][:, 4:]
+    assert m["torque_saturation_ticks"] == 0 and m["fallback_ticks"] == 0
+    assert np.abs(np.diff(u_arm, axis=0)).max() < 0.05  # rad/s per tick (unbounded: 2.4)
+    assert np.abs(result.log["q"][:, 3:]).max() < 0.01  # the handle held, the arm stays
 
 
 def test_joints_at_their_limits_stay_inside_them_with_qp_controllers(base, robot):
@@ -251,15 +251,18 @@ def test_a_plant_that_diverges_under_pinv_stops_the_run_there_and_the_recording_
     from wmm_qp.records.inspection import inspect_recording
 
     # campaign seed 0, run 176: the arm stretched straight up, a 11 N push, a 23 N
-    # payload; eq. 2 at the singularity drives MuJoCo unstable at about 2.2 s
+    # payload; eq. 2 with the paper's eq. 30, whose dq_N is unbounded at the pole of H
+    # there, drives MuJoCo unstable at about 2.2 s
     spec = CampaignSpec(runs=200, seed=0, controller="pinv")
     base = load_task(spec.base_task)
     task, desc = make_scenario(spec, 176, base, robot)
     assert desc["start"] == "stretched"
-    # the estimate check and the top speed now stop eq. 2 first: lifted, to reach the plant
+    # the estimate check, the top speed and FEAE's rise bound now stop eq. 2 first:
+    # lifted, to reach the plant
     task = task.with_overrides(
         observer={"residual_max": 1e9, "force_max_n": 1e9, "onset_rate_max_n_s": 1e9},
         admittance={"max_speed_m_s": 1e3},
+        feae={"rise_max_per_s": 0.0},
     )
     rrd = tmp_path / "diverged.rrd"
     result = run_task(task, robot=robot, rrd_path=rrd)

@@ -76,6 +76,20 @@ def test_null_space_velocity_is_eq30_on_the_arm_only(robot, feae):
     np.testing.assert_array_equal(off, 0.0)
 
 
+def test_near_the_stretched_pose_dq_n_asks_the_bounded_rise_in_proportion_to_the_bend(robot, feae):
+    cfg, speeds = feae.cfg, []
+    for bend in (1e-2, 1e-3):  # joint 4: H ~ bend^-2, |grad H| ~ bend^-3 (a pole at 0)
+        q = np.zeros(robot.nq)
+        q[6] = bend
+        value = feae.evaluate(q)
+        dq_n = feae.step_velocity(value)
+        room = cfg.rise_max_per_s * (cfg.w1 * value.h1 + cfg.w2 * value.h2)
+        assert dq_n[3:] @ value.grad_qm == pytest.approx(room, rel=1e-9)
+        assert cfg.k_N * np.linalg.norm(value.grad_qm) > 1e4 * np.linalg.norm(dq_n)
+        speeds.append(np.linalg.norm(dq_n))
+    assert speeds[1] == pytest.approx(0.1 * speeds[0], rel=0.05)
+
+
 def test_gravity_projection_reproduces_tau_g_on_the_range_of_jm_transpose(robot, feae):
     q = robot.q0
     val = feae.evaluate(q)

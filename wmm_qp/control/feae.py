@@ -11,7 +11,8 @@ Notation (paper sec. 3.3, Table 1):
 - G_q = pinv(J_m^T) tau_g (N), so that tau_g = J_m^T G_q on the range of J_m^T.
 - W_tau = diag(w_tau), a = K_c delta, dx_g = K_c^-1 G_q (eq. 26, m).
 - H1 = [a^T J_m W_tau^2 J_m^T a]^-1 (eq. 27), H2 = dx_g^T dx_g / alpha (eq. 28),
-  H = w1 H1 - w2 H2 (eq. 29), dq_N = k_N [0_3; grad_qm H] (eq. 30, rad/s).
+  H = w1 H1 - w2 H2 (eq. 29), dq_N = k_N [0_3; grad_qm H] (eq. 30, rad/s), scaled down
+  near a pole of H (``Feae.step_velocity``).
 
 The gradient is analytic: the second derivatives of the end-effector position enter as
 c^T (dJ_m/dq_k) v, which is the q-derivative of the end-effector velocity c^T J_m v for
@@ -200,6 +201,11 @@ class FeaeConfig:
         1, "the controllers compute grad H every this many ticks and hold dq_N in between"
         " (H itself every tick); 1 = every tick (the paper's eq. 30)", positive=True,
     )  # fmt: skip
+    rise_max_per_s: float = option(
+        20.0, "dq_N is scaled down where eq. 30 would raise H faster than this multiple of"
+        " w1 H1 + w2 H2 per second (near a pole of H: the stretched arm); 0 = never (the"
+        " paper's eq. 30)", unit="1/s", nonnegative=True,
+    )  # fmt: skip
 
 
 @dataclass
@@ -382,10 +388,35 @@ class Feae:
         return self.evaluate(q, gradient=False).h
 
     def null_space_velocity(self, q: np.ndarray) -> np.ndarray:
-        """dq_N = k_N [0_3; grad_qm H] (eq. 30, 10 entries, rad/s); zero when disabled."""
+        """dq_N at q (``step_velocity``); zero when disabled."""
+        if not (self.cfg.enabled and self.cfg.k_N > 0):
+            return np.zeros(self.nv)
+        return self.step_velocity(self.evaluate(q))
+
+    def step_velocity(self, value: FeaeValue) -> np.ndarray:
+        """dq_N = c k_N [0_3; grad_qm H] (eq. 30, 10 entries, rad/s) at an evaluation with
+        its gradient, c = min(1, r_max (w1 H1 + w2 H2) / (k_N |grad H|^2)): the rise of H
+        it asks, grad H . dq_N, is at most r_max (``rise_max_per_s``) times the size of
+        H's terms per second. Zero where the gradient is not finite (a singularity).
+
+        H1 has a pole where J_m cannot move the handle along delta (the arm stretched
+        straight up: H = 2e6 there, 0.01..0.02 in use) and H2 one where J_m J_m^T is
+        singular: near a pole at distance e, H ~ e^-2, |grad H| ~ 2 H / e, and eq. 30's
+        step overshoots it every tick with a speed that grows without bound as e
+        shrinks (|dq_N| 4e11 rad/s at the stretched pose: the QP then sends the joints
+        from bound to bound). Bounded, |dq_N| = r_max e / 2: the pole is approached (or
+        left) geometrically, without overshoot while r_max dt < 2. Away from the poles
+        c = 1: the shipped tasks ask at most 0.21 1/s (hqp) and 4.9 1/s (pinv)."""
         dq_n = np.zeros(self.nv)
-        if self.cfg.enabled and self.cfg.k_N > 0:
-            dq_n[N_BASE:] = self.cfg.k_N * self.evaluate(q).grad_qm
+        g = value.grad_qm
+        dq_n[N_BASE:] = self.cfg.k_N * g
+        if not np.isfinite(dq_n).all():
+            dq_n[:] = 0.0
+            return dq_n
+        rise = float(dq_n[N_BASE:] @ g)
+        room = self.cfg.rise_max_per_s * (self.cfg.w1 * value.h1 + self.cfg.w2 * value.h2)
+        if self.cfg.rise_max_per_s > 0 and rise > room:
+            dq_n *= room / rise
         return dq_n
 
     def gravity_torque_norm(self, q: np.ndarray) -> float:
@@ -434,11 +465,10 @@ class FeaeSchedule:
             dq_n = held[1]
         else:
             value = self.feae.evaluate(q, gradient=gradient, jacobian=J)
-            dq_n = np.zeros(self.nv)
             if gradient and self.cfg.k_N > 0:
-                dq_n[N_BASE:] = self.cfg.k_N * value.grad_qm
-                if not np.isfinite(dq_n).all():  # at a singularity: no FEAE now
-                    dq_n[:] = 0.0
+                dq_n = self.feae.step_velocity(value)
+            else:
+                dq_n = np.zeros(self.nv)
             self._held = (value, dq_n) if gradient else None
             self._age = 0
         self.value = value
