@@ -188,7 +188,7 @@ def test_from_the_stretched_pose_feae_holds_the_arm_still_without_saturating_a_j
     m, u_arm = result.metrics, result.log["u_cmd"][:, 4:]
     assert m["torque_saturation_ticks"] == 0 and m["fallback_ticks"] == 0
     assert np.abs(np.diff(u_arm, axis=0)).max() < 0.05  # rad/s per tick (unbounded: 2.4)
-    assert np.abs(result.log["q"][:, 3:]).max() < 0.01  # the handle held, the arm stays
+    assert np.abs(result.log["q"][:, 3:]).max() < 0.01  # H's supremum: the arm stays straight
 
 
 def test_joints_at_their_limits_stay_inside_them_with_qp_controllers(base, robot):
