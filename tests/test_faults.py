@@ -167,17 +167,13 @@ def test_at_the_stretched_singularity_the_damped_estimate_stays_bounded(base, ro
     assert m["estimates_withheld"] == 0
     f_est = result.log["f_est_world_n"]
     assert np.all(np.isfinite(f_est))
-    if perfect:  # the arm stands still: nothing beyond the 12 N push is invented
-        assert np.linalg.norm(f_est, axis=1).max() < 1.5 * 12.0
-    else:
-        # the noise breaks the pose's symmetry and FEAE bends the arm out of it; the model's
-        # errors of that motion, mapped at the singularity, reach a few times the push
-        # (the undamped map: 10^3..10^4 N), and the estimate check holds the base for them
-        assert np.linalg.norm(f_est, axis=1).max() < 5 * 12.0
-        q = result.log["q"]
-        assert np.linalg.norm(q[:, :2] - q[0, :2], axis=1).max() < 0.02
-    if perfect:
-        assert m["torque_saturation_ticks"] == 0
+    # the arm stays straight, sensor noise or not: nothing beyond the 12 N push is invented
+    # (eq. 30 unbounded at the pole of H there bent it back and forth, and the model's
+    # errors of that motion, mapped at the singularity, reached 3.5 times the push)
+    assert np.linalg.norm(f_est, axis=1).max() < 1.5 * 12.0
+    q = result.log["q"]
+    assert np.linalg.norm(q[:, :2] - q[0, :2], axis=1).max() < 0.02
+    assert m["torque_saturation_ticks"] == 0
 
 
 def test_from_the_stretched_pose_feae_holds_the_arm_still_without_saturating_a_joint(base, robot):
