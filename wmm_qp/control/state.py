@@ -229,5 +229,6 @@ class TickState:
 
     @property
     def dq_n(self) -> np.ndarray:
-        """dq_N = k_N [0; grad H] (10, rad/s; eq. 30), zero where FEAE does not climb."""
+        """dq_N = k_N [0; grad H] (10, rad/s; eq. 30, bounded near a pole of H:
+        ``Feae.step_velocity``), zero where FEAE does not climb."""
         return self._feae[1]
