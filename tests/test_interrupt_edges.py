@@ -85,6 +85,49 @@ def test_a_signal_while_a_run_starts_ends_in_one_line(tmp_path, sig, delay_s):
     assert not rrd.exists() or inspect_recording(rrd)[0].n > 0
 
 
+# `python -m at_generated_code SIG ARGS` is `python -m wmm_qp ARGS` sending itself SIG at
+# the first code that exec or eval runs (a dataclass's methods, a named tuple's) once the
+# command's imports are done (`_preload` returned): a deterministic moment, real signal
+AT_GENERATED_CODE = """
+import os, runpy, signal, sys
+
+SIG = signal.Signals[sys.argv.pop(1)]
+armed = False
+
+def arm_on_return(frame, event, arg):
+    global armed
+    armed = armed or event == "return"
+
+def trace(frame, event, arg):
+    global armed
+    code = frame.f_code
+    if code.co_name == "_preload" and code.co_filename.endswith("cli.py"):
+        return arm_on_return
+    if armed and code.co_filename == "<string>" and code.co_name == "<module>":
+        armed = False
+        sys.settrace(None)
+        os.kill(os.getpid(), SIG)
+    return None
+
+sys.argv[0] = "wmm_qp"
+sys.settrace(trace)
+runpy.run_module("wmm_qp", run_name="__main__", alter_sys=True)
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_in_generated_code_as_a_run_starts_ends_in_exit_130(tmp_path, sig):
+    # `python -m` dies of SIGINT at exit once a KeyboardInterrupt escaped exec'd code,
+    # even one caught later: a run's set-up lets no signal interrupt library code
+    (tmp_path / "at_generated_code.py").write_text(AT_GENERATED_CODE)
+    rrd = tmp_path / "early.rrd"
+    proc = _start([sys.executable, "-m", "at_generated_code", sig.name, "run", str(TASK),
+                   "--rrd", str(rrd), "--json", "--quiet"], cwd=tmp_path)  # fmt: skip
+    rc, out, _ = _ended_quietly(proc)
+    assert rc == 130 and json.loads(out)["interrupted"] is True
+    assert not rrd.exists() or inspect_recording(rrd)[0].n > 0
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_as_the_recording_opens_leaves_no_recording_without_ticks(tmp_path, sig):
     rrd = tmp_path / "opening.rrd"

@@ -138,7 +138,7 @@ def _progress_bar(description: str, quiet: bool):
         console=_stderr_console(),
         transient=True,
     )
-    job = bar.add_task(description, total=1, sim=0.0)
+    job = bar.add_task(markup(description), total=1, sim=0.0)
     return bar, job
 
 
@@ -147,7 +147,7 @@ def _run_with_progress(task, rrd: Path | None, description: str, quiet: bool, **
     run_task's ``overwrite``, ``unique``, ``live`` and ``tick_hooks``."""
     from wmm_qp.runtime.run import run_task
 
-    bar, job = _progress_bar(markup(description), quiet)
+    bar, job = _progress_bar(description, quiet)
 
     def progress(i: int, n: int) -> None:
         if bar is not None and (i % 50 == 0 or i == n):
@@ -447,9 +447,6 @@ def _compare_folder(args: argparse.Namespace, base, labels: list[str]) -> Path |
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from rich.console import Console
-    from rich.table import Table
-
     base = load_task_with_overrides(args)
     plan = _compare_plan(args, base)
     live, hooks = live_target(args), _pacing(args, base)
@@ -474,6 +471,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         print(json.dumps({label: r.metrics | {"rrd": str(r.rrd_path) if r.rrd_path else None}
                           for label, r in runs}))  # fmt: skip
         return code
+    from rich.console import Console
+    from rich.table import Table
+
     partial = f" (partial: {len(runs)} of {len(plan)} runs)" if len(runs) < len(plan) else ""
     table = Table(title=markup(f"{base.name}: side by side{partial}"), header_style="bold")
     table.add_column("metric")
@@ -648,7 +648,9 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
-_SIMULATION = ("wmm_qp.task", "wmm_qp.runtime.run", "wmm_qp.records.recording")
+# the QP registry: a task's solver is checked against it (qpsolvers and its solvers)
+_SIMULATION = ("wmm_qp.task", "wmm_qp.control.qp.registry", "wmm_qp.runtime.run",
+               "wmm_qp.records.recording")  # fmt: skip
 PRELOAD = {
     "run": _SIMULATION,
     "compare": _SIMULATION,
@@ -674,6 +676,8 @@ def _preload(args: argparse.Namespace) -> None:
     modules = PRELOAD.get(args.command, ())
     if args.command == "inspect" and getattr(args, "plot", None) is not None:
         modules = (*modules, "wmm_qp.records.plots")
+    if modules and not getattr(args, "quiet", True):  # the progress bar, shown before a run
+        modules = (*modules, "rich.progress")
     with StopRequest().installed() as stop:
         for module in modules:
             importlib.import_module(module)
