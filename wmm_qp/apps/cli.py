@@ -658,17 +658,20 @@ PRELOAD = {
     "campaign": ("wmm_qp.apps.campaign", *_SIMULATION),
     "bench": ("wmm_qp.apps.bench", *_SIMULATION),
     "inspect": ("wmm_qp.records.inspection",),
-    "kinematics": ("wmm_qp.robot",),
-    "solvers": ("wmm_qp.control.qp",),
+    "kinematics": ("wmm_qp.robot.model",),  # not the packages: they load on first use
+    "solvers": ("wmm_qp.control.qp.registry",),
     "live": ("wmm_qp.apps.live", *_SIMULATION),
     "screenshot": ("wmm_qp.records.recording",),
 }
+TABLES = ("run", "compare", "inspect", "campaign")  # end with a rich table unless --json
 
 
 def _preload(args: argparse.Namespace) -> None:
-    """Import the command's compiled dependencies with Ctrl-C / SIGTERM held back: one
-    landing inside an extension module's import makes it fail (ImportError) instead of
-    interrupting. A signal received meanwhile interrupts right after."""
+    """Import what the command imports with Ctrl-C / SIGTERM held back: one landing inside
+    an extension module's import makes it fail (ImportError) instead of interrupting, and
+    one escaping code that a library runs through exec or eval (a dataclass's methods)
+    makes ``python -m`` die of SIGINT at exit, even once handled. A signal received
+    meanwhile interrupts right after."""
     import importlib
 
     from wmm_qp.signals import StopRequest
@@ -678,6 +681,8 @@ def _preload(args: argparse.Namespace) -> None:
         modules = (*modules, "wmm_qp.records.plots")
     if modules and not getattr(args, "quiet", True):  # the progress bar, shown before a run
         modules = (*modules, "rich.progress")
+    if args.command in TABLES and not args.json:
+        modules = (*modules, "rich.console", "rich.table")
     with StopRequest().installed() as stop:
         for module in modules:
             importlib.import_module(module)
