@@ -139,7 +139,7 @@ def _progress_bar(description: str, quiet: bool):
         console=_stderr_console(),
         transient=True,
     )
-    job = bar.add_task(description, total=1, sim=0.0)
+    job = bar.add_task(markup(description), total=1, sim=0.0)
     return bar, job
 
 
@@ -148,7 +148,7 @@ def _run_with_progress(task, rrd: Path | None, description: str, quiet: bool, **
     run_task's ``overwrite``, ``unique``, ``live`` and ``tick_hooks``."""
     from wmm_qp.runtime.run import run_task
 
-    bar, job = _progress_bar(markup(description), quiet)
+    bar, job = _progress_bar(description, quiet)
 
     def progress(i: int, n: int) -> None:
         if bar is not None and (i % 50 == 0 or i == n):
@@ -448,9 +448,6 @@ def _compare_folder(args: argparse.Namespace, base, labels: list[str]) -> Path |
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from rich.console import Console
-    from rich.table import Table
-
     base = load_task_with_overrides(args)
     plan = _compare_plan(args, base)
     live, hooks = live_target(args), _pacing(args, base)
@@ -475,6 +472,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         print(json.dumps({label: r.metrics | {"rrd": str(r.rrd_path) if r.rrd_path else None}
                           for label, r in runs}))  # fmt: skip
         return code
+    from rich.console import Console
+    from rich.table import Table
+
     partial = f" (partial: {len(runs)} of {len(plan)} runs)" if len(runs) < len(plan) else ""
     table = Table(title=markup(f"{base.name}: side by side{partial}"), header_style="bold")
     table.add_column("metric")
@@ -651,6 +651,7 @@ def main(argv: list[str] | None = None) -> int:
 
 _SIMULATION = (
     "wmm_qp.task",
+    "wmm_qp.control.qp.registry",  # a task's solver is checked against it (qpsolvers)
     "wmm_qp.runtime.run",
     "wmm_qp.records.recording",
     # the default pipeline's parts, whose kernels compile on import (the first run)
@@ -669,17 +670,20 @@ PRELOAD = {
     "campaign": ("wmm_qp.apps.campaign", *_SIMULATION),
     "bench": ("wmm_qp.apps.bench", *_SIMULATION),
     "inspect": ("wmm_qp.records.inspection",),
-    "kinematics": ("wmm_qp.robot",),
-    "solvers": ("wmm_qp.control.qp",),
+    "kinematics": ("wmm_qp.robot.model",),  # not the packages: they load on first use
+    "solvers": ("wmm_qp.control.qp.registry",),
     "live": ("wmm_qp.apps.live", *_SIMULATION),
     "screenshot": ("wmm_qp.records.recording",),
 }
+TABLES = ("run", "compare", "inspect", "campaign")  # end with a rich table unless --json
 
 
 def _preload(args: argparse.Namespace) -> None:
-    """Import the command's compiled dependencies with Ctrl-C / SIGTERM held back: one
-    landing inside an extension module's import makes it fail (ImportError) instead of
-    interrupting. A signal received meanwhile interrupts right after."""
+    """Import what the command imports with Ctrl-C / SIGTERM held back: one landing inside
+    an extension module's import makes it fail (ImportError) instead of interrupting, and
+    one escaping code that a library runs through exec or eval (a dataclass's methods)
+    makes ``python -m`` die of SIGINT at exit, even once handled. A signal received
+    meanwhile interrupts right after."""
     import importlib
 
     from wmm_qp.signals import StopRequest
@@ -687,6 +691,10 @@ def _preload(args: argparse.Namespace) -> None:
     modules = PRELOAD.get(args.command, ())
     if args.command == "inspect" and getattr(args, "plot", None) is not None:
         modules = (*modules, "wmm_qp.records.plots")
+    if modules and not getattr(args, "quiet", True):  # the progress bar, shown before a run
+        modules = (*modules, "rich.progress")
+    if args.command in TABLES and not args.json:
+        modules = (*modules, "rich.console", "rich.table")
     with StopRequest().installed() as stop, _compile_notice(args, modules):
         for module in modules:
             importlib.import_module(module)
