@@ -5,7 +5,8 @@ Both pipelines run the same task closed loop (their own MuJoCo plants) and tick
 alternately in blocks of 50, in a random order per block, so that the machine's drift hits
 both alike; the ratio new/old is taken block by block (paired) and its median reported,
 with mink's ``solve_ik`` on the same configurations timed in the same blocks as the
-common yardstick (old/mink and new/mink).
+common yardstick (old/mink and new/mink). Also each side's p99 and its ticks over 1 ms and
+over 0.5 ms (the first tick left out), from the same interleaved blocks.
 
     python benchmarks/ab_commits.py OLD_REV [SOLVER] [TASK] [SECONDS] > ab.json
 
@@ -148,10 +149,16 @@ def main() -> None:
         "old_over_mink": float(np.median(over_mink["old"])),
         "new_over_mink": float(np.median(over_mink["new"])),
     }
+    for side, log in (("old", log_old), ("new", log_new)):  # the tails, from the same blocks
+        ticks = log.data["tick_time_us"][1:n]  # the first tick apart (cold for both)
+        out[f"{side}_p99_us"] = float(np.percentile(ticks, 99))
+        out[f"{side}_over_1ms"] = int(np.count_nonzero(ticks > 1000.0))
+        out[f"{side}_over_500us"] = int(np.count_nonzero(ticks > 500.0))
     print(json.dumps(out))
     print(
         f"{SOLVER} {TASK} {n} ticks: new/old {q[1]:.3f} (IQR {q[0]:.3f}-{q[2]:.3f}), "
-        f"old/mink {out['old_over_mink']:.2f}, new/mink {out['new_over_mink']:.2f}",
+        f"old/mink {out['old_over_mink']:.2f}, new/mink {out['new_over_mink']:.2f}; "
+        f"ticks over 1 ms old {out['old_over_1ms']}, new {out['new_over_1ms']}",
         file=sys.stderr,
     )
 
