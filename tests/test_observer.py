@@ -91,11 +91,33 @@ def test_deadband_zeroes_each_axis_below_3N_and_keeps_the_others_unchanged():
 def test_tare_removes_the_static_bias_of_a_wrong_model(robot):
     real = dataclasses.replace(CLEAN, mass_error=0.2, seed=1)
     raw, _ = _run(robot, ObserverConfig(), 2.0, ForceSchedule(), realism=real)
-    tared, obs = _run(robot, ObserverConfig(tare_s=1.0), 2.0, ForceSchedule(), realism=real)
+    # a 20% mass error: a bias above the default tare limit, which the task then raises
+    cfg = ObserverConfig(tare_s=1.0, tare_max_n=8.0)
+    tared, obs = _run(robot, cfg, 2.0, ForceSchedule(), realism=real)
     assert obs.tared
     bias = np.linalg.norm(raw[-1][1].f_world_n)
     assert bias > 1.0
     assert np.linalg.norm(tared[-1][1].f_world_n) < 0.02 * bias
+
+
+def test_a_hand_on_the_handle_during_the_tare_is_not_tared_out(robot):
+    # a 12 N push held through the whole tare window, then let go: tared out, it would
+    # read as -12 N from then on (the robot following a push nobody gives)
+    forces = ForceSchedule([ForceSegment(0.2, 3.0, (0.0, 12.0, 0.0), ramp_s=0.1)])
+    out, obs = _run(robot, ObserverConfig(tare_s=1.0), 4.0, forces)
+    assert not obs.tared  # refused each time, then past its deadline
+    held = np.array([e.f_world_n for t, e, _ in out if 1.0 <= t <= 2.9])
+    np.testing.assert_allclose(held.mean(axis=0), [0.0, 12.0, 0.0], atol=0.3)
+    after = np.array([e.f_world_n for t, e, _ in out if t >= 3.5])
+    assert np.abs(after).max() < 0.5
+
+
+def test_a_tare_within_its_limit_is_taken_and_one_beyond_it_refused(robot):
+    real = dataclasses.replace(CLEAN, mass_error=0.2, seed=1)  # a bias of about 5 N
+    _, strict = _run(robot, ObserverConfig(tare_s=1.0), 2.0, ForceSchedule(), realism=real)
+    _, loose = _run(robot, ObserverConfig(tare_s=1.0, tare_max_n=8.0), 2.0, ForceSchedule(),
+                    realism=real)  # fmt: skip
+    assert not strict.tared and loose.tared
 
 
 def test_friction_compensation_uses_the_observers_own_parameters(robot):

@@ -114,13 +114,23 @@ class ForceObserver(ABC):
         self._t_last = r.t_s
         q_m, dq_m = r.q[N_BASE:], r.dq[N_BASE:]
         tau_raw = self._update(q_m, dq_m, np.asarray(r.tau_m_nm, dtype=float), dt, first)
+        J = self.robot.jacobian_kept(r.q)  # read here only: no copy
         if self.cfg.tare_s > 0 and not self.tare.taken:
             self.tare.add(r.t_s - self._t_first, q_m, tau_raw)
-        J = self.robot.jacobian_kept(r.q)  # read here only: no copy
+            if self.tare.taken:
+                self._check_tare(J)
         # new arrays: the estimate may keep them
         tau_d, f = np.empty(N_ARM), np.empty(3)
         ratio = _estimate_step(J, tau_raw, self.tare.offset_nm, self._tau_lim_inv, tau_d, f)
         return ForceEstimate(r.t_s, f, self.deadband.apply(f, dt), tau_d, ratio)
+
+    def _check_tare(self, J: np.ndarray) -> None:
+        """Refuse a tare whose force at the handle exceeds ``tare_max_n`` on an axis: a
+        hand resting on the handle (a model's bias is about 1 N at 5% mass error), which
+        the robot would otherwise follow the other way once the hand is gone."""
+        f_off = self._fit(J[:3, N_BASE:], self.tare.offset_nm)
+        if np.abs(f_off).max() > self.cfg.tare_max_n:
+            self.tare.refuse()
 
     @abstractmethod
     def _reset(self) -> None: ...

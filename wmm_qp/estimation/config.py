@@ -69,6 +69,15 @@ class ObserverConfig:
         unit="rad/s",
         positive=True,
     )
+    tare_max_n: float = option(
+        3.0,
+        "a tare whose force at the handle (its offset through the force map) exceeds this on"
+        " an axis is a hand on the handle, not the model's bias: refused, the tare counts"
+        " again from the next still block (the default deadband's size: a tare within it"
+        " leaves nothing the robot follows once the hand is gone)",
+        unit="N",
+        positive=True,
+    )
     residual_max: float = option(
         0.1,
         "the estimate check: r = tau_d - J_m^T f_e (what no force at the handle explains: a"
