@@ -5,6 +5,7 @@ that writes what it receives), started by the test; no display is needed."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -82,3 +83,54 @@ def test_a_run_streamed_to_a_grpc_server_reads_back_equal_to_its_file(tmp_path, 
 def test_a_connect_url_that_is_not_a_rerun_grpc_url_is_refused_naming_the_schemes(url):
     with pytest.raises(WmmError, match="rerun\\+http://"):
         LiveStream("connect", url)
+
+
+CLI = [sys.executable, "-m", "wmm_qp"]
+TASK = str(TASKS_DIR / "admittance_feae.toml")
+
+
+def test_a_connect_where_nothing_listens_ends_in_one_line_and_leaves_no_file(tmp_path):
+    # rerun's client would wait for the server forever, in native code deaf to Ctrl-C
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"
+    rrd = tmp_path / "run.rrd"
+    done = subprocess.run(CLI + ["run", TASK, "--duration", "1", "--rrd", str(rrd), "--quiet",
+                                 "--connect", url],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "nothing listens at 127.0.0.1" in lines[0], done.stderr
+    assert not rrd.exists()
+
+
+def test_spawn_without_a_display_is_refused_before_the_run(tmp_path):
+    if not sys.platform.startswith("linux"):
+        pytest.skip("a display is assumed off Linux")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY",
+                                                            "WAYLAND_SOCKET")}  # fmt: skip
+    rrd = tmp_path / "run.rrd"
+    done = subprocess.run(CLI + ["run", TASK, "--duration", "1", "--rrd", str(rrd), "--quiet",
+                                 "--spawn"],
+                          capture_output=True, text=True, timeout=120, env=env)  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip().count("\n") == 0 and "no display" in done.stderr
+    assert not rrd.exists()
+
+
+def test_a_spawned_viewer_holds_none_of_the_runs_output_open(tmp_path):
+    if not os.environ.get("DISPLAY") or not RERUN.is_file():
+        pytest.skip("needs a display (Xvfb works) and the rerun viewer")
+    port = _free_port()
+    rrd = tmp_path / "run.rrd"
+    proc = subprocess.Popen(CLI + ["run", TASK, "--duration", "1", "--rrd", str(rrd), "--quiet",
+                                   "--json", "--spawn", "--port", str(port)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        # communicate reads to EOF: a viewer that inherited the pipes would hold it open
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+        assert json.loads(out)["duration_s"] == pytest.approx(1.0)
+        _wait_listening(port, 5.0)  # the viewer outlives the run, detached
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        subprocess.run(["pkill", "-f", f"rerun.*--port={port}"], check=False)

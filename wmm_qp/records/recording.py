@@ -43,6 +43,9 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
+import subprocess
+import sys
 import time
 import uuid
 from dataclasses import dataclass
@@ -61,9 +64,14 @@ import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
 from wmm_qp.control.status import STATUS_CODES, legend  # noqa: E402
-from wmm_qp.errors import RecordingError  # noqa: E402
+from wmm_qp.errors import RecordingError, WmmError  # noqa: E402
 from wmm_qp.records.file_relay import FileRelay  # noqa: E402
-from wmm_qp.records.live_stream import LiveStream  # noqa: E402
+from wmm_qp.records.live_stream import (  # noqa: E402
+    CONNECT_WAIT_S,
+    SPAWN_WAIT_S,
+    LiveStream,
+    wait_listening,
+)
 from wmm_qp.records.memory import check_log_fits  # noqa: E402
 from wmm_qp.records.meta_check import check_columns, check_meta  # noqa: E402
 from wmm_qp.records.output import create_exclusive  # noqa: E402
@@ -226,10 +234,11 @@ def _open_live(
     try:
         if live.mode == "connect":
             url = live.url
+            wait_listening(url, CONNECT_WAIT_S)
             rec.connect_grpc(url, default_blueprint=layout)
         elif live.mode == "spawn":
-            rr.spawn(port=live.port, connect=False, hide_welcome_screen=True)
             url = f"rerun+http://127.0.0.1:{live.port}/proxy"
+            _spawn_viewer(url, live.port)
             rec.connect_grpc(url, default_blueprint=layout)
         else:  # serve: a gRPC server on 127.0.0.1 and a web viewer connected to it
             sink = rr.GrpcServerSink(bind_ip="127.0.0.1", port=live.port)
@@ -237,8 +246,32 @@ def _open_live(
             url = sink.uri
             rr.serve_web_viewer(web_port=live.web_port, open_browser=False, connect_to=url)
     except Exception as exc:  # noqa: BLE001 - rerun raises its own types: one line
-        raise RecordingError(Path(live.url or live.mode), f"cannot stream live: {exc}") from exc
+        raise RecordingError(live.url or f"--{live.mode}", f"cannot stream live: {exc}") from exc
     return rec, url
+
+
+def _spawn_viewer(url: str, port: int) -> None:
+    """A rerun viewer listening at ``url`` (127.0.0.1:``port``): the one already there, or
+    a new one, detached (its own session, outliving the run) with its output to /dev/null
+    (inherited, it held a pipe of ours open: ``wmm-qp run --spawn --json | jq`` waited
+    for the viewer to close), once it listens."""
+    try:
+        wait_listening(url, 0.0)
+        return
+    except WmmError:
+        pass
+    beside = Path(sys.executable).parent / "rerun"  # a virtual environment's, not on PATH
+    exe = str(beside) if beside.is_file() else shutil.which("rerun")
+    if exe is None:
+        raise WmmError("no rerun viewer (rerun-sdk's `rerun`) beside this Python or on PATH")
+    args = [exe, f"--port={port}", "--expect-data-soon", "--hide-welcome-screen"]
+    devnull = subprocess.DEVNULL
+    subprocess.Popen(args, stdin=devnull, stdout=devnull, stderr=devnull,
+                     start_new_session=True)  # fmt: skip
+    try:
+        wait_listening(url, SPAWN_WAIT_S)
+    except WmmError as exc:
+        raise WmmError(f"the viewer did not start ({exc}; `rerun` alone says why)") from exc
 
 
 def _whole_run() -> rrb.VisibleTimeRange:
