@@ -6,9 +6,9 @@ numba compiles a function without declared types on its first call. A kernel fir
 reached in the middle of a run (FEAE's value without its gradient, the hierarchy's
 sequential fallback, a recovery level) took 5 to 30 ms loading from the cache in that
 tick, and seconds compiling on a fresh install; the first tick of every run took 0.1 to
-0.2 s loading the rest. Declared, that cost moves to the import, and a call with other types is
-refused (``TypeError``, "No matching definition") instead of compiling a new version in
-a tick. A kernel called only from other kernels needs no types: it is compiled into its
+0.2 s loading the rest. Declared, that cost moves to the import, and a call with other
+types is refused (``TypeError``, "No matching definition") instead of compiling a new
+version in a tick. A kernel called only from other kernels needs no types: it is compiled into its
 callers.
 
 The types (``F8``, ``V``, ``M``, ...) are the C-contiguous arrays and scalars the package
@@ -31,7 +31,6 @@ from numba.core import event
 F8 = types.float64
 I8 = types.int64
 B1 = types.boolean
-NONE = types.none
 V = types.float64[::1]  # a vector
 M = types.float64[:, ::1]  # a matrix, row-major
 M3 = types.float64[:, :, ::1]  # a stack of matrices

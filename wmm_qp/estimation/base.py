@@ -130,7 +130,7 @@ class ForceObserver(ABC):
         the robot would otherwise follow the other way once the hand is gone."""
         f_off = self._fit(J[:3, N_BASE:], self.tare.offset_nm)
         if np.abs(f_off).max() > self.cfg.tare_max_n:
-            self.tare.refuse()
+            self.tare.reset()  # not taken: it counts again from the next block
 
     @abstractmethod
     def _reset(self) -> None: ...

@@ -30,9 +30,9 @@ class Tare:
     by ``STEADY_NM`` (a hand arriving). Until it is taken the offset is zero. A hand that
     rests steadily on the handle throughout is indistinguishable from a bias: nobody may
     touch the handle until the tare is taken; a steady hand heavier than the model's bias
-    can be, though, is refused by the observer (``refuse``, ``tare_max_n``), which then
-    counts again. A tare not taken by ``2 tare_s`` is not taken at all (the offset stays
-    zero): a load that came later must not be tared out.
+    can be, though, is refused by the observer (``tare_max_n``: it resets the tare,
+    which then counts again). A tare not taken by ``2 tare_s`` is not taken at all (the
+    offset stays zero): a load that came later must not be tared out.
     """
 
     def __init__(self, tare_s: float, still_rad_s: float) -> None:
@@ -56,16 +56,6 @@ class Tare:
         self.taken = False
         self.taken_at_s = None
         self._block.clear()
-        self._run_sum[:] = 0.0
-        self._run_n = 0
-        self._run_s = 0.0
-
-    def refuse(self) -> None:
-        """Discard the tare just taken (its force says a hand rested on the handle): not
-        taken, and the count starts again from the next block (until the deadline)."""
-        self.offset_nm[:] = 0.0
-        self.taken = False
-        self.taken_at_s = None
         self._run_sum[:] = 0.0
         self._run_n = 0
         self._run_s = 0.0

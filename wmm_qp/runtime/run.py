@@ -15,7 +15,6 @@ anything is built (:func:`wmm_qp.records.memory.check_log_fits`).
 from __future__ import annotations
 
 import signal
-import time
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -34,13 +33,10 @@ from wmm_qp.runtime.pipeline import Pipeline
 from wmm_qp.signals import StopRequest as _StopRequest
 from wmm_qp.task import Task
 
-# the recording takes a batch of ticks once both have passed since the last: at most
-# this much of a run is lost if the process dies, and a fast run does not spend its
-# time in many small batches (each costs a send per entity); the first batch goes out
-# after the simulated time alone (a viewer shows the run from its start, and a disk that
-# fills early keeps the first ticks)
-FLUSH_PERIOD_S = 0.25  # simulated time
-FLUSH_WALL_S = 0.25  # wall-clock time
+# the loop hands the recorder its ticks every this much simulated time; the recorder
+# sends what it holds at most every send_interval_s of wall-clock time (a fast run does
+# not spend its time in many small batches), the first at once
+FLUSH_PERIOD_S = 0.25
 
 
 @dataclass
@@ -225,7 +221,6 @@ def _run_ticks(
     """Tick until the end, a stop request (returns True) or a diverged plant."""
     task = pipe.task
     flush_every = max(1, int(round(FLUSH_PERIOD_S / task.control_dt_s)))
-    flush_after = time.monotonic()
     for i in range(task.n_ticks):
         if stop.signum is not None:
             return True
@@ -237,9 +232,7 @@ def _run_ticks(
             log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log, f_then)
             return False
         if recorder is not None and log.n - recorder.rows_appended >= flush_every:
-            if (now := time.monotonic()) >= flush_after:
-                recorder.append(log, recorder.rows_appended, log.n)
-                flush_after = now + FLUSH_WALL_S
+            recorder.append(log, recorder.rows_appended, log.n)
         if progress is not None:
             progress(i + 1, task.n_ticks)
         for hook in hooks:
