@@ -21,7 +21,7 @@ def _task(name: str, duration_s: float, *segments: ForceSegment, **overrides):
     return task.with_overrides(duration_s=duration_s, forces=ForceSchedule(segments), **overrides)
 
 
-@pytest.mark.parametrize("controller", ["hqp", "pinv"])
+@pytest.mark.parametrize("controller", ["hqp", "pinv", "wqp"])
 @pytest.mark.parametrize(("axis", "force_n"), [(0, 14.0), (1, 10.9)])
 def test_a_steady_horizontal_push_gives_the_speed_force_over_damping_within_1pct(
     axis, force_n, controller
@@ -56,6 +56,20 @@ def test_a_push_below_the_deadband_leaves_the_cane_still(feae):
     log = run_task(task).log
     x = log["x_ee_m"][:, :2]
     assert np.max(np.linalg.norm(x - x[0], axis=1)) < 1e-3
+
+
+@pytest.mark.parametrize("controller", ["hqp", "wqp"])
+def test_untouched_the_cane_stands_still_with_its_handle_and_heading_kept(controller):
+    # wqp's weighted level leaves the end effector a small error on every tick; counted as
+    # the bounds' (and so taken out of the admittance's reference) it sank the handle by
+    # 32 mm and turned the base by 1.8 rad in a minute with nobody touching the handle
+    log = run_task(_task("admittance_feae.toml", 20.0, controller={"kind": controller})).log
+    x = log["x_ee_m"]
+    assert np.max(np.linalg.norm(x - x[0], axis=1)) < 1e-3
+    # after FEAE's start-up (its null-space motion turns the base by about 6 mrad)
+    q = log["q"][log["t_s"] >= 5.0]
+    assert np.max(np.abs(q[:, 2] - q[0, 2])) < 1e-3
+    assert np.max(np.linalg.norm(q[:, :2] - q[0, :2], axis=1)) < 1e-3
 
 
 def test_without_feae_a_10n_payload_sinks_the_handle_about_force_over_stiffness():

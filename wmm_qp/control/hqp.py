@@ -92,7 +92,10 @@ class StackController(Controller):
         dq, lowest_ok, excess = checked
         A1, b1 = primary
         residual = norm(A1 @ dq - b1) if A1.shape[0] else 0.0
-        if residual > self.cfg.stuck_tol:
+        free = _free_error(levels[0], A1, b1)
+        # the bounds' share: the residual beyond what the level's weighting leaves alone
+        held_back = residual if free is None else residual - norm(free)
+        if held_back > self.cfg.stuck_tol:
             status = PRIMARY_STUCK
         elif recovering:
             status = RECOVERING
@@ -101,7 +104,9 @@ class StackController(Controller):
         else:
             status = OK
         active = bounds.active(dq)
-        return Decision(dq, status, bounds, residual=residual, active=active, excess=excess)
+        return Decision(
+            dq, status, bounds, residual=residual, active=active, excess=excess, free_error=free
+        )
 
     def _hierarchy(self, levels, bounds: BoundSet) -> tuple[list[np.ndarray], bool]:
         """Every level's solution, and whether the lowest level was solved. Where a lower
@@ -152,6 +157,17 @@ class StackController(Controller):
         # a little room (1e-4 Nm) so the later levels are not pinned to a single point
         h[rows] = np.maximum(A0 @ x0, b0) + 1e-4
         return np.clip(x0, bounds.lb, bounds.ub), bounds.with_h(h)
+
+
+def _free_error(level, A1: np.ndarray, b1: np.ndarray) -> np.ndarray | None:
+    """The first objective's error A1 dq_free - b1 at its level's unbounded minimiser
+    dq_free = argmin ||A dq - b|| (least squares): what the level's weighting alone leaves
+    (wqp's trade against FEAE), so that only the rest counts as the bounds'. None where
+    the objective is its level alone (a strict level meets it wherever its rows allow)."""
+    if level.A is A1 or not A1.shape[0]:
+        return None
+    dq_free = np.linalg.lstsq(level.A, level.b, rcond=None)[0]
+    return A1 @ dq_free - b1
 
 
 @kernel((RV, V, V, M, V))
