@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 from wmm_qp.apps import cli
+from wmm_qp.records.recording import read_recording
 
 GOOD = """name = "probe"
 q0 = "q0"
@@ -91,8 +92,22 @@ def test_set_overrides_one_option_and_refuses_a_bad_one_in_one_line(tmp_path, ca
     out.unlink()
     assert json.loads(cap.out)["support_mode_triggers"] is None  # the mode was off
     for bad, words in (("bogus.x=1", "unknown section 'bogus'"), ("support=1", "SECTION.KEY"),
+                       ("colour=1", "top-level keys: name"), ("control_dt_s=0.5", "control_dt_s"),
+                       ("q0='q_nowhere'", "q_feae"),
                        ("support.colour=1", "support.colour"),
                        ("controller.base_yaw_weight=-1", "base_yaw_weight")):  # fmt: skip
         rc, cap, _, out = _run(tmp_path, capsys, GOOD, "--set", bad)
         assert rc == 2 and words in cap.err and cap.err.count("\n") == 1
         assert not out.exists()
+
+
+def test_set_replaces_a_top_level_key_checked_as_the_files(tmp_path, capsys):
+    import json
+
+    rc, cap, _, out = _run(tmp_path, capsys, GOOD, "--set", "control_dt_s=0.005",
+                           "--set", "duration_s=0.2")  # fmt: skip
+    assert rc == 0
+    m = json.loads(cap.out)
+    assert m["duration_s"] == pytest.approx(0.2)
+    log = read_recording(out)
+    assert log.n == 40 and log["t_s"][1] == pytest.approx(0.005)  # 0.2 s at 200 Hz

@@ -365,8 +365,9 @@ def _obstacles(raw: Any, path: Path) -> tuple[Obstacle, ...]:
     return tuple(out)
 
 
-def load_task(path: str | Path) -> Task:
-    """Read and validate a task file."""
+def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task:
+    """Read and validate a task file; ``top_level`` replaces top-level keys of the file
+    before it is validated (``wmm-qp run --set duration_s=5``), checked as the file's."""
     path = Path(path)
     if not path.is_file():
         raise TaskFileError(path, None, "task file not found")
@@ -376,6 +377,7 @@ def load_task(path: str | Path) -> Task:
         raise TaskFileError(path, None, "not a text file") from exc
     except tomlfile.TOMLDecodeError as exc:
         raise TaskFileError(path, None, f"not valid TOML: {exc}") from exc
+    data.update(top_level or {})
     for key in data:
         if key not in TOP_LEVEL and key not in SECTIONS:
             valid = ", ".join(sorted(TOP_LEVEL + tuple(SECTIONS)))

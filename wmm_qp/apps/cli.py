@@ -85,15 +85,21 @@ def rrd_target(args: argparse.Namespace, task) -> tuple[Path | None, bool]:
 
 
 def _setting(item: str) -> tuple[str, str, object]:
-    """(section, key, value) of a ``--set SECTION.KEY=VALUE`` (the value in TOML syntax)."""
+    """(section, key, value) of a ``--set SECTION.KEY=VALUE`` (the value in TOML syntax);
+    section "" for a top-level key (``--set control_dt_s=0.002``)."""
     from wmm_qp import tomlfile
-    from wmm_qp.task import SECTIONS
+    from wmm_qp.task import SECTIONS, TOP_LEVEL
 
     name, sep, text = item.partition("=")
     section, dot, key = name.strip().partition(".")
-    if not sep or not dot or not key:
-        raise WmmError(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. support.enabled=false")
-    if section not in SECTIONS:
+    if sep and not dot and section in TOP_LEVEL:
+        section, key = "", section
+    elif not sep or not dot or not key:
+        raise WmmError(
+            f"--set {item!r}: expected SECTION.KEY=VALUE or KEY=VALUE, e.g."
+            f" support.enabled=false or duration_s=5; top-level keys: {', '.join(TOP_LEVEL)}"
+        )
+    elif section not in SECTIONS:
         valid = ", ".join(SECTIONS)
         raise WmmError(f"--set {item!r}: unknown section {section!r}; valid: {valid}")
     try:
@@ -106,7 +112,6 @@ def _setting(item: str) -> tuple[str, str, object]:
 def load_task_with_overrides(args: argparse.Namespace):
     from wmm_qp.task import load_task
 
-    task = load_task(args.task)
     controller: dict = {}
     if getattr(args, "controller", None) is not None:
         controller["kind"] = args.controller
@@ -116,6 +121,7 @@ def load_task_with_overrides(args: argparse.Namespace):
     for item in getattr(args, "set", None) or ():
         section, key, value = _setting(item)
         overrides.setdefault(section, {})[key] = value
+    task = load_task(args.task, top_level=overrides.pop("", None))
     if controller:
         overrides["controller"] = {**overrides.get("controller", {}), **controller}
     if getattr(args, "duration", None) is not None:
@@ -270,9 +276,10 @@ def _run_options(p: argparse.ArgumentParser, json_help: str) -> None:
     p.add_argument(
         "--set",
         action="append",
-        metavar="SECTION.KEY=VALUE",
+        metavar="[SECTION.]KEY=VALUE",
         help="override one option of the task file, e.g. --set support.enabled=false"
-        " --set controller.base_yaw_weight=1e4 (repeatable; the value in TOML syntax)",
+        " --set controller.base_yaw_weight=1e4 --set control_dt_s=0.002 (repeatable; the"
+        " value in TOML syntax, checked as the file's)",
     )
     p.add_argument("--no-rrd", action="store_true", help="do not record")
     p.add_argument("--overwrite", action="store_true",
