@@ -62,7 +62,7 @@ def test_a_push_below_the_deadband_leaves_the_cane_still(feae):
 def test_untouched_the_cane_stands_still_with_its_handle_and_heading_kept(controller):
     # wqp's weighted level leaves the end effector a small error on every tick; counted as
     # the bounds' (and so taken out of the admittance's reference) it sank the handle by
-    # 32 mm and turned the base by 1.8 rad in a minute with nobody touching the handle
+    # 32 mm and turned the base by 1.7 rad in a minute with nobody touching the handle
     log = run_task(_task("admittance_feae.toml", 20.0, controller={"kind": controller})).log
     x = log["x_ee_m"]
     assert np.max(np.linalg.norm(x - x[0], axis=1)) < 1e-3
