@@ -72,6 +72,17 @@ def test_untouched_the_cane_stands_still_with_its_handle_and_heading_kept(contro
     assert np.max(np.linalg.norm(q[:, :2] - q[0, :2], axis=1)) < 1e-3
 
 
+def test_a_declared_level_shared_by_the_end_effector_and_feae_holds_the_handle():
+    # the end effector's default weight where it shares a level is wqp's (1e4); at 1
+    # against FEAE's 1 the level traded it away: the handle sank 24 cm in 30 s untouched
+    constraints = ["joint_position", "joint_speed", "wheel_speed", "torque",
+                   "acceleration_torque", "wheel_acceleration"]  # fmt: skip
+    stack = {"levels": [["ee_velocity", "feae"]], "constraints": constraints}
+    log = run_task(_task("admittance_feae.toml", 15.0, stack=stack)).log
+    x = log["x_ee_m"]
+    assert np.max(np.linalg.norm(x - x[0], axis=1)) < 1e-3
+
+
 def test_without_feae_a_10n_payload_sinks_the_handle_about_force_over_stiffness():
     # the task tares its estimate over the first second: loads start after it
     task = _task(

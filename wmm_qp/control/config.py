@@ -16,6 +16,8 @@ import numpy as np
 from wmm_qp.options import option
 
 CONTROLLERS = ("pinv", "hqp", "wqp")
+# the end effector's weight where it shares a level (wqp's, and a declared stack's default)
+EE_SHARED_LEVEL_WEIGHT = 1e4
 
 
 @dataclass(frozen=True)
@@ -114,8 +116,9 @@ class ControllerConfig:
         positive=True,
     )  # fmt: skip
     wqp_task_weight: float = option(
-        1e4, "wqp: weight of the end-effector task against the FEAE level's 1", positive=True
-    )
+        EE_SHARED_LEVEL_WEIGHT, "wqp: weight of the end-effector task against the FEAE level's 1",
+        positive=True,
+    )  # fmt: skip
     stuck_tol: float = option(
         1e-4, "primary-task residual ||J dq - dx_r|| above which a tick is 'primary_stuck'",
         positive=True,

@@ -38,6 +38,8 @@ class Objective(abc.ABC):
     """Rows (A, b) of ||A dq - b||^2 and a weight ``weight`` > 0."""
 
     Options: ClassVar[type] = NoOptions
+    #: the weight where a stack gives it none (a task file's block without ``weight``)
+    default_weight: ClassVar[float] = 1.0
     #: whether ``rows`` reads ``state.tau_s_rate_nm_s`` (the controller then estimates
     #: the load's rate)
     needs_load_rate: ClassVar[bool] = False

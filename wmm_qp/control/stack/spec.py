@@ -62,7 +62,7 @@ class ElementSpec:
     name: str
     type: str
     params: dict[str, Any] = field(default_factory=dict)
-    weight: float = 1.0
+    weight: float | None = None  # an objective's; None: its type's ``default_weight``
 
 
 @dataclass(frozen=True)
@@ -78,13 +78,18 @@ class StackSpec:
 
         def one(e: ElementSpec, objective: bool) -> dict[str, Any]:
             d = {"name": e.name, "type": e.type, **e.params}
-            return d | ({"weight": e.weight} if objective else {})
+            return d | ({"weight": _weight(e)} if objective else {})
 
         return {
             "levels": [[one(e, True) for e in level] for level in self.levels],
             "constraints": [one(e, False) for e in self.constraints],
             "declared": self.declared,
         }
+
+
+def _weight(e: ElementSpec) -> float:
+    """An objective's weight: its own, else its type's default."""
+    return lookup("objective", e.type).default_weight if e.weight is None else e.weight
 
 
 def default_stack(cfg) -> StackSpec:
@@ -161,7 +166,7 @@ def _element(kind: str, name: str, block: Any, path: object) -> ElementSpec:
         if key not in own and key not in extra:
             valid = ", ".join(sorted(own | set(extra)))
             raise TaskFileError(path, f"{where}.{key}", f"unknown key; valid keys: {valid}")
-    weight = 1.0
+    weight = None
     if "weight" in block:
         weight = block["weight"]
         number = isinstance(weight, (int, float)) and not isinstance(weight, bool)
@@ -170,7 +175,8 @@ def _element(kind: str, name: str, block: Any, path: object) -> ElementSpec:
             raise TaskFileError(path, f"{where}.weight", reason)
     options = {k: v for k, v in block.items() if k in own}
     params = dataclasses.asdict(from_table(cls.Options, options, path=path, prefix=where))
-    return ElementSpec(name, type_name, {k: params[k] for k in options}, float(weight))
+    weight = None if weight is None else float(weight)
+    return ElementSpec(name, type_name, {k: params[k] for k in options}, weight)
 
 
 def parse_stack(table: Any, path: object) -> StackSpec:
@@ -211,7 +217,7 @@ def build_stack(spec: StackSpec, ctx: BuildContext) -> Stack:
         cls = lookup(kind, e.type)
         try:
             if kind == "objective":
-                obj = cls.from_params(ctx, weight=e.weight, **e.params)
+                obj = cls.from_params(ctx, weight=_weight(e), **e.params)
             else:
                 obj = cls.from_params(ctx, **e.params)
         except (TypeError, ValueError) as exc:
