@@ -104,9 +104,13 @@ def test_without_feae_a_30n_payload_saturates_joint_2():
     assert saturated[:, 1].sum() > 0  # joint 2, as in the paper's Fig. 11a
 
 
-def test_with_feae_a_31n_payload_gives_the_desired_stiffness_without_saturation():
+@pytest.mark.parametrize("controller", ["hqp", "wqp"])
+def test_with_feae_a_31n_payload_gives_the_desired_stiffness_without_saturation(controller):
     task = _task(
-        "admittance_feae.toml", 12.0, ForceSegment(3.5, 12.0, (0, 0, -31.0), 0.5, "payload")
+        "admittance_feae.toml",
+        12.0,
+        ForceSegment(3.5, 12.0, (0, 0, -31.0), 0.5, "payload"),
+        controller={"kind": controller},
     )
     m = run_task(task).metrics
     assert m["torque_saturation_ticks"] == 0

@@ -40,9 +40,9 @@ class ControlOutput:
     status: a name of :mod:`wmm_qp.control.status`. active_bounds: names of the bounds
     active at the solution (for pinv: the broken ones). feae_h: H (eq. 29) at q.
     primary_residual: the first level's ||A dq - b|| (the end effector's ||J dq - dx_r||).
-    primary_free_error: the first objective's A dq - b at its level's unbounded minimiser
-    where the level trades it against others (wqp), else None (zero: a lone objective);
-    the part of the residual that the bounds did not cause.
+    primary_forced_error: the first objective's error A dq* - b that the bounds force (dq*
+    the best within them for it alone) where its level weighs it against others (wqp),
+    else None (the command's own error is the bounds': a lone first objective).
     bound_excess: how far dq breaks the bounds this tick imposed (0 inside; NaN when
     there were none, e.g. a non-finite input). bounds: those bounds (a BoundSet; None
     for a non-finite input).
@@ -58,7 +58,7 @@ class ControlOutput:
     primary_residual: float = 0.0
     bound_excess: float = math.nan
     bounds: BoundSet | None = None
-    primary_free_error: np.ndarray | None = None
+    primary_forced_error: np.ndarray | None = None
 
 
 @dataclass
@@ -72,7 +72,7 @@ class Decision:
     residual: float | None = None  # the primary residual when the solve computed it
     active: tuple[str, ...] = ()
     excess: float | None = None  # bounds.excess(dq) when the solve computed it
-    free_error: np.ndarray | None = None  # the primary's error without bounds (hqp's)
+    forced: np.ndarray | None = None  # the primary's error the bounds force (hqp's)
 
 
 def norm(x: np.ndarray) -> float:
@@ -267,5 +267,5 @@ class Controller(abc.ABC):
             primary_residual=residual,
             bound_excess=self._excess(decision, dq),
             bounds=bounds,
-            primary_free_error=decision.free_error,
+            primary_forced_error=decision.forced,
         )

@@ -92,9 +92,8 @@ class StackController(Controller):
         dq, lowest_ok, excess = checked
         A1, b1 = primary
         residual = norm(A1 @ dq - b1) if A1.shape[0] else 0.0
-        free = _free_error(levels[0], A1, b1)
-        # the bounds' share: the residual beyond what the level's weighting leaves alone
-        held_back = residual if free is None else residual - norm(free)
+        forced = self._forced_error(levels[0], A1, b1, bounds)
+        held_back = residual if forced is None else norm(forced)
         if held_back > self.cfg.stuck_tol:
             status = PRIMARY_STUCK
         elif recovering:
@@ -105,7 +104,7 @@ class StackController(Controller):
             status = OK
         active = bounds.active(dq)
         return Decision(
-            dq, status, bounds, residual=residual, active=active, excess=excess, free_error=free
+            dq, status, bounds, residual=residual, active=active, excess=excess, forced=forced
         )
 
     def _hierarchy(self, levels, bounds: BoundSet) -> tuple[list[np.ndarray], bool]:
@@ -139,6 +138,21 @@ class StackController(Controller):
                 return dq, lowest, max(worst, 0.0)
         return None
 
+    def _forced_error(self, level, A1: np.ndarray, b1: np.ndarray, bounds: BoundSet):
+        """The first objective's error that the bounds force, A1 dq* - b1 at the best dq*
+        within them for it alone, where its level weighs it against others (wqp): the
+        rest of the command's error is the level's trade, which eq. 3's K_x corrects.
+        None where the objective is its level alone: its error is then the bounds'.
+        Where that solve fails, the command's own error (the cautious side)."""
+        if level.A is A1 or not A1.shape[0]:
+            return None
+        hard = HardConstraints(bounds.G, bounds.h, bounds.lb, bounds.ub)
+        try:
+            dq_alone = least_squares(self.backend, A1, b1, hard, self.cfg.regularisation, "alone")
+        except SolverError:
+            return None
+        return A1 @ dq_alone - b1
+
     @staticmethod
     def _safe(safe: np.ndarray | None, bounds: BoundSet) -> np.ndarray:
         return bounds.braking_command() if safe is None else safe
@@ -157,17 +171,6 @@ class StackController(Controller):
         # a little room (1e-4 Nm) so the later levels are not pinned to a single point
         h[rows] = np.maximum(A0 @ x0, b0) + 1e-4
         return np.clip(x0, bounds.lb, bounds.ub), bounds.with_h(h)
-
-
-def _free_error(level, A1: np.ndarray, b1: np.ndarray) -> np.ndarray | None:
-    """The first objective's error A1 dq_free - b1 at its level's unbounded minimiser
-    dq_free = argmin ||A dq - b|| (least squares): what the level's weighting alone leaves
-    (wqp's trade against FEAE), so that only the rest counts as the bounds'. None where
-    the objective is its level alone (a strict level meets it wherever its rows allow)."""
-    if level.A is A1 or not A1.shape[0]:
-        return None
-    dq_free = np.linalg.lstsq(level.A, level.b, rcond=None)[0]
-    return A1 @ dq_free - b1
 
 
 @kernel((RV, V, V, M, V))

@@ -206,7 +206,7 @@ class Pipeline:
         finite = math.isfinite(out.u.sum())
         hold = out.status == FALLBACK or not finite
         if out.status == PRIMARY_STUCK and finite:
-            adm_next = self._achieved(adm_next, out.dq, dx_r, out.primary_free_error)
+            adm_next = self._achieved(adm_next, out.dq, dx_r, out.primary_forced_error)
             x_d = self._desired(adm_next)
         return ControlStep(
             out.u if finite else self.u_zero,
@@ -235,17 +235,19 @@ class Pipeline:
         """x_d of eq. 5 for this admittance state (the reference's clock: ticks moved)."""
         return self.x_d0 + self.dx_user * (self.good_ticks * self.dt) + adm.x_e_m
 
-    def _achieved(self, adm_next: AdmittanceState, dq: np.ndarray, dx_r: np.ndarray, free=None):
+    def _achieved(self, adm_next: AdmittanceState, dq: np.ndarray, dx_r: np.ndarray, forced=None):
         """The admittance state advanced by the linear motion the command achieves rather
         than the one asked: dx_e loses the shortfall (J dq - dx_r)_lin, x_e integrates
         what is left (back-calculation). A bound that holds the handle back then leaves
         no offset to catch up on once it lets go, and the handle stops when the push
-        does. The shortfall is the bounds' only: less ``free``, the error the stack's
-        weighting leaves without them (wqp's), which the reference's K_x corrects; taken
-        into x_e, it would be integrated into a drift of the handle."""
-        shortfall = self.controller.state.J[:3] @ dq - dx_r[:3]
-        if free is not None:
-            shortfall = shortfall - free[:3]
+        does. The shortfall is the bounds' only: ``forced``, where the controller gives
+        it (wqp's weighted level misses the twist by its trade as well, which the
+        reference's K_x corrects; taken into x_e, that would be integrated into a drift
+        of the handle)."""
+        if forced is not None:
+            shortfall = forced[:3]
+        else:
+            shortfall = self.controller.state.J[:3] @ dq - dx_r[:3]
         dx_e = adm_next.dx_e_m_s + shortfall
         return AdmittanceState(self.adm_state.x_e_m + self.dt * dx_e, dx_e)
 
