@@ -92,7 +92,10 @@ class StackController(Controller):
         dq, lowest_ok, excess = checked
         A1, b1 = primary
         residual = norm(A1 @ dq - b1) if A1.shape[0] else 0.0
-        forced = self._forced_error(levels[0], A1, b1, bounds)
+        # the bounds' share is at most the command's own error (the command is within them)
+        forced = None
+        if residual > self.cfg.stuck_tol:
+            forced = self._forced_error(levels[0], A1, b1, bounds)
         held_back = residual if forced is None else norm(forced)
         if held_back > self.cfg.stuck_tol:
             status = PRIMARY_STUCK
