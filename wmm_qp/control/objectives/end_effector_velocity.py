@@ -22,7 +22,7 @@ class EndEffectorVelocity(Objective):
 
     default_weight = EE_SHARED_LEVEL_WEIGHT
 
-    def __init__(self, robot=None, weight: float = 1.0) -> None:
+    def __init__(self, robot=None, weight: float = EE_SHARED_LEVEL_WEIGHT) -> None:
         super().__init__(weight)
 
     def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
