@@ -45,6 +45,7 @@ import numpy as np
 from wmm_qp.compiled import RV, M, V, kernel
 from wmm_qp.control.controller import Controller, Decision, norm
 from wmm_qp.control.qp import HardConstraints, QpBackend, make_backend
+from wmm_qp.control.qp.daqp_direct import DaqpDirectBackend
 from wmm_qp.control.qp.levels import least_squares
 from wmm_qp.control.stack import BoundSet
 from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED
@@ -68,6 +69,10 @@ class StackController(Controller):
                 " (declare one level, or use hqp)"
             )
         self.backend: QpBackend = backend if backend is not None else make_backend(cfg.solver)
+        # the bounds' share of a shared first level's error is the problem's, not the
+        # backend's: daqp's bounded active set, never an ALM's crawl (qpsolvers' proxsuite
+        # spent 204 s on one such infeasible-to-meet solve)
+        self._forced_backend = DaqpDirectBackend()
 
     def reset(self, dq_prev: np.ndarray | None = None) -> None:
         super().reset(dq_prev)
@@ -143,15 +148,18 @@ class StackController(Controller):
 
     def _forced_error(self, level, A1: np.ndarray, b1: np.ndarray, bounds: BoundSet):
         """The first objective's error that the bounds force, A1 dq* - b1 at the best dq*
-        within them for it alone, where its level weighs it against others (wqp): the
-        rest of the command's error is the level's trade, which eq. 3's K_x corrects.
+        within them for it alone (daqp, whatever the backend), where its level weighs it
+        against others (wqp): the rest of the command's error is the level's trade, which
+        eq. 3's K_x corrects.
         None where the objective is its level alone: its error is then the bounds'.
         Where that solve fails, the command's own error (the cautious side)."""
         if level.A is A1 or not A1.shape[0]:
             return None
         hard = HardConstraints(bounds.G, bounds.h, bounds.lb, bounds.ub)
         try:
-            dq_alone = least_squares(self.backend, A1, b1, hard, self.cfg.regularisation, "alone")
+            dq_alone = least_squares(
+                self._forced_backend, A1, b1, hard, self.cfg.regularisation, "alone"
+            )
         except SolverError:
             return None
         return A1 @ dq_alone - b1
