@@ -26,7 +26,8 @@ STATUSES: tuple[Status, ...] = (
         "primary_stuck",
         "primary stuck",
         "the bounds won: the first level's residual is above stuck_tol (a solve that meets"
-        " every row of it found the bounds forbid it)",
+        " every row of it found the bounds forbid it; in a level shared with other"
+        " objectives, as wqp's, the best command within the bounds for it alone misses it)",
     ),
     Status(
         2,
