@@ -22,7 +22,10 @@ Each tick, on the bounds of the stack's constraints (:mod:`wmm_qp.control.stack.
 ||A_1 dq - b_1|| > ``stuck_tol``. The sequential formulation only leaves the first level
 unmet after a solve of its own (``min ||dq||^2`` with every row met, the Hessian I) found
 the bounds forbid it, so a stuck tick is one where the task cannot be met within the
-bounds. With no bound active the default two-level stack gives
+bounds. Where the first objective shares its level with others (wqp), the command misses
+it by the level's trade as well; there the test is on the error of the best command
+within the bounds for it alone (``_forced_error``), which is also what the admittance's
+back-calculation takes. With no bound active the default two-level stack gives
 eq. 2 exactly (a property test).
 
 ``wqp``, the default one-level stack (mink's way):

@@ -235,7 +235,9 @@ class Pipeline:
         """x_d of eq. 5 for this admittance state (the reference's clock: ticks moved)."""
         return self.x_d0 + self.dx_user * (self.good_ticks * self.dt) + adm.x_e_m
 
-    def _achieved(self, adm_next: AdmittanceState, dq: np.ndarray, dx_r: np.ndarray, forced=None):
+    def _achieved(
+        self, adm_next: AdmittanceState, dq: np.ndarray, dx_r: np.ndarray, forced: np.ndarray | None
+    ) -> AdmittanceState:
         """The admittance state advanced by the linear motion the command achieves rather
         than the one asked: dx_e loses the shortfall (J dq - dx_r)_lin, x_e integrates
         what is left (back-calculation). A bound that holds the handle back then leaves
