@@ -172,7 +172,7 @@ def test_compiled_bound_assembly_equals_the_numpy_steps(robot):
         boxes = soft + rate
         got = _assemble(np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes]),
                         len(soft), np.concatenate((G, Gr)), np.concatenate((h_raw, hr)), 22,
-                        dq_prev, nb, True)  # fmt: skip
+                        dq_prev, nb, True, np.full(n, -np.inf), np.full(n, np.inf))  # fmt: skip
         lb, ub, h, h_rate, d = _plain_assembly(soft, G, h_raw, rate, Gr, hr, dq_prev, nb)
         want = (lb, ub, np.concatenate((h, h_rate)), np.flatnonzero(h_raw < 0.0), d)
         for x, y in zip(got, want, strict=True):

@@ -82,6 +82,14 @@ class ControllerConfig:
     accel_torque_margin: float = option(
         1.0, "acceleration-torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0
     )
+    load_envelope: bool = option(
+        True, "keep the arm where it could carry the robot file's rated_support_load_n at"
+        " the handle within its torque limits (constraints/load_envelope.py; QP controllers)",
+    )  # fmt: skip
+    joint_accel_bound: bool = option(
+        True, "bound the change of each arm joint's command per tick by the robot file's"
+        " [arm] ddq_max_rad_s2 (constraints/joint_acceleration.py; QP controllers)",
+    )  # fmt: skip
     wheel_accel_bound: bool = option(
         True, "bound the change of the commanded wheel speeds per tick by the robot file's"
         " [base] wheel_accel_max_rad_s2 (constraints/wheel_acceleration.py; QP controllers)",

@@ -52,6 +52,8 @@ class RobotParams:
     tau_lim_hw_nm: np.ndarray
     w_tau: np.ndarray
     dq_max_rad_s: np.ndarray
+    ddq_max_rad_s2: np.ndarray
+    rated_support_load_n: float
     wheel_radius_m: float
     l1_m: float
     l2_m: float
@@ -90,6 +92,8 @@ class RobotParams:
                 tau_lim_hw_nm=np.asarray(arm["tau_lim_hw_nm"], dtype=float),
                 w_tau=np.asarray(arm["w_tau"], dtype=float),
                 dq_max_rad_s=np.asarray(arm["dq_max_rad_s"], dtype=float),
+                ddq_max_rad_s2=np.asarray(arm["ddq_max_rad_s2"], dtype=float),
+                rated_support_load_n=float(arm["rated_support_load_n"]),
                 wheel_radius_m=float(base["wheel_radius_m"]),
                 l1_m=float(base["l1_m"]),
                 l2_m=float(base["l2_m"]),
@@ -123,15 +127,20 @@ class RobotParams:
             "arm.tau_lim_hw_nm": (self.tau_lim_hw_nm, N_ARM),
             "arm.w_tau": (self.w_tau, N_ARM),
             "arm.dq_max_rad_s": (self.dq_max_rad_s, N_ARM),
+            "arm.ddq_max_rad_s2": (self.ddq_max_rad_s2, N_ARM),
         }
         for key, (arr, n) in shapes.items():
             if arr.shape != (n,):
                 raise RobotFileError(self.path, f"{key} must have {n} entries, has {arr.size}")
             if not np.all(np.isfinite(arr)):
                 raise RobotFileError(self.path, f"{key} must be finite")
-        for key in ("arm.tau_lim_nm", "arm.tau_lim_hw_nm", "arm.w_tau", "arm.dq_max_rad_s"):
+        positive_arm = ("arm.tau_lim_nm", "arm.tau_lim_hw_nm", "arm.w_tau", "arm.dq_max_rad_s",
+                        "arm.ddq_max_rad_s2")  # fmt: skip
+        for key in positive_arm:
             if np.any(shapes[key][0] <= 0):
                 raise RobotFileError(self.path, f"{key} must be positive")
+        if not (np.isfinite(self.rated_support_load_n) and self.rated_support_load_n >= 0):
+            raise RobotFileError(self.path, "arm.rated_support_load_n must be >= 0 and finite")
         if len(self.base_joints) != N_BASE or len(self.arm_joints) != N_ARM:
             raise RobotFileError(self.path, "model needs 3 base joints and 7 arm joints")
         positive = ("wheel_radius_m", "l1_m", "l2_m", "wheel_speed_max_rad_s")

@@ -203,10 +203,12 @@ def _reachable(dq_prev, lb, ub, G, h, nb, d) -> None:  # pragma: no cover - comp
             d[i] *= a_a
 
 
-@kernel((M, M, I8, M, V, I8, V, I8, B1))
-def _assemble(lbs, ubs, n_soft_boxes, G, h_raw, n_soft_rows, dq_prev, nb, with_rate):
+@kernel((M, M, I8, M, V, I8, V, I8, B1, V, V))
+def _assemble(lbs, ubs, n_soft_boxes, G, h_raw, n_soft_rows, dq_prev, nb, with_rate, hard_lo,
+              hard_hi):  # fmt: skip
     """(lb, ub, h, violated, d_ref) of the module docstring's steps (compiled): boxes
-    ``lbs``/``ubs`` and rows ``G``/``h_raw`` stacked, the ``NO_WORSE`` ones first."""
+    ``lbs``/``ubs`` and rows ``G``/``h_raw`` stacked, the ``NO_WORSE`` ones first;
+    ``hard_lo``/``hard_hi`` the actuators' boxes (about dq_prev), which d_ref never leaves."""
     n, m = lbs.shape[1], G.shape[0]
     lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
     for k in range(n_soft_boxes):
@@ -225,6 +227,10 @@ def _assemble(lbs, ubs, n_soft_boxes, G, h_raw, n_soft_rows, dq_prev, nb, with_r
     if not with_rate:
         return lb, ub, h, violated[:n_violated], d
     _reachable(dq_prev, lb, ub, G[:n_soft_rows], h[:n_soft_rows], nb, d)
+    for i in range(n):  # within what the actuators can do; the NO_WORSE boxes admit it
+        d[i] = min(max(d[i], hard_lo[i]), hard_hi[i])
+        lb[i] = min(lb[i], d[i])
+        ub[i] = max(ub[i], d[i])
     for j in range(m):  # NO_WORSE rows: only where the base's part alone breaks one;
         h[j] = max(h[j], G[j] @ d)  # ADMIT_PREVIOUS rows: widened to admit d_ref
     for k in range(n_soft_boxes, lbs.shape[0]):  # rate boxes, widened to admit d_ref
@@ -279,6 +285,7 @@ class BoundAssembler:
         self._parts: list[tuple] = []
         self._writes: list[tuple] = []  # (write, lb, ub, G, h) of the fixed-shape ones
         self._others: list[int] = []  # the indices in _parts of the others
+        self._hard: list[tuple] = []  # (lb, ub) views of the actuators' boxes
         kb = kr = 0
         n_soft_boxes = n_soft_rows = 0
         box_names, row_names = [], []
@@ -300,11 +307,24 @@ class BoundAssembler:
                 row_names += names.rows
                 kr += c.n_rows
             self._writes.append((c.write, lb, ub, G, h))
+            if c.actuator_limit and c.has_box:
+                self._hard.append((lb, ub))
             self._parts.append((c, names, (lb, ub, G, h)))
         if not self._with_rate:
             n_soft_boxes, n_soft_rows = kb, kr
         # the layout when the other constraints give nothing (the fixed-shape ones alone)
         self._fixed_layout = (n_soft_boxes, n_soft_rows, tuple(box_names), tuple(row_names))
+
+    def _actuator_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The intersection of this tick's actuator boxes (``Constraint.actuator_limit``):
+        where the command can be within a tick whatever the other bounds ask."""
+        if not self._hard:
+            return self._neg_inf, self._inf
+        lo, hi = self._hard[0]
+        if len(self._hard) == 1:
+            return lo, hi
+        return (np.max([b[0] for b in self._hard], axis=0),
+                np.min([b[1] for b in self._hard], axis=0))  # fmt: skip
 
     def _stack_buffers(self, fixed: list[FixedShapeConstraint]) -> None:
         """The stacked boxes and rows the fixed-shape constraints write into."""
@@ -324,8 +344,10 @@ class BoundAssembler:
             G, h_raw, layout = self._G.copy(), self._h.copy(), self._fixed_layout
         n_soft_boxes, n_soft_rows, box_names, row_names = layout
         dq_prev = np.ascontiguousarray(state.dq_prev, dtype=float)
+        hard_lo, hard_hi = self._actuator_box()
         lb, ub, h, violated, d_ref = _assemble(lbs, ubs, n_soft_boxes, G, h_raw, n_soft_rows,
-                                               dq_prev, self.n_base, self._with_rate)  # fmt: skip
+                                               dq_prev, self.n_base, self._with_rate, hard_lo,
+                                               hard_hi)  # fmt: skip
         d = d_ref if self._with_rate else None
         boxes = _StackedBoxes(box_names, lbs, ubs)
         return BoundSet(lb, ub, G, h, h_raw, violated, boxes, row_names, d)

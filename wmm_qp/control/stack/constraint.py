@@ -71,6 +71,10 @@ class Constraint(abc.ABC):
     softening: ClassVar[str] = NO_WORSE
     #: whether ``compute`` reads ``state.tau_s_rate_nm_s``
     needs_load_rate: ClassVar[bool] = False
+    #: an ``ADMIT_PREVIOUS`` box of what the actuators can do in a tick (the joints'
+    #: acceleration): the reachable previous command stays inside it and the ``NO_WORSE``
+    #: bounds are widened to admit it instead (fixed-shape constraints only)
+    actuator_limit: ClassVar[bool] = False
 
     def __init__(self) -> None:
         self.name = type(self).__name__

@@ -21,8 +21,10 @@ from importlib import metadata
 from wmm_qp.control.constraints import (
     AccelerationTorqueLimit,
     CollisionAvoidance,
+    JointAccelerationLimit,
     JointPositionLimit,
     JointSpeedLimit,
+    LoadEnvelope,
     TorqueLimit,
     WheelAccelerationLimit,
     WheelSpeedLimit,
@@ -57,6 +59,8 @@ BUILTIN_CONSTRAINTS: dict[str, type[Constraint]] = {
     "wheel_speed": WheelSpeedLimit,
     "torque": TorqueLimit,
     "acceleration_torque": AccelerationTorqueLimit,
+    "joint_acceleration": JointAccelerationLimit,
+    "load_envelope": LoadEnvelope,
     "wheel_acceleration": WheelAccelerationLimit,
     "collision": CollisionAvoidance,
 }

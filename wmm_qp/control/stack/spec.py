@@ -95,7 +95,7 @@ def _weight(e: ElementSpec) -> float:
 def default_stack(cfg) -> StackSpec:
     """Today's hqp (or wqp) from the [controller] options: level 1 the end-effector
     twist, level 2 the torque headroom damped by FEAE (or FEAE alone), and the joint
-    position, speed, wheel speed, torque, acceleration-torque, wheel-acceleration and
+    position, speed, wheel speed, torque, acceleration-torque, joint- and wheel-acceleration and
     collision bounds as the options switch them on."""
     headroom = ElementSpec(
         "torque_headroom",
@@ -132,6 +132,10 @@ def default_stack(cfg) -> StackSpec:
     if cfg.accel_torque_time_s > 0:
         accel = {"margin": cfg.accel_torque_margin, "time_constant_s": cfg.accel_torque_time_s}
         constraints.append(ElementSpec("acceleration_torque", "acceleration_torque", accel))
+    if cfg.load_envelope and cfg.torque_bound:
+        constraints.append(ElementSpec("load_envelope", "load_envelope"))
+    if cfg.joint_accel_bound:
+        constraints.append(ElementSpec("joint_acceleration", "joint_acceleration"))
     if cfg.wheel_accel_bound:
         constraints.append(ElementSpec("wheel_acceleration", "wheel_acceleration"))
     if cfg.collision:
