@@ -164,8 +164,16 @@ class Controller(abc.ABC):
         return self.stack.needs_load_rate or self.assembler.needs_load_rate
 
     # ---- per tick ------------------------------------------------------------------
-    def step(self, q: np.ndarray, dx_r: np.ndarray, f_ext_world_n: np.ndarray) -> ControlOutput:
-        """The command for this tick; always finite (statuses: wmm_qp.control.status)."""
+    def step(
+        self,
+        q: np.ndarray,
+        dx_r: np.ndarray,
+        f_ext_world_n: np.ndarray,
+        tau_m_nm: np.ndarray | None = None,
+    ) -> ControlOutput:
+        """The command for this tick; always finite (statuses: wmm_qp.control.status).
+        ``tau_m_nm``: the arm's measured joint torques (7, Nm), where the robot gives them
+        (the acceleration-torque bound then starts from what the servo applies now)."""
         t0 = time.perf_counter()
         q = np.asarray(q, dtype=float)
         dx_r = np.asarray(dx_r, dtype=float)
@@ -173,16 +181,18 @@ class Controller(abc.ABC):
         # one sum for all three: NaN or inf anywhere makes it non-finite (as does a sum
         # that overflows, |x| ~ 1e308: no robot's state, and the safe side)
         if not math.isfinite(q.sum() + dx_r.sum() + f.sum()):
-            q_ok = q if np.isfinite(q).all() else self.robot.q0
-            return self._output(np.zeros(self.robot.nq), q_ok, Decision(None, FALLBACK, None), t0)
-        state = self.state_at(q, dx_r, f)
+            return self.brake()  # within the rate bounds of the last state, never a jump
+        state = self.state_at(q, dx_r, f, tau_m_nm)
         decision = self._solve(state, self.assembler.assemble(state))
         self.feae.observe(decision.dq)
         return self._output(decision.dq, q, decision, t0, state)
 
-    def state_at(self, q: np.ndarray, dx_r: np.ndarray, f: np.ndarray) -> TickState:
-        """This tick's state at q with the reference twist dx_r and the force f; becomes
-        the controller's last state (advances the load-rate filter)."""
+    def state_at(
+        self, q: np.ndarray, dx_r: np.ndarray, f: np.ndarray, tau_m_nm: np.ndarray | None = None
+    ) -> TickState:
+        """This tick's state at q with the reference twist dx_r, the force f and the
+        measured torques (or None); becomes the controller's last state (advances the
+        load-rate filter)."""
         rate = self.load_rate.update(f) if self.load_rate is not None else None
         self.state = TickState(
             self.kinematics,
@@ -194,6 +204,7 @@ class Controller(abc.ABC):
             dq_prev=self.dq_prev,
             wheel_speed_prev_rad_s=self.wheel_speed_prev_rad_s,
             feae_source=self.feae.evaluate,
+            tau_m_nm=tau_m_nm,
         )
         return self.state
 

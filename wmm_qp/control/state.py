@@ -117,7 +117,8 @@ class TickState:
     Inputs: ``q`` (10, measured), ``f_ext_world_n`` (3, the estimate the controller
     uses), ``f_rate_world_n_s`` (3, its filtered rate; zero unless estimated),
     ``dx_r_world`` (6, the reference twist of eq. 3, m/s and rad/s), ``dq_prev`` (10, the
-    previous command), ``wheel_speed_prev_rad_s`` (4, its wheel speeds), ``dt_s``.
+    previous command), ``wheel_speed_prev_rad_s`` (4, its wheel speeds), ``dt_s``,
+    ``tau_m_nm`` (7, the measured arm torques, or None).
 
     Derived, on first read: ``J``, ``p_ee_world_m``, ``tau_s_nm`` (7, the quasi-static
     arm torque g(q) - J_m^T f_ext), ``tau_s_rate_nm_s`` (7, -J_m^T df_ext/dt at fixed q),
@@ -137,6 +138,7 @@ class TickState:
         dq_prev: np.ndarray | None = None,
         wheel_speed_prev_rad_s: np.ndarray | None = None,
         feae_source: FeaeSource | None = None,
+        tau_m_nm: np.ndarray | None = None,
     ) -> None:
         self.kinematics = kinematics
         self.robot = kinematics.robot
@@ -149,6 +151,7 @@ class TickState:
         self.dq_prev = np.zeros(nq) if dq_prev is None else dq_prev
         self._wheel_prev = wheel_speed_prev_rad_s
         self._feae_source = feae_source
+        self.tau_m_nm = tau_m_nm
 
     def with_previous(
         self, dq_prev: np.ndarray, wheel_speed_prev_rad_s: np.ndarray | None
@@ -190,6 +193,13 @@ class TickState:
         jl = self.J[:3]
         g = self.kinematics.gravity(self.q)
         return (g - jl.T @ self.f_ext_world_n)[N_BASE:]
+
+    @property
+    def tau_servo_nm(self) -> np.ndarray:
+        """The torque the arm's servos apply now (7, Nm): the measured one where the robot
+        gives it (it holds the servo's lag: the torque of an acceleration still under
+        way), else the quasi-static model's tau_s."""
+        return self.tau_s_nm if self.tau_m_nm is None else self.tau_m_nm
 
     @cached_property
     def tau_s_rate_nm_s(self) -> np.ndarray:

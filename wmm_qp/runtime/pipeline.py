@@ -19,7 +19,7 @@ What the tick does when something goes wrong, all decided in :meth:`Pipeline._co
 | estimate check tripped (until released)          | braking command         | frozen    |
 | controller raised                                | braking command         | frozen    |
 | controller's own fallback (QP failed)            | its safe command        | frozen    |
-| non-finite command                               | zero                    | frozen    |
+| non-finite command                               | braking command         | frozen    |
 
 (*) with zero force into the admittance: the handle holds its pose.
 
@@ -34,6 +34,7 @@ plant: no forces, no observer), ``hold`` (MuJoCo plant and observer, zero comman
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -198,18 +199,21 @@ class Pipeline:
             return ControlStep(self.u_zero, OK, x_d, np.zeros(6), False, adm_next)
         dx_r = self.reference.twist(q, x_d, self.dx_user + adm_next.dx_e_m_s)
         try:
-            out = self.controller.step(q, dx_r, est.f_est if raw_ok else est.f_adm)
+            out = self.controller.step(q, dx_r, est.f_est if raw_ok else est.f_adm, tau_m_nm)
         except Exception:  # noqa: BLE001 - any controller failure: brake
             return self._hold(FALLBACK, dx_r, CONTROLLER_RAISED)
         # never send NaN: hold still instead (one sum: NaN or inf anywhere makes it
         # non-finite, as does an overflowing one, |u| ~ 1e308: the safe side)
         finite = math.isfinite(out.u.sum())
-        hold = out.status == FALLBACK or not finite
-        if out.status == PRIMARY_STUCK and finite:
+        if not finite:  # the braking command of the last state instead: no jump to zero
+            held = self._hold(FALLBACK, dx_r)
+            return dataclasses.replace(held, nan_command=True)
+        hold = out.status == FALLBACK
+        if out.status == PRIMARY_STUCK:
             adm_next = self._achieved(adm_next, out.dq, dx_r, out.primary_forced_error)
             x_d = self._desired(adm_next)
         return ControlStep(
-            out.u if finite else self.u_zero,
+            out.u,
             out.status,
             self.x_d if hold else x_d,
             dx_r,
@@ -218,8 +222,7 @@ class Pipeline:
             n_active=len(out.active_bounds),
             solve_us=out.solve_time_s * 1e6,
             feae_h=out.feae_h,
-            excess=out.bound_excess if finite else 0.0,
-            nan_command=not finite,
+            excess=out.bound_excess,
         )
 
     def _admittance_next(self, est: Estimate, raw_ok: bool, tau_m_nm) -> AdmittanceState:

@@ -7,12 +7,18 @@ K_v,i (dq_i - dq_prev,i) (decentralised: joint i's servo reacts to joint i's cha
 only). Its gains are fixed, tuned once to the inertia at the robot's home
 configuration q_home (robot.q0): K_v,i = M_ii(q_home) / T_a, whatever q is now. So
 
-    tau_i(now) ~ tau_s,i(q) + K_v,i (dq_i - dq_prev,i),
+    tau_i(now) ~ tau_i(before) + K_v,i (dq_i - dq_prev,i),
+
+tau_i(before) the torque the servo applies at the start of the tick: the measured one
+where the robot gives it (``TickState.tau_servo_nm``), which holds the servo's lag (with
+its time constant the joint has not yet reached dq_prev, and the torque of that
+acceleration is still applied; the quasi-static tau_s does not see it, and a bound
+taken from tau_s let consecutive steps add up past the limit), else tau_s(q).
 
 which must lie in [-s tau_lim, s tau_lim] (s = ``margin``):
 
-    +K_v,i dq_i <=  s tau_lim - tau_s,i + K_v,i dq_prev,i
-    -K_v,i dq_i <=  s tau_lim + tau_s,i - K_v,i dq_prev,i
+    +K_v,i dq_i <=  s tau_lim - tau_i(before) + K_v,i dq_prev,i
+    -K_v,i dq_i <=  s tau_lim + tau_i(before) - K_v,i dq_prev,i
 
 M_ii (kg m^2) is the diagonal of the arm's block of the joint-space inertia, the arm on
 a base at rest (the paper's Assumption 1: the base's own dynamics are separated; the
@@ -36,7 +42,7 @@ slow down, and it runs on into the static bound (seen in the campaign: joint 2 p
 at 0.15 rad/s from 0.88 to 0.95 tau_lim, then a jump of the other joints saturated
 it). Such a joint's box uses half of its remaining room to the real limit instead,
 
-    |tau_s,i + K_v,i (dq_i - dq_prev,i)| <= |tau_s,i| + (tau_lim,i - |tau_s,i|) / 2,
+    |tau_i + K_v,i (dq_i - dq_prev,i)| <= |tau_i| + (tau_lim,i - |tau_i|) / 2,
 
 so it can always brake, gently (at s = 1 nothing changes).
 """
@@ -55,11 +61,11 @@ from wmm_qp.options import option
 
 
 class AccelerationTorqueLimit(FixedShapeConstraint):
-    """|tau_s,i + K_v,i (dq_i - dq_prev,i)| bounded on the seven arm joints, as a box on
+    """|tau_i + K_v,i (dq_i - dq_prev,i)| bounded on the seven arm joints, as a box on
     the arm entries of dq (K_v is diagonal):
 
-        dq_prev,i + (-s tau_lim - tau_s,i) / K_v,i <= dq_i <= dq_prev,i + (s tau_lim -
-        tau_s,i) / K_v,i;  the base entries are free."""
+        dq_prev,i + (-s tau_lim - tau_i) / K_v,i <= dq_i <= dq_prev,i + (s tau_lim -
+        tau_i) / K_v,i;  the base entries are free."""
 
     softening = ADMIT_PREVIOUS
     has_box = True
@@ -92,7 +98,7 @@ class AccelerationTorqueLimit(FixedShapeConstraint):
         return Names(box=self._names)
 
     def write(self, state, lb, ub, G, h) -> None:
-        _box(state.dq_prev, state.tau_s_nm, self.tau_max_nm, self._tau_lim_nm, self.k_v,
+        _box(state.dq_prev, state.tau_servo_nm, self.tau_max_nm, self._tau_lim_nm, self.k_v,
              self.margin < 1.0, self.n_base, lb, ub)  # fmt: skip
 
 
@@ -100,9 +106,9 @@ class AccelerationTorqueLimit(FixedShapeConstraint):
 def _box(dq_prev, tau, tau_max_nm, tau_lim_nm, k_v, braking, nb, lo, hi):  # pragma: no cover
     """The box of ``AccelerationTorqueLimit`` into lo, hi (compiled: a dozen 7-element
     numpy operations in one call). Per arm joint i, the room s tau_lim,i, or past it
-    (``braking``: s < 1 and |tau_s,i| >= s tau_lim,i) |tau_s,i| + max(tau_lim,i -
-    |tau_s,i|, 0) / 2; lo = dq_prev + (-room - tau_s) / K_v, hi = dq_prev + (room -
-    tau_s) / K_v; the base entries free."""
+    (``braking``: s < 1 and |tau_i| >= s tau_lim,i) |tau_i| + max(tau_lim,i -
+    |tau_i|, 0) / 2; lo = dq_prev + (-room - tau) / K_v, hi = dq_prev + (room -
+    tau) / K_v; the base entries free."""
     for i in range(nb):
         lo[i], hi[i] = -math.inf, math.inf
     for i in range(tau.shape[0]):

@@ -18,9 +18,15 @@ class JointPositionLimit(FixedShapeConstraint):
         max(0, gain (q_hi - q_i) / dt)  >=  dq_i  >=  min(0, gain (q_lo - q_i) / dt)
 
     ``gain`` in (0, 1] is the fraction of the remaining distance one tick may use (as
-    mink's ConfigurationLimit). Unlike mink's, a joint already past q_hi (inside the
-    margin band, or beyond) gets the bound 0 there: it may not go further, may go back,
-    and zero velocity stays feasible. Continuous joints and the base are unbounded.
+    mink's ConfigurationLimit). An arm joint's bound is also at most sqrt(ddq_max d), d
+    its distance to the bound (robot file, ``[arm] ddq_max_rad_s2``): the speed from which
+    it stops at d decelerating at ddq_max / 2, so that a joint running into its bound
+    brakes within its acceleration limit (constraints/joint_acceleration.py) instead of
+    asking a stop in a tick; the exponential approach binds only within ddq_max dt^2 /
+    gain^2 of the bound (2 mrad at 100 Hz), where it asks less. Unlike mink's, a joint
+    already past q_hi (inside the margin band, or beyond) gets the bound 0 there: it may
+    not go further, may go back, and zero velocity stays feasible. Continuous joints and
+    the base are unbounded.
     """
 
     has_box = True
@@ -46,19 +52,26 @@ class JointPositionLimit(FixedShapeConstraint):
         self.q_hi = robot.q_upper - margin_rad
         self.q_lo = robot.q_lower + margin_rad
         self._names = tuple(f"{n}_position" for n in robot.joint_names)
+        self.ddq_max_rad_s2 = np.full(robot.nq, np.inf)
+        self.ddq_max_rad_s2[robot.n_base :] = robot.params.ddq_max_rad_s2
 
     def names(self) -> Names:
         return Names(box=self._names)
 
     def write(self, state, lb, ub, G, h) -> None:
-        _box(state.q, self.q_lo, self.q_hi, self.gain, state.dt_s, lb, ub)
+        _box(state.q, self.q_lo, self.q_hi, self.gain, state.dt_s, self.ddq_max_rad_s2, lb, ub)
 
 
-@kernel((V, V, V, F8, F8, V, V))
-def _box(q, q_lo, q_hi, gain, dt, lb, ub):  # pragma: no cover - compiled
-    """ub = max(0, gain (q_hi - q) / dt), lb = min(0, gain (q_lo - q) / dt) into lb, ub.
-    On every entry: an unbounded one gives +-inf from q_hi = inf / q_lo = -inf, the value
-    it keeps (q is finite)."""
+@kernel((V, V, V, F8, F8, V, V, V))
+def _box(q, q_lo, q_hi, gain, dt, ddq_max, lb, ub):  # pragma: no cover - compiled
+    """ub = max(0, min(gain d_hi / dt, sqrt(ddq_max d_hi))), d_hi = q_hi - q, and lb
+    likewise below, into lb, ub. On every entry: an unbounded one gives +-inf from q_hi =
+    inf / q_lo = -inf, the value it keeps (q is finite)."""
     for i in range(q.shape[0]):
-        ub[i] = max(0.0, gain * (q_hi[i] - q[i]) / dt)
-        lb[i] = min(0.0, gain * (q_lo[i] - q[i]) / dt)
+        d_hi, d_lo = q_hi[i] - q[i], q[i] - q_lo[i]
+        ub[i] = max(0.0, gain * d_hi / dt)
+        lb[i] = min(0.0, -gain * d_lo / dt)
+        if ub[i] > 0.0 and ddq_max[i] < np.inf:
+            ub[i] = min(ub[i], np.sqrt(ddq_max[i] * d_hi))
+        if lb[i] < 0.0 and ddq_max[i] < np.inf:
+            lb[i] = max(lb[i], -np.sqrt(ddq_max[i] * d_lo))
