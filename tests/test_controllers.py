@@ -84,7 +84,7 @@ def test_strict_qp_equals_pseudoinverse_when_no_bound_is_active(robot, trio, dat
 def test_weighted_qp_is_close_to_strict_without_bounds(robot, trio):
     rng = np.random.default_rng(5)
     checked = 0
-    for _ in range(10):
+    for _ in range(30):
         q = robot.q0 + rng.normal(0, 0.2, robot.nq)
         dx_r = rng.uniform(-0.05, 0.05, 6)
         # steady motion: both already move at eq. 2's command (no acceleration torque)
@@ -214,10 +214,12 @@ def test_the_brake_never_loads_a_torque_row_that_q_already_breaks(robot):
     (G_v dq <= 0), and it stays inside the tick's bounds. Slowing down along the previous
     command alone, t* d_ref, loaded such a row in about a quarter of them (the base's
     turn rotates a horizontal force in the arm's frame, and the wheels cannot stop in
-    one tick)."""
+    one tick). Without the joints' acceleration bound (with it, a joint moving fast into a
+    broken row cannot stop within a tick: the next test)."""
     from wmm_qp.testing import random_configuration
 
-    ctrl = _ctrl(robot, "hqp", feae={"enabled": True, "k_N": 5.0}, arm_velocity_weight=100.0)
+    ctrl = _ctrl(robot, "hqp", feae={"enabled": True, "k_N": 5.0}, arm_velocity_weight=100.0,
+                 joint_accel_bound=False)  # fmt: skip
     rng = np.random.default_rng(0)
     broken = loaded_along_d_ref = 0
     for _ in range(700):
@@ -236,6 +238,35 @@ def test_the_brake_never_loads_a_torque_row_that_q_already_breaks(robot):
         assert b.excess(brake) <= 1e-9
         loaded_along_d_ref += bool(np.max(G_v @ b.slow_down()) > 1e-6)
     assert broken > 30 and loaded_along_d_ref > 5  # the states the old brake loaded
+
+
+def test_the_brake_keeps_the_joints_acceleration_and_loads_a_broken_row_no_more_than_slowing(
+    robot,
+):
+    """The same random states with the joints' acceleration bound: the braking command
+    changes no arm joint by more than ddq_max dt, stays inside the tick's bounds, and
+    loads a row that q breaks no more than slowing down along the previous command."""
+    from wmm_qp.testing import random_configuration
+
+    ctrl = _ctrl(robot, "hqp", feae={"enabled": True, "k_N": 5.0}, arm_velocity_weight=100.0)
+    step = np.asarray(robot.params.ddq_max_rad_s2) * DT
+    rng = np.random.default_rng(0)
+    broken = 0
+    for _ in range(300):
+        q = random_configuration(robot, rng)
+        direction = rng.normal(size=3)
+        f = rng.uniform(0.0, 40.0) * direction / np.linalg.norm(direction)
+        dq_prev = rng.uniform(-1.0, 1.0, size=robot.nq) * np.r_[0.5, 0.5, np.ones(8)]
+        ctrl.reset(dq_prev)
+        b = ctrl.assembler.assemble(ctrl.state_at(q, np.zeros(6), f))
+        brake = b.braking_command()
+        assert np.all(np.abs(brake - dq_prev)[3:] <= step + 1e-9)
+        assert b.excess(brake) <= 1e-9
+        if b.violated.size:
+            broken += 1
+            G_v = b.G[b.violated]
+            assert np.max(G_v @ brake) <= max(np.max(G_v @ b.slow_down()), 0.0) + 1e-9
+    assert broken > 10
 
 
 # One tick of tasks/payload_30n_from_q0.toml (t = 2.35 s, the payload ramping in at 30 N/s):
@@ -294,9 +325,11 @@ def test_an_unreachable_headroom_target_moves_the_weak_joints_little_when_damped
 
     model = perturbed_robot(robot, RealismConfig())
     weak = [2, 3, 5]  # the base's yaw, joint 1, joint 3: ~0 leverage on joint 2's torque
-    # undamped (and without the wheel-acceleration bound): the level maximises A dq over
-    # the bounds, a vertex: the weak joints run at their bounds, the base spins
-    out, A, b = _ramp_tick(model, headroom_damping=0.0, wheel_accel_bound=False)
+    # undamped (and without the wheel- and joint-acceleration bounds): the level maximises
+    # A dq over the bounds, a vertex: the weak joints run at their bounds, the base spins
+    out, A, b = _ramp_tick(
+        model, headroom_damping=0.0, wheel_accel_bound=False, joint_accel_bound=False
+    )
     assert A.shape[0] == 1 and A @ out.dq < b  # the target is out of reach
     assert abs(out.dq[2]) > 0.5 and np.max(np.abs(out.u[:4])) > 5.0
     # the defaults: damped level, wheel-acceleration bound

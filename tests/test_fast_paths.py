@@ -132,11 +132,16 @@ def test_position_bounds_on_whole_vectors_equal_the_masked_ones(robot):
         ub_old, lb_old = np.full(robot.nq, np.inf), np.full(robot.nq, -np.inf)
         ub_old[up] = np.maximum(0.0, lim.gain * (lim.q_hi[up] - q[up]) / DT)
         lb_old[lo] = np.minimum(0.0, lim.gain * (lim.q_lo[lo] - q[lo]) / DT)
+        a = lim.ddq_max_rad_s2  # and at most the speed that brakes within ddq_max / 2
+        d_hi, d_lo = np.maximum(lim.q_hi - q, 0.0), np.maximum(q - lim.q_lo, 0.0)
+        ub_old[up] = np.minimum(ub_old[up], np.sqrt(a * d_hi)[up])
+        lb_old[lo] = np.maximum(lb_old[lo], -np.sqrt(a * d_lo)[lo])
         assert np.array_equal(box.ub, ub_old) and np.array_equal(box.lb, lb_old)
 
 
-def _plain_assembly(soft_boxes, G, h_raw, rate_boxes, Gr, hr, dq_prev, nb):
-    """The bound assembly in numpy, step by step (bounds.py's docstring)."""
+def _plain_assembly(soft_boxes, G, h_raw, rate_boxes, Gr, hr, dq_prev, nb, hard=None):
+    """The bound assembly in numpy, step by step (bounds.py's docstring); ``hard`` the
+    actuators' box (lo, hi), which d_ref never leaves."""
     lb = np.max([b[0] for b in soft_boxes], axis=0)
     ub = np.min([b[1] for b in soft_boxes], axis=0)
     h = np.maximum(h_raw, 0.0)
@@ -150,6 +155,9 @@ def _plain_assembly(soft_boxes, G, h_raw, rate_boxes, Gr, hr, dq_prev, nb):
     base_only = ~G[:, nb:].any(axis=1)
     d[:nb] *= largest(G[base_only, :nb] @ d[:nb], h[base_only])
     d[nb:] *= largest(G[:, nb:] @ d[nb:], h - G[:, :nb] @ d[:nb])
+    if hard is not None:
+        d = np.clip(d, hard[0], hard[1])
+        lb, ub = np.minimum(lb, d), np.maximum(ub, d)
     h = np.maximum(h, G @ d)
     for lo, hi in rate_boxes:
         lb, ub = np.minimum(np.maximum(lb, lo), d), np.maximum(np.minimum(ub, hi), d)
@@ -170,10 +178,16 @@ def test_compiled_bound_assembly_equals_the_numpy_steps(robot):
         Gr, hr = rng.normal(size=(8, n)), rng.normal(0.0, 1.0, 8)
         dq_prev = rng.normal(0, 2, n)
         boxes = soft + rate
+        # every other draw with an actuator box about dq_prev (the joints' acceleration)
+        step = np.where(np.arange(n) < nb, np.inf, rng.uniform(0.01, 0.5, n))
+        hard = (dq_prev - step, dq_prev + step) if rng.random() < 0.5 else None
+        lo, hi = hard if hard is not None else (np.full(n, -np.inf), np.full(n, np.inf))
         got = _assemble(np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes]),
                         len(soft), np.concatenate((G, Gr)), np.concatenate((h_raw, hr)), 22,
-                        dq_prev, nb, True, np.full(n, -np.inf), np.full(n, np.inf))  # fmt: skip
-        lb, ub, h, h_rate, d = _plain_assembly(soft, G, h_raw, rate, Gr, hr, dq_prev, nb)
+                        dq_prev, nb, True, lo, hi)  # fmt: skip
+        lb, ub, h, h_rate, d = _plain_assembly(soft, G, h_raw, rate, Gr, hr, dq_prev, nb, hard)
+        if hard is not None:  # the reachable previous command moved by at most the step
+            assert np.all(np.abs(d - dq_prev)[nb:] <= step[nb:] + 1e-12)
         want = (lb, ub, np.concatenate((h, h_rate)), np.flatnonzero(h_raw < 0.0), d)
         for x, y in zip(got, want, strict=True):
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
@@ -423,7 +437,7 @@ def test_acceleration_torque_box_equals_the_plain_formula_bit_for_bit(robot):
         for _ in range(50):
             tau = rng.normal(0.0, 0.7, 7) * lim  # some past s tau_lim, some past tau_lim
             dq_prev = rng.normal(0.0, 0.3, robot.nq)
-            state = SimpleNamespace(dq_prev=dq_prev, tau_s_nm=tau)
+            state = SimpleNamespace(dq_prev=dq_prev, tau_servo_nm=tau)
             box = c.compute(state)
             room = margin * lim
             a = np.abs(tau)

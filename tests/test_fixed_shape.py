@@ -68,8 +68,10 @@ def test_boxes_equal_the_numpy_formula(robot):
     pos, speed = JointPositionLimit(robot, 0.08, 0.5), JointSpeedLimit(robot, 0.7)
     for s in _states(robot, 20, 3):
         box = pos.compute(s)
-        ub = np.maximum(0.0, pos.gain * (pos.q_hi - s.q) / DT)
-        lb = np.minimum(0.0, pos.gain * (pos.q_lo - s.q) / DT)
+        a = pos.ddq_max_rad_s2  # inf on the base; at most the speed that brakes in time
+        d_hi, d_lo = np.maximum(pos.q_hi - s.q, 0.0), np.maximum(s.q - pos.q_lo, 0.0)
+        ub = np.minimum(np.maximum(0.0, pos.gain * (pos.q_hi - s.q) / DT), np.sqrt(a * d_hi))
+        lb = np.maximum(np.minimum(0.0, pos.gain * (pos.q_lo - s.q) / DT), -np.sqrt(a * d_lo))
         assert np.array_equal(box.ub, ub) and np.array_equal(box.lb, lb)
         assert box.G is None and box.h is None
         sp = speed.compute(s)

@@ -53,7 +53,9 @@ def test_the_default_stack_is_the_one_the_controller_options_describe():
         "joint_speed",
         "wheel_speed",
         "torque",
+        "load_envelope",
         "acceleration_torque",
+        "joint_acceleration",
         "wheel_acceleration",
         "collision",
     ]

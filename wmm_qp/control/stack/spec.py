@@ -129,11 +129,11 @@ def default_stack(cfg) -> StackSpec:
         rate = cfg.torque_load_rate or (cfg.headroom_task and cfg.kind != "pinv")
         torque = {"margin": cfg.torque_margin, "horizon_s": cfg.torque_horizon_s, "load_rate": rate}
         constraints.append(ElementSpec("torque", "torque", torque))
+        if cfg.load_envelope:
+            constraints.append(ElementSpec("load_envelope", "load_envelope"))
     if cfg.accel_torque_time_s > 0:
         accel = {"margin": cfg.accel_torque_margin, "time_constant_s": cfg.accel_torque_time_s}
         constraints.append(ElementSpec("acceleration_torque", "acceleration_torque", accel))
-    if cfg.load_envelope and cfg.torque_bound:
-        constraints.append(ElementSpec("load_envelope", "load_envelope"))
     if cfg.joint_accel_bound:
         constraints.append(ElementSpec("joint_acceleration", "joint_acceleration"))
     if cfg.wheel_accel_bound:
