@@ -14,7 +14,9 @@ recovery level and the braking command included.
 
 dq = 0 lies outside this box while a joint moves faster than ddq_max dt: the stack widens
 it to admit the reachable previous command (softening ``ADMIT_PREVIOUS``), and braking
-slows each joint at ddq_max.
+slows each joint at ddq_max. A previous command beyond the joint's speed limit dq_max (a
+controller that knows no bounds, eq. 2 near a singularity) is one the joint never
+followed: the box is then about dq_max, the fastest the joint can have been moving.
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ from wmm_qp.options import option
 
 
 class JointAccelerationLimit(FixedShapeConstraint):
-    """|dq_i - dq_prev,i| <= s ddq_max,i dt on the seven arm joints, as a box.
+    """|dq_i - c_i| <= s ddq_max,i dt on the seven arm joints, as a box (c = dq_prev
+    clipped to the speed limits).
 
     Args:
         robot: RobotModel; ddq_max is ``robot.params.ddq_max_rad_s2``.
@@ -54,21 +57,25 @@ class JointAccelerationLimit(FixedShapeConstraint):
             raise ValueError(f"scale must be in (0, 1], got {scale!r}")
         self.n_base = robot.n_base
         self.ddq_max_rad_s2 = float(scale) * np.asarray(robot.params.ddq_max_rad_s2, float)
+        self.dq_max_rad_s = np.asarray(robot.params.dq_max_rad_s, float)
         self._names = tuple(f"{n}_accel" for n in robot.joint_names)
 
     def names(self) -> Names:
         return Names(box=self._names)
 
     def write(self, state, lb, ub, G, h) -> None:
-        _box(state.dq_prev, self.ddq_max_rad_s2, state.dt_s, self.n_base, lb, ub)
+        _box(state.dq_prev, self.ddq_max_rad_s2, self.dq_max_rad_s, state.dt_s, self.n_base,
+             lb, ub)  # fmt: skip
 
 
-@kernel((V, V, F8, I8, V, V))
-def _box(dq_prev, ddq_max, dt, nb, lo, hi):  # pragma: no cover - compiled
-    """lo = dq_prev - ddq_max dt, hi = dq_prev + ddq_max dt on the arm; the base free."""
+@kernel((V, V, V, F8, I8, V, V))
+def _box(dq_prev, ddq_max, dq_max, dt, nb, lo, hi):  # pragma: no cover - compiled
+    """lo = c - ddq_max dt, hi = c + ddq_max dt on the arm, c = dq_prev clipped to
+    +-dq_max; the base free."""
     for i in range(nb):
         lo[i], hi[i] = -np.inf, np.inf
     for i in range(ddq_max.shape[0]):
         step = ddq_max[i] * dt
-        lo[nb + i] = dq_prev[nb + i] - step
-        hi[nb + i] = dq_prev[nb + i] + step
+        c = min(max(dq_prev[nb + i], -dq_max[i]), dq_max[i])
+        lo[nb + i] = c - step
+        hi[nb + i] = c + step
