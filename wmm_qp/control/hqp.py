@@ -103,7 +103,7 @@ class StackController(Controller):
         # the bounds' share is at most the command's own error (the command is within them)
         forced = None
         if residual > self.cfg.stuck_tol:
-            forced = self._forced_error(levels[0], A1, b1, bounds)
+            forced = self._forced_error(state, levels[0], A1, b1, bounds)
         held_back = residual if forced is None else norm(forced)
         if held_back > self.cfg.stuck_tol:
             status = PRIMARY_STUCK
@@ -149,11 +149,12 @@ class StackController(Controller):
                 return dq, lowest, max(worst, 0.0)
         return None
 
-    def _forced_error(self, level, A1: np.ndarray, b1: np.ndarray, bounds: BoundSet):
-        """The first objective's error that the bounds force, A1 dq* - b1 at the best dq*
-        within them for it alone (daqp, whatever the backend), where its level weighs it
-        against others (wqp): the rest of the command's error is the level's trade, which
-        eq. 3's K_x corrects.
+    def _forced_error(self, state, level, A1: np.ndarray, b1: np.ndarray, bounds: BoundSet):
+        """The end effector's twist error that the bounds force, J dq* - dx_r at the best
+        dq* within them for the first objective alone (daqp, whatever the backend), where
+        its level weighs it against others (wqp): the rest of the command's error is the
+        level's trade, which eq. 3's K_x corrects (in the twist's units, whatever the
+        objective's row scaling).
         None where the objective is its level alone: its error is then the bounds'.
         Where that solve fails, the command's own error (the cautious side)."""
         if level.A is A1 or not A1.shape[0]:
@@ -165,7 +166,7 @@ class StackController(Controller):
             )
         except SolverError:
             return None
-        return A1 @ dq_alone - b1
+        return state.J @ dq_alone - state.dx_r_world
 
     @staticmethod
     def _safe(safe: np.ndarray | None, bounds: BoundSet) -> np.ndarray:

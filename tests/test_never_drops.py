@@ -1,0 +1,84 @@
+"""The cane never drops its user: the command never jumps, the arm stays where it can hold.
+
+Short closed-loop runs on the MuJoCo plant where the surroundings stop the base but not the
+arm (a low box the arm reaches over, a box to one side of the lead), each checked against
+the joints' published acceleration limits, the plant's torque saturation and the handle's
+height."""
+
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from wmm_qp.runtime.run import run_task
+from wmm_qp.task import load_task
+
+_TASK = """
+name = "low_obstacle"
+mode = "closed_loop"
+q0 = "q_feae"
+duration_s = {duration}
+control_dt_s = 0.01
+
+[controller]
+kind = "hqp"
+arm_velocity_weight = 100.0
+base_yaw_weight = 10000.0
+solver = "daqp-hier"
+
+[feae]
+enabled = true
+converged_rate_per_s = 0.001
+
+[observer]
+kind = "ndob"
+tare_s = 1.0
+
+[[obstacles]]
+name = "low_box"
+shape = "box"
+pos_m = [{x}, {y}, 0.0]
+size_m = [0.3, 1.2, {height}]
+
+[[forces]]
+start_s = 1.5
+end_s = {duration}
+ramp_s = 1.0
+kind = "user"
+force_world_n = [{fx}, {fy}, 0.0]
+"""
+
+
+def _run(tmp_path, **kw):
+    path = tmp_path / "low_obstacle.toml"
+    path.write_text(textwrap.dedent(_TASK.format(**kw)))
+    return run_task(load_task(path))
+
+
+# members of the family: a box at the base's height of a kerb, a table, led head-on and
+# at an angle (the shipped low-table task is another)
+@pytest.mark.parametrize(
+    ("x", "y", "height", "fx", "fy"),
+    [(1.25, 0.0, 0.15, 24.0, 0.0), (1.3, 0.2, 0.4, 20.0, 6.0)],
+)
+def test_a_low_obstacle_stops_the_handle_without_a_jump_or_a_saturated_joint(
+    tmp_path, robot, x, y, height, fx, fy
+):
+    res = _run(tmp_path, duration=14.0, x=x, y=y, height=height, fx=fx, fy=fy)
+    log, m = res.log, res.metrics
+    assert m["min_clearance_m"] is not None and m["min_clearance_m"] > 0.045  # it got there
+    assert m["primary_task_stuck_ticks"] > 100  # and was held back by a bound
+    # the command never changes by more than a joint can accelerate in a tick
+    step = np.asarray(robot.params.ddq_max_rad_s2) * 0.01
+    du = np.abs(np.diff(log["u_cmd"][:, 4:], axis=0))
+    assert np.all(du <= step + 1e-9)
+    assert m["torque_saturation_ticks"] == 0
+    # the handle never sinks (no load: the admittance predicts no sink); held back, the
+    # level may buy a little horizontal progress with height (w_z 10: at most about 1 cm)
+    z = log["x_ee_m"][:, 2]
+    assert np.min(z - z[0]) > -0.005
+    assert np.max(z - z[0]) < 0.02
+    # and where it stopped the arm could still carry the rated lean within 0.9 tau_lim
+    assert m["max_torque_ratio"] < 0.9
