@@ -9,7 +9,8 @@ A task file is TOML (documented in tasks/README.md). Top-level keys:
     duration_s, control_dt_s     positive numbers (s); control_dt_s at most CONTROL_DT_MAX_S
                                  and a whole number of [plant] physics_dt_s steps
 
-Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults] [support]``
+Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults] [support]
+[watchdog]``
 hold exactly the options of their config classes; ``[[forces]]`` is a list of force
 segments; ``[[obstacles]]`` the surroundings (:class:`wmm_qp.robot.obstacle.Obstacle`);
 ``[stack]``
@@ -41,6 +42,7 @@ from wmm_qp.faults.config import FaultConfig
 from wmm_qp.options import coerce, from_table
 from wmm_qp.robot import DEFAULT_ROBOT, RobotParams
 from wmm_qp.robot.obstacle import Obstacle
+from wmm_qp.runtime.handle_watchdog import WatchdogConfig
 from wmm_qp.sim.config import PlantConfig, RealismConfig
 from wmm_qp.sim.forces import (
     FORCE_KINDS,
@@ -64,6 +66,7 @@ SECTIONS: dict[str, type] = {
     "realism": RealismConfig,
     "faults": FaultConfig,
     "support": SupportConfig,
+    "watchdog": WatchdogConfig,
 }
 TOP_LEVEL = (
     "name",
@@ -114,6 +117,7 @@ class Task:
     realism: RealismConfig = field(default_factory=RealismConfig)
     faults: FaultConfig = field(default_factory=FaultConfig)
     support: SupportConfig = field(default_factory=SupportConfig)
+    watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     forces: ForceSchedule = field(default_factory=ForceSchedule)
     stack: StackSpec | None = None  # None: the default stack of the [controller] options
     obstacles: tuple[Obstacle, ...] = ()  # the surroundings, world frame

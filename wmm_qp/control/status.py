@@ -54,15 +54,31 @@ STATUSES: tuple[Status, ...] = (
         "bounds violated (pinv)",
         "pinv only: eq. 2's command breaks a bound and is sent unchanged, as in the paper",
     ),
+    Status(
+        6,
+        "watchdog_hold",
+        "watchdog hold",
+        "the handle sank below the admittance's prediction by more than [watchdog]"
+        " sink_tolerance_m: the braking command, the arm held where it is, until the user"
+        " lets go",
+    ),
 )
 BY_NAME: dict[str, Status] = {s.name: s for s in STATUSES}
-OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED, FALLBACK, BOUNDS_VIOLATED = (
+OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED, FALLBACK, BOUNDS_VIOLATED, WATCHDOG_HOLD = (
     s.name for s in STATUSES
 )
 STATUS_NAMES: tuple[str, ...] = tuple(s.name for s in STATUSES)
 STATUS_CODES: dict[str, int] = {s.name: s.code for s in STATUSES}
 # which applies when several do (a fallback is a fallback even if the primary was stuck)
-PRECEDENCE = (FALLBACK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED, BOUNDS_VIOLATED, OK)
+PRECEDENCE = (
+    FALLBACK,
+    WATCHDOG_HOLD,
+    PRIMARY_STUCK,
+    RECOVERING,
+    SECONDARY_FAILED,
+    BOUNDS_VIOLATED,
+    OK,
+)
 
 
 def status_code(name: str) -> int:

@@ -4,12 +4,22 @@ A stumble loads the handle suddenly, downward and with a horizontal component (t
 falls onto the cane and forward). The compliant horizontal admittance would follow that
 push at F / B_d; the support mode instead holds the handle where the stumble began:
 
-- **trigger** (all at once, on the force estimate): the downward load is at least
-  ``trigger_down_n``, the horizontal load at least ``trigger_horizontal_n``, and the
-  downward load rose by at least ``trigger_rise_n`` within the last ``rise_window_s``
-  (sudden, not a slow lean); never while a joint's measured torque is at its limit (a
-  saturated joint carries a torque the observer cannot see, so the estimate is not the
-  handle's force then: a controller that overloads the arm is not a stumble);
+- **trigger**, on the force estimate, either of
+
+  - *sudden* (a stumble; all at once): the downward load is at least ``trigger_down_n``,
+    the horizontal load at least ``trigger_horizontal_n``, and the downward load rose by
+    at least ``trigger_rise_n`` within the last ``rise_window_s``;
+  - *sustained* (a fall onto the cane, however slowly it comes): the downward load
+    averaged over the last ``sustained_s`` is at least ``rated_lean_n``, the heaviest
+    lean the cane is rated for (below the arm's rated support load, so that the mode is
+    on before the load passes what the arm can carry; docs/design.md, section 9). Its
+    size and how long it lasts, whatever its rise or its direction in the plane: a
+    mean over sustained_s lets a ramp through at its crossing plus sustained_s / 2, and
+    no spike shorter than sustained_s (rated_lean_n / peak) trips it;
+
+  never while a joint's measured torque is at its limit (a saturated joint carries a
+  torque the observer cannot see, so the estimate is not the handle's force then: a
+  controller that overloads the arm is not a stumble);
 - **on**: the horizontal axes become a stiff, damped spring about the admittance offset
   where it triggered, M_d ddx + B_s dx + K_s (x - x_anchor) = F with K_s =
   ``stiffness_n_m`` and B_s = 2 zeta sqrt(K_s M_d) (``damping_ratio`` zeta); the vertical
@@ -48,6 +58,22 @@ class SupportConfig:
         30.0, "rise of the downward load within rise_window_s (sudden)", unit="N", positive=True
     )
     rise_window_s: float = option(0.5, "window of that rise", unit="s", positive=True)
+    rated_lean_n: float = option(
+        40.0,
+        "the rated lean: the heaviest downward load of normal use; its mean over sustained_s"
+        " at or above this triggers the mode however slowly it came (0.8 of the arm's"
+        " 50 N rated support load: the mode is on before the load passes what the arm"
+        " carries)",
+        unit="N",
+        positive=True,
+    )
+    sustained_s: float = option(
+        0.2,
+        "how long the rated lean must be exceeded on average (a spike shorter than this"
+        " is not a fall; the trigger comes sustained_s / 2 after a ramp crosses it)",
+        unit="s",
+        positive=True,
+    )
     release_down_n: float = option(
         20.0, "downward load below which the stumble is over", unit="N", positive=True
     )
@@ -58,6 +84,16 @@ class SupportConfig:
         3000.0, "horizontal stiffness about the anchor while on", unit="N/m", positive=True
     )
     damping_ratio: float = option(1.0, "damping ratio of that spring", positive=True)
+
+    def validate(self) -> None:
+        """Cross-field rules (from_table calls it): the release load lies below both
+        trigger loads (else the mode would release while it triggers)."""
+        for key in ("trigger_down_n", "rated_lean_n"):
+            if self.release_down_n >= getattr(self, key):
+                raise ValueError(
+                    f"release_down_n: must be below {key} ({getattr(self, key):g} N),"
+                    f" got {self.release_down_n:g}"
+                )
 
 
 class SupportMode:
@@ -73,8 +109,7 @@ class SupportMode:
         dt_s: float,
         tau_lim_nm: np.ndarray | None = None,
     ) -> None:
-        if cfg.release_down_n >= cfg.trigger_down_n:
-            raise ValueError("release_down_n must be below trigger_down_n")
+        cfg.validate()
         self.cfg, self.dt_s = cfg, float(dt_s)
         self._tau_near_lim = None if tau_lim_nm is None else _SATURATED * np.asarray(tau_lim_nm)
         self.compliant = AdmittanceFilter(admittance, dt_s)
@@ -86,6 +121,7 @@ class SupportMode:
         stiff = AdmittanceConfig(M_d=tuple(M), B_d=tuple(B), K_d=tuple(K))
         self.stiff = AdmittanceFilter(stiff, dt_s)
         self._window = max(1, int(round(cfg.rise_window_s / self.dt_s)) + 1)
+        self._sustained = max(1, int(round(cfg.sustained_s / self.dt_s)))
         self.reset()
 
     def reset(self) -> None:
@@ -94,6 +130,8 @@ class SupportMode:
         self.anchor = np.zeros(3)  # the admittance offset held (horizontal; z: 0)
         self._down = np.full(self._window, np.nan)  # the recent downward loads, a ring
         self._k = 0
+        self._lean = np.full(self._sustained, np.nan)  # the last sustained_s of it, a ring
+        self._j = 0
         self._calm_s = 0.0
 
     def observe(self, f_world_n: np.ndarray | None, state: AdmittanceState, tau_m_nm=None) -> bool:
@@ -108,18 +146,15 @@ class SupportMode:
         oldest = self._down[self._k]  # the load rise_window_s ago (NaN early on)
         self._down[self._k] = down
         self._k = (self._k + 1) % self._window
+        self._lean[self._j] = down
+        self._j = (self._j + 1) % self._sustained
         if self.on:
             self._calm_s = self._calm_s + self.dt_s if down < cfg.release_down_n else 0.0
             if self._calm_s >= cfg.release_hold_s:
                 self.on = False
             return self.on
-        if down < cfg.trigger_down_n or math.hypot(f_world_n[0], f_world_n[1]) < (
-            cfg.trigger_horizontal_n
-        ):
-            return False
-        lowest = np.nanmin(self._down) if np.isfinite(oldest) else np.nan
-        if not (down - lowest >= cfg.trigger_rise_n):
-            return False
+        if not (self._sudden(f_world_n, down, oldest) or self._lean.mean() >= cfg.rated_lean_n):
+            return False  # (a NaN mean, the ring not yet full, is below)
         if self._tau_near_lim is not None and tau_m_nm is not None:
             if (np.abs(tau_m_nm) >= self._tau_near_lim).any():
                 return False
@@ -127,6 +162,17 @@ class SupportMode:
         self.triggers += 1
         self.anchor = np.array([state.x_e_m[0], state.x_e_m[1], 0.0])
         return True
+
+    def _sudden(self, f_world_n: np.ndarray, down: float, oldest: float) -> bool:
+        """The stumble's test: heavy, with a push, and risen by trigger_rise_n within
+        rise_window_s (``oldest``: the load that long ago, NaN early on)."""
+        cfg = self.cfg
+        if down < cfg.trigger_down_n or math.hypot(f_world_n[0], f_world_n[1]) < (
+            cfg.trigger_horizontal_n
+        ):
+            return False
+        lowest = np.nanmin(self._down) if np.isfinite(oldest) else np.nan
+        return bool(down - lowest >= cfg.trigger_rise_n)
 
     def next(self, state: AdmittanceState, f_world_n: np.ndarray) -> AdmittanceState:
         """The admittance's next state: the compliant filter while off; while on, the stiff

@@ -20,6 +20,10 @@ window:
 - ``infeasible_s``: the QP handed to the backend gets two conflicting bounds on
   ``infeasible_joint`` (index into q, 0..9): x_k <= -1 rad/s and x_k >= +1 rad/s. The
   real solver then has an infeasible problem to report.
+- ``weak_joint_s`` / ``weak_joint`` / ``weak_torque_fraction``: the servo of one arm
+  joint (1..7) delivers at most that fraction of its torque limit (a motor derated when
+  hot, a sagging supply); the controller and the observer still take the robot file's
+  limit. Under a load it could carry, the arm sags: a handle that sinks.
 
 Configurations at a singularity, joints at their limits and forces far beyond the
 design need no fault: they are a task file's ``q0`` and ``[[forces]]``.
@@ -32,7 +36,7 @@ from dataclasses import dataclass, fields
 from wmm_qp.options import option
 
 SOLVER_EXCEPTIONS = ("solver_error", "unexpected")
-WINDOWS = ("stale_s", "nan_s", "solver_raises_s", "infeasible_s")
+WINDOWS = ("stale_s", "nan_s", "solver_raises_s", "infeasible_s", "weak_joint_s")
 
 
 @dataclass(frozen=True)
@@ -65,6 +69,14 @@ class FaultConfig:
         nonnegative=True, length=None,
     )  # fmt: skip
     infeasible_joint: int = option(3, "index into q of the conflicting bounds (0..9)", lo=0, hi=9)
+    weak_joint_s: tuple = option(
+        (), "window in which one servo is weak [start, end]", unit="s", nonnegative=True,
+        length=None,
+    )  # fmt: skip
+    weak_joint: int = option(4, "arm joint of the weak servo (1..7)", lo=1, hi=7)
+    weak_torque_fraction: float = option(
+        0.5, "the weak servo's torque limit, as a fraction of the robot file's", lo=1e-6, hi=1.0
+    )
 
     def validate(self) -> None:
         """Cross-field rules (from_table calls it): a window is [] or [start, end], start < end."""
@@ -83,6 +95,10 @@ class FaultConfig:
     @property
     def sensor_faults(self) -> bool:
         return bool(self.stale_s or self.nan_s or self.tau_spike_nm != 0.0)
+
+    @property
+    def plant_faults(self) -> bool:
+        return bool(self.weak_joint_s)
 
     @property
     def solver_faults(self) -> bool:

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from wmm_qp.faults.config import FaultConfig
 
-STALE, NAN, TAU_SPIKE, SOLVER_RAISES, INFEASIBLE = 1, 2, 4, 8, 16
+STALE, NAN, TAU_SPIKE, SOLVER_RAISES, INFEASIBLE, WEAK_JOINT = 1, 2, 4, 8, 16, 32
 FAULT_BITS = {
     "stale": STALE,
     "nan": NAN,
     "tau_spike": TAU_SPIKE,
     "solver_raises": SOLVER_RAISES,
     "infeasible": INFEASIBLE,
+    "weak_joint": WEAK_JOINT,
 }
 
 
@@ -65,4 +66,6 @@ class FaultInjector:
             m |= SOLVER_RAISES
         if _inside(c.infeasible_s, t):
             m |= INFEASIBLE
+        if _inside(c.weak_joint_s, t):
+            m |= WEAK_JOINT
         return m

@@ -1,15 +1,17 @@
-"""A plant wrapper whose sensors fail on schedule: stale, NaN, a torque spike."""
+"""A plant wrapper whose sensors fail on schedule (stale, NaN, a torque spike), and whose
+servo may weaken (a weak joint)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from wmm_qp.faults.injector import NAN, STALE, TAU_SPIKE, FaultInjector
+from wmm_qp.faults.injector import NAN, STALE, TAU_SPIKE, WEAK_JOINT, FaultInjector
 from wmm_qp.robot.interface import Plant, PlantTruth, SensorReading
 
 
 class FaultyPlant(Plant):
-    """``inner`` with corrupted readings; commands, physics and truth are untouched.
+    """``inner`` with corrupted readings; commands, physics and truth are untouched but
+    for a weak joint.
 
     read() at the injector's time t (s; the loop sets it each tick with ``now``):
 
@@ -17,6 +19,9 @@ class FaultyPlant(Plant):
       the first reading of the run if the window starts at 0);
     - NaN: q, dq and tau_m of the arm joints are NaN (the base odometry too: q, dq);
     - torque spike: tau_m[j - 1] += tau_spike_nm (Nm), ramped in over tau_spike_ramp_s.
+
+    step(), in the weak-joint window: the servo of ``weak_joint`` saturates at
+    ``weak_torque_fraction`` of its limit (``inner.set_torque_limit_nm``).
     """
 
     def __init__(self, inner: Plant, injector: FaultInjector) -> None:
@@ -26,6 +31,8 @@ class FaultyPlant(Plant):
         self._spike_joint = cfg.tau_spike_joint - 1
         self._last: SensorReading | None = None
         self._frozen: SensorReading | None = None
+        self._weak = False
+        self._tau_lim_nm = None  # the inner plant's own limit, while a weak joint lowers it
 
     @property
     def saturation_ticks(self) -> np.ndarray:  # type: ignore[override]
@@ -59,6 +66,16 @@ class FaultyPlant(Plant):
         self.inner.command(u)
 
     def step(self) -> None:
+        weak = bool(self.injector.mask() & WEAK_JOINT)
+        if weak != self._weak:
+            if weak:
+                self._tau_lim_nm = self.inner.tau_lim_nm.copy()
+                lim = self._tau_lim_nm.copy()
+                lim[self.injector.cfg.weak_joint - 1] *= self.injector.cfg.weak_torque_fraction
+            else:
+                lim = self._tau_lim_nm
+            self.inner.set_torque_limit_nm(lim)
+            self._weak = weak
         self.inner.step()
 
     def truth(self) -> PlantTruth:

@@ -55,6 +55,9 @@ METRIC_KEYS = (
     "residual_max",
     "estimate_held_ticks",
     "estimate_check_trips",
+    "watchdog_holds",
+    "watchdog_hold_ticks",
+    "held_at_end",
 )
 BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
@@ -303,6 +306,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     m["estimates_withheld"] = int(np.sum((handled & 16) > 0))
     m["observer_exceptions"] = int(np.sum((handled & 32) > 0))
     m.update(_estimate_check_metrics(log))
+    m.update(_watchdog_metrics(log))
     excess = log["bound_excess"]
     if np.isfinite(excess).any():
         m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))
@@ -335,6 +339,52 @@ def _estimate_check_metrics(log: RunLog) -> dict[str, Any]:
         "estimate_held_ticks": int(held.sum()),
         "estimate_check_trips": int(held[0]) + int(np.sum(held[1:] & ~held[:-1])),
     }
+
+
+def _rising(on: np.ndarray) -> int:
+    """How many times a bool column went on (a run that starts on counts once)."""
+    return int(on[0]) + int(np.sum(on[1:] & ~on[:-1])) if on.size else 0
+
+
+def _watchdog_metrics(log: RunLog) -> dict[str, Any]:
+    """The handle watchdog's trips and hold ticks (None where it does not act), and why
+    the run ends held, if it does (``held_at_end``)."""
+    m: dict[str, Any] = {}
+    if log.meta.get("watchdog"):
+        on = np.nan_to_num(log["handle_watchdog"], nan=0.0) > 0.5
+        m["watchdog_holds"] = _rising(on)
+        m["watchdog_hold_ticks"] = int(on.sum())
+    m["held_at_end"] = _held_at_end(log)
+    return m
+
+
+def _held_at_end(log: RunLog) -> str | None:
+    """None if nothing holds the robot on the last tick; else which holds do, what the
+    estimate reads then (the holds release once the user has let go and it reads within
+    the deadband), and the joints past their limits (a stop's torque reads as a force at
+    the handle) or at their torque limits."""
+    last = {name: log[name][-1] for name in ("estimate_held", "handle_watchdog", "support_mode")}
+    holds = [label for name, label in (("estimate_held", "the estimate check"),
+                                       ("handle_watchdog", "the handle watchdog"),
+                                       ("support_mode", "the support mode"))
+             if last[name] > 0.5]  # fmt: skip
+    if not holds:
+        return None
+    out = f"held by {' and '.join(holds)}"
+    f = log["f_est_world_n"][-1]
+    if np.isfinite(f).all():
+        out += f": the estimate reads {np.linalg.norm(f):.0f} N"
+    q, meta = log["q"][-1], log.meta
+    lo = np.array([-np.inf if v is None else v for v in meta["q_lower"]]) - JOINT_LIMIT_TOL
+    hi = np.array([np.inf if v is None else v for v in meta["q_upper"]]) + JOINT_LIMIT_TOL
+    past = [str(j - 2) for j in np.flatnonzero((q < lo) | (q > hi)) if j >= 3]
+    if past:
+        out += f"; joint {', '.join(past)} past its limit (the stop's torque reads as a force)"
+    saturated = log["saturated"][-1]
+    if np.isfinite(saturated).all() and (saturated > 0.5).any():
+        joints = ", ".join(str(j + 1) for j in np.flatnonzero(saturated > 0.5))
+        out += f"; joint {joints} at its torque limit"
+    return out
 
 
 def _clearance_metrics(log: RunLog) -> dict[str, Any]:

@@ -76,6 +76,18 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
         "witness points [robot; obstacle] of the closest robot-obstacle pair within 0.3 m",
     ),
     "support_mode": (1, "bool", "the support mode holds the handle (a stumble)"),
+    "handle_watchdog": (
+        1,
+        "bool",
+        "the handle watchdog holds the robot (the handle sank below the admittance's"
+        " prediction; runtime/handle_watchdog.py)",
+    ),
+    "handle_sink_m": (
+        1,
+        "m",
+        "the handle's height below the admittance's prediction (the watchdog's measure;"
+        " NaN without one)",
+    ),
     "bound_excess": (
         1,
         "rad/s|Nm",

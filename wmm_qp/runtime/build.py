@@ -53,7 +53,7 @@ def build_parts(task: Task, robot_true: RobotModel, plant=None, backend=None) ->
         from wmm_qp.faults import FaultInjector, FaultyBackend, FaultyPlant
 
         injector = FaultInjector(task.faults)
-        if task.faults.sensor_faults:
+        if task.faults.sensor_faults or task.faults.plant_faults:
             plant = FaultyPlant(plant, injector)
         if backend is not None and task.faults.solver_faults:
             backend = FaultyBackend(backend, injector)

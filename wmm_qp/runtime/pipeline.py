@@ -17,11 +17,14 @@ What the tick does when something goes wrong, all decided in :meth:`Pipeline._co
 | reading refused (non-finite, stale, implausible) | braking command         | frozen    |
 | observer raised / estimate implausible (0.5 s)   | the controller's (*)    | runs      |
 | estimate check tripped (until released)          | braking command         | frozen    |
+| handle watchdog tripped (until the user lets go)  | braking command (**)    | frozen    |
 | controller raised                                | braking command         | frozen    |
 | controller's own fallback (QP failed)            | its safe command        | frozen    |
 | non-finite command                               | zero                    | frozen    |
 
 (*) with zero force into the admittance: the handle holds its pose.
+(**) status ``watchdog_hold``; released, the admittance takes up from where the handle is
+(:mod:`wmm_qp.runtime.handle_watchdog`).
 
 "Frozen": the admittance state and the reference's clock keep their values, so when the
 robot moves again the desired motion resumes where it stopped, without a catch-up jump.
@@ -44,7 +47,7 @@ import numpy as np
 from wmm_qp.control.admittance import AdmittanceFilter, AdmittanceState
 from wmm_qp.control.feae import Feae
 from wmm_qp.control.reference import EndEffectorReference
-from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, status_code
+from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, WATCHDOG_HOLD, status_code
 from wmm_qp.control.support import SupportMode
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
@@ -57,6 +60,7 @@ from wmm_qp.runtime.guard import (
     OBSERVER_RAISED,
     SensorGuard,
 )
+from wmm_qp.runtime.handle_watchdog import HandleWatchdog, watchdog_acts
 from wmm_qp.sim.truth_clearance import TruthClearance
 
 if TYPE_CHECKING:
@@ -127,6 +131,12 @@ class Pipeline:
         self.estimate_check = (
             EstimateCheck(task.observer, self.dt) if self.observer is not None else None
         )
+        self.watchdog = (
+            HandleWatchdog(task.watchdog, task.admittance, self.dt, task.observer.deadband_n,
+                           acts=watchdog_acts(task))
+            if self.follows and self.observer is not None
+            else None
+        )  # fmt: skip
         self.u_zero = np.zeros(robot_true.n_wheels + robot_true.n_arm)
         self.f_zero = np.zeros(3)
         self._f_nan = np.full(3, np.nan)
@@ -159,10 +169,26 @@ class Pipeline:
             est = Estimate(self.f_est_last, self.f_zero, refused, held=held)
         else:
             est = self._estimate(r, t)
+            if self.watchdog is not None:
+                self._watch(r.q, est)
         step = self._control(r.q, refused, est, r.tau_m_nm)
         self._commit(step)
+        if self.watchdog is not None and not step.hold:
+            self.watchdog.advance(est.f_adm)
         self.plant.command(step.u)
         return r, est, step, injected
+
+    def _watch(self, q: np.ndarray, est: Estimate) -> None:
+        """The handle watchdog's check of this reading; where it releases (the user let
+        go), the admittance takes up from where the handle is, at rest, and the
+        watchdog predicts from there."""
+        x, _ = self.robot.fk(q)
+        nominal = self.x_d0 + self.dx_user * (self.good_ticks * self.dt)
+        f = est.f_est if not est.handled & FORCE_IMPLAUSIBLE else None
+        if self.watchdog.check(float(x[2]), float(nominal[2]), f):
+            self.adm_state = AdmittanceState(x - nominal, np.zeros(3))
+            self.x_d = x
+            self.watchdog.rebase(self.adm_state)
 
     def _estimate(self, r: SensorReading, t: float) -> Estimate:
         """The observer's estimate of an accepted reading, checked for plausibility."""
@@ -189,6 +215,8 @@ class Pipeline:
             return self._hold(OK if self.controller is None else FALLBACK, np.zeros(6))
         if est.held:  # the estimate check: the robot does not follow this estimate
             return self._hold(FALLBACK, np.zeros(6), ESTIMATE_HELD)
+        if self.watchdog is not None and self.watchdog.held:
+            return self._hold(WATCHDOG_HOLD, np.zeros(6))
         # the torque bounds need the load the arm carries, deadband or not (the deadband is
         # the admittance's, sec. 4.3): the raw estimate unless it was withheld
         raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
@@ -311,4 +339,7 @@ class Pipeline:
             self.clearance.measure(tr.q)
         )
         d["support_mode"][i] = self.support is not None and self.support.on
+        if self.watchdog is not None:
+            d["handle_watchdog"][i] = self.watchdog.held
+            d["handle_sink_m"][i] = self.watchdog.sink_m
         log.commit()

@@ -28,6 +28,7 @@ from wmm_qp.records.memory import check_log_fits
 from wmm_qp.records.metrics import compute_metrics
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
+from wmm_qp.runtime.handle_watchdog import watchdog_acts
 from wmm_qp.runtime.heap import frozen_heap
 from wmm_qp.runtime.pipeline import Pipeline
 from wmm_qp.signals import StopRequest as _StopRequest
@@ -101,6 +102,7 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
             for o in task.obstacles
         ],
         "support_mode": task.support.enabled and task.admittance.enabled and task.mode != "hold",
+        "watchdog": watchdog_acts(task),
         "interrupted": False,
     }
 

@@ -202,6 +202,15 @@ class MujocoPlant(Plant):
             saturated=self._sat_tick.copy(),
         )
 
+    def set_torque_limit_nm(self, tau_lim_nm: np.ndarray) -> None:
+        """The servos saturate at ``tau_lim_nm`` (7, Nm, positive) from the next physics
+        step on (a weakened motor; the robot file's limit is what the controller takes)."""
+        lim = np.asarray(tau_lim_nm, dtype=float)
+        if lim.shape != (N_ARM,) or not (np.isfinite(lim).all() and (lim > 0).all()):
+            raise ValueError(f"tau_lim_nm must be {N_ARM} positive numbers, got {lim!r}")
+        self.tau_lim_nm[:] = lim
+        self._gains[_LIM] = lim
+
     # ---- internals -------------------------------------------------------------------
     def _servo_torque(self) -> None:
         """The servo's torque at the present state into ``_tau``, saturated at tau_lim;

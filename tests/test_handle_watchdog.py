@@ -1,0 +1,88 @@
+"""The handle watchdog: it holds a handle that sinks below the admittance's prediction,
+lets go when the user does, and never trips on a lean the admittance explains."""
+
+import numpy as np
+import pytest
+
+from wmm_qp.control.admittance import AdmittanceConfig
+from wmm_qp.runtime import run_task
+from wmm_qp.runtime.handle_watchdog import HandleWatchdog, WatchdogConfig
+from wmm_qp.sim.forces import ForceSchedule, ForceSegment
+from wmm_qp.task import load_task
+
+DT = 0.01
+
+
+def test_the_prediction_is_the_admittance_sink_and_only_a_sink_below_it_trips():
+    cfg, adm = WatchdogConfig(), AdmittanceConfig()
+    dog = HandleWatchdog(cfg, adm, DT, deadband_n=3.0)
+    lean = np.array([0.0, 0.0, -45.0])
+    for _ in range(1000):
+        dog.advance(lean)
+    z0 = 0.5
+    steady = z0 - 45.0 / adm.K_d[2]  # F_z / K_d below the start, 3 cm
+    assert dog.check(steady, z0, lean) is False and dog.sink_m == pytest.approx(0.0, abs=1e-6)
+    dog.check(steady + 0.1, z0, lean)  # a handle held higher: nobody falls
+    assert not dog.held
+    dog.check(steady - 0.9 * cfg.sink_tolerance_m, z0, lean)
+    assert not dog.held
+    dog.check(steady - 1.1 * cfg.sink_tolerance_m, z0, lean)
+    assert dog.held and dog.trips == 1
+    # held while the user leans; free once the estimate stays within the deadband
+    released = [dog.check(steady, z0, np.array([0.0, 0.0, -2.0])) for _ in range(101)]
+    assert released.index(True) == int(round(cfg.release_s / DT)) - 1 and not dog.held
+
+
+def _weak_joint_task():
+    """From the FEAE configuration, a 30 N lean (10 N forward) from 1.2 s; joint 4's servo
+    gives only 0.4 of its 40 Nm from 2 s (the lean needs about 33 Nm there); the user lets
+    go at 3.8 s and pushes 15 N forward from 5.4 s."""
+    task = load_task("tasks/stumble.toml")
+    lean = ForceSegment(1.2, 3.8, (10.0, 0.0, -30.0), ramp_s=0.5)
+    push = ForceSegment(5.4, 7.5, (15.0, 0.0, 0.0), ramp_s=0.5)
+    return task.with_overrides(
+        forces=ForceSchedule([lean, push]),
+        duration_s=7.5,
+        faults={"weak_joint_s": [2.0, 7.5], "weak_joint": 4, "weak_torque_fraction": 0.4},
+    )
+
+
+def test_a_handle_that_sinks_is_held_and_letting_go_frees_the_robot():
+    task = _weak_joint_task()
+    result = run_task(task)
+    log, m = result.log, result.metrics
+    t, z = log["t_s"], log["x_ee_m"][:, 2]
+    held = log["handle_watchdog"] > 0.5
+    sink = log["handle_sink_m"]
+    tol = task.watchdog.sink_tolerance_m
+    assert m["watchdog_holds"] == 1
+    trip = int(np.argmax(held))
+    assert sink[trip] > tol and sink[trip - 1] <= tol  # tripped where it crossed
+    assert np.all(log["status"][held] == 6)  # watchdog_hold
+    # held stiff while the user still leans (after the overshoot of the trip, until the
+    # lean eases at 3.3 s): the handle moves less than 5 mm
+    leaning = held & (t > t[trip] + 0.2) & (t < 3.3)
+    assert leaning.sum() > 50 and np.ptp(z[leaning]) < 0.005
+    # let go (the lean falls within the deadband for good before 3.8 s): free once the
+    # estimate has stayed within it for release_s, not before
+    quiet = np.abs(log["f_true_world_n"]).max(axis=1) < task.observer.deadband_n
+    let_go = t[np.flatnonzero(~quiet & (t < 5.0))[-1] + 1]
+    release = trip + int(np.argmin(held[trip:]))
+    assert 0.0 <= t[release] - let_go - task.watchdog.release_s <= 0.3
+    assert not held[release:].any() and m["held_at_end"] is None
+    # taken up where the handle is: no jump, and the push then leads the handle
+    assert np.max(np.abs(np.diff(z[release - 5 : release + 20]))) < 0.002
+    x = log["x_ee_m"][:, 0]
+    assert x[-1] - x[np.searchsorted(t, 5.4)] > 0.05
+
+
+def test_pinv_is_measured_not_held_and_a_run_that_ends_held_says_why():
+    # the paper's eq. 2 from q0 under 30 N: joints saturate and run into their stops,
+    # whose torque the estimate reads as a force; the estimate check holds to the end
+    task = load_task("tasks/payload_30n_from_q0.toml")
+    task = task.with_overrides(controller={"kind": "pinv"}, duration_s=19.0)
+    m = run_task(task)
+    assert m.metrics["watchdog_holds"] is None
+    assert np.nanmax(m.log["handle_sink_m"]) > 0.2  # it fell: measured all the same
+    reason = m.metrics["held_at_end"]
+    assert reason.startswith("held by the estimate check") and "past its limit" in reason
