@@ -85,4 +85,4 @@ def test_pinv_is_measured_not_held_and_a_run_that_ends_held_says_why():
     assert m.metrics["watchdog_holds"] is None
     assert np.nanmax(m.log["handle_sink_m"]) > 0.2  # it fell: measured all the same
     reason = m.metrics["held_at_end"]
-    assert reason.startswith("held by the estimate check") and "past its limit" in reason
+    assert reason.startswith("held by the estimate check") and "past the range" in reason

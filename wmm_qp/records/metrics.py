@@ -377,14 +377,19 @@ def _held_at_end(log: RunLog) -> str | None:
     q, meta = log["q"][-1], log.meta
     lo = np.array([-np.inf if v is None else v for v in meta["q_lower"]]) - JOINT_LIMIT_TOL
     hi = np.array([np.inf if v is None else v for v in meta["q_upper"]]) + JOINT_LIMIT_TOL
-    past = [str(j - 2) for j in np.flatnonzero((q < lo) | (q > hi)) if j >= 3]
+    past = [j - 2 for j in np.flatnonzero((q < lo) | (q > hi)) if j >= 3]
     if past:
-        out += f"; joint {', '.join(past)} past its limit (the stop's torque reads as a force)"
+        out += f"; {_joints(past)} past the range (a stop's torque reads as a force)"
     saturated = log["saturated"][-1]
     if np.isfinite(saturated).all() and (saturated > 0.5).any():
-        joints = ", ".join(str(j + 1) for j in np.flatnonzero(saturated > 0.5))
-        out += f"; joint {joints} at its torque limit"
+        out += f"; {_joints(np.flatnonzero(saturated > 0.5) + 1)} at the torque limit"
     return out
+
+
+def _joints(numbers) -> str:
+    """'joint 4' or 'joints 2, 4' (arm joints, 1..7)."""
+    numbers = [int(n) for n in numbers]
+    return f"joint{'s' if len(numbers) > 1 else ''} {', '.join(str(n) for n in numbers)}"
 
 
 def _clearance_metrics(log: RunLog) -> dict[str, Any]:

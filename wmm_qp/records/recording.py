@@ -119,6 +119,7 @@ _CLEARANCE_COLOR = (230, 40, 40)
 _SUPPORT_COLOR = (250, 200, 30)
 _TRUE_COLOR = _PUSH_COLOR  # the true force (push + payload) in the plots
 _HELD_COLOR = (230, 40, 40)
+_WATCHDOG_COLOR = (150, 30, 200)
 _JOINT_COLORS = [
     (31, 119, 180),
     (255, 127, 14),
@@ -355,8 +356,13 @@ def blueprint(
         _p(f"{RUNLOG}/active_bounds", "active bounds", legend=False),
         _p(
             "/",
-            "estimate check: residual (x tau_lim), held",
-            contents=[f"{RUNLOG}/residual", f"{RUNLOG}/estimate_held"],
+            "estimate check: residual (x tau_lim), held; watchdog: held, sink (m)",
+            contents=[
+                f"{RUNLOG}/residual",
+                f"{RUNLOG}/estimate_held",
+                f"{RUNLOG}/handle_watchdog",
+                f"{RUNLOG}/handle_sink_m",
+            ],  # fmt: skip
         ),
         name="run",
     )
@@ -450,7 +456,8 @@ class Recorder:
         self._closed = False
         self._col = _ColumnFactory()
         self._shown_before = False  # the last frame showed one
-        self._marker_before = {"support_mode": False, "estimate_held": False}
+        self._marker_before = {"support_mode": False, "estimate_held": False,
+                               "handle_watchdog": False}  # fmt: skip
         self._saturated_before = False
 
         # an explicit id: rerun's default is one id per process, which would merge the
@@ -574,6 +581,13 @@ class Recorder:
             "/world/estimate_held",
             rr.Points3D.from_fields(
                 colors=[_HELD_COLOR], labels=["estimate check: held"], radii=[0.045]
+            ),
+            static=True,
+        )
+        log(
+            "/world/handle_watchdog",
+            rr.Points3D.from_fields(
+                colors=[_WATCHDOG_COLOR], labels=["watchdog: held (handle sank)"], radii=[0.055]
             ),
             static=True,
         )
@@ -944,9 +958,9 @@ class Recorder:
 
     def _send_clearance(self, runlog: RunLog, rows: np.ndarray, idx, handle: np.ndarray) -> None:
         """The closest robot-obstacle pair as an arrow (robot to obstacle) where it is within
-        the shown distance, and the support mode and the estimate check's hold as markers
-        on the handle while they are on:
-        rows without one clear the entity."""
+        the shown distance, and the support mode, the estimate check's hold and the
+        watchdog's as markers on the handle while they are on: rows without one clear the
+        entity."""
         send, col = self._out.send_columns, self._col
         pair = runlog.data["closest_pair_m"][rows]
         shown = np.isfinite(pair).all(axis=1)
@@ -962,7 +976,8 @@ class Recorder:
             )
             self._shown_before = bool(shown[-1])
         for column, entity in (("support_mode", "/world/support_mode"),
-                               ("estimate_held", "/world/estimate_held")):  # fmt: skip
+                               ("estimate_held", "/world/estimate_held"),
+                               ("handle_watchdog", "/world/handle_watchdog")):  # fmt: skip
             on = np.nan_to_num(runlog.data[column][rows], nan=0.0) > 0.5
             if on.any() or self._marker_before[column]:
                 send(
