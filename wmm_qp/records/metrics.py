@@ -66,6 +66,8 @@ BASELINE_S = 0.5  # s before a segment: its unloaded reference
 # s: a window of a segment alone shorter than this (its last half would not be steady:
 # the horizontal admittance's M_d / B_d is 0.5 s) gives way to a longer mixed one
 MIN_ALONE_S = 1.0
+# rad/s: a held arm whose fastest joint moves faster than this is not still (held_at_end)
+MOVING_RAD_S = 0.1
 
 
 def _finite(x: np.ndarray) -> bool:
@@ -361,8 +363,8 @@ def _watchdog_metrics(log: RunLog) -> dict[str, Any]:
 def _held_at_end(log: RunLog) -> str | None:
     """None if nothing holds the robot on the last tick; else which holds do, what the
     estimate reads then (the holds release once the user has let go and it reads within
-    the deadband), and the joints past their limits (a stop's torque reads as a force at
-    the handle) or at their torque limits."""
+    the deadband), the joints past their limits (a stop's torque reads as a force at the
+    handle) or at their torque limits, and the fastest joint if the arm is not still."""
     last = {name: log[name][-1] for name in ("estimate_held", "handle_watchdog", "support_mode")}
     holds = [label for name, label in (("estimate_held", "the estimate check"),
                                        ("handle_watchdog", "the handle watchdog"),
@@ -383,6 +385,9 @@ def _held_at_end(log: RunLog) -> str | None:
     saturated = log["saturated"][-1]
     if np.isfinite(saturated).all() and (saturated > 0.5).any():
         out += f"; {_joints(np.flatnonzero(saturated > 0.5) + 1)} at the torque limit"
+    dq = np.abs(log["dq"][-1][3:])
+    if np.isfinite(dq).all() and dq.max() > MOVING_RAD_S:  # held, yet not still
+        out += f"; joint {int(np.argmax(dq)) + 1} moving at {dq.max():.2g} rad/s"
     return out
 
 
