@@ -15,7 +15,7 @@ DT = 0.01
 
 def test_the_prediction_is_the_admittance_sink_and_only_a_sink_below_it_trips():
     cfg, adm = WatchdogConfig(), AdmittanceConfig()
-    dog = HandleWatchdog(cfg, adm, DT, deadband_n=3.0)
+    dog = HandleWatchdog(cfg, adm, DT)
     lean = np.array([0.0, 0.0, -45.0])
     for _ in range(1000):
         dog.advance(lean)
@@ -28,7 +28,7 @@ def test_the_prediction_is_the_admittance_sink_and_only_a_sink_below_it_trips():
     assert not dog.held
     dog.check(steady - 1.1 * cfg.sink_tolerance_m, z0, lean)
     assert dog.held and dog.trips == 1
-    # held while the user leans; free once the estimate stays within the deadband
+    # held while the user leans; free once the deadband's output stays below release_n
     released = [dog.check(steady, z0, np.array([0.0, 0.0, -2.0])) for _ in range(101)]
     assert released.index(True) == int(round(cfg.release_s / DT)) - 1 and not dog.held
 

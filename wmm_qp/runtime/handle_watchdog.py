@@ -16,9 +16,11 @@ is what no lean explains: a joint that cannot carry the load, a command the serv
 not follow, an arm stretched out over a stopped base. Above ``sink_tolerance_m`` the
 watchdog trips: the loop brakes and holds (the braking command, the reference frozen;
 the servos keep the arm where it is, stiff), and stays so while the user leans on it.
-Once the estimate has stayed within the deadband for ``release_s`` (the user let go) it
-releases, and the loop takes up the admittance from where the handle is (no jump back to
-where the admittance had been: the spring brings the handle back to its height).
+Once the force the admittance gets (the deadband's output, which decides on the
+low-passed estimate: the raw one's noise grows where the arm is stretched) has stayed
+below ``release_n`` on every axis for ``release_s`` (the user let go), it releases, and
+the loop takes up the admittance from where the handle is (no jump back to where the
+admittance had been: the spring brings the handle back to its height).
 
 Only a sink trips it, never a handle above its prediction: a handle held higher than
 the admittance asks (a hold, a torque bound) drops nobody.
@@ -54,10 +56,18 @@ class WatchdogConfig:
     )
     release_s: float = option(
         1.0,
-        "after a trip, the robot is free again once the estimate has stayed within the"
-        " [observer] deadband this long (the user let go)",
+        "after a trip, the robot is free again once the force the admittance gets (the"
+        " deadband's output) has stayed below release_n on every axis this long (the user"
+        " let go)",
         unit="s",
         nonnegative=True,
+    )
+    release_n: float = option(
+        3.0,
+        "that force: below it nobody leans (the default deadband's size: with the deadband"
+        " on, its output is 0 off and above it on)",
+        unit="N",
+        positive=True,
     )
 
 
@@ -71,15 +81,11 @@ class HandleWatchdog:
         cfg: WatchdogConfig,
         admittance: AdmittanceConfig,
         dt_s: float,
-        deadband_n: float,
         acts: bool = True,
     ) -> None:
-        if not (math.isfinite(deadband_n) and deadband_n >= 0):
-            raise ValueError(f"deadband_n must be >= 0, got {deadband_n!r}")
         self.cfg = cfg
         self.dt_s = float(dt_s)
         self.prediction = AdmittanceFilter(admittance, dt_s)
-        self.deadband_n = float(deadband_n)
         self.acts = bool(acts)  # False: measure the sink, never hold (pinv)
         self._f = np.zeros(3)
         self.reset()
@@ -102,12 +108,12 @@ class HandleWatchdog:
             np.array([0.0, 0.0, state.x_e_m[2]]), np.array([0.0, 0.0, state.dx_e_m_s[2]])
         )
 
-    def check(self, z_handle_m: float, z_nominal_m: float, f_est_world_n) -> bool:
+    def check(self, z_handle_m: float, z_nominal_m: float, f_adm_world_n) -> bool:
         """This tick's sink from the handle's height and the reference's own height
-        z_0 + dz_user t (m); trips, or releases after ``release_s`` of an estimate
-        within the deadband (``f_est_world_n`` None: no estimate, not quiet). Returns
-        whether it released this tick (the loop then takes up the admittance from the
-        handle)."""
+        z_0 + dz_user t (m); trips, or releases after ``release_s`` of a force to the
+        admittance below ``release_n`` (``f_adm_world_n`` None: no estimate, not quiet).
+        Returns whether it released this tick (the loop then takes up the admittance
+        from the handle)."""
         self.sink_m = z_nominal_m + float(self.state.x_e_m[2]) - z_handle_m
         if not self.acts:
             return False
@@ -116,7 +122,9 @@ class HandleWatchdog:
                 self.held, self._quiet_s = True, 0.0
                 self.trips += 1
             return False
-        quiet = f_est_world_n is not None and bool(np.all(np.abs(f_est_world_n) < self.deadband_n))
+        quiet = f_adm_world_n is not None and bool(
+            np.all(np.abs(f_adm_world_n) < self.cfg.release_n)
+        )
         self._quiet_s = self._quiet_s + self.dt_s if quiet else 0.0
         if self._quiet_s >= self.cfg.release_s - 1e-9:
             self.held, self._quiet_s = False, 0.0

@@ -132,8 +132,7 @@ class Pipeline:
             EstimateCheck(task.observer, self.dt) if self.observer is not None else None
         )
         self.watchdog = (
-            HandleWatchdog(task.watchdog, task.admittance, self.dt, task.observer.deadband_n,
-                           acts=watchdog_acts(task))
+            HandleWatchdog(task.watchdog, task.admittance, self.dt, acts=watchdog_acts(task))
             if self.follows and self.observer is not None
             else None
         )  # fmt: skip
@@ -184,7 +183,7 @@ class Pipeline:
         watchdog predicts from there."""
         x, _ = self.robot.fk(q)
         nominal = self.x_d0 + self.dx_user * (self.good_ticks * self.dt)
-        f = est.f_est if not est.handled & FORCE_IMPLAUSIBLE else None
+        f = est.f_adm if not est.handled & FORCE_IMPLAUSIBLE else None
         if self.watchdog.check(float(x[2]), float(nominal[2]), f):
             self.adm_state = AdmittanceState(x - nominal, np.zeros(3))
             self.x_d = x
