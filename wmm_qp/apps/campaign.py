@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from wmm_qp.apps.campaign_fall_risk import FALL_RISK_S, fall_risk_scenario
 from wmm_qp.errors import WmmError
 from wmm_qp.paths import TASKS_DIR
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
@@ -92,7 +93,12 @@ ROW_METRICS = (
     "estimate_held_ticks",
     "estimate_check_trips",
     "residual_max",
+    "handle_drop_m",
+    "support_mode_triggers",
+    "watchdog_holds",
+    "watchdog_hold_ticks",
 )
+FAMILIES = ("safety", "fall_risk")
 # (row label, per-run metric) of the count rows of the table
 COUNT_ROWS = (
     ("torque-limit violations (ticks a joint saturated in the plant)", "torque_saturation_ticks"),
@@ -110,7 +116,12 @@ COUNT_ROWS = (
     ("runs stopped: the simulated robot diverged", "plant_diverged"),
     ("collisions with obstacles (ticks, true clearance < 0)", "collision_ticks"),
     ("self-collisions (ticks)", "self_collision_ticks"),
+    ("support-mode triggers", "support_mode_triggers"),
+    ("estimate check trips", "estimate_check_trips"),
+    ("watchdog holds", "watchdog_holds"),
+    ("handle drops beyond 1 cm (runs: handle_drop_m > 0.01 m)", "handle_drops"),
 )  # fmt: skip
+HANDLE_DROP_TOL_M = 0.01  # m: a sink below the admittance's prediction counted as a drop
 
 
 @dataclass(frozen=True)
@@ -125,8 +136,13 @@ class CampaignSpec:
     # No payload before this (s): the cane's start-up, in which it reconfigures to carry
     # its rated load (from q0, 0.3-2.1 s; the user leans on it once it is ready).
     startup_s: float = STARTUP_S
+    family: str = "safety"  # which scenarios: FAMILIES
 
     def __post_init__(self) -> None:
+        if self.family not in FAMILIES:
+            from wmm_qp.errors import UnknownChoiceError
+
+            raise UnknownChoiceError("--family", self.family, FAMILIES)
         if self.runs < 1:
             raise WmmError(f"--runs must be at least 1, got {self.runs}")
         if self.seed < 0:
@@ -145,14 +161,20 @@ class CampaignSpec:
 
 # ---- scenarios ---------------------------------------------------------------------------
 def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dict[str, Any]]:
-    """(task, description) of scenario ``index``: a function of (spec.seed, index) only."""
-    rng = np.random.default_rng([spec.seed, index])
+    """(task, description) of scenario ``index`` of the spec's family: a function of
+    (spec.seed, index) only."""
     overrides: dict[str, Any] = {}
     if spec.controller:
         overrides["controller"] = {"kind": spec.controller}
     if spec.duration_s:
         overrides["duration_s"] = float(spec.duration_s)
+    elif spec.family == "fall_risk":
+        overrides["duration_s"] = FALL_RISK_S
     task = base.with_overrides(**overrides) if overrides else base
+    if spec.family == "fall_risk":
+        changes, desc = fall_risk_scenario(spec, index, task, robot)
+        return task.with_overrides(**changes), desc
+    rng = np.random.default_rng([spec.seed, index])
     T = task.duration_s
 
     start = str(rng.choice(["q0", "q_feae"]))
@@ -327,6 +349,8 @@ def run_scenario(spec: CampaignSpec, index: int) -> dict[str, Any]:
     row["estimate_false_alarms"] = (
         0 if row["fault"] == "tau_spike" else int(metrics.get("estimate_held_ticks") or 0)
     )
+    drop = metrics.get("handle_drop_m")
+    row["handle_drops"] = int(drop is not None and drop > HANDLE_DROP_TOL_M)
     row["controller"] = metrics.get("controller")
     return row
 
@@ -436,6 +460,7 @@ def summarize(rows: list[dict], spec: CampaignSpec | None = None) -> dict[str, A
         "runs_failed": len(rows) - len(ok),
         "controller": ok[0]["controller"] if ok else None,
         "seed": spec.seed if spec else None,
+        "family": spec.family if spec else None,
     }
     counts = {}
     for label, key in COUNT_ROWS:
@@ -460,16 +485,25 @@ def summarize(rows: list[dict], spec: CampaignSpec | None = None) -> dict[str, A
     best = max(trusted, key=lambda r: max(r["force_error_max_n"]), default=None)
     table["worst_force_error_trusted_n"] = max(best["force_error_max_n"]) if best else None
     table["worst_force_error_trusted_run"] = best["index"] if best else None
+    drops = [r for r in ok if r.get("handle_drop_m") is not None]
+    deepest = max(drops, key=lambda r: r["handle_drop_m"], default=None)
+    table["worst_handle_drop_m"] = deepest["handle_drop_m"] if deepest else None
+    table["worst_handle_drop_run"] = deepest["index"] if deepest else None
     by_fault: dict[str, int] = {}
     for r in rows:
         by_fault[r["fault"]] = by_fault.get(r["fault"], 0) + 1
     table["faults"] = dict(sorted(by_fault.items()))
+    if any("kind" in r for r in rows):  # the fall-risk family's kinds of scenario
+        by_kind: dict[str, int] = {}
+        for r in rows:
+            by_kind[r.get("kind", "-")] = by_kind.get(r.get("kind", "-"), 0) + 1
+        table["kinds"] = dict(sorted(by_kind.items()))
     return table
 
 
 # ---- command line ----------------------------------------------------------------------------
 # the spec's options: taken from the rows file with --resume, so not given with it
-SPEC_OPTIONS = ("runs", "seed", "controller", "duration", "startup", "task")
+SPEC_OPTIONS = ("runs", "seed", "controller", "duration", "startup", "task", "family")
 
 
 def add_campaign_args(p) -> None:
@@ -478,8 +512,14 @@ def add_campaign_args(p) -> None:
     p.add_argument("--seed", type=int, help="campaign seed (default 0)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--ray", metavar="ADDRESS", help='run on Ray: a cluster address, or "local"')
+    p.add_argument("--family", choices=FAMILIES,
+                   help="which scenarios: safety (default: configurations, payloads, pushes,"
+                   " faults, obstacles) or fall_risk (obstacles that stop the base but not the"
+                   " arm, leans, stumbles while walking)")  # fmt: skip
     p.add_argument("--controller", help="override the base task's controller: pinv, hqp or wqp")
-    p.add_argument("--duration", type=float, help="simulated seconds per scenario (default 5)")
+    p.add_argument("--duration", type=float,
+                   help="simulated seconds per scenario (default 5; fall_risk"
+                   f" {FALL_RISK_S:g})")  # fmt: skip
     p.add_argument("--startup", type=float,
                    help=f"no payload before this many seconds (default {STARTUP_S:g}: the"
                    " start-up in which the cane gets ready for its rated load)")  # fmt: skip
@@ -503,7 +543,9 @@ def table_text(table: dict[str, Any]):
     runs = f"{table['runs']} runs"
     if table.get("partial"):
         runs = f"{table['runs']} of {table['runs_planned']} runs (partial: interrupted)"
-    title = f"campaign: {runs}, controller {table['controller']}, seed {table['seed']}"
+    family = table.get("family") or "safety"
+    title = (f"campaign ({family}): {runs}, controller {table['controller']},"
+             f" seed {table['seed']}")  # fmt: skip
     t = Table(title=markup(title), show_header=True, header_style="bold")
     t.add_column("")
     t.add_column("total", justify="right")
@@ -527,6 +569,13 @@ def table_text(table: dict[str, Any]):
         "-" if err is None else f"{err:.2f}",
         "-",
         "-" if err is None else str(table["worst_force_error_trusted_run"]),
+    )
+    drop = table.get("worst_handle_drop_m")
+    t.add_row(
+        "worst handle drop below the admittance's prediction (m)",
+        "-" if drop is None else f"{drop:.3f}",
+        "-",
+        "-" if drop is None else str(table["worst_handle_drop_run"]),
     )
     return t
 
@@ -556,6 +605,7 @@ def _campaign_rows(args):
         duration_s=args.duration,
         startup_s=STARTUP_S if args.startup is None else args.startup,
         base_task=str(Path(args.task or BASE_TASK).resolve()),
+        family=args.family or "safety",
     )
     if args.controller is not None:
         from wmm_qp.control.config import CONTROLLERS
@@ -569,6 +619,8 @@ def _campaign_rows(args):
         return RowsFile.create(args.out, spec)
     check_folder("logs")
     who = safe_stem(spec.controller or Path(spec.base_task).stem)
+    if spec.family != "safety":
+        who = f"{spec.family}_{who}"
     name = f"campaign_{who}_seed{spec.seed}_{time.strftime('%Y%m%d-%H%M%S')}.jsonl"
     return RowsFile.create(Path("logs") / name, spec, unique=True)
 

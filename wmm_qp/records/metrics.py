@@ -55,6 +55,7 @@ METRIC_KEYS = (
     "residual_max",
     "estimate_held_ticks",
     "estimate_check_trips",
+    "handle_drop_m",
 )
 BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
@@ -318,8 +319,57 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         m["tick_time_median_us"] = float(np.median(tick))
         m["tick_time_p99_us"] = float(np.percentile(tick, 99))
     m.update(_clearance_metrics(log))
+    m["handle_drop_m"] = handle_drop_m(log)
     m["segments"] = segment_summaries(log)
     return m
+
+
+def predicted_handle_z(log: RunLog) -> np.ndarray | None:
+    """The handle's height (m) the vertical admittance predicts at each tick, or None (no
+    admittance, or a run that follows no force):
+
+        z_pred(t_i) = z(t_0) + x_e,z(t_i),   M_d ddx_e + B_d dx_e + K_d x_e = F_z,true
+
+    the admittance's own filter driven by the true vertical force, one tick behind (the
+    row's position is the plant's before the tick's command acts). Its state freezes on a
+    tick that held the robot (a fallback or a replaced command), as the controller's
+    reference does: a hold keeps the handle where it was, and a hand let go meanwhile
+    does not make the held handle a drop."""
+    meta = log.meta
+    gains = [meta.get(k) for k in ("M_d", "B_d", "K_d")]
+    if log.n == 0 or not meta.get("controller") or any(g is None for g in gains):
+        return None
+    f_z, z = log["f_true_world_n"][:, 2], log["x_ee_m"][:, 2]
+    if not (np.isfinite(f_z).all() and np.isfinite(z).all()):
+        return None
+    # the filter's module compiles numba kernels: imported here, so that reading a
+    # recording (which imports this module) loads no compiler
+    from wmm_qp.control.admittance import AdmittanceConfig, AdmittanceFilter, AdmittanceState
+
+    m_d, b_d, k_d = (tuple(float(v) for v in g) for g in gains)
+    adm = AdmittanceFilter(AdmittanceConfig(M_d=m_d, B_d=b_d, K_d=k_d), meta["control_dt_s"])
+    held = (log["status"] == STATUS_CODES["fallback"]) | (log["nan_command"] > 0.5)
+    state, f = AdmittanceState.rest(), np.zeros(3)
+    z_pred = np.empty(log.n)
+    z_pred[0] = z[0]
+    for i in range(1, log.n):
+        if not held[i - 1]:
+            f[2] = f_z[i - 1]
+            state = adm.next(state, f)
+        z_pred[i] = z[0] + state.x_e_m[2]
+    return z_pred
+
+
+def handle_drop_m(log: RunLog) -> float | None:
+    """The largest sink of the handle below the admittance's prediction (m, >= 0):
+    max_i (z_pred(t_i) - z(t_i)) (:func:`predicted_handle_z`). The controller follows the
+    deadbanded estimate, not the true force: a steady load sinks the handle
+    (|F_z| - 3 N) / K_d, 2 mm less than the prediction (the safe side); the observer's
+    and the servo's lag make a sudden load's sink come a few ticks late."""
+    z_pred = predicted_handle_z(log)
+    if z_pred is None:
+        return None
+    return float(max(0.0, np.max(z_pred - log["x_ee_m"][:, 2])))
 
 
 def _estimate_check_metrics(log: RunLog) -> dict[str, Any]:

@@ -85,6 +85,7 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
         "q_upper": _limits_json(robot.q_upper),
         "K_d": list(task.admittance.K_d) if task.admittance.enabled else None,
         "B_d": list(task.admittance.B_d) if task.admittance.enabled else None,
+        "M_d": list(task.admittance.M_d) if task.admittance.enabled else None,
         "q0": [float(v) for v in task.q0],
         "feae": {"enabled": task.feae.enabled, "delta": list(task.feae.delta)},
         "forces": [s.as_table() for s in task.forces.segments],
