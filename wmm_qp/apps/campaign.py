@@ -512,7 +512,7 @@ def add_campaign_args(p) -> None:
     p.add_argument("--seed", type=int, help="campaign seed (default 0)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--ray", metavar="ADDRESS", help='run on Ray: a cluster address, or "local"')
-    p.add_argument("--family", choices=FAMILIES,
+    p.add_argument("--family",
                    help="which scenarios: safety (default: configurations, payloads, pushes,"
                    " faults, obstacles) or fall_risk (obstacles that stop the base but not the"
                    " arm, leans, stumbles while walking)")  # fmt: skip

@@ -241,11 +241,14 @@ def _dead_end(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
         return (frame.box("end_wall", r + 0.05, off, z, (0.05, 0.5 * width + 0.1, h)),)
 
     r = _at_clearance(robot, q0, end, want)
-    left = _widened(robot, q0, lambda w: _walls_beside(frame, floor_z, w, w, r), 0.05,
-                    0.5 * width)  # fmt: skip
-    half_w = max(left, 0.5 * width)
-    obstacles = (*_walls_beside(frame, floor_z, half_w + off, half_w - off, r),
-                 frame.box("end_wall", r + 0.05, off, z, (0.05, half_w + 0.1, h)))  # fmt: skip
+    # each side wall at least 5 cm clear of the robot (the passage widened if need be)
+    left = _widened(robot, q0, lambda w: _walls_beside(frame, floor_z, w, 5.0, r)[:1], 0.05,
+                    0.5 * width + off)  # fmt: skip
+    right = _widened(robot, q0, lambda w: _walls_beside(frame, floor_z, 5.0, w, r)[1:], 0.05,
+                     0.5 * width - off)  # fmt: skip
+    centre, half_w = 0.5 * (left - right), 0.5 * (left + right)
+    obstacles = (*_walls_beside(frame, floor_z, left, right, r),
+                 frame.box("end_wall", r + 0.05, centre, z, (0.05, half_w + 0.1, h)))  # fmt: skip
     desc.update(width_m=round(2 * half_w, 3), clearance_m=round(want, 3))
     return obstacles, [_lead(frame, rng, float(rng.uniform(0.5, 1.5)), T + 1.0)]
 
