@@ -41,8 +41,10 @@ def _fingerprint(task, desc) -> str:
         "q0": task.q0.tolist(),
         "duration_s": task.duration_s,
         "forces": [s.as_table() for s in task.forces.segments],
-        "obstacles": [[o.name, o.shape, list(o.pos_m), list(o.size_m), list(o.rpy_deg)]
-                      for o in task.obstacles],  # fmt: skip
+        "obstacles": [
+            [o.name, o.shape, list(o.pos_m), list(o.size_m), list(o.rpy_deg)]
+            for o in task.obstacles
+        ],  # fmt: skip
         "realism": realism,
         "faults": {k: list(v) if isinstance(v, tuple) else v for k, v in faults.items()},
     }

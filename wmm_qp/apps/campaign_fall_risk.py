@@ -168,8 +168,13 @@ def _gap(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
 
     def build(r: float) -> tuple:
         return tuple(
-            frame.box(f"gap_{side}", r + depth, off + sign * (0.5 * width + half), z,
-                      (depth, half, WALL_HALF_HEIGHT_M))  # fmt: skip
+            frame.box(
+                f"gap_{side}",
+                r + depth,
+                off + sign * (0.5 * width + half),
+                z,
+                (depth, half, WALL_HALF_HEIGHT_M),
+            )  # fmt: skip
             for side, sign in (("left", 1.0), ("right", -1.0))
         )
 
@@ -201,8 +206,13 @@ def _corner(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
         half = 0.5 * (r + 1.5)
         return (
             frame.box("inner_wall", r - half, side * (inner + 0.05), z, (half, 0.05, h)),
-            frame.box("outer_wall", 0.5 * (r + corridor) - 0.75, -side * (outer + 0.05), z,
-                      (0.5 * (r + corridor + 1.5), 0.05, h)),  # fmt: skip
+            frame.box(
+                "outer_wall",
+                0.5 * (r + corridor) - 0.75,
+                -side * (outer + 0.05),
+                z,
+                (0.5 * (r + corridor + 1.5), 0.05, h),
+            ),  # fmt: skip
             frame.box("end_wall", r + corridor + 0.05, side * 1.0, z, (0.05, 1.0 + outer, h)),
         )
 
@@ -223,8 +233,13 @@ def _corner(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
     t_turn = min(t_turn, 0.6 * T)
     segments = [
         ForceSegment(t_lead, t_turn + 0.5, frame.world(f, 0.0, down), ramp_s=0.5, kind="user"),
-        ForceSegment(t_turn, T + 1.0, frame.world(f * math.cos(turn), side * f * math.sin(turn),
-                                                  down), ramp_s=0.5, kind="user"),  # fmt: skip
+        ForceSegment(
+            t_turn,
+            T + 1.0,
+            frame.world(f * math.cos(turn), side * f * math.sin(turn), down),
+            ramp_s=0.5,
+            kind="user",
+        ),  # fmt: skip
     ]
     desc.update(turn="left" if side > 0 else "right", corridor_m=round(corridor, 3),
                 corner_ahead_m=round(ahead, 3), turn_s=round(t_turn, 2))  # fmt: skip
