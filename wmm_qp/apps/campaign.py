@@ -3,7 +3,11 @@
 Scenario ``k`` of a campaign with seed ``s`` is built from ``numpy.random.default_rng([s,
 k])`` alone (:func:`make_scenario`), so a run's result does not depend on which worker
 ran it, nor on how many workers there are: the table is the same with 1 worker, 2, or on
-Ray. Each scenario draws, on top of the base task (``tasks/campaign.toml``):
+Ray. Two families of scenarios (``--family``): ``safety`` (the default, below) and
+``fall_risk`` (surroundings that stop the base but not the arm, leans and stumbles while
+walking: :mod:`wmm_qp.apps.campaign_fall_risk`, its own stream of draws, so that the safety
+family's scenarios are those drawn before it existed). Each safety scenario draws, on top
+of the base task (``tasks/campaign.toml``):
 
 - the start: ``q0`` or ``q_feae`` of the robot file, arm joints perturbed (sigma 0.1 rad,
   kept 0.1 rad inside their limits), base pose anywhere in a 2 m square with any heading;
@@ -45,7 +49,12 @@ Definitions of the table's rows (``summarize``):
 - primary-task stuck ticks: ticks where the bounds kept ||J dq - dx_r|| above stuck_tol;
 - runs stopped because the simulated robot diverged (MuJoCo reported a NaN or huge
   acceleration and reset its state; the run stops there, ``PlantDivergedError``);
-- worst force-estimation error: the largest |F_est - F_true| on any axis of any run (N).
+- worst force-estimation error: the largest |F_est - F_true| on any axis of any run (N);
+- support-mode triggers, estimate check trips, watchdog holds (the handle watchdog's,
+  where the controller has one): how often each took over;
+- handle drops: runs whose handle sank more than ``HANDLE_DROP_TOL_M`` below the vertical
+  admittance's prediction (``handle_drop_m``, records/metrics.py); the worst drop (m) and
+  its run.
 """
 
 from __future__ import annotations
