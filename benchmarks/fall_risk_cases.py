@@ -16,8 +16,10 @@ Cases (task files; each row's command reruns it alone):
 Columns: ``handle_drop_m`` (the largest sink of the handle below the vertical
 admittance's prediction, records/metrics.py), ticks a joint saturated in the plant,
 ticks outside a joint limit, ticks in collision with an obstacle, fallback ticks,
-support-mode triggers, and holds (the handle watchdog's, where the run has one; then the
-estimate check's trips).
+support-mode triggers, holds (the handle watchdog's, where the run has one; then the
+estimate check's trips), and the handle's horizontal travel while the run's heaviest
+downward load acts (``travel_xy_m`` of that segment: a cane that runs ahead of a person
+falling onto it).
 
     python benchmarks/fall_risk_cases.py [--controller hqp] [--workers 2] [--cases a,b,c,d]
 """
@@ -45,6 +47,7 @@ COLUMNS = (
     ("support triggers", "support_mode_triggers"),
     ("watchdog holds", "watchdog_holds"),
     ("estimate-check trips", "estimate_check_trips"),
+    ("travel under the heaviest load (m)", "heavy_travel_m"),
 )
 
 
@@ -59,8 +62,10 @@ def one(job: tuple[str, str, str | None]) -> dict:
         task = task.with_overrides(controller={"kind": controller})
     m = run_task(task).metrics
     row = {"case": case, "file": rel, "controller": m.get("controller")}
-    row.update({key: m.get(key) for _, key in COLUMNS})
-    row["max_torque_ratio"] = m.get("max_torque_ratio")
+    row.update({key: m.get(key) for _, key in COLUMNS if key != "heavy_travel_m"})
+    # how far the handle went while the heaviest load of the run pressed down on it
+    heaviest = min(m["segments"], key=lambda s: s["force_world_n"][2], default=None)
+    row["heavy_travel_m"] = heaviest["travel_xy_m"] if heaviest else None
     return row
 
 

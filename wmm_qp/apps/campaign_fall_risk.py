@@ -10,14 +10,16 @@ consecutive runs hold one of each:
 - ``obstacle``: a low box (0.1-0.5 m high) or a table (its top 0.25-0.5 m above the
   floor, on four legs) 0.1-0.5 m ahead of the robot in the direction of the lead; the
   user leads into it (12-30 N, leaning 0-20 N on the handle) and keeps leading;
-- ``gap``: two tall boxes with a gap of 0.60-0.85 m between them (the robot is 0.64 m
+- ``gap``: two boxes (0.3-1.0 m high) with a gap of 0.60-0.85 m between them (the robot is 0.64 m
   across its wheels and keeps 5 cm from obstacles: from a little narrower than the robot
   to a little wider than it with its safety distances), entered up to 10 cm off-centre;
 - ``corner``: an L-shaped corridor (0.9-1.3 m wide) turning left or right 0.3-1.0 m
-  ahead; the user turns the lead 60-90 degrees towards the corner's side early, while
-  the base is still short of the corner;
+  ahead; the user turns the lead 60-90 degrees towards the corner's side early, about
+  when the robot's front reaches the corner's edge, the base still short of it;
 - ``dead_end``: a passage 0.8-1.2 m wide closed 0.2-0.8 m ahead; the user leads into it
   and keeps leading;
+- the walls of the gap, the corner and the dead end are 0.3-1.0 m high: from a sofa's
+  or a bed's side, which the handle (0.91 m above the floor) passes over, to a wall;
 - ``lean``: on open floor, the user leans 30-80 N down with a horizontal part of 0-30 N
   in any direction, fast (brought in within 0.1-0.4 s) or slow (1-3 s), held 1-3 s,
   then lets go; half of them while leading the cane;
@@ -45,7 +47,9 @@ from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 FALL_RISK_KINDS = ("obstacle", "gap", "corner", "dead_end", "lean", "stumble")
 FALL_RISK_S = 10.0  # s: a lead reaches an obstacle 0.5 m ahead and pushes on for 3 s
 STREAM = 2  # the third seed word of this family's draws
-WALL_HALF_HEIGHT_M = 0.5  # walls and the gap's boxes: 1 m high, from the floor
+# m: height of the walls, furniture sides and the gap's boxes, from the floor: from a
+# sofa's or a bed's side (the handle, 0.91 m up, passes over it) to a wall
+WALL_HEIGHTS_M = (0.3, 1.0)
 
 
 def floor_z_m(robot) -> float:
@@ -164,7 +168,8 @@ def _gap(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
     off = float(rng.uniform(-0.1, 0.1))
     want = float(rng.uniform(0.1, 0.5))
     depth = float(rng.uniform(0.05, 0.2))
-    z, half = floor_z + WALL_HALF_HEIGHT_M, 0.6
+    h = 0.5 * float(rng.uniform(*WALL_HEIGHTS_M))
+    z, half = floor_z + h, 0.6
 
     def build(r: float) -> tuple:
         return tuple(
@@ -173,21 +178,22 @@ def _gap(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
                 r + depth,
                 off + sign * (0.5 * width + half),
                 z,
-                (depth, half, WALL_HALF_HEIGHT_M),
+                (depth, half, h),
             )  # fmt: skip
             for side, sign in (("left", 1.0), ("right", -1.0))
         )
 
     r = _at_clearance(robot, q0, build, want)
-    desc.update(gap_m=round(width, 3), offset_m=round(off, 3), clearance_m=round(want, 3))
+    desc.update(gap_m=round(width, 3), offset_m=round(off, 3), clearance_m=round(want, 3),
+                height_m=round(2 * h, 3))  # fmt: skip
     return build(r), [_lead(frame, rng, float(rng.uniform(0.5, 1.5)), T + 1.0)]
 
 
-def _walls_beside(frame, floor_z, left_m: float, right_m: float, end_m: float) -> tuple:
-    """Two walls (10 cm thick) along the lead from 1.5 m behind the base to ``end_m``
-    ahead, their inner faces ``left_m`` to the left and ``right_m`` to the right."""
+def _walls_beside(frame, floor_z, left_m: float, right_m: float, end_m: float, h) -> tuple:
+    """Two walls (10 cm thick, ``2 h`` high) along the lead from 1.5 m behind the base to
+    ``end_m`` ahead, their inner faces ``left_m`` to the left and ``right_m`` to the right."""
     half_len = 0.5 * (end_m + 1.5)
-    z, h = floor_z + WALL_HALF_HEIGHT_M, WALL_HALF_HEIGHT_M
+    z = floor_z + h
     return (
         frame.box("wall_left", end_m - half_len, left_m + 0.05, z, (half_len, 0.05, h)),
         frame.box("wall_right", end_m - half_len, -right_m - 0.05, z, (half_len, 0.05, h)),
@@ -198,7 +204,8 @@ def _corner(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
     side = float(rng.choice([-1.0, 1.0]))  # +1: the corridor turns left
     corridor = float(rng.uniform(0.9, 1.3))
     ahead = float(rng.uniform(0.3, 1.0))  # the corner's edge ahead of the robot's front
-    z, h = floor_z + WALL_HALF_HEIGHT_M, WALL_HALF_HEIGHT_M
+    h = 0.5 * float(rng.uniform(*WALL_HEIGHTS_M))
+    z = floor_z + h
 
     def build_at(inner: float, r: float, outer: float) -> tuple:
         # the inner wall on the turn's side ends at the corner's edge (r ahead); the outer
@@ -242,7 +249,8 @@ def _corner(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
         ),  # fmt: skip
     ]
     desc.update(turn="left" if side > 0 else "right", corridor_m=round(corridor, 3),
-                corner_ahead_m=round(ahead, 3), turn_s=round(t_turn, 2))  # fmt: skip
+                corner_ahead_m=round(ahead, 3), turn_s=round(t_turn, 2),
+                height_m=round(2 * h, 3))  # fmt: skip
     return obstacles, segments
 
 
@@ -250,21 +258,23 @@ def _dead_end(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
     width = float(rng.uniform(0.8, 1.2))
     off = float(rng.uniform(-0.1, 0.1))
     want = float(rng.uniform(0.2, 0.8))
-    z, h = floor_z + WALL_HALF_HEIGHT_M, WALL_HALF_HEIGHT_M
+    h = 0.5 * float(rng.uniform(*WALL_HEIGHTS_M))
+    z = floor_z + h
 
     def end(r: float) -> tuple:
         return (frame.box("end_wall", r + 0.05, off, z, (0.05, 0.5 * width + 0.1, h)),)
 
     r = _at_clearance(robot, q0, end, want)
     # each side wall at least 5 cm clear of the robot (the passage widened if need be)
-    left = _widened(robot, q0, lambda w: _walls_beside(frame, floor_z, w, 5.0, r)[:1], 0.05,
+    left = _widened(robot, q0, lambda w: _walls_beside(frame, floor_z, w, 5.0, r, h)[:1], 0.05,
                     0.5 * width + off)  # fmt: skip
-    right = _widened(robot, q0, lambda w: _walls_beside(frame, floor_z, 5.0, w, r)[1:], 0.05,
+    right = _widened(robot, q0, lambda w: _walls_beside(frame, floor_z, 5.0, w, r, h)[1:], 0.05,
                      0.5 * width - off)  # fmt: skip
     centre, half_w = 0.5 * (left - right), 0.5 * (left + right)
-    obstacles = (*_walls_beside(frame, floor_z, left, right, r),
+    obstacles = (*_walls_beside(frame, floor_z, left, right, r, h),
                  frame.box("end_wall", r + 0.05, centre, z, (0.05, half_w + 0.1, h)))  # fmt: skip
-    desc.update(width_m=round(2 * half_w, 3), clearance_m=round(want, 3))
+    desc.update(width_m=round(2 * half_w, 3), clearance_m=round(want, 3),
+                height_m=round(2 * h, 3))  # fmt: skip
     return obstacles, [_lead(frame, rng, float(rng.uniform(0.5, 1.5)), T + 1.0)]
 
 
