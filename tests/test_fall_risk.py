@@ -157,3 +157,12 @@ def test_an_unknown_family_exits_2_with_one_line(capsys):
     rc = cli.main(["campaign", "--quiet", "--family", "nope"])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "fall_risk" in err and "\n" not in err
+
+
+def test_a_short_duration_cuts_the_fall_risk_scenarios_short_without_breaking_them(base, robot):
+    for T in (0.3, 2.0):
+        spec = CampaignSpec(runs=6, seed=5, family="fall_risk", duration_s=T)
+        for k in range(6):
+            task, _ = make_scenario(spec, k, base, robot)
+            assert task.duration_s == T
+            assert all(s.start_s < T for s in task.forces.segments)

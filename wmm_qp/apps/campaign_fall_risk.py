@@ -36,6 +36,7 @@ sensor). No lean or stumble comes before the start-up (``startup_s``). The defau
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import xml.etree.ElementTree as ET
 from typing import Any
@@ -330,6 +331,17 @@ def _stumble(frame, rng, robot, q0, floor_z, T, desc, ready: float) -> tuple[tup
     return (), [walk, fall]
 
 
+def _fitted(segments: list[ForceSegment], T: float) -> list[ForceSegment]:
+    """The segments that start inside a run of T s, each ramp shortened to fit its
+    segment (a short ``--duration`` cuts the scenario short; it never breaks it)."""
+    out = []
+    for seg in segments:
+        if seg.start_s < T and seg.end_s > seg.start_s + 0.02:
+            ramp = min(seg.ramp_s, 0.5 * (seg.end_s - seg.start_s))
+            out.append(dataclasses.replace(seg, ramp_s=ramp))
+    return out
+
+
 _LAYOUTS = {"obstacle": _obstacle, "gap": _gap, "corner": _corner, "dead_end": _dead_end}
 
 
@@ -367,7 +379,7 @@ def fall_risk_scenario(spec, index: int, task, robot) -> tuple[dict[str, Any], d
     overrides = {
         "name": f"fall_risk_{spec.seed}_{index}",
         "q0": q0,
-        "forces": ForceSchedule(segments),
+        "forces": ForceSchedule(_fitted(segments, T)),
         "faults": {},
         "realism": realism,
         "obstacles": obstacles,
