@@ -166,3 +166,22 @@ def test_a_short_duration_cuts_the_fall_risk_scenarios_short_without_breaking_th
             task, _ = make_scenario(spec, k, base, robot)
             assert task.duration_s == T
             assert all(s.start_s < T for s in task.forces.segments)
+
+
+def test_the_fall_risk_table_totals_each_kind_and_counts_a_drop_beyond_1_cm():
+    from wmm_qp.apps.campaign import summarize
+
+    rows = [
+        {"index": 0, "fault": "none", "kind": "gap", "controller": "hqp",
+         "torque_saturation_ticks": 5, "handle_drop_m": 0.3, "handle_drops": 1},
+        {"index": 1, "fault": "none", "kind": "gap", "controller": "hqp",
+         "torque_saturation_ticks": 0, "handle_drop_m": 0.004, "handle_drops": 0},
+        {"index": 2, "fault": "none", "kind": "lean", "controller": "hqp",
+         "torque_saturation_ticks": 2, "handle_drop_m": 0.02, "handle_drops": 1},
+    ]  # fmt: skip
+    table = summarize(rows)
+    gap = table["kinds"]["gap"]
+    assert (gap["runs"], gap["torque_saturation_ticks"], gap["runs_saturated"]) == (2, 5, 1)
+    assert gap["worst_handle_drop_m"] == 0.3 and gap["handle_drops"] == 1
+    assert table["counts"]["handle_drops"]["total"] == 2
+    assert (table["worst_handle_drop_m"], table["worst_handle_drop_run"]) == (0.3, 0)

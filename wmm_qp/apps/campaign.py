@@ -502,12 +502,33 @@ def summarize(rows: list[dict], spec: CampaignSpec | None = None) -> dict[str, A
     for r in rows:
         by_fault[r["fault"]] = by_fault.get(r["fault"], 0) + 1
     table["faults"] = dict(sorted(by_fault.items()))
-    if any("kind" in r for r in rows):  # the fall-risk family's kinds of scenario
-        by_kind: dict[str, int] = {}
-        for r in rows:
-            by_kind[r.get("kind", "-")] = by_kind.get(r.get("kind", "-"), 0) + 1
-        table["kinds"] = dict(sorted(by_kind.items()))
+    if any("kind" in r for r in rows):  # the fall-risk family: its kinds of scenario
+        table["kinds"] = {k: _kind_totals([r for r in ok if r.get("kind") == k])
+                          for k in sorted({r.get("kind", "-") for r in rows})}  # fmt: skip
     return table
+
+
+# per kind of fall-risk scenario: (column, per-run metric) totalled
+KIND_COLUMNS = (
+    ("saturated", "torque_saturation_ticks"),
+    ("joint limit", "joint_limit_violations"),
+    ("collision", "collision_ticks"),
+    ("fallback", "fallback_ticks"),
+    ("support", "support_mode_triggers"),
+    ("drops > 1 cm", "handle_drops"),
+)
+
+
+def _kind_totals(rows: list[dict]) -> dict[str, Any]:
+    """One kind's runs, each KIND_COLUMNS total (ticks; support triggers; runs with a
+    drop), the runs with any saturated tick, and its worst handle drop (m)."""
+    out: dict[str, Any] = {"runs": len(rows)}
+    for _, key in KIND_COLUMNS:
+        out[key] = int(sum(int(r.get(key) or 0) for r in rows))
+    out["runs_saturated"] = int(sum(bool(r.get("torque_saturation_ticks")) for r in rows))
+    drops = [r["handle_drop_m"] for r in rows if r.get("handle_drop_m") is not None]
+    out["worst_handle_drop_m"] = max(drops) if drops else None
+    return out
 
 
 # ---- command line ----------------------------------------------------------------------------
@@ -544,7 +565,8 @@ def add_campaign_args(p) -> None:
 
 
 def table_text(table: dict[str, Any]):
-    """The campaign table as a rich Table."""
+    """The campaign table as a rich Table (and, for the fall-risk family, a second one
+    by kind of scenario)."""
     from rich.table import Table
 
     from wmm_qp.apps.terminal import markup
@@ -586,7 +608,19 @@ def table_text(table: dict[str, Any]):
         "-",
         "-" if drop is None else str(table["worst_handle_drop_run"]),
     )
-    return t
+    if not table.get("kinds"):
+        return t
+    from rich.console import Group
+
+    k = Table(title="by kind of scenario (ticks; support triggers; runs with a drop)",
+              show_header=True, header_style="bold")  # fmt: skip
+    for col in ("kind", "runs", *(label for label, _ in KIND_COLUMNS), "worst drop (m)"):
+        k.add_column(col, justify="left" if col == "kind" else "right")
+    for kind, row in table["kinds"].items():
+        drop = row["worst_handle_drop_m"]
+        k.add_row(kind, str(row["runs"]), *(str(row[key]) for _, key in KIND_COLUMNS),
+                  "-" if drop is None else f"{drop:.3f}")  # fmt: skip
+    return Group(t, k)
 
 
 def _campaign_rows(args):
