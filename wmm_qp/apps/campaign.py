@@ -70,6 +70,7 @@ from typing import Any
 
 import numpy as np
 
+from wmm_qp.apps.campaign_draws import draw_model_error, draw_start
 from wmm_qp.apps.campaign_fall_risk import FALL_RISK_S, fall_risk_scenario
 from wmm_qp.errors import WmmError
 from wmm_qp.paths import TASKS_DIR
@@ -186,13 +187,7 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
     rng = np.random.default_rng([spec.seed, index])
     T = task.duration_s
 
-    start = str(rng.choice(["q0", "q_feae"]))
-    q0 = robot.params.configuration(start)
-    lo = np.where(np.isfinite(robot.q_lower), robot.q_lower + 0.1, -np.inf)
-    hi = np.where(np.isfinite(robot.q_upper), robot.q_upper - 0.1, np.inf)
-    q0[3:] = np.clip(q0[3:] + rng.normal(0.0, 0.1, 7), lo[3:], hi[3:])
-    q0[:2] = rng.uniform(-1.0, 1.0, 2)
-    q0[2] = rng.uniform(-np.pi, np.pi)
+    start, q0 = draw_start(rng, robot, 0.1)
     special = rng.random()
     limited = np.flatnonzero(np.isfinite(robot.q_upper))
     if special < 0.05:
@@ -237,12 +232,7 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
         "infeasible": {"infeasible_s": window},
     }[kind]
     desc["fault"] = kind
-    realism = {
-        "seed": int(rng.integers(0, 2**31 - 1)),
-        "mass_error": float(rng.uniform(0.0, 0.1)),
-        "com_error_m": float(rng.uniform(0.0, 0.01)),
-        "friction_error": float(rng.uniform(0.0, 0.3)),
-    }
+    realism = draw_model_error(rng)
     desc["mass_error"] = round(realism["mass_error"], 3)
     obstacles = obstacles_around(np.random.default_rng([spec.seed, index, 1]), q0, robot, push_dir)
     desc["obstacles"] = len(obstacles)

@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from wmm_qp.apps.campaign_draws import draw_model_error, draw_start
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
 FALL_RISK_KINDS = ("obstacle", "gap", "corner", "dead_end", "lean", "stumble")
@@ -351,13 +352,7 @@ def fall_risk_scenario(spec, index: int, task, robot) -> tuple[dict[str, Any], d
     rng = np.random.default_rng([spec.seed, index, STREAM])
     kind = FALL_RISK_KINDS[index % len(FALL_RISK_KINDS)]
     T = task.duration_s
-    start = str(rng.choice(["q0", "q_feae"]))
-    q0 = robot.params.configuration(start)
-    lo = np.where(np.isfinite(robot.q_lower), robot.q_lower + 0.1, -np.inf)
-    hi = np.where(np.isfinite(robot.q_upper), robot.q_upper - 0.1, np.inf)
-    q0[3:] = np.clip(q0[3:] + rng.normal(0.0, 0.05, 7), lo[3:], hi[3:])
-    q0[:2] = rng.uniform(-1.0, 1.0, 2)
-    q0[2] = rng.uniform(-math.pi, math.pi)
+    start, q0 = draw_start(rng, robot, 0.05)
     frame = _Frame(q0[:2], float(q0[2] + rng.uniform(-math.pi / 4, math.pi / 4)))
     desc: dict[str, Any] = {"index": index, "family": "fall_risk", "kind": kind,
                             "start": start, "fault": "none"}  # fmt: skip
@@ -368,12 +363,7 @@ def fall_risk_scenario(spec, index: int, task, robot) -> tuple[dict[str, Any], d
     else:
         make = _lean if kind == "lean" else _stumble
         obstacles, segments = make(frame, rng, robot, q0, floor_z, T, desc, ready)
-    realism = {
-        "seed": int(rng.integers(0, 2**31 - 1)),
-        "mass_error": float(rng.uniform(0.0, 0.1)),
-        "com_error_m": float(rng.uniform(0.0, 0.01)),
-        "friction_error": float(rng.uniform(0.0, 0.3)),
-    }
+    realism = draw_model_error(rng)
     desc["mass_error"] = round(realism["mass_error"], 3)
     desc["obstacles"] = len(obstacles)
     overrides = {
