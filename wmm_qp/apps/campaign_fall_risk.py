@@ -10,7 +10,7 @@ consecutive runs hold one of each:
 - ``obstacle``: a low box (0.1-0.5 m high) or a table (its top 0.25-0.5 m above the
   floor, on four legs) 0.1-0.5 m ahead of the robot in the direction of the lead; the
   user leads into it (12-30 N, leaning 0-20 N on the handle) and keeps leading;
-- ``gap``: two boxes (0.3-1.0 m high) with a gap of 0.60-0.85 m between them (the robot is 0.64 m
+- ``gap``: two boxes with a gap of 0.60-0.85 m between them (the robot is 0.64 m
   across its wheels and keeps 5 cm from obstacles: from a little narrower than the robot
   to a little wider than it with its safety distances), entered up to 10 cm off-centre;
 - ``corner``: an L-shaped corridor (0.9-1.3 m wide) turning left or right 0.3-1.0 m
