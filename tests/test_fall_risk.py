@@ -78,7 +78,8 @@ def test_fall_risk_scenarios_are_reproducible_and_each_kind_has_its_layout(base,
         make_scenario(FALL, k + 6, base, robot)  # other draws in between change nothing
         again, desc_again = make_scenario(FALL, k, base, robot)
         assert _fingerprint(task, desc) == _fingerprint(again, desc_again)
-        assert desc["family"] == "fall_risk" and task.duration_s == 10.0
+        assert desc["family"] == "fall_risk"
+        assert task.duration_s == (18.0 if desc["kind"] == "corner" else 10.0)
         seen[desc["kind"]] = (task, desc)
     assert set(seen) == set(FALL_RISK_KINDS)
     for kind in ("obstacle", "gap", "corner", "dead_end"):

@@ -71,7 +71,12 @@ from typing import Any
 import numpy as np
 
 from wmm_qp.apps.campaign_draws import draw_model_error, draw_start
-from wmm_qp.apps.campaign_fall_risk import FALL_RISK_S, fall_risk_scenario
+from wmm_qp.apps.campaign_fall_risk import (
+    CORNER_S,
+    FALL_RISK_S,
+    fall_risk_duration_s,
+    fall_risk_scenario,
+)
 from wmm_qp.errors import WmmError
 from wmm_qp.paths import TASKS_DIR
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
@@ -179,7 +184,7 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
     if spec.duration_s:
         overrides["duration_s"] = float(spec.duration_s)
     elif spec.family == "fall_risk":
-        overrides["duration_s"] = FALL_RISK_S
+        overrides["duration_s"] = fall_risk_duration_s(index)
     task = base.with_overrides(**overrides) if overrides else base
     if spec.family == "fall_risk":
         changes, desc = fall_risk_scenario(spec, index, task, robot)
@@ -539,7 +544,7 @@ def add_campaign_args(p) -> None:
     p.add_argument("--controller", help="override the base task's controller: pinv, hqp or wqp")
     p.add_argument("--duration", type=float,
                    help="simulated seconds per scenario (default 5; fall_risk"
-                   f" {FALL_RISK_S:g})")  # fmt: skip
+                   f" {FALL_RISK_S:g}, its corners {CORNER_S:g})")  # fmt: skip
     p.add_argument("--startup", type=float,
                    help=f"no payload before this many seconds (default {STARTUP_S:g}: the"
                    " start-up in which the cane gets ready for its rated load)")  # fmt: skip

@@ -13,9 +13,10 @@ consecutive runs hold one of each:
 - ``gap``: two boxes with a gap of 0.60-0.85 m between them (the robot is 0.64 m
   across its wheels and keeps 5 cm from obstacles: from a little narrower than the robot
   to a little wider than it with its safety distances), entered up to 10 cm off-centre;
-- ``corner``: an L-shaped corridor (0.9-1.3 m wide) turning left or right 0.3-1.0 m
-  ahead; the user turns the lead 60-90 degrees towards the corner's side early, about
-  when the robot's front reaches the corner's edge, the base still short of it;
+- ``corner``: an L-shaped corridor (0.9-1.3 m wide) turning left or right 0.1-0.6 m
+  ahead; the user leads (15-35 N) and turns the lead 60-90 degrees towards the corner's
+  side early, about when the robot's front reaches the corner's edge, the base still
+  short of it;
 - ``dead_end``: a passage 0.8-1.2 m wide closed 0.2-0.8 m ahead; the user leads into it
   and keeps leading;
 - the walls of the gap, the corner and the dead end are 0.3-1.0 m high: from a sofa's
@@ -31,7 +32,7 @@ Every scenario starts from ``q0`` or ``q_feae`` (arm joints perturbed, sigma 0.0
 at a random base pose, the lead within 45 degrees of the base's heading, with model
 error drawn as in the safety family; no faults (what breaks here is the control, not a
 sensor). No lean or stumble comes before the start-up (``startup_s``). The default run is
-``FALL_RISK_S`` long.
+``FALL_RISK_S`` long, a corner's ``CORNER_S``.
 """
 
 from __future__ import annotations
@@ -48,6 +49,10 @@ from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
 FALL_RISK_KINDS = ("obstacle", "gap", "corner", "dead_end", "lean", "stumble")
 FALL_RISK_S = 10.0  # s: a lead reaches an obstacle 0.5 m ahead and pushes on for 3 s
+# s: a corner's run; the arm follows a turn the base cannot at the lead's pace (~0.1 m/s):
+# reaching out of its envelope takes 6-11 s after the turn (benchmarks/fall_risk_cases/
+# early_corner.toml gives way 11 s after it)
+CORNER_S = 18.0
 STREAM = 2  # the third seed word of this family's draws
 # m: height of the walls, furniture sides and the gap's boxes, from the floor: from a
 # sofa's or a bed's side (the handle, 0.91 m up, passes over it) to a wall
@@ -205,7 +210,7 @@ def _walls_beside(frame, floor_z, left_m: float, right_m: float, end_m: float, h
 def _corner(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
     side = float(rng.choice([-1.0, 1.0]))  # +1: the corridor turns left
     corridor = float(rng.uniform(0.9, 1.3))
-    ahead = float(rng.uniform(0.3, 1.0))  # the corner's edge ahead of the robot's front
+    ahead = float(rng.uniform(0.1, 0.6))  # the corner's edge ahead of the robot's front
     h = 0.5 * float(rng.uniform(*WALL_HEIGHTS_M))
     z = floor_z + h
 
@@ -233,13 +238,14 @@ def _corner(frame, rng, robot, q0, floor_z, T, desc) -> tuple[tuple, list]:
     r = _at_clearance(robot, q0, lambda r: build_at(inner, r, outer)[2:], ahead + corridor)
     obstacles = build_at(inner, max(r, 0.0), outer)
     t_lead = float(rng.uniform(0.5, 1.5))
-    f = float(rng.uniform(12.0, 30.0))
+    f = float(rng.uniform(15.0, 35.0))
     down = float(rng.uniform(0.0, 20.0))
     turn = math.radians(float(rng.uniform(60.0, 90.0)))
     # early: about when the robot's front (at F / B_d) reaches the corner's edge, the
-    # base still short of it
-    t_turn = t_lead + 1.0 + float(rng.uniform(0.6, 1.3)) * ahead / (f / 200.0)
-    t_turn = min(t_turn, 0.6 * T)
+    # base still short of it; in the first 40% of the run (the arm has the rest to
+    # follow the turn)
+    t_turn = t_lead + 1.0 + float(rng.uniform(0.8, 1.4)) * ahead / (f / 200.0)
+    t_turn = min(t_turn, 0.4 * T)
     segments = [
         ForceSegment(t_lead, t_turn + 0.5, frame.world(f, 0.0, down), ramp_s=0.5, kind="user"),
         ForceSegment(
@@ -344,6 +350,12 @@ def _fitted(segments: list[ForceSegment], T: float) -> list[ForceSegment]:
 
 
 _LAYOUTS = {"obstacle": _obstacle, "gap": _gap, "corner": _corner, "dead_end": _dead_end}
+
+
+def fall_risk_duration_s(index: int) -> float:
+    """The default length (s) of fall-risk scenario ``index``: CORNER_S for a corner,
+    else FALL_RISK_S."""
+    return CORNER_S if FALL_RISK_KINDS[index % len(FALL_RISK_KINDS)] == "corner" else FALL_RISK_S
 
 
 def fall_risk_scenario(spec, index: int, task, robot) -> tuple[dict[str, Any], dict[str, Any]]:
