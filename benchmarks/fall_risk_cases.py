@@ -19,7 +19,7 @@ ticks outside a joint limit, ticks in collision with an obstacle, fallback ticks
 support-mode triggers, holds (the handle watchdog's, where the run has one; then the
 estimate check's trips), and the handle's horizontal travel while the run's heaviest
 downward load acts (``travel_xy_m`` of that segment: a cane that runs ahead of a person
-falling onto it).
+falling onto it; "-" where nothing presses down).
 
     python benchmarks/fall_risk_cases.py [--controller hqp] [--workers 2] [--cases a,b,c,d]
 """
@@ -65,7 +65,8 @@ def one(job: tuple[str, str, str | None]) -> dict:
     row.update({key: m.get(key) for _, key in COLUMNS if key != "heavy_travel_m"})
     # how far the handle went while the heaviest load of the run pressed down on it
     heaviest = min(m["segments"], key=lambda s: s["force_world_n"][2], default=None)
-    row["heavy_travel_m"] = heaviest["travel_xy_m"] if heaviest else None
+    down = heaviest is not None and heaviest["force_world_n"][2] < 0.0
+    row["heavy_travel_m"] = heaviest["travel_xy_m"] if down else None
     return row
 
 
