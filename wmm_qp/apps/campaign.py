@@ -77,7 +77,7 @@ from wmm_qp.apps.campaign_fall_risk import (
     fall_risk_duration_s,
     fall_risk_scenario,
 )
-from wmm_qp.errors import WmmError
+from wmm_qp.errors import UnknownChoiceError, WmmError
 from wmm_qp.paths import TASKS_DIR
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
@@ -155,8 +155,6 @@ class CampaignSpec:
 
     def __post_init__(self) -> None:
         if self.family not in FAMILIES:
-            from wmm_qp.errors import UnknownChoiceError
-
             raise UnknownChoiceError("--family", self.family, FAMILIES)
         if self.runs < 1:
             raise WmmError(f"--runs must be at least 1, got {self.runs}")
@@ -647,7 +645,6 @@ def _campaign_rows(args):
     )
     if args.controller is not None:
         from wmm_qp.control.config import CONTROLLERS
-        from wmm_qp.errors import UnknownChoiceError
 
         if args.controller not in CONTROLLERS:
             raise UnknownChoiceError("controller", args.controller, CONTROLLERS)
