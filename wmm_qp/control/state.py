@@ -202,6 +202,16 @@ class TickState:
         return self.tau_s_nm if self.tau_m_nm is None else self.tau_m_nm
 
     @cached_property
+    def tau_held_nm(self) -> np.ndarray:
+        """The torque the arm holds (7, Nm), the larger in magnitude of the quasi-static
+        model's tau_s and the measured one, joint by joint: where the estimate lags a
+        growing load (a stumble), the joint already carries more than tau_s says."""
+        if self.tau_m_nm is None:
+            return self.tau_s_nm
+        return np.where(np.abs(self.tau_m_nm) > np.abs(self.tau_s_nm), self.tau_m_nm,
+                        self.tau_s_nm)  # fmt: skip
+
+    @cached_property
     def tau_s_rate_nm_s(self) -> np.ndarray:
         if self.f_rate_world_n_s is None:
             return np.zeros(self.robot.n_arm)

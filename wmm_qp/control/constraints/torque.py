@@ -12,6 +12,12 @@ which must lie in [-s tau_lim, s tau_lim] (s = ``margin``, tau_lim = robot.param
     +(d tau_s/dq) T dq <=  s tau_lim - tau_s(q) - max(r, 0) T
     -(d tau_s/dq) T dq <=  s tau_lim + tau_s(q) + min(r, 0) T
 
+tau_s(q) is taken as the torque the arm holds now (``TickState.tau_held_nm``): where the
+robot measures its joint torques, the larger in magnitude of the model's and the
+measured one, joint by joint. The estimate reaches a sudden load at the observer's
+20 1/s; in between, the joint carries more than the model says (a stumble onto the
+handle while walking: joint 2 saturated at 0.95 tau_lim by the model's count).
+
 Only the part of r that tightens a row is used (a load that is going away never
 licenses a motion that loads the joint more). T = max(``horizon_s``, dt). With T = dt
 and r = 0 this is the one-tick bound: tau(q + dq dt) within the limits. Why a longer horizon: with
@@ -78,7 +84,7 @@ class TorqueLimit(FixedShapeConstraint):
     def write(self, state, lb, ub, G, h) -> None:
         T = max(self.horizon_s, state.dt_s)
         rate = state.tau_s_rate_nm_s if self.needs_load_rate else self._no_rate
-        _rows(state.dtau_s_dq, state.tau_s_nm, rate, T, self.tau_max_nm, G, h)
+        _rows(state.dtau_s_dq, state.tau_held_nm, rate, T, self.tau_max_nm, G, h)
 
 
 @kernel((M, V, V, F8, V, M, V))
