@@ -82,3 +82,47 @@ def test_a_low_obstacle_stops_the_handle_without_a_jump_or_a_saturated_joint(
     assert np.max(z - z[0]) < 0.02
     # and where it stopped the arm could still carry the rated lean within 0.9 tau_lim
     assert m["max_torque_ratio"] < 0.9
+
+
+def test_the_load_envelope_rows_are_the_static_torque_with_the_rated_load_and_hold_a_broken_row(
+    robot,
+):
+    from wmm_qp.control.constraints import LoadEnvelope
+    from wmm_qp.control.state import Kinematics, TickState
+
+    env = LoadEnvelope(robot)
+    assert env.load_n == robot.params.rated_support_load_n > 0
+    kin = Kinematics(robot)
+    lim = 0.9 * np.asarray(robot.params.tau_lim_nm)
+    # q_feae carries the rated 50 N (0.84 tau_lim), not 70 N; q0 not even 50 N (1.46)
+    cases = (("q_feae", (5.0, -3.0, -10.0), False), ("q_feae", (0.0, 0.0, -70.0), True),
+             ("q0", (0.0, 0.0, 0.0), True))  # fmt: skip
+    for name, f, beyond in cases:
+        q = robot.params.configuration(name)
+        state = TickState(kin, q, np.asarray(f, float), dt_s=0.01)
+        ineq = env.compute(state)
+        # the same torque from the model's own gravity and Jacobian at the enveloping force
+        f_env = np.array([f[0], f[1], min(f[2], -env.load_n)])
+        tau = (kin.gravity(q) - state.J[:3].T @ f_env)[3:]
+        np.testing.assert_allclose(ineq.h, np.maximum(np.r_[lim - tau, lim + tau], 0.0), atol=1e-9)
+        broken = np.abs(tau) > lim
+        assert broken.any() == beyond
+        assert np.all(ineq.h >= 0.0)  # a broken row is held at 0: no worse, no recovery
+
+
+def test_the_joint_acceleration_box_is_about_the_previous_command_within_the_speed_limits(robot):
+    from types import SimpleNamespace
+
+    from wmm_qp.control.constraints import JointAccelerationLimit
+
+    c = JointAccelerationLimit(robot)
+    step = np.asarray(robot.params.ddq_max_rad_s2) * 0.01
+    dq_max = np.asarray(robot.params.dq_max_rad_s)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        dq_prev = rng.normal(0.0, 2.0, robot.nq)  # some beyond the speed limits (eq. 2)
+        box = c.compute(SimpleNamespace(dq_prev=dq_prev, dt_s=0.01))
+        centre = np.clip(dq_prev[3:], -dq_max, dq_max)
+        np.testing.assert_allclose(box.lb[3:], centre - step)
+        np.testing.assert_allclose(box.ub[3:], centre + step)
+        assert np.all(np.isinf(box.lb[:3])) and np.all(np.isinf(box.ub[:3]))
