@@ -12,10 +12,10 @@ push at F / B_d; the support mode instead holds the handle where the stumble beg
   - *sustained* (a fall onto the cane, however slowly it comes): the downward load
     averaged over the last ``sustained_s`` is at least ``rated_lean_n``, the heaviest
     lean the cane is rated for (below the arm's rated support load, so that the mode is
-    on before the load passes what the arm can carry; docs/design.md, section 9). Its
-    size and how long it lasts, whatever its rise or its direction in the plane: a
-    mean over sustained_s lets a ramp through at its crossing plus sustained_s / 2, and
-    no spike shorter than sustained_s (rated_lean_n / peak) trips it;
+    on before the load passes what the arm can carry; docs/design.md, section 9): its
+    size and how long it lasts, whatever its rise or its direction in the plane. The
+    mean triggers sustained_s / 2 after a ramp crosses rated_lean_n; a spike of peak P
+    only if it lasts longer than sustained_s rated_lean_n / P (a jolt is not a fall);
 
   never while a joint's measured torque is at its limit (a saturated joint carries a
   torque the observer cannot see, so the estimate is not the handle's force then: a
