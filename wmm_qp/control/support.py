@@ -160,8 +160,13 @@ class SupportMode:
                 return False
         self.on, self._calm_s = True, 0.0
         self.triggers += 1
-        self.anchor = np.array([state.x_e_m[0], state.x_e_m[1], 0.0])
+        self.reanchor(state)
         return True
+
+    def reanchor(self, state: AdmittanceState) -> None:
+        """Hold the handle about ``state``'s offset from now on (the loop's admittance
+        taken up from where the handle is, after a hold): no spring back to the old anchor."""
+        self.anchor = np.array([state.x_e_m[0], state.x_e_m[1], 0.0])
 
     def _sudden(self, f_world_n: np.ndarray, down: float, oldest: float) -> bool:
         """The stumble's test: heavy, with a push, and risen by trigger_rise_n within

@@ -180,7 +180,7 @@ class Pipeline:
     def _watch(self, q: np.ndarray, est: Estimate) -> None:
         """The handle watchdog's check of this reading; where it releases (the user let
         go), the admittance takes up from where the handle is, at rest, and the
-        watchdog predicts from there."""
+        watchdog and the support mode's spring start from there."""
         x, _ = self.robot.fk(q)
         nominal = self.x_d0 + self.dx_user * (self.good_ticks * self.dt)
         f = est.f_adm if not est.handled & FORCE_IMPLAUSIBLE else None
@@ -188,6 +188,8 @@ class Pipeline:
             self.adm_state = AdmittanceState(x - nominal, np.zeros(3))
             self.x_d = x
             self.watchdog.rebase(self.adm_state)
+            if self.support is not None:
+                self.support.reanchor(self.adm_state)
 
     def _estimate(self, r: SensorReading, t: float) -> Estimate:
         """The observer's estimate of an accepted reading, checked for plausibility."""
