@@ -218,14 +218,27 @@ class Controller(abc.ABC):
     def _solve(self, state: TickState, bounds: BoundSet) -> Decision:
         """The command at this state within these bounds."""
 
-    def brake(self) -> ControlOutput:
-        """The command for a tick without a trusted reading (status ``fallback``): the
-        braking command (``BoundSet.braking_command``) of the bounds at the last state
-        with the last command as the previous one. Zero where the bounds allow it; while
-        the base or the arm moves faster than its rate bounds can stop within a tick, a
-        deceleration inside them (a zero command would break them)."""
+    def brake(
+        self,
+        q: np.ndarray | None = None,
+        f_ext_world_n: np.ndarray | None = None,
+        tau_m_nm: np.ndarray | None = None,
+    ) -> ControlOutput:
+        """The braking command (status ``fallback``, ``BoundSet.braking_command``) with
+        the last command as the previous one, at ``q`` with the force ``f_ext_world_n``
+        where the tick has a trusted reading (a hold), else at the last state (a tick
+        without one). Zero where the bounds allow it; while the base or the arm moves
+        faster than its rate bounds can stop within a tick, a deceleration inside them
+        (a zero command would break them). At the reading's q, not a stale one: a row the
+        stale q broke stayed broken, and the correction that keeps it from loading
+        kept the joints moving for as long as the hold lasted."""
         t0 = time.perf_counter()
-        if self.state is None:
+        if q is not None and math.isfinite(float(np.sum(q))):
+            f = self.state.f_ext_world_n if self.state is not None else np.zeros(3)
+            if f_ext_world_n is not None and math.isfinite(float(np.sum(f_ext_world_n))):
+                f = f_ext_world_n
+            self.state_at(np.asarray(q, float), np.zeros(6), np.asarray(f, float), tau_m_nm)
+        elif self.state is None:
             self.state_at(self.robot.q0, np.zeros(6), np.zeros(3))
         state = self.state.with_previous(self.dq_prev, self.wheel_speed_prev_rad_s)
         bounds = self.assembler.assemble(state)

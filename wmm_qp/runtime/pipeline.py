@@ -216,9 +216,9 @@ class Pipeline:
         if refused:
             return self._hold(OK if self.controller is None else FALLBACK, np.zeros(6))
         if est.held:  # the estimate check: the robot does not follow this estimate
-            return self._hold(FALLBACK, np.zeros(6), ESTIMATE_HELD)
+            return self._hold(FALLBACK, np.zeros(6), ESTIMATE_HELD, (q, None, tau_m_nm))
         if self.watchdog is not None and self.watchdog.held:
-            return self._hold(WATCHDOG_HOLD, np.zeros(6))
+            return self._hold(WATCHDOG_HOLD, np.zeros(6), 0, (q, est.f_est, tau_m_nm))
         # the torque bounds need the load the arm carries, deadband or not (the deadband is
         # the admittance's, sec. 4.3): the raw estimate unless it was withheld
         raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
@@ -285,13 +285,14 @@ class Pipeline:
         dx_e = adm_next.dx_e_m_s + shortfall
         return AdmittanceState(self.adm_state.x_e_m + self.dt * dx_e, dx_e)
 
-    def _hold(self, status: str, dx_r: np.ndarray, handled: int = 0) -> ControlStep:
+    def _hold(self, status: str, dx_r: np.ndarray, handled: int = 0, reading=None) -> ControlStep:
         """A tick that holds still: the controller's braking command (zero if it has
-        none or it fails), the reference frozen."""
+        none or it fails), the reference frozen. ``reading``: (q, f, tau_m) of a trusted
+        reading, at which the brake is computed (else at the controller's last state)."""
         u, excess = self.u_zero, math.nan
         if self.controller is not None:
             try:
-                out = self.controller.brake()
+                out = self.controller.brake(*(reading or ()))
                 if np.isfinite(out.u).all():
                     u, excess = out.u, out.bound_excess
             except Exception:  # noqa: BLE001 - a controller that cannot brake: zero
