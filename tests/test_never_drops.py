@@ -12,6 +12,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from wmm_qp.control.status import FALLBACK, WATCHDOG_HOLD, status_code
 from wmm_qp.runtime.run import run_task
 from wmm_qp.task import load_task
 
@@ -126,3 +127,25 @@ def test_the_joint_acceleration_box_is_about_the_previous_command_within_the_spe
         np.testing.assert_allclose(box.lb[3:], centre - step)
         np.testing.assert_allclose(box.ub[3:], centre + step)
         assert np.all(np.isinf(box.lb[:3])) and np.all(np.isinf(box.ub[:3]))
+
+
+def test_a_hold_under_a_load_beyond_the_arm_brings_the_arm_to_rest(tmp_path):
+    # 100 N down with 20 N forward: twice the rated lean, beyond what the arm carries at
+    # q_feae (1.35 tau_lim); the watchdog or the estimate check holds the robot. Braked at
+    # the stale state of the last tick that moved, the joints ran on at their speed
+    # limits for the whole hold and into their stops.
+    path = tmp_path / "overload.toml"
+    text = _TASK.split("[[obstacles]]")[0].format(duration=8.0)
+    text += """
+[[forces]]
+start_s = 2.0
+end_s = 8.0
+ramp_s = 1.0
+kind = "user"
+force_world_n = [20.0, 0.0, -100.0]
+"""
+    path.write_text(textwrap.dedent(text))
+    log = run_task(load_task(path)).log
+    held = np.isin(log["status"], [status_code(FALLBACK), status_code(WATCHDOG_HOLD)])
+    assert held[-100:].all()
+    assert np.abs(log["dq"][-100:, 3:]).max() < 0.01
