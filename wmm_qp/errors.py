@@ -52,9 +52,13 @@ class LevelFailedError(SolverError):
         self.solutions = solutions
 
 
+MAX_REASON = 400  # characters: a value quoted in a message (a huge array, a long string) is cut
+
+
 def _one_line(text: str) -> str:
     lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
-    return " ".join(lines[:3]) if lines else "error"
+    line = " ".join(lines[:3]) if lines else "error"
+    return line if len(line) <= MAX_REASON else line[: MAX_REASON - 3] + "..."
 
 
 class PlantDivergedError(WmmError):

@@ -10,6 +10,12 @@ naming the file and the dotted key.
 Types are inferred from the default: ``float`` (ints accepted), ``int``, ``bool``,
 ``str``, or ``tuple`` of floats (a TOML array; its length must match the default's
 unless ``length=None`` is given).
+
+Every number is also held to the physical range of its unit (:data:`PHYSICAL_RANGES`,
+the largest magnitude a robot of this kind, its user or its simulation can mean; a
+field's own ``lo`` / ``hi`` replace it): a value past it is a typo or an attack, and
+one that passed would overflow a later computation or run for ever instead of failing
+here with the key's name.
 """
 
 from __future__ import annotations
@@ -22,6 +28,31 @@ from wmm_qp.errors import TaskFileError
 
 T = TypeVar("T")
 _SAME = object()
+
+# unit: the largest magnitude a value in it may take (tasks/README.md, "Ranges")
+PHYSICAL_RANGES: dict[str, float] = {
+    "N": 1e4,  # forces: 20 times a person's weight on the handle
+    "N/s": 1e6,
+    "Nm": 1e3,  # torques: 25 times the arm's largest joint-torque limit
+    "s": 86400.0,  # times and durations: a day
+    "1/s": 1e4,  # rates, gains, poles
+    "Hz": 1e3,
+    "deg": 3600.0,
+    "m": 1e3,  # lengths and positions: a kilometre
+    "m/s": 10.0,
+    "rad": 100.0,
+    "rad/s": 100.0,
+    "rad/s^2": 1e4,
+    "N/m": 1e7,
+    "N s/m": 1e7,
+    "N s^2/m": 1e7,
+    "Nm/rad": 1e7,
+    "Nm s/rad": 1e7,
+    "Nm/(rad s)": 1e8,
+    "Nm^2 s^2/rad^2": 1e8,
+    "s/(kg m^2)": 1e8,
+}
+UNITLESS_MAX = 1e12  # weights, ratios, counts, seeds
 
 
 def option(
@@ -65,10 +96,26 @@ def _check_number(value: float, meta: dict, fail) -> None:
         fail(f"must be >= {meta['lo']}, got {value!r}")
     if meta.get("hi") is not None and value > meta["hi"]:
         fail(f"must be <= {meta['hi']}, got {value!r}")
+    unit = meta.get("unit") or ""
+    bound = PHYSICAL_RANGES.get(unit, UNITLESS_MAX)
+    if abs(value) > bound and (meta.get("hi") is None or meta.get("lo") is None):
+        what = f"an option in {unit}" if unit else "a number without a unit"
+        fail(f"must be within +-{bound:g} (the physical range of {what}; tasks/README.md,"
+             f" Ranges), got {value!r}")  # fmt: skip
 
 
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _float(value: int | float, fail) -> float:
+    """``value`` as a float; an integer beyond a float's range (TOML's are unbounded)
+    fails instead of raising OverflowError."""
+    try:
+        return float(value)
+    except OverflowError:
+        fail(f"must be within +-{UNITLESS_MAX:g}, got an integer of {len(str(value))} digits")
+        raise  # fail raises; kept for type checkers
 
 
 def coerce(value: Any, default: Any, meta: dict, fail) -> Any:
@@ -80,12 +127,12 @@ def coerce(value: Any, default: Any, meta: dict, fail) -> Any:
     if isinstance(default, int) and not isinstance(default, bool):
         if not isinstance(value, int) or isinstance(value, bool):
             fail(f"must be an integer, got {value!r}")
-        _check_number(float(value), meta, fail)
+        _check_number(_float(value, fail), meta, fail)
         return int(value)
     if isinstance(default, float):
         if not _is_number(value):
             fail(f"must be a number, got {value!r}")
-        _check_number(float(value), meta, fail)
+        _check_number(_float(value, fail), meta, fail)
         return float(value)
     if isinstance(default, str):
         if not isinstance(value, str):
@@ -101,7 +148,7 @@ def coerce(value: Any, default: Any, meta: dict, fail) -> Any:
         if n is not None and len(value) != n:
             fail(f"must have {n} entries, has {len(value)}")
         for v in value:
-            _check_number(float(v), meta, fail)
+            _check_number(_float(v, fail), meta, fail)
         return tuple(float(v) for v in value)
     raise TypeError(f"unsupported option default {default!r}")  # a bug in a config class
 

@@ -6,8 +6,11 @@ A task file is TOML (documented in tasks/README.md). Top-level keys:
     mode                         "closed_loop" (default) | "kinematic" | "hold"
     robot                        robot TOML, relative to the task file (default: the project's)
     q0                           10 numbers, or the name of a robot-file configuration
-    duration_s, control_dt_s     positive numbers (s); control_dt_s at most CONTROL_DT_MAX_S
-                                 and a whole number of [plant] physics_dt_s steps
+    duration_s, control_dt_s     positive numbers (s); duration_s at most MAX_DURATION_S,
+                                 control_dt_s at most CONTROL_DT_MAX_S and a whole number
+                                 of [plant] physics_dt_s steps
+    allow_overload               true: forces beyond OVERLOAD_FACTOR times the robot
+                                 file's rated support load run, as an overload experiment
 
 Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults] [support]``
 hold exactly the options of their config classes; ``[[forces]]`` is a list of force
@@ -17,6 +20,13 @@ segments; ``[[obstacles]]`` the surroundings (:class:`wmm_qp.robot.obstacle.Obst
 (:mod:`wmm_qp.control.stack.spec`; without it, the default stack that [controller]
 describes). Every error is a one-line :class:`TaskFileError` naming the file and the
 dotted key.
+
+A scene that cannot be is refused as well (:func:`check_scene`): an obstacle that
+overlaps the robot where it starts (its name and how deep), a start outside a joint's
+limits, forces beyond what the robot file says the arm can carry (``OVERLOAD_FACTOR``
+times ``[arm] rated_support_load_n``) unless ``allow_overload``. Sizes are bounded
+before anything is read: the task file (``MAX_TASK_BYTES``), a csv force profile
+(``MAX_CSV_BYTES``).
 """
 
 from __future__ import annotations
@@ -35,10 +45,10 @@ from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import FeaeConfig
 from wmm_qp.control.stack.spec import STACK_SHORTHANDS, StackSpec, parse_stack
 from wmm_qp.control.support import SupportConfig
-from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError
+from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError, WmmError
 from wmm_qp.estimation.config import ObserverConfig
 from wmm_qp.faults.config import FaultConfig
-from wmm_qp.options import coerce, from_table
+from wmm_qp.options import PHYSICAL_RANGES, coerce, from_table
 from wmm_qp.robot import DEFAULT_ROBOT, RobotParams
 from wmm_qp.robot.obstacle import Obstacle
 from wmm_qp.sim.config import PlantConfig, RealismConfig
@@ -55,6 +65,13 @@ from wmm_qp.sim.recorded_force import RecordedForce
 MODES = ("closed_loop", "kinematic", "hold")
 CONTROL_DT_MAX_S = 0.1  # a 10 Hz loop: the admittance and observer are discretised at it
 PHYSICS_DT_MIN_S = 1e-5
+MAX_DURATION_S = 86400.0  # a day of simulated time (and the memory check, records/memory.py)
+MAX_TASK_BYTES = 1_000_000  # the shipped task files are 1-4 kB
+MAX_CSV_BYTES = 16_000_000  # about 400,000 samples
+# a scene's forces may reach this many times the robot file's rated support load (the
+# load the arm carries in use): beyond it no user, payload or fall is meant, and the
+# joints would saturate and the plant diverge; allow_overload = true runs it anyway
+OVERLOAD_FACTOR = 5.0
 SECTIONS: dict[str, type] = {
     "controller": ControllerConfig,
     "feae": FeaeConfig,
@@ -76,7 +93,11 @@ TOP_LEVEL = (
     "forces",
     "obstacles",
     "stack",
+    "allow_overload",
 )
+_FORCE_UNITS = {"start_s": "s", "end_s": "s", "ramp_s": "s", "force_world_n": "N",
+                "offset_world_n": "N", "frequency_hz": "Hz", "frequency_end_hz": "Hz",
+                "phase_deg": "deg"}  # fmt: skip
 _FORCE_KEYS = {
     "start_s": 0.0,
     "end_s": 0.0,
@@ -117,6 +138,8 @@ class Task:
     forces: ForceSchedule = field(default_factory=ForceSchedule)
     stack: StackSpec | None = None  # None: the default stack of the [controller] options
     obstacles: tuple[Obstacle, ...] = ()  # the surroundings, world frame
+    allow_overload: bool = False  # forces beyond OVERLOAD_FACTOR x the rated load run
+    inputs: tuple[Path, ...] = ()  # the files the task names besides the robot's (csv forces)
 
     def __post_init__(self) -> None:
         check_timing(self)
@@ -175,6 +198,11 @@ def check_timing(task: Task) -> None:
                 f"must divide control_dt_s = {dt:g} s into whole steps ({dt:g} / {h:g} ="
                 f" {steps:.4g}; the plant would run {round(steps) * h / dt:.3g} s per second)",
             )
+    jitter = task.realism.jitter_s
+    if task.mode == "closed_loop" and jitter > dt:
+        raise TaskFileError(where, "realism.jitter_s", f"must be at most control_dt_s = {dt:g} s"
+                            f" (a jitter of the control period beyond the period itself is no"
+                            f" period), got {jitter:g}")  # fmt: skip
     _check_fault_windows(task, where)
 
 
@@ -218,15 +246,13 @@ def _check_solver(name: str, path: object) -> None:
         raise TaskFileError(path, "controller.solver", reason)
 
 
-def _number(data: dict, key: str, path: Path, default: float, positive: bool = True) -> float:
-    value = data.get(key, default)
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise TaskFileError(path, key, f"must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise TaskFileError(path, key, f"must be finite, got {value!r}")
-    if positive and value <= 0:
-        raise TaskFileError(path, key, f"must be positive, got {value!r}")
-    return float(value)
+def _number(data: dict, key: str, path: Path, default: float, hi: float) -> float:
+    """A positive number of seconds at most ``hi``."""
+
+    def fail(reason: str) -> None:
+        raise TaskFileError(path, key, reason)
+
+    return coerce(data.get(key, default), float(default), {"positive": True, "hi": hi}, fail)
 
 
 def _string(data: dict, key: str, path: Path, default: str) -> str:
@@ -236,8 +262,9 @@ def _string(data: dict, key: str, path: Path, default: str) -> str:
     return value
 
 
-def _forces(raw: Any, path: Path, robot: RobotParams) -> ForceSchedule:
-    segments = []
+def _forces(raw: Any, path: Path, robot: RobotParams) -> tuple[ForceSchedule, tuple[Path, ...]]:
+    """The schedule of ``[[forces]]`` and the files its csv segments read."""
+    segments, files = [], []
     bodies: tuple[str, ...] | None = None  # the arm's bodies, read once if a segment names one
     for prefix, entry in _entries(raw, path, "forces", tuple(_FORCE_KEYS), ("start_s",)):
         values = {}
@@ -250,6 +277,7 @@ def _forces(raw: Any, path: Path, robot: RobotParams) -> ForceSchedule:
 
             meta = {
                 "length": 3,
+                "unit": _FORCE_UNITS.get(key, ""),
                 "nonnegative": key in ("start_s", "ramp_s", "end_s"),
                 "choices": {"kind": FORCE_KINDS, "shape": FORCE_SHAPES, "sweep": SWEEPS}.get(key),
             }
@@ -257,6 +285,7 @@ def _forces(raw: Any, path: Path, robot: RobotParams) -> ForceSchedule:
         shape = values.get("shape", "trapezoid")
         if shape == "csv":
             _recorded(values, entry, path, prefix)
+            files.append(values.pop("source"))
         else:
             for key in ("end_s", "force_world_n"):
                 if key not in entry:
@@ -279,7 +308,7 @@ def _forces(raw: Any, path: Path, robot: RobotParams) -> ForceSchedule:
             key, _, reason = str(exc).partition(": ")
             raise TaskFileError(path, f"{prefix}.{key}", reason) from exc
         segments.append(seg)
-    return ForceSchedule(segments)
+    return ForceSchedule(segments), tuple(dict.fromkeys(files))
 
 
 def _recorded(values: dict, entry: dict, path: Path, prefix: str) -> None:
@@ -293,11 +322,26 @@ def _recorded(values: dict, entry: dict, path: Path, prefix: str) -> None:
         raise TaskFileError(path, f"{prefix}.force_world_n", "not used by shape 'csv' (the file"
                             " gives the force)")  # fmt: skip
     name = values.pop("file")
+    csv = path.parent / name
     try:
-        rec = RecordedForce.from_csv(path.parent / name)
+        size = csv.stat().st_size if csv.is_file() else 0
+    except OSError:
+        size = 0
+    if size > MAX_CSV_BYTES:
+        raise TaskFileError(path, f"{prefix}.file", f"{name}: {size:,} bytes, more than a force"
+                            f" profile's {MAX_CSV_BYTES:,}")  # fmt: skip
+    try:
+        rec = RecordedForce.from_csv(csv)
     except ValueError as exc:
         raise TaskFileError(path, f"{prefix}.file", f"{name}: {exc}") from exc
+    peak = float(np.abs(rec.forces_world_n).max())
+    if rec.end_s > MAX_DURATION_S or peak > PHYSICAL_RANGES["N"]:
+        what = (f"its last sample at {rec.end_s:g} s is past {MAX_DURATION_S:g} s"
+                if rec.end_s > MAX_DURATION_S else f"a force of {peak:g} N is past"
+                f" +-{PHYSICAL_RANGES['N']:g} N")  # fmt: skip
+        raise TaskFileError(path, f"{prefix}.file", f"{name}: {what} (tasks/README.md, Ranges)")
     values["recording"] = rec
+    values["source"] = csv.resolve()
     values.setdefault("end_s", values["start_s"] + rec.end_s)
     values["force_world_n"] = rec.peak_world_n()
     values.setdefault("ramp_s", 0.0)
@@ -306,9 +350,7 @@ def _recorded(values: dict, entry: dict, path: Path, prefix: str) -> None:
 def _arm_bodies(robot: RobotParams) -> tuple[str, ...]:
     """The names of the bodies the arm's joints move (where a force can act: the base is
     kinematic), from the robot's model file."""
-    import mujoco
-
-    m = mujoco.MjModel.from_xml_path(str(robot.mjcf_path))
+    m = _mj_model(robot.mjcf_path)
     arm = {m.joint(name).id for name in robot.arm_joints}
     out = []
     for b in range(1, m.nbody):
@@ -354,6 +396,13 @@ def _obstacles(raw: Any, path: Path) -> tuple[Obstacle, ...]:
         _entries(raw, path, "obstacles", _OBSTACLE_KEYS, ("shape", "pos_m"))
     ):
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in entry.items()}
+        for key, unit in (("pos_m", "m"), ("size_m", "m"), ("rpy_deg", "deg"), ("normal", "")):
+            if key in entry:  # numbers within their physical range; Obstacle checks shapes
+
+                def fail(reason: str, where: str = f"{prefix}.{key}") -> None:
+                    raise TaskFileError(path, where, reason)
+
+                values[key] = coerce(entry[key], (0.0,), {"length": None, "unit": unit}, fail)
         values.setdefault("name", f"{entry['shape']}_{i}")
         try:
             ob = Obstacle(**values)
@@ -371,6 +420,10 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
     path = Path(path)
     if not path.is_file():
         raise TaskFileError(path, None, "task file not found")
+    size = path.stat().st_size
+    if size > MAX_TASK_BYTES:
+        raise TaskFileError(path, None, f"{size:,} bytes, more than a task file's"
+                            f" {MAX_TASK_BYTES:,}")  # fmt: skip
     try:
         data = tomlfile.loads(path.read_text())
     except UnicodeDecodeError as exc:
@@ -401,7 +454,7 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
         def fail(reason: str) -> None:
             raise TaskFileError(path, "q0", reason)
 
-        q0 = np.asarray(coerce(q0_raw, (0.0,) * 10, {"length": 10}, fail))
+        q0 = np.asarray(coerce(q0_raw, (0.0,) * 10, {"length": 10, "unit": "m"}, fail))
 
     stack = None
     if "stack" in data:
@@ -415,11 +468,16 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
         for name, cls in SECTIONS.items()
     }
     _check_solver(sections["controller"].solver, path)
-    duration = _number(data, "duration_s", path, 10.0)
-    control_dt = _number(data, "control_dt_s", path, 0.01)
+    duration = _number(data, "duration_s", path, 10.0, MAX_DURATION_S)
+    control_dt = _number(data, "control_dt_s", path, 0.01, MAX_DURATION_S)
     if control_dt > duration:
         raise TaskFileError(path, "control_dt_s", "must not exceed duration_s")
-    return Task(
+    allow_overload = data.get("allow_overload", False)
+    if not isinstance(allow_overload, bool):
+        reason = f"must be true or false, got {allow_overload!r}"
+        raise TaskFileError(path, "allow_overload", reason)
+    forces, inputs = _forces(data.get("forces"), path, robot_params)
+    task = Task(
         name=_string(data, "name", path, path.stem),
         description=_string(data, "description", path, ""),
         path=path,
@@ -428,11 +486,123 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
         duration_s=duration,
         control_dt_s=control_dt,
         mode=mode,
-        forces=_forces(data.get("forces"), path, robot_params),
+        forces=forces,
         stack=stack,
         obstacles=_obstacles(data.get("obstacles"), path),
+        allow_overload=allow_overload,
+        inputs=inputs,
         **sections,
     )
+    check_scene(task, robot_params)
+    return task
+
+
+def peak_load_n(forces: ForceSchedule) -> tuple[float, int | None]:
+    """The largest total force the schedule can put on the robot at one time (N, an upper
+    bound: the sum of the peaks of the segments acting together) and the segment whose
+    start it is reached at (None without forces)."""
+    segs = forces.segments
+    peaks = [_segment_peak_n(s) for s in segs]
+    best, where = 0.0, None
+    for i, s in enumerate(segs):
+        total = sum(p for p, o in zip(peaks, segs, strict=True)
+                    if o.start_s <= s.start_s < o.end_s)  # fmt: skip
+        if total > best:
+            best, where = total, i
+    return best, where
+
+
+def _segment_peak_n(seg: ForceSegment) -> float:
+    if seg.recording is not None:
+        return float(np.linalg.norm(seg.recording.forces_world_n, axis=1).max())
+    peak = float(np.linalg.norm(seg.force_world_n))
+    if seg.shape in ("sine", "chirp"):
+        peak += float(np.linalg.norm(seg.offset_world_n))
+    return peak
+
+
+def overload_ratio(task: Task, rated_n: float | None) -> float | None:
+    """The task's peak load as a multiple of the rated support load (None: no rating)."""
+    if rated_n is None or not len(task.forces):
+        return None
+    return peak_load_n(task.forces)[0] / rated_n
+
+
+def check_scene(task: Task, robot: RobotParams) -> None:
+    """Refuse a scene that cannot be, before anything runs (TaskFileError, one line): a
+    start outside a joint's limits, an obstacle that overlaps the robot at its start (its
+    name and how deep), forces beyond OVERLOAD_FACTOR times the robot file's
+    ``rated_support_load_n`` unless the task allows an overload."""
+    where = task.path or "<overrides>"
+    model = _mj_model(robot.mjcf_path)
+    for k, name in enumerate((*robot.base_joints, *robot.arm_joints)):
+        try:
+            j = model.joint(name).id
+        except KeyError:
+            continue  # the robot model's own check names it
+        lo, hi = model.jnt_range[j]
+        if model.jnt_limited[j] and not (lo - 1e-9 <= task.q0[k] <= hi + 1e-9):
+            raise TaskFileError(where, "q0", f"entry {k} ({name}) is {task.q0[k]:g}, outside"
+                                f" its limits [{lo:g}, {hi:g}]: no robot starts there")  # fmt: skip
+    rated = robot.rated_support_load_n
+    ratio = overload_ratio(task, rated)
+    if ratio is not None and ratio > OVERLOAD_FACTOR and not task.allow_overload:
+        peak, i = peak_load_n(task.forces)
+        raise TaskFileError(
+            where,
+            f"forces[{i}]",
+            f"{peak:.4g} N on the robot at once is {ratio:.3g} times the arm's rated support"
+            f" load ({rated:g} N, [arm] rated_support_load_n of {robot.path.name}); a scene"
+            f" may reach {OVERLOAD_FACTOR:g} times it ({OVERLOAD_FACTOR * rated:g} N): set"
+            " allow_overload = true to run it as an overload experiment",
+        )
+    if task.obstacles:
+        _check_start_clear(task, robot, where)
+
+
+def _check_start_clear(task: Task, robot: RobotParams, where: object) -> None:
+    from wmm_qp.robot.clearance import ClearanceScene
+
+    try:
+        scene = ClearanceScene(robot, task.obstacles, margin_m=0.0, self_margin_m=0.0)
+    except WmmError as exc:
+        raise TaskFileError(where, "obstacles", str(exc)) from exc
+    c = scene.contacts(task.q0)
+    hits = [i for i in range(len(c)) if not c.is_feature[i] and c.dist_m[i] < 0.0]
+    if not hits:
+        return
+    worst: dict[str, tuple[float, str]] = {}
+    for i in hits:
+        robot_geom, obstacle = scene.pair_name(c, i).split("|")
+        depth = -float(c.dist_m[i])
+        if depth > worst.get(obstacle, (0.0, ""))[0]:
+            worst[obstacle] = (depth, robot_geom)
+    names = [o.name for o in task.obstacles]
+    name = max(worst, key=lambda n: worst[n][0])
+    depth, geom = worst[name]
+    others = f" (and {len(worst) - 1} more obstacles)" if len(worst) > 1 else ""
+    raise TaskFileError(where, f"obstacles[{names.index(name)}]",
+                        f"{name!r} overlaps the robot at its start: {geom} is {depth:.3g} m"
+                        f" inside it{others}; no robot starts there")  # fmt: skip
+
+
+_MJ_MODELS: dict[tuple[str, float], Any] = {}
+
+
+def _mj_model(mjcf: Path):
+    """The robot's MuJoCo model (joint limits, bodies), loaded once per file version."""
+    import mujoco
+
+    try:
+        key = (str(mjcf), mjcf.stat().st_mtime)
+    except OSError as exc:
+        raise RobotFileError(mjcf, "model file not found") from exc
+    if key not in _MJ_MODELS:
+        try:
+            _MJ_MODELS[key] = mujoco.MjModel.from_xml_path(str(mjcf))
+        except ValueError as exc:
+            raise RobotFileError(mjcf, f"MuJoCo cannot load it: {exc}") from exc
+    return _MJ_MODELS[key]
 
 
 def _refuse_shorthands(controller: Any, path: Path) -> None:

@@ -23,6 +23,7 @@ import numpy as np
 
 from wmm_qp.apps.terminal import markup, plain
 from wmm_qp.errors import WmmError
+from wmm_qp.errors import _one_line as one_line
 from wmm_qp.records.metrics import METRIC_KEYS
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_WRITE_FAILED = 0, 1, 2, 3
@@ -206,6 +207,8 @@ def say(line: str) -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     task = load_task_with_overrides(args)
     rrd, unique = rrd_target(args, task)
+    if getattr(args, "check", False):  # validated: nothing more to do
+        return EXIT_OK
     live, hooks = live_target(args), _pacing(args, task)
     result = _run_with_progress(task, rrd, task.name, args.quiet, overwrite=args.overwrite,
                                 unique=unique, live=live, tick_hooks=hooks)  # fmt: skip
@@ -344,6 +347,12 @@ def run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", help="override the QP backend (see `wmm-qp solvers`)")
     p.add_argument("--rrd", help="recording path (default: logs/<task>_<controller>_<time>.rrd)")
     _run_options(p, "print the metrics as one JSON object")
+
+
+def _run_command_args(p: argparse.ArgumentParser) -> None:
+    run_args(p)
+    p.add_argument("--check", action="store_true", help="validate the task, the options and"
+                   " the recording path, and run nothing (exit 0 if it would run, else 2)")  # fmt: skip
 
 
 def _cmd_solvers(args: argparse.Namespace) -> int:
@@ -559,7 +568,7 @@ def _kinematics_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-_register("run", "run a task file (an experiment) and record it", run_args, _cmd_run)
+_register("run", "run a task file (an experiment) and record it", _run_command_args, _cmd_run)
 _register("inspect", "metrics and figures from a recording alone", _inspect_args, _cmd_inspect)
 _register(
     "compare",
@@ -634,7 +643,7 @@ def main(argv: list[str] | None = None) -> int:
         _preload(args)
         return int(args._fn(args))
     except WmmError as exc:
-        say(f"wmm-qp {args.command}: error: {exc}")
+        say(f"wmm-qp {args.command}: error: {one_line(str(exc))}")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM outside a run's own handling
         say(f"wmm-qp {args.command}: interrupted")

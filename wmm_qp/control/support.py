@@ -59,6 +59,13 @@ class SupportConfig:
     )
     damping_ratio: float = option(1.0, "damping ratio of that spring", positive=True)
 
+    def validate(self) -> None:
+        """Cross-field rule (from_table calls it; so does SupportMode): the release load is
+        below the trigger load, or the mode would release as it triggers."""
+        if self.release_down_n >= self.trigger_down_n:
+            raise ValueError(f"release_down_n: must be below trigger_down_n"
+                             f" ({self.trigger_down_n:g} N), got {self.release_down_n:g}")  # fmt: skip
+
 
 class SupportMode:
     """The mode's state machine and its stiff horizontal admittance (module docstring).
@@ -73,8 +80,7 @@ class SupportMode:
         dt_s: float,
         tau_lim_nm: np.ndarray | None = None,
     ) -> None:
-        if cfg.release_down_n >= cfg.trigger_down_n:
-            raise ValueError("release_down_n must be below trigger_down_n")
+        cfg.validate()
         self.cfg, self.dt_s = cfg, float(dt_s)
         self._tau_near_lim = None if tau_lim_nm is None else _SATURATED * np.asarray(tau_lim_nm)
         self.compliant = AdmittanceFilter(admittance, dt_s)

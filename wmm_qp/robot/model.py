@@ -61,6 +61,9 @@ class RobotParams:
     #: [collision]: geoms kept clear of obstacles, and self-collision pairs (geom names)
     collision_geoms: tuple[str, ...] = ()
     self_pairs: tuple[tuple[str, str], ...] = ()
+    #: [arm] rated_support_load_n: the load (N) the arm carries at the handle in use; a
+    #: task's forces beyond a multiple of it are refused (wmm_qp.task.OVERLOAD_FACTOR)
+    rated_support_load_n: float | None = None
 
     @classmethod
     def load(cls, path: str | Path = DEFAULT_ROBOT) -> RobotParams:
@@ -98,6 +101,7 @@ class RobotParams:
                 configurations=configurations,
                 collision_geoms=tuple(str(g) for g in collision.get("geoms", ())),
                 self_pairs=tuple((str(a), str(b)) for a, b in collision.get("self_pairs", ())),
+                rated_support_load_n=_optional_float(arm.get("rated_support_load_n")),
             )
         except KeyError as exc:
             raise RobotFileError(path, f"missing key {exc.args[0]!r}") from exc
@@ -139,8 +143,19 @@ class RobotParams:
             value = getattr(self, key)
             if not np.isfinite(value) or value <= 0:
                 raise RobotFileError(self.path, f"base.{key} must be positive and finite")
+        rated = self.rated_support_load_n
+        if rated is not None and not (np.isfinite(rated) and 0 < rated <= 1e4):
+            raise RobotFileError(self.path, "arm.rated_support_load_n must be in (0, 1e4] N")
         if not self.mjcf_path.is_file():
             raise RobotFileError(self.mjcf_path, "model file not found")
+
+
+def _optional_float(value: object) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"a number, got {value!r}")
+    return float(value)
 
 
 class RobotModel:
