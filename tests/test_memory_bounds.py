@@ -30,7 +30,7 @@ def _cli(*argv: str) -> subprocess.CompletedProcess:
                           text=True, timeout=300, preexec_fn=_limited)  # fmt: skip
 
 
-@pytest.mark.parametrize(("duration", "control_dt"), [("1e9", "0.01"), ("40000", "0.01")])
+@pytest.mark.parametrize(("duration", "control_dt"), [("86400", "0.001"), ("40000", "0.01")])
 def test_a_run_too_long_for_memory_is_refused_up_front_with_its_size(
     tmp_path, duration, control_dt
 ):

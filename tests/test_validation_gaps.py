@@ -43,10 +43,18 @@ def test_a_task_whose_clocks_disagree_is_refused_with_its_key(tmp_path, capsys, 
 
 def test_a_huge_duration_is_one_line_not_a_memory_error(tmp_path, capsys):
     task = tmp_path / "task.toml"
-    task.write_text(BASE.replace("1.0", "1e9"))
+    task.write_text(BASE.replace("1.0", "86400.0").replace("0.01", "0.001"))  # 8.6e7 ticks
     rc = cli.main(["run", str(task), "--no-rrd", "--quiet"])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "\n" not in err and "memory" in err
+
+
+def test_a_duration_past_a_day_is_refused_by_its_range(tmp_path, capsys):
+    task = tmp_path / "task.toml"
+    task.write_text(BASE.replace("1.0", "1e9"))
+    rc = cli.main(["run", str(task), "--no-rrd", "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "\n" not in err and f"{task}: duration_s: must be <= 86400" in err
 
 
 @pytest.mark.parametrize("option", ["--solver", "--controller"])
@@ -73,13 +81,19 @@ def test_compare_refuses_a_bad_list_before_running_anything(
     assert captured.out == "" and not (tmp_path / "c").exists()  # nothing ran, nothing written
 
 
-def test_a_force_the_arm_cannot_hold_is_named_as_the_cause_of_a_divergence(tmp_path, capsys):
+@pytest.mark.parametrize("body", ["", "forearm_link"], ids=["handle", "forearm"])
+def test_a_force_the_arm_cannot_hold_is_named_as_the_cause_of_a_divergence(tmp_path, body):
+    # 1e9 N is past a task file's range (and refused there); built in Python it runs
+    from wmm_qp.apps.cli import run_outcome
+    from wmm_qp.runtime.run import run_task
+    from wmm_qp.sim.forces import ForceSchedule, ForceSegment
+    from wmm_qp.task import load_task
+
     task = tmp_path / "task.toml"
-    task.write_text(BASE + "[[forces]]\nstart_s = 0.1\nend_s = 0.9\nramp_s = 0.05\n"
-                    "force_world_n = [0.0, 0.0, -1e9]\n")  # fmt: skip
-    rc = cli.main(["run", str(task), "--no-rrd", "--quiet"])
-    err = capsys.readouterr().err
-    assert rc == 1
-    line = next(ln for ln in err.splitlines() if "diverged" in ln)
-    assert "external force" in line and "torque limit" in line
-    assert "commands drove it unstable" not in line
+    task.write_text(BASE)
+    push = ForceSegment(0.1, 0.9, (1e9, 0.0, 0.0), ramp_s=0.05, body=body)
+    result = run_task(load_task(task).with_overrides(forces=ForceSchedule([push])))
+    assert run_outcome("run", result) == 1
+    cause = result.log.meta["plant_diverged_cause"]
+    assert "external force" in cause and "torque limit" in cause
+    assert (body or "the handle") in cause

@@ -228,8 +228,11 @@ def _run_ticks(
             pipe.tick(i, log)
         except PlantDivergedError as exc:  # the row of that tick is logged; stop there
             log.meta["plant_diverged_s"] = exc.t_s
-            f_then = pipe.task.forces.force_at(exc.t_s) if len(pipe.task.forces) else None
-            log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log, f_then)
+            forces = pipe.task.forces
+            f_then = forces.force_at(exc.t_s) if len(forces) else None
+            on_bodies = {b: forces.force_on(exc.t_s, b) for b in forces.bodies}
+            log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log, f_then,
+                                                                on_bodies)  # fmt: skip
             return False
         if recorder is not None and log.n - recorder.rows_appended >= flush_every:
             recorder.append(log, recorder.rows_appended, log.n)
@@ -240,10 +243,16 @@ def _run_ticks(
     return False
 
 
-def divergence_cause(robot: RobotModel, log: RunLog, f_then: np.ndarray | None = None) -> str:
+def divergence_cause(
+    robot: RobotModel,
+    log: RunLog,
+    f_then: np.ndarray | None = None,
+    on_bodies: dict[str, np.ndarray] | None = None,
+) -> str:
     """Why the simulated robot most likely diverged: an external force on the handle (the
-    last logged one, or ``f_then``, the force at the divergence, whichever is larger) that
-    the joint torque limits cannot hold at the last logged configuration, or else the
+    last logged one, or ``f_then``, the force at the divergence, whichever is larger) or
+    on another body of the arm (``on_bodies``, at the divergence) that the joint torque
+    limits cannot hold at the last logged configuration, the largest such; or else the
     commands it was given."""
     i = log.n - 1
     if i < 0:
@@ -252,14 +261,39 @@ def divergence_cause(robot: RobotModel, log: RunLog, f_then: np.ndarray | None =
     if f_then is not None and np.linalg.norm(f_then) > np.linalg.norm(f):
         f = np.asarray(f_then, dtype=float)
     q = log.data["q"][i]
-    if not (np.isfinite(f).all() and np.isfinite(q).all()) or not np.any(f):
+    if not np.isfinite(q).all():
         return "the commands drove it unstable"
-    tau = robot.jacobian(q)[:3, robot.nq - robot.n_arm :].T @ f  # the arm's static load (Nm)
-    ratio = np.abs(tau) / np.asarray(robot.params.tau_lim_nm, dtype=float)
-    j = int(np.argmax(ratio))
-    if ratio[j] <= 1.0:
+    tau_lim = np.asarray(robot.params.tau_lim_nm, dtype=float)
+    loads = []  # (ratio to the limit, joint, |f|, where)
+    if np.isfinite(f).all() and np.any(f):
+        tau = robot.jacobian(q)[:3, robot.nq - robot.n_arm :].T @ f  # the arm's static load
+        ratio = np.abs(tau) / tau_lim
+        j = int(np.argmax(ratio))
+        loads.append((float(ratio[j]), j, float(np.linalg.norm(f)), "the handle"))
+    for body, f_body in (on_bodies or {}).items():
+        if np.isfinite(f_body).all() and np.any(f_body):
+            ratio = np.abs(_body_jacobian(robot, q, body)[:, robot.nq - robot.n_arm :].T
+                           @ f_body) / tau_lim  # fmt: skip
+            j = int(np.argmax(ratio))
+            loads.append((float(ratio[j]), j, float(np.linalg.norm(f_body)), body))
+    if not loads or max(loads)[0] <= 1.0:
         return "the commands drove it unstable"
+    ratio, j, norm, where = max(loads)
     return (
-        f"under an external force of {np.linalg.norm(f):.3g} N on the handle, {ratio[j]:.3g}"
+        f"under an external force of {norm:.3g} N on {where}, {ratio:.3g}"
         f" times what joint {j + 1}'s torque limit can hold"
     )
+
+
+def _body_jacobian(robot: RobotModel, q: np.ndarray, body: str) -> np.ndarray:
+    """3 x nv: the world-frame Jacobian of a body's origin at q (MuJoCo)."""
+    import mujoco
+
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[: q.size] = q
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    jac = np.zeros((3, m.nv))
+    mujoco.mj_jacBody(m, d, jac, None, m.body(body).id)
+    return jac
