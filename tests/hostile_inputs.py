@@ -198,6 +198,7 @@ def run_case(case: Case, folder: Path, index: int) -> Outcome:
 def _judge(rc: int | None, lines: list[str], task: Path, case: Case) -> str | None:
     if any("Traceback" in ln for ln in lines):
         return "a traceback on stderr"
+    lines = [ln for ln in lines if "an overload experiment" not in ln]  # said on purpose
     if rc == 0:
         return None if not lines else f"exit 0 with {len(lines)} lines on stderr"
     if rc == 1:

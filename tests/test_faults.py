@@ -256,8 +256,8 @@ def test_a_plant_that_diverges_under_pinv_stops_the_run_there_and_the_recording_
     # the estimate check, the top speed and FEAE's rise bound now stop eq. 2 first:
     # lifted, to reach the plant
     task = task.with_overrides(
-        observer={"residual_max": 1e9, "force_max_n": 1e9, "onset_rate_max_n_s": 1e9},
-        admittance={"max_speed_m_s": 1e3},
+        observer={"residual_max": 1e9, "force_max_n": 1e4, "onset_rate_max_n_s": 1e6},
+        admittance={"max_speed_m_s": 10.0},
         feae={"rise_max_per_s": 0.0},
     )
     rrd = tmp_path / "diverged.rrd"

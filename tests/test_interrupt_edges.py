@@ -208,11 +208,16 @@ def test_a_run_whose_stdout_is_closed_still_closes_its_recording(tmp_path):
 
 
 def test_mujoco_writes_no_log_file_into_the_working_folder(tmp_path):
-    task = tmp_path / "unstable.toml"
-    task.write_text('name = "unstable"\nduration_s = 0.5\ncontrol_dt_s = 0.01\n[[forces]]\n'
-                    "start_s = 0.1\nend_s = 0.4\nramp_s = 0.05\n"
-                    "force_world_n = [0.0, 0.0, -1e9]\n")  # fmt: skip
-    proc = subprocess.run(CLI + ["run", str(task), "--no-rrd", "--quiet"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=WAIT_S)  # fmt: skip
-    assert proc.returncode == 1, proc.stderr  # it diverged, as it should
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["unstable.toml"]
+    # 1e9 N at the handle: past a task file's range (refused there), so built in Python
+    script = (
+        "from wmm_qp.task import load_task\n"
+        "from wmm_qp.runtime.run import run_task\n"
+        "from wmm_qp.sim.forces import ForceSchedule, ForceSegment\n"
+        f"task = load_task({str(TASK)!r}).with_overrides(duration_s=0.5, forces=ForceSchedule("
+        "[ForceSegment(0.1, 0.4, (0.0, 0.0, -1e9), ramp_s=0.05)]))\n"
+        "assert run_task(task).metrics['plant_diverged_s'] is not None\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=WAIT_S)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr  # it diverged, as it should
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

@@ -255,6 +255,10 @@ def run_outcome(command: str, result, label: str = "") -> int:
     if result.recording_error is not None:
         say(f"wmm-qp {command}: error: {result.rrd_path}: {result.recording_error}; the"
              f" metrics of the whole {what} are printed")  # fmt: skip
+    overload = result.metrics.get("overload_ratio")
+    if overload is not None:
+        say(f"{what}: an overload experiment (allow_overload = true): its forces reach"
+            f" {overload:.3g} times the arm's rated support load")  # fmt: skip
     codes = []
     if result.interrupted:
         if result.log.n == 0:

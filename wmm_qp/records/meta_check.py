@@ -55,6 +55,7 @@ _META_RULES = {
     "duration_s": (_optional(_number), "a number"),
     "interrupted": (lambda v: isinstance(v, bool), "true or false"),
     "plant_diverged_s": (_optional(_number), "a number or null"),
+    "overload_ratio": (_optional(_number), "a number or null"),
     "K_d": (_optional(_numbers(3)), "3 numbers or null"),
     "tau_lim_nm": (_numbers(_N_ARM), f"{_N_ARM} numbers"),
     "w_tau": (_numbers(_N_ARM), f"{_N_ARM} numbers"),

@@ -55,6 +55,7 @@ METRIC_KEYS = (
     "residual_max",
     "estimate_held_ticks",
     "estimate_check_trips",
+    "overload_ratio",
 )
 BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
@@ -253,6 +254,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     m["duration_s"] = float(n * meta.get("control_dt_s", 0.0))
     m["interrupted"] = bool(meta.get("interrupted", False))
     m["plant_diverged_s"] = meta.get("plant_diverged_s")  # None: the plant stayed stable
+    m["overload_ratio"] = meta.get("overload_ratio")  # None: no overload experiment
     if n == 0:
         m["segments"] = []
         return m

@@ -31,7 +31,7 @@ from wmm_qp.robot import RobotModel
 from wmm_qp.runtime.heap import frozen_heap
 from wmm_qp.runtime.pipeline import Pipeline
 from wmm_qp.signals import StopRequest as _StopRequest
-from wmm_qp.task import Task
+from wmm_qp.task import Task, overload_ratio
 
 # the loop hands the recorder its ticks every this much simulated time; the recorder
 # sends what it holds at most every send_interval_s of wall-clock time (a fast run does
@@ -101,6 +101,10 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
             for o in task.obstacles
         ],
         "support_mode": task.support.enabled and task.admittance.enabled and task.mode != "hold",
+        # an overload experiment (allow_overload): its peak force over the rated support load
+        "overload_ratio": overload_ratio(task, robot.params.rated_support_load_n)
+        if task.allow_overload
+        else None,
         "interrupted": False,
     }
 
