@@ -355,8 +355,12 @@ def run_args(p: argparse.ArgumentParser) -> None:
 
 def _run_command_args(p: argparse.ArgumentParser) -> None:
     run_args(p)
-    p.add_argument("--check", action="store_true", help="validate the task, the options and"
-                   " the recording path, and run nothing (exit 0 if it would run, else 2)")  # fmt: skip
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="validate the task, the options and the recording path, and run nothing"
+        " (exit 0 if it would run, else 2)",
+    )
 
 
 def _cmd_solvers(args: argparse.Namespace) -> int:

@@ -63,8 +63,10 @@ class SupportConfig:
         """Cross-field rule (from_table calls it; so does SupportMode): the release load is
         below the trigger load, or the mode would release as it triggers."""
         if self.release_down_n >= self.trigger_down_n:
-            raise ValueError(f"release_down_n: must be below trigger_down_n"
-                             f" ({self.trigger_down_n:g} N), got {self.release_down_n:g}")  # fmt: skip
+            raise ValueError(
+                f"release_down_n: must be below trigger_down_n ({self.trigger_down_n:g} N),"
+                f" got {self.release_down_n:g}"
+            )
 
 
 class SupportMode:
