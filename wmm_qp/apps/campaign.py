@@ -67,6 +67,10 @@ from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
 BASE_TASK = TASKS_DIR / "campaign.toml"
 STARTUP_S = 2.5
+# at most this many scenarios in one campaign (200 take 80 s on 2 cores; 100,000 take half
+# a day there): a larger count is a typo, and its bookkeeping alone would fill the memory
+MAX_RUNS = 100_000
+IN_FLIGHT_PER_WORKER = 2  # scenarios handed to the pool ahead of the finished ones
 FAULT_KINDS = ("none", "stale", "nan", "tau_spike", "solver_raises", "infeasible")
 # per-run metrics kept in the rows (deterministic ones only: no wall times)
 ROW_METRICS = (
@@ -127,10 +131,15 @@ class CampaignSpec:
     startup_s: float = STARTUP_S
 
     def __post_init__(self) -> None:
-        if self.runs < 1:
-            raise WmmError(f"--runs must be at least 1, got {self.runs}")
-        if self.seed < 0:
-            raise WmmError(f"--seed must not be negative, got {self.seed}")
+        for name in ("runs", "seed"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise WmmError(f"--{name} must be an integer, got {value!r}")
+        if not 1 <= self.runs <= MAX_RUNS:
+            raise WmmError(f"--runs must be from 1 to {MAX_RUNS:,} (split a larger campaign"
+                           f" into seeds), got {self.runs}")  # fmt: skip
+        if not 0 <= self.seed < 2**63:
+            raise WmmError(f"--seed must be from 0 to 2**63 - 1, got {self.seed}")
         if not (np.isfinite(self.startup_s) and self.startup_s >= 0):
             raise WmmError(
                 f"--startup must be a non-negative number of seconds, got {self.startup_s}"
@@ -346,15 +355,37 @@ def _run_local(spec: CampaignSpec, todo: list[int], workers: int, done: Callable
     pool = cf.ProcessPoolExecutor(
         max_workers=workers, mp_context=ctx, initializer=worker_init, initargs=(os.getpid(),)
     )
-    try:
-        futures = [pool.submit(run_scenario, spec, k) for k in todo]
-        for fut in cf.as_completed(futures):
-            done(fut.result())
+    pending = iter(todo)
+    try:  # a few scenarios per worker in flight, not all of them: bounded bookkeeping
+        futures = {pool.submit(run_scenario, spec, k) for k in _take(pending, 2 * workers)}
+        while futures:
+            finished, futures = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                done(fut.result())
+            futures |= {pool.submit(run_scenario, spec, k) for k in _take(pending, len(finished))}
+    except cf.process.BrokenProcessPool as exc:  # a worker killed from outside
+        stop_workers()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise WorkerDiedError("a worker process died (killed from outside?)") from exc
     except BaseException:
         stop_workers()  # their runs are abandoned; the finished rows are kept
         pool.shutdown(wait=True, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
+
+
+def _take(it, n: int) -> list:
+    out = []
+    for k in it:
+        out.append(k)
+        if len(out) >= n:
+            break
+    return out
+
+
+class WorkerDiedError(Exception):
+    """A local worker process ended without a result: the campaign stops like an
+    interrupted one (the finished rows are kept; --resume continues)."""
 
 
 def _run_ray(spec: CampaignSpec, todo: list[int], address: str, done: Callable) -> None:
@@ -401,10 +432,12 @@ def run_campaign(
     campaign). Ctrl-C / SIGTERM stop it: the result holds the finished runs, ``partial``."""
     if workers < 1:
         raise WmmError(f"--workers must be at least 1, got {workers}")
-    _base_and_robot(spec.base_task)  # a bad base task fails here, before any worker starts
+    check_spec(spec, workers)  # a bad base task or duration fails before any worker starts
     tick = progress or (lambda n: None)
     finished = list(rows.rows) if rows is not None else []
-    todo = [k for k in range(spec.runs) if k not in {int(r["index"]) for r in finished}]
+    have = {int(r["index"]) for r in finished}
+    todo = [k for k in range(spec.runs) if k not in have]
+    workers = max(1, min(workers, len(todo)))  # no worker without a scenario
 
     def done(row: dict[str, Any]) -> None:
         finished.append(row)
@@ -412,7 +445,7 @@ def run_campaign(
             rows.append(row)
         tick(1)
 
-    interrupted = False
+    interrupted, why = False, None
     try:
         if ray_address:
             _run_ray(spec, todo, ray_address, done)
@@ -420,9 +453,39 @@ def run_campaign(
             _run_local(spec, todo, workers, done)
     except KeyboardInterrupt:
         interrupted = True
+    except WorkerDiedError as exc:
+        interrupted, why = True, str(exc)
     finished.sort(key=lambda r: r["index"])
     partial = interrupted or len(finished) < spec.runs
-    return {"table": summarize(finished, spec), "runs": finished, "partial": partial}
+    out = {"table": summarize(finished, spec), "runs": finished, "partial": partial}
+    if why:
+        out["stopped"] = why
+    return out
+
+
+def check_spec(spec: CampaignSpec, workers: int = 1) -> None:
+    """Everything a campaign's runs share, checked before any runs: the base task, with
+    the spec's controller and duration (the task file's rules), and memory for the run
+    logs of ``workers`` runs at once."""
+    from wmm_qp.errors import TaskFileError
+    from wmm_qp.records.memory import check_log_fits
+
+    base, _ = _base_and_robot(spec.base_task)
+    overrides: dict[str, Any] = {}
+    if spec.controller:
+        overrides["controller"] = {"kind": spec.controller}
+    if spec.duration_s:
+        overrides["duration_s"] = float(spec.duration_s)
+    try:
+        task = base.with_overrides(**overrides) if overrides else base
+    except TaskFileError as exc:
+        raise WmmError(f"--duration / --controller: {exc.reason}") from exc
+    from wmm_qp.task import MAX_DURATION_S
+
+    if task.duration_s > MAX_DURATION_S:
+        raise WmmError(f"--duration must be at most {MAX_DURATION_S:g} s, got {task.duration_s:g}")
+    check_log_fits(task.n_ticks * workers, f"{workers} runs of duration_s {task.duration_s:g}"
+                   f" / control_dt_s {task.control_dt_s:g} at once")  # fmt: skip
 
 
 # ---- the table -----------------------------------------------------------------------------
@@ -541,13 +604,24 @@ def _campaign_rows(args):
 
     if args.workers < 1:
         raise WmmError(f"--workers must be at least 1, got {args.workers}")
+    cores = usable_cores()
+    if args.ray is None and args.workers > cores:
+        from wmm_qp.apps.cli import say
+
+        say(f"campaign: --workers {args.workers} is more than the {cores} cores this machine"
+            f" gives it; running {cores} workers")  # fmt: skip
+        args.workers = cores
     if args.resume is not None:
         given = [f"--{o}" for o in (*SPEC_OPTIONS, "out") if getattr(args, o) is not None]
         if given:
             raise WmmError("--resume takes the campaign's options from its rows file; drop"
                            f" {', '.join(given)}")  # fmt: skip
-        rows = RowsFile.resume(args.resume, CampaignSpec)
-        _base_and_robot(rows.spec.base_task)
+        rows = RowsFile.resume(args.resume, CampaignSpec, row_problem)
+        try:
+            check_spec(rows.spec, args.workers)
+        except BaseException:
+            rows.close()
+            raise
         return rows
     spec = CampaignSpec(
         runs=200 if args.runs is None else args.runs,
@@ -563,14 +637,58 @@ def _campaign_rows(args):
 
         if args.controller not in CONTROLLERS:
             raise UnknownChoiceError("controller", args.controller, CONTROLLERS)
-    _base_and_robot(spec.base_task)  # a bad base task fails before the rows file is made
+    check_spec(spec, args.workers)  # a bad base task fails before the rows file is made
+    from wmm_qp.runtime.run import run_inputs
+
+    inputs = run_inputs(_base_and_robot(spec.base_task)[0])
     if args.out is not None:
-        check_output(args.out, protected=(spec.base_task,))
+        check_output(args.out, protected=inputs)
         return RowsFile.create(args.out, spec)
     check_folder("logs")
     who = safe_stem(spec.controller or Path(spec.base_task).stem)
     name = f"campaign_{who}_seed{spec.seed}_{time.strftime('%Y%m%d-%H%M%S')}.jsonl"
     return RowsFile.create(Path("logs") / name, spec, unique=True)
+
+
+def _finite_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
+
+
+def row_problem(row: dict) -> str | None:
+    """Why a rows file's row is not one the table can count (None: it is)."""
+    if not isinstance(row.get("fault"), str):
+        return "not a row (no fault kind)"
+    if "error" in row:
+        return None
+    for _, key in COUNT_ROWS:
+        value = row.get(key)
+        if value is not None and not _finite_number(value):
+            return f"{key} is not a count: {str(value)[:40]}"
+    err = row.get("force_error_max_n")
+    if err is not None and not (isinstance(err, list) and err and all(map(_finite_number, err))):
+        return "force_error_max_n is not a list of numbers"
+    if not isinstance(row.get("controller"), (str, type(None))):
+        return "controller is not a name"
+    return None
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity; the machine's count where the
+    platform cannot tell)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def failed_runs_line(rows: list[dict]) -> str | None:
+    """One line naming the runs that raised and why (None if none did)."""
+    failed = [r for r in rows if "error" in r]
+    if not failed:
+        return None
+    shown = "; ".join(f"run {r['index']}: {str(r['error'])[:120]}" for r in failed[:3])
+    more = f"; and {len(failed) - 3} more (the rows file has each error)" if len(failed) > 3 else ""
+    return f"campaign: {len(failed)} of {len(rows)} runs raised an error: {shown}{more}"
 
 
 def cmd_campaign(args) -> int:
@@ -582,10 +700,16 @@ def cmd_campaign(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-    from wmm_qp.apps.terminal import plain
+    from wmm_qp.apps.cli import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUNS_FAILED, say
+    from wmm_qp.signals import StopRequest
 
     rows = _campaign_rows(args)
     spec = rows.spec
+    if rows.damaged:
+        lines = ", ".join(f"{n} ({why})" for n, why in rows.damaged[:3])
+        more = f" and {len(rows.damaged) - 3} more" if len(rows.damaged) > 3 else ""
+        say(f"campaign: {rows.path}: damaged lines left as they are, their scenarios run"
+            f" again where missing: line {lines}{more}")  # fmt: skip
     bar = None
     if not args.quiet:
         bar = Progress(
@@ -611,16 +735,25 @@ def cmd_campaign(args) -> int:
         if bar is not None:
             bar.stop()
         rows.close()
-    result["table"]["partial"] = result["partial"]
-    result["rows_file"] = str(rows.path)
-    if args.json:
-        print(json.dumps(result))
-    else:
-        Console().print(table_text(result["table"]))
-    print(plain(f"rows: {rows.path}"), file=sys.stderr)
-    if result["partial"]:
-        print(plain(f"campaign interrupted: {len(result['runs'])} of {spec.runs} runs; continue"
-                    f" with: wmm-qp campaign --resume {shlex.quote(str(rows.path))}"),
-              file=sys.stderr)  # fmt: skip
-        return 130
-    return 0
+    # from here a signal does not cut the table (its rows are on disk already); a second
+    # one does
+    with StopRequest(second_interrupts=True).installed():
+        result["table"]["partial"] = result["partial"]
+        result["rows_file"] = str(rows.path)
+        if args.json:
+            print(json.dumps(result))
+        else:
+            Console().print(table_text(result["table"]))
+        say(f"rows: {rows.path}")
+        code = EXIT_OK
+        failed = failed_runs_line(result["runs"])
+        if failed is not None:
+            say(failed)
+            code = EXIT_RUNS_FAILED
+        if result["partial"]:
+            why = f" ({result['stopped']})" if result.get("stopped") else ""
+            say(f"campaign interrupted{why}: {len(result['runs'])} of {spec.runs} runs; continue"
+                f" with: wmm-qp campaign --resume {shlex.quote(str(rows.path))}")  # fmt: skip
+            code = EXIT_INTERRUPTED
+        sys.stdout.flush()
+    return code

@@ -6,7 +6,12 @@ disk before the next. A campaign interrupted in any way (Ctrl-C, SIGTERM, SIGKIL
 crash) keeps every row it finished; ``wmm-qp campaign --resume FILE`` reads them back
 (:meth:`RowsFile.resume`), runs the scenarios that are missing and appends them. A row cut
 by a kill is dropped (the scenario runs again): scenario ``k`` depends only on the seed and
-``k``, so the resumed table is the table of one uninterrupted campaign.
+``k``, so the resumed table is the table of one uninterrupted campaign. A damaged line in
+the middle (not JSON, not a row) is reported (:attr:`RowsFile.damaged`) and left where it
+is; the rows after it are kept, and its scenario, if it is missing, runs again.
+
+The file is locked while a campaign writes it: a second campaign resuming the same file
+is refused until the first ends, so no scenario is run and written twice.
 """
 
 from __future__ import annotations
@@ -19,9 +24,12 @@ from pathlib import Path
 from typing import Any
 
 from wmm_qp.errors import WmmError
-from wmm_qp.records.output import create_exclusive
+from wmm_qp.records.output import create_exclusive, hold, release
 
 FORMAT = "wmm_qp.campaign/1"
+MAX_LINE_BYTES = 1 << 16  # a row is about 1 kB; a longer line is damaged, not read whole
+BUSY = ("is being written by another campaign (it holds the file's lock); resume it once"
+        " that one has ended")  # fmt: skip
 
 
 def _task_digest(path: str) -> str | None:
@@ -34,10 +42,11 @@ def _task_digest(path: str) -> str | None:
 class RowsFile:
     """An open rows file: :meth:`append` one finished row at a time."""
 
-    def __init__(self, path: Path, spec, rows: list[dict[str, Any]]) -> None:
+    def __init__(self, path: Path, spec, rows: list[dict[str, Any]], damaged=()) -> None:
         self.path = path
         self.spec = spec
         self.rows = rows  # finished rows, in the order they completed
+        self.damaged: tuple[tuple[int, str], ...] = tuple(damaged)  # (line number, why)
         self._fh = path.open("a", encoding="utf-8")
 
     @classmethod
@@ -54,19 +63,31 @@ class RowsFile:
         return rows
 
     @classmethod
-    def resume(cls, path: str | Path, spec_type) -> RowsFile:
-        """The rows file of an interrupted campaign, its spec and finished rows; a row
-        cut short at the end is removed."""
+    def resume(cls, path: str | Path, spec_type, row_problem=None) -> RowsFile:
+        """The rows file of an interrupted campaign, its spec and finished rows, locked for
+        this process; a row cut short at the end is removed, a damaged one reported.
+        ``row_problem(row)``: why a parsed row is not one of this campaign's (or None)."""
         path = Path(path)
+        if not path.is_file():
+            raise WmmError(f"{path}: cannot read the rows file: no such file")
+        hold(path, BUSY)
         try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            raise WmmError(f"{path}: cannot read the rows file: {exc.strerror}") from exc
-        lines = raw.split(b"\n")
+            with path.open("rb") as fh:
+                spec = cls._header(path, fh.readline(MAX_LINE_BYTES), spec_type)
+                rows, good, damaged = cls._read_rows(path, fh, spec.runs, row_problem)
+            with path.open("r+b") as fh:  # drop a row cut by a kill (the last, unfinished line)
+                fh.truncate(good)
+            return cls(path, spec, rows, damaged)
+        except BaseException:
+            release(path)
+            raise
+
+    @staticmethod
+    def _header(path: Path, line: bytes, spec_type):
         try:
-            header = json.loads(lines[0])
+            header = json.loads(line) if line.endswith(b"\n") else None
             spec = spec_type(**header["spec"])
-        except (ValueError, KeyError, TypeError) as exc:
+        except (ValueError, KeyError, TypeError, RecursionError) as exc:
             raise WmmError(f"{path}: not a campaign rows file (no header line)") from exc
         if header.get("format") != FORMAT:
             raise WmmError(f"{path}: rows format {header.get('format')!r}, expected {FORMAT!r}")
@@ -76,26 +97,48 @@ class RowsFile:
                 f"{path}: the base task {spec.base_task} changed since the campaign started;"
                 " its rows would not belong to one campaign"
             )
-        rows, good = cls._read_rows(path, lines, spec.runs)
-        with path.open("r+b") as fh:  # drop a row cut by a kill (and anything after it)
-            fh.truncate(good)
-        return cls(path, spec, rows)
+        return spec
 
     @staticmethod
-    def _read_rows(path: Path, lines: list[bytes], runs: int) -> tuple[list[dict], int]:
+    def _read_rows(path: Path, fh, runs: int, row_problem) -> tuple[list[dict], int, list]:
+        """(rows, bytes up to the last complete line, damaged lines) from ``fh``, read a
+        line at a time (a line longer than MAX_LINE_BYTES is damaged, and skipped)."""
         rows: dict[int, dict] = {}
-        good = len(lines[0]) + 1
-        for line in lines[1:-1]:  # the part after the last newline is a row cut short
+        damaged: list[tuple[int, str]] = []
+        good = fh.tell()
+        number = 1
+        while True:
+            line = fh.readline(MAX_LINE_BYTES)
+            if not line:
+                break
+            number += 1
+            if not line.endswith(b"\n"):
+                if len(line) < MAX_LINE_BYTES:
+                    break  # the end of the file: a row cut short, dropped
+                while line and not line.endswith(b"\n"):  # the rest of an over-long line
+                    line = fh.readline(MAX_LINE_BYTES)
+                damaged.append((number, f"longer than {MAX_LINE_BYTES} bytes"))
+                good = fh.tell()
+                continue
+            good = fh.tell()
+            why = None
             try:
                 row = json.loads(line)
-                k = int(row["index"])
-            except (ValueError, KeyError, TypeError):
-                break  # a damaged line: keep what came before it
-            if not 0 <= k < runs:
-                raise WmmError(f"{path}: row of scenario {k}, outside the campaign's {runs}")
+            except (ValueError, RecursionError):
+                why = "not JSON"
+            if why is None:
+                k = row.get("index") if isinstance(row, dict) else None
+                if not isinstance(k, int) or isinstance(k, bool):
+                    why = "not a row (no scenario index)"
+                elif not 0 <= k < runs:
+                    raise WmmError(f"{path}: row of scenario {k}, outside the campaign's {runs}")
+                elif row_problem is not None:
+                    why = row_problem(row)
+            if why is not None:
+                damaged.append((number, why))
+                continue
             rows.setdefault(k, row)
-            good += len(line) + 1
-        return list(rows.values()), good
+        return list(rows.values()), good, damaged
 
     def done(self) -> set[int]:
         return {int(r["index"]) for r in self.rows}
@@ -112,3 +155,4 @@ class RowsFile:
 
     def close(self) -> None:
         self._fh.close()
+        release(self.path)

@@ -3,13 +3,17 @@
 Exit codes (README, "Commands"): 0 done; 1 the simulated robot diverged (the run stopped
 there); 2 bad input or a refused output path, before anything ran; 3 a file could not be
 written completely (full disk, I/O error) although the command ran: what it computed is
-printed; 130 interrupted (Ctrl-C, SIGTERM): what ran is kept; 141 stdout was closed
-(``| head``). Several at once: the first of 130, 3, 1.
+printed; 4 runs of a campaign raised an error (named on stderr, kept in the rows file);
+130 interrupted (Ctrl-C, SIGTERM, SIGHUP): what ran is kept; 141 stdout was closed
+(``| head``). Several at once: the first of 130, 3, 4, 1. A signal after a run's last
+tick does not cut its last lines (the recording closed, the metrics printed): the exit
+code is the run's own, and a second signal ends the command at once (130).
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
 import signal
@@ -25,8 +29,9 @@ from wmm_qp.apps.terminal import markup, plain
 from wmm_qp.errors import WmmError
 from wmm_qp.errors import _one_line as one_line
 from wmm_qp.records.metrics import METRIC_KEYS
+from wmm_qp.signals import SIGNALS, StopRequest
 
-EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_WRITE_FAILED = 0, 1, 2, 3
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_WRITE_FAILED, EXIT_RUNS_FAILED = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED, EXIT_PIPE_CLOSED = 130, 141
 LOGS_DIR = Path("logs")
 
@@ -210,10 +215,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if getattr(args, "check", False):  # validated: nothing more to do
         return EXIT_OK
     live, hooks = live_target(args), _pacing(args, task)
-    result = _run_with_progress(task, rrd, task.name, args.quiet, overwrite=args.overwrite,
-                                unique=unique, live=live, tick_hooks=hooks)  # fmt: skip
-    print_metrics(args, task, result.metrics)
-    return run_outcome("run", result)
+    with last_lines():
+        result = _run_with_progress(task, rrd, task.name, args.quiet, overwrite=args.overwrite,
+                                    unique=unique, live=live, tick_hooks=hooks)  # fmt: skip
+        print_metrics(args, task, result.metrics)
+        code = run_outcome("run", result)
+        sys.stdout.flush()
+    return code
+
+
+def last_lines():
+    """``with last_lines():`` around a run and the lines after it: a signal once the run's
+    last tick is done (while the recording closes and the metrics are printed) does not cut
+    them; a second one interrupts at once (KeyboardInterrupt). One that comes before the
+    run's own handler is installed is handed to it (the run stops at its first tick)."""
+    return StopRequest(second_interrupts=True).installed()
 
 
 def print_metrics(args: argparse.Namespace, task, metrics: dict) -> None:
@@ -476,20 +492,33 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     plan = _compare_plan(args, base)
     live, hooks = live_target(args), _pacing(args, base)
     out_dir = _compare_folder(args, base, [label for label, _ in plan])
+
+    def rrd_of(label: str) -> Path | None:
+        return None if out_dir is None else out_dir / f"{label.replace('/', '_')}.rrd"
+
     runs, code = [], EXIT_OK
-    for label, task in plan:
-        rrd = None if out_dir is None else out_dir / f"{label.replace('/', '_')}.rrd"
-        try:
-            result = _run_with_progress(task, rrd, f"{base.name} {label}", args.quiet,
-                                        overwrite=args.overwrite, live=live,
-                                        tick_hooks=hooks)  # fmt: skip
-        except KeyboardInterrupt:  # between two runs: the finished ones are kept
-            code = EXIT_INTERRUPTED
-            break
-        runs.append((label, result))
-        code = _first_code(code, run_outcome("compare", result, label))
-        if result.interrupted:
-            break
+    with last_lines() as late:  # a signal between two runs stops before the next
+        for label, task in plan:
+            if late.signum is not None:
+                code = EXIT_INTERRUPTED
+                break
+            try:
+                result = _run_with_progress(task, rrd_of(label), f"{base.name} {label}",
+                                            args.quiet, overwrite=args.overwrite, live=live,
+                                            tick_hooks=hooks)  # fmt: skip
+            except KeyboardInterrupt:  # a second signal between two runs
+                code = EXIT_INTERRUPTED
+                break
+            runs.append((label, result))
+            code = _first_code(code, run_outcome("compare", result, label))
+            if result.interrupted:
+                break
+        code = _compare_table(args, base, plan, runs, code)
+        sys.stdout.flush()
+    return code
+
+
+def _compare_table(args: argparse.Namespace, base, plan: list, runs: list, code: int) -> int:
     if len(runs) < len(plan):
         say(f"compare interrupted: {len(runs)} of {len(plan)} runs")
     if args.json:
@@ -511,8 +540,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _first_code(a: int, b: int) -> int:
-    """The exit code that wins (130, then 3, then 1, then 0)."""
-    order = (EXIT_INTERRUPTED, EXIT_WRITE_FAILED, EXIT_FAIL, EXIT_OK)
+    """The exit code that wins (130, then 3, then 4, then 1, then 0)."""
+    order = (EXIT_INTERRUPTED, EXIT_WRITE_FAILED, EXIT_RUNS_FAILED, EXIT_FAIL, EXIT_OK)
     return min(a, b, key=lambda c: order.index(c) if c in order else len(order))
 
 
@@ -632,8 +661,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    from wmm_qp.signals import StopRequest
+def main(argv: list[str] | None = None, *, process: bool = False) -> int:
+    """Run one command; its exit code. ``process``: this is the whole process (the
+    console script), so a signal after the command's last line ends it with that code."""
 
     try:
         with StopRequest().installed() as stop:  # imports the lazily registered modules
@@ -646,31 +676,89 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         say("wmm-qp: interrupted")
         return EXIT_INTERRUPTED
-    previous = _sigterm_interrupts()
+    previous = _signals_interrupt()
+    code = EXIT_INTERRUPTED
     try:
+        code = _command(args)
+    finally:
+        if process:
+            _exit_on_signal(code)
+        else:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    return code
+
+
+def _command(args: argparse.Namespace) -> int:
+    """The command's exit code, every ending of it turned into one (README)."""
+    try:
+        if sys.stdout is None:  # its descriptor was closed: every result would be lost
+            raise WmmError("stdout is closed: the results would be lost (give the command a"
+                           " stdout, e.g. > out.json)")  # fmt: skip
         _preload(args)
-        return int(args._fn(args))
+        code = int(args._fn(args))
+        sys.stdout.flush()  # a closed or full stdout shows here, not at exit
+        return code
     except WmmError as exc:
         say(f"wmm-qp {args.command}: error: {one_line(str(exc))}")
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM outside a run's own handling
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM or SIGHUP outside a run's own handling
         say(f"wmm-qp {args.command}: interrupted")
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # stdout closed (| head): nothing more to say, nowhere to say it
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        _silence(sys.stdout)
         return EXIT_PIPE_CLOSED
     except SystemExit as exc:  # rich exits 1 on a closed stdout (after the same dup2)
         if isinstance(exc.__context__, BrokenPipeError):
             return EXIT_PIPE_CLOSED
         raise
     except OSError as exc:  # a file failed mid-way (full disk, I/O error)
+        if exc.errno == errno.EIO and not _terminal_alive():  # the terminal hung up (SIGHUP)
+            _silence(sys.stdout, sys.stderr)
+            return EXIT_INTERRUPTED
         where = f": {exc.filename}" if exc.filename else ""
         say(f"wmm-qp {args.command}: error: {exc.strerror or exc}{where}")
         return EXIT_WRITE_FAILED
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminal_alive() -> bool:
+    """Whether stdout and stderr can still be written (a hung-up terminal gives EIO)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+                os.write(stream.fileno(), b"")
+        except (OSError, ValueError):
+            return False
+    return True
+
+
+def _silence(*streams) -> None:
+    """Point the streams' descriptors at /dev/null: nothing more can be said there, and the
+    interpreter's own flush at exit must not fail either."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in streams:
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+    os.close(devnull)
+
+
+def _exit_on_signal(code: int) -> None:
+    """From the command's last line to the process's end (the interpreter's own clean-up,
+    a second or so after a run), Ctrl-C, SIGTERM or SIGHUP end the process at once with
+    the command's exit code: its results are out, nothing is left to stop."""
+
+    def leave(signum, frame):  # noqa: ARG001
+        os._exit(code)
+
+    for s in SIGNALS:
+        try:
+            if signal.getsignal(s) is not signal.SIG_IGN:
+                signal.signal(s, leave)
+        except ValueError:  # not the main thread
+            return
 
 
 _SIMULATION = (
@@ -710,8 +798,6 @@ def _preload(args: argparse.Namespace) -> None:
     meanwhile interrupts right after."""
     import importlib
 
-    from wmm_qp.signals import StopRequest
-
     modules = PRELOAD.get(args.command, ())
     if args.command == "inspect" and getattr(args, "plot", None) is not None:
         modules = (*modules, "wmm_qp.records.plots")
@@ -744,18 +830,23 @@ def _compile_notice(args: argparse.Namespace, modules: tuple[str, ...]):
         yield
 
 
-def _sigterm_interrupts():
-    """SIGTERM raises KeyboardInterrupt like Ctrl-C does (main thread only): a command
-    stopped by it ends the way Ctrl-C ends it. Returns the handler it replaced."""
+def _signals_interrupt() -> dict:
+    """SIGTERM and SIGHUP (a closed terminal) raise KeyboardInterrupt like Ctrl-C does
+    (main thread only; a signal the process ignores stays ignored, as under nohup): a
+    command stopped by one ends the way Ctrl-C ends it. Returns the handlers it replaced."""
 
     def interrupt(signum, frame):  # noqa: ARG001
         raise KeyboardInterrupt
 
-    try:
-        return signal.signal(signal.SIGTERM, interrupt)
-    except ValueError:  # not the main thread
-        return None
+    replaced = {}
+    for s in SIGNALS:
+        try:
+            if signal.getsignal(s) is not signal.SIG_IGN:
+                replaced[s] = signal.signal(s, interrupt)
+        except ValueError:  # not the main thread
+            break
+    return replaced
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(process=True))

@@ -1,8 +1,8 @@
 """Worker processes that end with their parent and leave Ctrl-C to it.
 
-A campaign's local workers are started with :func:`worker_init`: they ignore SIGINT
-(Ctrl-C reaches the whole process group; the parent decides what to keep and stops
-them, :func:`stop_workers`), and they die with their parent, whatever ends it (SIGTERM,
+A campaign's local workers are started with :func:`worker_init`: they ignore SIGINT and
+SIGHUP (Ctrl-C and a closed terminal reach the whole process group; the parent decides
+what to keep and stops them, :func:`stop_workers`), and they die with their parent, whatever ends it (SIGTERM,
 SIGKILL): on Linux the kernel sends them SIGKILL (``PR_SET_PDEATHSIG``); elsewhere a
 thread notices that the parent is gone within a second.
 """
@@ -40,8 +40,10 @@ def _watch_parent(parent_pid: int) -> None:
 
 
 def worker_init(parent_pid: int) -> None:
-    """A pool's initializer: ignore Ctrl-C, die with the parent ``parent_pid``."""
+    """A pool's initializer: ignore Ctrl-C and SIGHUP, die with the parent ``parent_pid``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "SIGHUP"):
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
     if not _kernel_kills_orphans():
         threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     if os.getppid() != parent_pid:  # the parent died before the line above

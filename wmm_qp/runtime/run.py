@@ -1,9 +1,10 @@
 """Running a task to the end: the loop around :class:`~wmm_qp.runtime.pipeline.Pipeline`,
 the recording, signals, and the run's result.
 
-Interruption (Ctrl-C, SIGTERM) is not an error: the loop stops between ticks, the
+Interruption (Ctrl-C, SIGTERM, SIGHUP) is not an error: the loop stops between ticks, the
 recording is closed with what ran, and the metrics say ``interrupted: true`` (a run
-stopped before its first tick leaves no recording). A simulated robot that goes
+stopped before its first tick leaves no recording); a second signal while a tick still
+runs stops it at once (the ticks before it are kept). A simulated robot that goes
 numerically unstable (``PlantDivergedError``) stops the run at that tick
 (``plant_diverged_s``, and ``plant_diverged_cause`` in the meta). Any other exception out
 of the loop stops the run the same way and then propagates. A recording that cannot be
@@ -26,10 +27,12 @@ import numpy as np
 from wmm_qp.errors import PlantDivergedError
 from wmm_qp.records.memory import check_log_fits
 from wmm_qp.records.metrics import compute_metrics
+from wmm_qp.records.output import release
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
 from wmm_qp.runtime.heap import frozen_heap
 from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.signals import SIGNALS as _SIGNALS
 from wmm_qp.signals import StopRequest as _StopRequest
 from wmm_qp.task import Task, overload_ratio
 
@@ -51,9 +54,9 @@ class RunResult:
 
 @contextmanager
 def _signals_deferred():
-    """Ignore SIGINT and SIGTERM for the duration (main thread only)."""
+    """Ignore SIGINT, SIGTERM and SIGHUP for the duration (main thread only)."""
     try:
-        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in _SIGNALS}
     except ValueError:  # not the main thread
         yield
         return
@@ -118,14 +121,42 @@ def _stack_table(task: Task) -> dict[str, Any] | None:
 
 
 def run_inputs(task: Task) -> tuple[Path | None, ...]:
-    """The files a run reads (the task, the robot's parameters and model): never written."""
+    """The files a run reads, never written: the task, every file it names (a csv force
+    profile), the robot's parameters, its model and the files the model names (meshes,
+    included files)."""
     from wmm_qp.robot import RobotParams
 
     try:
         mjcf = RobotParams.load(task.robot_file).mjcf_path
     except Exception:  # noqa: BLE001 - a broken robot file fails later, with its own error
         mjcf = None
-    return (task.path, task.robot_file, mjcf)
+    return (task.path, *task.inputs, task.robot_file, mjcf, *model_files(mjcf))
+
+
+def model_files(mjcf: Path | None) -> tuple[Path, ...]:
+    """The files an MJCF names (``file`` attributes: meshes, textures, includes), resolved
+    as MuJoCo does (against ``<compiler meshdir / texturedir / assetdir>``)."""
+    import xml.etree.ElementTree as ET
+
+    if mjcf is None:
+        return ()
+    try:
+        root = ET.parse(mjcf).getroot()
+    except (OSError, ET.ParseError):
+        return ()
+    compiler = root.find("compiler")
+    dirs = {k: compiler.get(k) for k in ("meshdir", "texturedir", "assetdir")} if (
+        compiler is not None) else {}  # fmt: skip
+    out = []
+    for el in root.iter():
+        name = el.get("file")
+        if not name:
+            continue
+        sub = {"mesh": "meshdir", "hfield": "meshdir", "skin": "meshdir",
+               "texture": "texturedir"}.get(el.tag)  # fmt: skip
+        folder = "" if el.tag == "include" else (dirs.get(sub) or dirs.get("assetdir") or "")
+        out.append((mjcf.parent / folder / name).resolve())
+    return tuple(out)
 
 
 def run_task(
@@ -190,6 +221,9 @@ def run_task(
                     live=live,
                 )
                 rrd_path = recorder.path
+            # a tick is short: the loop stops at the next one; should one hang, a second
+            # signal ends it at once (the log keeps the ticks before it)
+            stop.second_interrupts = True
             with frozen_heap():
                 interrupted = _run_ticks(pipe, log, recorder, stop, progress, tick_hooks)
         except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
@@ -204,6 +238,7 @@ def run_task(
         if recorder is not None:
             recorder.append(log, recorder.rows_appended, log.n)
             recorder.close(metrics, interrupted=interrupted)
+            release(recorder.path)  # no longer a live run's file
             recording_error = recorder.failure and recorder.failure.reason
             if log.n == 0:  # stopped before its first tick: nothing to keep
                 recorder.path.unlink(missing_ok=True)
