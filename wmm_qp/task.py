@@ -177,6 +177,11 @@ def check_timing(task: Task) -> None:
     (one that holds none would never fire)."""
     where = task.path or "<overrides>"
     dt, h = task.control_dt_s, task.plant.physics_dt_s
+    if not (0.0 < task.duration_s <= MAX_DURATION_S):  # also NaN
+        raise TaskFileError(where, "duration_s", f"must be above 0 and at most"
+                            f" {MAX_DURATION_S:g} s, got {task.duration_s:g}")  # fmt: skip
+    if not dt <= task.duration_s:
+        raise TaskFileError(where, "control_dt_s", "must not exceed duration_s")
     if dt > CONTROL_DT_MAX_S:
         raise TaskFileError(where, "control_dt_s", f"must be at most {CONTROL_DT_MAX_S:g} s"
                             f" (a {1 / CONTROL_DT_MAX_S:g} Hz loop), got {dt:g}")  # fmt: skip
@@ -470,8 +475,6 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
     _check_solver(sections["controller"].solver, path)
     duration = _number(data, "duration_s", path, 10.0, MAX_DURATION_S)
     control_dt = _number(data, "control_dt_s", path, 0.01, MAX_DURATION_S)
-    if control_dt > duration:
-        raise TaskFileError(path, "control_dt_s", "must not exceed duration_s")
     allow_overload = data.get("allow_overload", False)
     if not isinstance(allow_overload, bool):
         reason = f"must be true or false, got {allow_overload!r}"

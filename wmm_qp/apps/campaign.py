@@ -321,8 +321,9 @@ def run_scenario(spec: CampaignSpec, index: int) -> dict[str, Any]:
     from wmm_qp.runtime.run import run_task
 
     base, robot = _base_and_robot(spec.base_task)
-    task, row = make_scenario(spec, index, base, robot)
+    row: dict[str, Any] = {"index": index, "fault": "?"}
     try:
+        task, row = make_scenario(spec, index, base, robot)
         result = run_task(task, robot=robot)
     except Exception as exc:  # noqa: BLE001 - one broken run must not end the campaign
         row["error"] = f"{type(exc).__name__}: {exc}"
@@ -479,11 +480,9 @@ def check_spec(spec: CampaignSpec, workers: int = 1) -> None:
     try:
         task = base.with_overrides(**overrides) if overrides else base
     except TaskFileError as exc:
-        raise WmmError(f"--duration / --controller: {exc.reason}") from exc
-    from wmm_qp.task import MAX_DURATION_S
-
-    if task.duration_s > MAX_DURATION_S:
-        raise WmmError(f"--duration must be at most {MAX_DURATION_S:g} s, got {task.duration_s:g}")
+        options = (("duration", spec.duration_s), ("controller", spec.controller))
+        given = " ".join(f"--{k} {v}" for k, v in options if v)
+        raise WmmError(f"the base task with {given}: {exc.key}: {exc.reason}") from exc
     check_log_fits(task.n_ticks * workers, f"{workers} runs of duration_s {task.duration_s:g}"
                    f" / control_dt_s {task.control_dt_s:g} at once")  # fmt: skip
 

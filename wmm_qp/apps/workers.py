@@ -2,9 +2,9 @@
 
 A campaign's local workers are started with :func:`worker_init`: they ignore SIGINT and
 SIGHUP (Ctrl-C and a closed terminal reach the whole process group; the parent decides
-what to keep and stops them, :func:`stop_workers`), and they die with their parent, whatever ends it (SIGTERM,
-SIGKILL): on Linux the kernel sends them SIGKILL (``PR_SET_PDEATHSIG``); elsewhere a
-thread notices that the parent is gone within a second.
+what to keep and stops them, :func:`stop_workers`), and they die with their parent,
+whatever ends it (SIGTERM, SIGKILL): on Linux the kernel sends them SIGKILL
+(``PR_SET_PDEATHSIG``); elsewhere a thread notices that the parent is gone within a second.
 """
 
 from __future__ import annotations
