@@ -403,6 +403,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
         check_folder(args.plot)
     log, metrics = inspect_recording(args.recording)
+    _say_tail(args.recording, log.n)
     if args.json:
         print(json.dumps(metrics))
     else:
@@ -423,6 +424,17 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         for name, why in figures.skipped.items():
             say(f"skipped {name}: {why}")
     return EXIT_OK
+
+
+def _say_tail(path: str, n_ticks: int) -> None:
+    """One line where a recording's tail was no stream (zeros after a power cut)."""
+    from wmm_qp.records.inspection import extent
+    from wmm_qp.records.rrd_extent import CUT
+
+    span = extent(path)
+    if not span.whole and span.why != CUT:
+        say(f"{path}: {span.why} from byte {span.end:,} on ({span.size - span.end:,} bytes, what"
+            f" a power cut leaves): read the {n_ticks} ticks before it")  # fmt: skip
 
 
 def _inspect_args(p: argparse.ArgumentParser) -> None:
