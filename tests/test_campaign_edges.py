@@ -98,9 +98,9 @@ def test_a_damaged_row_is_reported_and_only_its_scenario_runs_again(
 def test_a_rows_file_another_campaign_writes_is_not_resumed(tmp_path, capsys, finished):
     rows = tmp_path / "rows.jsonl"
     rows.write_bytes(finished[0].read_bytes())
-    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1]);"
-                               " fcntl.flock(f, fcntl.LOCK_EX); print('held', flush=True);"
-                               " time.sleep(60)", str(rows)], stdout=subprocess.PIPE,
+    script = ("import fcntl, sys, time; f = open(sys.argv[1]); fcntl.flock(f, fcntl.LOCK_EX);"
+              " print('held', flush=True); time.sleep(60)")  # another campaign's lock
+    holder = subprocess.Popen([sys.executable, "-c", script, str(rows)], stdout=subprocess.PIPE,
                               text=True)  # fmt: skip
     try:
         assert holder.stdout.readline().strip() == "held"

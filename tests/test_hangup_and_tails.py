@@ -24,9 +24,13 @@ CLI = [sys.executable, "-m", "wmm_qp"]
 WAIT_S = 300.0
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # as a terminal's Ctrl-C finds it
+
+
 def _controlling_terminal() -> None:
     fcntl.ioctl(0, termios.TIOCSCTTY, 0)
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    _default_sigint()
 
 
 def _until(predicate, proc, master: int | None = None) -> None:
@@ -60,10 +64,9 @@ def test_a_closed_terminal_ends_a_run_like_sigterm(tmp_path, json_flag):
                          ids=["SIGINT", "SIGTERM", "SIGHUP"])  # fmt: skip
 def test_a_signal_after_the_runs_last_line_keeps_its_results_and_exit_code(tmp_path, sig):
     rrd = tmp_path / "late.rrd"
-    proc = subprocess.Popen(CLI + ["run", str(TASK), "--rrd", str(rrd), "--duration", "0.3",
-                                   "--json", "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
+    argv = ["run", str(TASK), "--rrd", str(rrd), "--duration", "0.3", "--json", "--quiet"]
+    proc = subprocess.Popen(CLI + argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, preexec_fn=_default_sigint)  # fmt: skip
     first = proc.stderr.readline()  # the recording's line: the run's last
     assert first.startswith("recording:")
     proc.send_signal(sig)
