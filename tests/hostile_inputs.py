@@ -37,6 +37,9 @@ VALUES = (
     "[1e3, 1e3, 1e3]", "true", "false", '"x"', '""', '"' + "a" * 3000 + '"', "{}", "{a = 1}",
     "[[1.0, 2.0]]", _DEEP, "{a = " * 200 + "1" + "}" * 200, "1979-05-27", "12:00:00", "3",
     "0.5", "100", "0.001", "0.1", "2", "-0.5", '"q_feae"', '"nope"', '"../../etc/passwd"',
+    "1e4", "-1e4", "1e-6", "1e-9", "0.02", "50", "1e3", "86400", "[0.0, 0.0, 0.0]",
+    "[1e4, 1e4, 1e4]", "[1e-9, 1e-9, 1e-9]", "[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+    "[1e7, 1e7, 1e7, 1e7, 1e7, 1e7, 1e7]", "[1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9]",
 )  # fmt: skip
 GARBAGE = (
     "=", "[", "]]", "[[forces]]", "[controller", "key", "\x00\x01", "\ufeff", "a = 1 = 2",
@@ -198,7 +201,7 @@ def run_case(case: Case, folder: Path, index: int) -> Outcome:
 def _judge(rc: int | None, lines: list[str], task: Path, case: Case) -> str | None:
     if any("Traceback" in ln for ln in lines):
         return "a traceback on stderr"
-    lines = [ln for ln in lines if "an overload experiment" not in ln]  # said on purpose
+    lines = [ln for ln in lines if not ln.startswith("run: an overload experiment")]  # on purpose
     if rc == 0:
         return None if not lines else f"exit 0 with {len(lines)} lines on stderr"
     if rc == 1:

@@ -330,15 +330,13 @@ def _recorded(values: dict, entry: dict, path: Path, prefix: str) -> None:
     csv = path.parent / name
     try:
         size = csv.stat().st_size if csv.is_file() else 0
-    except OSError:
-        size = 0
-    if size > MAX_CSV_BYTES:
-        raise TaskFileError(path, f"{prefix}.file", f"{name}: {size:,} bytes, more than a force"
-                            f" profile's {MAX_CSV_BYTES:,}")  # fmt: skip
-    try:
+        if size > MAX_CSV_BYTES:
+            raise ValueError(f"{size:,} bytes, more than a force profile's {MAX_CSV_BYTES:,}")
         rec = RecordedForce.from_csv(csv)
     except ValueError as exc:
         raise TaskFileError(path, f"{prefix}.file", f"{name}: {exc}") from exc
+    except OSError as exc:  # a name too long, a file that cannot be read
+        raise TaskFileError(path, f"{prefix}.file", f"{name}: {exc.strerror or exc}") from exc
     peak = float(np.abs(rec.forces_world_n).max())
     if rec.end_s > MAX_DURATION_S or peak > PHYSICAL_RANGES["N"]:
         what = (f"its last sample at {rec.end_s:g} s is past {MAX_DURATION_S:g} s"
@@ -423,14 +421,16 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
     """Read and validate a task file; ``top_level`` replaces top-level keys of the file
     before it is validated (``wmm-qp run --set duration_s=5``), checked as the file's."""
     path = Path(path)
-    if not path.is_file():
-        raise TaskFileError(path, None, "task file not found")
-    size = path.stat().st_size
-    if size > MAX_TASK_BYTES:
-        raise TaskFileError(path, None, f"{size:,} bytes, more than a task file's"
-                            f" {MAX_TASK_BYTES:,}")  # fmt: skip
     try:
+        if not path.is_file():
+            raise TaskFileError(path, None, "task file not found")
+        size = path.stat().st_size
+        if size > MAX_TASK_BYTES:
+            raise TaskFileError(path, None, f"{size:,} bytes, more than a task file's"
+                                f" {MAX_TASK_BYTES:,}")  # fmt: skip
         data = tomlfile.loads(path.read_text())
+    except OSError as exc:  # a name too long, no permission
+        raise TaskFileError(path, None, f"cannot read it: {exc.strerror or exc}") from exc
     except UnicodeDecodeError as exc:
         raise TaskFileError(path, None, "not a text file") from exc
     except tomlfile.TOMLDecodeError as exc:

@@ -110,7 +110,9 @@ def _setting(item: str) -> tuple[str, str, object]:
         raise WmmError(f"--set {item!r}: unknown section {section!r}; valid: {valid}")
     try:
         value = tomlfile.loads(f"v = {text.strip()}")["v"]
-    except tomlfile.TOMLDecodeError:
+    except tomlfile.TOMLDecodeError as exc:
+        if "nested deeper" in str(exc):
+            raise WmmError(f"--set {name.strip()}: the value is {str(exc)[3:]}") from exc
         value = text.strip()  # a bare word: a string
     return section, key.strip(), value
 

@@ -37,6 +37,9 @@ N_ARM = 7
 N_WHEELS = 4
 
 
+MAX_ROBOT_FILE_BYTES = 1_000_000  # ours is 4 kB
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """The robot's numbers, read from a robot TOML file (see robots/wmm_gen3.toml)."""
@@ -68,12 +71,17 @@ class RobotParams:
     @classmethod
     def load(cls, path: str | Path = DEFAULT_ROBOT) -> RobotParams:
         path = Path(path)
-        if not path.is_file():
-            raise RobotFileError(path, "robot file not found")
         try:
+            if not path.is_file():
+                raise RobotFileError(path, "robot file not found")
+            if path.stat().st_size > MAX_ROBOT_FILE_BYTES:
+                limit = f"more than a robot file's {MAX_ROBOT_FILE_BYTES:,} bytes"
+                raise RobotFileError(path, limit)
             data = tomlfile.loads(path.read_text())
         except (tomlfile.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise RobotFileError(path, f"not valid TOML: {exc}") from exc
+        except OSError as exc:  # a name too long, no permission
+            raise RobotFileError(path, f"cannot read it: {exc.strerror or exc}") from exc
         try:
             model, arm, base = data["model"], data["arm"], data["base"]
             collision = data.get("collision", {})
