@@ -1267,10 +1267,15 @@ def cmd_bench(args) -> int:
 
     if args.ticks < 1 or args.long_ticks < 0 or args.rtf_repeats < 1:
         raise WmmError("--ticks and --rtf-repeats must be >= 1, --long-ticks >= 0")
-    for name in ("rtf_seconds", "replay_s"):
+    for name, most in (("ticks", 10**6), ("long_ticks", 10**7), ("rtf_repeats", 100)):
+        if getattr(args, name) > most:  # bounded before any work: hours at most
+            raise WmmError(f"--{name.replace('_', '-')} must be at most {most:,},"
+                           f" got {getattr(args, name):,}")  # fmt: skip
+    for name, most in (("rtf_seconds", 3600.0), ("replay_s", 600.0), ("budget_s", 3600.0)):
         v = getattr(args, name)
-        if not (np.isfinite(v) and v >= 0) or (name == "replay_s" and v <= 0):
-            raise WmmError(f"--{name.replace('_', '-')} must be a positive number, got {v}")
+        if not (np.isfinite(v) and 0 <= v <= most) or (name != "rtf_seconds" and v <= 0):
+            raise WmmError(f"--{name.replace('_', '-')} must be a positive number of at most"
+                           f" {most:g} s, got {v}")  # fmt: skip
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()] if args.solvers else None
     _check_solvers((solvers or []) + ([args.rtf_solver] if args.rtf_solver else []))
 

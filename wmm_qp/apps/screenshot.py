@@ -10,15 +10,37 @@ from pathlib import Path
 
 from wmm_qp.errors import WmmError
 
+MAX_SHOTS = 100
+MAX_TIME_S = 86400.0  # a task's longest duration
+MAX_SETTLE_S = 600.0
+
 
 def _times(text: str) -> list[float]:
     try:
         times = [float(t) for t in text.split(",") if t.strip()]
     except ValueError:
         raise WmmError(f"--at {text!r}: expected comma-separated times in s, e.g. 12,50") from None
-    if not times or any(not t >= 0 for t in times):
-        raise WmmError(f"--at {text!r}: expected times >= 0 s, e.g. 12,50")
+    if not times or any(not 0 <= t <= MAX_TIME_S for t in times):
+        raise WmmError(f"--at {text!r}: expected times from 0 to {MAX_TIME_S:g} s, e.g. 12,50")
+    if len(times) > MAX_SHOTS:
+        raise WmmError(f"--at: at most {MAX_SHOTS} times (a second of the viewer's each),"
+                       f" got {len(times)}")  # fmt: skip
     return times
+
+
+def _whole_stream(path: str) -> None:
+    """A recording whose tail is no stream (zeros after a power cut) is refused: the viewer
+    would read all of it; ``inspect`` reads the stream before it."""
+    from wmm_qp.records.rrd_extent import CUT, readable_extent
+
+    try:
+        span = readable_extent(path)
+    except OSError:
+        return  # the reader's own one-line refusal follows
+    if not span.whole and span.why != CUT:
+        raise WmmError(f"{path}: {span.why} from byte {span.end:,} on ({span.size - span.end:,}"
+                       " bytes): the viewer would read all of it; `wmm-qp inspect` reads the"
+                       " stream before it")  # fmt: skip
 
 
 def add_screenshot_args(p: argparse.ArgumentParser) -> None:
@@ -36,6 +58,11 @@ def cmd_screenshot(args: argparse.Namespace) -> int:
     from wmm_qp.records.recording import screenshot_recording
 
     times = _times(args.at)
+    if not 0 < args.settle <= MAX_SETTLE_S:
+        raise WmmError(
+            f"--settle must be above 0 and at most {MAX_SETTLE_S:g} s, got {args.settle}"
+        )
+    _whole_stream(args.recording)
     out = Path(args.out)
     check_folder(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -64,6 +64,8 @@ def load_recording(path: str | Path) -> RecordingContents:
             contents = read_recording_contents(readable)
         except RecordingError as exc:
             raise RecordingError(path, exc.reason) from exc
+        except RecursionError as exc:  # a document nested past the JSON reader's depth
+            raise RecordingError(path, "its meta or summary is nested too deeply") from exc
     if contents.runlog.n == 0:
         raise RecordingError(path, "the recording holds no complete control tick")
     return contents
