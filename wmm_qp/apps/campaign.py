@@ -53,7 +53,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -699,8 +698,7 @@ def cmd_campaign(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-    from wmm_qp.apps.cli import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUNS_FAILED, say
-    from wmm_qp.signals import StopRequest
+    from wmm_qp.apps.cli import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUNS_FAILED, last_lines, say
 
     rows = _campaign_rows(args)
     spec = rows.spec
@@ -734,25 +732,22 @@ def cmd_campaign(args) -> int:
         if bar is not None:
             bar.stop()
         rows.close()
-    # from here a signal does not cut the table (its rows are on disk already); a second
-    # one does
-    with StopRequest(second_interrupts=True).installed():
-        result["table"]["partial"] = result["partial"]
-        result["rows_file"] = str(rows.path)
-        if args.json:
-            print(json.dumps(result))
-        else:
-            Console().print(table_text(result["table"]))
-        say(f"rows: {rows.path}")
-        code = EXIT_OK
-        failed = failed_runs_line(result["runs"])
-        if failed is not None:
-            say(failed)
-            code = EXIT_RUNS_FAILED
-        if result["partial"]:
-            why = f" ({result['stopped']})" if result.get("stopped") else ""
-            say(f"campaign interrupted{why}: {len(result['runs'])} of {spec.runs} runs; continue"
-                f" with: wmm-qp campaign --resume {shlex.quote(str(rows.path))}")  # fmt: skip
-            code = EXIT_INTERRUPTED
-        sys.stdout.flush()
+    last_lines()  # from here a signal does not cut the table (its rows are on disk already)
+    result["table"]["partial"] = result["partial"]
+    result["rows_file"] = str(rows.path)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        Console().print(table_text(result["table"]))
+    say(f"rows: {rows.path}")
+    code = EXIT_OK
+    failed = failed_runs_line(result["runs"])
+    if failed is not None:
+        say(failed)
+        code = EXIT_RUNS_FAILED
+    if result["partial"]:
+        why = f" ({result['stopped']})" if result.get("stopped") else ""
+        say(f"campaign interrupted{why}: {len(result['runs'])} of {spec.runs} runs; continue"
+            f" with: wmm-qp campaign --resume {shlex.quote(str(rows.path))}")  # fmt: skip
+        code = EXIT_INTERRUPTED
     return code

@@ -16,7 +16,6 @@ import argparse
 import errno
 import json
 import os
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -29,7 +28,7 @@ from wmm_qp.apps.terminal import markup, plain
 from wmm_qp.errors import WmmError
 from wmm_qp.errors import _one_line as one_line
 from wmm_qp.records.metrics import METRIC_KEYS
-from wmm_qp.signals import SIGNALS, StopRequest
+from wmm_qp.signals import CommandSignals, StopRequest
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_WRITE_FAILED, EXIT_RUNS_FAILED = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED, EXIT_PIPE_CLOSED = 130, 141
@@ -207,8 +206,12 @@ def _fmt(value) -> str:
 
 
 def say(line: str) -> None:
-    """One line on stderr, without escape sequences or control characters."""
-    print(plain(line), file=sys.stderr)
+    """One line on stderr, without escape sequences or control characters; nothing where
+    stderr is gone (a closed terminal)."""
+    try:
+        print(plain(line), file=sys.stderr, flush=True)
+    except (OSError, ValueError, AttributeError):
+        _silence(sys.stderr)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -217,21 +220,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if getattr(args, "check", False):  # validated: nothing more to do
         return EXIT_OK
     live, hooks = live_target(args), _pacing(args, task)
-    with last_lines():
-        result = _run_with_progress(task, rrd, task.name, args.quiet, overwrite=args.overwrite,
-                                    unique=unique, live=live, tick_hooks=hooks)  # fmt: skip
-        print_metrics(args, task, result.metrics)
-        code = run_outcome("run", result)
-        sys.stdout.flush()
-    return code
-
-
-def last_lines():
-    """``with last_lines():`` around a run and the lines after it: a signal once the run's
-    last tick is done (while the recording closes and the metrics are printed) does not cut
-    them; a second one interrupts at once (KeyboardInterrupt). One that comes before the
-    run's own handler is installed is handed to it (the run stops at its first tick)."""
-    return StopRequest(second_interrupts=True).installed()
+    last_lines()
+    result = _run_with_progress(task, rrd, task.name, args.quiet, overwrite=args.overwrite,
+                                unique=unique, live=live, tick_hooks=hooks)  # fmt: skip
+    print_metrics(args, task, result.metrics)
+    return run_outcome("run", result)
 
 
 def print_metrics(args: argparse.Namespace, task, metrics: dict) -> None:
@@ -511,25 +504,23 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         return None if out_dir is None else out_dir / f"{label.replace('/', '_')}.rrd"
 
     runs, code = [], EXIT_OK
-    with last_lines() as late:  # a signal between two runs stops before the next
-        for label, task in plan:
-            if late.signum is not None:
-                code = EXIT_INTERRUPTED
-                break
-            try:
-                result = _run_with_progress(task, rrd_of(label), f"{base.name} {label}",
-                                            args.quiet, overwrite=args.overwrite, live=live,
-                                            tick_hooks=hooks)  # fmt: skip
-            except KeyboardInterrupt:  # a second signal between two runs
-                code = EXIT_INTERRUPTED
-                break
-            runs.append((label, result))
-            code = _first_code(code, run_outcome("compare", result, label))
-            if result.interrupted:
-                break
-        code = _compare_table(args, base, plan, runs, code)
-        sys.stdout.flush()
-    return code
+    late = last_lines()  # a signal between two runs stops before the next
+    for label, task in plan:
+        if late.signum is not None:
+            code = EXIT_INTERRUPTED
+            break
+        try:
+            result = _run_with_progress(task, rrd_of(label), f"{base.name} {label}", args.quiet,
+                                        overwrite=args.overwrite, live=live,
+                                        tick_hooks=hooks)  # fmt: skip
+        except KeyboardInterrupt:  # a second signal between two runs
+            code = EXIT_INTERRUPTED
+            break
+        runs.append((label, result))
+        code = _first_code(code, run_outcome("compare", result, label))
+        if result.interrupted:
+            break
+    return _compare_table(args, base, plan, runs, code)
 
 
 def _compare_table(args: argparse.Namespace, base, plan: list, runs: list, code: int) -> int:
@@ -677,7 +668,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None, *, process: bool = False) -> int:
     """Run one command; its exit code. ``process``: this is the whole process (the
-    console script), so a signal after the command's last line ends it with that code."""
+    console script): once the command's last line is out the process ends with its code,
+    without the interpreter's clean-up (a signal during that clean-up found default
+    handlers: exit -15, a traceback)."""
+    global _SIGNALS
 
     try:
         with StopRequest().installed() as stop:  # imports the lazily registered modules
@@ -690,17 +684,38 @@ def main(argv: list[str] | None = None, *, process: bool = False) -> int:
     except KeyboardInterrupt:
         say("wmm-qp: interrupted")
         return EXIT_INTERRUPTED
-    previous = _signals_interrupt()
-    code = EXIT_INTERRUPTED
-    try:
-        code = _command(args)
-    finally:
-        if process:
-            _exit_on_signal(code)
-        else:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
+    outer, code = _SIGNALS, EXIT_INTERRUPTED
+    # one handler for the whole command, no gap between two: Ctrl-C, SIGTERM and SIGHUP
+    # interrupt (KeyboardInterrupt), a run's last lines defer them (last_lines)
+    with CommandSignals().installed() as _SIGNALS:
+        try:
+            code = _command(args)
+        finally:
+            if process:
+                _SIGNALS.leaving(code)
+                _flush_all()
+                os._exit(code)
+            _SIGNALS = outer
     return code
+
+
+_SIGNALS: CommandSignals | None = None
+
+
+def last_lines() -> CommandSignals | StopRequest:
+    """Called before a run: from then on the command's first signal is only noted (the run
+    stops at its next tick and its recording closes, the metrics and last lines are
+    printed in full; the exit code is the run's own), a second one interrupts at once."""
+    return _SIGNALS.defer() if _SIGNALS is not None else StopRequest()
+
+
+def _flush_all() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):
+            pass
 
 
 def _command(args: argparse.Namespace) -> int:
@@ -757,22 +772,6 @@ def _silence(*streams) -> None:
         except (OSError, ValueError, AttributeError):
             pass
     os.close(devnull)
-
-
-def _exit_on_signal(code: int) -> None:
-    """From the command's last line to the process's end (the interpreter's own clean-up,
-    a second or so after a run), Ctrl-C, SIGTERM or SIGHUP end the process at once with
-    the command's exit code: its results are out, nothing is left to stop."""
-
-    def leave(signum, frame):  # noqa: ARG001
-        os._exit(code)
-
-    for s in SIGNALS:
-        try:
-            if signal.getsignal(s) is not signal.SIG_IGN:
-                signal.signal(s, leave)
-        except ValueError:  # not the main thread
-            return
 
 
 _SIMULATION = (
@@ -842,24 +841,6 @@ def _compile_notice(args: argparse.Namespace, modules: tuple[str, ...]):
 
     with first_compile_calls(notice):
         yield
-
-
-def _signals_interrupt() -> dict:
-    """SIGTERM and SIGHUP (a closed terminal) raise KeyboardInterrupt like Ctrl-C does
-    (main thread only; a signal the process ignores stays ignored, as under nohup): a
-    command stopped by one ends the way Ctrl-C ends it. Returns the handlers it replaced."""
-
-    def interrupt(signum, frame):  # noqa: ARG001
-        raise KeyboardInterrupt
-
-    replaced = {}
-    for s in SIGNALS:
-        try:
-            if signal.getsignal(s) is not signal.SIG_IGN:
-                replaced[s] = signal.signal(s, interrupt)
-        except ValueError:  # not the main thread
-            break
-    return replaced
 
 
 if __name__ == "__main__":
