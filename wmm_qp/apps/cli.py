@@ -690,6 +690,17 @@ def main(argv: list[str] | None = None, *, process: bool = False) -> int:
     with CommandSignals().installed() as _SIGNALS:
         try:
             code = _command(args)
+        except SystemExit as exc:
+            if not process:
+                raise
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:  # a bug: its traceback and Python's own exit code
+            if not process:
+                raise
+            import traceback
+
+            traceback.print_exc()
+            code = 1
         finally:
             if process:
                 _SIGNALS.leaving(code)

@@ -208,6 +208,14 @@ class FeaeConfig:
         " paper's eq. 30)", unit="1/s", nonnegative=True,
     )  # fmt: skip
 
+    def validate(self) -> None:
+        """Cross-field rules (from_table calls it; so does Feae): K_c is 3 positive numbers
+        and delta 3 numbers, not all zero (H has no direction otherwise)."""
+        if len(self.K_c) != 3 or min(self.K_c) <= 0:
+            raise ValueError(f"K_c: must be 3 positive numbers, got {list(self.K_c)}")
+        if len(self.delta) != 3 or not max(self.delta) > 0:
+            raise ValueError(f"delta: must be 3 numbers, not all zero, got {list(self.delta)}")
+
 
 @dataclass
 class FeaeValue:
@@ -275,12 +283,9 @@ class Feae:
 
     def __init__(self, robot, cfg: FeaeConfig | None = None) -> None:
         cfg = cfg or FeaeConfig()
+        cfg.validate()
         k_c = np.asarray(cfg.K_c, dtype=float)
         delta = np.asarray(cfg.delta, dtype=float)
-        if k_c.shape != (3,) or np.any(k_c <= 0):
-            raise ValueError("FeaeConfig.K_c must be 3 positive numbers")
-        if delta.shape != (3,) or not np.any(delta > 0):
-            raise ValueError("FeaeConfig.delta must be 3 numbers, not all zero")
         self.cfg = cfg
         self.robot = robot
         self.model = robot.pin_model if cfg.include_handle_weight else _bare_arm_model(robot)
