@@ -12,7 +12,7 @@ class RobotFileError(WmmError):
 
     def __init__(self, path: object, reason: str) -> None:
         self.path = str(path)
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(f"{self.path}: {self.reason}")
 
 
@@ -24,7 +24,7 @@ class TaskFileError(WmmError):
     def __init__(self, path: object, key: str | None, reason: str) -> None:
         self.path = str(path)
         self.key = key
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         where = f"{self.path}: {key}" if key else self.path
         super().__init__(f"{where}: {self.reason}")
 
@@ -55,7 +55,8 @@ class LevelFailedError(SolverError):
 MAX_REASON = 400  # characters: a value quoted in a message (a huge array, a long string) is cut
 
 
-def _one_line(text: str) -> str:
+def one_line(text: str) -> str:
+    """``text`` as one line of at most MAX_REASON characters (the first three lines)."""
     lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
     line = " ".join(lines[:3]) if lines else "error"
     return line if len(line) <= MAX_REASON else line[: MAX_REASON - 3] + "..."
@@ -78,7 +79,7 @@ class OutputPathError(WmmError):
 
     def __init__(self, path: object, reason: str) -> None:
         self.path = str(path)
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(f"{self.path}: {self.reason}")
 
 
@@ -91,5 +92,5 @@ class RecordingError(WmmError):
 
     def __init__(self, path: object, reason: str) -> None:
         self.path = str(path)
-        self.reason = _one_line(reason)
+        self.reason = one_line(reason)
         super().__init__(f"{self.path}: {self.reason}")

@@ -25,8 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from wmm_qp.apps.terminal import markup, plain
-from wmm_qp.errors import WmmError
-from wmm_qp.errors import _one_line as one_line
+from wmm_qp.errors import WmmError, one_line
 from wmm_qp.records.metrics import METRIC_KEYS
 from wmm_qp.signals import CommandSignals, StopRequest
 

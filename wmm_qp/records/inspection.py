@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from wmm_qp.errors import RecordingError, ResourceError
-from wmm_qp.records.memory import _size, available_bytes
+from wmm_qp.records.memory import available_bytes, size_text
 from wmm_qp.records.metrics import compute_metrics
 from wmm_qp.records.recording import RecordingContents, read_recording_contents
 from wmm_qp.records.rrd_extent import CUT, RrdExtent, readable_extent
@@ -57,8 +57,10 @@ def load_recording(path: str | Path) -> RecordingContents:
     need = READ_BYTES_PER_BYTE * span.end
     free = available_bytes()
     if free is not None and need > free:
-        raise ResourceError(f"{path}: reading its {_size(span.end)} of stream needs about"
-                            f" {_size(need)} of memory; {_size(free)} is available")  # fmt: skip
+        raise ResourceError(
+            f"{path}: reading its {size_text(span.end)} of stream needs about"
+            f" {size_text(need)} of memory; {size_text(free)} is available"
+        )
     with _stream_only(path, span) as readable:
         try:
             contents = read_recording_contents(readable)

@@ -73,7 +73,7 @@ def available_bytes() -> int | None:
     return min(known) if known else None
 
 
-def _size(n_bytes: float) -> str:
+def size_text(n_bytes: float) -> str:
     for unit in ("B", "KB", "MB", "GB", "TB"):
         if abs(n_bytes) < 1000 or unit == "TB":
             return f"{n_bytes:.3g} {unit}" if unit != "B" else f"{int(n_bytes)} B"
@@ -94,7 +94,7 @@ def check_log_fits(n_ticks: int, what: str) -> None:
     if free is None or need <= free:
         return
     raise ResourceError(
-        f"{n_ticks:.4g} ticks ({what}) need {_size(need)} of memory"
-        f" ({BYTES_PER_TICK} B per tick, and the metrics' working space); {_size(free)}"
+        f"{n_ticks:.4g} ticks ({what}) need {size_text(need)} of memory"
+        f" ({BYTES_PER_TICK} B per tick, and the metrics' working space); {size_text(free)}"
         " is available"
     )
