@@ -37,7 +37,7 @@ def _whole_stream(path: str) -> None:
         span = readable_extent(path)
     except OSError:
         return  # the reader's own one-line refusal follows
-    if not span.whole and span.why != CUT:
+    if not span.whole and span.why != CUT and span.end > 0:  # (0: not an .rrd, said next)
         raise WmmError(f"{path}: {span.why} from byte {span.end:,} on ({span.size - span.end:,}"
                        " bytes): the viewer would read all of it; `wmm-qp inspect` reads the"
                        " stream before it")  # fmt: skip
