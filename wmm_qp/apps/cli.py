@@ -3,16 +3,19 @@
 Exit codes (README, "Commands"): 0 done; 1 the simulated robot diverged (the run stopped
 there); 2 bad input or a refused output path, before anything ran; 3 a file could not be
 written completely (full disk, I/O error) although the command ran: what it computed is
-printed; 130 interrupted (Ctrl-C, SIGTERM): what ran is kept; 141 stdout was closed
-(``| head``). Several at once: the first of 130, 3, 1.
+printed; 4 runs of a campaign raised an error (named on stderr, kept in the rows file);
+130 interrupted (Ctrl-C, SIGTERM, SIGHUP): what ran is kept; 141 stdout was closed
+(``| head``). Several at once: the first of 130, 3, 4, 1. A signal after a run's last
+tick does not cut its last lines (the recording closed, the metrics printed): the exit
+code is the run's own, and a second signal ends the command at once (130).
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -22,10 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from wmm_qp.apps.terminal import markup, plain
-from wmm_qp.errors import WmmError
+from wmm_qp.errors import WmmError, one_line
 from wmm_qp.records.metrics import METRIC_KEYS
+from wmm_qp.signals import CommandSignals, StopRequest
 
-EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_WRITE_FAILED = 0, 1, 2, 3
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_WRITE_FAILED, EXIT_RUNS_FAILED = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED, EXIT_PIPE_CLOSED = 130, 141
 LOGS_DIR = Path("logs")
 
@@ -104,7 +108,9 @@ def _setting(item: str) -> tuple[str, str, object]:
         raise WmmError(f"--set {item!r}: unknown section {section!r}; valid: {valid}")
     try:
         value = tomlfile.loads(f"v = {text.strip()}")["v"]
-    except tomlfile.TOMLDecodeError:
+    except tomlfile.TOMLDecodeError as exc:
+        if "nested deeper" in str(exc):
+            raise WmmError(f"--set {name.strip()}: the value is {str(exc)[3:]}") from exc
         value = text.strip()  # a bare word: a string
     return section, key.strip(), value
 
@@ -199,14 +205,21 @@ def _fmt(value) -> str:
 
 
 def say(line: str) -> None:
-    """One line on stderr, without escape sequences or control characters."""
-    print(plain(line), file=sys.stderr)
+    """One line on stderr, without escape sequences or control characters; nothing where
+    stderr is gone (a closed terminal)."""
+    try:
+        print(plain(line), file=sys.stderr, flush=True)
+    except (OSError, ValueError, AttributeError):
+        _silence(sys.stderr)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     task = load_task_with_overrides(args)
     rrd, unique = rrd_target(args, task)
+    if getattr(args, "check", False):  # validated: nothing more to do
+        return EXIT_OK
     live, hooks = live_target(args), _pacing(args, task)
+    last_lines()
     result = _run_with_progress(task, rrd, task.name, args.quiet, overwrite=args.overwrite,
                                 unique=unique, live=live, tick_hooks=hooks)  # fmt: skip
     print_metrics(args, task, result.metrics)
@@ -252,6 +265,10 @@ def run_outcome(command: str, result, label: str = "") -> int:
     if result.recording_error is not None:
         say(f"wmm-qp {command}: error: {result.rrd_path}: {result.recording_error}; the"
              f" metrics of the whole {what} are printed")  # fmt: skip
+    overload = result.metrics.get("overload_ratio")
+    if overload is not None:
+        say(f"{what}: an overload experiment (allow_overload = true): its forces reach"
+            f" {overload:.3g} times the arm's rated support load")  # fmt: skip
     codes = []
     if result.interrupted:
         if result.log.n == 0:
@@ -346,6 +363,16 @@ def run_args(p: argparse.ArgumentParser) -> None:
     _run_options(p, "print the metrics as one JSON object")
 
 
+def _run_command_args(p: argparse.ArgumentParser) -> None:
+    run_args(p)
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="validate the task, the options and the recording path, and run nothing"
+        " (exit 0 if it would run, else 2)",
+    )
+
+
 def _cmd_solvers(args: argparse.Namespace) -> int:
     from wmm_qp.control.qp import available_solvers
 
@@ -370,6 +397,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
         check_folder(args.plot)
     log, metrics = inspect_recording(args.recording)
+    _say_tail(args.recording, log.n)
     if args.json:
         print(json.dumps(metrics))
     else:
@@ -390,6 +418,17 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         for name, why in figures.skipped.items():
             say(f"skipped {name}: {why}")
     return EXIT_OK
+
+
+def _say_tail(path: str, n_ticks: int) -> None:
+    """One line where a recording's tail was no stream (zeros after a power cut)."""
+    from wmm_qp.records.inspection import extent
+    from wmm_qp.records.rrd_extent import CUT
+
+    span = extent(path)
+    if not span.whole and span.why != CUT:
+        say(f"{path}: {span.why} from byte {span.end:,} on ({span.size - span.end:,} bytes, what"
+            f" a power cut leaves): read the {n_ticks} ticks before it")  # fmt: skip
 
 
 def _inspect_args(p: argparse.ArgumentParser) -> None:
@@ -459,20 +498,31 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     plan = _compare_plan(args, base)
     live, hooks = live_target(args), _pacing(args, base)
     out_dir = _compare_folder(args, base, [label for label, _ in plan])
+
+    def rrd_of(label: str) -> Path | None:
+        return None if out_dir is None else out_dir / f"{label.replace('/', '_')}.rrd"
+
     runs, code = [], EXIT_OK
+    late = last_lines()  # a signal between two runs stops before the next
     for label, task in plan:
-        rrd = None if out_dir is None else out_dir / f"{label.replace('/', '_')}.rrd"
+        if late.signum is not None:
+            code = EXIT_INTERRUPTED
+            break
         try:
-            result = _run_with_progress(task, rrd, f"{base.name} {label}", args.quiet,
+            result = _run_with_progress(task, rrd_of(label), f"{base.name} {label}", args.quiet,
                                         overwrite=args.overwrite, live=live,
                                         tick_hooks=hooks)  # fmt: skip
-        except KeyboardInterrupt:  # between two runs: the finished ones are kept
+        except KeyboardInterrupt:  # a second signal between two runs
             code = EXIT_INTERRUPTED
             break
         runs.append((label, result))
         code = _first_code(code, run_outcome("compare", result, label))
         if result.interrupted:
             break
+    return _compare_table(args, base, plan, runs, code)
+
+
+def _compare_table(args: argparse.Namespace, base, plan: list, runs: list, code: int) -> int:
     if len(runs) < len(plan):
         say(f"compare interrupted: {len(runs)} of {len(plan)} runs")
     if args.json:
@@ -494,8 +544,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _first_code(a: int, b: int) -> int:
-    """The exit code that wins (130, then 3, then 1, then 0)."""
-    order = (EXIT_INTERRUPTED, EXIT_WRITE_FAILED, EXIT_FAIL, EXIT_OK)
+    """The exit code that wins (130, then 3, then 4, then 1, then 0)."""
+    order = (EXIT_INTERRUPTED, EXIT_WRITE_FAILED, EXIT_RUNS_FAILED, EXIT_FAIL, EXIT_OK)
     return min(a, b, key=lambda c: order.index(c) if c in order else len(order))
 
 
@@ -559,7 +609,7 @@ def _kinematics_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-_register("run", "run a task file (an experiment) and record it", run_args, _cmd_run)
+_register("run", "run a task file (an experiment) and record it", _run_command_args, _cmd_run)
 _register("inspect", "metrics and figures from a recording alone", _inspect_args, _cmd_inspect)
 _register(
     "compare",
@@ -615,8 +665,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    from wmm_qp.signals import StopRequest
+def main(argv: list[str] | None = None, *, process: bool = False) -> int:
+    """Run one command; its exit code. ``process``: this is the whole process (the
+    console script): once the command's last line is out the process ends with its code,
+    without the interpreter's clean-up (a signal during that clean-up found default
+    handlers: exit -15, a traceback)."""
+    global _SIGNALS
 
     try:
         with StopRequest().installed() as stop:  # imports the lazily registered modules
@@ -629,31 +683,105 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         say("wmm-qp: interrupted")
         return EXIT_INTERRUPTED
-    previous = _sigterm_interrupts()
+    outer, code = _SIGNALS, EXIT_INTERRUPTED
+    # one handler for the whole command, no gap between two: Ctrl-C, SIGTERM and SIGHUP
+    # interrupt (KeyboardInterrupt), a run's last lines defer them (last_lines)
+    with CommandSignals().installed() as _SIGNALS:
+        try:
+            code = _command(args)
+        except SystemExit as exc:
+            if not process:
+                raise
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:  # a bug: its traceback and Python's own exit code
+            if not process:
+                raise
+            import traceback
+
+            traceback.print_exc()
+            code = 1
+        finally:
+            if process:
+                _SIGNALS.leaving(code)
+                _flush_all()
+                os._exit(code)
+            _SIGNALS = outer
+    return code
+
+
+_SIGNALS: CommandSignals | None = None
+
+
+def last_lines() -> CommandSignals | StopRequest:
+    """Called before a run: from then on the command's first signal is only noted (the run
+    stops at its next tick and its recording closes, the metrics and last lines are
+    printed in full; the exit code is the run's own), a second one interrupts at once."""
+    return _SIGNALS.defer() if _SIGNALS is not None else StopRequest()
+
+
+def _flush_all() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):
+            pass
+
+
+def _command(args: argparse.Namespace) -> int:
+    """The command's exit code, every ending of it turned into one (README)."""
     try:
+        if sys.stdout is None:  # its descriptor was closed: every result would be lost
+            raise WmmError("stdout is closed: the results would be lost (give the command a"
+                           " stdout, e.g. > out.json)")  # fmt: skip
         _preload(args)
-        return int(args._fn(args))
+        code = int(args._fn(args))
+        sys.stdout.flush()  # a closed or full stdout shows here, not at exit
+        return code
     except WmmError as exc:
-        say(f"wmm-qp {args.command}: error: {exc}")
+        say(f"wmm-qp {args.command}: error: {one_line(str(exc))}")
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM outside a run's own handling
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM or SIGHUP outside a run's own handling
         say(f"wmm-qp {args.command}: interrupted")
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # stdout closed (| head): nothing more to say, nowhere to say it
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        _silence(sys.stdout)
         return EXIT_PIPE_CLOSED
     except SystemExit as exc:  # rich exits 1 on a closed stdout (after the same dup2)
         if isinstance(exc.__context__, BrokenPipeError):
             return EXIT_PIPE_CLOSED
         raise
     except OSError as exc:  # a file failed mid-way (full disk, I/O error)
+        if exc.errno == errno.EIO and not _terminal_alive():  # the terminal hung up (SIGHUP)
+            _silence(sys.stdout, sys.stderr)
+            return EXIT_INTERRUPTED
         where = f": {exc.filename}" if exc.filename else ""
         say(f"wmm-qp {args.command}: error: {exc.strerror or exc}{where}")
         return EXIT_WRITE_FAILED
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminal_alive() -> bool:
+    """Whether stdout and stderr can still be written (a hung-up terminal gives EIO)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+                os.write(stream.fileno(), b"")
+        except (OSError, ValueError):
+            return False
+    return True
+
+
+def _silence(*streams) -> None:
+    """Point the streams' descriptors at /dev/null: nothing more can be said there, and the
+    interpreter's own flush at exit must not fail either."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in streams:
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+    os.close(devnull)
 
 
 _SIMULATION = (
@@ -693,8 +821,6 @@ def _preload(args: argparse.Namespace) -> None:
     meanwhile interrupts right after."""
     import importlib
 
-    from wmm_qp.signals import StopRequest
-
     modules = PRELOAD.get(args.command, ())
     if args.command == "inspect" and getattr(args, "plot", None) is not None:
         modules = (*modules, "wmm_qp.records.plots")
@@ -727,18 +853,5 @@ def _compile_notice(args: argparse.Namespace, modules: tuple[str, ...]):
         yield
 
 
-def _sigterm_interrupts():
-    """SIGTERM raises KeyboardInterrupt like Ctrl-C does (main thread only): a command
-    stopped by it ends the way Ctrl-C ends it. Returns the handler it replaced."""
-
-    def interrupt(signum, frame):  # noqa: ARG001
-        raise KeyboardInterrupt
-
-    try:
-        return signal.signal(signal.SIGTERM, interrupt)
-    except ValueError:  # not the main thread
-        return None
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(process=True))

@@ -37,6 +37,9 @@ N_ARM = 7
 N_WHEELS = 4
 
 
+MAX_ROBOT_FILE_BYTES = 1_000_000  # ours is 4 kB
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """The robot's numbers, read from a robot TOML file (see robots/wmm_gen3.toml)."""
@@ -53,6 +56,9 @@ class RobotParams:
     w_tau: np.ndarray
     dq_max_rad_s: np.ndarray
     ddq_max_rad_s2: np.ndarray
+    #: [arm] rated_support_load_n: the downward load (N) the arm must always be able to
+    #: carry at the handle (constraints/load_envelope.py); a task's forces beyond a
+    #: multiple of it are refused (wmm_qp.task.OVERLOAD_FACTOR)
     rated_support_load_n: float
     wheel_radius_m: float
     l1_m: float
@@ -67,12 +73,17 @@ class RobotParams:
     @classmethod
     def load(cls, path: str | Path = DEFAULT_ROBOT) -> RobotParams:
         path = Path(path)
-        if not path.is_file():
-            raise RobotFileError(path, "robot file not found")
         try:
+            if not path.is_file():
+                raise RobotFileError(path, "robot file not found")
+            if path.stat().st_size > MAX_ROBOT_FILE_BYTES:
+                limit = f"more than a robot file's {MAX_ROBOT_FILE_BYTES:,} bytes"
+                raise RobotFileError(path, limit)
             data = tomlfile.loads(path.read_text())
         except (tomlfile.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise RobotFileError(path, f"not valid TOML: {exc}") from exc
+        except OSError as exc:  # a name too long, no permission
+            raise RobotFileError(path, f"cannot read it: {exc.strerror or exc}") from exc
         try:
             model, arm, base = data["model"], data["arm"], data["base"]
             collision = data.get("collision", {})
@@ -139,8 +150,6 @@ class RobotParams:
         for key in positive_arm:
             if np.any(shapes[key][0] <= 0):
                 raise RobotFileError(self.path, f"{key} must be positive")
-        if not (np.isfinite(self.rated_support_load_n) and self.rated_support_load_n >= 0):
-            raise RobotFileError(self.path, "arm.rated_support_load_n must be >= 0 and finite")
         if len(self.base_joints) != N_BASE or len(self.arm_joints) != N_ARM:
             raise RobotFileError(self.path, "model needs 3 base joints and 7 arm joints")
         positive = ("wheel_radius_m", "l1_m", "l2_m", "wheel_speed_max_rad_s")
@@ -148,6 +157,9 @@ class RobotParams:
             value = getattr(self, key)
             if not np.isfinite(value) or value <= 0:
                 raise RobotFileError(self.path, f"base.{key} must be positive and finite")
+        rated = self.rated_support_load_n
+        if not (np.isfinite(rated) and 0 < rated <= 1e4):
+            raise RobotFileError(self.path, "arm.rated_support_load_n must be in (0, 1e4] N")
         if not self.mjcf_path.is_file():
             raise RobotFileError(self.mjcf_path, "model file not found")
 

@@ -1,9 +1,10 @@
 """Running a task to the end: the loop around :class:`~wmm_qp.runtime.pipeline.Pipeline`,
 the recording, signals, and the run's result.
 
-Interruption (Ctrl-C, SIGTERM) is not an error: the loop stops between ticks, the
+Interruption (Ctrl-C, SIGTERM, SIGHUP) is not an error: the loop stops between ticks, the
 recording is closed with what ran, and the metrics say ``interrupted: true`` (a run
-stopped before its first tick leaves no recording). A simulated robot that goes
+stopped before its first tick leaves no recording); a second signal while a tick still
+runs stops it at once (the ticks before it are kept). A simulated robot that goes
 numerically unstable (``PlantDivergedError``) stops the run at that tick
 (``plant_diverged_s``, and ``plant_diverged_cause`` in the meta). Any other exception out
 of the loop stops the run the same way and then propagates. A recording that cannot be
@@ -26,13 +27,15 @@ import numpy as np
 from wmm_qp.errors import PlantDivergedError
 from wmm_qp.records.memory import check_log_fits
 from wmm_qp.records.metrics import compute_metrics
+from wmm_qp.records.output import release
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
 from wmm_qp.runtime.handle_watchdog import watchdog_acts
 from wmm_qp.runtime.heap import frozen_heap
 from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.signals import SIGNALS as _SIGNALS
 from wmm_qp.signals import StopRequest as _StopRequest
-from wmm_qp.task import Task
+from wmm_qp.task import Task, overload_ratio
 
 # the loop hands the recorder its ticks every this much simulated time; the recorder
 # sends what it holds at most every send_interval_s of wall-clock time (a fast run does
@@ -52,9 +55,9 @@ class RunResult:
 
 @contextmanager
 def _signals_deferred():
-    """Ignore SIGINT and SIGTERM for the duration (main thread only)."""
+    """Ignore SIGINT, SIGTERM and SIGHUP for the duration (main thread only)."""
     try:
-        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in _SIGNALS}
     except ValueError:  # not the main thread
         yield
         return
@@ -104,6 +107,10 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
         ],
         "support_mode": task.support.enabled and task.admittance.enabled and task.mode != "hold",
         "watchdog": watchdog_acts(task),
+        # an overload experiment (allow_overload): its peak force over the rated support load
+        "overload_ratio": overload_ratio(task, robot.params.rated_support_load_n)
+        if task.allow_overload
+        else None,
         "interrupted": False,
     }
 
@@ -117,14 +124,42 @@ def _stack_table(task: Task) -> dict[str, Any] | None:
 
 
 def run_inputs(task: Task) -> tuple[Path | None, ...]:
-    """The files a run reads (the task, the robot's parameters and model): never written."""
+    """The files a run reads, never written: the task, every file it names (a csv force
+    profile), the robot's parameters, its model and the files the model names (meshes,
+    included files)."""
     from wmm_qp.robot import RobotParams
 
     try:
         mjcf = RobotParams.load(task.robot_file).mjcf_path
     except Exception:  # noqa: BLE001 - a broken robot file fails later, with its own error
         mjcf = None
-    return (task.path, task.robot_file, mjcf)
+    return (task.path, *task.inputs, task.robot_file, mjcf, *model_files(mjcf))
+
+
+def model_files(mjcf: Path | None) -> tuple[Path, ...]:
+    """The files an MJCF names (``file`` attributes: meshes, textures, includes), resolved
+    as MuJoCo does (against ``<compiler meshdir / texturedir / assetdir>``)."""
+    import xml.etree.ElementTree as ET
+
+    if mjcf is None:
+        return ()
+    try:
+        root = ET.parse(mjcf).getroot()
+    except (OSError, ET.ParseError):
+        return ()
+    compiler = root.find("compiler")
+    dirs = {k: compiler.get(k) for k in ("meshdir", "texturedir", "assetdir")} if (
+        compiler is not None) else {}  # fmt: skip
+    out = []
+    for el in root.iter():
+        name = el.get("file")
+        if not name:
+            continue
+        sub = {"mesh": "meshdir", "hfield": "meshdir", "skin": "meshdir",
+               "texture": "texturedir"}.get(el.tag)  # fmt: skip
+        folder = "" if el.tag == "include" else (dirs.get(sub) or dirs.get("assetdir") or "")
+        out.append((mjcf.parent / folder / name).resolve())
+    return tuple(out)
 
 
 def run_task(
@@ -189,6 +224,9 @@ def run_task(
                     live=live,
                 )
                 rrd_path = recorder.path
+            # a tick is short: the loop stops at the next one; should one hang, a second
+            # signal ends it at once (the log keeps the ticks before it)
+            stop.second_interrupts = True
             with frozen_heap():
                 interrupted = _run_ticks(pipe, log, recorder, stop, progress, tick_hooks)
         except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
@@ -203,6 +241,7 @@ def run_task(
         if recorder is not None:
             recorder.append(log, recorder.rows_appended, log.n)
             recorder.close(metrics, interrupted=interrupted)
+            release(recorder.path)  # no longer a live run's file
             recording_error = recorder.failure and recorder.failure.reason
             if log.n == 0:  # stopped before its first tick: nothing to keep
                 recorder.path.unlink(missing_ok=True)
@@ -231,8 +270,11 @@ def _run_ticks(
             pipe.tick(i, log)
         except PlantDivergedError as exc:  # the row of that tick is logged; stop there
             log.meta["plant_diverged_s"] = exc.t_s
-            f_then = pipe.task.forces.force_at(exc.t_s) if len(pipe.task.forces) else None
-            log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log, f_then)
+            forces = pipe.task.forces
+            f_then = forces.force_at(exc.t_s) if len(forces) else None
+            on_bodies = {b: forces.force_on(exc.t_s, b) for b in forces.bodies}
+            log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log, f_then,
+                                                                on_bodies)  # fmt: skip
             return False
         if recorder is not None and log.n - recorder.rows_appended >= flush_every:
             recorder.append(log, recorder.rows_appended, log.n)
@@ -243,10 +285,16 @@ def _run_ticks(
     return False
 
 
-def divergence_cause(robot: RobotModel, log: RunLog, f_then: np.ndarray | None = None) -> str:
+def divergence_cause(
+    robot: RobotModel,
+    log: RunLog,
+    f_then: np.ndarray | None = None,
+    on_bodies: dict[str, np.ndarray] | None = None,
+) -> str:
     """Why the simulated robot most likely diverged: an external force on the handle (the
-    last logged one, or ``f_then``, the force at the divergence, whichever is larger) that
-    the joint torque limits cannot hold at the last logged configuration, or else the
+    last logged one, or ``f_then``, the force at the divergence, whichever is larger) or
+    on another body of the arm (``on_bodies``, at the divergence) that the joint torque
+    limits cannot hold at the last logged configuration, the largest such; or else the
     commands it was given."""
     i = log.n - 1
     if i < 0:
@@ -255,14 +303,39 @@ def divergence_cause(robot: RobotModel, log: RunLog, f_then: np.ndarray | None =
     if f_then is not None and np.linalg.norm(f_then) > np.linalg.norm(f):
         f = np.asarray(f_then, dtype=float)
     q = log.data["q"][i]
-    if not (np.isfinite(f).all() and np.isfinite(q).all()) or not np.any(f):
+    if not np.isfinite(q).all():
         return "the commands drove it unstable"
-    tau = robot.jacobian(q)[:3, robot.nq - robot.n_arm :].T @ f  # the arm's static load (Nm)
-    ratio = np.abs(tau) / np.asarray(robot.params.tau_lim_nm, dtype=float)
-    j = int(np.argmax(ratio))
-    if ratio[j] <= 1.0:
+    tau_lim = np.asarray(robot.params.tau_lim_nm, dtype=float)
+    loads = []  # (ratio to the limit, joint, |f|, where)
+    if np.isfinite(f).all() and np.any(f):
+        tau = robot.jacobian(q)[:3, robot.nq - robot.n_arm :].T @ f  # the arm's static load
+        ratio = np.abs(tau) / tau_lim
+        j = int(np.argmax(ratio))
+        loads.append((float(ratio[j]), j, float(np.linalg.norm(f)), "the handle"))
+    for body, f_body in (on_bodies or {}).items():
+        if np.isfinite(f_body).all() and np.any(f_body):
+            ratio = np.abs(_body_jacobian(robot, q, body)[:, robot.nq - robot.n_arm :].T
+                           @ f_body) / tau_lim  # fmt: skip
+            j = int(np.argmax(ratio))
+            loads.append((float(ratio[j]), j, float(np.linalg.norm(f_body)), body))
+    if not loads or max(loads)[0] <= 1.0:
         return "the commands drove it unstable"
+    ratio, j, norm, where = max(loads)
     return (
-        f"under an external force of {np.linalg.norm(f):.3g} N on the handle, {ratio[j]:.3g}"
+        f"under an external force of {norm:.3g} N on {where}, {ratio:.3g}"
         f" times what joint {j + 1}'s torque limit can hold"
     )
+
+
+def _body_jacobian(robot: RobotModel, q: np.ndarray, body: str) -> np.ndarray:
+    """3 x nv: the world-frame Jacobian of a body's origin at q (MuJoCo)."""
+    import mujoco
+
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[: q.size] = q
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    jac = np.zeros((3, m.nv))
+    mujoco.mj_jacBody(m, d, jac, None, m.body(body).id)
+    return jac
