@@ -18,10 +18,10 @@ from wmm_qp.errors import RecordingError
 from wmm_qp.records.recording import (
     RRD_MAGIC,
     Recorder,
-    _ColumnFactory,
     read_recording,
     read_recording_contents,
 )
+from wmm_qp.records.columns import ColumnFactory
 from wmm_qp.records.runlog import COLUMNS
 
 BATCH = 250  # ticks per append: 0.25 s at 1 kHz, as the loop sends them
@@ -178,7 +178,7 @@ def test_fast_columns_carry_what_rerun_builders_would():
     rng = np.random.default_rng(5)
     pos, quat = rng.normal(size=(7, 3)), rng.normal(size=(7, 4))
     vals = rng.normal(size=(7, 3))
-    col = _ColumnFactory()
+    col = ColumnFactory()
     ours = {
         "Transform3D:translation": col("Transform3D:translation", pos),
         "Transform3D:quaternion": col("Transform3D:quaternion", quat),

@@ -29,7 +29,16 @@ def test_the_viewer_renders_the_layout_at_a_time_to_png_in_a_folder_it_makes(tmp
     task = load_task(TASKS_DIR / "admittance_feae.toml").with_overrides(duration_s=0.5)
     rrd = run_task(task, rrd_path=tmp_path / "run.rrd").rrd_path
     out = tmp_path / "shots" / "new"
-    code = main(["screenshot", str(rrd), "--at", "0.3", "--out", str(out), "--settle", "2"])
+    code = main(
+        [
+            "screenshot",
+            str(rrd),
+            "--at",
+            "0.3",
+            "--out",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err
     if code and ("no rerun viewer could start" in err or "the viewer failed" in err):
         pytest.skip(f"no viewer here: {err.strip()}")
@@ -48,7 +57,7 @@ def test_a_view_in_a_tab_that_is_not_shown_is_brought_forward_and_rendered(tmp_p
     rrd = run_task(task, rrd_path=tmp_path / "run.rrd").rrd_path
     view = "active bounds"  # the last tab of the run's tabs: hidden in the default layout
     code = main(["screenshot", str(rrd), "--at", "0.2", "--view", view, "--out", str(tmp_path),
-                 "--settle", "2"])  # fmt: skip
+                 ])  # fmt: skip
     err = capsys.readouterr().err
     if code and "no rerun viewer could start" in err:
         pytest.skip(f"no viewer here: {err.strip()}")

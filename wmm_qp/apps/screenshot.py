@@ -1,7 +1,9 @@
 """``wmm-qp screenshot RUN.rrd --at T1,T2 [--view NAME] [--out DIR]``: the recording's
 default layout (or one view) at the given simulation times, as PNG files rendered by the
 rerun viewer itself (headless; it needs a Vulkan or GL driver, software ones work, e.g.
-Mesa's llvmpipe). Where no viewer can start: one line, exit 2."""
+Mesa's llvmpipe), once the viewer holds the whole file (it says so on stderr). Where no
+viewer can start, or the file does not load whole within ``--timeout``: one line, exit 2,
+no picture."""
 
 from __future__ import annotations
 
@@ -26,8 +28,9 @@ def add_screenshot_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--at", required=True, help="simulation times (s), comma-separated")
     p.add_argument("--view", help="one view by its title (default: the whole layout)")
     p.add_argument("--out", default=".", help="folder for the PNG files (default: here)")
-    p.add_argument("--settle", type=float, default=8.0,
-                   help="seconds the viewer gets to load the file")  # fmt: skip
+    p.add_argument("--timeout", type=float,
+                   help="seconds the viewer gets to hold the whole file (default 120);"
+                   " past it: one line, exit 2, no picture")  # fmt: skip
     p.add_argument("--overwrite", action="store_true", help="replace existing PNG files")
 
 
@@ -35,7 +38,11 @@ def cmd_screenshot(args: argparse.Namespace) -> int:
     from wmm_qp.records.output import check_folder, check_output, safe_stem
     from wmm_qp.records.recording import screenshot_recording
 
+    from wmm_qp.apps.cli import say
+
     times = _times(args.at)
+    if args.timeout is not None and not args.timeout > 0:
+        raise WmmError(f"--timeout needs a number of seconds > 0, got {args.timeout}")
     out = Path(args.out)
     check_folder(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -45,6 +52,9 @@ def cmd_screenshot(args: argparse.Namespace) -> int:
     for _, png in shots:
         check_output(png, overwrite=args.overwrite)
         png.unlink(missing_ok=True)
-    for png in screenshot_recording(args.recording, shots, view=args.view, settle_s=args.settle):
+    wait = {"timeout_s": args.timeout} if args.timeout is not None else {}
+    for png in screenshot_recording(args.recording, shots, view=args.view,
+                                    loaded=lambda line: say(f"screenshot: {line}"),
+                                    **wait):  # fmt: skip
         print(png)
     return 0

@@ -41,56 +41,62 @@ back to its last complete batch) instead of hanging the process; the run goes on
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
 import sys
 import time
 import uuid
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pyarrow as pa
 
-# The local reading server logs a multi-line WARN for every file it cannot load; we turn
-# that into one RecordingError line instead. Read by rerun at import, so set before it;
-# a user's own RUST_LOG wins.
-os.environ.setdefault("RUST_LOG", "warn,re_server=error")
-
-import rerun as rr  # noqa: E402
-import rerun.blueprint as rrb  # noqa: E402
-
-from wmm_qp.control.status import STATUS_CODES, legend  # noqa: E402
-from wmm_qp.errors import RecordingError, WmmError  # noqa: E402
-from wmm_qp.records.file_relay import FileRelay  # noqa: E402
-from wmm_qp.records.live_stream import (  # noqa: E402
+from wmm_qp.control.status import STATUS_CODES, legend
+from wmm_qp.errors import RecordingError, WmmError
+from wmm_qp.records.columns import SCALARS as _SCALARS
+from wmm_qp.records.columns import ColumnFactory, column_spec
+from wmm_qp.records.file_relay import FileRelay
+from wmm_qp.records.live_stream import (
     CONNECT_WAIT_S,
     SPAWN_WAIT_S,
     LiveStream,
     wait_listening,
 )
-from wmm_qp.records.memory import check_log_fits  # noqa: E402
-from wmm_qp.records.meta_check import check_columns, check_meta  # noqa: E402
-from wmm_qp.records.output import create_exclusive  # noqa: E402
-from wmm_qp.records.runlog import COLUMNS, RunLog  # noqa: E402
-from wmm_qp.records.scratch import private_tmpdir  # noqa: E402
-from wmm_qp.signals import StopRequest  # noqa: E402
+from wmm_qp.records.output import create_exclusive
+from wmm_qp.records.reader import RecordingContents, read_recording, read_recording_contents
+from wmm_qp.records.rrd import (
+    APPLICATION_ID,
+    FORMAT,
+    META_PATH,
+    RRD_MAGIC,
+    RUNLOG,
+    SIM_TIME,
+    SUMMARY_PATH,
+    TICK,
+    dumps,
+    rr,
+    rrb,
+)
+from wmm_qp.records.runlog import COLUMNS, RunLog
+from wmm_qp.records.screenshots import screenshot_recording
 
 if TYPE_CHECKING:
     import mujoco
 
     from wmm_qp.robot import RobotModel
 
-FORMAT = "wmm_qp.run/1"
-APPLICATION_ID = "wmm_qp"
-SIM_TIME = "sim_time"
-TICK = "tick"
-RUNLOG = "/runlog"
-META_PATH = "/run/meta"
-SUMMARY_PATH = "/run/summary"
+__all__ = [
+    "FORMAT",
+    "RRD_MAGIC",
+    "Recorder",
+    "RecordingContents",
+    "blueprint",
+    "read_recording",
+    "read_recording_contents",
+    "screenshot_recording",
+]
+
 VIS_RATE_HZ = 30.0
 ELLIPSOID_EVERY = 3  # display frames per force-ellipsoid update (10 Hz)
 FORCE_M_PER_N = 0.01  # arrows and ellipsoid: 10 N is drawn 10 cm long
@@ -100,9 +106,7 @@ ESTIMATE_OFFSET_M = (0.0, 0.0, 0.06)  # the estimate starts above the grip: labe
 TRAIL_STEP_M = 0.01  # a trail gets a point where it moved this far from its last one
 TRAIL_EVERY_S = 0.25  # and is logged at most this often (simulated time)
 EYE_OFFSET_M = (1.5, -1.8, 0.8)  # the camera, from the handle at the start (follows the base)
-_SCALARS = "Scalars:scalars"
 _SOLID = rr.components.FillMode.Solid
-RRD_MAGIC = b"RRF2"  # the FourCC an .rrd file starts with (rerun >= 0.23)
 FLUSH_TIMEOUT_S = 30.0  # a batch is on disk in milliseconds; past this the disk is stuck
 LIVE_FLUSH_TIMEOUT_S = 5.0  # a viewer that does not take the end of a run in this is left
 OPTIMIZE_TIMEOUT_S = 120.0
@@ -128,20 +132,6 @@ _JOINT_COLORS = [
     (140, 86, 75),
     (227, 119, 194),
 ]
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
-
-
-def _dumps(obj: Any) -> str:
-    return json.dumps(obj, indent=2, sort_keys=True, default=_json_default)
 
 
 def _quat_xyzw(q_wxyz: np.ndarray) -> np.ndarray:
@@ -448,7 +438,7 @@ class Recorder:
         self._vis_frame = 0
         self._last_vis_k: int | None = None
         self._closed = False
-        self._col = _ColumnFactory()
+        self._col = ColumnFactory()
         self._shown_before = False  # the last frame showed one
         self._marker_before = {"support_mode": False, "estimate_held": False}
         self._saturated_before = False
@@ -516,8 +506,8 @@ class Recorder:
             "q_upper": np.where(np.isfinite(self.robot.q_upper), self.robot.q_upper, None),
             "status_codes": STATUS_CODES,
         }
-        doc = {"format": FORMAT, "meta": meta, "robot": robot_info, "columns": _column_spec()}
-        log(META_PATH, rr.TextDocument(_dumps(doc), media_type="text/plain"), static=True)
+        doc = {"format": FORMAT, "meta": meta, "robot": robot_info, "columns": column_spec()}
+        log(META_PATH, rr.TextDocument(dumps(doc), media_type="text/plain"), static=True)
         log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log_geometry()
         log(
@@ -982,7 +972,7 @@ class Recorder:
         if self.failure is None:
             doc = {"summary": summary, "interrupted": bool(interrupted), "meta": self._meta}
             self._out.log(
-                SUMMARY_PATH, rr.TextDocument(_dumps(doc), media_type="text/plain"), static=True
+                SUMMARY_PATH, rr.TextDocument(dumps(doc), media_type="text/plain"), static=True
             )
             table = rr.TextDocument(_summary_markdown(summary, interrupted),
                                     media_type=rr.MediaType.MARKDOWN)  # fmt: skip
@@ -1048,323 +1038,3 @@ def _optimize(path: Path) -> bool:
         return False
     finally:
         tmp.unlink(missing_ok=True)
-
-
-class _ArrowBatch:
-    """A ready arrow array, as rerun's ComponentBatchLike protocol wants it."""
-
-    __slots__ = ("array",)
-
-    def __init__(self, array: pa.Array) -> None:
-        self.array = array
-
-    def as_arrow_array(self) -> pa.Array:
-        return self.array
-
-
-class _ColumnFactory:
-    """Component columns straight from numpy arrays.
-
-    rerun's archetype ``.columns()`` builders cost about 1 ms per call (validation and
-    conversion in Python), which at 45 entities per batch would dominate a run. The
-    descriptors and arrow types are taken once from those same builders, so what is sent
-    is what they would send (a test checks this), at a fraction of the cost. The
-    descriptors are the same for every recording: taken once per process.
-    """
-
-    _SPEC: dict[str, tuple[Any, pa.DataType]] | None = None
-
-    def __init__(self) -> None:
-        if _ColumnFactory._SPEC is None:
-            _ColumnFactory._SPEC = self._spec()
-        self.spec = _ColumnFactory._SPEC
-
-    @staticmethod
-    def _spec() -> dict[str, tuple[Any, pa.DataType]]:
-        z3, q4 = np.zeros((1, 3)), np.array([[0.0, 0.0, 0.0, 1.0]])
-        templates = [
-            rr.Scalars.columns(scalars=np.zeros(1)),
-            rr.Transform3D.columns(translation=z3, quaternion=q4),
-            rr.Arrows3D.columns(origins=z3, vectors=z3),
-            rr.Ellipsoids3D.columns(centers=z3, half_sizes=z3 + 1.0, quaternions=q4),
-            rr.Points3D.columns(positions=z3),
-        ]
-        spec: dict[str, tuple[Any, pa.DataType]] = {}
-        for cols in templates:
-            for c in cols:
-                d = c.component_descriptor()
-                spec[str(d)] = (d, c.component_batch.as_arrow_array().type)
-        return spec
-
-    def __call__(
-        self, key: str, values: np.ndarray, per_row: int = 1, lengths: np.ndarray | None = None
-    ) -> rr.ComponentColumn:
-        """Column ``key`` (e.g. "Scalars:scalars") with ``per_row`` instances per row, or
-        ``lengths[i]`` instances in row i (0: the row clears the entity)."""
-        descriptor, arrow_type = self.spec[key]
-        if pa.types.is_fixed_size_list(arrow_type):
-            flat = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
-            arr = pa.FixedSizeListArray.from_arrays(
-                pa.array(flat, type=arrow_type.value_type), type=arrow_type
-            )
-        else:
-            flat = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
-            arr = pa.array(flat, type=arrow_type)
-        if lengths is not None:
-            offsets = np.concatenate(([0], np.cumsum(lengths))).astype(np.int32)
-        else:
-            n_rows = len(arr) // per_row
-            offsets = np.arange(0, n_rows * per_row + 1, per_row, dtype=np.int32)
-        return rr.ComponentColumn(descriptor, _ArrowBatch(arr), offsets=offsets)
-
-
-def _column_spec() -> dict[str, int]:
-    return {name: width for name, (width, _, _) in COLUMNS.items()}
-
-
-# ---- reading back ----------------------------------------------------------------------
-@dataclass
-class RecordingContents:
-    """What :func:`read_recording_contents` found in a file."""
-
-    runlog: RunLog
-    summary: dict[str, Any] | None  # Recorder.close's summary; None if never closed
-    interrupted: bool  # closed with interrupted=True, or never closed
-    complete: bool  # close() was reached (a /run/summary document exists)
-    robot: dict[str, Any]
-
-
-def _check_header(path: Path) -> None:
-    if not path.is_file():
-        raise RecordingError(path, "no such file")
-    size = path.stat().st_size
-    if size == 0:
-        raise RecordingError(path, "empty file, not a rerun recording")
-    with path.open("rb") as fh:
-        head = fh.read(len(RRD_MAGIC))
-    if head != RRD_MAGIC:
-        raise RecordingError(
-            path, f"not a rerun .rrd file (header {head!r}, expected {RRD_MAGIC!r})"
-        )
-
-
-def _text_cell(table: pa.Table, entity: str) -> str | None:
-    name = f"{entity}:TextDocument:text"
-    if name not in table.column_names:
-        return None
-    for cell in table.column(name).to_pylist():
-        if cell:
-            return cell[0] if isinstance(cell, list) else cell
-    return None
-
-
-def _column_values(table: pa.Table, name: str, width: int) -> np.ndarray:
-    """Rows of a ``Scalars`` list column as float64 (n, width); NaN rows where absent."""
-    n = table.num_rows
-    col_name = f"{RUNLOG}/{name}:Scalars:scalars"
-    out = np.full((n, width), np.nan)
-    if col_name not in table.column_names:
-        return out
-    arr = table.column(col_name).combine_chunks()
-    valid = arr.is_valid().to_numpy(zero_copy_only=False)
-    lengths = arr.value_lengths().fill_null(0).to_numpy(zero_copy_only=False)
-    if np.any(lengths[valid] != width):
-        raise ValueError(f"column {name}: expected {width} values per tick")
-    flat = arr.flatten().to_numpy(zero_copy_only=False).astype(np.float64, copy=False)
-    out[valid] = flat.reshape(-1, width)
-    return out
-
-
-def read_recording_contents(path: str | Path) -> RecordingContents:
-    """Read a recording with rerun's query API (a local server bound to 127.0.0.1).
-
-    Every RunLog column comes back bit-identical (float64). A recording cut short (a
-    killed process, a truncated copy) is read up to its last complete tick: the rows where
-    every column is present; ``complete`` is then False. Raises :class:`RecordingError`
-    (one line) for anything that is not a wmm_qp recording, or whose meta does not match
-    this run log (:mod:`wmm_qp.records.meta_check`), before allocating from it; rows that
-    would not fit in memory raise :class:`~wmm_qp.errors.ResourceError`.
-
-    The server keeps its temporary files in a private folder, and Ctrl-C / SIGTERM wait
-    for it to shut down (then KeyboardInterrupt): nothing is left in ``$TMPDIR``.
-    """
-    path = Path(path)
-    _check_header(path)
-    with StopRequest().installed() as stop:
-        with private_tmpdir("read"):
-            meta_text, summary_text, ticks = _query(path)
-        if stop.signum is not None:
-            raise KeyboardInterrupt
-    return _contents(path, meta_text, summary_text, ticks)
-
-
-def _query(path: Path) -> tuple[str, str | None, pa.Table]:
-    """The meta and summary documents and the runlog's table, from rerun's local server."""
-    try:
-        with rr.server.Server(host="127.0.0.1", datasets={"runs": [str(path)]}) as server:
-            dataset = server.client().get_dataset("runs")
-            if not dataset.segment_ids():
-                raise RecordingError(path, "corrupt .rrd: rerun could not load any data from it")
-            static = dataset.filter_contents(["/run/**"]).reader(index=None).to_arrow_table()
-            meta_text = _text_cell(static, META_PATH)
-            if meta_text is None:
-                raise RecordingError(
-                    path, "a rerun recording, but not a wmm_qp run (no /run/meta; or cut before it)"
-                )
-            summary_text = _text_cell(static, SUMMARY_PATH)
-            if TICK in {c.name for c in dataset.schema().index_columns()}:
-                reader = dataset.filter_contents([f"{RUNLOG}/**"]).reader(index=TICK)
-                ticks = reader.to_arrow_table()
-            else:  # opened and closed without a single appended tick
-                ticks = pa.table({TICK: pa.array([], pa.int64())})
-    except RecordingError:
-        raise
-    except Exception as exc:  # rerun / datafusion raise their own types for unreadable data
-        raise RecordingError(path, f"unreadable recording: {exc}") from exc
-    return meta_text, summary_text, ticks
-
-
-def _contents(
-    path: Path, meta_text: str, summary_text: str | None, ticks: pa.Table
-) -> RecordingContents:
-    try:
-        doc = json.loads(meta_text)
-    except json.JSONDecodeError as exc:
-        raise RecordingError(path, f"/run/meta is not JSON: {exc}") from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        fmt = doc.get("format") if isinstance(doc, dict) else None
-        raise RecordingError(path, f"recording format {str(fmt)[:60]!r}, expected {FORMAT!r}")
-    check_columns(doc.get("columns", _column_spec()), path)
-    check_meta(doc.get("meta"), path, "/run/meta")
-    check_log_fits(ticks.num_rows, "rows in the recording")
-    if TICK in ticks.column_names and ticks.num_rows:
-        ticks = ticks.sort_by(TICK)
-        tick = ticks.column(TICK).to_numpy()
-    else:
-        tick = np.zeros(0, dtype=np.int64)
-    spec = doc.get("columns", _column_spec())
-    try:
-        columns = {name: _column_values(ticks, name, int(width)) for name, width in spec.items()}
-    except ValueError as exc:
-        raise RecordingError(path, str(exc)) from exc
-    # the complete prefix: ticks 0, 1, 2 ... with every column present
-    present = np.ones(len(tick), dtype=bool)
-    for name in spec:
-        col_name = f"{RUNLOG}/{name}:Scalars:scalars"
-        if col_name in ticks.column_names:
-            present &= ticks.column(col_name).is_valid().to_numpy(zero_copy_only=False)
-        else:
-            present[:] = False
-    good = present & (tick == np.arange(len(tick)))
-    n = len(good) if good.all() else int(np.argmin(good))
-    cols = {
-        name: (v[:n, 0] if COLUMNS.get(name, (v.shape[1],))[0] == 1 else v[:n])
-        for name, v in columns.items()
-    }
-    if n == 0:
-        cols = {name: np.zeros((0,) if w == 1 else (0, w)) for name, (w, _, _) in COLUMNS.items()}
-    try:
-        summary_doc = json.loads(summary_text) if summary_text else None
-    except json.JSONDecodeError as exc:
-        raise RecordingError(path, f"/run/summary is not JSON: {exc}") from exc
-    complete = summary_doc is not None
-    if complete and not isinstance(summary_doc, dict):
-        raise RecordingError(path, "/run/summary is not a table")
-    meta = summary_doc.get("meta") if complete and "meta" in summary_doc else doc.get("meta")
-    check_meta(meta, path, "/run/summary" if complete and "meta" in summary_doc else "/run/meta")
-    runlog = RunLog.from_columns(cols, meta or {})
-    return RecordingContents(
-        runlog=runlog,
-        summary=summary_doc.get("summary") if complete else None,
-        interrupted=bool(summary_doc.get("interrupted")) if complete else True,
-        complete=complete,
-        robot=doc.get("robot", {}),
-    )
-
-
-def read_recording(path: str | Path) -> RunLog:
-    """The :class:`RunLog` of a recording (see :func:`read_recording_contents`)."""
-    return read_recording_contents(path).runlog
-
-
-# ---- screenshots -----------------------------------------------------------------------
-def _show_tab(viewer, view_id: str) -> None:
-    """Make the tab that holds the view the one shown: the viewer draws (and screenshots)
-    only the shown tab of a container."""
-    doc = viewer.get_blueprint(of="recording").blueprint
-    target = f"/view/{view_id}"
-    changed = False
-    for entry in doc.values():
-        tabs = entry.get("ContainerBlueprint") if isinstance(entry, dict) else None
-        if tabs and target in tabs.get("contents", ()) and tabs.get("active_tab") != target:
-            tabs["active_tab"] = target
-            changed = True
-    if changed:
-        viewer.set_blueprint(doc, of="recording")
-
-
-def screenshot_recording(
-    path: str | Path,
-    shots: list[tuple[float, Path]],
-    *,
-    view: str | None = None,
-    settle_s: float = 8.0,
-    port: int = 9877,
-) -> list[Path]:
-    """PNG screenshots of a recording's layout (or of the view named ``view``) at the
-    given simulation times, rendered by rerun's own viewer, headless (``shots``: (time in
-    s, PNG path)). Raises :class:`RecordingError` (one line) where no viewer can start
-    or the view does not exist; the names of the layout's views are listed."""
-    import sys
-
-    import rerun.experimental as rrx
-
-    path = Path(path)
-    _check_header(path)
-    exe = Path(sys.executable).parent / "rerun"
-    saved = os.dup(2)  # the viewer's own log lines would flood the terminal
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 2)
-        viewer = rrx.ViewerClient.spawn(
-            headless=True, port=port, hide_welcome_screen=True, detach_process=False,
-            executable_path=str(exe) if exe.is_file() else None,
-        )  # fmt: skip
-    except Exception as exc:  # noqa: BLE001 - rerun raises its own types
-        raise RecordingError(path, f"no rerun viewer could start: {_one_line(exc)}") from exc
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(devnull)
-    written = []
-    try:
-        viewer.open(str(path.resolve()))
-        time.sleep(settle_s)  # the viewer answers before the file is all in
-        view_id = None
-        if view is not None:
-            views = {v.name: v.view_id for v in viewer.get_state().views}
-            if view not in views:
-                names = ", ".join(repr(n) for n in sorted(views))
-                raise RecordingError(path, f"no view named {view!r}; views: {names}")
-            view_id = views[view]
-            _show_tab(viewer, view_id)
-        for t_s, out in shots:
-            viewer.set_time(SIM_TIME, duration=float(t_s), play_state="paused")
-            time.sleep(1.0)
-            viewer.save_screenshot(str(Path(out).resolve()), view_id=view_id)
-            written.append(Path(out))
-    except RecordingError:
-        raise
-    except Exception as exc:  # noqa: BLE001
-        raise RecordingError(path, f"the viewer failed: {_one_line(exc)}") from exc
-    finally:
-        try:
-            viewer.quit()
-        except Exception:  # noqa: BLE001 - it is going away anyway
-            pass
-    return written
-
-
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    return text[:200] or type(exc).__name__
