@@ -15,13 +15,13 @@ import rerun as rr
 from sample_runs import kinematic_runlog
 
 from wmm_qp.errors import RecordingError
+from wmm_qp.records.columns import ColumnFactory
 from wmm_qp.records.recording import (
     RRD_MAGIC,
     Recorder,
     read_recording,
     read_recording_contents,
 )
-from wmm_qp.records.columns import ColumnFactory
 from wmm_qp.records.runlog import COLUMNS
 
 BATCH = 250  # ticks per append: 0.25 s at 1 kHz, as the loop sends them

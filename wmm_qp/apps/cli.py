@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wmm_qp.apps.terminal import markup, plain
+from wmm_qp.apps.terminal import markup, plain, progress_columns, segment_lines, summary_table
 from wmm_qp.errors import WmmError
 from wmm_qp.records.metrics import METRIC_KEYS
 
@@ -135,16 +135,9 @@ def _progress_bar(description: str, quiet: bool):
     """A rich progress bar on stderr; ``None`` when quiet or not a terminal."""
     if quiet:
         return None, None
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.progress import Progress
 
-    bar = Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        TextColumn("{task.percentage:>5.1f}%  sim {task.fields[sim]:.1f} s"),
-        TimeRemainingColumn(),
-        console=_stderr_console(),
-        transient=True,
-    )
+    bar = Progress(*progress_columns(), console=_stderr_console(), transient=True)
     job = bar.add_task(markup(description), total=1, sim=0.0)
     return bar, job
 
@@ -175,29 +168,6 @@ def _stderr_console():
     return Console(stderr=True)
 
 
-def _summary_table(metrics: dict, title: str):
-    from rich.table import Table
-
-    table = Table(title=markup(title), show_header=True, header_style="bold")
-    table.add_column("metric")
-    table.add_column("value", justify="right")
-    for key, value in metrics.items():
-        if key == "segments":
-            continue
-        table.add_row(key, markup(_fmt(value)))
-    return table
-
-
-def _fmt(value) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    if isinstance(value, list):
-        return "[" + ", ".join(_fmt(v) for v in value) + "]"
-    return str(value)
-
-
 def say(line: str) -> None:
     """One line on stderr, without escape sequences or control characters."""
     print(plain(line), file=sys.stderr)
@@ -220,25 +190,9 @@ def print_metrics(args: argparse.Namespace, task, metrics: dict) -> None:
         return
     from rich.console import Console
 
-    console = Console()
-    console.print(_summary_table(metrics, f"{task.name} ({metrics['controller']})"))
-    for seg in metrics.get("segments", []):
-        console.print(markup(_segment_line(seg)))
-
-
-def _segment_line(seg: dict) -> str:
-    """One force segment's summary: its steady numbers (with the other segments acting
-    in their window, when it never acts alone), or a sine's gain and phase."""
-    line = (f"  {seg['kind']:8s} {seg['start_s']:6.1f}-{seg['end_s']:6.1f} s "
-            f"F={_fmt(seg['force_world_n'])} N  ")  # fmt: skip
-    r = seg.get("response")
-    if r is not None:
-        return line + (f"{r['frequency_hz']:g} Hz: |v/F| = {_fmt(r['gain_m_s_per_n'])} m/s/N,"
-                       f" phase {_fmt(r['phase_deg'])} deg")  # fmt: skip
-    line += f"v={_fmt(seg['steady_velocity_m_s'])} m/s  dz={_fmt(seg['steady_dz_m'])} m"
-    if seg.get("steady_with"):
-        line += "  (with segment " + ", ".join(str(j) for j in seg["steady_with"]) + " acting)"
-    return line
+    Console().print(summary_table(metrics, f"{task.name} ({metrics['controller']})"))
+    for line in segment_lines(metrics.get("segments", [])):
+        print(plain(line))  # whole lines: never wrapped mid-value off a terminal
 
 
 def run_outcome(command: str, result, label: str = "") -> int:
@@ -342,7 +296,11 @@ def run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", help="task file (TOML), e.g. tasks/admittance_feae.toml")
     p.add_argument("--controller", help="override the task's controller: pinv, hqp or wqp")
     p.add_argument("--solver", help="override the QP backend (see `wmm-qp solvers`)")
-    p.add_argument("--rrd", help="recording path (default: logs/<task>_<controller>_<time>.rrd)")
+    p.add_argument(
+        "--rrd",
+        help="recording path (default:"
+        " logs/<task>_<controller>_<solver>_<time>.rrd; pinv: no solver part)",
+    )
     _run_options(p, "print the metrics as one JSON object")
 
 
@@ -375,7 +333,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     else:
         from rich.console import Console
 
-        Console().print(_summary_table(metrics, f"{args.recording} ({log.n} ticks)"))
+        Console().print(summary_table(metrics, f"{args.recording} ({log.n} ticks)"))
     if args.plot is not None:
         from wmm_qp.records.plots import render_figures
 
@@ -482,13 +440,15 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
+    from wmm_qp.records.metric_text import value_text
+
     partial = f" (partial: {len(runs)} of {len(plan)} runs)" if len(runs) < len(plan) else ""
     table = Table(title=markup(f"{base.name}: side by side{partial}"), header_style="bold")
     table.add_column("metric")
     for label, _ in runs:
         table.add_column(markup(label), justify="right")
     for key in COMPARE_KEYS:
-        table.add_row(key, *[markup(_fmt(r.metrics.get(key))) for _, r in runs])
+        table.add_row(key, *[markup(value_text(key, r.metrics)) for _, r in runs])
     Console().print(table)
     return code
 

@@ -35,10 +35,9 @@ def add_screenshot_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_screenshot(args: argparse.Namespace) -> int:
+    from wmm_qp.apps.cli import say
     from wmm_qp.records.output import check_folder, check_output, safe_stem
     from wmm_qp.records.recording import screenshot_recording
-
-    from wmm_qp.apps.cli import say
 
     times = _times(args.at)
     if args.timeout is not None and not args.timeout > 0:

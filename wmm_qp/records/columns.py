@@ -50,7 +50,9 @@ class ColumnFactory:
             rr.Transform3D.columns(translation=z3, quaternion=q4),
             rr.Arrows3D.columns(origins=z3, vectors=z3),
             rr.Ellipsoids3D.columns(centers=z3, half_sizes=z3 + 1.0, quaternions=q4),
-            rr.Points3D.columns(positions=z3),
+            rr.Points3D.columns(positions=z3, labels=["label"]),
+            rr.Points2D.columns(positions=z3[:, :2]),
+            rr.Arrows2D.columns(origins=z3[:, :2], vectors=z3[:, :2]),
         ]
         spec: dict[str, tuple[Any, pa.DataType]] = {}
         for cols in templates:
@@ -65,7 +67,9 @@ class ColumnFactory:
         """Column ``key`` (e.g. "Scalars:scalars") with ``per_row`` instances per row, or
         ``lengths[i]`` instances in row i (0: the row clears the entity)."""
         descriptor, arrow_type = self.spec[key]
-        if pa.types.is_fixed_size_list(arrow_type):
+        if pa.types.is_string(arrow_type):
+            arr = pa.array([str(v) for v in np.asarray(values).reshape(-1)], type=arrow_type)
+        elif pa.types.is_fixed_size_list(arrow_type):
             flat = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
             arr = pa.FixedSizeListArray.from_arrays(
                 pa.array(flat, type=arrow_type.value_type), type=arrow_type
