@@ -31,7 +31,8 @@ DISPLAY_HZ = 60.0
 class LiveSession:
     """The tick hook of a live run: at ``DISPLAY_HZ`` the display copy takes the robot's
     logged state, the perturbation of that frame (``perturb_of(t_s, data)``) becomes the
-    push for the next ticks, and ``sync(data)`` draws it (the viewer's sync)."""
+    push for the next ticks, and ``sync(data, t_s, f_est_world_n)`` draws it (the viewer's
+    sync; with the observer's estimate of that tick)."""
 
     def __init__(self, force: PerturbationForce, perturb_of: Callable, dt_s: float,
                  sync: Callable | None = None, lock: Callable | None = None) -> None:  # fmt: skip
@@ -47,7 +48,22 @@ class LiveSession:
             data = self.force.pose(log.data["q"][i], log.data["dq"][i])
             self.force.update(self.perturb_of(i * self.dt_s, data))
         if self.sync is not None:
-            self.sync(data)
+            self.sync(data, i * self.dt_s, log.data["f_est_world_n"][i])
+
+
+def _vector(f_n: np.ndarray) -> str:
+    if not np.all(np.isfinite(f_n)):
+        return "-"
+    return f"{np.linalg.norm(f_n):5.1f} N  ({f_n[0]:+5.1f}, {f_n[1]:+5.1f}, {f_n[2]:+5.1f})"
+
+
+def readout(t_s: float, push_n: np.ndarray, estimate_n: np.ndarray) -> tuple[str, str]:
+    """The viewer's overlay: labels and values (MuJoCo's two text columns), the push the
+    mouse exerts and the observer's estimate of it, |f| and x, y, z in N."""
+    return (
+        "time\npush (mouse)\nestimate",
+        f"{t_s:6.1f} s\n{_vector(np.asarray(push_n))}\n{_vector(np.asarray(estimate_n))}",
+    )
 
 
 def scripted_drag(model: mujoco.MjModel, body: str, pulls: list[tuple[float, float, tuple]],
@@ -101,7 +117,9 @@ def add_live_args(p: argparse.ArgumentParser) -> None:
     from wmm_qp.apps.cli import run_args
 
     run_args(p)
-    p.add_argument("--speed", type=float, default=1.0, help="times wall-clock (default 1)")
+    p.add_argument("--speed", type=float, default=None,
+                   help="pace: times wall-clock (default 1, real time: a person drags the"
+                   " handle as it runs); --realtime SPEED says the same")  # fmt: skip
     p.add_argument("--max-force", type=float, default=60.0,
                    help="the mouse force is clipped to this (N)")  # fmt: skip
     p.add_argument("--drag", action="append", metavar="START,END,DX,DY,DZ",
@@ -137,33 +155,46 @@ def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
     if not ready:
         raise WmmError("MuJoCo's viewer needs a display and none could be opened (is DISPLAY"
                        " set? Xvfb works); the run needs no display: wmm-qp run")  # fmt: skip
+    import threading
+
     try:
         import mujoco.viewer
 
-        return mujoco.viewer.launch_passive(model, data, show_left_ui=False, show_right_ui=False)
+        before = set(threading.enumerate())
+        viewer = mujoco.viewer.launch_passive(model, data, show_left_ui=False,
+                                              show_right_ui=False)  # fmt: skip
     except Exception as exc:  # noqa: BLE001 - no display, no GL: one line
         why = " ".join(str(exc).split())[:160] or type(exc).__name__
         raise WmmError(f"MuJoCo's viewer could not start ({why}); it needs a display") from exc
+    # the thread that draws (launch_passive keeps it to itself): joined before exiting
+    started = [t for t in threading.enumerate() if t not in before]
+    return viewer, (started[0] if started else None)
 
 
-PUSH_M_PER_N = 0.01  # the push arrow in the viewer: 10 N is drawn 10 cm long, as in rerun
-PUSH_ABOVE_M = np.array([0.0, 0.0, 0.12])
+FORCE_M_PER_N = 0.01  # the arrows in the viewer: 10 N is drawn 10 cm long, as in rerun
+ARROW_AT_M = np.array([0.0, 0.0, 0.12])  # above the grip: the arm is not in the way
+_PUSH_RGBA = np.array([0.35, 0.86, 1.0, 1.0], dtype=np.float32)  # cyan, as in rerun
+_EST_RGBA = np.array([1.0, 0.59, 0.12, 1.0], dtype=np.float32)  # orange
 
 
-def _draw_push(scene, handle_m: np.ndarray, f_world_n: np.ndarray) -> None:
-    """The push as a cyan arrow ending above the handle (the viewer's own drag line is thin)."""
+def _draw_forces(scene, handle_m: np.ndarray, push_n: np.ndarray, estimate_n: np.ndarray
+                 ) -> None:  # fmt: skip
+    """The push as a cyan arrow ending above the grip (the viewer's own drag line is thin)
+    and the estimate as an orange one starting there, as the recording draws them."""
     import mujoco
 
     scene.ngeom = 0
-    if not np.linalg.norm(f_world_n) > 0.1 or scene.maxgeom < 1:
-        return
-    g = scene.geoms[0]
-    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9),
-                        np.array([0.35, 0.86, 1.0, 1.0], dtype=np.float32))  # fmt: skip
-    head = np.asarray(handle_m, float) + PUSH_ABOVE_M  # above the grip: the arm is not in the way
-    tail = head - PUSH_M_PER_N * np.asarray(f_world_n)
-    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.018, tail, head)
-    scene.ngeom = 1
+    at = np.asarray(handle_m, float) + ARROW_AT_M
+    for f, rgba, ends in ((push_n, _PUSH_RGBA, (-1.0, 0.0)), (estimate_n, _EST_RGBA, (0.0, 1.0))):
+        f = np.asarray(f, dtype=float)
+        if not (np.all(np.isfinite(f)) and np.linalg.norm(f) > 0.5) or scene.ngeom >= scene.maxgeom:
+            continue
+        g = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3),
+                            np.zeros(9), rgba)  # fmt: skip
+        tail, head = (at + e * FORCE_M_PER_N * f for e in ends)
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.015, tail, head)
+        scene.ngeom += 1
 
 
 def _aim(viewer, lock, model: mujoco.MjModel, data: mujoco.MjData, handle: int) -> None:
@@ -183,18 +214,18 @@ def cmd_live(args: argparse.Namespace) -> int:
 
     from wmm_qp.apps import cli
     from wmm_qp.apps.live_force import PerturbationForce
+    from wmm_qp.apps.live_overlay import TextOverlay
     from wmm_qp.robot import RobotModel
 
     task = cli.load_task_with_overrides(args)
     rrd, unique = cli.rrd_target(args, task)
     live = cli.live_target(args)
-    if not np.isfinite(args.speed) or args.speed <= 0:
-        raise WmmError(f"--speed needs a number > 0, got {args.speed}")
+    speed = _speed(args)
     drags = _drags(args.drag)
     robot = RobotModel(task.robot_file)
     force = PerturbationForce(robot.mj_model, args.max_force)
     force.pose(np.asarray(task.q0, dtype=float), np.zeros(robot.mj_model.nv))
-    viewer = _open_viewer(robot.mj_model, force.data)  # it draws the display copy
+    viewer, drawer = _open_viewer(robot.mj_model, force.data)  # it draws the display copy
     lock = viewer.lock if hasattr(viewer, "lock") else nullcontext
     cli.say("drag the handle: double-click it, then Ctrl + right mouse; close the window to stop")
 
@@ -209,28 +240,44 @@ def cmd_live(args: argparse.Namespace) -> int:
     handle = robot.mj_model.body(robot.params.handle_body).id
     _aim(viewer, lock, robot.mj_model, force.data, handle)
 
-    def sync(data: mujoco.MjData) -> None:  # the viewer draws the same data
+    overlay = TextOverlay(viewer)
+
+    def sync(data: mujoco.MjData, t_s: float, f_est_n: np.ndarray) -> None:  # the viewer draws
         with lock():
-            _draw_push(viewer.user_scn, data.xpos[handle], force.f_world_n)
+            _draw_forces(viewer.user_scn, data.xpos[handle], force.f_world_n, f_est_n)
+        overlay.show(readout(t_s, force.f_world_n, f_est_n))
         viewer.sync()
 
     try:
         result = run_live(task, perturb_of=perturb_of, sync=sync, rrd=rrd, force=force,
-                          overwrite=args.overwrite, unique=unique, live=live, speed=args.speed,
+                          overwrite=args.overwrite, unique=unique, live=live, speed=speed,
                           robot=robot, lock=lock)  # fmt: skip
     finally:
-        _close(viewer)
+        overlay.stop()
+        _close(viewer, drawer)
     cli.print_metrics(args, task, result.metrics)
     return cli.run_outcome("live", result)
 
 
-def _close(viewer, timeout_s: float = 5.0) -> None:
-    """Close the viewer and wait for its thread to stop drawing: a window torn down while
-    it swaps buffers crashes the process (seen with software GL under Xvfb)."""
-    import time
+def _speed(args: argparse.Namespace) -> float:
+    """The pace of a live run: ``--speed`` or ``--realtime SPEED`` (one number, both
+    names), 1 (real time) by default."""
+    given = {name: v for name, v in (("--speed", args.speed), ("--realtime", args.realtime))
+             if v is not None}  # fmt: skip
+    if len(set(given.values())) > 1:
+        raise WmmError("--speed and --realtime both set the live run's pace: give one")
+    speed = next(iter(given.values()), 1.0)
+    if not np.isfinite(speed) or speed <= 0:
+        name = next(iter(given), "--speed")
+        raise WmmError(f"{name} needs a number > 0, got {speed}")
+    return float(speed)
 
+
+def _close(viewer, drawer, timeout_s: float = 10.0) -> None:
+    """Close the viewer and wait for the thread that draws it to end (its window torn
+    down, its GL context released): a window destroyed, or GLFW terminated at exit, while
+    that thread still swaps buffers crashes the process (a segfault, or GLXBadDrawable,
+    with software GL under Xvfb)."""
     viewer.close()
-    deadline = time.monotonic() + timeout_s
-    while viewer.is_running() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.2)
+    if drawer is not None:
+        drawer.join(timeout_s)

@@ -54,10 +54,19 @@ def _has(x: np.ndarray) -> bool:
     return x.size > 0 and bool(np.any(np.isfinite(x)))
 
 
-def _title(runlog: RunLog, what: str) -> str:
+def _run_name(runlog: RunLog) -> str:
+    """The run's task / controller / solver."""
     meta = runlog.meta
-    parts = [str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k)]
-    return f"{what}  [{' / '.join(parts)}]" if parts else what
+    return " / ".join(str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k))
+
+
+def _title(runlog: RunLog, what: str, *, two_lines: bool = False) -> str:
+    """A title with the run's name after it (on its own line where ``two_lines``: a
+    narrow panel would cut it)."""
+    name = _run_name(runlog)
+    if not name:
+        return what
+    return f"{what}\n[{name}]" if two_lines else f"{what}  [{name}]"
 
 
 def _feae_enabled(runlog: RunLog) -> bool | None:
@@ -69,12 +78,13 @@ def _feae_enabled(runlog: RunLog) -> bool | None:
     return None
 
 
-def _min_span(ax: plt.Axes, values: np.ndarray, span: float) -> None:
-    """Keep at least ``span`` (data units) of y range, so round-off noise is not blown up."""
+def _min_span(ax: plt.Axes, values: np.ndarray, span: float, axis: str = "y") -> None:
+    """Keep at least ``span`` (data units) of range on ``axis``, so round-off noise is not
+    blown up."""
     v = values[np.isfinite(values)]
     if v.size and float(v.max() - v.min()) < span:
         mid = 0.5 * float(v.max() + v.min())
-        ax.set_ylim(mid - 0.5 * span, mid + 0.5 * span)
+        (ax.set_ylim if axis == "y" else ax.set_xlim)(mid - 0.5 * span, mid + 0.5 * span)
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
@@ -91,14 +101,17 @@ def _fig6(runlog: RunLog, path: Path) -> Path | str:
     ax_h.plot(t, h, color="#1f77b4", lw=1.6)
     ax_h.set_ylabel("H (-)")
     ax_h.set_xlabel("time (s)")
-    ax_h.set_title(_title(runlog, "(a) FEAE objective H (eq. 29)"))
+    # the run's name once, above both panels: beside (a)'s title it ran into (b)'s
+    fig.suptitle(_run_name(runlog) or "FEAE")
+    ax_h.set_title("(a) FEAE objective H (eq. 29)")
     # (b) as the paper: the weighted joint torque norm against the z displacement
     dz_cm, norm, what = _weighted_torque_vs_dz(runlog)
     sc = ax_w.scatter(dz_cm, norm, c=t, s=4, cmap="viridis")
     fig.colorbar(sc, ax=ax_w, label="time (s)")
     ax_w.set_xlabel(r"end-effector z displacement from start (cm)")
+    _min_span(ax_w, dz_cm, 0.5, axis="x")  # a handle that holds its height: 0.5 cm wide
     ax_w.set_ylabel(r"$\|W_\tau\, \tau\|_2$ (Nm)")
-    ax_w.set_title(f"(b) weighted joint torque norm vs z displacement ({what})")
+    ax_w.set_title(f"(b) weighted joint torque norm vs z displacement\n(torques: {what})")
     for ax in (ax_h, ax_w):
         ax.grid(alpha=0.3)
     return _save(fig, path)
@@ -194,7 +207,7 @@ def _fig11(runlog: RunLog, path: Path, against: RunLog | None = None) -> Path | 
             ax.grid(alpha=0.3)
         feae = {True: "with FEAE", False: "without FEAE", None: ""}[_feae_enabled(run)]
         head = f"({'ab'[c]}) {label} joint torques {feae}; dashed: limits".replace("  ", " ")
-        axes[0, c].set_title(_title(run, head), fontsize=9)
+        axes[0, c].set_title(_title(run, head, two_lines=True), fontsize=9)
         axes[-1, c].set_xlabel("time (s)")
     return _save(fig, path)
 
