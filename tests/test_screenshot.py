@@ -43,6 +43,7 @@ def test_the_viewer_renders_the_layout_at_a_time_to_png_in_a_folder_it_makes(tmp
     if code and ("no rerun viewer could start" in err or "the viewer failed" in err):
         pytest.skip(f"no viewer here: {err.strip()}")
     assert code == 0, err
+    assert "the viewer holds the whole recording, 0-0.49 s (50 ticks" in err
     png = out / "run_t0.3s.png"
     from PIL import Image
 
@@ -56,8 +57,7 @@ def test_a_view_in_a_tab_that_is_not_shown_is_brought_forward_and_rendered(tmp_p
     task = load_task(TASKS_DIR / "admittance_feae.toml").with_overrides(duration_s=0.3)
     rrd = run_task(task, rrd_path=tmp_path / "run.rrd").rrd_path
     view = "active bounds"  # the last tab of the run's tabs: hidden in the default layout
-    code = main(["screenshot", str(rrd), "--at", "0.2", "--view", view, "--out", str(tmp_path),
-                 ])  # fmt: skip
+    code = main(["screenshot", str(rrd), "--at", "0.2", "--view", view, "--out", str(tmp_path)])
     err = capsys.readouterr().err
     if code and "no rerun viewer could start" in err:
         pytest.skip(f"no viewer here: {err.strip()}")
@@ -66,3 +66,27 @@ def test_a_view_in_a_tab_that_is_not_shown_is_brought_forward_and_rendered(tmp_p
 
     with Image.open(tmp_path / "run_active_bounds_t0.2s.png") as im:
         assert im.size[0] > 100 and im.size[1] > 50
+
+
+def test_a_viewer_that_does_not_hold_the_whole_file_in_time_saves_nothing_in_one_line(
+    tmp_path, capsys
+):
+    task = load_task(TASKS_DIR / "admittance_feae.toml").with_overrides(duration_s=0.3)
+    rrd = run_task(task, rrd_path=tmp_path / "run.rrd").rrd_path
+    code = main(["screenshot", str(rrd), "--at", "0.2", "--out", str(tmp_path),
+                 "--timeout", "0.001"])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    if code and "no rerun viewer could start" in err[-1]:
+        pytest.skip(f"no viewer here: {err[-1]}")
+    assert code == 2 and len(err) == 1
+    assert "no screenshot saved" in err[0] and "of 0-0.29 s (30 ticks" in err[0]
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_a_time_past_the_recordings_end_is_refused_in_one_line(tmp_path, capsys):
+    task = load_task(TASKS_DIR / "admittance_feae.toml").with_overrides(duration_s=0.3)
+    rrd = run_task(task, rrd_path=tmp_path / "run.rrd").rrd_path
+    assert main(["screenshot", str(rrd), "--at", "0.2,5", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--at 5 s is past the recording's end (0.29 s)" in err[0]
+    assert not list(tmp_path.glob("*.png"))

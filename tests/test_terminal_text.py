@@ -49,3 +49,50 @@ def test_inspect_prints_a_recording_whose_path_has_brackets(tmp_path, capsys, mo
     capsys.readouterr()
     assert cli.main(["inspect", "x[/draft].rrd"]) == 0
     assert "x[/draft].rrd (20 ticks)" in capsys.readouterr().out
+
+
+def test_the_summary_says_each_metrics_unit_and_the_segments_print_whole_and_numbered(
+    tmp_path, capsys
+):
+    head = TASK.read_text().split("[[forces]]")[0].replace("duration_s = 62.0", "duration_s = 2.0")
+    # the second push acts only inside the first's hold: steady only with the first acting
+    pushes = [(0.1, 2.0, 0.1, "[8.0, 0.0, 0.0]"), (0.8, 1.8, 0.1, "[0.0, 3.0, 0.0]")]
+    task = tmp_path / "two.toml"
+    task.write_text(head + "".join(
+        f'[[forces]]\nstart_s = {a}\nend_s = {b}\nramp_s = {r}\nkind = "user"\n'
+        f"force_world_n = {f}\n" for a, b, r, f in pushes))  # fmt: skip
+    task.write_text(task.read_text().replace("tare_s = 3.0", "tare_s = 0.05"))
+    assert cli.main(["run", str(task), "--quiet", "--no-rrd"]) == 0
+    out = capsys.readouterr().out
+    rows = {line.split("│")[1].strip(): line.split("│")[2].strip()
+            for line in out.splitlines() if line.count("│") == 3}  # fmt: skip
+    assert rows["feae_h_start"].endswith("(-)")
+    assert rows["residual_max"].endswith("x tau_lim")
+    assert rows["tau_w_norm_end"].endswith("Nm")
+    assert rows["max_bound_excess"].endswith("rad/s or Nm")
+    assert rows["stiffness_z_n_per_m"] == "-"
+    assert rows["min_self_clearance_m"] in ("> 0.1 m (none nearer)",) or rows[
+        "min_self_clearance_m"
+    ].endswith(" m")
+    segs = [line for line in out.splitlines() if line.startswith("  #")]
+    assert [s.split()[0] for s in segs[:2]] == ["#0", "#1"]
+    assert all("F=" in s and "dz=" in s for s in segs)  # one line each, never wrapped
+    assert "(with #0 acting)" in segs[1]
+    assert "segment" not in " ".join(segs)
+
+
+def test_the_progress_bar_labels_the_elapsed_and_the_remaining_time():
+    import io
+
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from wmm_qp.apps.terminal import progress_columns
+
+    buf = io.StringIO()
+    bar = Progress(*progress_columns())
+    job = bar.add_task("run", total=1, sim=12.5)
+    bar.update(job, completed=0.5)
+    Console(file=buf, width=140).print(bar.get_renderable())
+    shown = buf.getvalue()
+    assert "sim 12.5 s" in shown and "elapsed" in shown and "left" in shown

@@ -83,11 +83,14 @@ def _overlap(lo: np.ndarray, hi: np.ndarray, lo2: np.ndarray, hi2: np.ndarray) -
 
 
 def _candidates(a: np.ndarray, b: np.ndarray | None, size: np.ndarray) -> list[np.ndarray]:
-    """Box centres to try (px): beyond the tail, beyond the tip, beside the middle."""
+    """Box centres to try (px), nearest first: beyond the tail, beyond the tip, beside the
+    middle, then those shifted across the arrow and farther out (a marker: around it)."""
     half = 0.5 * size
     if b is None or np.linalg.norm(b - a) < 1e-6:
-        return [a + (0.0, half[1] + GAP_PX), a - (0.0, half[1] + GAP_PX),
-                a + (half[0] + GAP_PX, 0.0), a - (half[0] + GAP_PX, 0.0)]  # fmt: skip
+        ring = [np.array([np.cos(t), np.sin(t)]) for t in np.radians([90, 270, 0, 180, 45, 135,
+                                                                      315, 225])]  # fmt: skip
+        return [a + r * (abs(r[0]) * half[0] + abs(r[1]) * half[1] + GAP_PX) * k
+                for k in (1.0, 2.0) for r in ring]  # fmt: skip
     d = (b - a) / np.linalg.norm(b - a)
     n = np.array([-d[1], d[0]])
 
@@ -95,7 +98,11 @@ def _candidates(a: np.ndarray, b: np.ndarray | None, size: np.ndarray) -> list[n
         return float(abs(v[0]) * half[0] + abs(v[1]) * half[1]) + GAP_PX
 
     mid = 0.5 * (a + b)
-    return [a - d * reach(d), b + d * reach(d), mid + n * reach(n), mid - n * reach(n)]
+    first = [a - d * reach(d), b + d * reach(d), mid + n * reach(n), mid - n * reach(n)]
+    shifted = [c + s * n * (2.0 * half[1] + GAP_PX) for c in first[:2] for s in (1.0, -1.0)]
+    farther = [a - 2.0 * d * reach(d), b + 2.0 * d * reach(d), mid + 2.0 * n * reach(n),
+               mid - 2.0 * n * reach(n)]  # fmt: skip
+    return first + shifted + farther
 
 
 def place_labels(picture: Picture, items: list[Item]) -> list[np.ndarray]:

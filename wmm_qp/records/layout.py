@@ -18,6 +18,7 @@ clearance where there are obstacles, the support mode where it held the handle).
 
 from __future__ import annotations
 
+import uuid
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -212,14 +213,26 @@ class Layout:
         motion = self._tabs("motion", ["clearance", "height", "speed", "paths", "support"], plots)
         joints = self._tabs("joints", ["torque", "range", "wheels", "tau"], plots)
         feae = self._tabs("FEAE", ["h", "w"], plots)
+        root = rrb.Horizontal(
+            rrb.Vertical(top, run, row_shares=[3, 2]),
+            rrb.Vertical(*forces, row_shares=[3, 3, 3, 2]),
+            rrb.Vertical(motion, joints, feae, row_shares=[3, 3, 2]),
+            column_shares=[6, 3, 3] if self.obstacles else [5, 3, 3],
+        )
+        _stable_ids(root, "wmm_qp")
         return rrb.Blueprint(
-            rrb.Horizontal(
-                rrb.Vertical(top, run, row_shares=[3, 2]),
-                rrb.Vertical(*forces, row_shares=[3, 3, 3, 2]),
-                rrb.Vertical(motion, joints, feae, row_shares=[3, 3, 2]),
-                column_shares=[6, 3, 3] if self.obstacles else [5, 3, 3],
-            ),
+            root,
             rrb.BlueprintPanel(state="collapsed"),
             rrb.SelectionPanel(state="collapsed"),
             rrb.TimePanel(timeline=SIM_TIME, state="collapsed"),
         )
+
+
+def _stable_ids(node, path: str) -> None:
+    """The same id for the same view in every blueprint of a run (rerun draws new ones):
+    the final layout replaces the first in place, and a view found by its id (a
+    screenshot of one view) stays found."""
+    node.id = uuid.uuid5(uuid.NAMESPACE_URL, path)
+    for i, child in enumerate(getattr(node, "contents", None) or ()):
+        if hasattr(child, "id"):
+            _stable_ids(child, f"{path}/{i}:{getattr(child, 'name', '')}")

@@ -307,7 +307,6 @@ class Scene:
             log(f"{MAP_PATH}/obstacles/{name}", rr.LineStrips2D([xy * (1, -1)],
                 colors=[OBSTACLE_COLOR], radii=[0.03], labels=[name], draw_order=2.0),
                 static=True)  # fmt: skip
-        log(f"{MAP_PATH}/base", rr.Transform3D(translation=(0.0, 0.0, 0.0)), static=True)
         log(f"{MAP_PATH}/base/footprint", rr.LineStrips2D([self.footprint * (1, -1)],
             colors=[BASE_COLOR], radii=[0.015], draw_order=5.0), static=True)  # fmt: skip
         log(f"{MAP_PATH}/base/front", rr.Arrows2D(origins=[(0.0, 0.0)],

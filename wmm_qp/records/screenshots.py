@@ -24,6 +24,7 @@ from wmm_qp.records.rrd import SIM_TIME, TICK, check_header, one_line, rr
 LOAD_TIMEOUT_S = 120.0  # a 60 s run loads in about 10 s under software rendering
 POLL_S = 0.5
 PAINT_S = 0.5  # after a time change: the tracked camera and the plots' cursors move
+SHOW_TIMEOUT_S = 20.0  # a tab brought to the front is shown by then
 
 
 @dataclass(frozen=True)
@@ -97,15 +98,32 @@ def _show_tab(viewer, view_id: str) -> None:
     """Make the tab that holds the view the one shown: the viewer draws (and screenshots)
     only the shown tab of a container."""
     doc = viewer.get_blueprint(of="recording").blueprint
-    target = f"/view/{view_id}"
+    target = f"view/{view_id}"
     changed = False
     for entry in doc.values():
         tabs = entry.get("ContainerBlueprint") if isinstance(entry, dict) else None
-        if tabs and target in tabs.get("contents", ()) and tabs.get("active_tab") != target:
-            tabs["active_tab"] = target
+        if not tabs:
+            continue
+        contents = [str(c).lstrip("/") for c in tabs.get("contents", ())]
+        if target in contents and str(tabs.get("active_tab", "")).lstrip("/") != target:
+            tabs["active_tab"] = tabs["contents"][contents.index(target)]
             changed = True
     if changed:
         viewer.set_blueprint(doc, of="recording")
+
+
+def _save(viewer, out: Path, view_id: str | None) -> None:
+    """The viewer's screenshot of the layout, or of one view once it is drawn (a tab just
+    brought to the front is drawn from the viewer's next frames on)."""
+    deadline = time.monotonic() + SHOW_TIMEOUT_S
+    while True:
+        try:
+            viewer.save_screenshot(str(out.resolve()), view_id=view_id)
+            return
+        except Exception as exc:  # noqa: BLE001 - rerun's own types
+            if view_id is None or "not found" not in str(exc) or time.monotonic() > deadline:
+                raise
+        time.sleep(POLL_S)
 
 
 def _free_port() -> int:
@@ -173,7 +191,7 @@ def screenshot_recording(
         for t_s, out in shots:
             viewer.set_time(SIM_TIME, duration=float(t_s), play_state="paused")
             time.sleep(PAINT_S)
-            viewer.save_screenshot(str(Path(out).resolve()), view_id=view_id)
+            _save(viewer, Path(out), view_id)
             written.append(Path(out))
     except RecordingError:
         raise
