@@ -90,3 +90,35 @@ def test_a_time_past_the_recordings_end_is_refused_in_one_line(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--at 5 s is past the recording's end (0.29 s)" in err[0]
     assert not list(tmp_path.glob("*.png"))
+
+
+def test_a_closed_recording_opens_on_its_layout_framed_by_the_data(tmp_path):
+    import os
+    import sys
+    import time
+    from pathlib import Path
+
+    import rerun.experimental as rrx
+
+    task = load_task(TASKS_DIR / "admittance_feae.toml").with_overrides(duration_s=1.0)
+    rrd = run_task(task, rrd_path=tmp_path / "run.rrd").rrd_path
+    exe = Path(sys.executable).parent / "rerun"
+    try:
+        viewer = rrx.ViewerClient.spawn(headless=True, port=9893, hide_welcome_screen=True,
+                                        detach_process=False, executable_path=str(exe))  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 - no driver here
+        pytest.skip(f"no viewer here: {exc}")
+    try:
+        viewer.open(str(rrd))
+        deadline = time.monotonic() + 60
+        while viewer.get_state().loading and time.monotonic() < deadline:
+            time.sleep(0.5)
+        views = {v.name: v.view_id for v in viewer.get_state().views}
+        doc = viewer.get_blueprint(of="recording").blueprint
+    finally:
+        viewer.quit()
+    force_x = doc.get(f"/view/{views['force x (N)']}/ScalarAxis", {}).get("ScalarAxis", {})
+    # the first layout leaves this axis to the viewer; the final one frames it (>= 5 N)
+    lo, hi = force_x["range"]
+    assert hi - lo >= 5.0
+    assert os.path.getsize(rrd) > 0

@@ -69,7 +69,7 @@ def test_the_summary_says_each_metrics_unit_and_the_segments_print_whole_and_num
     assert rows["feae_h_start"].endswith("(-)")
     assert rows["residual_max"].endswith("x tau_lim")
     assert rows["tau_w_norm_end"].endswith("Nm")
-    assert rows["max_bound_excess"].endswith("rad/s or Nm")
+    assert rows["max_bound_excess"].endswith("rad/s, Nm")
     assert rows["stiffness_z_n_per_m"] == "-"
     assert rows["min_self_clearance_m"] in ("> 0.1 m (none nearer)",) or rows[
         "min_self_clearance_m"

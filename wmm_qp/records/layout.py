@@ -31,11 +31,11 @@ from wmm_qp.records.series import AXES, SOLVE_WINDOW_S, Envelope, Style
 CAMERA_PATH = "/world/camera"
 MAP_PATH = "/map"
 # the views' sizes (px) in the default layout on a 1920 x 1080 window (rerun 0.41)
-SCENE_PX = {False: (873.0, 578.0), True: (576.0, 578.0)}  # the 3-D view: without / with map
-FORCE_PX = (540.0, 230.0)  # a force plot's data area
-TAB_PX = (470.0, 330.0)  # a plot in the right column's tab groups
-FEAE_PX = (470.0, 210.0)
-RUN_PX = (870.0, 350.0)  # a plot in the run's tabs (bottom left)
+SCENE_PX = {False: (960.0, 578.0), True: (576.0, 578.0)}  # the 3-D view: without / with map
+FORCE_PX = (430.0, 230.0)  # a force plot's data area
+TAB_PX = (430.0, 330.0)  # a plot in the right column's tab groups
+FEAE_PX = (430.0, 210.0)
+RUN_PX = (940.0, 350.0)  # a plot in the run's tabs (bottom left)
 MAP_MARGIN_M = 0.4
 MAP_REACH_M = 1.5  # the obstacles' parts this near the paths are on the map
 
@@ -217,7 +217,7 @@ class Layout:
             rrb.Vertical(top, run, row_shares=[3, 2]),
             rrb.Vertical(*forces, row_shares=[3, 3, 3, 2]),
             rrb.Vertical(motion, joints, feae, row_shares=[3, 3, 2]),
-            column_shares=[6, 3, 3] if self.obstacles else [5, 3, 3],
+            column_shares=[6, 3, 3],  # the summary's three pairs of columns fit in 960 px
         )
         _stable_ids(root, "wmm_qp")
         return rrb.Blueprint(

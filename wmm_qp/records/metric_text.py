@@ -18,7 +18,7 @@ UNITS = {
     "tau_w_norm_end": "Nm",
     "max_torque_ratio": "x tau_lim",
     "residual_max": "x tau_lim",
-    "max_bound_excess": "rad/s or Nm",
+    "max_bound_excess": "rad/s, Nm",
     "joint_limit_violations": "ticks",
     "qp_failures": "ticks",
     "nan_commands": "ticks",

@@ -448,7 +448,9 @@ class Recorder:
             table = rr.TextDocument(summary_markdown(summary, interrupted),
                                     media_type=rr.MediaType.MARKDOWN)  # fmt: skip
             self._out.log(SUMMARY_TABLE_PATH, table, static=True)
-            self._send_final_layout(summary)
+            final = self._final_layout(summary)
+            for rec in self._out.streams:
+                rec.send_blueprint(final, make_active=True, make_default=True)
             self._sync(self.rows_on_disk)
         self._close_sink()
         if self._live is not None:
@@ -457,13 +459,13 @@ class Recorder:
         if self._relay.error is not None:  # e.g. the file's footer did not fit
             self._failed()
         if self.failure is None and self.optimize:
-            _optimize(self.path)
+            _optimize(self.path, final)
         self._closed = True
 
-    def _send_final_layout(self, summary: dict[str, Any] | None) -> None:
+    def _final_layout(self, summary: dict[str, Any] | None) -> rrb.Blueprint:
         """The layout again, framed by the data: each plot's axis and legend corner, the
-        map's bounds, the telling view of each tab group in front (the viewer takes the
-        last blueprint a file holds)."""
+        map's bounds, the telling view of each tab group in front (a viewer takes the
+        last blueprint a stream or file holds)."""
         layout = self._layout
         log = self._runlog
         t_end = float(log.data["t_s"][log.n - 1]) if log is not None and log.n else 0.0
@@ -477,8 +479,7 @@ class Recorder:
             layout.front["motion"] = "clearance"
         elif summary and summary.get("support_mode_triggers"):
             layout.front["motion"] = "support"
-        for rec in self._out.streams:
-            rec.send_blueprint(layout.blueprint(), make_active=True, make_default=True)
+        return layout.blueprint()
 
     def __enter__(self) -> Recorder:
         return self
@@ -488,28 +489,40 @@ class Recorder:
             self.close(None, interrupted=exc_type is not None)
 
 
-def _optimize(path: Path) -> bool:
+def _optimize(path: Path, final: rrb.Blueprint) -> bool:
     """Compact a closed recording's chunks (``rerun rrd optimize``: one chunk per entity
     and timeline instead of one per batch sent; the data are the same) in place, through
-    a temporary file beside it that replaces it only when complete. A failure leaves the
-    file as it was (it was complete already); returns whether it was compacted."""
-    import shutil
-    import subprocess
-    import sys
-
+    temporary files beside it that replace it only when complete. Compaction reorders the
+    file's blueprints (the first, kept for a file cut short, could end up last and win),
+    so the final one is merged in again after it (``rerun rrd merge`` keeps the order).
+    A failure leaves the file as it was (complete, its blueprints in the order sent);
+    returns whether it was compacted."""
     exe = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
     if exe is None:
         return False
-    tmp = path.with_name(f".{path.name}.optimize-{uuid.uuid4().hex[:8]}")
+    tag = uuid.uuid4().hex[:8]
+    tmp, rbl, out = (path.with_name(f".{path.name}.{what}-{tag}{ext}") for what, ext in
+                     (("optimize", ".rrd"), ("layout", ".rbl"), ("merge", ".rrd")))  # fmt: skip
+    env = {**os.environ, "RERUN_ANALYTICS": "false"}
     try:
-        done = subprocess.run([exe, "rrd", "optimize", str(path), "-o", str(tmp)],
-                              capture_output=True, timeout=OPTIMIZE_TIMEOUT_S,
-                              env={**os.environ, "RERUN_ANALYTICS": "false"})  # fmt: skip
-        if done.returncode != 0 or not tmp.is_file() or tmp.stat().st_size == 0:
-            return False
-        os.replace(tmp, path)
+        final.save(APPLICATION_ID, str(rbl))
+    except Exception:  # noqa: BLE001 - without the final layout last, do not reorder the file
+        rbl.unlink(missing_ok=True)
+        return False
+    try:
+        for cmd in (
+            ["optimize", str(path), "-o", str(tmp)],
+            ["merge", str(tmp), str(rbl), "-o", str(out)],
+        ):
+            done = subprocess.run([exe, "rrd", *cmd], capture_output=True, env=env,
+                                  timeout=OPTIMIZE_TIMEOUT_S)  # fmt: skip
+            target = tmp if cmd[0] == "optimize" else out
+            if done.returncode != 0 or not target.is_file() or target.stat().st_size == 0:
+                return False
+        os.replace(out, path)
         return True
     except (OSError, subprocess.SubprocessError):
         return False
     finally:
-        tmp.unlink(missing_ok=True)
+        for f in (tmp, rbl, out):
+            f.unlink(missing_ok=True)
