@@ -273,11 +273,8 @@ def live_target(args: argparse.Namespace):
         return None
     if args.no_rrd:
         raise WmmError("--spawn / --connect / --serve-web stream the recording: drop --no-rrd")
-    live = LiveStream(mode, args.connect, port=args.port, web_port=args.web_port)
-    if mode == "serve":
-        say(f"web viewer: http://127.0.0.1:{live.web_port}/?url=rerun%2Bhttp://127.0.0.1:"
-             f"{live.port}/proxy (gRPC rerun+http://127.0.0.1:{live.port}/proxy)")  # fmt: skip
-    return live
+    # the web viewer's URL is printed once its servers listen (the recorder opens them)
+    return LiveStream(mode, args.connect, port=args.port, web_port=args.web_port, announce=say)
 
 
 def _pacing(args: argparse.Namespace, task) -> tuple:

@@ -5,7 +5,10 @@ running viewer or gRPC server (``rerun+http://HOST:PORT/proxy``); ``LiveStream("
 hosts a gRPC server on 127.0.0.1 and a web viewer connected to it (``port``: the gRPC
 port, ``web_port``: the web viewer's). The stream carries exactly what the file gets
 (:class:`wmm_qp.records.recording.Recorder` sends every batch to both), and a viewer that
-is slow or goes away never holds the run or the file back. A light module.
+is slow or goes away never holds the run or the file back. ``announce`` gets the line to
+print once the stream is open (the web viewer's URL: printed before its server listens, a
+page opened at once found nothing and a web viewer that found no server stayed on its
+welcome page). A light module.
 """
 
 from __future__ import annotations
@@ -14,7 +17,8 @@ import os
 import socket
 import sys
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from urllib.parse import urlsplit
 
 from wmm_qp.errors import WmmError
@@ -33,6 +37,17 @@ class LiveStream:
     url: str | None = None
     port: int = 9876
     web_port: int = 9090
+    announce: Callable[[str], None] | None = field(default=None, compare=False)
+
+    @property
+    def grpc_url(self) -> str:
+        """The gRPC server's URL (--spawn, --serve-web: on 127.0.0.1)."""
+        return f"rerun+http://127.0.0.1:{self.port}/proxy"
+
+    @property
+    def web_url(self) -> str:
+        """The page of --serve-web's viewer, connected to its gRPC server."""
+        return f"http://127.0.0.1:{self.web_port}/?url=rerun%2Bhttp://127.0.0.1:{self.port}/proxy"
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:

@@ -172,7 +172,7 @@ def _open_live(
             wait_listening(url, CONNECT_WAIT_S)
             rec.connect_grpc(url, default_blueprint=layout)
         elif live.mode == "spawn":
-            url = f"rerun+http://127.0.0.1:{live.port}/proxy"
+            url = live.grpc_url
             _spawn_viewer(url, live.port)
             rec.connect_grpc(url, default_blueprint=layout)
         else:  # serve: a gRPC server on 127.0.0.1 and a web viewer connected to it
@@ -180,8 +180,12 @@ def _open_live(
             rec.set_sinks(sink, default_blueprint=layout)
             url = sink.uri
             rr.serve_web_viewer(web_port=live.web_port, open_browser=False, connect_to=url)
+            wait_listening(f"http://127.0.0.1:{live.web_port}", CONNECT_WAIT_S)
     except Exception as exc:  # noqa: BLE001 - rerun raises its own types: one line
         raise RecordingError(live.url or f"--{live.mode}", f"cannot stream live: {exc}") from exc
+    if live.mode == "serve" and live.announce is not None:  # both servers listen now
+        live.announce(f"web viewer: {live.web_url} (gRPC {url}; the page's files are served"
+                      " on every interface, the data on 127.0.0.1 only)")  # fmt: skip
     return rec, url
 
 

@@ -15,10 +15,11 @@ from typing import Any
 
 import numpy as np
 
-# The local reading server logs a multi-line WARN for every file it cannot load; the
-# reader turns that into one RecordingError line instead. Read by rerun at import, so set
-# before it; a user's own RUST_LOG wins.
-os.environ.setdefault("RUST_LOG", "warn,re_server=error")
+# The local reading server logs a multi-line WARN for every file it cannot load (the
+# reader turns that into one RecordingError line instead), and --serve-web's gRPC server
+# one whenever a browser viewer falls behind the stream (it catches up; the file is not
+# affected). Read by rerun at import, so set before it; a user's own RUST_LOG wins.
+os.environ.setdefault("RUST_LOG", "warn,re_server=error,re_quota_channel=error")
 
 import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402

@@ -249,9 +249,11 @@ class Scene:
                 static=True)  # fmt: skip
             log(f"{LABELS}/{entity}", rr.Points3D.from_fields(colors=[color], radii=[0.002],
                 labels=[text]), static=True)  # fmt: skip
+        # the camera the 3-D view tracks; its frustum is not drawn (a view of another
+        # shape than the camera's showed its outline)
         log(CAMERA_PATH, rr.Pinhole(fov_y=self.camera.fov_y_rad, aspect_ratio=self.camera.aspect,
-            camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.05,
-            color=(80, 80, 80)), static=True)  # fmt: skip
+            camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.01,
+            color=(0, 0, 0, 0), line_width=0.0), static=True)  # fmt: skip
         if self.has_map:
             self._log_map_static()
 
