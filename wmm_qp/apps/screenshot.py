@@ -1,7 +1,9 @@
 """``wmm-qp screenshot RUN.rrd --at T1,T2 [--view NAME] [--out DIR]``: the recording's
 default layout (or one view) at the given simulation times, as PNG files rendered by the
 rerun viewer itself (headless; it needs a Vulkan or GL driver, software ones work, e.g.
-Mesa's llvmpipe). Where no viewer can start: one line, exit 2."""
+Mesa's llvmpipe), once the viewer holds the whole file (it says so on stderr). Where no
+viewer can start, or the file does not load whole within ``--timeout``: one line, exit 2,
+no picture."""
 
 from __future__ import annotations
 
@@ -12,7 +14,6 @@ from wmm_qp.errors import WmmError
 
 MAX_SHOTS = 100
 MAX_TIME_S = 86400.0  # a task's longest duration
-MAX_SETTLE_S = 600.0
 
 
 def _times(text: str) -> list[float]:
@@ -48,20 +49,20 @@ def add_screenshot_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--at", required=True, help="simulation times (s), comma-separated")
     p.add_argument("--view", help="one view by its title (default: the whole layout)")
     p.add_argument("--out", default=".", help="folder for the PNG files (default: here)")
-    p.add_argument("--settle", type=float, default=8.0,
-                   help="seconds the viewer gets to load the file")  # fmt: skip
+    p.add_argument("--timeout", type=float,
+                   help="seconds the viewer gets to hold the whole file (default 120);"
+                   " past it: one line, exit 2, no picture")  # fmt: skip
     p.add_argument("--overwrite", action="store_true", help="replace existing PNG files")
 
 
 def cmd_screenshot(args: argparse.Namespace) -> int:
+    from wmm_qp.apps.cli import say
     from wmm_qp.records.output import check_folder, check_output, safe_stem
     from wmm_qp.records.recording import screenshot_recording
 
     times = _times(args.at)
-    if not 0 < args.settle <= MAX_SETTLE_S:
-        raise WmmError(
-            f"--settle must be above 0 and at most {MAX_SETTLE_S:g} s, got {args.settle}"
-        )
+    if args.timeout is not None and not args.timeout > 0:
+        raise WmmError(f"--timeout needs a number of seconds > 0, got {args.timeout}")
     _whole_stream(args.recording)
     out = Path(args.out)
     check_folder(out)
@@ -72,6 +73,9 @@ def cmd_screenshot(args: argparse.Namespace) -> int:
     for _, png in shots:
         check_output(png, overwrite=args.overwrite)
         png.unlink(missing_ok=True)
-    for png in screenshot_recording(args.recording, shots, view=args.view, settle_s=args.settle):
+    wait = {"timeout_s": args.timeout} if args.timeout is not None else {}
+    for png in screenshot_recording(args.recording, shots, view=args.view,
+                                    loaded=lambda line: say(f"screenshot: {line}"),
+                                    **wait):  # fmt: skip
         print(png)
     return 0
