@@ -87,8 +87,14 @@ def test_every_backend_gives_the_same_hqp_command_with_bounds_active(robot):
     # daqp-hier is left out: daqp weighs each row of a level by 1 / ||row|| (its
     # normalised soft rows; qp/daqp_hierarchical.py), so its level-1 residual is worse
     # than the sequential QPs' when the level cannot be met (1.056 vs 1.016 here)
+    # The load envelope is off: q0 breaks its rows (held at 0), and with every arm joint
+    # at its acceleration box the first level's optimum is a degenerate vertex on which
+    # qpsolvers' proxsuite reports no solution (the others agree; RELIABILITY.md)
+    cfg = {"load_envelope": False}
     for name in (s for s in SOLVERS if s != "daqp-hier"):
-        ctrl = make_controller(ControllerConfig(kind="hqp", solver=name), FeaeConfig(), robot, 0.01)
+        ctrl = make_controller(
+            ControllerConfig(kind="hqp", solver=name, **cfg), FeaeConfig(), robot, 0.01
+        )
         out = ctrl.step(q, dx_r, np.zeros(3))
         assert out.status == "primary_stuck", name
         outs[name] = out.dq
