@@ -76,9 +76,7 @@ def finished(tmp_path_factory) -> tuple[Path, dict]:
     return rows, json.loads(out.stdout)
 
 
-def test_a_damaged_row_is_reported_and_only_its_scenario_runs_again(
-    tmp_path, capsys, finished
-):
+def test_a_damaged_row_is_reported_and_only_its_scenario_runs_again(tmp_path, capsys, finished):
     rows, whole = finished
     lines = rows.read_text().splitlines(keepends=True)
     damaged = tmp_path / "rows.jsonl"
@@ -98,8 +96,10 @@ def test_a_damaged_row_is_reported_and_only_its_scenario_runs_again(
 def test_a_rows_file_another_campaign_writes_is_not_resumed(tmp_path, capsys, finished):
     rows = tmp_path / "rows.jsonl"
     rows.write_bytes(finished[0].read_bytes())
-    script = ("import fcntl, sys, time; f = open(sys.argv[1]); fcntl.flock(f, fcntl.LOCK_EX);"
-              " print('held', flush=True); time.sleep(60)")  # another campaign's lock
+    script = (
+        "import fcntl, sys, time; f = open(sys.argv[1]); fcntl.flock(f, fcntl.LOCK_EX);"
+        " print('held', flush=True); time.sleep(60)"
+    )  # another campaign's lock
     holder = subprocess.Popen([sys.executable, "-c", script, str(rows)], stdout=subprocess.PIPE,
                               text=True)  # fmt: skip
     try:
