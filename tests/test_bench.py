@@ -79,15 +79,23 @@ def test_the_replayed_workload_gives_every_candidate_the_same_references(robot):
     workload = record_workload(task, robot, seconds=0.02)
     hqp = PipelineTick("hqp", "t", workload, robot, {"kind": "hqp", "solver": "daqp-hier"})
     pinv = PipelineTick("pinv", "t", workload, robot, {"kind": "pinv"})
+    held_back, compared = False, 0
     for k in range(len(hqp.index)):
         s, i = hqp.index[k]
-        a = hqp.pipes[s].control_tick(i)[2]
-        b = pinv.pipes[s].control_tick(i)[2]
+        _, est_a, a, _ = hqp.pipes[s].control_tick(i)
+        _, est_b, b, _ = pinv.pipes[s].control_tick(i)
         hqp.pipes[s].plant.step()
         pinv.pipes[s].plant.step()
-        # the same readings, so the same estimates and references, whatever each commands
-        np.testing.assert_array_equal(a.dx_r, b.dx_r)
-        np.testing.assert_array_equal(a.x_d, b.x_d)
+        # the same readings, so the same estimates, whatever each commands
+        np.testing.assert_array_equal(est_a.f_est, est_b.f_est)
+        np.testing.assert_array_equal(est_a.f_adm, est_b.f_adm)
+        # and the same references until a bound holds hqp's end effector back (the
+        # back-calculation then advances its admittance by what the command achieves)
+        held_back |= a.status == "primary_stuck"
+        if not held_back:
+            np.testing.assert_array_equal(a.x_d, b.x_d)
+            compared += 1
+    assert compared > 0
     # the replay is of a real closed-loop run: its readings follow the run's own commands
     assert len(workload) == 2 and all(len(s.readings) == 20 for s in workload)
     q0 = robot.params.configuration("q0")
