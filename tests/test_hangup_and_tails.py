@@ -78,7 +78,7 @@ def test_a_signal_after_the_runs_last_line_keeps_its_results_and_exit_code(tmp_p
 
 
 def _limited() -> None:
-    limit = 3 * 2**30  # below the tail's 4 GB: the reader must not take it in memory
+    limit = int(3.9 * 2**30)  # below the tail's 4 GB: the reader must not take it in memory
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
 

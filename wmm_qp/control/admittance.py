@@ -15,13 +15,13 @@ faster than a person walks with one.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from wmm_qp.compiled import F8, V, kernel
+from wmm_qp.control.admittance_step import admittance_step
 from wmm_qp.options import option
 
 
@@ -89,15 +89,5 @@ class AdmittanceFilter:
         return AdmittanceState(x, v)
 
 
-@kernel((V, V, V, F8, F8, V, V, V, V, V))
-def _step(M, K, den, dt, v_max, x_e, dx_e, f, x, v) -> None:  # pragma: no cover - compiled
-    """AdmittanceFilter.next into x, v (numpy's order of operations)."""
-    for i in range(3):
-        v[i] = (M[i] * dx_e[i] / dt + f[i] - K[i] * x_e[i]) / den[i]
-    s2 = v[0] * v[0] + v[1] * v[1]
-    if s2 > v_max * v_max:
-        scale = v_max / math.sqrt(s2)
-        v[0] *= scale
-        v[1] *= scale
-    for i in range(3):
-        x[i] = x_e[i] + dt * v[i]
+# the tick's compiled step; the same function runs uncompiled in the recordings' metrics
+_step = kernel((V, V, V, F8, F8, V, V, V, V, V))(admittance_step)

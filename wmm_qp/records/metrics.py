@@ -6,6 +6,7 @@ so the two cannot drift apart. A metric that does not apply to a run is ``None``
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -350,21 +351,23 @@ def predicted_handle_z(log: RunLog) -> np.ndarray | None:
     f_z, z = log["f_true_world_n"][:, 2], log["x_ee_m"][:, 2]
     if not (np.isfinite(f_z).all() and np.isfinite(z).all()):
         return None
-    # the filter's module compiles numba kernels: imported here, so that reading a
-    # recording (which imports this module) loads no compiler
-    from wmm_qp.control.admittance import AdmittanceConfig, AdmittanceFilter, AdmittanceState
+    # the admittance's own step, uncompiled: reading a recording loads no compiler
+    from wmm_qp.control.admittance_step import admittance_step
 
-    m_d, b_d, k_d = (tuple(float(v) for v in g) for g in gains)
-    adm = AdmittanceFilter(AdmittanceConfig(M_d=m_d, B_d=b_d, K_d=k_d), meta["control_dt_s"])
+    m_d, b_d, k_d = (np.asarray(g, dtype=float) for g in gains)
+    dt = float(meta["control_dt_s"])
+    den = m_d / dt + b_d + k_d * dt
     held = (log["status"] == STATUS_CODES["fallback"]) | (log["nan_command"] > 0.5)
-    state, f = AdmittanceState.rest(), np.zeros(3)
+    x_e, dx_e, f = np.zeros(3), np.zeros(3), np.zeros(3)
+    x, v = np.empty(3), np.empty(3)
     z_pred = np.empty(log.n)
     z_pred[0] = z[0]
     for i in range(1, log.n):
         if not held[i - 1]:
             f[2] = f_z[i - 1]
-            state = adm.next(state, f)
-        z_pred[i] = z[0] + state.x_e_m[2]
+            admittance_step(m_d, k_d, den, dt, math.inf, x_e, dx_e, f, x, v)
+            x_e, dx_e = x.copy(), v.copy()
+        z_pred[i] = z[0] + x_e[2]
     return z_pred
 
 
