@@ -286,8 +286,11 @@ class Recorder:
             self.path, overwrite=overwrite, unique=unique, protected=protected
         )
         self._relay = FileRelay(self.path)
+        # the file gets its one layout at close, framed by the data: a viewer takes a file's
+        # last default layout, and `rerun rrd optimize` reorders a file's layouts, so a
+        # first one could come last and win; a file cut short opens on rerun's own layout
+        self.rec.save(self._relay.sink_path)
         layout = self._layout.blueprint()
-        self.rec.save(self._relay.sink_path, default_blueprint=layout)
         # the live stream is a second stream of the same recording id, so a viewer that is
         # slow or gone never holds back the file's flushes
         self.live_url: str | None = None
@@ -463,7 +466,7 @@ class Recorder:
         if self._relay.error is not None:  # e.g. the file's footer did not fit
             self._failed()
         if self.failure is None and self.optimize:
-            _optimize(self.path, final)
+            _optimize(self.path)
         self._closed = True
 
     def _final_layout(self, summary: dict[str, Any] | None) -> rrb.Blueprint:
@@ -493,40 +496,24 @@ class Recorder:
             self.close(None, interrupted=exc_type is not None)
 
 
-def _optimize(path: Path, final: rrb.Blueprint) -> bool:
+def _optimize(path: Path) -> bool:
     """Compact a closed recording's chunks (``rerun rrd optimize``: one chunk per entity
     and timeline instead of one per batch sent; the data are the same) in place, through
-    temporary files beside it that replace it only when complete. Compaction reorders the
-    file's blueprints (the first, kept for a file cut short, could end up last and win),
-    so the final one is merged in again after it (``rerun rrd merge`` keeps the order).
-    A failure leaves the file as it was (complete, its blueprints in the order sent);
-    returns whether it was compacted."""
+    a temporary file beside it that replaces it only when complete. A failure leaves the
+    file as it was (it was complete already); returns whether it was compacted."""
     exe = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
     if exe is None:
         return False
-    tag = uuid.uuid4().hex[:8]
-    tmp, rbl, out = (path.with_name(f".{path.name}.{what}-{tag}{ext}") for what, ext in
-                     (("optimize", ".rrd"), ("layout", ".rbl"), ("merge", ".rrd")))  # fmt: skip
-    env = {**os.environ, "RERUN_ANALYTICS": "false"}
+    tmp = path.with_name(f".{path.name}.optimize-{uuid.uuid4().hex[:8]}")
     try:
-        final.save(APPLICATION_ID, str(rbl))
-    except Exception:  # noqa: BLE001 - without the final layout last, do not reorder the file
-        rbl.unlink(missing_ok=True)
-        return False
-    try:
-        for cmd in (
-            ["optimize", str(path), "-o", str(tmp)],
-            ["merge", str(tmp), str(rbl), "-o", str(out)],
-        ):
-            done = subprocess.run([exe, "rrd", *cmd], capture_output=True, env=env,
-                                  timeout=OPTIMIZE_TIMEOUT_S)  # fmt: skip
-            target = tmp if cmd[0] == "optimize" else out
-            if done.returncode != 0 or not target.is_file() or target.stat().st_size == 0:
-                return False
-        os.replace(out, path)
+        done = subprocess.run([exe, "rrd", "optimize", str(path), "-o", str(tmp)],
+                              capture_output=True, timeout=OPTIMIZE_TIMEOUT_S,
+                              env={**os.environ, "RERUN_ANALYTICS": "false"})  # fmt: skip
+        if done.returncode != 0 or not tmp.is_file() or tmp.stat().st_size == 0:
+            return False
+        os.replace(tmp, path)
         return True
     except (OSError, subprocess.SubprocessError):
         return False
     finally:
-        for f in (tmp, rbl, out):
-            f.unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)

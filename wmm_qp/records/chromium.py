@@ -1,0 +1,140 @@
+"""A page in headless Chromium, driven over the DevTools protocol on a pipe: how the
+``--serve-web`` viewer is checked in a real browser (Debian's ``chromium``).
+
+Chromium's ``--screenshot`` takes its picture at the page's load event, before rerun's web
+viewer has loaded its WebAssembly (a dark, empty canvas), so the page is driven instead:
+``--remote-debugging-pipe`` reads JSON commands, each ended by a NUL byte, on file
+descriptor 3 and writes the answers on 4 (no port, no extra package). :class:`HeadlessPage`
+navigates and takes screenshots; :func:`colours` tells rerun's layout (thousands of
+colours) from its welcome page (a few hundred) and an empty canvas (a handful).
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update",
+         "--disable-sync")  # fmt: skip
+LAYOUT_COLOURS = 1500  # rerun's layout at 320 x 180 has about 3000; its welcome page 500
+
+
+def colours(png: bytes) -> int:
+    """Distinct colours of a screenshot scaled to 320 x 180."""
+    from PIL import Image
+
+    with Image.open(io.BytesIO(png)) as im:
+        return len(im.convert("RGB").resize((320, 180)).getcolors(320 * 180) or ())
+
+
+class HeadlessPage:
+    """``HeadlessPage(width, height)`` starts Chromium with a fresh profile; ``goto(url)``,
+    ``screenshot()`` (PNG bytes, of the page last opened), ``close()``. Raises
+    RuntimeError where no ``chromium`` is installed or it does not answer."""
+
+    def __init__(self, width: int = 1600, height: int = 900, timeout_s: float = 60.0) -> None:
+        exe = shutil.which("chromium")
+        if exe is None:
+            raise RuntimeError("no chromium (Debian: apt-get install chromium)")
+        self.timeout_s = timeout_s
+        self._profile = tempfile.mkdtemp(prefix="wmm-qp-chromium-")
+        to_chrome_r, self._to_chrome = os.pipe()
+        self._from_chrome, from_chrome_w = os.pipe()
+
+        def fds() -> None:  # in the child: its fd 3 reads our commands, fd 4 writes answers
+            os.dup2(to_chrome_r, 3)
+            os.dup2(from_chrome_w, 4)
+
+        self.proc = subprocess.Popen(
+            [exe, *FLAGS, f"--user-data-dir={self._profile}", f"--window-size={width},{height}",
+             "--remote-debugging-pipe", "about:blank"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=fds,
+            pass_fds=(3, 4, to_chrome_r, from_chrome_w),  # 3, 4: made by fds(), kept
+        )  # fmt: skip
+        os.close(to_chrome_r)
+        os.close(from_chrome_w)
+        self._buf = b""
+        self._id = 0
+        self._session: str | None = None
+        self._target: str | None = None
+
+    def _call(self, method: str, **params) -> dict:
+        self._id += 1
+        msg = {"id": self._id, "method": method, "params": params}
+        if self._session is not None and not method.startswith("Target."):
+            msg["sessionId"] = self._session
+        os.write(self._to_chrome, json.dumps(msg).encode() + b"\0")
+        deadline = time.monotonic() + self.timeout_s
+        while True:
+            while b"\0" in self._buf:
+                raw, self._buf = self._buf.split(b"\0", 1)
+                answer = json.loads(raw)
+                if answer.get("id") == self._id:
+                    if "error" in answer:
+                        raise RuntimeError(f"chromium: {method}: {answer['error']}")
+                    return answer.get("result", {})
+            if time.monotonic() > deadline or self.proc.poll() is not None:
+                raise RuntimeError(f"chromium did not answer {method} in {self.timeout_s:g} s")
+            chunk = os.read(self._from_chrome, 1 << 20)
+            if not chunk:
+                raise RuntimeError("chromium closed its pipe")
+            self._buf += chunk
+
+    def goto(self, url: str) -> None:
+        """Open ``url`` in a new tab (the last one closed): a navigation within a tab can
+        move it to another renderer and end the session."""
+        previous = self._target
+        self._session = None
+        if previous is not None:
+            self._call("Target.closeTarget", targetId=previous)
+        self._target = self._call("Target.createTarget", url=url)["targetId"]
+        self._session = self._call("Target.attachToTarget", targetId=self._target,
+                                   flatten=True)["sessionId"]  # fmt: skip
+        self._call("Page.bringToFront")  # a tab in the background draws no frames
+
+    def screenshot(self) -> bytes:
+        return base64.b64decode(self._call("Page.captureScreenshot", format="png")["data"])
+
+    def close(self) -> None:
+        try:
+            self.proc.terminate()
+            self.proc.wait(20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        finally:
+            for fd in (self._to_chrome, self._from_chrome):
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+            shutil.rmtree(self._profile, ignore_errors=True)
+
+
+def wait_for_layout(page: HeadlessPage, url: str, timeout_s: float, every_s: float = 1.0
+                    ) -> tuple[float | None, bytes]:  # fmt: skip
+    """Open ``url`` and take a screenshot every ``every_s`` until it shows a layout
+    (:data:`LAYOUT_COLOURS`); (seconds it took, or None past ``timeout_s``; the last
+    screenshot)."""
+    start = time.monotonic()
+    page.goto(url)
+    png = b""
+    while time.monotonic() - start < timeout_s:
+        time.sleep(every_s)
+        png = page.screenshot()
+        if colours(png) >= LAYOUT_COLOURS:
+            return time.monotonic() - start, png
+    return None, png
+
+
+def save(png: bytes, path: Path) -> Path:
+    path.write_bytes(png)
+    return path
