@@ -119,9 +119,10 @@ def record_live(rrd: Path) -> Path:
             continue
         import numpy as np
 
-        px = np.asarray(frame.resize((480, 270))).reshape(-1, 3).astype(int)
-        cyan = (px[:, 0] < 140) & (px[:, 1] > 190) & (px[:, 2] > 220)  # the push arrow
-        score = int(cyan.sum()) * 100000 + len(np.unique(px, axis=0))
+        hsv = np.asarray(frame.resize((480, 270)).convert("HSV")).reshape(-1, 3).astype(int)
+        vivid = (hsv[:, 1] > 100) & (hsv[:, 2] > 80)
+        cyan = vivid & (hsv[:, 0] > 120) & (hsv[:, 0] < 145)  # the push arrow (PIL: 0-255)
+        score = int(cyan.sum()) * 100000 + len(np.unique(hsv, axis=0))
         if score > best_score:
             best, best_score = frame, score
     if proc.returncode != 0:

@@ -171,7 +171,8 @@ def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
     return viewer, (started[0] if started else None)
 
 
-FORCE_M_PER_N = 0.01  # the arrows in the viewer: 10 N is drawn 10 cm long, as in rerun
+FORCE_M_PER_N = 0.02  # the arrows in MuJoCo's window: 10 N is drawn 20 cm long
+ARROW_MIN_M = 0.10  # and at least 10 cm (a 2 N push is visible; the readout says its value)
 ARROW_AT_M = np.array([0.0, 0.0, 0.12])  # above the grip: the arm is not in the way
 _PUSH_RGBA = np.array([0.35, 0.86, 1.0, 1.0], dtype=np.float32)  # cyan, as in rerun
 _EST_RGBA = np.array([1.0, 0.59, 0.12, 1.0], dtype=np.float32)  # orange
@@ -180,7 +181,8 @@ _EST_RGBA = np.array([1.0, 0.59, 0.12, 1.0], dtype=np.float32)  # orange
 def _draw_forces(scene, handle_m: np.ndarray, push_n: np.ndarray, estimate_n: np.ndarray
                  ) -> None:  # fmt: skip
     """The push as a cyan arrow ending above the grip (the viewer's own drag line is thin)
-    and the estimate as an orange one starting there, as the recording draws them."""
+    and the estimate as an orange one starting there, as the recording draws them (at
+    ``FORCE_M_PER_N``, at least ``ARROW_MIN_M`` long)."""
     import mujoco
 
     scene.ngeom = 0
@@ -192,8 +194,10 @@ def _draw_forces(scene, handle_m: np.ndarray, push_n: np.ndarray, estimate_n: np
         g = scene.geoms[scene.ngeom]
         mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3),
                             np.zeros(9), rgba)  # fmt: skip
-        tail, head = (at + e * FORCE_M_PER_N * f for e in ends)
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.015, tail, head)
+        n = float(np.linalg.norm(f))
+        v = f / n * max(n * FORCE_M_PER_N, ARROW_MIN_M)
+        tail, head = (at + e * v for e in ends)
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.02, tail, head)
         scene.ngeom += 1
 
 
@@ -206,7 +210,7 @@ def _aim(viewer, lock, model: mujoco.MjModel, data: mujoco.MjData, handle: int) 
         cam = viewer.cam
         cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = int(model.jnt_bodyid[np.flatnonzero(model.jnt_qposadr == 2)[0]])
-        cam.azimuth, cam.elevation, cam.distance = 115.0, -18.0, 2.4
+        cam.azimuth, cam.elevation, cam.distance = 130.0, -18.0, 2.0
 
 
 def cmd_live(args: argparse.Namespace) -> int:
