@@ -134,3 +134,50 @@ def test_a_spawned_viewer_holds_none_of_the_runs_output_open(tmp_path):
         if proc.poll() is None:
             proc.kill()
         subprocess.run(["pkill", "-f", f"rerun.*--port={port}"], check=False)
+
+
+def test_a_browser_that_opens_the_printed_url_at_once_shows_the_run_not_the_welcome_page(tmp_path):
+    """--serve-web in a real browser: headless Chromium (Debian's) opens the printed URL the
+    moment it is printed, while the run streams, and its screenshot shows the layout (some
+    thousands of colours), not rerun's welcome page (a few hundred) or an empty canvas."""
+    import shutil
+
+    from wmm_qp.records.chromium import LAYOUT_COLOURS, HeadlessPage, colours, wait_for_layout
+
+    if shutil.which("chromium") is None:
+        pytest.skip("no chromium (Debian: apt-get install chromium)")
+    if not os.environ.get("WMM_QP_BROWSER_TEST"):
+        # 1 to 3 minutes of software-rendered WebGL: on 2 shared cores it failed 1 of 2
+        pytest.skip("a browser test: set WMM_QP_BROWSER_TEST=1 (docs/recordings.md)")
+    port, web = _free_port(), _free_port()
+    err_path = tmp_path / "run.err"
+    with err_path.open("w") as err:
+        run = subprocess.Popen([sys.executable, "-m", "wmm_qp.apps.entry", "run",
+                                str(TASKS_DIR / "admittance_feae.toml"), "--serve-web",
+                                "--realtime", "0.5", "--duration", "40", "--port", str(port),
+                                "--web-port", str(web), "--rrd", str(tmp_path / "run.rrd"),
+                                "--quiet", "--json"], stdout=subprocess.DEVNULL, stderr=err,
+                               env={**os.environ, "RERUN_ANALYTICS": "false"})  # fmt: skip
+    try:
+        url = None
+        deadline = time.monotonic() + 180
+        while url is None and time.monotonic() < deadline and run.poll() is None:
+            lines = [x for x in err_path.read_text().splitlines() if x.startswith("web viewer: ")]
+            url = lines[0].split()[2] if lines else None
+            time.sleep(0.1)
+        assert url is not None, err_path.read_text()[-500:]
+        assert f"127.0.0.1:{web}" in url and f"127.0.0.1:{port}/proxy" in url
+        took, png = wait_for_layout(url, 150.0)
+        page = HeadlessPage(url.split("?")[0])  # the same viewer, no server: its welcome page
+        try:
+            time.sleep(15.0)
+            welcome = page.screenshot()
+        finally:
+            page.close()
+        (tmp_path / "layout.png").write_bytes(png)
+        assert took is not None, f"the page never showed the layout ({colours(png)} colours)"
+        assert colours(png) >= LAYOUT_COLOURS > colours(welcome)
+        assert run.poll() is None  # it showed while the run still streamed
+    finally:
+        run.send_signal(signal.SIGINT)
+        run.wait(120)

@@ -5,7 +5,7 @@ Chromium's ``--screenshot`` takes its picture at the page's load event, before r
 viewer has loaded its WebAssembly (a dark, empty canvas), so the page is driven instead:
 ``--remote-debugging-pipe`` reads JSON commands, each ended by a NUL byte, on file
 descriptor 3 and writes the answers on 4 (no port, no extra package). :class:`HeadlessPage`
-navigates and takes screenshots; :func:`colours` tells rerun's layout (thousands of
+opens a page and takes screenshots; :func:`colours` tells rerun's layout (thousands of
 colours) from its welcome page (a few hundred) and an empty canvas (a handful).
 """
 
@@ -36,11 +36,13 @@ def colours(png: bytes) -> int:
 
 
 class HeadlessPage:
-    """``HeadlessPage(width, height)`` starts Chromium with a fresh profile; ``goto(url)``,
-    ``screenshot()`` (PNG bytes, of the page last opened), ``close()``. Raises
-    RuntimeError where no ``chromium`` is installed or it does not answer."""
+    """``HeadlessPage(url, width, height)`` starts Chromium with a fresh profile on
+    ``url`` (its first page: a navigation, or a tab opened later, drew no frames or lost
+    its session); ``screenshot()`` (PNG bytes), ``close()``. Raises RuntimeError where no
+    ``chromium`` is installed or it does not answer."""
 
-    def __init__(self, width: int = 1600, height: int = 900, timeout_s: float = 60.0) -> None:
+    def __init__(self, url: str, width: int = 1600, height: int = 900,
+                 timeout_s: float = 120.0) -> None:  # fmt: skip
         exe = shutil.which("chromium")
         if exe is None:
             raise RuntimeError("no chromium (Debian: apt-get install chromium)")
@@ -55,7 +57,7 @@ class HeadlessPage:
 
         self.proc = subprocess.Popen(
             [exe, *FLAGS, f"--user-data-dir={self._profile}", f"--window-size={width},{height}",
-             "--remote-debugging-pipe", "about:blank"],
+             "--remote-debugging-pipe", url],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=fds,
             pass_fds=(3, 4, to_chrome_r, from_chrome_w),  # 3, 4: made by fds(), kept
         )  # fmt: skip
@@ -64,7 +66,14 @@ class HeadlessPage:
         self._buf = b""
         self._id = 0
         self._session: str | None = None
-        self._target: str | None = None
+        try:
+            targets = self._call("Target.getTargets")["targetInfos"]
+            target = next(t["targetId"] for t in targets if t["type"] == "page")
+            self._session = self._call("Target.attachToTarget", targetId=target,
+                                       flatten=True)["sessionId"]  # fmt: skip
+        except BaseException:
+            self.close()
+            raise
 
     def _call(self, method: str, **params) -> dict:
         self._id += 1
@@ -88,18 +97,6 @@ class HeadlessPage:
                 raise RuntimeError("chromium closed its pipe")
             self._buf += chunk
 
-    def goto(self, url: str) -> None:
-        """Open ``url`` in a new tab (the last one closed): a navigation within a tab can
-        move it to another renderer and end the session."""
-        previous = self._target
-        self._session = None
-        if previous is not None:
-            self._call("Target.closeTarget", targetId=previous)
-        self._target = self._call("Target.createTarget", url=url)["targetId"]
-        self._session = self._call("Target.attachToTarget", targetId=self._target,
-                                   flatten=True)["sessionId"]  # fmt: skip
-        self._call("Page.bringToFront")  # a tab in the background draws no frames
-
     def screenshot(self) -> bytes:
         return base64.b64decode(self._call("Page.captureScreenshot", format="png")["data"])
 
@@ -119,19 +116,25 @@ class HeadlessPage:
             shutil.rmtree(self._profile, ignore_errors=True)
 
 
-def wait_for_layout(page: HeadlessPage, url: str, timeout_s: float, every_s: float = 1.0
+def wait_for_layout(url: str, timeout_s: float, every_s: float = 1.0
                     ) -> tuple[float | None, bytes]:  # fmt: skip
     """Open ``url`` and take a screenshot every ``every_s`` until it shows a layout
-    (:data:`LAYOUT_COLOURS`); (seconds it took, or None past ``timeout_s``; the last
-    screenshot)."""
+    (:data:`LAYOUT_COLOURS`); (seconds from Chromium's start it took, or None past
+    ``timeout_s``; the last screenshot)."""
     start = time.monotonic()
-    page.goto(url)
+    page = HeadlessPage(url, timeout_s=timeout_s)
     png = b""
-    while time.monotonic() - start < timeout_s:
-        time.sleep(every_s)
-        png = page.screenshot()
-        if colours(png) >= LAYOUT_COLOURS:
-            return time.monotonic() - start, png
+    try:
+        while time.monotonic() - start < timeout_s:
+            time.sleep(every_s)
+            try:
+                png = page.screenshot()  # a page busy loading answers late, not never
+            except RuntimeError:
+                break
+            if colours(png) >= LAYOUT_COLOURS:
+                return time.monotonic() - start, png
+    finally:
+        page.close()
     return None, png
 
 
