@@ -28,11 +28,11 @@ from wmm_qp.records.surroundings import Surroundings
 
 FOV_Y_RAD = 0.85  # the view's vertical field of view (49 deg)
 ASPECT = 1.25  # width / height assumed for the horizontal field (the 3-D view's shape)
-AZIMUTH_DEG = -50.0  # the home view: from the front right, looking back at the robot
+AZIMUTH_DEG = -45.0  # the home view: from the front right (pushes in x and y alike seen)
 ELEVATION_DEG = 19.0
 AZIMUTH_STEP_DEG = 30.0
 ELEVATIONS_DEG = (ELEVATION_DEG, 38.0, 58.0)
-DISTANCE_M = (2.4, 7.0)  # nearest and farthest
+DISTANCE_M = (1.8, 7.0)  # nearest and farthest (the framing decides in between)
 FRAME_MARGIN = 0.8  # the framed points stay inside this share of the half-field
 SURROUNDINGS_M = 1.5  # obstacles this near the base are framed with the robot
 DISTANCE_TAU_S = 0.7  # time constant of the distance's smoothing

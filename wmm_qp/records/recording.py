@@ -1,7 +1,9 @@
-"""Rerun recordings of a run: write them while the loop runs, read them back afterwards.
+"""Rerun recordings of a run: the writer (:class:`Recorder`), and the reader and the
+screenshots re-exported (:mod:`~wmm_qp.records.reader`, :mod:`~wmm_qp.records.screenshots`).
 
-This is the only module of the package that imports rerun (the SDK's API moves between
-versions; rerun-sdk 0.41 is the pinned one). A recording is an ``.rrd`` file holding:
+The package's rerun code lives in :mod:`wmm_qp.records` (rerun itself is imported through
+:mod:`~wmm_qp.records.rrd`; rerun-sdk 0.41 is the pinned one). A recording is an ``.rrd``
+file holding:
 
 - ``/runlog/<column>``: every :data:`wmm_qp.records.runlog.COLUMNS` column as float64
   ``Scalars`` (``width`` instances per tick), on the timelines ``sim_time`` (duration,
@@ -11,24 +13,19 @@ versions; rerun-sdk 0.41 is the pinned one). A recording is an ``.rrd`` file hol
 - ``/run/meta`` (static, JSON text): ``{"format": FORMAT, "meta": runlog meta, "robot":
   limits}``; ``/run/summary`` (static, JSON text: the summary, ``interrupted`` and the
   meta as it stood at the end, e.g. ``plant_diverged_s`` of a run stopped by an unstable
-  simulation), written by :meth:`Recorder.close`.
+  simulation), written by :meth:`Recorder.close`; ``/run/summary_table``: the summary as
+  markdown (:mod:`~wmm_qp.records.metric_text`), for the viewer.
   A recording without ``/run/summary`` was not closed (the process died or it was cut).
-- ``/plots/...``: display-only series derived from the columns (per-axis estimate, true
-  and payload force, the force error, the handle's height against the reference x_d and
-  its speed against F/B_d, |tau| / tau_lim per joint, the joints in their ranges, wheel
-  speeds, H x 100) and ``/world/...``: the 3-D scene (robot geometry posed at
-  ``VIS_RATE_HZ``, the end-effector frame, the user's push (ending at the grip), the
-  payload and the estimate as three arrows, red markers on joints at their torque limit,
-  the base's and the handle's trails, the force manipulability ellipsoid of
-  :func:`wmm_qp.control.feae.force_ellipsoid` (torque-limit scaled, centred on the gravity
-  load) drawn for the external force on the handle, so a force arrow whose tip leaves it
-  loads a joint beyond its limit in the 2-norm sense). Arrows and ellipsoid share the scale
-  ``FORCE_M_PER_N`` (m/N). ``/run/summary_table``: the summary as markdown, for the view.
+- ``/plots/...``: display-only series derived from the columns
+  (:mod:`~wmm_qp.records.series`), and ``/world/...`` and ``/map/...``: the 3-D scene and
+  the top-down map (:mod:`~wmm_qp.records.scene`).
 
-The layout (:func:`blueprint`) is built in code; the recording can be streamed live to a
-viewer besides the file (:class:`~wmm_qp.records.live_stream.LiveStream`), and
-:func:`screenshot_recording` renders it to PNG through rerun's own viewer. A closed file's
-chunks are compacted (``rerun rrd optimize``: one chunk per entity instead of one per batch).
+The layout (:mod:`~wmm_qp.records.layout`) goes to a live viewer when the run starts and
+to every stream at :meth:`Recorder.close`, framed by the data; the file holds only that
+final one (a viewer takes a file's last default layout, and ``rerun rrd optimize``
+reorders a file's layouts). The recording can be streamed live to a viewer besides the
+file (:class:`~wmm_qp.records.live_stream.LiveStream`). A closed file's chunks are
+compacted (``rerun rrd optimize``: one chunk per entity instead of one per batch).
 
 Files are written through rerun's file sink and flushed after every batch sent (at most
 ``send_interval_s`` of wall time apart), so a killed process leaves a file that reads back

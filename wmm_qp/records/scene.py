@@ -5,9 +5,10 @@ force ellipsoid, the surroundings, the camera that frames them, the trails, the 
   body's pose per display frame; ``/world/obstacles/...``: the task's obstacles.
 - ``/world/forces/{push,estimate,payload}``: arrows at ``FORCE_M_PER_N``, at least
   ``ARROW_MIN_DRAWN_M`` long (a 2 N push is drawn 10 cm and labelled with its value),
-  drawn from ``ARROW_MIN_N`` on. The push ends at the grip (the hand pushes it), the
-  estimate starts there (so its tip leaving the force ellipsoid means a joint beyond its
-  limit), the payload hangs from beside the grip. Their labels are points of their own,
+  drawn from ``ARROW_MIN_N`` on, at a point ``ANCHOR_ABOVE_M`` above the grip (clear of
+  the arm). The push ends there (the hand pushes it), the estimate starts there (so its
+  tip leaving the force ellipsoid, centred from the same point, means a joint beyond its
+  limit), the payload hangs from beside it. Their labels are points of their own,
   ``/world/labels/...``, placed where they cover no arrow (:mod:`wmm_qp.records.labels`).
 - ``/world/force_ellipsoid``: :func:`wmm_qp.control.feae.force_ellipsoid` (torque-limit
   scaled, centred on the gravity load) at the arrows' scale, a wireframe.
@@ -58,6 +59,9 @@ FORCE_M_PER_N = 0.01  # arrows and ellipsoid: 10 N is drawn 10 cm long
 ARROW_MIN_N = 1.5  # smaller forces are not drawn (the estimate's noise is about 1 N)
 ARROW_MIN_DRAWN_M = 0.10  # shorter arrows are drawn this long; the label gives the value
 PAYLOAD_BESIDE_M = 0.06  # the payload hangs this far beside the estimate (across the view)
+# the forces are drawn from a point this far above the grip: drawn at the grip, a push
+# along the handle's bar or the forearm ran inside the arm and was hidden by it
+ANCHOR_ABOVE_M = np.array([0.0, 0.0, 0.12])
 ARROW_RADIUS_M = 0.008
 TRAIL_STEP_M = 0.01  # a trail gets a point where it moved this far from its last one
 TRAIL_EVERY_S = 0.25  # and is logged at most this often (simulated time)
@@ -302,9 +306,6 @@ class Scene:
         lines += [[(lo[0], -y), (hi[0], -y)] for y in np.arange(lo[1], hi[1] + 1)]
         log(f"{MAP_PATH}/grid", rr.LineStrips2D(lines, colors=[GRID_COLOR], radii=[0.006],
             draw_order=0.0), static=True)  # fmt: skip
-        ticks = [(x, -lo[1]) for x in np.arange(lo[0], hi[0] + 1)]
-        log(f"{MAP_PATH}/grid_x", rr.Points2D(ticks, labels=[f"x {x:g} m" for x, _ in ticks],
-            radii=[0.0], colors=[(120, 120, 120)]), static=True)  # fmt: skip
         for name, xy in outlines:
             log(f"{MAP_PATH}/obstacles/{name}", rr.LineStrips2D([xy * (1, -1)],
                 colors=[OBSTACLE_COLOR], radii=[0.03], labels=[name], draw_order=2.0),
@@ -401,7 +402,7 @@ class Scene:
         f_true, f_pay = data["f_true_world_n"][ticks], data["f_payload_world_n"][ticks]
         f_push = f_true - np.nan_to_num(f_pay)
         f_est = data["f_est_world_n"][ticks]
-        grip = frames["handle"]
+        grip = frames["handle"] + ANCHOR_ABOVE_M
         v = {"push": arrow_length(f_push), "estimate": arrow_length(f_est),
              "payload": arrow_length(f_pay)}  # fmt: skip
         mag = {"push": f_push, "estimate": f_est, "payload": f_pay}
@@ -437,7 +438,7 @@ class Scene:
                 keys.append("clearance")
             for c, on in marker_on.items():
                 if on[k]:
-                    items.append(Item(grip[k], None, c))
+                    items.append(Item(frames["handle"][k], None, c))
                     keys.append(c)
             picture = Picture(pose, self.camera.fov_y_rad)
             for key, at in zip(keys, place_labels(picture, items), strict=True):
@@ -460,7 +461,8 @@ class Scene:
         )
         self._send_labels("clearance", idx, shown, anchors["clearance"], texts["clearance"])
         for c, on in marker_on.items():
-            self._send_shown(f"/world/{c}", idx, on.astype(int), [("Points3D:positions", grip)])
+            self._send_shown(f"/world/{c}", idx, on.astype(int),
+                             [("Points3D:positions", frames["handle"])])  # fmt: skip
             self._send_shown(f"{LABELS}/{c}", idx, on.astype(int),
                              [("Points3D:positions", marker_anchor[c])])  # fmt: skip
 
@@ -507,7 +509,7 @@ class Scene:
             axes = ell.axes_world.copy()
             if np.linalg.det(axes) < 0.0:
                 axes[:, 0] = -axes[:, 0]
-            center[i] = frames["handle"][r] - ell.center_n * FORCE_M_PER_N
+            center[i] = frames["handle"][r] + ANCHOR_ABOVE_M - ell.center_n * FORCE_M_PER_N
             half[i] = ell.radii_n * FORCE_M_PER_N
             quat[i] = _rotation_to_quat_xyzw(axes)
         idx = [rr.TimeColumn(SIM_TIME, duration=t_s[rows]),
