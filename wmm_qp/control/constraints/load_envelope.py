@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmm_qp.compiled import F8, M, V, kernel
+from wmm_qp.control.constraints.torque import _rows as torque_rows
 from wmm_qp.control.stack.constraint import Names
 from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option
@@ -78,6 +78,7 @@ class LoadEnvelope(FixedShapeConstraint):
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
         self._joints = tuple(robot.params.arm_joints)
         self._f_env = np.zeros(3)
+        self._no_rate = np.zeros(n_arm)
 
     def names(self) -> Names:
         return Names(
@@ -94,18 +95,7 @@ class LoadEnvelope(FixedShapeConstraint):
     def write(self, state, lb, ub, G, h) -> None:
         f = self.enveloping_force(state.f_ext_world_n)
         tau, dtau = state.static_torque_at(f)
-        _rows(dtau, tau, max(self.horizon_s, state.dt_s), self.tau_max_nm, G, h)
-
-
-@kernel((M, V, F8, V, M, V))
-def _rows(dtau, tau, T, tau_max, G, h):  # pragma: no cover - compiled
-    """G = [T dtau; -T dtau], h = [s tau_lim - tau; s tau_lim + tau], each h at least 0
-    (a row broken at q is held: no worse than now)."""
-    n, m = dtau.shape
-    for i in range(n):
-        for k in range(m):
-            g = dtau[i, k] * T
-            G[i, k] = g
-            G[n + i, k] = -g
-        h[i] = max(tau_max[i] - tau[i], 0.0)
-        h[n + i] = max(tau_max[i] + tau[i], 0.0)
+        # the torque bound's rows at f_env, without a load rate; a broken row held at 0
+        torque_rows(dtau, tau, self._no_rate, max(self.horizon_s, state.dt_s), self.tau_max_nm,
+                    G, h)  # fmt: skip
+        np.maximum(h, 0.0, out=h)
