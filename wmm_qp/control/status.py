@@ -54,15 +54,32 @@ STATUSES: tuple[Status, ...] = (
         "bounds violated (pinv)",
         "pinv only: eq. 2's command breaks a bound and is sent unchanged, as in the paper",
     ),
+    Status(
+        6,
+        "safety_stop",
+        "safety stop (held)",
+        "the estimate check tripped (a torque-sensor fault, or a contact off the handle):"
+        " the robot is held, braking, until the estimate has been back within the deadband"
+        " for check_release_s; not a QP failure",
+    ),
 )
 BY_NAME: dict[str, Status] = {s.name: s for s in STATUSES}
-OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED, FALLBACK, BOUNDS_VIOLATED = (
+OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED, FALLBACK, BOUNDS_VIOLATED, SAFETY_STOP = (
     s.name for s in STATUSES
 )
 STATUS_NAMES: tuple[str, ...] = tuple(s.name for s in STATUSES)
 STATUS_CODES: dict[str, int] = {s.name: s.code for s in STATUSES}
-# which applies when several do (a fallback is a fallback even if the primary was stuck)
-PRECEDENCE = (FALLBACK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED, BOUNDS_VIOLATED, OK)
+# which applies when several do (a fallback is a fallback even if the primary was stuck;
+# a tick the estimate check holds is a safety stop whatever the controller would do)
+PRECEDENCE = (
+    SAFETY_STOP,
+    FALLBACK,
+    PRIMARY_STUCK,
+    RECOVERING,
+    SECONDARY_FAILED,
+    BOUNDS_VIOLATED,
+    OK,
+)
 
 
 def status_code(name: str) -> int:

@@ -55,6 +55,7 @@ METRIC_KEYS = (
     "residual_max",
     "estimate_held_ticks",
     "estimate_check_trips",
+    "safety_stops",
 )
 BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
@@ -308,7 +309,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))
         # of those, the commands the controller computed itself (not a fallback's or a
         # hold's safe command)
-        own = status != STATUS_CODES["fallback"]
+        own = (status != STATUS_CODES["fallback"]) & (status != STATUS_CODES["safety_stop"])
         m["own_command_bound_violations"] = int(np.sum((excess > BOUND_TOL) & own))
         m["max_bound_excess"] = _float(np.nanmax(excess))
 
@@ -334,7 +335,19 @@ def _estimate_check_metrics(log: RunLog) -> dict[str, Any]:
         "residual_max": _float(np.nanmax(residual)),
         "estimate_held_ticks": int(held.sum()),
         "estimate_check_trips": int(held[0]) + int(np.sum(held[1:] & ~held[:-1])),
+        "safety_stops": _safety_stops(log),
     }
+
+
+def _safety_stops(log: RunLog) -> list[dict[str, Any]]:
+    """The robot's safety stops (the estimate check held it): the loop's own account
+    (time, cause, figures, release) where the meta has it, else (a recording cut before
+    its summary) the times the ``safety_stop`` status began, cause unknown."""
+    if "safety_stops" in log.meta:
+        return [dict(e) for e in log.meta["safety_stops"]]
+    on = log["status"] == STATUS_CODES["safety_stop"]
+    starts = np.flatnonzero(on & ~np.concatenate(([False], on[:-1])))
+    return [{"t_s": float(log["t_s"][i]), "cause": None, "figures": []} for i in starts]
 
 
 def _clearance_metrics(log: RunLog) -> dict[str, Any]:
