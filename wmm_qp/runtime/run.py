@@ -31,6 +31,7 @@ from wmm_qp.robot import RobotModel
 from wmm_qp.runtime.heap import frozen_heap
 from wmm_qp.runtime.pipeline import Pipeline
 from wmm_qp.signals import StopRequest as _StopRequest
+from wmm_qp.sim.plant_model import contact_part_names
 from wmm_qp.task import Task
 
 # the loop hands the recorder its ticks every this much simulated time; the recorder
@@ -104,6 +105,7 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
             for o in task.obstacles
         ],
         "support_mode": task.support.enabled and task.admittance.enabled and task.mode != "hold",
+        "contact_parts": contact_part_names(robot),
         "interrupted": False,
     }
 
