@@ -31,6 +31,7 @@ def _default_sigint() -> None:
 def _controlling_terminal() -> None:
     fcntl.ioctl(0, termios.TIOCSCTTY, 0)
     _default_sigint()
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)  # as a login shell's child finds it (not nohup)
 
 
 def _until(predicate, proc, master: int | None = None) -> None:

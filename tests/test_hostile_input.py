@@ -209,8 +209,12 @@ def test_overwrite_of_a_recording_another_live_run_writes_is_refused(tmp_path, c
     assert rc == 0 and inspect_recording(rrd)[0].n == 10
 
 
-def test_a_second_signal_interrupts_at_once():
+def test_a_second_signal_interrupts_at_once(request):
     from wmm_qp.signals import StopRequest
+
+    # a suite started under nohup inherits SIGHUP ignored, which the request keeps ignored
+    previous = signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    request.addfinalizer(lambda: signal.signal(signal.SIGHUP, previous))
 
     with StopRequest(second_interrupts=True).installed() as stop:
         os.kill(os.getpid(), signal.SIGINT)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmm_qp.control.constraints.torque import _rows as torque_rows
+from wmm_qp.control.constraints.torque import torque_rows
 from wmm_qp.control.stack.constraint import Names
 from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
 from wmm_qp.options import option

@@ -84,11 +84,11 @@ class TorqueLimit(FixedShapeConstraint):
     def write(self, state, lb, ub, G, h) -> None:
         T = max(self.horizon_s, state.dt_s)
         rate = state.tau_s_rate_nm_s if self.needs_load_rate else self._no_rate
-        _rows(state.dtau_s_dq, state.tau_held_nm, rate, T, self.tau_max_nm, G, h)
+        torque_rows(state.dtau_s_dq, state.tau_held_nm, rate, T, self.tau_max_nm, G, h)
 
 
 @kernel((M, V, V, F8, V, M, V))
-def _rows(dtau, tau, rate, T, tau_max, G, h):  # pragma: no cover - compiled
+def torque_rows(dtau, tau, rate, T, tau_max, G, h):  # pragma: no cover - compiled
     """The 2n rows of ``TorqueLimit`` into G, h (n = 7 arm joints; compiled: a dozen
     numpy calls in one): G = [T dtau; -T dtau], h = [s tau_lim - tau_s - max(r T, 0);
     s tau_lim + tau_s + min(r T, 0)] (r = 0 without the load rate)."""
