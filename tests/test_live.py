@@ -71,3 +71,59 @@ def test_live_without_a_display_is_one_line_exit_2():
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and "needs a display" in lines[0]
+
+
+def test_the_windows_readout_gives_the_push_and_the_estimate_with_their_components():
+    from wmm_qp.apps.live import readout
+
+    labels, values = readout(12.34, np.array([3.0, -4.0, 0.0]), np.array([np.nan] * 3))
+    assert labels.splitlines() == ["time", "push (mouse)", "estimate"]
+    time_row, push_row, est_row = values.splitlines()
+    assert time_row.strip() == "12.3 s"
+    assert push_row.startswith("  5.0 N") and "+3.0" in push_row and "-4.0" in push_row
+    assert est_row == "-"  # no estimate yet (the tare): a dash, not nan
+
+
+@pytest.mark.parametrize("args", [["--speed", "2", "--realtime", "3"], ["--speed", "0"],
+                                  ["--realtime", "-1"]])  # fmt: skip
+def test_a_live_pace_given_twice_differently_or_not_positive_is_one_line_exit_2(args):
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "wmm_qp.apps.entry", "live",
+                           str(TASKS_DIR / "live.toml"), "--no-rrd", *args],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1
+    assert "--speed" in lines[0] or "--realtime" in lines[0]
+
+
+def test_live_under_a_display_ends_with_exit_0_and_a_whole_recording(tmp_path):
+    """MuJoCo's window under Xvfb (software GL): the run ends cleanly, its drawing thread
+    joined before the process exits (main's code crashed here in 4 of 24 runs)."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    if shutil.which("Xvfb") is None:
+        pytest.skip("no Xvfb")
+    n = next(n for n in range(90, 140) if not os.path.exists(f"/tmp/.X11-unix/X{n}"))
+    xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        time.sleep(1.5)
+        rrd = tmp_path / "live.rrd"
+        done = subprocess.run([sys.executable, "-m", "wmm_qp.apps.entry", "live",
+                               str(TASKS_DIR / "live.toml"), "--duration", "2.5", "--drag",
+                               "1.2,2.4,0,0.06,0", "--rrd", str(rrd), "--quiet", "--json"],
+                              capture_output=True, text=True, timeout=600,
+                              env={**os.environ, "DISPLAY": f":{n}"})  # fmt: skip
+    finally:
+        xvfb.terminate()
+        xvfb.wait(10)
+    assert done.returncode == 0, done.stderr[-800:]
+    assert done.stderr.strip().splitlines()[-1].startswith("recording: ")
+    back = read_recording(rrd)
+    assert back.n == 250 and np.max(back["f_true_world_n"][:, 1]) > 5.0  # the drag pushed
