@@ -34,7 +34,8 @@ OUT = ROOT / "docs" / "screenshots"
 TASKS_OUT = OUT / "tasks"
 SIZE = (1600, 900)
 ENV = {**os.environ, "RERUN_ANALYTICS": "false"}
-# per recording: the task file, extra run options, and three telling times (s)
+# per recording: the task file, extra run options, and three telling times (s; each moved
+# to the largest force within 0.6 s of it)
 SHOTS: dict[str, tuple[str, tuple[str, ...], tuple[float, ...]]] = {
     "admittance_feae": ("admittance_feae", (), (9.0, 21.0, 53.0)),
     "admittance_no_feae": ("admittance_no_feae", (), (9.0, 21.0, 53.0)),
@@ -54,6 +55,7 @@ SHOTS: dict[str, tuple[str, tuple[str, ...], tuple[float, ...]]] = {
     "stumble": ("stumble", (), (6.0, 9.0, 14.0)),
     "three_level_stack": ("three_level_stack", (), (2.0, 6.0, 10.0)),
 }
+EXTRAS = ("scripted_drag", "serve_web")  # the pictures besides the tasks' (--only takes them)
 LIVE_DRAGS = ("--drag", "2,8,0.06,0,0", "--drag", "10,16,0,0.06,0")  # 6 cm in x, then y
 LIVE_S = "20"
 
@@ -138,8 +140,26 @@ def record_live(rrd: Path) -> Path:
     return rrd
 
 
+def telling_times(rrd: Path, nominal: tuple[float, ...], within_s: float = 0.6) -> list[float]:
+    """Each nominal time moved to the largest true force within ``within_s`` of it (a sine
+    or a chirp is caught at a peak, not at a zero crossing), to 0.01 s."""
+    import numpy as np
+
+    from wmm_qp.records.reader import read_recording
+
+    log = read_recording(rrd)
+    t, f = log["t_s"], np.linalg.norm(np.nan_to_num(log["f_true_world_n"]), axis=1)
+    out = []
+    for t0 in nominal:
+        near = np.flatnonzero(np.abs(t - t0) <= within_s)
+        if near.size and f[near].max() > 1.5 and f[near].max() > 1.1 * f[near].min():
+            t0 = float(t[near[np.argmax(f[near])]])
+        out.append(round(t0, 2))
+    return out
+
+
 def render(name: str, rrd: Path) -> list[Path]:
-    _, _, times = SHOTS[name]
+    times = telling_times(rrd, SHOTS[name][2])
     made = []
     with tempfile.TemporaryDirectory() as tmp:
         done = wmm("screenshot", str(rrd), "--at", ",".join(f"{t:g}" for t in times), "--out",
@@ -164,9 +184,11 @@ def scripted_drag_figure() -> Path:
 
 
 def serve_web_picture() -> Path | None:
-    """Headless Chromium on --serve-web's printed URL while a run streams."""
-    chromium = shutil.which("chromium")
-    if chromium is None:
+    """Headless Chromium on --serve-web's printed URL, opened at once while a run streams:
+    its first screenshot that shows the layout (wmm_qp.records.chromium)."""
+    from wmm_qp.records.chromium import wait_for_layout
+
+    if shutil.which("chromium") is None:
         print("skipped serve_web_chromium.png: no chromium (Debian: apt-get install chromium)")
         return None
     out = OUT / "serve_web_chromium.png"
@@ -175,13 +197,13 @@ def serve_web_picture() -> Path | None:
         with err_path.open("w") as err:
             run = subprocess.Popen([sys.executable, "-m", "wmm_qp.apps.entry", "run",
                                     "tasks/admittance_feae.toml", "--serve-web", "--realtime",
-                                    "--duration", "45", "--port", "9871", "--web-port", "9071",
+                                    "--duration", "62", "--port", "9871", "--web-port", "9071",
                                     "--rrd", str(Path(tmp) / "web.rrd"), "--quiet", "--json"],
                                    cwd=ROOT, env=ENV, stdout=subprocess.DEVNULL,
                                    stderr=err)  # fmt: skip
         try:
             url = None
-            for _ in range(600):
+            for _ in range(1500):
                 lines = [x for x in err_path.read_text().splitlines()
                          if x.startswith("web viewer: ")]  # fmt: skip
                 if lines:
@@ -190,11 +212,15 @@ def serve_web_picture() -> Path | None:
                 time.sleep(0.2)
             if url is None:
                 raise RuntimeError("--serve-web printed no URL")
+            took, png = wait_for_layout(url, 240.0)
             raw = Path(tmp) / "page.png"
-            subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={tmp}/profile",
-                            "--window-size=1600,900", f"--screenshot={raw}",
-                            "--timeout=30000", url], capture_output=True, timeout=180)  # fmt: skip
+            raw.write_bytes(png)
             shrink(raw, out)
+            print(
+                f"serve_web_chromium.png: the layout showed {took:.0f} s after the URL"
+                if took is not None
+                else "serve_web_chromium.png: the layout never showed"
+            )
         finally:
             run.terminate()
             run.wait(60)
@@ -208,15 +234,18 @@ CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--only", help="comma-separated recordings (names of SHOTS), default all")
+    p.add_argument("--only", help="comma-separated recordings (names of SHOTS) or extras"
+                   " (scripted_drag, serve_web); default all")  # fmt: skip
     p.add_argument("--jobs", type=int, default=2, help="runs recorded at once (default 2)")
     p.add_argument("--logs", default="logs/docs", help="folder for the recordings")
     p.add_argument("--no-record", action="store_true", help="render the recordings in --logs")
     args = p.parse_args()
-    names = args.only.split(",") if args.only else list(SHOTS)
-    unknown = sorted(set(names) - set(SHOTS))
+    names = args.only.split(",") if args.only else [*SHOTS, *EXTRAS]
+    unknown = sorted(set(names) - set(SHOTS) - set(EXTRAS))
     if unknown:
-        sys.exit(f"unknown: {', '.join(unknown)}; valid: {', '.join(SHOTS)}")
+        sys.exit(f"unknown: {', '.join(unknown)}; valid: {', '.join([*SHOTS, *EXTRAS])}")
+    extras = [n for n in names if n in EXTRAS]
+    names = [n for n in names if n in SHOTS]
     logs = ROOT / args.logs
     logs.mkdir(parents=True, exist_ok=True)
     TASKS_OUT.mkdir(parents=True, exist_ok=True)
@@ -238,11 +267,13 @@ def main() -> None:
         for name in names:
             made += render(name, rrds[name])
             print(f"{name}: {', '.join(str(m.relative_to(ROOT)) for m in made[-3:])}", flush=True)
-        if not args.only:
+        if "scripted_drag" in extras:
             made.append(scripted_drag_figure())
+        if "serve_web" in extras:
             picture = serve_web_picture()
             if picture is not None:
                 made.append(picture)
+        if not args.only:
             for stale in set(OUT.rglob("*.png")) - set(made):
                 stale.unlink()
                 print(f"removed {stale.relative_to(ROOT)} (nothing makes it any more)")
@@ -250,7 +281,8 @@ def main() -> None:
         if xvfb is not None:
             xvfb.terminate()
     sizes = [m.stat().st_size for m in made if m.exists()]
-    print(f"{len(sizes)} PNGs, {sum(sizes) / 1e6:.1f} MB, largest {max(sizes) / 1e3:.0f} KB")
+    if sizes:
+        print(f"{len(sizes)} PNGs, {sum(sizes) / 1e6:.1f} MB, largest {max(sizes) / 1e3:.0f} KB")
 
 
 if __name__ == "__main__":

@@ -202,15 +202,16 @@ def _draw_forces(scene, handle_m: np.ndarray, push_n: np.ndarray, estimate_n: np
 
 
 def _aim(viewer, lock, model: mujoco.MjModel, data: mujoco.MjData, handle: int) -> None:
-    """A three-quarter view of the robot that follows the base (a push along x or y is
-    seen from the side), as the rerun layout's camera."""
+    """A view of the robot from the front left and above that follows the base: pushes in
+    x and in y are both seen at 45 degrees (the recording's camera looks from the front
+    right)."""
     import mujoco
 
     with lock():
         cam = viewer.cam
         cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         cam.trackbodyid = int(model.jnt_bodyid[np.flatnonzero(model.jnt_qposadr == 2)[0]])
-        cam.azimuth, cam.elevation, cam.distance = 130.0, -18.0, 2.0
+        cam.azimuth, cam.elevation, cam.distance = 135.0, -25.0, 2.4
 
 
 def cmd_live(args: argparse.Namespace) -> int:

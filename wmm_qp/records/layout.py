@@ -206,8 +206,11 @@ class Layout:
                                         visual_bounds=vb)  # fmt: skip
             top = rrb.Horizontal(scene, the_map, column_shares=[3, 2])
         summary = rrb.TextDocumentView(origin=SUMMARY_TABLE_PATH, name="summary")
-        run_views = [self._view(k, plots[k]) for k in ("status", "solve", "bounds", "check")]
-        run = rrb.Tabs(summary, *run_views, active_tab=0, name="run")
+        keys = ["summary", "status", "solve", "bounds", "check"]
+        run_views = [self._view(k, plots[k]) for k in keys[1:]]
+        front = self.front.get("run")
+        run = rrb.Tabs(summary, *run_views, active_tab=keys.index(front) if front in keys else 0,
+                       name="run")  # fmt: skip
         forces = [self._view(k, plots[k]) for k in ("/plots/force_x", "/plots/force_y",
                                                     "/plots/force_z", "err")]  # fmt: skip
         motion = self._tabs("motion", ["clearance", "height", "speed", "paths", "support"], plots)

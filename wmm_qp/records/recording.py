@@ -483,6 +483,8 @@ class Recorder:
             layout.front["motion"] = "clearance"
         elif summary and summary.get("support_mode_triggers"):
             layout.front["motion"] = "support"
+        if summary and (summary.get("fault_ticks") or summary.get("fallback_ticks")):
+            layout.front["run"] = "status"  # the faults' and the fallbacks' trace
         return layout.blueprint()
 
     def __enter__(self) -> Recorder:

@@ -14,7 +14,8 @@ force ellipsoid, the surroundings, the camera that frames them, the trails, the 
   scaled, centred on the gravity load) at the arrows' scale, a wireframe.
 - ``/world/clearance/closest``: the closest robot-obstacle pair within reach, labelled
   with its distance ("collision" below zero); ``/world/saturated``, ``/world/support_mode``,
-  ``/world/estimate_held``: markers while they hold.
+  ``/world/estimate_held``: markers while they hold; ``/world/fault``: one on the base
+  while a task's ``[faults]`` inject one, labelled with its name.
 - ``/world/trails/{base,handle}``: the paths so far (base green, on the floor; handle
   lavender: colours no force uses).
 - ``/world/camera``: a pinhole camera posed by :class:`~wmm_qp.records.camera.SceneCamera`
@@ -67,6 +68,7 @@ TRAIL_STEP_M = 0.01  # a trail gets a point where it moved this far from its las
 TRAIL_EVERY_S = 0.25  # and is logged at most this often (simulated time)
 OBSTACLE_COLOR = (165, 145, 120)
 HELD_COLOR = (230, 40, 40)
+FAULT_COLOR = (255, 110, 60)
 GRID_COLOR = (70, 70, 70)
 SOLID = rr.components.FillMode.Solid
 LABELS = "/world/labels"
@@ -171,6 +173,14 @@ def _floor_z(model: mujoco.MjModel) -> float:
         if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE and model.geom_bodyid[g] == 0
     ]
     return float(min(model.geom_pos[g][2] for g in planes)) if planes else 0.0  # fmt: skip
+
+
+def _fault_text(bits: int) -> str:
+    """The label of the faults injected in a tick (``[faults]``' names), "" for none."""
+    from wmm_qp.faults.injector import FAULT_BITS
+
+    names = [name for name, bit in FAULT_BITS.items() if bits & bit]
+    return f"fault injected: {', '.join(names)}" if names else ""
 
 
 def arrow_length(f_n: np.ndarray) -> np.ndarray:
@@ -414,7 +424,9 @@ class Scene:
         texts: dict[str, list[str]] = {k: [""] * n for k in (*ARROWS, "clearance")}
         marker_on = {c: np.nan_to_num(data[c][ticks], nan=0.0) > 0.5
                      for c in ("support_mode", "estimate_held")}  # fmt: skip
-        marker_anchor = {c: np.full((n, 3), np.nan) for c in marker_on}
+        marker_anchor = {c: np.full((n, 3), np.nan) for c in (*marker_on, "fault")}
+        faults = np.nan_to_num(data["fault_injected"][ticks], nan=0.0).astype(int)
+        texts["fault"] = [_fault_text(b) for b in faults]
         for k in range(n):
             pose = poses[k]
             fwd = pose.rotation[:, 2]
@@ -440,9 +452,12 @@ class Scene:
                 if on[k]:
                     items.append(Item(frames["handle"][k], None, c))
                     keys.append(c)
+            if faults[k]:
+                items.append(Item(frames["base"][k], None, texts["fault"][k]))
+                keys.append("fault")
             picture = Picture(pose, self.camera.fov_y_rad)
             for key, at in zip(keys, place_labels(picture, items), strict=True):
-                (marker_anchor if key in marker_on else anchors)[key][k] = at
+                (marker_anchor if key in marker_anchor else anchors)[key][k] = at
         for name in ARROWS:
             shown = (np.linalg.norm(v[name], axis=1) > 0).astype(int)
             self._send_shown(
@@ -465,6 +480,9 @@ class Scene:
                              [("Points3D:positions", frames["handle"])])  # fmt: skip
             self._send_shown(f"{LABELS}/{c}", idx, on.astype(int),
                              [("Points3D:positions", marker_anchor[c])])  # fmt: skip
+        on = (faults > 0).astype(int)
+        self._send_shown("/world/fault", idx, on, [("Points3D:positions", frames["base"])])
+        self._send_labels("fault", idx, on, marker_anchor["fault"], texts["fault"])
 
     def _send_shown(self, entity: str, idx, shown: np.ndarray, fields) -> None:
         """Per display frame one instance where ``shown``, none (cleared) elsewhere; not
