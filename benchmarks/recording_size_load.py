@@ -81,8 +81,14 @@ def main() -> None:
         archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True,
                                  check=True).stdout  # fmt: skip
         subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+        # the whole recorded run (set-up, the loop with its recorder, the close), one each
+        t0 = time.perf_counter()
         old = record(tree, task, seconds, work / "old.rrd")
+        t1 = time.perf_counter()
         new = record(ROOT, task, seconds, work / "new.rrd")
+        t2 = time.perf_counter()
+        print(f"recorded run (wall): old {t1 - t0:.1f} s, new {t2 - t1:.1f} s,"
+              f" new/old {(t2 - t1) / (t1 - t0):.2f}", flush=True)  # fmt: skip
     rows = {}
     for label, path in (("old", old), ("new", new)):
         size, sim = path.stat().st_size, sim_seconds(path)

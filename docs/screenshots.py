@@ -34,8 +34,8 @@ OUT = ROOT / "docs" / "screenshots"
 TASKS_OUT = OUT / "tasks"
 SIZE = (1600, 900)
 ENV = {**os.environ, "RERUN_ANALYTICS": "false"}
-# per recording: the task file, extra run options, and three telling times (s; each moved
-# to the largest force within 0.6 s of it)
+# per recording: the task file, extra run options, and three telling times (s; for the
+# oscillating pushes, PEAKS, each moved to the largest force within 0.6 s of it)
 SHOTS: dict[str, tuple[str, tuple[str, ...], tuple[float, ...]]] = {
     "admittance_feae": ("admittance_feae", (), (9.0, 21.0, 53.0)),
     "admittance_no_feae": ("admittance_no_feae", (), (9.0, 21.0, 53.0)),
@@ -55,6 +55,7 @@ SHOTS: dict[str, tuple[str, tuple[str, ...], tuple[float, ...]]] = {
     "stumble": ("stumble", (), (6.0, 9.0, 14.0)),
     "three_level_stack": ("three_level_stack", (), (2.0, 6.0, 10.0)),
 }
+PEAKS = ("chirp_push", "frequency_response", "recorded_push")
 EXTRAS = ("scripted_drag", "serve_web")  # the pictures besides the tasks' (--only takes them)
 LIVE_DRAGS = ("--drag", "2,8,0.06,0,0", "--drag", "10,16,0,0.06,0")  # 6 cm in x, then y
 LIVE_S = "20"
@@ -159,7 +160,7 @@ def telling_times(rrd: Path, nominal: tuple[float, ...], within_s: float = 0.6) 
 
 
 def render(name: str, rrd: Path) -> list[Path]:
-    times = telling_times(rrd, SHOTS[name][2])
+    times = telling_times(rrd, SHOTS[name][2]) if name in PEAKS else list(SHOTS[name][2])
     made = []
     with tempfile.TemporaryDirectory() as tmp:
         done = wmm("screenshot", str(rrd), "--at", ",".join(f"{t:g}" for t in times), "--out",
@@ -255,7 +256,8 @@ def main() -> None:
         # the live run first and alone: its window is grabbed from the display
         if "live" in names and not args.no_record:
             record("live", logs)
-            made.append(OUT / "live_push_xvfb.png")
+        if "live" in names:
+            made.append(OUT / "live_push_xvfb.png")  # made by the live run (kept by --no-record)
         others = [n for n in names if n != "live"]
         if args.no_record:
             rrds = {n: logs / f"{n}.rrd" for n in names}

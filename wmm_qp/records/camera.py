@@ -37,6 +37,7 @@ FRAME_MARGIN = 0.8  # the framed points stay inside this share of the half-field
 SURROUNDINGS_M = 1.5  # obstacles this near the base are framed with the robot
 DISTANCE_TAU_S = 0.7  # time constant of the distance's smoothing
 KEEP_COST = 0.35  # the current view is kept unless home is clear and this much nearer
+_UP = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True)
@@ -54,16 +55,24 @@ class CameraPose:
         return float(np.linalg.norm(self.target_m - self.eye_m))
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (or rows of them): np.cross costs 60 us a call at this size."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)  # fmt: skip
+
+
 def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     """The RDF rotation of a camera at ``eye`` looking at ``target``, level (its right
     axis horizontal); straight down it has +x to the right and +y up in the picture."""
     f = np.asarray(target, float) - np.asarray(eye, float)
     f /= np.linalg.norm(f)
-    r = np.cross(f, (0.0, 0.0, 1.0))
+    r = cross3(f, _UP)
     if np.linalg.norm(r) < 1e-6:  # looking straight down (or up)
         r = np.array([1.0, 0.0, 0.0])
     r /= np.linalg.norm(r)
-    return np.column_stack([r, np.cross(f, r), f])
+    return np.column_stack([r, cross3(f, r), f])
 
 
 def _directions(azimuths_deg: np.ndarray, elevations_deg: np.ndarray) -> np.ndarray:
@@ -100,11 +109,11 @@ class SceneCamera:
                         ) -> np.ndarray:  # fmt: skip
         """Per direction (target to eye, (k, 3)): the distance that frames ``points``."""
         f = -dirs  # forward: from the eye to the target
-        r = np.cross(f, (0.0, 0.0, 1.0))
+        r = cross3(f, _UP)
         flat = np.linalg.norm(r, axis=1) < 1e-6
         r[flat] = (1.0, 0.0, 0.0)
         r /= np.linalg.norm(r, axis=1, keepdims=True)
-        u = -np.cross(f, r)  # up in the picture
+        u = -cross3(f, r)  # up in the picture
         q = points - target  # (n, 3)
         x, y, z = np.abs(r @ q.T), np.abs(u @ q.T), f @ q.T  # (k, n)
         need = np.maximum(x / self._tan[0], y / self._tan[1]) - z

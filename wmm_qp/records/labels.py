@@ -68,13 +68,24 @@ class Picture:
         return self.pose.eye_m + self.pose.rotation @ c
 
 
-def _segment_box_distance(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
-    """The smallest distance (px) between segment a-b and the box [lo, hi] (0: they touch),
-    by sampling the segment (boxes and arrows are a few tens of pixels)."""
-    t = np.linspace(0.0, 1.0, 24)[:, None]
-    p = a + t * (b - a)
-    d = np.maximum(np.maximum(lo - p, p - hi), 0.0)
-    return float(np.min(np.hypot(d[:, 0], d[:, 1])))
+def _samples(segments: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Points along each segment (px), (segments, 24, 2): boxes and arrows are a few tens
+    of pixels, so a box's distance to a segment is that to its nearest sample."""
+    t = np.linspace(0.0, 1.0, 24)[None, :, None]
+    if not segments:
+        return np.zeros((0, 24, 2))
+    a = np.array([s[0] for s in segments])[:, None, :]
+    b = np.array([s[1] for s in segments])[:, None, :]
+    return a + t * (b - a)
+
+
+def _touch(samples: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """How far (px, summed over the segments) a box comes within ARROW_PX of them."""
+    if not len(samples):
+        return 0.0
+    d = np.maximum(np.maximum(lo - samples, samples - hi), 0.0)
+    nearest = np.sqrt((d**2).sum(axis=2)).min(axis=1)
+    return float(np.maximum(ARROW_PX - nearest, 0.0).sum())
 
 
 def _overlap(lo: np.ndarray, hi: np.ndarray, lo2: np.ndarray, hi2: np.ndarray) -> float:
@@ -113,7 +124,7 @@ def place_labels(picture: Picture, items: list[Item]) -> list[np.ndarray]:
         a = picture.project(it.a_m)
         b = picture.project(it.b_m) if it.b_m is not None else None
         projected.append((a, b))
-    segments = [(a, b) for a, b in projected if a is not None and b is not None]
+    samples = _samples([(a, b) for a, b in projected if a is not None and b is not None])
     placed: list[tuple[np.ndarray, np.ndarray]] = []
     out = []
     for it, (a, b) in zip(items, projected, strict=True):
@@ -124,9 +135,7 @@ def place_labels(picture: Picture, items: list[Item]) -> list[np.ndarray]:
         best, best_cost = None, np.inf
         for c in _candidates(a, b, size):
             lo, hi = c - 0.5 * size, c + 0.5 * size
-            cost = sum(max(ARROW_PX - _segment_box_distance(s0, s1, lo, hi), 0.0)
-                       for s0, s1 in segments)  # fmt: skip
-            cost += sum(_overlap(lo, hi, lo2, hi2) for lo2, hi2 in placed)
+            cost = _touch(samples, lo, hi) + sum(_overlap(lo, hi, lo2, hi2) for lo2, hi2 in placed)
             if cost < best_cost:
                 best, best_cost = c, cost
             if cost == 0.0:

@@ -6,9 +6,8 @@ hosts a gRPC server on 127.0.0.1 and a web viewer connected to it (``port``: the
 port, ``web_port``: the web viewer's). The stream carries exactly what the file gets
 (:class:`wmm_qp.records.recording.Recorder` sends every batch to both), and a viewer that
 is slow or goes away never holds the run or the file back. ``announce`` gets the line to
-print once the stream is open (the web viewer's URL: printed before its server listens, a
-page opened at once found nothing and a web viewer that found no server stayed on its
-welcome page). A light module.
+print once the stream is open (the web viewer's URL, printed once its servers listen: a
+URL printed before the run started them led nowhere for a while). A light module.
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wmm_qp.records.camera import SceneCamera
+from wmm_qp.records.camera import SceneCamera, cross3
 from wmm_qp.records.columns import ColumnFactory
 from wmm_qp.records.labels import Item, Picture, place_labels
 from wmm_qp.records.layout import CAMERA_PATH, MAP_PATH
@@ -431,7 +431,7 @@ class Scene:
             pose = poses[k]
             fwd = pose.rotation[:, 2]
             if np.linalg.norm(v["payload"][k]) > 0:  # beside the estimate, across the view
-                side = np.cross(fwd, v["payload"][k])
+                side = cross3(fwd, v["payload"][k])
                 side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-9 else (
                     pose.rotation[:, 0])  # fmt: skip
                 origins["payload"][k] = grip[k] + PAYLOAD_BESIDE_M * side
