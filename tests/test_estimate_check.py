@@ -109,7 +109,7 @@ def test_the_check_trips_on_each_test_and_releases_after_a_quiet_second():
         t = 0.01 * k
         c.check(t + 0.1, f, 0.02)
     assert not c.held and c.trips == 1
-    assert c.check(t + 0.2, np.array([0.0, 90.0, 0.0]), 0.02) & MAGNITUDE
+    assert c.check(t + 0.2, np.array([0.0, 160.0, 0.0]), 0.02) & MAGNITUDE
     c = _check()
     for k in range(20):  # 60 N in 0.1 s: 600 N/s
         bits = c.check(0.01 * k, np.array([0.0, 0.0, -6.0 * min(k, 10)]), 0.01)
@@ -119,7 +119,7 @@ def test_the_check_trips_on_each_test_and_releases_after_a_quiet_second():
 def test_a_held_robot_stays_held_while_the_estimate_stays_above_the_deadband():
     c = _check()
     c.check(0.0, np.array([0.0, 0.0, 0.0]), 0.01)
-    c.check(0.01, np.array([0.0, 95.0, 0.0]), 0.01)  # implausibly large
+    c.check(0.01, np.array([0.0, 170.0, 0.0]), 0.01)  # implausibly large
     for k in range(2, 300):
         c.check(0.01 * k, np.array([5.0, 0.0, 0.0]), 0.01)  # consistent, but a lean
     assert c.held

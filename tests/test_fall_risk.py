@@ -57,9 +57,12 @@ def _fingerprint(task, desc) -> str:
 SAFETY_SEED7_SHA256 = "bce5b41360d9683652904cb90423bc306de8a7b1a1e20279c93ca8c9fea43b54"
 
 
-def test_the_safety_familys_scenarios_are_those_drawn_before_the_fall_risk_family(base, robot):
+def test_the_safety_familys_scenarios_are_those_drawn_before_the_fall_risk_family(robot):
+    from wmm_qp.task import load_task
+
     spec = CampaignSpec(runs=6, seed=7)
     assert spec.family == "safety"
+    base = load_task(spec.base_task)
     h = hashlib.sha256()
     for k in range(6):
         h.update(_fingerprint(*make_scenario(spec, k, base, robot)).encode())
@@ -152,6 +155,38 @@ def test_handle_drop_is_the_sink_below_the_admittances_step_response():
     assert drop == pytest.approx(0.04, abs=1e-3)
     # a handle that stays up where it should sink 3 cm (-45 N / 1500 N/m) is no drop
     assert handle_drop_m(_crafted_log(n, dt, f_z, np.full(n, z0))) == 0.0
+
+
+def test_a_handle_held_by_the_watchdog_is_not_a_drop_when_the_hand_lightens():
+    from wmm_qp.control.status import STATUS_CODES
+
+    dt, n = 0.01, 600
+    t = np.arange(n) * dt
+    f_z = np.where(t >= 1.0, -45.0, 0.0) + np.where(t >= 3.5, 30.0, 0.0)
+    z0 = 0.49
+    follows = z0 + np.where(t > 1.0, _step_response(t - 1.0 - dt, -45.0, 100.0, 550.0, 1500.0),
+                            0.0)  # fmt: skip
+    held_from = int(3.0 / dt)
+    z = follows.copy()
+    z[held_from:] = follows[held_from]  # held where it was: it does not rise with the hand
+    log = _crafted_log(n, dt, f_z, z)
+    assert handle_drop_m(log) > 0.015  # read as followed: 30 N / 1500 N/m = 2 cm below
+    log.data["status"][held_from:n] = STATUS_CODES["watchdog_hold"]
+    assert handle_drop_m(log) < 1e-3
+
+
+def test_each_family_runs_on_its_own_base_task_unless_one_is_given():
+    from wmm_qp.apps.campaign import FAMILY_TASKS
+    from wmm_qp.task import load_task
+
+    assert CampaignSpec().base_task == str(FAMILY_TASKS["safety"])
+    assert FALL.base_task == str(FAMILY_TASKS["fall_risk"])
+    given = CampaignSpec(family="fall_risk", base_task=str(FAMILY_TASKS["safety"]))
+    assert given.base_task == str(FAMILY_TASKS["safety"])
+    # the fall-risk cane is rated for the family's heaviest lean
+    fall = load_task(FALL.base_task)
+    assert fall.controller.rated_load_n >= 80.0
+    assert load_task(FAMILY_TASKS["safety"]).controller.rated_load_n == 30.0
 
 
 def test_an_unknown_family_exits_2_with_one_line(capsys):

@@ -216,3 +216,60 @@ def test_the_tare_waits_until_the_arm_is_still_so_no_friction_bias_stays(robot):
     late = np.array([e.f_world_n for t, e in out if t >= 3.0])
     # a tare over 0.5-1.0 s, while they moved, leaves 1.0-1.5 N (seeds 0-3); still, 0.2 N
     assert np.linalg.norm(late.mean(axis=0)) < 0.3
+
+
+def _run_reconfiguring(robot, cfg, q_to, move_s, duration_s, forces):
+    """The arm driven from q0 to ``q_to`` at constant joint speeds over ``move_s``, then
+    held, under ``forces``; (t, estimate, true force) per tick and the observer."""
+    plant = make_plant(
+        robot=robot, plant_cfg=PlantConfig(friction=False), realism_cfg=CLEAN, forces=forces
+    )
+    obs = make_observer(cfg, robot, 0.01, FrictionParams.zero())
+    rate = (q_to[3:] - robot.q0[3:]) / move_s
+    u = np.zeros(11)
+    out = []
+    for _ in range(int(round(duration_s / 0.01))):
+        r = plant.read()
+        out.append((r.t_s, obs.update(r).f_world_n.copy(), plant.truth().f_ext_world_n))
+        u[4:] = rate if r.t_s < move_s else 0.0
+        plant.command(u)
+        plant.step()
+    return out, obs
+
+
+@pytest.mark.parametrize("q_name", ["q_feae", "reach"])
+def test_after_a_large_reconfiguration_the_ndob_keeps_its_bandwidth_and_its_estimate_has_no_step(
+    robot, q_name
+):
+    q_to = robot.params.configuration("q_feae")
+    if q_name == "reach":  # another member: shoulder and elbow opened, the wrist turned
+        q_to = robot.q0.copy()
+        q_to[[4, 6, 8]] += (0.6, -0.7, 0.9)
+    # a force held through the move, then a 25 N step down once the arm stands still
+    forces = ForceSchedule([
+        ForceSegment(0.2, 10.0, tuple(F_CONST), ramp_s=0.0),
+        ForceSegment(3.0, 10.0, (0.0, 0.0, -25.0), ramp_s=0.0),
+    ])  # fmt: skip
+    runs = {}
+    for tol in (0.5, 0.0):
+        out, obs = _run_reconfiguring(robot, ObserverConfig(x_reseat_tol=tol), q_to, 2.0, 3.6,
+                                      forces)  # fmt: skip
+        runs[tol] = (out, obs)
+    (out, obs), (out0, obs0) = runs[0.5], runs[0.0]
+    poles, poles0 = obs.poles(q_to[3:]), obs0.poles(q_to[3:])
+    assert obs.reseats >= 1 and obs0.reseats == 0
+    assert 20.0 / 1.5 - 1e-6 <= poles[0] and poles[-1] <= 20.0 / 0.5 + 1e-6
+    assert poles0[0] < 20.0 / 1.5 or poles0[-1] > 20.0 / 0.5  # the fixed X has drifted
+    # through the move the estimate follows the held force: no step where X is rebuilt
+    moving = np.array([f for t, f, _ in out if 0.7 <= t < 2.0])
+    assert np.max(np.linalg.norm(moving - F_CONST, axis=1)) < 0.1 * np.linalg.norm(F_CONST)
+    assert np.max(np.linalg.norm(np.diff(moving, axis=0), axis=1)) < 0.5
+    # the step at 3 s settles within 2.5% in 0.4 s at the new pose (poles 13-40 1/s)
+
+    def settled_error(run):
+        f_true = F_CONST + np.array([0.0, 0.0, -25.0])
+        late = [f for t, f, _ in run if 3.4 <= t]
+        return np.max([np.linalg.norm(f - f_true) for f in late]) / np.linalg.norm(f_true)
+
+    assert settled_error(out) < 0.025
+    assert settled_error(out0) > settled_error(out)

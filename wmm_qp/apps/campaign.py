@@ -81,6 +81,9 @@ from wmm_qp.paths import TASKS_DIR
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
 BASE_TASK = TASKS_DIR / "campaign.toml"
+# each family's base task when --task is not given (the fall-risk cane is rated for the
+# leans that family draws)
+FAMILY_TASKS = {"safety": BASE_TASK, "fall_risk": TASKS_DIR / "campaign_fall_risk.toml"}
 STARTUP_S = 2.5
 # at most this many scenarios in one campaign (200 take 80 s on 2 cores; 100,000 take half
 # a day there): a larger count is a typo, and its bookkeeping alone would fill the memory
@@ -150,7 +153,7 @@ class CampaignSpec:
     seed: int = 0
     controller: str | None = None  # None: the base task's
     duration_s: float | None = None  # None: the base task's
-    base_task: str = str(BASE_TASK)
+    base_task: str = ""  # "": the family's (FAMILY_TASKS)
     # No payload before this (s): the cane's start-up, in which it reconfigures to carry
     # its rated load (from q0, 0.3-2.1 s; the user leans on it once it is ready).
     startup_s: float = STARTUP_S
@@ -159,6 +162,8 @@ class CampaignSpec:
     def __post_init__(self) -> None:
         if self.family not in FAMILIES:
             raise UnknownChoiceError("--family", self.family, FAMILIES)
+        if not self.base_task:
+            object.__setattr__(self, "base_task", str(FAMILY_TASKS[self.family]))
         for name in ("runs", "seed"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool):
@@ -607,7 +612,8 @@ def add_campaign_args(p) -> None:
     p.add_argument("--startup", type=float,
                    help=f"no payload before this many seconds (default {STARTUP_S:g}: the"
                    " start-up in which the cane gets ready for its rated load)")  # fmt: skip
-    p.add_argument("--task", help=f"base task file (default {BASE_TASK.name})")
+    p.add_argument("--task", help="base task file (default: the family's, "
+                   + ", ".join(f"{k} {v.name}" for k, v in FAMILY_TASKS.items()) + ")")
     p.add_argument("--out", metavar="FILE",
                    help="rows file, one line per finished run (default: a new"
                    " logs/campaign_<controller>_seed<S>_<time>.jsonl)")  # fmt: skip
@@ -712,7 +718,7 @@ def _campaign_rows(args):
         controller=args.controller,
         duration_s=args.duration,
         startup_s=STARTUP_S if args.startup is None else args.startup,
-        base_task=str(Path(args.task or BASE_TASK).resolve()),
+        base_task=str(Path(args.task).resolve()) if args.task else "",
         family=args.family or "safety",
     )
     if args.controller is not None:

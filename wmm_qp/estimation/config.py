@@ -29,6 +29,15 @@ class ObserverConfig:
         unit="1/s",
         positive=True,
     )
+    x_reseat_tol: float = option(
+        0.5,
+        "x_kind = inverse_mass: X is built again at the present configuration q (the"
+        " estimate kept continuous) once ||R^-1 M_hat(q) R^-T - I||_F exceeds this (M_hat(q_s)"
+        " = R R^T where X was built), which keeps every pole within [pole_1_s / (1 + tol),"
+        " pole_1_s / (1 - tol)]; 0 = X fixed at the start (the paper's constant X)",
+        nonnegative=True,
+        hi=0.99,
+    )
     x_scalar: float = option(
         100.0, "X = x_scalar I when x_kind = scalar (Table 1)", unit="s/(kg m^2)", positive=True
     )
@@ -86,8 +95,9 @@ class ObserverConfig:
         positive=True,
     )
     force_max_n: float = option(
-        80.0,
-        "the estimate check: an estimated handle force above this in norm stops following",
+        150.0,
+        "the estimate check: an estimated handle force above this in norm stops following"
+        " (above a fall onto the cane: a stumble while walking loads it with up to about 140 N)",
         unit="N",
         positive=True,
     )

@@ -46,8 +46,14 @@ class Ndob(ForceObserver):
       (real positive eigenvalues, a product of two SPD matrices): X built at q0 and used
       at q_feae gives 6.1 ... 490; built at q_feae and used at q0, 0.82 ... 65. Built at
       q_feae (the force-estimation task), used there: all 20.0. After a large
-      reconfiguration the momentum observer (poles K_O everywhere) or a reset keeps the
-      bandwidth. Condition (20), X + X^T >= X^T dM/dt X, is sufficient, not necessary;
+      reconfiguration X is built again at the present configuration (``x_reseat_tol``):
+      with S = R^-1 M_hat(q) R^-T (M_hat(q_s) = R R^T, Cholesky), L's poles are
+      lambda / eig(S), within [lambda / (1 + d), lambda / (1 - d)] for d = ||S - I||_F;
+      once d passes the tolerance (0.5: poles within 13-40 1/s) X = (lambda M_hat(q))^-1
+      and z = tau_d - X^-1 dq, so the estimate goes on without a step. Without it, an arm
+      that reconfigured from q0 to carry 80 N kept poles down to about 1 1/s: a released
+      lean read 20 N for a second.
+      Condition (20), X + X^T >= X^T dM/dt X, is sufficient, not necessary;
       with this X it reads dM/dt <= 2 lambda M_hat(q_s), i.e. ||dM/dt|| <= 2 lambda
       lambda_min(M_hat(q_s)) ~ 0.05 kg m^2/s: met while the arm holds (the force-
       estimation experiment), not guaranteed during fast reconfiguration.
@@ -61,6 +67,8 @@ class Ndob(ForceObserver):
             self.set_X(self.cfg.x_scalar * np.eye(N_ARM))
         self._z = np.zeros(N_ARM)
         self._tau_d = np.zeros(N_ARM)
+        self.reseats = 0  # times X was built again (x_reseat_tol)
+        self._R_inv: np.ndarray | None = None  # R^-1, M_hat(q_s) = R R^T (inverse_mass)
         self._no_friction = np.zeros(N_ARM)
 
     def set_X(self, X: np.ndarray) -> None:
@@ -71,6 +79,13 @@ class Ndob(ForceObserver):
         self.X = X
         self.X_inv = np.linalg.inv(X)
 
+    def _seat(self, M_full: np.ndarray) -> None:
+        """X = (pole_1_s M_hat(q))^-1 at the present configuration, and R^-1 (M_hat(q) =
+        R R^T), against which the drift is measured."""
+        M = arm_mass(M_full)
+        self.set_X(np.linalg.inv(self.cfg.pole_1_s * M))
+        self._R_inv = np.linalg.inv(np.linalg.cholesky(M))
+
     def poles(self, q_m: np.ndarray) -> np.ndarray:
         """Poles of L at q_m with the current X (1/s)."""
         M, _ = self._dynamics(np.asarray(q_m, dtype=float), np.zeros(N_ARM))
@@ -78,20 +93,43 @@ class Ndob(ForceObserver):
 
     def _reset(self) -> None:
         if self.cfg.x_kind == "inverse_mass":
-            self.X = self.X_inv = None
+            self.X = self.X_inv = self._R_inv = None
         self._z[:] = 0.0
         self._tau_d[:] = 0.0
 
     def _update(self, q_m, dq_m, tau_m, dt, first):
         M_full, nle_full = self._dynamics_full(q_m, dq_m)  # the arm block read in the step
         if self.X is None:
-            self.set_X(np.linalg.inv(self.cfg.pole_1_s * arm_mass(M_full)))
+            self._seat(M_full)
+        elif self._R_inv is not None and 0.0 < self.cfg.x_reseat_tol < _x_drift(
+            M_full, self._R_inv
+        ):
+            # X built again here; z moved so that tau_d = z + X^-1 dq is unchanged
+            self._seat(M_full)
+            self._z[:] = self._tau_d - self.X_inv @ dq_m
+            self.reseats += 1
         F = self._no_friction if first else self._friction(dq_m)  # not used on the first
         if not _ndob_step(
             M_full, nle_full, dq_m, tau_m, F, self.X, self.X_inv, dt, first, self._z, self._tau_d
         ):
             raise np.linalg.LinAlgError("NDOB: M X + dt I is singular")
         return self._tau_d
+
+
+@kernel((M, M))
+def _x_drift(M_full, R_inv):  # pragma: no cover - compiled
+    """||S - I||_F with S = R^-1 M_hat(q) R^-T, M_hat(q_s) = R R^T and M_hat(q) the arm
+    block of M_full: L's poles are lambda / eig(S) (S symmetric, similar to
+    M_hat(q) M_hat(q_s)^-1), each within [lambda / (1 + d), lambda / (1 - d)] for d < 1."""
+    M = np.empty((N_ARM, N_ARM))
+    arm_block(M_full, M)
+    S = np.dot(np.dot(R_inv, M), R_inv.T)
+    s = 0.0
+    for i in range(N_ARM):
+        S[i, i] -= 1.0
+        for j in range(N_ARM):
+            s += S[i, j] * S[i, j]
+    return np.sqrt(s)
 
 
 @kernel((M, V, V, V, V, M, M, F8, B1, V, V))

@@ -341,9 +341,9 @@ def predicted_handle_z(log: RunLog) -> np.ndarray | None:
 
     the admittance's own filter driven by the true vertical force, one tick behind (the
     row's position is the plant's before the tick's command acts). Its state freezes on a
-    tick that held the robot (a fallback or a replaced command), as the controller's
-    reference does: a hold keeps the handle where it was, and a hand let go meanwhile
-    does not make the held handle a drop."""
+    tick that held the robot (a fallback, a watchdog hold or a replaced command), as the
+    controller's reference does: a hold keeps the handle where it was, and a hand let go
+    meanwhile does not make the held handle a drop."""
     meta = log.meta
     gains = [meta.get(k) for k in ("M_d", "B_d", "K_d")]
     if log.n == 0 or not meta.get("controller") or any(g is None for g in gains):
@@ -357,7 +357,12 @@ def predicted_handle_z(log: RunLog) -> np.ndarray | None:
     m_d, b_d, k_d = (np.asarray(g, dtype=float) for g in gains)
     dt = float(meta["control_dt_s"])
     den = m_d / dt + b_d + k_d * dt
-    held = (log["status"] == STATUS_CODES["fallback"]) | (log["nan_command"] > 0.5)
+    status = log["status"]
+    held = (
+        (status == STATUS_CODES["fallback"])
+        | (status == STATUS_CODES["watchdog_hold"])
+        | (log["nan_command"] > 0.5)
+    )
     x_e, dx_e, f = np.zeros(3), np.zeros(3), np.zeros(3)
     x, v = np.empty(3), np.empty(3)
     z_pred = np.empty(log.n)

@@ -11,7 +11,11 @@ and the robot drives itself. Three tests, every tick:
   ``residual_max`` for ``RESIDUAL_PERSIST_S`` (a fault stays; the observer's transient
   after a one-tick spike does not, and that spike is harmless: the admittance's inertia).
 - ``MAGNITUDE``: ||f_e|| > ``force_max_n`` (a cane's user leans and leads with tens of
-  newtons; a bias that looks exactly like a handle force shows as a large one).
+  newtons, and a user who falls onto it while walking with up to about 140 N: the
+  fall-risk family's heaviest stumble; at 80 N the check held the robot in 15 of 100 of
+  those runs while its user walked on, and it caught no more faults of the safety
+  family; a bias that looks exactly like a handle force shows as a large one, and a
+  sudden one trips ``ONSET`` first).
 - ``ONSET``: ||f_e(t) - f_e(t - 0.1 s)|| / 0.1 s > ``onset_rate_max_n_s`` (a sensor
   step reaches the estimate at the observer's 20 1/s; a stumble's 56 N in 0.2 s is
   below 300 N/s).
