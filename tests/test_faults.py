@@ -257,8 +257,12 @@ def test_a_plant_that_diverges_under_pinv_stops_the_run_there_and_the_recording_
     # lifted, to reach the plant; and the NDOB's X kept where it was built (rebuilt as the
     # arm moves, the estimate keeps eq. 2 from the pole here)
     task = task.with_overrides(
-        observer={"residual_max": 1e9, "force_max_n": 1e4, "onset_rate_max_n_s": 1e6,
-                  "x_reseat_tol": 0.0},
+        observer={
+            "residual_max": 1e9,
+            "force_max_n": 1e4,
+            "onset_rate_max_n_s": 1e6,
+            "x_reseat_tol": 0.0,
+        },
         admittance={"max_speed_m_s": 10.0},
         feae={"rise_max_per_s": 0.0},
     )

@@ -612,8 +612,12 @@ def add_campaign_args(p) -> None:
     p.add_argument("--startup", type=float,
                    help=f"no payload before this many seconds (default {STARTUP_S:g}: the"
                    " start-up in which the cane gets ready for its rated load)")  # fmt: skip
-    p.add_argument("--task", help="base task file (default: the family's, "
-                   + ", ".join(f"{k} {v.name}" for k, v in FAMILY_TASKS.items()) + ")")
+    p.add_argument(
+        "--task",
+        help="base task file (default: the family's, "
+        + ", ".join(f"{k} {v.name}" for k, v in FAMILY_TASKS.items())
+        + ")",
+    )
     p.add_argument("--out", metavar="FILE",
                    help="rows file, one line per finished run (default: a new"
                    " logs/campaign_<controller>_seed<S>_<time>.jsonl)")  # fmt: skip
