@@ -117,16 +117,47 @@ def test_clean_sensors_read_the_exact_state(robot):
     np.testing.assert_array_equal(r.tau_m_nm, tr.tau_applied_nm)
 
 
-def test_jitter_varies_the_tick_length_but_keeps_the_mean_period(robot):
+def test_jitter_varies_the_tick_length_about_the_period_and_the_clock_never_drifts(robot):
     real = CLEAN.__class__(**{**CLEAN.__dict__, "jitter_s": 0.002})
     plant = make_plant(robot=robot, realism_cfg=real, control_dt_s=0.01)
     times = []
-    for _ in range(300):
+    for _ in range(3000):
         plant.step()
         times.append(plant.read().t_s)
+    times = np.array(times)
     periods = np.diff(times)
-    assert np.std(periods) > 0.001
-    assert np.mean(periods) == pytest.approx(0.01, rel=0.03)
+    assert np.std(periods) > 0.002 and periods.min() >= 0.001
+    # each tick's instant is its nominal time moved by at most 4 steps (the ticks keep
+    # their order), a random walk of the period would have left it ~0.15 s off by now
+    offset = times - 0.01 * np.arange(1, 3001)
+    assert np.abs(offset).max() <= 0.004 + 1e-12
+    assert abs(offset.mean()) < 3 * 0.002 / np.sqrt(offset.size)
+
+
+@pytest.mark.parametrize("rate_hz", [100, 250, 500, 1000])
+def test_the_force_each_tick_sees_is_the_schedules_at_the_logged_time(rate_hz):
+    # with the default jitter: at 1 kHz it used to floor each tick at one 1 ms step and
+    # ran the plant's clock (and the forces on it) 19.7% ahead of the controller's
+    from pathlib import Path
+
+    from wmm_qp.runtime.run import run_task
+    from wmm_qp.task import load_task
+
+    dt = 1.0 / rate_hz
+    forces = ForceSchedule([ForceSegment(0.1, 0.9, (0.0, 8.0, -12.0), ramp_s=0.3)])
+    task = load_task(Path(__file__).resolve().parent.parent / "tasks" / "force_estimation.toml")
+    task = task.with_overrides(duration_s=1.0, control_dt_s=dt, forces=forces)
+    log = run_task(task).log
+    t = log["t_s"]
+    assert log.n == rate_hz and np.all(np.diff(t) > 0)
+    expected = np.array([forces.force_at(ti) for ti in t])
+    np.testing.assert_array_equal(log["f_true_world_n"], expected)
+    # the logged instants are the controller's i dt, within the jitter's whole steps
+    k = round(dt / task.plant.physics_dt_s)
+    offset = t - dt * np.arange(log.n)
+    assert np.abs(offset).max() <= (k - 1) // 2 * task.plant.physics_dt_s + 1e-12
+    # 1 ms steps: at 500 Hz and 1 kHz a tick of one or two steps cannot be moved
+    assert bool(np.any(offset != 0.0)) == (k >= 3)
 
 
 def test_friction_holds_a_joint_at_rest_until_the_load_exceeds_f_s(robot):

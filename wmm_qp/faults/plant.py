@@ -44,7 +44,7 @@ class FaultyPlant(Plant):
 
     def read(self) -> SensorReading:
         r = self.inner.read()
-        mask = self.injector.mask()  # the loop's clock: the plant's own drifts with jitter
+        mask = self.injector.mask()  # the loop's clock: the plant's own moves with the jitter
         if mask & STALE:
             if self._frozen is None:
                 self._frozen = self._last if self._last is not None else r

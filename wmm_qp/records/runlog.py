@@ -17,7 +17,12 @@ import numpy as np
 
 # name -> (width, unit, description). Width 1 columns are stored 1-D.
 COLUMNS: dict[str, tuple[int, str, str]] = {
-    "t_s": (1, "s", "simulation time at the start of the tick"),
+    "t_s": (
+        1,
+        "s",
+        "simulation time at the start of the tick: i control_dt_s moved by the sampling"
+        " jitter (the plant's clock, at which the forces act)",
+    ),
     "q": (10, "m|rad", "true configuration [x_b, y_b, theta_b, q_1..q_7]"),
     "dq": (10, "m/s|rad/s", "true generalized velocity"),
     "q_meas": (10, "m|rad", "measured configuration"),

@@ -309,7 +309,10 @@ class Pipeline:
     # ---- the log (before the plant moves: the row is the state the tick saw) -----------
     def _log(self, log: RunLog, i, t, r, est: Estimate, step: ControlStep, injected, tick_us):
         d = log.data
-        d["t_s"][i] = t
+        tr = self.plant.truth()
+        # the tick's instant on the plant's clock: the controller's i dt, moved by the
+        # sampling jitter alone (zero mean, never drifting), at which the forces act
+        d["t_s"][i] = tr.t_s if math.isfinite(tr.t_s) else t
         d["q_meas"][i] = r.q
         d["x_d_m"][i] = step.x_d
         d["dx_r"][i] = step.dx_r
@@ -322,7 +325,6 @@ class Pipeline:
         d["fault_injected"][i] = injected
         d["fault_handled"][i] = est.handled | step.handled
         d["bound_excess"][i] = step.excess
-        tr = self.plant.truth()
         d["q"][i] = tr.q
         d["dq"][i] = tr.dq
         if self.observer is not None:

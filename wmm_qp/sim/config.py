@@ -94,8 +94,10 @@ class RealismConfig:
     )
     jitter_s: float = option(
         0.0005,
-        "control-period jitter (1 sigma); a tick lasts a whole number (>= 1) of physics"
-        " steps, so below half a physics step it has no effect",
+        "control-tick jitter (1 sigma): each tick's instant moves about its nominal i"
+        " control_dt_s, in whole physics steps and at most (k - 1) / 2 of the k steps of a"
+        " period either way (the ticks keep their order; zero mean, the clock never"
+        " drifts): with 1 ms steps it has no effect at 500 Hz and faster",
         unit="s",
         nonnegative=True,
     )

@@ -70,8 +70,15 @@ class MujocoPlant(Plant):
         if not (np.isfinite(control_dt_s) and control_dt_s > 0):
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
         self.control_dt_s = float(control_dt_s)
-        self.physics_dt_s = float(self.cfg.physics_dt_s)
-        self.substeps = max(1, int(round(self.control_dt_s / self.physics_dt_s)))
+        # k physics steps of h = T / k per control period T, h at most [plant] physics_dt_s:
+        # the plant's clock is the controller's (a task file's h divides T already)
+        h = float(self.cfg.physics_dt_s)
+        self.substeps = max(1, math.ceil(self.control_dt_s / h * (1.0 - 1e-9)))
+        k = self.substeps
+        self.physics_dt_s = h if abs(k * h - self.control_dt_s) <= 1e-12 else self.control_dt_s / k
+        # the jitter's offset of a tick's instant, in whole steps, at most this far either
+        # way: every tick then lasts at least one step (the ticks keep their order)
+        self._jitter_max_steps = (k - 1) // 2
 
         self.model = copy.deepcopy(robot.mj_model)  # our own: we edit friction and armature
         self.model.opt.timestep = self.physics_dt_s
@@ -152,6 +159,8 @@ class MujocoPlant(Plant):
         self.saturation_ticks[:] = 0
         self.ticks = 0
         self.t_s = 0.0
+        self._steps = 0  # physics steps since reset: t_s = steps h, never a sum of floats
+        self._offset_steps = 0  # this tick's instant minus ticks T, in steps (jitter)
         self._rng = realism_rng(self.realism, STREAM_SENSORS)
         self._jitter_rng = realism_rng(self.realism, STREAM_JITTER)
         self._apply_force(0.0)
@@ -177,16 +186,27 @@ class MujocoPlant(Plant):
         self._u[:] = u
 
     def step(self) -> None:
-        n = self.substeps
-        if self.realism.jitter_s > 0:
-            # stochastic rounding keeps the mean period at control_dt_s
-            period = self.control_dt_s + self._jitter_rng.normal(0.0, self.realism.jitter_s)
-            n = max(1, math.floor(period / self.physics_dt_s + self._jitter_rng.random()))
+        """One control period: the physics up to the next tick's instant,
+
+            t_(i+1) = (i + 1) T + e_(i+1),  e ~ N(0, jitter_s) rounded to whole steps h and
+            kept within +-floor((k - 1) / 2) h,
+
+        so the tick lasts k + m_(i+1) - m_i >= 1 steps (m = e / h): the jitter moves each
+        tick's instant about its nominal time, with zero mean, and never lets the plant's
+        clock drift from the controller's (T the control period, k = T / h)."""
+        offset = 0
+        if self.realism.jitter_s > 0 and self._jitter_max_steps > 0:
+            e = self._jitter_rng.normal(0.0, self.realism.jitter_s) / self.physics_dt_s
+            lim = self._jitter_max_steps
+            offset = int(min(max(round(e), -lim), lim))
+        n = self.substeps + offset - self._offset_steps
+        self._offset_steps = offset
         self._sat_tick[:] = False
         for _ in range(n):
             self._physics_step()
         if self.data.warning[_BADQACC].number:  # MuJoCo reset its state: stop here
             raise PlantDivergedError(self.t_s, "MuJoCo: NaN, inf or huge joint acceleration")
+        self._apply_force(self.t_s)  # the truth's force is the one at the tick's instant
         self.saturation_ticks += self._sat_tick
         self.ticks += 1
 
@@ -267,7 +287,8 @@ class MujocoPlant(Plant):
         mujoco.mj_step(self.model, self.data)
         self._qpos_b[:] = q_b_next
         self._qvel_b[:] = self._base.base_velocity(u_w, float(q_b_next[2]))
-        self.t_s += dt
+        self._steps += 1
+        self.t_s = self._steps * dt
 
 
 def _can_touch(model: mujoco.MjModel) -> bool:
