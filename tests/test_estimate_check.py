@@ -140,3 +140,41 @@ def test_pushes_payloads_and_a_stumble_do_not_trip_the_check(robot, stumble):
     m = run_task(task, robot=robot).metrics
     assert m["estimate_check_trips"] == 0 and m["estimate_held_ticks"] == 0
     assert m["residual_max"] < 0.5 * ObserverConfig().residual_max
+
+
+def test_a_safety_stop_is_said_aloud_with_its_figures_and_is_no_qp_failure(capsys):
+    # a 30 Nm bias on joint 2 from 0.5 s, nobody touching: it used to end in silence,
+    # exit 0, its held ticks counted as QP failures
+    import json
+
+    from wmm_qp.apps import cli
+
+    bias = ["tau_spike_at_s=0.5", "tau_spike_duration_s=5", "tau_spike_joint=2",
+            "tau_spike_nm=30"]  # fmt: skip
+    sets = [a for b in bias for a in ("--set", f"faults.{b}")]
+    task = str(TASKS_DIR / "campaign.toml")
+    rc = cli.main(["run", task, *sets, "--duration", "1.5", "--no-rrd", "--quiet", "--json"])
+    out, err = capsys.readouterr()
+    m = json.loads(out)
+    assert rc == cli.EXIT_SAFETY_STOP
+    (stop,) = m["safety_stops"]
+    assert 0.5 < stop["t_s"] < 0.6 and stop["released_s"] is None
+    assert stop["figures"] and all(f["value"] > f["limit"] for f in stop["figures"])
+    line = next(s for s in err.splitlines() if s.startswith("safety stop at t = "))
+    f = stop["figures"][0]
+    assert f"{stop['t_s']:.3f} s" in line and f"{f['value']:.3g} {f['unit']}" in line
+    assert f"limit {f['limit']:.3g}" in line and ("joint" in f or f"axis {f['axis']}" in line)
+    assert m["qp_failures"] == 0 and m["fallback_ticks"] == 0
+    assert m["estimate_held_ticks"] > 50
+
+
+def test_a_push_on_the_forearm_stops_the_robot_on_the_residual_of_a_joint(robot):
+    from wmm_qp.control.status import STATUS_CODES
+
+    log = _pipeline_with_forearm_push(robot, on_forearm=True)
+    stops = log.meta["safety_stops"]
+    assert stops and stops[0]["t_s"] > 1.5
+    residual = [f for s in stops for f in s["figures"] if f["test"] == "residual"]
+    assert residual and all(1 <= f["joint"] <= 7 and f["value"] > f["limit"] for f in residual)
+    held = log["estimate_held"] > 0.5
+    assert np.all(log["status"][held] == STATUS_CODES["safety_stop"])

@@ -63,7 +63,9 @@ def _assert_bounded(result):
 def _assert_bounded_except_joint_limits(result):
     log = result.log
     assert result.metrics["nan_commands"] == 0
-    own = log["status"] != STATUS_CODES["fallback"]
+    own = (log["status"] != STATUS_CODES["fallback"]) & (
+        log["status"] != STATUS_CODES["safety_stop"]
+    )
     assert np.max(log["bound_excess"][own], initial=0.0) <= BOUND_TOL
 
 

@@ -12,7 +12,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from wmm_qp.control.status import FALLBACK, WATCHDOG_HOLD, status_code
+from wmm_qp.control.status import FALLBACK, SAFETY_STOP, WATCHDOG_HOLD, status_code
 from wmm_qp.runtime.run import run_task
 from wmm_qp.task import load_task
 
@@ -146,6 +146,6 @@ force_world_n = [20.0, 0.0, -100.0]
 """
     path.write_text(textwrap.dedent(text))
     log = run_task(load_task(path)).log
-    held = np.isin(log["status"], [status_code(FALLBACK), status_code(WATCHDOG_HOLD)])
+    held = np.isin(log["status"], [status_code(s) for s in (FALLBACK, WATCHDOG_HOLD, SAFETY_STOP)])
     assert held[-100:].all()
     assert np.abs(log["dq"][-100:, 3:]).max() < 0.01

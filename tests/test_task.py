@@ -98,3 +98,22 @@ def test_tasks_readme_documents_every_option_as_the_code_defines_it():
 
     readme = (TASKS / "README.md").read_text()
     assert options_markdown() in readme, "regenerate: python -m wmm_qp.task"
+
+
+def test_every_reproduction_row_has_a_check_that_can_fail_and_pinv_reports_no_backend(robot):
+    # the rows from short runs of every experiment: what matters here is each row's rule
+    from wmm_qp.apps.reproduce import EXPERIMENTS, _task_for, build_rows
+    from wmm_qp.runtime.run import run_task
+
+    results = {
+        e.key: run_task(_task_for(e).with_overrides(duration_s=0.05), robot=robot)
+        for e in EXPERIMENTS
+    }
+    rows = build_rows(results)
+    assert len(rows) > 40
+    for r in rows:
+        probes = (-1e9, -1.0, 0.0, 1.0, 1e9)
+        assert not all(r.check(o, r.paper) for o in probes), (r.experiment, r.quantity)
+    for e in EXPERIMENTS:
+        m = results[e.key].metrics
+        assert (m["solver"] is None) == (m["controller"] in ("pinv", None)), e.key  # None: hold

@@ -4,10 +4,11 @@ Exit codes (README, "Commands"): 0 done; 1 the simulated robot diverged (the run
 there); 2 bad input or a refused output path, before anything ran; 3 a file could not be
 written completely (full disk, I/O error) although the command ran: what it computed is
 printed; 4 runs of a campaign raised an error (named on stderr, kept in the rows file);
-130 interrupted (Ctrl-C, SIGTERM, SIGHUP): what ran is kept; 141 stdout was closed
-(``| head``). Several at once: the first of 130, 3, 4, 1. A signal after a run's last
-tick does not cut its last lines (the recording closed, the metrics printed): the exit
-code is the run's own, and a second signal ends the command at once (130).
+5 the run went to its end, but a safety stop held the robot (the metrics'
+``safety_stops``); 130 interrupted (Ctrl-C, SIGTERM, SIGHUP): what ran is kept; 141 stdout
+was closed (``| head``). Several at once: the first of 130, 3, 4, 1, 5. A signal after a
+run's last tick does not cut its last lines (the recording closed, the metrics printed):
+the exit code is the run's own, and a second signal ends the command at once (130).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from wmm_qp.records.metrics import METRIC_KEYS
 from wmm_qp.signals import CommandSignals, StopRequest
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_WRITE_FAILED, EXIT_RUNS_FAILED = 0, 1, 2, 3, 4
+EXIT_SAFETY_STOP = 5
 EXIT_INTERRUPTED, EXIT_PIPE_CLOSED = 130, 141
 LOGS_DIR = Path("logs")
 
@@ -151,9 +153,15 @@ def _progress_bar(description: str, quiet: bool):
 def _run_with_progress(task, rrd: Path | None, description: str, quiet: bool, **rrd_options):
     """run_task with a progress bar on stderr (none when quiet); ``rrd_options``:
     run_task's ``overwrite``, ``unique``, ``live`` and ``tick_hooks``."""
+    from wmm_qp.apps.safety_lines import SafetyStopLines
     from wmm_qp.runtime.run import run_task
 
     bar, job = _progress_bar(description, quiet)
+    # a safety stop's line above the bar (through its console), or on stderr without one
+    lines = SafetyStopLines(
+        say if bar is None else lambda s: bar.console.print(markup(s), soft_wrap=True)
+    )
+    rrd_options["tick_hooks"] = (*rrd_options.get("tick_hooks", ()), lines)
 
     def progress(i: int, n: int) -> None:
         if bar is not None and (i % 50 == 0 or i == n):
@@ -238,6 +246,13 @@ def run_outcome(command: str, result, label: str = "") -> int:
         say(f"{what} stopped: the simulated robot diverged at t = {diverged:.3f} s ({cause});"
              " the recording and metrics hold what ran")  # fmt: skip
         codes.append(EXIT_FAIL)
+    stops = result.metrics.get("safety_stops")
+    if stops:
+        first = stops[0]
+        say(f"{what} ended after {len(stops)} safety stop{'s' * (len(stops) > 1)} (the first"
+            f" at t = {first['t_s']:.3f} s: {first.get('cause') or 'the estimate check'});"
+            " the metrics' safety_stops has each")  # fmt: skip
+        codes.append(EXIT_SAFETY_STOP)
     return codes[0] if codes else EXIT_OK
 
 
@@ -501,8 +516,15 @@ def _compare_table(args: argparse.Namespace, base, plan: list, runs: list, code:
 
 
 def _first_code(a: int, b: int) -> int:
-    """The exit code that wins (130, then 3, then 4, then 1, then 0)."""
-    order = (EXIT_INTERRUPTED, EXIT_WRITE_FAILED, EXIT_RUNS_FAILED, EXIT_FAIL, EXIT_OK)
+    """The exit code that wins (130, then 3, then 4, then 1, then 5, then 0)."""
+    order = (
+        EXIT_INTERRUPTED,
+        EXIT_WRITE_FAILED,
+        EXIT_RUNS_FAILED,
+        EXIT_FAIL,
+        EXIT_SAFETY_STOP,
+        EXIT_OK,
+    )
     return min(a, b, key=lambda c: order.index(c) if c in order else len(order))
 
 

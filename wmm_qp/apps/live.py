@@ -105,7 +105,10 @@ def run_live(task, *, perturb_of: Callable, sync: Callable | None = None, rrd=No
         raise WmmError("wmm-qp live needs a MuJoCo plant: the task's mode is kinematic")
     robot = robot or RobotModel(task.robot_file)
     force = force or PerturbationForce(robot.mj_model, max_force_n)
-    hooks = [LiveSession(force, perturb_of, task.control_dt_s, sync, lock)]
+    from wmm_qp.apps.cli import say
+    from wmm_qp.apps.safety_lines import SafetyStopLines
+
+    hooks = [LiveSession(force, perturb_of, task.control_dt_s, sync, lock), SafetyStopLines(say)]
     if speed is not None:
         hooks.append(RealTimePacer(task.control_dt_s, speed))
     return run_task(task, rrd_path=rrd, overwrite=overwrite, unique=unique, robot=robot,

@@ -96,6 +96,10 @@ class Row:
     ok: bool | None
     why: str = ""
     unit: str = ""
+    # the row's rule as code, check(ours, paper): kept so that a test can show it can fail
+    check: Callable[[float, float | None], bool] | None = dataclasses.field(
+        default=None, repr=False, compare=False
+    )
 
     @property
     def diff(self) -> float | None:
@@ -166,7 +170,7 @@ def build_rows(results: dict[str, RunResult]) -> list[Row]:
 
     def add(exp, quantity, paper, ours, rule, check, why_not="", unit=""):
         ok = None if ours is None else bool(check(ours, paper))
-        rows.append(Row(exp, quantity, paper, ours, rule, ok, "" if ok else why_not, unit))
+        rows.append(Row(exp, quantity, paper, ours, rule, ok, "" if ok else why_not, unit, check))
 
     # ---- FEAE reconfiguration (sec. 4.2) ----------------------------------------------
     for key in ("feae_pinv", "feae_hqp"):
@@ -415,14 +419,15 @@ def build_rows(results: dict[str, RunResult]) -> list[Row]:
             "the baseline did not saturate" if expect_sat else "the QP let a joint saturate",
             "ticks",
         )
+        # the servo clips at tau_lim: a joint that saturates reads exactly 1
         add(
             label,
             "max |tau| / tau_lim",
             None,
             mm["max_torque_ratio"],
-            "< 1 for the QP",
-            (lambda o, p: True) if expect_sat else (lambda o, p: o < 1.0),
-            "",
+            ">= 1 (the baseline reaches a limit)" if expect_sat else "< 1 for the QP",
+            (lambda o, p: o >= 1.0 - 1e-9) if expect_sat else (lambda o, p: o < 1.0),
+            "the baseline stayed inside every limit" if expect_sat else "a joint reached its limit",
             "",
         )
     return rows
@@ -483,7 +488,8 @@ def render_markdown(
     for key, res in results.items():
         mm = res.metrics
         lines.append(
-            f"| {key} | {mm['task']} | {mm['controller']} | {mm['solver']} | `{res.rrd_path}` |"
+            f"| {key} | {mm['task']} | {mm['controller']} | {mm['solver'] or '-'} |"
+            f" `{res.rrd_path}` |"
         )
     return "\n".join(lines) + "\n"
 

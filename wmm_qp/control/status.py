@@ -62,15 +62,34 @@ STATUSES: tuple[Status, ...] = (
         " sink_tolerance_m: the braking command, the arm held where it is, until the user"
         " lets go",
     ),
+    Status(
+        7,
+        "safety_stop",
+        "safety stop (held)",
+        "the estimate check tripped (a torque-sensor fault, or a contact off the handle):"
+        " the robot is held, braking, until the estimate has been back within the deadband"
+        " for check_release_s; not a QP failure",
+    ),
 )
 BY_NAME: dict[str, Status] = {s.name: s for s in STATUSES}
-OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED, FALLBACK, BOUNDS_VIOLATED, WATCHDOG_HOLD = (
+(
+    OK,
+    PRIMARY_STUCK,
+    RECOVERING,
+    SECONDARY_FAILED,
+    FALLBACK,
+    BOUNDS_VIOLATED,
+    WATCHDOG_HOLD,
+    SAFETY_STOP,
+) = (
     s.name for s in STATUSES
 )
 STATUS_NAMES: tuple[str, ...] = tuple(s.name for s in STATUSES)
 STATUS_CODES: dict[str, int] = {s.name: s.code for s in STATUSES}
-# which applies when several do (a fallback is a fallback even if the primary was stuck)
+# which applies when several do (a fallback is a fallback even if the primary was stuck;
+# a tick the estimate check holds is a safety stop whatever the controller would do)
 PRECEDENCE = (
+    SAFETY_STOP,
     FALLBACK,
     WATCHDOG_HOLD,
     PRIMARY_STUCK,

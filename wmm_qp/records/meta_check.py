@@ -66,6 +66,12 @@ _META_RULES = {
         "a list of force segments",
     ),  # fmt: skip
     "feae": (_optional(lambda v: isinstance(v, dict)), "a table"),
+    "safety_stops": (
+        lambda v: (
+            isinstance(v, list) and all(isinstance(e, dict) and _number(e.get("t_s")) for e in v)
+        ),
+        "a list of stops, each with its time t_s",
+    ),
 }
 REQUIRED = ("tau_lim_nm", "q_lower", "q_upper")  # the metrics index these directly
 

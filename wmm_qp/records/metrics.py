@@ -61,6 +61,7 @@ METRIC_KEYS = (
     "held_at_end",
     "handle_drop_m",
     "overload_ratio",
+    "safety_stops",
 )
 BOUND_TOL = 1e-6  # rad/s (or Nm on a torque row): a command this far outside a bound breaks it
 JOINT_LIMIT_TOL = 1e-9  # rad: numerical slack when counting joint-limit violations
@@ -318,7 +319,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))
         # of those, the commands the controller computed itself (not a fallback's or a
         # hold's safe command)
-        own = status != STATUS_CODES["fallback"]
+        own = (status != STATUS_CODES["fallback"]) & (status != STATUS_CODES["safety_stop"])
         m["own_command_bound_violations"] = int(np.sum((excess > BOUND_TOL) & own))
         m["max_bound_excess"] = _float(np.nanmax(excess))
 
@@ -341,9 +342,9 @@ def predicted_handle_z(log: RunLog) -> np.ndarray | None:
 
     the admittance's own filter driven by the true vertical force, one tick behind (the
     row's position is the plant's before the tick's command acts). Its state freezes on a
-    tick that held the robot (a fallback, a watchdog hold or a replaced command), as the
-    controller's reference does: a hold keeps the handle where it was, and a hand let go
-    meanwhile does not make the held handle a drop."""
+    tick that held the robot (a fallback, a watchdog hold, a safety stop or a replaced
+    command), as the controller's reference does: a hold keeps the handle where it was,
+    and a hand let go meanwhile does not make the held handle a drop."""
     meta = log.meta
     gains = [meta.get(k) for k in ("M_d", "B_d", "K_d")]
     if log.n == 0 or not meta.get("controller") or any(g is None for g in gains):
@@ -361,6 +362,7 @@ def predicted_handle_z(log: RunLog) -> np.ndarray | None:
     held = (
         (status == STATUS_CODES["fallback"])
         | (status == STATUS_CODES["watchdog_hold"])
+        | (status == STATUS_CODES["safety_stop"])
         | (log["nan_command"] > 0.5)
     )
     x_e, dx_e, f = np.zeros(3), np.zeros(3), np.zeros(3)
@@ -400,6 +402,7 @@ def _estimate_check_metrics(log: RunLog) -> dict[str, Any]:
         "residual_max": _float(np.nanmax(residual)),
         "estimate_held_ticks": int(held.sum()),
         "estimate_check_trips": int(held[0]) + int(np.sum(held[1:] & ~held[:-1])),
+        "safety_stops": _safety_stops(log),
     }
 
 
@@ -455,6 +458,17 @@ def _joints(numbers) -> str:
     """'joint 4' or 'joints 2, 4' (arm joints, 1..7)."""
     numbers = [int(n) for n in numbers]
     return f"joint{'s' if len(numbers) > 1 else ''} {', '.join(str(n) for n in numbers)}"
+
+
+def _safety_stops(log: RunLog) -> list[dict[str, Any]]:
+    """The robot's safety stops (the estimate check held it): the loop's own account
+    (time, cause, figures, release) where the meta has it, else (a recording cut before
+    its summary) the times the ``safety_stop`` status began, cause unknown."""
+    if "safety_stops" in log.meta:
+        return [dict(e) for e in log.meta["safety_stops"]]
+    on = log["status"] == STATUS_CODES["safety_stop"]
+    starts = np.flatnonzero(on & ~np.concatenate(([False], on[:-1])))
+    return [{"t_s": float(log["t_s"][i]), "cause": None, "figures": []} for i in starts]
 
 
 def _clearance_metrics(log: RunLog) -> dict[str, Any]:

@@ -38,6 +38,8 @@ from wmm_qp.compiled import V, kernel
 from wmm_qp.estimation.config import ObserverConfig
 
 RESIDUAL, MAGNITUDE, ONSET = 1, 2, 4
+TESTS = {RESIDUAL: "residual", MAGNITUDE: "magnitude", ONSET: "onset"}
+AXES = "xyz"
 RATE_WINDOW_S = 0.1  # the onset rate's difference span (s): 10 ticks of noise averaging
 RESIDUAL_PERSIST_S = 0.1  # the residual must stay above its bound this long (s)
 
@@ -96,6 +98,56 @@ class EstimateCheck:
                 self.held = False
                 self._quiet_since_s = None
         return bits
+
+    def trip_figures(self, bits: int, f_world_n: np.ndarray, residual_ratio: np.ndarray) -> list:
+        """What tripped, one entry per test of ``bits``: the test, the joint (residual,
+        1-based) or the world axis (magnitude, onset) where it is largest, its figure and
+        the limit it passed (``residual_ratio``: |r_j| / tau_lim_j per joint)."""
+        out = []
+        if bits & RESIDUAL:
+            j = int(np.nanargmax(residual_ratio)) if np.isfinite(residual_ratio).any() else 0
+            value = float(residual_ratio[j])
+            out.append(_figure("residual", "joint", j + 1, value, self.residual_max, "tau_lim"))
+        if bits & MAGNITUDE:
+            axis = AXES[int(np.argmax(np.abs(f_world_n)))]
+            value, limit = float(np.linalg.norm(f_world_n)), math.sqrt(self.force_max2)
+            out.append(_figure("magnitude", "axis", axis, value, limit, "N"))
+        if bits & ONSET:
+            axis = AXES[int(np.argmax(np.abs(f_world_n - self._past[0][1])))]
+            out.append(_figure("onset", "axis", axis, self.rate_n_s, self.rate_max_n_s, "N/s"))
+        return out
+
+
+def _figure(test: str, where: str, at, value: float, limit: float, unit: str) -> dict:
+    return {"test": test, where: at, "value": value, "limit": float(limit), "unit": unit}
+
+
+_WHAT = {
+    "residual": "the torque no handle force explains",
+    "magnitude": "the estimated force",
+    "onset": "the estimate's rate of change",
+}
+
+
+def describe_trip(event: dict) -> str:
+    """One line for a person: when the robot was stopped, by what, on which joint or axis,
+    with the figure and its limit."""
+    parts = []
+    for f in event.get("figures", ()):
+        where = f"joint {f['joint']}" if "joint" in f else f"axis {f.get('axis', '?')}"
+        parts.append(
+            f"{_WHAT.get(f['test'], f['test'])} on {where}: {f['value']:.3g} {f['unit']}"
+            f" (limit {f['limit']:.3g})"
+        )
+    tau_d = event.get("tau_d_nm")
+    if tau_d:  # where the estimate came from: a sensor fault shows on its joint
+        j = int(np.argmax(np.abs(tau_d)))
+        parts.append(f"largest disturbance torque on joint {j + 1}: {tau_d[j]:.3g} Nm")
+    return (
+        f"safety stop at t = {event['t_s']:.3f} s: the estimate check tripped, "
+        + "; ".join(parts or ["no figure"])
+        + ". The robot is held (braking)."
+    )
 
 
 @kernel((V, V))

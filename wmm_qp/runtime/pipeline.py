@@ -48,7 +48,14 @@ import numpy as np
 from wmm_qp.control.admittance import AdmittanceFilter, AdmittanceState
 from wmm_qp.control.feae import Feae
 from wmm_qp.control.reference import EndEffectorReference
-from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, WATCHDOG_HOLD, status_code
+from wmm_qp.control.status import (
+    FALLBACK,
+    OK,
+    PRIMARY_STUCK,
+    SAFETY_STOP,
+    WATCHDOG_HOLD,
+    status_code,
+)
 from wmm_qp.control.support import SupportMode
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
@@ -144,6 +151,10 @@ class Pipeline:
         self.x_d = self.x_d0.copy()
         self.good_ticks = 0  # ticks that moved: the reference's clock
         self.f_est_last = np.zeros(3)
+        # the estimate check's stops of this run, as the metrics give them (safety_stops):
+        # the tick's figures when it tripped, the time it released
+        self.safety_stops: list[dict] = []
+        self._stop_pending: dict | None = None  # tripped this tick: its time comes at the log
 
     # ---- the tick --------------------------------------------------------------------
     def tick(self, i: int, log: RunLog) -> None:
@@ -152,6 +163,13 @@ class Pipeline:
         r, est, step, injected = self.control_tick(i)
         tick_us = (time.perf_counter() - t0) * 1e6
         self._log(log, i, i * self.dt, r, est, step, injected, tick_us)
+        if self._stop_pending is not None:  # the stop's time: the row's, the plant's clock
+            self._stop_pending["t_s"] = float(log.data["t_s"][i])
+            self.safety_stops.append(self._stop_pending)
+            log.meta["safety_stops"] = self.safety_stops
+            self._stop_pending = None
+        elif self.safety_stops and not est.held and self.safety_stops[-1]["released_s"] is None:
+            self.safety_stops[-1]["released_s"] = float(log.data["t_s"][i])
         self.plant.step()
 
     def control_tick(self, i: int) -> tuple[SensorReading, Estimate, ControlStep, int]:
@@ -204,19 +222,37 @@ class Pipeline:
             self.guard.check_estimate(self._f_nan, t)  # starts the hold-off
             return Estimate(self.f_est_last, self.f_zero, FORCE_IMPLAUSIBLE | OBSERVER_RAISED)
         self.f_est_last = est.f_world_n
-        self.estimate_check.check(t, est.f_world_n, est.residual)
+        was_held = self.estimate_check.held
+        bits = self.estimate_check.check(t, est.f_world_n, est.residual)
         held = self.estimate_check.held and self.follows
+        if held and not was_held:
+            self._stop_pending = self._safety_stop(bits, r, est)
         if self.guard.check_estimate(est.f_world_n, t):
             return Estimate(est.f_world_n, self.f_zero, FORCE_IMPLAUSIBLE, est.residual, held)
         f_adm = est.f_deadbanded_n if self.follows else self.f_zero
         return Estimate(est.f_world_n, f_adm, 0, est.residual, held)
+
+    def _safety_stop(self, bits: int, r: SensorReading, est) -> dict:
+        """The stop the estimate check just made: what tripped, with its figures (the
+        per-joint residual |tau_d - J_m^T f_e| / tau_lim, from the observer's model)."""
+        J_m = self.robot.jacobian(r.q)[:3, self.robot.nq - self.robot.n_arm :]
+        ratio = np.abs(est.tau_d_nm - J_m.T @ est.f_world_n) / self.robot.params.tau_lim_nm
+        figures = self.estimate_check.trip_figures(bits, est.f_world_n, ratio)
+        return {
+            "t_s": math.nan,
+            "cause": "estimate check: " + ", ".join(f["test"] for f in figures),
+            "figures": figures,
+            "f_est_world_n": [float(v) for v in est.f_world_n],
+            "tau_d_nm": [float(v) for v in est.tau_d_nm],
+            "released_s": None,
+        }
 
     def _control(self, q: np.ndarray, refused: int, est: Estimate, tau_m_nm=None) -> ControlStep:
         """The command, and every fault's reaction (the module's table)."""
         if refused:
             return self._hold(OK if self.controller is None else FALLBACK, np.zeros(6))
         if est.held:  # the estimate check: the robot does not follow this estimate
-            return self._hold(FALLBACK, np.zeros(6), ESTIMATE_HELD, (q, None, tau_m_nm))
+            return self._hold(SAFETY_STOP, np.zeros(6), ESTIMATE_HELD, (q, None, tau_m_nm))
         if self.watchdog is not None and self.watchdog.held:
             return self._hold(WATCHDOG_HOLD, np.zeros(6), 0, (q, est.f_est, tau_m_nm))
         # the torque bounds need the load the arm carries, deadband or not (the deadband is

@@ -79,7 +79,10 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
         "task_path": str(task.path) if task.path else None,
         "mode": task.mode,
         "controller": task.controller.kind if task.mode != "hold" else None,
-        "solver": task.controller.solver if task.mode != "hold" else None,
+        # eq. 2 solves no QP: a pinv run has no backend to report
+        "solver": task.controller.solver
+        if task.mode != "hold" and task.controller.kind != "pinv"
+        else None,
         "observer": observer_kind,
         "control_dt_s": task.control_dt_s,
         "duration_s": task.duration_s,
