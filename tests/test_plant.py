@@ -17,7 +17,9 @@ def _run(plant, u, n_ticks):
         plant.step()
 
 
-def test_base_follows_wheel_commands_through_P_along_the_exact_arc(robot):
+def test_the_driven_base_follows_wheel_commands_through_P_along_the_exact_arc(robot):
+    # the base is driven by force-limited actuators now (a wall can stop it): in free
+    # space it stays where the kinematic base of eq. 31 was, to a tenth of a millimetre
     plant = make_plant(robot=robot, realism_cfg=CLEAN, control_dt_s=0.01)
     a_max = robot.params.wheel_accel_max_rad_s2
     u = np.zeros(11)
@@ -26,7 +28,7 @@ def test_base_follows_wheel_commands_through_P_along_the_exact_arc(robot):
     _run(plant, u, 1)
     u_ramp = np.clip(u[:4], -a_max * 0.01, a_max * 0.01)
     q = plant.truth().q
-    np.testing.assert_allclose(plant.read().dq[:3], robot.base_constraint(q) @ u_ramp, atol=1e-12)
+    np.testing.assert_allclose(plant.read().dq[:3], robot.base_constraint(q) @ u_ramp, atol=5e-4)
     _run(plant, u, 29)  # 0.3 s: every wheel has reached its command (3 rad/s at 15 rad/s^2)
     q1, t1 = plant.truth().q, plant.truth().t_s
     _run(plant, u, 100)  # 1 s more
@@ -38,9 +40,9 @@ def test_base_follows_wheel_commands_through_P_along_the_exact_arc(robot):
     c, s = np.cos(q1[2]), np.sin(q1[2])
     q = plant.truth().q
     expected = q1[:3] + [c * x - s * y, s * x + c * y, w * T]
-    np.testing.assert_allclose(q[:3], expected, atol=1e-6)
-    np.testing.assert_allclose(plant.read().dq[:3], robot.base_constraint(q) @ u[:4], atol=1e-12)
-    # the arm did not feel the base move (Assumption 1): it holds q0
+    np.testing.assert_allclose(q[:3], expected, atol=1e-4)
+    np.testing.assert_allclose(plant.read().dq[:3], robot.base_constraint(q) @ u[:4], atol=1e-4)
+    # the arm's servo holds it at q0 on the turning base
     assert np.max(np.abs(q[3:] - robot.q0[3:])) < 1e-4
 
 
@@ -190,15 +192,66 @@ def test_command_of_the_wrong_size_or_not_finite_is_refused(robot):
 
 def test_collision_detection_is_off_only_where_no_two_geoms_can_touch(robot):
     import copy
+    import dataclasses
 
     import mujoco
 
     off = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     plant = make_plant(robot=robot, realism_cfg=CLEAN, control_dt_s=0.01)
-    assert plant.model.opt.disableflags & off  # the robot's geoms collide with nothing
-    touching = copy.copy(robot)
-    touching.mj_model = copy.deepcopy(robot.mj_model)
-    forearm = int(np.flatnonzero(touching.mj_model.geom_bodyid > 0)[-1])
-    touching.mj_model.geom_contype[forearm] = 1  # now it can touch the floor
-    plant = make_plant(robot=touching, realism_cfg=CLEAN, control_dt_s=0.01)
-    assert not plant.model.opt.disableflags & off
+    assert not plant.model.opt.disableflags & off  # the arm can touch the floor
+    bare = copy.copy(robot)  # a robot file without a [collision] table
+    bare.params = dataclasses.replace(robot.params, collision_geoms=(), self_pairs=())
+    plant = make_plant(robot=bare, realism_cfg=CLEAN, control_dt_s=0.01)
+    assert plant.model.opt.disableflags & off
+
+
+def test_the_floor_holds_a_collapsing_arm_and_the_contact_is_reported(robot):
+    # the arm reaching down beside the base, its handle 7 cm above the floor, pushed down
+    # with 200 N: the joints saturate and the handle lands on the floor, not through it
+    q0 = robot.q0.copy()
+    q0[3], q0[4], q0[6], q0[8] = np.pi / 2, 2.2, 0.3, 0.0
+    push = ForceSchedule([ForceSegment(0.2, 5.0, (0.0, 0.0, -200.0), ramp_s=0.2)])
+    plant = make_plant(robot=robot, q0=q0, realism_cfg=CLEAN, forces=push, control_dt_s=0.01)
+    floor_z = robot.mj_model.geom("floor").pos[2]
+    grip = plant.model.geom("handle_grip")
+    lowest, touched = np.inf, np.zeros(9)
+    for _ in range(150):
+        plant.command(np.zeros(11))
+        plant.step()
+        lowest = min(lowest, plant.data.geom_xpos[grip.id][2] - grip.size[0] - floor_z)
+        touched = np.maximum(touched, plant.truth().contact_force_n)
+    assert plant.saturation_ticks.any()
+    assert -0.005 < lowest < 0.0  # MuJoCo's soft contact: millimetres deep
+    assert touched[8] > 100.0 and not touched[:8].any()  # the handle, on the floor alone
+
+
+def test_a_wall_stops_the_driven_base_with_its_drive_force_and_it_backs_off_unwound(robot):
+    from wmm_qp.robot.obstacle import Obstacle
+
+    wall = Obstacle("wall", "box", (1.0, 0.0, 0.0), (0.05, 2.0, 1.0))
+    plant = make_plant(robot=robot, realism_cfg=CLEAN, control_dt_s=0.01, obstacles=(wall,))
+    chassis = robot.mj_model.geom("chassis")
+    front_m = chassis.pos[0] + chassis.size[0]  # the chassis' front, from the base origin
+    forward = np.zeros(11)
+    forward[:4] = 8.0  # 0.61 m/s straight ahead
+    x, force = [], []
+    for _ in range(300):
+        plant.command(forward)
+        plant.step()
+        x.append(plant.truth().q[0])
+        force.append(plant.truth().contact_force_n)
+    x, force = np.array(x), np.array(force)
+    assert x.max() + front_m < 0.95 + 0.005  # the wall's face at 0.95 m; soft contact
+    assert abs(x[-1] - x[-50]) < 1e-4  # stopped
+    # the handle, ahead of the chassis, and the chassis carry the drive's force, held
+    assert force[-1, 0] > 10.0 and force[-1, 8] > 10.0 and not force[-1, 1:8].any()
+    limit = plant.cfg.base_force_max_n
+    assert 0.95 * limit < force[-50:].sum(axis=1).mean() < 1.05 * limit
+    back = forward.copy()
+    back[:4] = -8.0
+    # the wheels' ramp (15 rad/s^2) turns at 0.53 s: 0.1 s later the base has left the
+    # wall (no integral wound up behind it holds it there)
+    for _ in range(63):
+        plant.command(back)
+        plant.step()
+    assert x[-1] - plant.truth().q[0] > 0.002

@@ -14,6 +14,7 @@ from wmm_qp.records.runlog import COLUMNS
 
 _N_Q = COLUMNS["q"][0]
 _N_ARM = COLUMNS["tau_applied_nm"][0]
+_N_PARTS = COLUMNS["contact_force_n"][0]
 
 
 def _number(v: Any) -> bool:
@@ -66,6 +67,14 @@ _META_RULES = {
         "a list of force segments",
     ),  # fmt: skip
     "feae": (_optional(lambda v: isinstance(v, dict)), "a table"),
+    "contact_parts": (
+        _optional(
+            lambda v: (
+                isinstance(v, list) and len(v) == _N_PARTS and all(isinstance(s, str) for s in v)
+            )
+        ),
+        f"{_N_PARTS} names",
+    ),  # fmt: skip
     "safety_stops": (
         lambda v: (
             isinstance(v, list) and all(isinstance(e, dict) and _number(e.get("t_s")) for e in v)

@@ -49,6 +49,9 @@ METRIC_KEYS = (
     "plant_diverged_s",
     "min_clearance_m",
     "collision_ticks",
+    "contact_ticks",
+    "contact_force_max_n",
+    "contact_bodies",
     "min_self_clearance_m",
     "self_collision_ticks",
     "support_mode_triggers",
@@ -330,6 +333,7 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
         m["tick_time_p99_us"] = float(np.percentile(tick, 99))
     m.update(_clearance_metrics(log))
     m["handle_drop_m"] = handle_drop_m(log)
+    m.update(_contact_metrics(log))
     m["segments"] = segment_summaries(log)
     return m
 
@@ -469,6 +473,27 @@ def _safety_stops(log: RunLog) -> list[dict[str, Any]]:
     on = log["status"] == STATUS_CODES["safety_stop"]
     starts = np.flatnonzero(on & ~np.concatenate(([False], on[:-1])))
     return [{"t_s": float(log["t_s"][i]), "cause": None, "figures": []} for i in starts]
+
+
+def _contact_metrics(log: RunLog) -> dict[str, Any]:
+    """The simulated robot's contacts (None without a plant in contact, or in an older
+    recording): the ticks with any, the largest force, and per part of the robot that
+    touched something its ticks and largest force (N)."""
+    f = log["contact_force_n"]
+    if not np.isfinite(f).any():
+        return {}
+    f = np.nan_to_num(f, nan=0.0)
+    touching = f > 0.0
+    names = log.meta.get("contact_parts") or [f"part {k}" for k in range(f.shape[1])]
+    return {
+        "contact_ticks": int(touching.any(axis=1).sum()),
+        "contact_force_max_n": float(f.max()),
+        "contact_bodies": {
+            names[k]: {"ticks": int(touching[:, k].sum()), "force_max_n": float(f[:, k].max())}
+            for k in range(f.shape[1])
+            if touching[:, k].any()
+        },
+    }
 
 
 def _clearance_metrics(log: RunLog) -> dict[str, Any]:

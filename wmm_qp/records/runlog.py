@@ -80,6 +80,13 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
         "m",
         "witness points [robot; obstacle] of the closest robot-obstacle pair within 0.3 m",
     ),
+    "contact_force_n": (
+        9,
+        "N",
+        "largest contact force on each part of the simulated robot during the tick, as the"
+        " meta's contact_parts name them: [base, the 7 links, the handle] (0: no contact;"
+        " NaN: a plant without contact)",
+    ),
     "support_mode": (1, "bool", "the support mode holds the handle (a stumble)"),
     "handle_watchdog": (
         1,

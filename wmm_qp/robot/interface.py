@@ -29,6 +29,8 @@ class PlantTruth:
     f_ext_world_n: the force ON the robot at the handle point, world frame (N), the user's
     and the payloads'; f_payload_world_n: the payloads' part. tau_applied_nm: the actuator
     torque after saturation; saturated: which joints hit their limit during the last tick.
+    contact_force_n: the largest contact force (N) on each part of the robot during the
+    last tick, [base, the seven links, the handle] (None: a plant without contact).
     """
 
     t_s: float
@@ -38,6 +40,7 @@ class PlantTruth:
     f_payload_world_n: np.ndarray
     tau_applied_nm: np.ndarray
     saturated: np.ndarray
+    contact_force_n: np.ndarray | None = None
 
 
 class Plant(ABC):

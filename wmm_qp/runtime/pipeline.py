@@ -363,6 +363,8 @@ class Pipeline:
         d["bound_excess"][i] = step.excess
         d["q"][i] = tr.q
         d["dq"][i] = tr.dq
+        if tr.contact_force_n is not None:
+            d["contact_force_n"][i] = tr.contact_force_n
         if self.observer is not None:
             d["tau_m_nm"][i] = r.tau_m_nm
             d["tau_applied_nm"][i] = tr.tau_applied_nm

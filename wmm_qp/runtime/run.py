@@ -35,6 +35,7 @@ from wmm_qp.runtime.heap import frozen_heap
 from wmm_qp.runtime.pipeline import Pipeline
 from wmm_qp.signals import SIGNALS as _SIGNALS
 from wmm_qp.signals import StopRequest as _StopRequest
+from wmm_qp.sim.plant_model import contact_part_names
 from wmm_qp.task import Task, overload_ratio
 
 # the loop hands the recorder its ticks every this much simulated time; the recorder
@@ -114,6 +115,7 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
         "overload_ratio": overload_ratio(task, robot.params.rated_support_load_n)
         if task.allow_overload
         else None,
+        "contact_parts": contact_part_names(robot),
         "interrupted": False,
     }
 

@@ -52,6 +52,14 @@ class PlantConfig:
         _VS, "true Stribeck velocity v_s (eq. 8)", unit="rad/s", positive=True
     )
     friction: bool = option(True, "apply joint friction at all")
+    # A base of about 50 kg on rubber-rollered mecanum wheels: traction about half its
+    # weight (mu 0.5), and the yaw torque of that force at the wheels' lever (0.33 m)
+    base_force_max_n: float = option(
+        250.0, "the base drive's largest horizontal force (traction)", unit="N", positive=True
+    )
+    base_torque_max_nm: float = option(
+        80.0, "the base drive's largest yaw torque", unit="Nm", positive=True
+    )
 
     def validate(self) -> None:
         """Cross-field rule (from_table calls it; so does the plant): f_s >= f_c >= 0."""

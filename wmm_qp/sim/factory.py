@@ -21,6 +21,7 @@ def make_plant(
     realism_cfg: RealismConfig | None = None,
     forces: ForceSchedule | None = None,
     control_dt_s: float | None = None,
+    obstacles=None,
 ) -> MujocoPlant:
     """The MuJoCo plant, from a :class:`~wmm_qp.task.Task` and/or its parts.
 
@@ -35,6 +36,7 @@ def make_plant(
         realism_cfg = realism_cfg or task.realism
         forces = forces if forces is not None else task.forces
         control_dt_s = control_dt_s or task.control_dt_s
+        obstacles = task.obstacles if obstacles is None else obstacles
     return MujocoPlant(
         robot,
         robot.q0 if q0 is None else q0,
@@ -42,4 +44,5 @@ def make_plant(
         realism_cfg,
         forces,
         control_dt_s or 0.01,
+        obstacles or (),
     )

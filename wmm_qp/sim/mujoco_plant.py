@@ -1,4 +1,5 @@
-"""The simulated robot: MuJoCo arm under a joint-velocity servo, kinematic mecanum base."""
+"""The simulated robot: MuJoCo arm under a joint-velocity servo, a mecanum base driven
+through force-limited actuators, in contact with the floor and its obstacles."""
 
 from __future__ import annotations
 
@@ -15,12 +16,13 @@ from wmm_qp.robot.friction import FrictionParams
 from wmm_qp.robot.interface import Plant, PlantTruth, SensorReading
 from wmm_qp.sim.config import PlantConfig, RealismConfig
 from wmm_qp.sim.forces import ForceSchedule
+from wmm_qp.sim.plant_model import N_CONTACT_PARTS, plant_model
 from wmm_qp.sim.realism import STREAM_JITTER, STREAM_SENSORS, realism_rng
 
-# The base dofs get this armature so that the arm's reaction cannot move them inside a
-# physics step (Assumption 1: base dynamics separated); their state is set each step.
-_BASE_ARMATURE = 1e6
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+# The base drive's velocity loop: time constant tau (s) of its proportional part (at least
+# two physics steps), its integral critically damping it, K_v = m / tau, K_i = m / (4 tau^2)
+_BASE_TAU_S, _BASE_TAU_STEPS = 0.002, 2.0
 
 
 class MujocoPlant(Plant):
@@ -39,11 +41,26 @@ class MujocoPlant(Plant):
     magnitude f_c + (f_s - f_c) exp(-|dq/v_s|^2) is updated every physics step, so that a
     joint at rest sticks until the load exceeds f_s (MuJoCo solves the sign).
 
-    Base: kinematic, dq_b = P(theta_b) u_b (eq. 31, pure rolling), integrated with the
-    heading at mid-step; the wheels' speeds follow the command at most at the robot file's
-    ``[base] wheel_accel_max_rad_s2`` (a velocity step of the kinematic base would shake the
-    arm with unbounded inertial force; the QP controllers bound the command's change by the
-    same number, limits/wheel_acceleration.py).
+    Base: the wheels' speeds u_w follow the command at most at the robot file's
+    ``[base] wheel_accel_max_rad_s2`` (the QP controllers bound the command's change by the
+    same number), and the drive makes the base follow the velocity they ask,
+    v_ref = P(theta_b) u_w (eq. 31, pure rolling, the heading at mid-step), through a
+    proportional-integral velocity loop on the base joints,
+
+        F = sat( K_v (v_ref - v) + K_i int(v_ref - v) ),  |F_xy| <= ``base_force_max_n``,
+        |F_yaw| <= ``base_torque_max_nm``,
+
+    K_v = m / tau and K_i = m / (4 tau^2) per axis (m the base's mass, or its yaw inertia
+    at the start; tau 2 ms, at least two physics steps): in free space the base is where
+    the kinematic integration of v_ref puts it, to tens of micrometres (the arm's reaction
+    and the accelerations are the integral's to carry), while a wall stops it with at
+    most the drive's force (the integral frozen while saturated: no wind-up behind the
+    wall). The arm rides on it, so it feels the base's accelerations.
+
+    Contact (:mod:`wmm_qp.sim.plant_model`): the robot file's collision geoms touch the
+    floor (the arm's) and the task's obstacles (all of them), and its self-collision pairs
+    each other, with MuJoCo's soft contacts; ``truth().contact_force_n`` has, per part of
+    the robot (the base, each link, the handle), the largest contact force of the tick.
     External forces: ``forces.force_at(t)`` at the handle body's origin
     (world frame), applied through ``xfrc_applied`` with the moment about the body's COM;
     a segment on another body (``body``) likewise at that body's origin (not in the
@@ -61,6 +78,7 @@ class MujocoPlant(Plant):
         realism_cfg: RealismConfig | None = None,
         forces: ForceSchedule | None = None,
         control_dt_s: float = 0.01,
+        obstacles=(),
     ) -> None:
         self.robot = robot
         self.cfg = plant_cfg or PlantConfig()
@@ -80,9 +98,9 @@ class MujocoPlant(Plant):
         # way: every tick then lasts at least one step (the ticks keep their order)
         self._jitter_max_steps = (k - 1) // 2
 
-        self.model = copy.deepcopy(robot.mj_model)  # our own: we edit friction and armature
+        # our own, with the obstacles and the contact filter (we edit friction and damping)
+        self.model, self._contact_part, self.contact_parts = plant_model(robot, obstacles)
         self.model.opt.timestep = self.physics_dt_s
-        self.model.dof_armature[:N_BASE] = _BASE_ARMATURE
         if not _can_touch(self.model):  # collision detection could only ever find nothing
             self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self._fv = (
@@ -110,6 +128,11 @@ class MujocoPlant(Plant):
         self._g = np.zeros(N_ARM)  # the servo's gravity feed-forward (Nm; zero without)
         self._f_ext = np.zeros(3)
         self.saturation_ticks = np.zeros(N_ARM, dtype=int)
+        self._contact_tick = np.zeros(N_CONTACT_PARTS)  # the tick's largest contact forces
+        self._contact_step = np.zeros((N_CONTACT_PARTS, 3))
+        self._f6 = np.zeros(6)
+        self._e_int_b = np.zeros(N_BASE)  # the base drive's integral (m, m, rad)
+        self._f_base_max = np.array([self.cfg.base_force_max_n, self.cfg.base_torque_max_nm])
         # Per-step constants and kept views (MjData / MjModel arrays never move; the
         # plant owns both): the physics step is many small operations around one mj_step.
         d, m = self.data, self.model
@@ -117,7 +140,9 @@ class MujocoPlant(Plant):
         self._qpos_b, self._qpos_m = d.qpos[:N_BASE], d.qpos[N_BASE:]
         self._qvel_b, self._qvel_m = d.qvel[:N_BASE], d.qvel[N_BASE:]
         self._qfrc_m = d.qfrc_applied[N_BASE:]
+        self._qfrc_b = d.qfrc_applied[:N_BASE]
         self._damping_m = m.dof_damping[N_BASE:]
+        self._damping_b = m.dof_damping[:N_BASE]
         self._frictionloss_m = m.dof_frictionloss[N_BASE:]
         self._xpos_h, self._xipos_h = d.xpos[self._handle_id], d.xipos[self._handle_id]
         self._xfrc_h = d.xfrc_applied[self._handle_id]
@@ -152,6 +177,9 @@ class MujocoPlant(Plant):
         mujoco.mj_forward(self.model, self.data)
         self._q_ref[:] = q0[N_BASE:]
         self._e_int[:] = 0.0
+        self._e_int_b[:] = 0.0
+        self._base_gains = self._drive_gains()
+        self._contact_tick[:] = 0.0
         self._u[:] = 0.0
         self._u_wheels[:] = 0.0
         self._servo_torque()
@@ -202,6 +230,7 @@ class MujocoPlant(Plant):
         n = self.substeps + offset - self._offset_steps
         self._offset_steps = offset
         self._sat_tick[:] = False
+        self._contact_tick[:] = 0.0
         for _ in range(n):
             self._physics_step()
         if self.data.warning[_BADQACC].number:  # MuJoCo reset its state: stop here
@@ -220,6 +249,7 @@ class MujocoPlant(Plant):
             f_payload_world_n=self.forces.force_at(self.t_s, "payload"),
             tau_applied_nm=self._tau.copy(),
             saturated=self._sat_tick.copy(),
+            contact_force_n=self._contact_tick.copy(),
         )
 
     def set_torque_limit_nm(self, tau_lim_nm: np.ndarray) -> None:
@@ -238,6 +268,35 @@ class MujocoPlant(Plant):
         self._feed_forward()
         _servo(self._gains, self._q_ref, self._qpos_m, self._qvel_m, self._u_m, self._e_int,
                self._g, self._tau, self._sat, self._e)  # fmt: skip
+
+    def _drive_gains(self) -> np.ndarray:
+        """The base drive's [K_v, K_i, limit] for x and y (one row, the planar force) and
+        for the yaw, from the base's mass and its yaw inertia at the present state."""
+        full = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, self.data, full)
+        tau = max(_BASE_TAU_S, _BASE_TAU_STEPS * self.physics_dt_s)
+        m_xy, i_yaw = float(full[0, 0]), float(full[2, 2])
+        return np.array(
+            [[m / tau, m / (4.0 * tau * tau), lim] for m, lim in
+             ((m_xy, self._f_base_max[0]), (i_yaw, self._f_base_max[1]))]
+        )  # fmt: skip
+
+    def _contacts(self) -> None:
+        """The last physics step's contact forces, summed per part of the robot (world
+        frame; a contact pushes its two geoms apart), into the tick's largest."""
+        d, acc = self.data, self._contact_step
+        acc[:] = 0.0
+        part, f6 = self._contact_part, self._f6
+        for c in range(d.ncon):
+            mujoco.mj_contactForce(self.model, d, c, f6)
+            con = d.contact[c]
+            f_world = con.frame.reshape(3, 3).T @ f6[:3]  # on geom 2, from geom 1
+            p1, p2 = part[con.geom1], part[con.geom2]
+            if p1 >= 0:
+                acc[p1] -= f_world
+            if p2 >= 0:
+                acc[p2] += f_world
+        np.maximum(self._contact_tick, np.linalg.norm(acc, axis=1), out=self._contact_tick)
 
     def _feed_forward(self) -> None:
         """The servo's gravity feed-forward g(q) at the present state into ``_g`` (it
@@ -263,14 +322,15 @@ class MujocoPlant(Plant):
     def _physics_step(self) -> None:
         dt = self.physics_dt_s
         qvel_m = self._qvel_m
-        # base: kinematic, P(theta at mid-step) u_b, the wheels rate-limited toward the command
+        # base: the drive toward P(theta at mid-step) u_w, the wheels rate-limited toward
+        # the command; its -K_v v part goes to MuJoCo's implicit joint damping
         step, u_w = self._wheel_step, self._u_wheels
         u_w += np.minimum(np.maximum(self._u_b - u_w, -step), step)
         theta = float(self._qpos[2])
-        dq_b = self._base.base_velocity(u_w, theta)
-        dq_b = self._base.base_velocity(u_w, theta + self._half_dt * float(dq_b[2]))
-        q_b_next = self._qpos_b + dt * dq_b
-        self._qvel_b[:] = dq_b
+        v_ref = self._base.base_velocity(u_w, theta)
+        v_ref = self._base.base_velocity(u_w, theta + self._half_dt * float(v_ref[2]))
+        _base_drive(self._base_gains, v_ref, self._qvel_b, self._e_int_b, dt, self._damping_b,
+                    self._qfrc_b)  # fmt: skip
         # arm: servo reference, torque, saturation; the servo's -K_d dq part goes to
         # MuJoCo's implicit joint damping (see _arm_step)
         self._q_ref += dt * self._u_m
@@ -280,13 +340,12 @@ class MujocoPlant(Plant):
             dt, self._damping_is_free, self._tau, self._sat, self._e, self._sat_tick,
             self._damping_m, self._qfrc_m,
         )  # fmt: skip
-        # the base's qfrc_applied stays zero: mj_resetData zeroed it, nothing writes it
         if self.friction is not None:
             self._frictionloss_m[:] = self.friction.magnitude_nm(qvel_m)
         self._apply_force(self.t_s)
         mujoco.mj_step(self.model, self.data)
-        self._qpos_b[:] = q_b_next
-        self._qvel_b[:] = self._base.base_velocity(u_w, float(q_b_next[2]))
+        if self.data.ncon:
+            self._contacts()
         self._steps += 1
         self.t_s = self._steps * dt
 
@@ -344,6 +403,36 @@ def _arm_step(gains, q_ref, qpos_m, qvel_m, u_m, e_int, g, dt, damping_is_free, 
                 damping_m[i] = free[i]
         qfrc_m[i] = tau[i] + kd_i * qvel_m[i]
     return not any_sat
+
+
+@kernel((M, V, V, V, F8, V, V))
+def _base_drive(gains, v_ref, qvel_b, e_int_b, dt, damping_b, qfrc_b):  # pragma: no cover
+    """The base drive's force for one physics step (the class docstring): per row of
+    ``gains`` ([K_v, K_i, limit] of the planar force, then of the yaw torque),
+    qfrc = K_v v_ref + K_i int(e) with K_v as MuJoCo's implicit joint damping, or, where
+    the explicit force K_v (v_ref - v) + K_i int(e) passes the limit, that force scaled
+    to it, undamped, its integral frozen (a saturated drive's force is constant)."""
+    kv, ki, lim = gains[0, 0], gains[0, 1], gains[0, 2]
+    fx = kv * (v_ref[0] - qvel_b[0]) + ki * e_int_b[0]
+    fy = kv * (v_ref[1] - qvel_b[1]) + ki * e_int_b[1]
+    n = math.sqrt(fx * fx + fy * fy)
+    if n > lim:
+        qfrc_b[0], qfrc_b[1] = fx * lim / n, fy * lim / n
+        damping_b[0] = damping_b[1] = 0.0
+    else:
+        for i in range(2):
+            e_int_b[i] += dt * (v_ref[i] - qvel_b[i])
+            qfrc_b[i] = kv * v_ref[i] + ki * e_int_b[i]
+            damping_b[i] = kv
+    kv, ki, lim = gains[1, 0], gains[1, 1], gains[1, 2]
+    t = kv * (v_ref[2] - qvel_b[2]) + ki * e_int_b[2]
+    if abs(t) > lim:
+        qfrc_b[2] = min(max(t, -lim), lim)
+        damping_b[2] = 0.0
+    else:
+        e_int_b[2] += dt * (v_ref[2] - qvel_b[2])
+        qfrc_b[2] = kv * v_ref[2] + ki * e_int_b[2]
+        damping_b[2] = kv
 
 
 @kernel((V, V, V, V))
