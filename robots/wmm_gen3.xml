@@ -4,10 +4,11 @@
   Written for wmm_qp from Kinova's published Gen3 kinematic and inertial parameters (the
   Gen3 user guide and its URDF; joint frames given there as URDF xyz + rpy are written here as
   pos + quat). The world frame, the mobile base frame and the arm base frame coincide at
-  the start, as in the paper (sec. 4.1). Geometry is simple primitives: no robot geom
-  collides in the physics (contype = conaffinity = 0; the base moves kinematically); the
-  clearance queries (obstacles, self-collision) use the geoms that wmm_gen3.toml's
-  [collision] table names.
+  the start, as in the paper (sec. 4.1). Geometry is simple primitives, none in contact
+  as written here (contype = conaffinity = 0): the simulated plant (wmm_qp/sim/plant_model.py)
+  puts the geoms that wmm_gen3.toml's [collision] table names in contact with the floor,
+  the obstacles and each other (its self pairs), and the clearance queries use the same
+  geoms.
 
   Generalized coordinates q = [x_b, y_b, theta_b, q_1 .. q_7] (the paper's ordering).
   Base parameters (wheel radius, l1, l2) live in wmm_gen3.toml beside this file.
@@ -40,7 +41,7 @@
       <joint name="base_x" type="slide" axis="1 0 0"/>
       <joint name="base_y" type="slide" axis="0 1 0"/>
       <joint name="base_yaw" type="hinge" axis="0 0 1"/>
-      <!-- chassis (look only; the base is kinematic, its inertia never enters the arm dynamics) -->
+      <!-- chassis: its mass and inertia are what the plant's base drive moves -->
       <inertial pos="0 0 -0.2" mass="40" diaginertia="1.2 1.6 2.4"/>
       <geom name="chassis" type="box" pos="0.12 0 -0.22" size="0.38 0.26 0.09" rgba="0.20 0.35 0.55 1"/>
       <geom name="mast" type="cylinder" pos="0 0 -0.07" size="0.07 0.07" rgba="0.25 0.27 0.30 1"/>

@@ -22,8 +22,9 @@ points slide on the surfaces, which changes d only at second order)
     dd/dt = n^T (J_2(p_2) - J_1(p_1)) dq,
 
 J_i(p) the world-frame Jacobian of the point p fixed to geom i's body (zero for an
-obstacle). Nothing here changes the simulated physics: the obstacles are not in the
-plant's contact model, so a collision is measured, not simulated.
+obstacle). Nothing here changes the simulated physics: this model is the controller's
+and the truth metrics' geometry; the plant has its own, in contact
+(:mod:`wmm_qp.sim.plant_model`).
 """
 
 from __future__ import annotations

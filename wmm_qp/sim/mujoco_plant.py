@@ -132,6 +132,7 @@ class MujocoPlant(Plant):
         self._contact_step = np.zeros((N_CONTACT_PARTS, 3))
         self._f6 = np.zeros(6)
         self._e_int_b = np.zeros(N_BASE)  # the base drive's integral (m, m, rad)
+        self._v_ref_prev = np.zeros(N_BASE)  # the drive's last velocity reference
         self._f_base_max = np.array([self.cfg.base_force_max_n, self.cfg.base_torque_max_nm])
         # Per-step constants and kept views (MjData / MjModel arrays never move; the
         # plant owns both): the physics step is many small operations around one mj_step.
@@ -178,6 +179,7 @@ class MujocoPlant(Plant):
         self._q_ref[:] = q0[N_BASE:]
         self._e_int[:] = 0.0
         self._e_int_b[:] = 0.0
+        self._v_ref_prev[:] = 0.0
         self._base_gains = self._drive_gains()
         self._contact_tick[:] = 0.0
         self._u[:] = 0.0
@@ -270,14 +272,14 @@ class MujocoPlant(Plant):
                self._g, self._tau, self._sat, self._e)  # fmt: skip
 
     def _drive_gains(self) -> np.ndarray:
-        """The base drive's [K_v, K_i, limit] for x and y (one row, the planar force) and
-        for the yaw, from the base's mass and its yaw inertia at the present state."""
+        """The base drive's [K_v, K_i, limit, m] for x and y (one row, the planar force)
+        and for the yaw, from the base's mass and its yaw inertia at the present state."""
         full = np.zeros((self.model.nv, self.model.nv))
         mujoco.mj_fullM(self.model, self.data, full)
         tau = max(_BASE_TAU_S, _BASE_TAU_STEPS * self.physics_dt_s)
         m_xy, i_yaw = float(full[0, 0]), float(full[2, 2])
         return np.array(
-            [[m / tau, m / (4.0 * tau * tau), lim] for m, lim in
+            [[m / tau, m / (4.0 * tau * tau), lim, m] for m, lim in
              ((m_xy, self._f_base_max[0]), (i_yaw, self._f_base_max[1]))]
         )  # fmt: skip
 
@@ -329,8 +331,8 @@ class MujocoPlant(Plant):
         theta = float(self._qpos[2])
         v_ref = self._base.base_velocity(u_w, theta)
         v_ref = self._base.base_velocity(u_w, theta + self._half_dt * float(v_ref[2]))
-        _base_drive(self._base_gains, v_ref, self._qvel_b, self._e_int_b, dt, self._damping_b,
-                    self._qfrc_b)  # fmt: skip
+        _base_drive(self._base_gains, v_ref, self._v_ref_prev, self._qvel_b, self._e_int_b, dt,
+                    self._damping_b, self._qfrc_b)  # fmt: skip
         # arm: servo reference, torque, saturation; the servo's -K_d dq part goes to
         # MuJoCo's implicit joint damping (see _arm_step)
         self._q_ref += dt * self._u_m
@@ -405,34 +407,44 @@ def _arm_step(gains, q_ref, qpos_m, qvel_m, u_m, e_int, g, dt, damping_is_free, 
     return not any_sat
 
 
-@kernel((M, V, V, V, F8, V, V))
-def _base_drive(gains, v_ref, qvel_b, e_int_b, dt, damping_b, qfrc_b):  # pragma: no cover
+@kernel((M, V, V, V, V, F8, V, V))
+def _base_drive(
+    gains, v_ref, v_ref_prev, qvel_b, e_int_b, dt, damping_b, qfrc_b
+):  # pragma: no cover
     """The base drive's force for one physics step (the class docstring): per row of
-    ``gains`` ([K_v, K_i, limit] of the planar force, then of the yaw torque),
-    qfrc = K_v v_ref + K_i int(e) with K_v as MuJoCo's implicit joint damping, or, where
-    the explicit force K_v (v_ref - v) + K_i int(e) passes the limit, that force scaled
-    to it, undamped, its integral frozen (a saturated drive's force is constant)."""
-    kv, ki, lim = gains[0, 0], gains[0, 1], gains[0, 2]
-    fx = kv * (v_ref[0] - qvel_b[0]) + ki * e_int_b[0]
-    fy = kv * (v_ref[1] - qvel_b[1]) + ki * e_int_b[1]
+    ``gains`` ([K_v, K_i, limit, m] of the planar force, then of the yaw torque),
+    qfrc = m a_ref + K_v v_ref + K_i int(e) with K_v as MuJoCo's implicit joint damping
+    (a_ref the reference's acceleration since the last step: the base accelerates as the
+    wheels' ramp does, without the loop's overshoot), or, where the explicit force
+    m a_ref + K_v (v_ref - v) + K_i int(e) passes the limit, that force scaled to it,
+    undamped, its integral frozen (a saturated drive's force is constant).
+    ``v_ref_prev`` becomes ``v_ref``."""
+    kv, ki, lim, m = gains[0, 0], gains[0, 1], gains[0, 2], gains[0, 3]
+    ax, ay = (v_ref[0] - v_ref_prev[0]) / dt, (v_ref[1] - v_ref_prev[1]) / dt
+    # the errors at the step's start: against the reference of that instant
+    fx = m * ax + kv * (v_ref_prev[0] - qvel_b[0]) + ki * e_int_b[0]
+    fy = m * ay + kv * (v_ref_prev[1] - qvel_b[1]) + ki * e_int_b[1]
     n = math.sqrt(fx * fx + fy * fy)
     if n > lim:
         qfrc_b[0], qfrc_b[1] = fx * lim / n, fy * lim / n
         damping_b[0] = damping_b[1] = 0.0
     else:
-        for i in range(2):
-            e_int_b[i] += dt * (v_ref[i] - qvel_b[i])
-            qfrc_b[i] = kv * v_ref[i] + ki * e_int_b[i]
+        for i, a in ((0, ax), (1, ay)):
+            e_int_b[i] += dt * (v_ref_prev[i] - qvel_b[i])
+            qfrc_b[i] = m * a + kv * v_ref[i] + ki * e_int_b[i]
             damping_b[i] = kv
-    kv, ki, lim = gains[1, 0], gains[1, 1], gains[1, 2]
-    t = kv * (v_ref[2] - qvel_b[2]) + ki * e_int_b[2]
+    kv, ki, lim, m = gains[1, 0], gains[1, 1], gains[1, 2], gains[1, 3]
+    a = (v_ref[2] - v_ref_prev[2]) / dt
+    t = m * a + kv * (v_ref_prev[2] - qvel_b[2]) + ki * e_int_b[2]
     if abs(t) > lim:
         qfrc_b[2] = min(max(t, -lim), lim)
         damping_b[2] = 0.0
     else:
-        e_int_b[2] += dt * (v_ref[2] - qvel_b[2])
-        qfrc_b[2] = kv * v_ref[2] + ki * e_int_b[2]
+        e_int_b[2] += dt * (v_ref_prev[2] - qvel_b[2])
+        qfrc_b[2] = m * a + kv * v_ref[2] + ki * e_int_b[2]
         damping_b[2] = kv
+    for i in range(3):
+        v_ref_prev[i] = v_ref[i]
 
 
 @kernel((V, V, V, V))
