@@ -240,6 +240,12 @@ def test_led_towards_a_wall_the_cane_slides_along_it_and_stops_when_the_push_end
     task = load_task("tasks/corridor_walk.toml")
     hqp, pinv = run_task(task), run_task(task.with_overrides(controller={"kind": "pinv"}))
     assert hqp.metrics["collision_ticks"] == 0 and pinv.metrics["collision_ticks"] > 100
+    # the wall is in the physics: it stops pinv's base (0.38 m deep before) at MuJoCo's
+    # soft contact, a millimetre at most, pushing with the drive's force; hqp never touches
+    assert hqp.metrics["contact_ticks"] == 0
+    touched = pinv.metrics["contact_bodies"]["mobile_base"]
+    assert touched["ticks"] > 100 and touched["force_max_n"] > 0.9 * task.plant.base_force_max_n
+    assert pinv.metrics["min_clearance_m"] > -0.001
     safety = CollisionAvoidance.Options().safety_m
     assert hqp.metrics["min_clearance_m"] >= safety - 1e-4
     push = task.forces.segments[0]

@@ -178,3 +178,27 @@ def test_a_push_on_the_forearm_stops_the_robot_on_the_residual_of_a_joint(robot)
     assert residual and all(1 <= f["joint"] <= 7 and f["value"] > f["limit"] for f in residual)
     held = log["estimate_held"] > 0.5
     assert np.all(log["status"][held] == STATUS_CODES["safety_stop"])
+
+
+def test_an_elbow_that_meets_a_shelf_stops_the_robot_within_a_fifth_of_a_second(robot):
+    # led forward under a shelf with the collision constraint off: the forearm's top
+    # meets the shelf's edge, in the physics; the contact loads the joints away from
+    # the handle, and the check stops the robot before it presses on
+    from wmm_qp.robot.obstacle import Obstacle
+
+    shelf = Obstacle("shelf", "box", (0.85, 0.0, 0.6), (0.4, 0.6, 0.02))
+    push = ForceSchedule([ForceSegment(0.5, 3.0, (12.0, 0.0, 0.0), ramp_s=0.5)])
+    task = load_task(TASKS_DIR / "campaign.toml").with_overrides(
+        duration_s=3.0, forces=push, obstacles=(shelf,),
+        controller={"collision": False, "base_yaw_weight": 1e4},
+    )  # fmt: skip
+    result = run_task(task, robot=robot)
+    m, log = result.metrics, result.log
+    parts = set(m["contact_bodies"])
+    assert parts and parts.isdisjoint({"mobile_base", "handle"})  # an arm link alone
+    touching = np.flatnonzero(np.nan_to_num(log["contact_force_n"]).any(axis=1))
+    first = log["t_s"][touching[0]]
+    (stop,) = m["safety_stops"]
+    assert 0.0 <= stop["t_s"] - first < 0.2
+    x = log["x_ee_m"][touching[0] :, :2]
+    assert np.max(np.linalg.norm(x - x[0], axis=1)) < 0.01

@@ -300,7 +300,8 @@ def test_feae_gradient_every_n_ticks_holds_dq_n_between_and_keeps_h_current(robo
 
 
 def _old_physics_step(plant) -> None:
-    """The physics step written plainly: the servo, saturation, friction, the force."""
+    """The physics step written plainly: the base drive, the servo, saturation, friction,
+    the force."""
     import mujoco
 
     from wmm_qp.robot import N_BASE, N_WHEELS
@@ -309,10 +310,21 @@ def _old_physics_step(plant) -> None:
     step = plant._wheel_accel * dt
     plant._u_wheels += np.minimum(np.maximum(plant._u[:N_WHEELS] - plant._u_wheels, -step), step)
     theta = d.qpos[2]
-    dq_b = plant.robot.base.P(float(theta)) @ plant._u_wheels
-    dq_b = plant.robot.base.P(float(theta + 0.5 * dt * dq_b[2])) @ plant._u_wheels
-    q_b_next = d.qpos[:N_BASE] + dt * dq_b
-    d.qvel[:N_BASE] = dq_b
+    v_ref = plant.robot.base.P(float(theta)) @ plant._u_wheels
+    v_ref = plant.robot.base.P(float(theta + 0.5 * dt * v_ref[2])) @ plant._u_wheels
+    v_prev, e_b = plant._v_ref_prev, plant._e_int_b
+    for axes, (kv, ki, lim, m) in ((slice(0, 2), plant._base_gains[0]),
+                                   (slice(2, 3), plant._base_gains[1])):  # fmt: skip
+        a = (v_ref[axes] - v_prev[axes]) / dt
+        f = m * a + kv * (v_prev[axes] - d.qvel[axes]) + ki * e_b[axes]
+        if np.linalg.norm(f) > lim:  # saturated: the force at the limit, undamped
+            d.qfrc_applied[axes] = f * lim / np.linalg.norm(f)
+            plant.model.dof_damping[axes] = 0.0
+        else:
+            e_b[axes] += dt * (v_prev[axes] - d.qvel[axes])
+            d.qfrc_applied[axes] = m * a + kv * v_ref[axes] + ki * e_b[axes]
+            plant.model.dof_damping[axes] = kv
+    v_prev[:] = v_ref
     plant._q_ref += dt * plant._u[N_WHEELS:]
     q_m, dq_m = d.qpos[N_BASE:], d.qvel[N_BASE:]
     tau = plant.kp * (plant._q_ref - q_m) + plant.ki * plant._e_int
@@ -325,7 +337,6 @@ def _old_physics_step(plant) -> None:
     kd_implicit = np.where(sat, 0.0, plant.kd)
     plant.model.dof_damping[N_BASE:] = plant._fv + kd_implicit
     d.qfrc_applied[N_BASE:] = tau + kd_implicit * d.qvel[N_BASE:]
-    d.qfrc_applied[:N_BASE] = 0.0
     fr, x = plant.friction, d.qvel[N_BASE:] / plant.friction.vs_rad_s
     plant.model.dof_frictionloss[N_BASE:] = fr.fc_nm + (fr.fs_nm - fr.fc_nm) * np.exp(-(x * x))
     f = np.zeros(3)
@@ -336,9 +347,8 @@ def _old_physics_step(plant) -> None:
     lever = d.xpos[hid] - d.xipos[hid]
     d.xfrc_applied[hid] = np.concatenate([f, np.cross(lever, f)])
     mujoco.mj_step(plant.model, plant.data)
-    d.qpos[:N_BASE] = q_b_next
-    d.qvel[:N_BASE] = plant.robot.base.P(float(q_b_next[2])) @ plant._u_wheels
-    plant.t_s += dt
+    plant._steps += 1
+    plant.t_s = plant._steps * dt
 
 
 def test_fused_physics_step_equals_the_old_step_through_saturation_and_forces(robot):
@@ -369,6 +379,7 @@ def test_fused_physics_step_equals_the_old_step_through_saturation_and_forces(ro
             (a.data.qvel, b.data.qvel),
             (a._tau, b._tau),
             (a._e_int, b._e_int),
+            (a._e_int_b, b._e_int_b),
             (a._sat_tick, b._sat_tick),
             (a.model.dof_damping, b.model.dof_damping),
             (a.model.dof_frictionloss, b.model.dof_frictionloss),

@@ -47,13 +47,13 @@ class MujocoPlant(Plant):
     v_ref = P(theta_b) u_w (eq. 31, pure rolling, the heading at mid-step), through a
     proportional-integral velocity loop on the base joints,
 
-        F = sat( K_v (v_ref - v) + K_i int(v_ref - v) ),  |F_xy| <= ``base_force_max_n``,
-        |F_yaw| <= ``base_torque_max_nm``,
+        F = sat( m dv_ref/dt + K_v (v_ref - v) + K_i int(v_ref - v) ),
+        |F_xy| <= ``base_force_max_n``,  |F_yaw| <= ``base_torque_max_nm``,
 
     K_v = m / tau and K_i = m / (4 tau^2) per axis (m the base's mass, or its yaw inertia
     at the start; tau 2 ms, at least two physics steps): in free space the base is where
-    the kinematic integration of v_ref puts it, to tens of micrometres (the arm's reaction
-    and the accelerations are the integral's to carry), while a wall stops it with at
+    the kinematic integration of v_ref puts it, to micrometres (the feed-forward carries
+    the wheels' ramp, the integral the arm's reaction), while a wall stops it with at
     most the drive's force (the integral frozen while saturated: no wind-up behind the
     wall). The arm rides on it, so it feels the base's accelerations.
 
