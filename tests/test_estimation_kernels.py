@@ -123,11 +123,11 @@ def test_deadband_equals_the_numpy_formula():
             f = rng.normal(0, 3, 3) + (5.0 if 100 < k < 200 else 0.0)
             dt = 0.01 + 0.002 * rng.random()
             if filt > 0 and started:
-                f_lp += (1.0 - math.exp(-dt / filt)) * (f - f_lp)
+                f_lp += (1.0 - math.exp(-dt / filt)) * (np.abs(f) - f_lp)
             else:
-                f_lp[:] = f
+                f_lp[:] = np.abs(f)
             started = True
-            level = np.abs(f_lp)
+            level = f_lp
             on = np.where(on, level >= db.off_n, level >= width)
             out = db.apply(f, dt)
             assert out.tobytes() == np.where(on, f, 0.0).tobytes()

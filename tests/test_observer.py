@@ -273,3 +273,20 @@ def test_after_a_large_reconfiguration_the_ndob_keeps_its_bandwidth_and_its_esti
 
     assert settled_error(out) < 0.025
     assert settled_error(out0) > settled_error(out)
+
+
+def test_a_swinging_push_passes_the_deadband_whole_not_cut_after_each_zero_crossing():
+    # 10 N at 0.5 Hz in x: a signed low-pass (32 deg behind at 0.5 Hz) turned the axis off
+    # after each zero crossing of the force and cut the start of every half-period, a
+    # 21.5 deg lag of what passed; the low-passed size stays above 3 N throughout
+    from wmm_qp.estimation import Deadband
+
+    rng = np.random.default_rng(1)
+    db = Deadband(3.0, 0.2, 0.3)
+    t = np.arange(0.0, 10.0, 0.01)
+    f = np.zeros((t.size, 3))
+    f[:, 0] = 10.0 * np.sin(2 * np.pi * 0.5 * t)
+    f += rng.normal(0.0, 0.4, f.shape)
+    out = np.array([db.apply(fk, 0.01) for fk in f])
+    np.testing.assert_array_equal(out[100:, 0], f[100:, 0])  # passed whole after 1 s
+    assert not out[:, 1:].any()  # the noise alone on y and z never passes

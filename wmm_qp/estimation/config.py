@@ -51,8 +51,8 @@ class ObserverConfig:
     )
     deadband_filter_s: float = option(
         0.2,
-        "time constant of the low-pass the deadband decides on (the raw estimate passes);"
-        " 0 = decide on each tick's estimate",
+        "time constant of the low-pass of the estimate's size |f| the deadband decides on"
+        " (the raw estimate passes); 0 = decide on each tick's estimate",
         unit="s",
         nonnegative=True,
     )
