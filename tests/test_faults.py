@@ -250,7 +250,10 @@ def test_a_plant_that_diverges_under_pinv_stops_the_run_there_and_the_recording_
 
     # campaign seed 0, run 176: the arm stretched straight up, a 11 N push, a 23 N
     # payload; eq. 2 with the paper's eq. 30, whose dq_N is unbounded at the pole of H
-    # there, drives MuJoCo unstable at about 2.2 s
+    # there, flails the arm (joints at 50-100 rad/s). Since the base is driven (it takes
+    # joint 1's reaction) that alone no longer breaks MuJoCo; with a physics step as long
+    # as the control period (10 ms, where the servo's explicit K_p is unstable on the
+    # light wrist) it does, at about 1.4 s
     spec = CampaignSpec(runs=200, seed=0, controller="pinv")
     base = load_task(spec.base_task)
     task, desc = make_scenario(spec, 176, base, robot)
@@ -269,15 +272,16 @@ def test_a_plant_that_diverges_under_pinv_stops_the_run_there_and_the_recording_
         feae={"rise_max_per_s": 0.0},
     )
     rrd = tmp_path / "diverged.rrd"
-    result = run_task(task, robot=robot, rrd_path=rrd)
+    coarse = task.with_overrides(plant={"physics_dt_s": task.control_dt_s})
+    result = run_task(coarse, robot=robot, rrd_path=rrd)
     m = result.metrics
     assert m["plant_diverged_s"] is not None and not result.interrupted
     assert result.log.n < task.n_ticks  # stopped at that tick, not run on from a reset state
-    # (the plant's clock has the sampling jitter: it runs a few ms off the tick count)
+    # the last row is the tick before the step that diverged
     assert abs(result.log["t_s"][result.log.n - 1] - m["plant_diverged_s"]) < 0.05
     _, inspected = inspect_recording(rrd)
     assert inspected["plant_diverged_s"] == m["plant_diverged_s"]
-    # the same scenario under hqp stays stable to the end
+    # the same scenario under hqp, with the default 1 ms step, stays stable to the end
     hqp = run_task(task.with_overrides(controller={"kind": "hqp"}), robot=robot)
     assert hqp.metrics["plant_diverged_s"] is None and hqp.log.n == task.n_ticks
     assert hqp.metrics["torque_saturation_ticks"] == 0
