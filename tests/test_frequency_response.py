@@ -55,5 +55,8 @@ def test_from_the_true_force_the_observer_adds_its_first_order_lag(responses):
     for r in rs:
         lag = math.degrees(math.atan(2 * math.pi * r["frequency_hz"] / pole))  # 8.9 at 0.5 Hz
         assert -r["observer_phase_deg"] == pytest.approx(lag, abs=3.0), r
-        assert r["observer_gain"] == pytest.approx(1.0, abs=0.03), r
+        # the base is driven and the arm on it feels its accelerations, which the
+        # observer (the base at rest, Assumption 1) reads as a pull at the handle: the
+        # push reads 2% short at 0.5 Hz, 5% at 1 Hz (within 1% with the kinematic base)
+        assert 0.93 < r["observer_gain"] < 1.03, r
         assert r["phase_deg"] == pytest.approx(r["phase_est_deg"] + r["observer_phase_deg"])
