@@ -81,9 +81,7 @@ BY_NAME: dict[str, Status] = {s.name: s for s in STATUSES}
     BOUNDS_VIOLATED,
     WATCHDOG_HOLD,
     SAFETY_STOP,
-) = (
-    s.name for s in STATUSES
-)
+) = (s.name for s in STATUSES)
 STATUS_NAMES: tuple[str, ...] = tuple(s.name for s in STATUSES)
 STATUS_CODES: dict[str, int] = {s.name: s.code for s in STATUSES}
 # which applies when several do (a fallback is a fallback even if the primary was stuck;

@@ -483,8 +483,10 @@ class Recorder:
             layout.front["motion"] = "clearance"
         elif summary and summary.get("support_mode_triggers"):
             layout.front["motion"] = "support"
-        if summary and (summary.get("fault_ticks") or summary.get("fallback_ticks")):
-            layout.front["run"] = "status"  # the faults' and the fallbacks' trace
+        if summary and any(
+            summary.get(k) for k in ("fault_ticks", "fallback_ticks", "safety_stops")
+        ):
+            layout.front["run"] = "status"  # the faults', the fallbacks' and the stops' trace
         return layout.blueprint()
 
     def __enter__(self) -> Recorder:
