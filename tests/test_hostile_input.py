@@ -130,8 +130,10 @@ def test_a_load_far_beyond_the_rated_one_is_refused_and_an_overload_experiment_s
     rc, out, err = _run(capsys, str(task), "--no-rrd", "--quiet", "--json", "--set",
                         "allow_overload=true")  # fmt: skip
     metrics = json.loads(out)
-    assert rc == 0 and metrics["overload_ratio"] == pytest.approx(200.0)
+    assert metrics["overload_ratio"] == pytest.approx(200.0)
     assert "an overload experiment" in err and "200 times" in err
+    # the estimate check holds the robot under 10 kN: a safety stop, said aloud (exit 5)
+    assert rc == 5 and metrics["safety_stops"] and "safety stop" in err
     # a task within the factor is no experiment: no ratio, no line
     rc, out, err = _run(capsys, str(TASKS / "stumble.toml"), "--no-rrd", "--quiet", "--json",
                         "--duration", "0.1")  # fmt: skip
