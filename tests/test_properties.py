@@ -19,7 +19,7 @@ from wmm_qp.control.feae import FeaeConfig
 DT = 0.01
 TOL = 1e-6
 # the QP controllers give an already-violated torque row this much room (Nm) after their
-# recovery level, so that later levels are not pinned to a point (controllers/qp_base.py)
+# recovery level, so that later levels are not pinned to a point (control/hqp.py, _recover)
 RECOVERY_ROOM_NM = 1e-4
 SETTINGS = settings(
     max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]

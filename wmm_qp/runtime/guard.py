@@ -18,7 +18,7 @@ The observer's estimate is checked too (``check_estimate``): a force beyond
 ``F_EST_PLAUSIBLE_N`` in norm (or not finite), and every estimate for
 ``ESTIMATE_HOLDOFF_S`` after one, is withheld from the admittance, which gets zero force
 (the handle holds its pose); the controller still runs. Near the stretched-arm
-singularity the observer's force map is damped (observers/base.py), so its estimate
+singularity the observer's force map is damped (estimation/base.py), so its estimate
 stays near the sensed force there; this check is what is left for an estimate that goes
 wrong anyway (a diverging observer, a model far from the robot).
 """
