@@ -116,6 +116,19 @@ def test_the_check_trips_on_each_test_and_releases_after_a_quiet_second():
     assert c.trips == 1 and ONSET & c.check(0.2, np.array([0.0, 0.0, -120.0]), 0.01)
 
 
+@pytest.mark.parametrize(
+    "f_n",
+    [(30.0, 0.0, -110.0), (-40.0, 25.0, -120.0), (0.0, 60.0, -95.0)],  # falls onto the cane
+)
+def test_a_fall_onto_the_cane_within_150_n_is_no_magnitude_fault_and_a_larger_force_is(f_n):
+    c = _check()
+    f = np.array(f_n)
+    for k in range(100):  # reached over a second: no onset either
+        bits = c.check(0.01 * k, f * min(1.0, k / 100.0), 0.01)
+    assert not bits & MAGNITUDE and not c.held
+    assert c.check(1.01, f * 160.0 / np.linalg.norm(f), 0.01) & MAGNITUDE
+
+
 def test_a_held_robot_stays_held_while_the_estimate_stays_above_the_deadband():
     c = _check()
     c.check(0.0, np.array([0.0, 0.0, 0.0]), 0.01)
