@@ -111,9 +111,31 @@ def test_the_check_trips_on_each_test_and_releases_after_a_quiet_second():
     assert not c.held and c.trips == 1
     assert c.check(t + 0.2, np.array([0.0, 160.0, 0.0]), 0.02) & MAGNITUDE
     c = _check()
-    for k in range(20):  # 60 N in 0.1 s: 600 N/s
-        bits = c.check(0.01 * k, np.array([0.0, 0.0, -6.0 * min(k, 10)]), 0.01)
-    assert c.trips == 1 and ONSET & c.check(0.2, np.array([0.0, 0.0, -120.0]), 0.01)
+    for k in range(20):  # 60 N sideways in 0.1 s: 600 N/s
+        bits = c.check(0.01 * k, np.array([0.0, 6.0 * min(k, 10), 0.0]), 0.01)
+    assert c.trips == 1 and ONSET & c.check(0.2, np.array([0.0, 120.0, 0.0]), 0.01)
+
+
+@pytest.mark.parametrize("lateral_n", [0.0, 15.0, -25.0])
+def test_a_fast_downward_load_is_held_to_its_own_onset_rate(lateral_n):
+    # a user falling onto the cane: 60 N down in 0.1 s (600 N/s) with a little sideways
+    c = _check()
+    for k in range(20):
+        s = min(k, 10) / 10.0
+        bits = c.check(0.01 * k, np.array([0.0, lateral_n * s, -60.0 * s]), 0.01)
+        assert not bits & ONSET
+    # 120 N more down within 0.1 s (1200 N/s) is beyond a fall: tripped
+    tripped = 0
+    for k in range(20, 31):
+        s = min(k - 20, 10) / 10.0
+        tripped |= c.check(0.01 * k, np.array([0.0, lateral_n, -60.0 - 120.0 * s]), 0.01)
+    assert tripped & ONSET and c.trips == 1
+    # the same 600 N/s upward (a load that lifts the handle) counts against 500 N/s
+    c = _check()
+    tripped = 0
+    for k in range(20):
+        tripped |= c.check(0.01 * k, np.array([0.0, 0.0, 6.0 * min(k, 10)]), 0.01)
+    assert tripped & ONSET
 
 
 @pytest.mark.parametrize(
@@ -215,3 +237,22 @@ def test_an_elbow_that_meets_a_shelf_stops_the_robot_within_a_fifth_of_a_second(
     assert 0.0 <= stop["t_s"] - first < 0.2
     x = log["x_ee_m"][touching[0] :, :2]
     assert np.max(np.linalg.norm(x - x[0], axis=1)) < 0.01
+
+
+@pytest.mark.parametrize(("joint", "bias_nm"), [(5, 20.0), (1, 40.0), (2, 30.0), (6, 15.0)])
+def test_a_safety_stop_on_a_biased_torque_sensor_brings_the_robot_to_rest(joint, bias_nm):
+    # the brake must not read the doubted sensor as a joint past its limit (it then kept
+    # the previous command, and the handle went on at it for the whole stop)
+    faults = {"tau_spike_at_s": 0.0, "tau_spike_duration_s": 2.0, "tau_spike_joint": joint,
+              "tau_spike_nm": bias_nm, "tau_spike_ramp_s": 0.0}  # fmt: skip
+    task = load_task(TASKS_DIR / "campaign.toml").with_overrides(
+        duration_s=1.5, faults=faults, forces=ForceSchedule([])
+    )
+    result = run_task(task)
+    log, stops = result.log, result.metrics["safety_stops"]
+    assert stops, "the bias is caught"
+    t = log["t_s"]
+    after = t >= stops[0]["t_s"] + 0.4  # braked within the wheels' and joints' limits
+    assert np.abs(log["u_cmd"][after]).max() < 1e-6
+    xy = log["x_ee_m"][:, :2]
+    assert np.linalg.norm(xy - xy[0], axis=1).max() < 0.03

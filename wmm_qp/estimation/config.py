@@ -107,6 +107,15 @@ class ObserverConfig:
         unit="N/s",
         positive=True,
     )
+    onset_down_rate_max_n_s: float = option(
+        500.0,
+        "the estimate check: a downward load on the handle growing faster than this (over"
+        " 0.1 s) stops following; the rest of the change is held to onset_rate_max_n_s (a"
+        " user falling onto the cane loads it downward, at up to about 700 N/s as the"
+        " estimate sees it)",
+        unit="N/s",
+        positive=True,
+    )
     check_release_s: float = option(
         1.0,
         "after the estimate check tripped, following resumes once the estimate has passed"

@@ -16,9 +16,12 @@ and the robot drives itself. Three tests, every tick:
   those runs while its user walked on, and it caught no more faults of the safety
   family; a bias that looks exactly like a handle force shows as a large one, and a
   sudden one trips ``ONSET`` first).
-- ``ONSET``: ||f_e(t) - f_e(t - 0.1 s)|| / 0.1 s > ``onset_rate_max_n_s`` (a sensor
-  step reaches the estimate at the observer's 20 1/s; a stumble's 56 N in 0.2 s is
-  below 300 N/s).
+- ``ONSET``: the change d = f_e(t) - f_e(t - 0.1 s) over 0.1 s: a downward load that
+  grows (f_z < 0, d_z < 0) faster than ``onset_down_rate_max_n_s`` (1000 N/s), or the
+  rest of d faster than ``onset_rate_max_n_s`` (500 N/s). A sensor step reaches the
+  estimate at the observer's 20 1/s (30 Nm on joint 2: 707 N/s, mostly along x); a user
+  who falls onto the cane loads it downward: 75 N in 0.13 s read 512 N/s and held the
+  robot in 5 of 500 fall-risk runs while the whole change counted against 500 N/s.
 
 A trip (any of them) makes the loop hold the robot (braking command, the reference
 frozen) until every test has passed and the estimate has stayed within the deadband for
@@ -55,6 +58,8 @@ class EstimateCheck:
         self._residual_since_s: float | None = None
         self.force_max2 = float(cfg.force_max_n) ** 2
         self.rate_max_n_s = float(cfg.onset_rate_max_n_s)
+        self.down_rate_max_n_s = float(cfg.onset_down_rate_max_n_s)
+        self.down_rate_n_s = 0.0
         self.release_s = float(cfg.check_release_s)
         self.deadband_n = float(cfg.deadband_n)
         self._past: deque[tuple[float, np.ndarray]] = deque()
@@ -70,8 +75,12 @@ class EstimateCheck:
         while len(past) > 1 and t_s - past[1][0] >= RATE_WINDOW_S - 1e-9:
             past.popleft()
         t0, f0 = past[0]
-        d2, f2 = _squared_norms(f_world_n, f0)
-        self.rate_n_s = math.sqrt(d2) / (t_s - t0) if t_s - t0 >= RATE_WINDOW_S - 1e-9 else 0.0
+        d2, f2, down = _onset_parts(f_world_n, f0)
+        span = t_s - t0
+        if span >= RATE_WINDOW_S - 1e-9:
+            self.rate_n_s, self.down_rate_n_s = math.sqrt(d2) / span, down / span
+        else:
+            self.rate_n_s = self.down_rate_n_s = 0.0
         bits = 0
         if residual <= self.residual_max:
             self._residual_since_s = None
@@ -82,7 +91,7 @@ class EstimateCheck:
                 bits |= RESIDUAL
         if not f2 <= self.force_max2:
             bits |= MAGNITUDE
-        if self.rate_n_s > self.rate_max_n_s:
+        if self.rate_n_s > self.rate_max_n_s or self.down_rate_n_s > self.down_rate_max_n_s:
             bits |= ONSET
         if bits:
             if not self.held:
@@ -113,8 +122,13 @@ class EstimateCheck:
             value, limit = float(np.linalg.norm(f_world_n)), math.sqrt(self.force_max2)
             out.append(_figure("magnitude", "axis", axis, value, limit, "N"))
         if bits & ONSET:
-            axis = AXES[int(np.argmax(np.abs(f_world_n - self._past[0][1])))]
-            out.append(_figure("onset", "axis", axis, self.rate_n_s, self.rate_max_n_s, "N/s"))
+            if self.down_rate_n_s > self.down_rate_max_n_s:
+                out.append(_figure("onset", "axis", "z (down)", self.down_rate_n_s,
+                                   self.down_rate_max_n_s, "N/s"))  # fmt: skip
+            if self.rate_n_s > self.rate_max_n_s:
+                axis = AXES[int(np.argmax(np.abs(f_world_n - self._past[0][1])))]
+                out.append(_figure("onset", "axis", axis, self.rate_n_s, self.rate_max_n_s,
+                                   "N/s"))  # fmt: skip
         return out
 
 
@@ -151,7 +165,11 @@ def describe_trip(event: dict) -> str:
 
 
 @kernel((V, V))
-def _squared_norms(f, f0):  # pragma: no cover - compiled
-    """(||f - f0||^2, ||f||^2), the dot products BLAS's (np.dot), as numpy's ``@`` gives."""
+def _onset_parts(f, f0):  # pragma: no cover - compiled
+    """(||d'||^2, ||f||^2, g) of the change d = f - f0: g = -d_z where a downward load (f_z
+    < 0, the force on the robot) grows (d_z < 0), else 0, and d' = d without that part;
+    the dot products BLAS's (np.dot), as numpy's ``@`` gives."""
     d = f - f0
-    return np.dot(d, d), np.dot(f, f)
+    g = -d[2] if (f[2] < 0.0 and d[2] < 0.0) else 0.0
+    d[2] += g
+    return np.dot(d, d), np.dot(f, f), g

@@ -252,7 +252,9 @@ class Pipeline:
         if refused:
             return self._hold(OK if self.controller is None else FALLBACK, np.zeros(6))
         if est.held:  # the estimate check: the robot does not follow this estimate
-            return self._hold(SAFETY_STOP, np.zeros(6), ESTIMATE_HELD, (q, None, tau_m_nm))
+            # nor brake on the torque readings it doubts: a biased sensor read as a joint
+            # past its limit made the brake keep the previous command for the whole stop
+            return self._hold(SAFETY_STOP, np.zeros(6), ESTIMATE_HELD, (q, None, None))
         if self.watchdog is not None and self.watchdog.held:
             return self._hold(WATCHDOG_HOLD, np.zeros(6), 0, (q, est.f_est, tau_m_nm))
         # the torque bounds need the load the arm carries, deadband or not (the deadband is
