@@ -108,7 +108,7 @@ class ObserverConfig:
         positive=True,
     )
     onset_down_rate_max_n_s: float = option(
-        500.0,
+        1000.0,
         "the estimate check: a downward load on the handle growing faster than this (over"
         " 0.1 s) stops following; the rest of the change is held to onset_rate_max_n_s (a"
         " user falling onto the cane loads it downward, at up to about 700 N/s as the"
