@@ -362,13 +362,8 @@ def predicted_handle_z(log: RunLog) -> np.ndarray | None:
     m_d, b_d, k_d = (np.asarray(g, dtype=float) for g in gains)
     dt = float(meta["control_dt_s"])
     den = m_d / dt + b_d + k_d * dt
-    status = log["status"]
-    held = (
-        (status == STATUS_CODES["fallback"])
-        | (status == STATUS_CODES["watchdog_hold"])
-        | (status == STATUS_CODES["safety_stop"])
-        | (log["nan_command"] > 0.5)
-    )
+    holds = [STATUS_CODES[s] for s in ("fallback", "watchdog_hold", "safety_stop")]
+    held = np.isin(log["status"], holds) | (log["nan_command"] > 0.5)
     x_e, dx_e, f = np.zeros(3), np.zeros(3), np.zeros(3)
     x, v = np.empty(3), np.empty(3)
     z_pred = np.empty(log.n)

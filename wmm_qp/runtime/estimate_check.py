@@ -41,7 +41,6 @@ from wmm_qp.compiled import V, kernel
 from wmm_qp.estimation.config import ObserverConfig
 
 RESIDUAL, MAGNITUDE, ONSET = 1, 2, 4
-TESTS = {RESIDUAL: "residual", MAGNITUDE: "magnitude", ONSET: "onset"}
 AXES = "xyz"
 RATE_WINDOW_S = 0.1  # the onset rate's difference span (s): 10 ticks of noise averaging
 RESIDUAL_PERSIST_S = 0.1  # the residual must stay above its bound this long (s)
