@@ -81,3 +81,11 @@ def test_the_ticks_functions_are_short():
             if isinstance(node, ast.FunctionDef):
                 length = node.end_lineno - node.lineno + 1
                 assert length <= 45, f"{rel}:{node.name} has {length} lines"
+
+
+def test_the_status_plot_draws_every_status_code_whole():
+    from wmm_qp.control.status import STATUSES
+    from wmm_qp.records.layout import Layout
+
+    y0, y1 = Layout({"control_dt_s": 0.01}, {}, "robot").plots()["status"].fixed
+    assert y0 <= min(s.code for s in STATUSES) and max(s.code for s in STATUSES) < y1

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wmm_qp.control.status import STATUSES
 from wmm_qp.control.status import legend as status_legend
 from wmm_qp.records.plot_frames import Frame, frame
 from wmm_qp.records.rrd import RUNLOG, SIM_TIME, SUMMARY_TABLE_PATH, rrb
@@ -120,8 +121,10 @@ class Layout:
                       min_span=0.2)  # fmt: skip
         p["w"] = Plot("||W_tau g|| (Nm)", (f"{RUNLOG}/tau_w_norm",), (), FEAE_PX,
                       min_span=1.0)  # fmt: skip
+        # every code drawn whole, the newest (the watchdog's, the safety stop's) too
+        top = float(max(s.code for s in STATUSES)) + 0.5
         p["status"] = Plot(f"status ({status_legend()})", (f"{RUNLOG}/status",), (), RUN_PX,
-                           fixed=(0.0, 5.0))  # fmt: skip
+                           fixed=(0.0, top))  # fmt: skip
         e = "/plots/solve_time_ms"
         p["solve"] = Plot(f"solve time, rolling {SOLVE_WINDOW_S:g} s median and max (ms)", (e,),
                           self._names(e), RUN_PX, min_span=1.2 * dt_ms,
