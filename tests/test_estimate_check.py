@@ -138,6 +138,31 @@ def test_a_fast_downward_load_is_held_to_its_own_onset_rate(lateral_n):
     assert tripped & ONSET
 
 
+@pytest.mark.parametrize("lean_n", [(0.0, 0.0, -60.0), (30.0, 0.0, -75.0), (-10.0, 20.0, -95.0)])
+def test_a_lean_let_go_at_once_unloads_at_the_downward_rate_and_a_pull_past_zero_does_not(
+    lean_n,
+):
+    lean = np.array(lean_n)
+    c = _check()
+    for k in range(150):  # the lean builds over a second
+        c.check(0.01 * k, lean * min(1.0, k / 100.0), 0.01)
+    assert not c.held
+    # let go: the vertical load gone in 0.1 s (600-950 N/s), the lateral part with it
+    for k in range(150, 171):
+        s = max(0.0, 1.0 - (k - 150) / 10.0)
+        bits = c.check(0.01 * k, lean * s, 0.01)
+        assert not bits & ONSET, (k, c.down_rate_n_s, c.rate_n_s)
+    # the same release carried on to an upward pull as large: the pull counts against 500 N/s
+    c = _check()
+    for k in range(150):
+        c.check(0.01 * k, lean * min(1.0, k / 100.0), 0.01)
+    tripped = 0
+    for k in range(150, 171):
+        s = max(-1.0, 1.0 - 2.0 * (k - 150) / 10.0)  # the rest: 600-950 N/s up
+        tripped |= c.check(0.01 * k, np.array([0.0, 0.0, lean[2] * s]), 0.01)
+    assert tripped & ONSET
+
+
 @pytest.mark.parametrize(
     "f_n",
     [(30.0, 0.0, -110.0), (-40.0, 25.0, -120.0), (0.0, 60.0, -95.0)],  # falls onto the cane

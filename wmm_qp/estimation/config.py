@@ -109,10 +109,10 @@ class ObserverConfig:
     )
     onset_down_rate_max_n_s: float = option(
         1000.0,
-        "the estimate check: a downward load on the handle growing faster than this (over"
-        " 0.1 s) stops following; the rest of the change is held to onset_rate_max_n_s (a"
-        " user falling onto the cane loads it downward, at up to about 700 N/s as the"
-        " estimate sees it)",
+        "the estimate check: a downward load on the handle growing or released faster than"
+        " this (over 0.1 s) stops following; the rest of the change is held to"
+        " onset_rate_max_n_s (a user falling onto the cane loads it downward, at up to about"
+        " 700 N/s as the estimate sees it, and one who lets go unloads it as fast)",
         unit="N/s",
         positive=True,
     )

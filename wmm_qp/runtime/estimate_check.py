@@ -17,11 +17,13 @@ and the robot drives itself. Three tests, every tick:
   family; a bias that looks exactly like a handle force shows as a large one, and a
   sudden one trips ``ONSET`` first).
 - ``ONSET``: the change d = f_e(t) - f_e(t - 0.1 s) over 0.1 s: a downward load that
-  grows (f_z < 0, d_z < 0) faster than ``onset_down_rate_max_n_s`` (1000 N/s), or the
-  rest of d faster than ``onset_rate_max_n_s`` (500 N/s). A sensor step reaches the
-  estimate at the observer's 20 1/s (30 Nm on joint 2: 707 N/s, mostly along x); a user
-  who falls onto the cane loads it downward: 75 N in 0.13 s read 512 N/s and held the
-  robot in 5 of 500 fall-risk runs while the whole change counted against 500 N/s.
+  grows (f_z < 0, d_z < 0) or is released (d_z > 0, down to no load) faster than
+  ``onset_down_rate_max_n_s`` (1000 N/s), or the rest of d faster than
+  ``onset_rate_max_n_s`` (500 N/s). A sensor step reaches the estimate at the observer's
+  20 1/s (30 Nm on joint 2: 707 N/s, mostly along x); a user who falls onto the cane
+  loads it downward: 75 N in 0.13 s read 512 N/s and held the robot in 5 of 500
+  fall-risk runs while the whole change counted against 500 N/s; a user who lets go of a
+  50 N lean at once unloads it as fast (510-528 N/s held 3 of 500 runs).
 
 A trip (any of them) makes the loop hold the robot (braking command, the reference
 frozen) until every test has passed and the estimate has stayed within the deadband for
@@ -122,7 +124,7 @@ class EstimateCheck:
             out.append(_figure("magnitude", "axis", axis, value, limit, "N"))
         if bits & ONSET:
             if self.down_rate_n_s > self.down_rate_max_n_s:
-                out.append(_figure("onset", "axis", "z (down)", self.down_rate_n_s,
+                out.append(_figure("onset", "axis", "z (vertical load)", self.down_rate_n_s,
                                    self.down_rate_max_n_s, "N/s"))  # fmt: skip
             if self.rate_n_s > self.rate_max_n_s:
                 axis = AXES[int(np.argmax(np.abs(f_world_n - self._past[0][1])))]
@@ -165,10 +167,16 @@ def describe_trip(event: dict) -> str:
 
 @kernel((V, V))
 def _onset_parts(f, f0):  # pragma: no cover - compiled
-    """(||d'||^2, ||f||^2, g) of the change d = f - f0: g = -d_z where a downward load (f_z
-    < 0, the force on the robot) grows (d_z < 0), else 0, and d' = d without that part;
+    """(||d'||^2, ||f||^2, g) of the change d = f - f0: g = |d_z| of a downward load (the
+    force on the robot, f_z < 0) that grows (d_z < 0) or is released (f0_z < 0, d_z > 0, up
+    to -f0_z: beyond it the load is an upward pull), else 0, and d' = d without that part;
     the dot products BLAS's (np.dot), as numpy's ``@`` gives."""
     d = f - f0
-    g = -d[2] if (f[2] < 0.0 and d[2] < 0.0) else 0.0
-    d[2] += g
+    g = 0.0
+    if f[2] < 0.0 and d[2] < 0.0:
+        g = -d[2]
+        d[2] = 0.0
+    elif f0[2] < 0.0 and d[2] > 0.0:
+        g = min(d[2], -f0[2])
+        d[2] -= g
     return np.dot(d, d), np.dot(f, f), g
