@@ -12,9 +12,11 @@ import math
 import numpy as np
 import pytest
 
-from wmm_qp.apps.bench import DEFAULT_TASK, PHASES, PipelineTick, record_workload, stats_us
 from wmm_qp.apps.cli import main
 from wmm_qp.task import load_task
+from wmm_qp_tools.bench.candidates import PHASES, PipelineTick
+from wmm_qp_tools.bench.stats import stats_us
+from wmm_qp_tools.bench.workload import DEFAULT_TASK, record_workload
 
 QUICK = ["--json", "--quiet", "--ticks", "4", "--replay-s", "0.004", "--long-ticks", "6",
          "--rtf-seconds", "0.01", "--rtf-repeats", "1"]  # fmt: skip
@@ -140,8 +142,10 @@ def test_the_peer_process_answers_mink_commands_equal_to_this_process(robot, tmp
     import sys
     from pathlib import Path
 
-    from wmm_qp.apps.bench import MinkSolveIk, PeerProcess, _targets, peer_problem_file
     from wmm_qp.errors import WmmError
+    from wmm_qp_tools.bench.candidates import MinkSolveIk
+    from wmm_qp_tools.bench.peer import PeerProcess, peer_problem_file
+    from wmm_qp_tools.bench.workload import _targets
 
     targets = _targets(record_workload(load_task(DEFAULT_TASK), robot, seconds=0.005), robot)
     peer_problem_file(tmp_path / "problem.npz", robot, targets)
@@ -164,7 +168,7 @@ def test_the_peer_process_answers_mink_commands_equal_to_this_process(robot, tmp
 
 
 def test_compare_commands_counts_equal_ticks_and_ticks_without_a_solution():
-    from wmm_qp.apps.bench import compare_commands
+    from wmm_qp_tools.bench.peer import compare_commands
 
     ours = [np.array([1.0, 2.0]), np.array([1.0, 0.0]), None]
     theirs = [[1.0, 2.0 + 1e-9], [1.5, 0.0], [0.0, 0.0]]

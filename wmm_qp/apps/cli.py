@@ -619,7 +619,7 @@ def _lazy(module: str, add_args: str, command: str) -> tuple[Callable, Callable]
 
 
 _register("bench", "per-tick latency benchmark against pinv and mink (BENCHMARKS.md)",
-          *_lazy("wmm_qp.apps.bench", "add_bench_args", "cmd_bench"))  # fmt: skip
+          *_lazy("wmm_qp_tools.bench.command", "add_bench_args", "cmd_bench"))  # fmt: skip
 _register("campaign", "randomized safety scenarios in parallel, and a table of what broke",
           *_lazy("wmm_qp.apps.campaign", "add_campaign_args", "cmd_campaign"))  # fmt: skip
 _register("screenshot", "PNG screenshots of a recording's layout at given times (rerun viewer)",
@@ -782,7 +782,7 @@ PRELOAD = {
     "compare": _SIMULATION,
     "reproduce": ("wmm_qp.apps.reproduce", *_SIMULATION),
     "campaign": ("wmm_qp.apps.campaign", *_SIMULATION),
-    "bench": ("wmm_qp.apps.bench", *_SIMULATION),
+    "bench": ("wmm_qp_tools.bench.run", *_SIMULATION),
     "inspect": ("wmm_qp.records.inspection",),
     "kinematics": ("wmm_qp.robot.model",),  # not the packages: they load on first use
     "solvers": ("wmm_qp.control.qp.registry",),
