@@ -145,9 +145,9 @@ def test_the_peer_process_answers_mink_commands_equal_to_this_process(robot, tmp
     from wmm_qp.errors import WmmError
     from wmm_qp_tools.bench.candidates import MinkSolveIk
     from wmm_qp_tools.bench.peer import PeerProcess, peer_problem_file
-    from wmm_qp_tools.bench.workload import _targets
+    from wmm_qp_tools.bench.workload import ee_targets
 
-    targets = _targets(record_workload(load_task(DEFAULT_TASK), robot, seconds=0.005), robot)
+    targets = ee_targets(record_workload(load_task(DEFAULT_TASK), robot, seconds=0.005), robot)
     peer_problem_file(tmp_path / "problem.npz", robot, targets)
     peer = PeerProcess(Path(sys.executable), tmp_path / "problem.npz")
     try:

@@ -183,6 +183,7 @@ def test_a_safety_stop_is_said_aloud_with_its_figures_and_is_no_qp_failure(capsy
     import json
 
     from wmm_qp.apps import cli
+    from wmm_qp.apps.session import EXIT_SAFETY_STOP
 
     bias = ["tau_spike_at_s=0.5", "tau_spike_duration_s=5", "tau_spike_joint=2",
             "tau_spike_nm=30"]  # fmt: skip
@@ -191,7 +192,7 @@ def test_a_safety_stop_is_said_aloud_with_its_figures_and_is_no_qp_failure(capsy
     rc = cli.main(["run", task, *sets, "--duration", "1.5", "--no-rrd", "--quiet", "--json"])
     out, err = capsys.readouterr()
     m = json.loads(out)
-    assert rc == cli.EXIT_SAFETY_STOP
+    assert rc == EXIT_SAFETY_STOP
     (stop,) = m["safety_stops"]
     assert 0.5 < stop["t_s"] < 0.6 and stop["released_s"] is None
     assert stop["figures"] and all(f["value"] > f["limit"] for f in stop["figures"])

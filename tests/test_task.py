@@ -102,11 +102,12 @@ def test_tasks_readme_documents_every_option_as_the_code_defines_it():
 
 def test_every_reproduction_row_has_a_check_that_can_fail_and_pinv_reports_no_backend(robot):
     # the rows from short runs of every experiment: what matters here is each row's rule
-    from wmm_qp.apps.reproduce import EXPERIMENTS, _task_for, build_rows
     from wmm_qp.runtime.run import run_task
+    from wmm_qp_tools.reproduce.experiments import EXPERIMENTS, task_for
+    from wmm_qp_tools.reproduce.table import build_rows
 
     results = {
-        e.key: run_task(_task_for(e).with_overrides(duration_s=0.05), robot=robot)
+        e.key: run_task(task_for(e).with_overrides(duration_s=0.05), robot=robot)
         for e in EXPERIMENTS
     }
     rows = build_rows(results)

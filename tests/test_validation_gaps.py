@@ -84,7 +84,7 @@ def test_compare_refuses_a_bad_list_before_running_anything(
 @pytest.mark.parametrize("body", ["", "forearm_link"], ids=["handle", "forearm"])
 def test_a_force_the_arm_cannot_hold_is_named_as_the_cause_of_a_divergence(tmp_path, body):
     # 1e9 N is past a task file's range (and refused there); built in Python it runs
-    from wmm_qp.apps.cli import run_outcome
+    from wmm_qp.apps.run_command import run_outcome
     from wmm_qp.runtime.run import run_task
     from wmm_qp.sim.forces import ForceSchedule, ForceSegment
     from wmm_qp.task import load_task

@@ -64,21 +64,14 @@ import multiprocessing
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from wmm_qp.apps.campaign_draws import draw_model_error, draw_start
-from wmm_qp.apps.campaign_fall_risk import (
-    CORNER_S,
-    FALL_RISK_S,
-    fall_risk_duration_s,
-    fall_risk_scenario,
-)
+from wmm_qp.apps.campaign_fall_risk import fall_risk_duration_s, fall_risk_scenario
+from wmm_qp.apps.campaign_safety import safety_scenario
 from wmm_qp.errors import UnknownChoiceError, WmmError
 from wmm_qp.paths import TASKS_DIR
-from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 
 BASE_TASK = TASKS_DIR / "campaign.toml"
 # each family's base task when --task is not given (the fall-risk cane is rated for the
@@ -89,7 +82,6 @@ STARTUP_S = 2.5
 # a day there): a larger count is a typo, and its bookkeeping alone would fill the memory
 MAX_RUNS = 100_000
 IN_FLIGHT_PER_WORKER = 2  # scenarios handed to the pool ahead of the finished ones
-FAULT_KINDS = ("none", "stale", "nan", "tau_spike", "solver_raises", "infeasible")
 # per-run metrics kept in the rows (deterministic ones only: no wall times)
 ROW_METRICS = (
     "torque_saturation_ticks",
@@ -197,142 +189,16 @@ def make_scenario(spec: CampaignSpec, index: int, base, robot) -> tuple[Any, dic
     elif spec.family == "fall_risk":
         overrides["duration_s"] = fall_risk_duration_s(index)
     task = base.with_overrides(**overrides) if overrides else base
-    if spec.family == "fall_risk":
-        changes, desc = fall_risk_scenario(spec, index, task, robot)
-        return task.with_overrides(**changes), desc
-    rng = np.random.default_rng([spec.seed, index])
-    T = task.duration_s
-
-    start, q0 = draw_start(rng, robot, 0.1)
-    special = rng.random()
-    limited = np.flatnonzero(np.isfinite(robot.q_upper))
-    if special < 0.05:
-        start, q0[3:] = "stretched", 0.0
-    elif special < 0.10:
-        j = int(rng.choice(limited))
-        q0[j] = _at_limit(robot, q0, j, upper=q0[j] > 0)
-        start = f"{start}+joint{j - 2}_at_limit"
-
-    segments, desc = [], {"index": index, "start": start}
-    push_dir = None
-    if rng.random() < 0.5:
-        f = float(rng.uniform(5.0, 30.0))
-        ready = min(spec.startup_s, 0.5 * T)  # a short --duration keeps half of it
-        t0 = float(rng.uniform(max(0.2, ready), max(0.2, ready) + 0.5 * (T - ready)))
-        segments.append(ForceSegment(t0, T + 1.0, (0.0, 0.0, -f), ramp_s=0.3, kind="payload"))
-        desc["payload_n"] = round(f, 2)
-    if rng.random() < 0.7:
-        f = float(rng.uniform(5.0, 15.0))
-        a = float(rng.uniform(-np.pi, np.pi))
-        t0 = float(rng.uniform(0.0, 0.5 * T))
-        length = float(rng.uniform(0.5, 1.5))
-        force = (f * np.cos(a), f * np.sin(a), 0.0)
-        push_dir = a
-        segments.append(ForceSegment(t0, t0 + length, force, ramp_s=0.2, kind="user"))
-        desc["push_n"] = round(f, 2)
-
-    kind = str(rng.choice(FAULT_KINDS))
-    t0 = float(rng.uniform(0.2, max(0.25, T - 0.5)))
-    t0 = max(0.0, min(t0, T - 0.05))  # inside a short run (changes nothing from T = 0.3 s)
-    window = [t0, t0 + float(rng.uniform(0.05, 0.4))]
-    faults: dict[str, Any] = {
-        "none": {},
-        "stale": {"stale_s": window},
-        "nan": {"nan_s": window},
-        "tau_spike": {
-            "tau_spike_at_s": t0,
-            "tau_spike_joint": int(rng.integers(1, 8)),
-            "tau_spike_nm": float(rng.uniform(-60.0, 60.0)),
-        },
-        "solver_raises": {"solver_raises_s": window},
-        "infeasible": {"infeasible_s": window},
-    }[kind]
-    desc["fault"] = kind
-    realism = draw_model_error(rng)
-    desc["mass_error"] = round(realism["mass_error"], 3)
-    obstacles = obstacles_around(np.random.default_rng([spec.seed, index, 1]), q0, robot, push_dir)
-    desc["obstacles"] = len(obstacles)
-    task = task.with_overrides(
-        name=f"campaign_{spec.seed}_{index}",
-        q0=q0,
-        forces=ForceSchedule(segments),
-        faults=faults,
-        realism=realism,
-        obstacles=obstacles,
-    )
-    return task, desc
-
-
-def _self_clear(robot, q: np.ndarray) -> bool:
-    """Whether no self-collision pair of the robot file overlaps at q."""
-    from wmm_qp.robot.clearance import ClearanceScene
-
-    if robot not in _SELF_SCENES:
-        _SELF_SCENES[robot] = ClearanceScene(robot.params, (), margin_m=0.0, self_margin_m=0.01)
-    c = _SELF_SCENES[robot].contacts(q)
-    return not (len(c) and (c.dist_m[~c.is_feature] < 0.0).any())
-
-
-def _at_limit(robot, q0: np.ndarray, j: int, upper: bool) -> float:
-    """Joint j 0.01 rad inside a limit: the drawn one, else the other, where the arm does
-    not pass through the robot there (the robot file's self-collision pairs: a start
-    inside the base is no start); failing both, the drawn one moved inward until clear."""
-    q = q0.copy()
-    sides = [robot.q_upper[j] - 0.01, robot.q_lower[j] + 0.01]
-    for value in sides if upper else sides[::-1]:
-        q[j] = value
-        if _self_clear(robot, q):
-            return float(value)
-    q[j] = sides[0] if upper else sides[1]
-    step = -0.05 if upper else 0.05
-    while not _self_clear(robot, q) and abs(q[j]) > 0.05:
-        q[j] += step
-    return float(q[j])
-
-
-_SELF_SCENES: dict = {}
-
-
-def obstacles_around(rng, q0: np.ndarray, robot, toward: float | None = None) -> tuple:
-    """1-3 obstacles around the robot at q0, each 8-40 cm clear of it (the robot file's
-    collision geoms): boxes, cylinders or walls, in random directions, the first in the
-    direction ``toward`` (rad, world) if given."""
-    from wmm_qp.robot.clearance import ClearanceScene
-    from wmm_qp.robot.obstacle import Obstacle
-
-    placed: list = []
-    for k in range(int(rng.integers(1, 4))):
-        a = toward if (k == 0 and toward is not None) else float(rng.uniform(-np.pi, np.pi))
-        shape = str(rng.choice(["box", "cylinder", "plane"]))
-        want = float(rng.uniform(0.08, 0.40))
-        u = np.array([np.cos(a), np.sin(a), 0.0])
-
-        def at(r: float, a=a, u=u, shape=shape, k=k) -> Obstacle:
-            centre = (q0[0] + r * u[0], q0[1] + r * u[1], 0.0)
-            name = f"{shape}_{k}"
-            if shape == "plane":  # a wall facing the robot
-                return Obstacle(name, "plane", centre, normal=(-u[0], -u[1], 0.0))
-            size = (0.15, 0.6, 1.0) if shape == "box" else (0.12, 1.0)
-            return Obstacle(name, shape, centre, size, rpy_deg=(0.0, 0.0, np.degrees(a)))
-
-        r = 2.0
-        for _ in range(3):  # the clearance shrinks about one for one as the obstacle nears
-            scene = ClearanceScene(robot.params, (at(r),), margin_m=3.0, self_margin_m=0.0)
-            c = scene.contacts(q0)
-            r -= float(c.dist_m.min()) - want if len(c) else 0.0
-        ob = at(r)
-        scene = ClearanceScene(robot.params, (*placed, ob), margin_m=3.0, self_margin_m=0.0)
-        c = scene.contacts(q0)
-        if len(c) and c.dist_m.min() >= 0.05:
-            placed.append(ob)
-    return tuple(placed)
+    draw = fall_risk_scenario if spec.family == "fall_risk" else safety_scenario
+    changes, desc = draw(spec, index, task, robot)
+    return task.with_overrides(**changes), desc
 
 
 # ---- one run (in a worker) ---------------------------------------------------------------
 _CACHE: dict[str, Any] = {}
 
 
-def _base_and_robot(path: str):
+def base_and_robot(path: str):
     if path not in _CACHE:
         from wmm_qp.robot import RobotModel
         from wmm_qp.task import load_task
@@ -348,7 +214,7 @@ def run_scenario(spec: CampaignSpec, index: int) -> dict[str, Any]:
     stopped by Ctrl-C / SIGTERM did not finish: KeyboardInterrupt."""
     from wmm_qp.runtime.run import run_task
 
-    base, robot = _base_and_robot(spec.base_task)
+    base, robot = base_and_robot(spec.base_task)
     row: dict[str, Any] = {"index": index, "fault": "?"}
     try:
         task, row = make_scenario(spec, index, base, robot)
@@ -388,7 +254,10 @@ def _run_local(spec: CampaignSpec, todo: list[int], workers: int, done: Callable
     )
     pending = iter(todo)
     try:  # a few scenarios per worker in flight, not all of them: bounded bookkeeping
-        futures = {pool.submit(run_scenario, spec, k) for k in _take(pending, 2 * workers)}
+        futures = {
+            pool.submit(run_scenario, spec, k)
+            for k in _take(pending, IN_FLIGHT_PER_WORKER * workers)
+        }
         while futures:
             finished, futures = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
             for fut in finished:
@@ -501,7 +370,7 @@ def check_spec(spec: CampaignSpec, workers: int = 1) -> None:
     from wmm_qp.errors import TaskFileError
     from wmm_qp.records.memory import check_log_fits
 
-    base, _ = _base_and_robot(spec.base_task)
+    base, _ = base_and_robot(spec.base_task)
     overrides: dict[str, Any] = {}
     if spec.controller:
         overrides["controller"] = {"kind": spec.controller}
@@ -590,183 +459,6 @@ def _kind_totals(rows: list[dict]) -> dict[str, Any]:
     return out
 
 
-# ---- command line ----------------------------------------------------------------------------
-# the spec's options: taken from the rows file with --resume, so not given with it
-SPEC_OPTIONS = ("runs", "seed", "controller", "duration", "startup", "task", "family")
-
-
-def add_campaign_args(p) -> None:
-    """Options of ``wmm-qp campaign``."""
-    p.add_argument("--runs", type=int, help="number of scenarios (default 200)")
-    p.add_argument("--seed", type=int, help="campaign seed (default 0)")
-    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    p.add_argument("--ray", metavar="ADDRESS", help='run on Ray: a cluster address, or "local"')
-    p.add_argument("--family",
-                   help="which scenarios: safety (default: configurations, payloads, pushes,"
-                   " faults, obstacles) or fall_risk (obstacles that stop the base but not the"
-                   " arm, leans, stumbles while walking)")  # fmt: skip
-    p.add_argument("--controller", help="override the base task's controller: pinv, hqp or wqp")
-    p.add_argument("--duration", type=float,
-                   help="simulated seconds per scenario (default 5; fall_risk"
-                   f" {FALL_RISK_S:g}, its corners {CORNER_S:g})")  # fmt: skip
-    p.add_argument("--startup", type=float,
-                   help=f"no payload before this many seconds (default {STARTUP_S:g}: the"
-                   " start-up in which the cane gets ready for its rated load)")  # fmt: skip
-    p.add_argument(
-        "--task",
-        help="base task file (default: the family's, "
-        + ", ".join(f"{k} {v.name}" for k, v in FAMILY_TASKS.items())
-        + ")",
-    )
-    p.add_argument("--out", metavar="FILE",
-                   help="rows file, one line per finished run (default: a new"
-                   " logs/campaign_<controller>_seed<S>_<time>.jsonl)")  # fmt: skip
-    p.add_argument("--resume", metavar="FILE",
-                   help="continue the campaign of this rows file (its options; the missing"
-                   " runs are run and appended)")  # fmt: skip
-    p.add_argument("--json", action="store_true", help="print the table and every run as JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def table_text(table: dict[str, Any]):
-    """The campaign table as a rich Table (and, for the fall-risk family, a second one
-    by kind of scenario)."""
-    from rich.table import Table
-
-    from wmm_qp.apps.terminal import markup
-
-    runs = f"{table['runs']} runs"
-    if table.get("partial"):
-        runs = f"{table['runs']} of {table['runs_planned']} runs (partial: interrupted)"
-    family = table.get("family") or "safety"
-    title = (f"campaign ({family}): {runs}, controller {table['controller']},"
-             f" seed {table['seed']}")  # fmt: skip
-    t = Table(title=markup(title), show_header=True, header_style="bold")
-    t.add_column("")
-    t.add_column("total", justify="right")
-    t.add_column("runs with any", justify="right")
-    t.add_column("worst run", justify="right")
-    t.add_row("runs", str(table["runs"]), "-", "-")
-    t.add_row("runs that raised", str(table["runs_failed"]), "-", "-")
-    for row in table["counts"].values():
-        worst = "-" if row["worst_run"] is None else str(row["worst_run"])
-        t.add_row(row["label"], str(row["total"]), str(row["runs"]), worst)
-    err = table["worst_force_error_n"]
-    t.add_row(
-        "worst force-estimation error (N, any axis)",
-        "-" if err is None else f"{err:.2f}",
-        "-",
-        "-" if table["worst_force_error_run"] is None else str(table["worst_force_error_run"]),
-    )
-    err = table["worst_force_error_trusted_n"]
-    t.add_row(
-        "  ... in runs with no estimate withheld",
-        "-" if err is None else f"{err:.2f}",
-        "-",
-        "-" if err is None else str(table["worst_force_error_trusted_run"]),
-    )
-    drop = table.get("worst_handle_drop_m")
-    t.add_row(
-        "worst handle drop below the admittance's prediction (m)",
-        "-" if drop is None else f"{drop:.3f}",
-        "-",
-        "-" if drop is None else str(table["worst_handle_drop_run"]),
-    )
-    if not table.get("kinds"):
-        return t
-    from rich.console import Group
-
-    k = Table(title="by kind of scenario (ticks; support triggers; runs with a drop)",
-              show_header=True, header_style="bold")  # fmt: skip
-    for col in ("kind", "runs", *(label for label, _ in KIND_COLUMNS), "worst drop (m)"):
-        k.add_column(col, justify="left" if col == "kind" else "right")
-    for kind, row in table["kinds"].items():
-        drop = row["worst_handle_drop_m"]
-        k.add_row(kind, str(row["runs"]), *(str(row[key]) for _, key in KIND_COLUMNS),
-                  "-" if drop is None else f"{drop:.3f}")  # fmt: skip
-    return Group(t, k)
-
-
-def _campaign_rows(args):
-    """The rows file of a new campaign (its spec validated and the file created before any
-    run), or of the one ``--resume`` continues."""
-    import time
-
-    from wmm_qp.apps.campaign_rows import RowsFile
-    from wmm_qp.records.output import check_folder, check_output, safe_stem
-
-    if args.workers < 1:
-        raise WmmError(f"--workers must be at least 1, got {args.workers}")
-    cores = usable_cores()
-    if args.ray is None and args.workers > cores:
-        from wmm_qp.apps.cli import say
-
-        say(f"campaign: --workers {args.workers} is more than the {cores} cores this machine"
-            f" gives it; running {cores} workers")  # fmt: skip
-        args.workers = cores
-    if args.resume is not None:
-        given = [f"--{o}" for o in (*SPEC_OPTIONS, "out") if getattr(args, o) is not None]
-        if given:
-            raise WmmError("--resume takes the campaign's options from its rows file; drop"
-                           f" {', '.join(given)}")  # fmt: skip
-        rows = RowsFile.resume(args.resume, CampaignSpec, row_problem)
-        try:
-            check_spec(rows.spec, args.workers)
-        except BaseException:
-            rows.close()
-            raise
-        return rows
-    spec = CampaignSpec(
-        runs=200 if args.runs is None else args.runs,
-        seed=0 if args.seed is None else args.seed,
-        controller=args.controller,
-        duration_s=args.duration,
-        startup_s=STARTUP_S if args.startup is None else args.startup,
-        base_task=str(Path(args.task).resolve()) if args.task else "",
-        family=args.family or "safety",
-    )
-    if args.controller is not None:
-        from wmm_qp.control.config import CONTROLLERS
-
-        if args.controller not in CONTROLLERS:
-            raise UnknownChoiceError("controller", args.controller, CONTROLLERS)
-    check_spec(spec, args.workers)  # a bad base task fails before the rows file is made
-    from wmm_qp.runtime.run import run_inputs
-
-    inputs = run_inputs(_base_and_robot(spec.base_task)[0])
-    if args.out is not None:
-        check_output(args.out, protected=inputs)
-        return RowsFile.create(args.out, spec)
-    check_folder("logs")
-    who = safe_stem(spec.controller or Path(spec.base_task).stem)
-    if spec.family != "safety":
-        who = f"{spec.family}_{who}"
-    name = f"campaign_{who}_seed{spec.seed}_{time.strftime('%Y%m%d-%H%M%S')}.jsonl"
-    return RowsFile.create(Path("logs") / name, spec, unique=True)
-
-
-def _finite_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
-
-
-def row_problem(row: dict) -> str | None:
-    """Why a rows file's row is not one the table can count (None: it is)."""
-    if not isinstance(row.get("fault"), str):
-        return "not a row (no fault kind)"
-    if "error" in row:
-        return None
-    for _, key in COUNT_ROWS:
-        value = row.get(key)
-        if value is not None and not _finite_number(value):
-            return f"{key} is not a count: {str(value)[:40]}"
-    err = row.get("force_error_max_n")
-    if err is not None and not (isinstance(err, list) and err and all(map(_finite_number, err))):
-        return "force_error_max_n is not a list of numbers"
-    if not isinstance(row.get("controller"), (str, type(None))):
-        return "controller is not a name"
-    return None
-
-
 def usable_cores() -> int:
     """The cores this process may run on (its CPU affinity; the machine's count where the
     platform cannot tell)."""
@@ -774,77 +466,3 @@ def usable_cores() -> int:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return os.cpu_count() or 1
-
-
-def failed_runs_line(rows: list[dict]) -> str | None:
-    """One line naming the runs that raised and why (None if none did)."""
-    failed = [r for r in rows if "error" in r]
-    if not failed:
-        return None
-    shown = "; ".join(f"run {r['index']}: {str(r['error'])[:120]}" for r in failed[:3])
-    more = f"; and {len(failed) - 3} more (the rows file has each error)" if len(failed) > 3 else ""
-    return f"campaign: {len(failed)} of {len(rows)} runs raised an error: {shown}{more}"
-
-
-def cmd_campaign(args) -> int:
-    """``wmm-qp campaign``: run, show a progress bar, write each finished row to the rows
-    file, print the table (or JSON); interrupted: the finished runs' table, exit 130."""
-    import json
-    import shlex
-
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-
-    from wmm_qp.apps.cli import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUNS_FAILED, last_lines, say
-
-    rows = _campaign_rows(args)
-    spec = rows.spec
-    if rows.damaged:
-        lines = ", ".join(f"{n} ({why})" for n, why in rows.damaged[:3])
-        more = f" and {len(rows.damaged) - 3} more" if len(rows.damaged) > 3 else ""
-        say(f"campaign: {rows.path}: damaged lines left as they are, their scenarios run"
-            f" again where missing: line {lines}{more}")  # fmt: skip
-    bar = None
-    if not args.quiet:
-        bar = Progress(
-            "[bold]campaign",
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeRemainingColumn(),
-            console=Console(stderr=True),
-            transient=True,
-        )
-        job = bar.add_task("runs", total=spec.runs, completed=len(rows.rows))
-        bar.start()
-
-    def progress(n: int) -> None:
-        if bar is not None:
-            bar.advance(job, n)
-
-    try:
-        result = run_campaign(
-            spec, workers=args.workers, ray_address=args.ray, progress=progress, rows=rows
-        )
-    finally:
-        if bar is not None:
-            bar.stop()
-        rows.close()
-    last_lines()  # from here a signal does not cut the table (its rows are on disk already)
-    result["table"]["partial"] = result["partial"]
-    result["rows_file"] = str(rows.path)
-    if args.json:
-        print(json.dumps(result))
-    else:
-        Console().print(table_text(result["table"]))
-    say(f"rows: {rows.path}")
-    code = EXIT_OK
-    failed = failed_runs_line(result["runs"])
-    if failed is not None:
-        say(failed)
-        code = EXIT_RUNS_FAILED
-    if result["partial"]:
-        why = f" ({result['stopped']})" if result.get("stopped") else ""
-        say(f"campaign interrupted{why}: {len(result['runs'])} of {spec.runs} runs; continue"
-            f" with: wmm-qp campaign --resume {shlex.quote(str(rows.path))}")  # fmt: skip
-        code = EXIT_INTERRUPTED
-    return code

@@ -105,8 +105,8 @@ def run_live(task, *, perturb_of: Callable, sync: Callable | None = None, rrd=No
         raise WmmError("wmm-qp live needs a MuJoCo plant: the task's mode is kinematic")
     robot = robot or RobotModel(task.robot_file)
     force = force or PerturbationForce(robot.mj_model, max_force_n)
-    from wmm_qp.apps.cli import say
     from wmm_qp.apps.safety_lines import SafetyStopLines
+    from wmm_qp.apps.session import say
 
     hooks = [LiveSession(force, perturb_of, task.control_dt_s, sync, lock), SafetyStopLines(say)]
     if speed is not None:
@@ -117,7 +117,7 @@ def run_live(task, *, perturb_of: Callable, sync: Callable | None = None, rrd=No
 
 
 def add_live_args(p: argparse.ArgumentParser) -> None:
-    from wmm_qp.apps.cli import run_args
+    from wmm_qp.apps.run_command import run_args
 
     run_args(p)
     p.add_argument("--speed", type=float, default=None,
@@ -220,14 +220,21 @@ def _aim(viewer, lock, model: mujoco.MjModel, data: mujoco.MjData, handle: int) 
 def cmd_live(args: argparse.Namespace) -> int:
     from contextlib import nullcontext
 
-    from wmm_qp.apps import cli
     from wmm_qp.apps.live_force import PerturbationForce
     from wmm_qp.apps.live_overlay import TextOverlay
+    from wmm_qp.apps.run_command import (
+        live_target,
+        load_task_with_overrides,
+        print_metrics,
+        rrd_target,
+        run_outcome,
+    )
+    from wmm_qp.apps.session import say
     from wmm_qp.robot import RobotModel
 
-    task = cli.load_task_with_overrides(args)
-    rrd, unique = cli.rrd_target(args, task)
-    live = cli.live_target(args)
+    task = load_task_with_overrides(args)
+    rrd, unique = rrd_target(args, task)
+    live = live_target(args)
     speed = _speed(args)
     drags = _drags(args.drag)
     robot = RobotModel(task.robot_file)
@@ -235,7 +242,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     force.pose(np.asarray(task.q0, dtype=float), np.zeros(robot.mj_model.nv))
     viewer, drawer = _open_viewer(robot.mj_model, force.data)  # it draws the display copy
     lock = viewer.lock if hasattr(viewer, "lock") else nullcontext
-    cli.say("drag the handle: double-click it, then Ctrl + right mouse; close the window to stop")
+    say("drag the handle: double-click it, then Ctrl + right mouse; close the window to stop")
 
     script = (scripted_drag(robot.mj_model, robot.params.handle_body, drags, viewer.perturb)
               if drags else None)  # fmt: skip
@@ -263,8 +270,8 @@ def cmd_live(args: argparse.Namespace) -> int:
     finally:
         overlay.stop()
         _close(viewer, drawer)
-    cli.print_metrics(args, task, result.metrics)
-    return cli.run_outcome("live", result)
+    print_metrics(args, task, result.metrics)
+    return run_outcome("live", result)
 
 
 def _speed(args: argparse.Namespace) -> float:

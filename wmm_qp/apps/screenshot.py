@@ -56,7 +56,7 @@ def add_screenshot_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_screenshot(args: argparse.Namespace) -> int:
-    from wmm_qp.apps.cli import say
+    from wmm_qp.apps.session import say
     from wmm_qp.records.output import check_folder, check_output, safe_stem
     from wmm_qp.records.recording import screenshot_recording
 

@@ -32,7 +32,7 @@ from wmm_qp_tools.bench.peer import (
 from wmm_qp_tools.bench.report import ratios, targets
 from wmm_qp_tools.bench.stats import stats_us
 from wmm_qp_tools.bench.timing import long_ticks, real_time_factor, time_rounds
-from wmm_qp_tools.bench.workload import CONTROL_DT_S, DEFAULT_TASK, _targets, record_workload
+from wmm_qp_tools.bench.workload import CONTROL_DT_S, DEFAULT_TASK, ee_targets, record_workload
 
 
 def _versions() -> dict[str, str]:
@@ -65,7 +65,7 @@ def _git() -> dict[str, Any]:
 
 
 def _candidates(workload, robot, names: list[str]) -> list[Candidate]:
-    targets = _targets(workload, robot)
+    targets = ee_targets(workload, robot)
     full: list[Candidate] = [PipelineTick("pinv", "full_tick", workload, robot, {"kind": "pinv"})]
     for kind in ("hqp", "wqp"):
         for s in names:
@@ -174,7 +174,7 @@ def _timed(candidates, workload, robot, exe, ticks, budget_s, seed, say) -> tupl
     with tempfile.TemporaryDirectory(prefix="wmm_bench_") as tmp:
         peer = None
         if exe is not None:
-            peer_targets = _targets(workload, robot)
+            peer_targets = ee_targets(workload, robot)
             problem = peer_problem_file(Path(tmp) / "peer_problem.npz", robot, peer_targets)
             peer = PeerProcess(exe, Path(tmp) / "peer_problem.npz")
             candidates += [

@@ -92,7 +92,7 @@ def record_workload(task, robot, seconds: float = 1.0) -> list[Scenario]:
     return out
 
 
-def _targets(workload: list[Scenario], robot) -> list[tuple[np.ndarray, Any]]:
+def ee_targets(workload: list[Scenario], robot) -> list[tuple[np.ndarray, Any]]:
     """Per replayed tick: q and an end-effector target 1 cm and 2 degrees off its pose."""
     import pinocchio as pin
 
