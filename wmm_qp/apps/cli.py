@@ -1,5 +1,4 @@
-"""The `wmm-qp` command line: every subcommand declared once in ``COMMANDS`` (name, help,
-arguments, handler), the parser, the help and the dispatch built from that table.
+"""The `wmm-qp` command line. Each subcommand is a small function.
 
 Exit codes (README, "Commands"): 0 done; 1 the simulated robot diverged (the run stopped
 there); 2 bad input or a refused output path, before anything ran; 3 a file could not be
@@ -68,19 +67,35 @@ class Command:
 
 
 def _lazy(module: str, add_args: str, command: str) -> tuple[Callable, Callable]:
-    """Argument and command functions that import their module only when used."""
+    """Argument and command functions that import their module only when used. A module
+    of the repository's tools (``wmm_qp_tools``) that this install lacks (one made before
+    they moved there) leaves its command a one-line error, the other commands whole."""
+
+    def load():
+        try:
+            return importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if not (exc.name or "").startswith(_TOOLS):
+                raise
+            return None
 
     def args_fn(p: argparse.ArgumentParser) -> None:
-        getattr(importlib.import_module(module), add_args)(p)
+        found = load()
+        if found is not None:
+            getattr(found, add_args)(p)
+            return
+        p.set_defaults(_unavailable=f"{_TOOLS} (the repository's tools) is not installed: install"
+                       ' the repository again (pip install -e ".[test]" in its folder)')  # fmt: skip
 
     def cmd_fn(args: argparse.Namespace) -> int:
-        return getattr(importlib.import_module(module), command)(args)
+        return getattr(load(), command)(args)
 
     return args_fn, cmd_fn
 
 
-_BENCH = "wmm_qp_tools.bench"
-_REPRODUCE = "wmm_qp_tools.reproduce"
+_TOOLS = "wmm_qp_tools"
+_BENCH = f"{_TOOLS}.bench"
+_REPRODUCE = f"{_TOOLS}.reproduce"
 COMMANDS: tuple[Command, ...] = (
     Command("run", "run a task file (an experiment) and record it",
             run_command.add_run_args, run_command.cmd_run, _SIMULATION, table=True),
@@ -135,7 +150,9 @@ def main(argv: list[str] | None = None, *, process: bool = False) -> int:
             parser = build_parser()
         if stop.signum is not None:
             raise KeyboardInterrupt
-        args = parser.parse_args(argv)
+        args, unknown = parser.parse_known_args(argv)
+        if unknown and getattr(args, "_unavailable", None) is None:
+            parser.error(f"unrecognized arguments: {' '.join(unknown)}")  # as parse_args
     except SystemExit as exc:  # argparse exits 2 on bad usage already
         return int(exc.code or 0)
     except KeyboardInterrupt:
@@ -183,6 +200,9 @@ def _command(args: argparse.Namespace) -> int:
         if sys.stdout is None:  # its descriptor was closed: every result would be lost
             raise WmmError("stdout is closed: the results would be lost (give the command a"
                            " stdout, e.g. > out.json)")  # fmt: skip
+        unavailable = getattr(args, "_unavailable", None)
+        if unavailable is not None:
+            raise WmmError(unavailable)
         _preload(args)
         code = int(args._fn(args))
         sys.stdout.flush()  # a closed or full stdout shows here, not at exit
