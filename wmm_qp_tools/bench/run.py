@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from wmm_qp.paths import PROJECT_DIR
+from wmm_qp_tools.bench import report
 from wmm_qp_tools.bench.candidates import (
     Candidate,
     DaqpFloor,
@@ -29,7 +30,6 @@ from wmm_qp_tools.bench.peer import (
     ensure_peer_env,
     peer_problem_file,
 )
-from wmm_qp_tools.bench.report import ratios, targets
 from wmm_qp_tools.bench.stats import stats_us
 from wmm_qp_tools.bench.timing import long_ticks, real_time_factor, time_rounds
 from wmm_qp_tools.bench.workload import CONTROL_DT_S, DEFAULT_TASK, ee_targets, record_workload
@@ -48,7 +48,8 @@ def _versions() -> dict[str, str]:
 
 
 def _git() -> dict[str, Any]:
-    """The commit and the uncommitted package files the run measured (if in a git tree)."""
+    """The commit and the uncommitted files of the package and of the bench the run
+    measured (if in a git tree)."""
     import subprocess
 
     def git(*args: str) -> str:
@@ -58,7 +59,7 @@ def _git() -> dict[str, Any]:
 
     try:
         head = git("rev-parse", "--short", "HEAD").strip()
-        dirty = git("status", "--porcelain", "wmm_qp").split("\n")
+        dirty = git("status", "--porcelain", "wmm_qp", "wmm_qp_tools").split("\n")
     except (OSError, subprocess.SubprocessError):
         return {}
     return {"commit": head, "uncommitted": [d[3:] for d in dirty if d.strip()]}
@@ -161,8 +162,8 @@ def run_bench(
     result["long_ticks"] = _long(result, workload, robot, long_ticks_n, long_solver, say)
     result["rtf"] = _rtf(task_file, robot, rtf_seconds, rtf_repeats, rtf_solver, say)
     result["meta"]["loadavg_end"] = list(os.getloadavg())
-    result["ratios"] = ratios(result)
-    result["targets"] = targets(result)
+    result["ratios"] = report.ratios(result)
+    result["targets"] = report.targets(result)
     return result
 
 
