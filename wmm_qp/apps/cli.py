@@ -84,8 +84,8 @@ def _lazy(module: str, add_args: str, command: str) -> tuple[Callable, Callable]
         if found is not None:
             getattr(found, add_args)(p)
             return
-        p.set_defaults(_unavailable=f"{_TOOLS} (the repository's tools) is not installed: install"
-                       ' the repository again (pip install -e ".[test]" in its folder)')  # fmt: skip
+        p.set_defaults(_unavailable=f"{_TOOLS} (the repository's tools) is not installed:"
+                       ' install the repository again (pip install -e ".[test]")')  # fmt: skip
 
     def cmd_fn(args: argparse.Namespace) -> int:
         return getattr(load(), command)(args)

@@ -73,6 +73,8 @@ def _compare_folder(args: argparse.Namespace, base, labels: list[str]) -> Path |
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    """``wmm-qp compare``: every (controller, solver) of the plan run in turn, then the
+    metrics side by side."""
     base = load_task_with_overrides(args)
     plan = _compare_plan(args, base)
     live, hooks = live_target(args), pacing(args, base)
@@ -125,6 +127,7 @@ def _compare_table(args: argparse.Namespace, base, plan: list, runs: list, code:
 
 
 def add_compare_args(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``wmm-qp compare``."""
     p.add_argument("task", help="task file (TOML)")
     p.add_argument("--controllers", default="pinv,hqp", help="comma-separated, e.g. pinv,hqp,wqp")
     p.add_argument("--solvers", help="comma-separated QP backends for the QP controllers")

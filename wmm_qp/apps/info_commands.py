@@ -13,6 +13,8 @@ from wmm_qp.errors import WmmError
 
 
 def cmd_kinematics(args: argparse.Namespace) -> int:
+    """``wmm-qp kinematics``: forward kinematics, gravity and the wheel Jacobian's rank."""
+
     from wmm_qp.robot import load_robot
 
     robot = load_robot(args.robot)
@@ -41,6 +43,8 @@ def cmd_kinematics(args: argparse.Namespace) -> int:
 
 
 def add_kinematics_args(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``wmm-qp kinematics``."""
+
     from wmm_qp.paths import DEFAULT_ROBOT
 
     p.add_argument("--robot", default=str(DEFAULT_ROBOT), help="robot TOML file")
@@ -49,6 +53,8 @@ def add_kinematics_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_solvers(args: argparse.Namespace) -> int:
+    """``wmm-qp solvers``: the installed QP backends, one a line (or a JSON list)."""
+
     from wmm_qp.control.qp import available_solvers
 
     names = available_solvers()
@@ -61,4 +67,5 @@ def cmd_solvers(args: argparse.Namespace) -> int:
 
 
 def add_solvers_args(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``wmm-qp solvers``."""
     p.add_argument("--json", action="store_true", help="print a JSON list")

@@ -10,6 +10,8 @@ from wmm_qp.apps.terminal import summary_table
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
+    """``wmm-qp inspect``: a recording's metrics, and its figures with --plot."""
+
     from wmm_qp.records.inspection import inspect_recording
 
     if args.plot is not None:
@@ -52,6 +54,7 @@ def _say_tail(path: str, n_ticks: int) -> None:
 
 
 def add_inspect_args(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``wmm-qp inspect``."""
     p.add_argument("recording", help="a .rrd file written by `wmm-qp run`")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.add_argument("--plot", metavar="DIR", help="write the paper's figures as PNG files to DIR")

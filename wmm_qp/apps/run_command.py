@@ -80,6 +80,9 @@ def _setting(item: str) -> tuple[str, str, object]:
 
 
 def load_task_with_overrides(args: argparse.Namespace):
+    """The task file of ``args.task`` with the command line's --controller, --solver,
+    --set and --duration over it, checked as the file's options."""
+
     from wmm_qp.task import load_task
 
     controller: dict = {}
@@ -145,6 +148,7 @@ def _stderr_console():
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """``wmm-qp run``: the task run and recorded, its metrics printed."""
     task = load_task_with_overrides(args)
     rrd, unique = rrd_target(args, task)
     if getattr(args, "check", False):  # validated: nothing more to do
@@ -275,6 +279,7 @@ def pacing(args: argparse.Namespace, task) -> tuple:
 
 
 def run_args(p: argparse.ArgumentParser) -> None:
+    """The arguments of a command that runs one task file (run, live)."""
     p.add_argument("task", help="task file (TOML), e.g. tasks/admittance_feae.toml")
     p.add_argument("--controller", help="override the task's controller: pinv, hqp or wqp")
     p.add_argument("--solver", help="override the QP backend (see `wmm-qp solvers`)")
@@ -287,6 +292,7 @@ def run_args(p: argparse.ArgumentParser) -> None:
 
 
 def add_run_args(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``wmm-qp run``."""
     run_args(p)
     p.add_argument(
         "--check",

@@ -10,11 +10,7 @@ from wmm_qp.apps.terminal import plain
 from wmm_qp.signals import CommandSignals, StopRequest
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_WRITE_FAILED, EXIT_RUNS_FAILED = 0, 1, 2, 3, 4
-
-
 EXIT_SAFETY_STOP = 5
-
-
 EXIT_INTERRUPTED, EXIT_PIPE_CLOSED = 130, 141
 
 
