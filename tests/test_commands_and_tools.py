@@ -103,3 +103,26 @@ def test_every_claim_reads_an_experiment_that_runs_and_every_experiment_is_read(
     # one row per (experiment label, quantity, run): no claim stated twice
     rows = [(c.run, c.experiment, c.quantity) for c in CLAIMS]
     assert len(set(rows)) == len(rows)
+
+
+def test_every_name_the_apps_and_the_tools_import_inside_their_functions_exists():
+    # the commands import what they use when they run: a name moved elsewhere shows only
+    # then (a command too slow for the tests, reproduce, would show it to its user first)
+    import importlib
+
+    missing = []
+    for root in (PACKAGE / "apps", TOOLS):
+        for path in sorted(root.rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if not (isinstance(node, ast.ImportFrom) and node.level == 0 and node.module):
+                    continue
+                if not node.module.startswith(("wmm_qp.", "wmm_qp_tools.")):
+                    continue
+                module = importlib.import_module(node.module)
+                for alias in node.names:
+                    if not hasattr(module, alias.name):
+                        try:  # a submodule of a package
+                            importlib.import_module(f"{node.module}.{alias.name}")
+                        except ModuleNotFoundError:
+                            missing.append(f"{path.name}: {node.module}.{alias.name}")
+    assert missing == []

@@ -15,7 +15,8 @@ def add_reproduce_args(p: argparse.ArgumentParser) -> None:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Every experiment with a progress bar on stderr, the table, and a line per row not
     reproduced."""
-    from wmm_qp.apps.cli import EXIT_OK, progress_bar
+    from wmm_qp.apps.run_command import progress_bar
+    from wmm_qp.apps.session import EXIT_OK
     from wmm_qp_tools.reproduce.experiments import EXPERIMENTS
     from wmm_qp_tools.reproduce.run import reproduce
 
