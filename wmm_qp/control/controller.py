@@ -23,6 +23,7 @@ from wmm_qp.control.stack import (
     BoundAssembler,
     BoundSet,
     BuildContext,
+    Stack,
     StackSpec,
     build_stack,
     default_stack,
@@ -126,7 +127,8 @@ class Controller(abc.ABC):
         feae: the [feae] options (FEAE's dq_N, eq. 30, is what the FEAE objective reads).
         robot: the controller's RobotModel (may differ from the plant's).
         dt_s: control period (s); position bounds are velocity bounds over it.
-        stack: the stack to solve (default: the one the [controller] options describe).
+        stack: the stack to solve, a StackSpec or a built Stack (default: the one the
+            [controller] options describe).
         obstacles: the surroundings (:class:`wmm_qp.robot.clearance.Obstacle`), for the
             collision constraint.
     """
@@ -139,15 +141,18 @@ class Controller(abc.ABC):
         feae: FeaeConfig,
         robot,
         dt_s: float,
-        stack: StackSpec | None = None,
+        stack: StackSpec | Stack | None = None,
         obstacles: tuple = (),
     ) -> None:
         if not (np.isfinite(dt_s) and dt_s > 0):
             raise ValueError(f"dt_s must be positive and finite, got {dt_s!r}")
         self.cfg, self.feae_cfg, self.robot, self.dt_s = cfg, feae, robot, float(dt_s)
-        self.spec = stack if stack is not None else default_stack(cfg)
-        ctx = BuildContext(robot, self.dt_s, cfg, feae, tuple(obstacles))
-        self.stack = build_stack(self.spec, ctx)
+        if isinstance(stack, Stack):  # built in Python (e.g. of mink tasks and limits)
+            self.spec, self.stack = None, stack
+        else:
+            self.spec = stack if stack is not None else default_stack(cfg)
+            ctx = BuildContext(robot, self.dt_s, cfg, feae, tuple(obstacles))
+            self.stack = build_stack(self.spec, ctx)
         self.assembler = BoundAssembler(self.stack.constraints, robot.nq, robot.n_base)
         self.kinematics = Kinematics(robot)
         self.feae = FeaeSchedule(Feae(robot, feae), self.dt_s)

@@ -1,0 +1,58 @@
+"""Any mink limit as a constraint of the stack."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+from wmm_qp.control.mink_configuration import MinkConfiguration, mink_model
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+
+
+class MinkLimit(Constraint):
+    """A mink limit's rows on our velocity dq.
+
+    mink's limit bounds a step dq_step = v dt (v = dq, :mod:`wmm_qp.control.mink_configuration`)
+    by G dq_step <= h (``compute_qp_inequalities(configuration, dt)``); on the velocity
+    that is
+
+        G dq <= h / dt,
+
+    one row each, named ``<name>[i]``, with the stack's ``NO_WORSE`` softening (a row
+    already broken, h < 0, holds at h = 0 and the recovery level brings it back).
+
+    ``limit``: the mink limit object; ``model``: the MuJoCo model its configuration is of
+    (default: the limit's own ``model``, else
+    :func:`~wmm_qp.control.mink_configuration.mink_model`; a collision limit's geom
+    pairs need one whose geoms may collide, as that one's do); ``name``: its name in the
+    stack (default: the mink class's, e.g. ``CollisionAvoidanceLimit``).
+    """
+
+    #: the mink class of a task-file element type (``type = "mink.ConfigurationLimit"``)
+    mink_class: ClassVar[type | None] = None
+
+    def __init__(self, robot, limit: Any, model=None, name: str | None = None) -> None:
+        super().__init__()
+        from mink import Limit
+
+        if not isinstance(limit, Limit):
+            raise TypeError(f"{limit!r} is not a mink limit (mink.Limit)")
+        model = model if model is not None else getattr(limit, "model", None)
+        self.configuration = MinkConfiguration(model or mink_model(robot), robot)
+        self.limit = limit
+        self.name = name or type(limit).__name__
+        self._row_names: tuple[str, ...] = ()
+
+    def names(self) -> Names:
+        return Names()  # the rows are the tick's (Inequalities.row_names)
+
+    def compute(self, state) -> Inequalities:
+        configuration = self.configuration.at(state)
+        G, h = self.limit.compute_qp_inequalities(configuration, state.dt_s)
+        if G is None or not len(h):
+            return Inequalities()
+        if len(self._row_names) != len(h) or self._row_names[0] != f"{self.name}[0]":
+            self._row_names = tuple(f"{self.name}[{i}]" for i in range(len(h)))
+        return Inequalities(G=G, h=h / state.dt_s, row_names=self._row_names)
+
+    def __repr__(self) -> str:
+        return f"MinkLimit(name={self.name!r}, limit={type(self.limit).__name__})"
