@@ -9,7 +9,7 @@ naming the file and the dotted key.
 
 Types are inferred from the default: ``float`` (ints accepted), ``int``, ``bool``,
 ``str``, or ``tuple`` of floats (a TOML array; its length must match the default's
-unless ``length=None`` is given).
+unless ``length=None`` is given); a ``float`` with ``or_array=True`` also takes an array.
 
 Every number is also held to the physical range of its unit (:data:`PHYSICAL_RANGES`,
 the largest magnitude a robot of this kind, its user or its simulation can mean; a
@@ -66,8 +66,10 @@ def option(
     length: Any = _SAME,
     lo: float | None = None,
     hi: float | None = None,
+    or_array: bool = False,
 ) -> Any:
-    """A dataclass field with a documented default and its validation rules."""
+    """A dataclass field with a documented default and its validation rules (``or_array``:
+    a number, or an array of numbers of any length)."""
     meta = {
         "doc": doc,
         "unit": unit,
@@ -79,6 +81,7 @@ def option(
         else length,
         "lo": lo,
         "hi": hi,
+        "or_array": or_array,
     }
     if isinstance(default, tuple):
         return dataclasses.field(default=default, metadata=meta)
@@ -130,6 +133,8 @@ def coerce(value: Any, default: Any, meta: dict, fail) -> Any:
         _check_number(_float(value, fail), meta, fail)
         return int(value)
     if isinstance(default, float):
+        if meta.get("or_array") and isinstance(value, list):
+            return coerce(value, (), {**meta, "length": None}, fail)
         if not _is_number(value):
             fail(f"must be a number, got {value!r}")
         _check_number(_float(value, fail), meta, fail)

@@ -11,6 +11,8 @@ a type of your own available:
       [project.entry-points."wmm_qp.objectives"]
       base_heading = "my_package.heading:BaseHeading"
 
+mink's tasks and limits need no registration: ``mink.FrameTask``,
+``mink.CollisionAvoidanceLimit``, ... name them (:mod:`wmm_qp.control.stack.mink_types`).
 An unknown name is answered with the list of every type that is available.
 """
 
@@ -104,14 +106,24 @@ def _entry_points(kind: str) -> dict[str, metadata.EntryPoint]:
 
 
 def available(kind: str) -> list[str]:
-    """Every type name of ``kind`` ("objective" or "constraint") that a task may use."""
+    """Every type name of ``kind`` ("objective" or "constraint") that a task may use,
+    mink's classes (``mink.<Class>``) included."""
+    from wmm_qp.control.stack.mink_types import mink_names
+
     _, builtin, _ = _KINDS[kind]
-    return sorted(set(builtin) | set(_REGISTERED[kind]) | set(_entry_points(kind)))
+    names = set(builtin) | set(_REGISTERED[kind]) | set(_entry_points(kind))
+    return sorted(names) + mink_names(kind)
 
 
 def lookup(kind: str, name: str) -> type:
-    """The class registered as ``name``; UnknownChoiceError listing every available one."""
+    """The class registered as ``name``, or mink's class ``mink.<Class>`` as an element
+    (:mod:`wmm_qp.control.stack.mink_types`); UnknownChoiceError listing every available
+    one."""
     base, builtin, group = _KINDS[kind]
+    if name.startswith("mink."):
+        from wmm_qp.control.stack.mink_types import mink_type
+
+        return mink_type(kind, name)
     if name in builtin:
         return builtin[name]
     if name in _REGISTERED[kind]:
