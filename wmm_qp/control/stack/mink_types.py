@@ -29,10 +29,12 @@ configuration of the robot file whose value of the task is the target (mink's
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import inspect
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -190,28 +192,39 @@ def _geom_pairs(ctx) -> list[tuple[list[str], list[str]]]:
     return pairs
 
 
-def _make(cls, kwargs: dict) -> Any:
+@contextlib.contextmanager
+def _as_value_errors() -> Iterator[None]:
+    """mink's errors (a frame the model has not, a cost of the wrong size) as one-line
+    ValueErrors, which the stack's build names the element in."""
     from mink.exceptions import MinkError
 
     try:
-        return cls.mink_class(**kwargs)
-    except MinkError as exc:  # a frame the model has not, a cost of the wrong size
+        yield
+    except MinkError as exc:
         raise ValueError(" ".join(str(exc).split())) from exc
 
 
 def _build_task(cls, ctx, weight: float = 1.0, **params) -> MinkTask:
     kwargs, model = _mink_arguments(cls, ctx, params)
-    task = _make(cls, kwargs)
     options = cls.Options(**params)
-    if hasattr(task, "set_dt"):  # a task of mink's step in seconds: the control period
-        task.set_dt(ctx.dt_s)
-    if hasattr(task, "set_target_from_configuration"):
-        q = ctx.robot.params.configuration(options.target_configuration)
+    with _as_value_errors():
+        task = cls.mink_class(**kwargs)
+        if hasattr(task, "set_dt"):  # a task of mink's step in seconds: the control period
+            task.set_dt(ctx.dt_s)
         element = cls(ctx.robot, task, weight=weight, model=model)
-        task.set_target_from_configuration(element.configuration.at_q(q))
-        _frame_target(task, options)
-        return element
-    return cls(ctx.robot, task, weight=weight, model=model)
+        if hasattr(task, "set_target_from_configuration"):
+            q = _configuration(ctx.robot, options.target_configuration)
+            task.set_target_from_configuration(element.configuration.at_q(q))
+            _frame_target(task, options)
+    return element
+
+
+def _configuration(robot, name: str) -> np.ndarray:
+    named = robot.params.configurations
+    if name not in named:
+        valid = ", ".join(sorted(named))
+        raise ValueError(f"target_configuration: {name!r} is not in the robot file; valid: {valid}")
+    return named[name].copy()
 
 
 def _frame_target(task, options) -> None:
@@ -229,4 +242,5 @@ def _frame_target(task, options) -> None:
 
 def _build_limit(cls, ctx, **params):
     kwargs, model = _mink_arguments(cls, ctx, params)
-    return cls(ctx.robot, _make(cls, kwargs), model=model)
+    with _as_value_errors():
+        return cls(ctx.robot, cls.mink_class(**kwargs), model=model)
