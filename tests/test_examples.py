@@ -100,3 +100,30 @@ def test_the_user_side_tests_pass_on_the_installed_package(installed_example):
     )
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     assert "3 passed" in run.stdout
+
+
+MINK_EXAMPLE = PROJECT_DIR / "examples" / "mink_stack"
+
+
+def test_the_mink_example_script_meets_level_1_and_moves_toward_level_2s_target():
+    """examples/mink_stack/mink_stack.py: mink's FrameTask over mink's PostureTask, with
+    mink's limits: the handle reaches its target, the arm goes part of the way to q_feae
+    (level 1 holds the handle's pose), and the script stays short."""
+    import runpy
+
+    script = MINK_EXAMPLE / "mink_stack.py"
+    assert len(script.read_text().splitlines()) <= 80
+    main = runpy.run_path(str(script))["main"]
+    hand_m, posture_rad = main(duration_s=2.0)
+    assert hand_m < 1e-3  # from 112 mm
+    assert posture_rad < 0.5  # from 1.2 rad
+
+
+def test_wmm_qp_run_runs_the_mink_example_task(capsys):
+    from wmm_qp.apps.cli import main
+
+    argv = ["run", str(MINK_EXAMPLE / "mink_cane.toml"), "--duration", "1.0", "--no-rrd",
+            "--json", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["task"] == "mink_cane" and metrics["nan_commands"] == 0
