@@ -8,10 +8,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from wmm_qp.control.constraints import JointPositionLimit, JointSpeedLimit, WheelSpeedLimit
-from wmm_qp.control.constraints.mink_limit import MinkLimit
+from wmm_qp.control.constraints import (
+    JointPositionLimit,
+    JointSpeedLimit,
+    MinkLimit,
+    WheelSpeedLimit,
+)
 from wmm_qp.control.mink_configuration import mink_model
-from wmm_qp.control.objectives.mink_task import MinkTask
+from wmm_qp.control.objectives import MinkTask
 from wmm_qp.control.stack import Stack
 from wmm_qp.errors import TaskFileError, WmmError
 from wmm_qp.paths import PROJECT_DIR

@@ -17,10 +17,9 @@ from __future__ import annotations
 import mink
 import numpy as np
 
-from wmm_qp.control.constraints import JointSpeedLimit
-from wmm_qp.control.constraints.mink_limit import MinkLimit
+from wmm_qp.control.constraints import JointSpeedLimit, MinkLimit
 from wmm_qp.control.mink_configuration import mink_model
-from wmm_qp.control.objectives.mink_task import MinkTask
+from wmm_qp.control.objectives import MinkTask
 from wmm_qp.control.stack import Stack
 from wmm_qp.robot import RobotModel
 from wmm_qp.testing import make
