@@ -72,6 +72,14 @@ class MinkConfiguration:
         self.configuration = mink.Configuration(model)
         self._q = np.full(model.nq, np.nan)
 
+    @classmethod
+    def of(cls, mink_object: object, robot, model: mujoco.MjModel | None = None):
+        """The configuration a mink task or limit is evaluated at: of ``model``, else of
+        the object's own ``model`` where it has one, else of :func:`mink_model`."""
+        if model is None:
+            model = getattr(mink_object, "model", None)
+        return cls(model if model is not None else mink_model(robot), robot)
+
     def at(self, state: TickState) -> mink.Configuration:
         """The configuration at ``state.q``."""
         if not np.array_equal(state.q, self._q):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-from wmm_qp.control.mink_configuration import MinkConfiguration, mink_model
+from wmm_qp.control.mink_configuration import MinkConfiguration
 from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
 
 
@@ -36,8 +36,7 @@ class MinkLimit(Constraint):
 
         if not isinstance(limit, Limit):
             raise TypeError(f"{limit!r} is not a mink limit (mink.Limit)")
-        model = model if model is not None else getattr(limit, "model", None)
-        self.configuration = MinkConfiguration(model or mink_model(robot), robot)
+        self.configuration = MinkConfiguration.of(limit, robot, model)
         self.limit = limit
         self.name = name or type(limit).__name__
         self._row_names: tuple[str, ...] = ()

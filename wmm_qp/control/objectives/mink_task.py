@@ -6,7 +6,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from wmm_qp.control.mink_configuration import MinkConfiguration, mink_model
+from wmm_qp.control.mink_configuration import MinkConfiguration
 from wmm_qp.control.stack.objective import Objective
 
 
@@ -47,8 +47,7 @@ class MinkTask(Objective):
 
         if not isinstance(task, BaseTask):
             raise TypeError(f"{task!r} is not a mink task (mink.tasks.BaseTask)")
-        model = model if model is not None else getattr(task, "model", None)
-        self.configuration = MinkConfiguration(model or mink_model(robot), robot)
+        self.configuration = MinkConfiguration.of(task, robot, model)
         self.task = task
         self.name = name or type(task).__name__
         self._eye = np.eye(robot.nq)
