@@ -23,7 +23,7 @@ import numpy as np
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.controller import Controller, ControlOutput
 from wmm_qp.control.feae import FeaeConfig
-from wmm_qp.control.stack import StackSpec
+from wmm_qp.control.stack import Stack, StackSpec
 
 DT_S = 0.01
 
@@ -33,7 +33,7 @@ def make(
     *,
     robot=None,
     solver: str | None = None,
-    stack: StackSpec | dict | None = None,
+    stack: StackSpec | Stack | dict | None = None,
     feae: FeaeConfig | dict | None = None,
     dt_s: float = DT_S,
     backend=None,
@@ -41,8 +41,9 @@ def make(
     **options: Any,
 ) -> Controller:
     """A controller of ``kind`` (pinv, hqp, wqp) on ``robot`` (default: the project's
-    robot). ``solver``: a backend name; ``stack``: a StackSpec or a ``[stack]`` table as
-    a dict (default: the stack the [controller] options describe); ``feae``: FeaeConfig
+    robot). ``solver``: a backend name; ``stack``: a StackSpec, a ``[stack]`` table as
+    a dict, or a built Stack (e.g. of mink tasks and limits; default: the stack the
+    [controller] options describe); ``feae``: FeaeConfig
     or a dict of [feae] options; ``backend``: a QpBackend object instead of ``solver``'s;
     ``obstacles``: :class:`wmm_qp.robot.obstacle.Obstacle` s around the robot (for the
     ``collision`` constraint); ``options``: [controller] options, validated like a task

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
+import numpy as np
+
 from wmm_qp.control.mink_configuration import MinkConfiguration
 from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
 
@@ -17,8 +19,10 @@ class MinkLimit(Constraint):
 
         G dq <= h / dt,
 
-    one row each, named ``<name>[i]``, with the stack's ``NO_WORSE`` softening (a row
-    already broken, h < 0, holds at h = 0 and the recovery level brings it back).
+    one row each, named ``<name>[i]`` (i: the row's place in mink's, whose rows of h = inf,
+    e.g. a collision pair out of range, are left out), with the stack's ``NO_WORSE``
+    softening (a row already broken, h < 0, holds at h = 0 and the recovery level brings
+    it back).
 
     ``limit``: the mink limit object; ``model``: the MuJoCo model its configuration is of
     (default: the limit's own ``model``, else
@@ -47,11 +51,15 @@ class MinkLimit(Constraint):
     def compute(self, state) -> Inequalities:
         configuration = self.configuration.at(state)
         G, h = self.limit.compute_qp_inequalities(configuration, state.dt_s)
-        if G is None or not len(h):
+        finite = np.isfinite(h) if G is not None else None  # out-of-range pairs: h = inf
+        if finite is None or not finite.any():
             return Inequalities()
-        if len(self._row_names) != len(h) or self._row_names[0] != f"{self.name}[0]":
+        if len(self._row_names) != len(h) or self._row_names[:1] != (f"{self.name}[0]",):
             self._row_names = tuple(f"{self.name}[{i}]" for i in range(len(h)))
-        return Inequalities(G=G, h=h / state.dt_s, row_names=self._row_names)
+        if finite.all():
+            return Inequalities(G=G, h=h / state.dt_s, row_names=self._row_names)
+        names = tuple(self._row_names[i] for i in np.flatnonzero(finite))
+        return Inequalities(G=G[finite], h=h[finite] / state.dt_s, row_names=names)
 
     def __repr__(self) -> str:
         return f"MinkLimit(name={self.name!r}, limit={type(self.limit).__name__})"
