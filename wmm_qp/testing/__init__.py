@@ -16,14 +16,17 @@ module is the stable surface the project's own tests use too.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.controller import Controller, ControlOutput
 from wmm_qp.control.feae import FeaeConfig
-from wmm_qp.control.stack import Stack, StackSpec
+from wmm_qp.control.stack import StackSpec
+
+if TYPE_CHECKING:
+    from wmm_qp.control.stack import Stack
 
 DT_S = 0.01
 
