@@ -73,7 +73,9 @@ class MinkConfiguration:
         self._q = np.full(model.nq, np.nan)
 
     @classmethod
-    def of(cls, mink_object: object, robot, model: mujoco.MjModel | None = None):
+    def of(
+        cls, mink_object: object, robot, model: mujoco.MjModel | None = None
+    ) -> MinkConfiguration:
         """The configuration a mink task or limit is evaluated at: of ``model``, else of
         the object's own ``model`` where it has one, else of :func:`mink_model`."""
         if model is None:
