@@ -46,6 +46,7 @@ sys.path.insert(0, str(tmp))
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
 from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.runtime.simulation import Simulation
 from wmm_qp.task import load_task
 
 
@@ -107,7 +108,7 @@ def main() -> None:
     t_old = old_load(str(tmp / "tasks" / TASK)).with_overrides(**overrides())
     t_new = load_task(ROOT / "tasks" / TASK).with_overrides(**overrides())
     robot = RobotModel(t_new.robot_file)
-    old, new = OldPipe(t_old, OldRobot(t_old.robot_file)), Pipeline(t_new, robot)
+    old, new = OldPipe(t_old, OldRobot(t_old.robot_file)), Simulation(Pipeline(t_new, robot))
     log_old, log_new = OldLog(capacity=t_old.n_ticks, meta={}), RunLog(capacity=t_new.n_ticks)
     mink = mink_tick(robot)
     rng = np.random.default_rng(0)

@@ -13,6 +13,7 @@ from wmm_qp.runtime.estimate_check import MAGNITUDE, ONSET, RESIDUAL, EstimateCh
 from wmm_qp.runtime.guard import ESTIMATE_HELD
 from wmm_qp.runtime.pipeline import Pipeline
 from wmm_qp.runtime.run import run_task
+from wmm_qp.runtime.simulation import Simulation
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 from wmm_qp.task import load_task
 
@@ -72,6 +73,7 @@ def _pipeline_with_forearm_push(robot, on_forearm: bool, force_n=(40.0, 0.0, 0.0
             forces=ForceSchedule([ForceSegment(1.5, 4.0, force_n, ramp_s=0.3)])
         )
     pipe = Pipeline(base, robot)
+    sim = Simulation(pipe)
     log = RunLog(base.n_ticks)
     forearm = pipe.plant.model.body("forearm_link").id
     for i in range(base.n_ticks):
@@ -79,7 +81,7 @@ def _pipeline_with_forearm_push(robot, on_forearm: bool, force_n=(40.0, 0.0, 0.0
         if on_forearm:
             ramp = min(1.0, max(0.0, (t - 1.5) / 0.3))
             pipe.plant.data.xfrc_applied[forearm, :3] = ramp * np.asarray(force_n)
-        pipe.tick(i, log)
+        sim.tick(i, log)
     return log
 
 

@@ -27,6 +27,7 @@ from wmm_qp.options import option
 from wmm_qp.paths import TASKS_DIR
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.runtime.simulation import Simulation
 from wmm_qp.task import load_task
 from wmm_qp.testing import command_at, make
 
@@ -93,12 +94,13 @@ def test_the_three_level_task_keeps_the_first_two_levels_and_centres_the_joints(
                stack={"levels": [["ee_velocity"], ["feae_climb"]],
                       "constraints": [c.name for c in spec.constraints]})  # fmt: skip
     pipe = Pipeline(task, robot)
+    sim = Simulation(pipe)
     three = pipe.controller
     centring = next(o for o in three.stack.levels[2])
     log = RunLog(capacity=task.n_ticks)
     compared = improved = 0
     for i in range(task.n_ticks):
-        pipe.tick(i, log)
+        sim.tick(i, log)
         state = three.state
         d3, d2 = three.decide(state), two.decide(state)
         if "fallback" in (d3.status, d2.status):
@@ -117,12 +119,15 @@ def test_the_three_level_task_keeps_the_first_two_levels_and_centres_the_joints(
     assert improved > 0.5 * compared  # where the null space allows it, it does
     q = log["q"]
     start, end = centring.error(q[0]), centring.error(q[-1])
-    without = Pipeline(
-        task.with_overrides(
-            stack={"levels": [["ee_velocity"], ["feae_climb"]], "constraints": ["joint_position"]}
-        ),
-        robot,
-    )
+    without = Simulation(
+        Pipeline(
+            task.with_overrides(
+                stack={"levels": [["ee_velocity"], ["feae_climb"]],
+                       "constraints": ["joint_position"]}
+            ),
+            robot,
+        )
+    )  # fmt: skip
     log2 = RunLog(capacity=task.n_ticks)
     for i in range(task.n_ticks):
         without.tick(i, log2)

@@ -159,16 +159,17 @@ def record_workload(task, robot, seconds: float = 1.0) -> list[Scenario]:
     """Run each bench scenario closed loop (hqp on daqp-hier) and keep its readings."""
     from wmm_qp.records.runlog import RunLog
     from wmm_qp.runtime.pipeline import Pipeline
+    from wmm_qp.runtime.simulation import Simulation
     from wmm_qp.sim import make_plant
 
     out = []
     for name, t in bench_scenarios(task, seconds):
         t = t.with_overrides(controller={"kind": "hqp", "solver": "daqp-hier"})
         capture = _Capture(make_plant(t, robot=robot))
-        pipe = Pipeline(t, robot, plant=capture)
+        sim = Simulation(Pipeline(t, robot, plant=capture))
         log = RunLog(capacity=t.n_ticks)
         for i in range(t.n_ticks):
-            pipe.tick(i, log)
+            sim.tick(i, log)
         out.append(Scenario(name, t, capture.readings, capture.truths))
     return out
 

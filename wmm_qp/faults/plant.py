@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from wmm_qp.faults.injector import NAN, STALE, TAU_SPIKE, WEAK_JOINT, FaultInjector
-from wmm_qp.robot.interface import Plant, PlantTruth, SensorReading
+from wmm_qp.robot.interface import SensorReading
+from wmm_qp.sim.plant import Plant, PlantTruth
 
 
 class FaultyPlant(Plant):
@@ -33,6 +34,10 @@ class FaultyPlant(Plant):
         self._frozen: SensorReading | None = None
         self._weak = False
         self._tau_lim_nm = None  # the inner plant's own limit, while a weak joint lowers it
+
+    @property
+    def period_s(self) -> float:  # type: ignore[override]
+        return self.inner.period_s
 
     @property
     def saturation_ticks(self) -> np.ndarray:  # type: ignore[override]

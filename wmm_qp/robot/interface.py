@@ -1,4 +1,9 @@
-"""What a plant (simulated or real) offers the control loop: read state, send command."""
+"""What the controller's loop drives: a robot that is read and commanded.
+
+A real robot's driver implements :class:`RobotDriver`; the simulators implement it too,
+and add what only a simulator can give (stepping, ground truth: :class:`wmm_qp.sim.Plant`).
+The timing contract a driver meets is in docs/design.md, section 5 ("The robot's timing").
+"""
 
 from __future__ import annotations
 
@@ -22,51 +27,31 @@ class SensorReading:
     tau_m_nm: np.ndarray
 
 
-@dataclass(frozen=True)
-class PlantTruth:
-    """Ground truth, for metrics only (the F/T sensor of the paper, the exact state).
+class RobotDriver(ABC):
+    """A robot the loop drives: ``reset`` once, then per control period ``read`` and
+    ``command``.
 
-    f_ext_world_n: the force ON the robot at the handle point, world frame (N), the user's
-    and the payloads'; f_payload_world_n: the payloads' part. tau_applied_nm: the actuator
-    torque after saturation; saturated: which joints hit their limit during the last tick.
-    contact_force_n: the largest contact force (N) on each part of the robot during the
-    last tick, [base, the seven links, the handle] (None: a plant without contact).
+    Timing (docs/design.md, section 5): tick i's ``read`` returns the sample taken at the
+    start of period i, t_i = i T (T = ``period_s``), stamped with its time; it blocks
+    until that sample exists (a driver paces the loop; a simulator has it at once). A
+    sample whose stamp does not advance past the last one is refused as stale by the loop
+    (:class:`wmm_qp.runtime.guard.SensorGuard`), a non-finite one likewise. ``command``
+    comes before the period ends; the robot holds the last command until the next one
+    (the loop holds still on a refused reading by sending a braking command, never by
+    sending nothing). A command missing its period leaves the previous one in force.
     """
 
-    t_s: float
-    q: np.ndarray
-    dq: np.ndarray
-    f_ext_world_n: np.ndarray
-    f_payload_world_n: np.ndarray
-    tau_applied_nm: np.ndarray
-    saturated: np.ndarray
-    contact_force_n: np.ndarray | None = None
-
-
-class Plant(ABC):
-    """A robot the loop drives: ``reset``, then per tick ``read``, ``command``, ``step``.
-
-    A real robot driver implements the same four methods (its ``step`` waits for the next
-    control period); ``truth`` is what only a simulator (or an F/T sensor) can give.
-    """
-
-    saturation_ticks: np.ndarray  # (7,) control ticks during which each joint saturated
+    period_s: float  # the control period T (s) the robot samples and takes commands at
 
     @abstractmethod
     def reset(self, q0: np.ndarray) -> None:
-        """Place the robot at rest at q0 (10) and clear the counters."""
+        """Bring the robot to rest at q0 (10: homing) and clear its counters and clock."""
 
     @abstractmethod
     def read(self) -> SensorReading:
-        """The current sensor readings."""
+        """The sample of this control period (blocks until it is taken)."""
 
     @abstractmethod
     def command(self, u: np.ndarray) -> None:
-        """Set the velocity command u (11): wheel speeds (rad/s) then arm joint rates (rad/s)."""
-
-    @abstractmethod
-    def step(self) -> None:
-        """Advance one control period under the last command."""
-
-    def truth(self) -> PlantTruth:
-        raise NotImplementedError(f"{type(self).__name__} has no ground truth")
+        """Set the velocity command u (11): wheel speeds (rad/s) then arm joint rates
+        (rad/s), held until the next command."""

@@ -8,7 +8,8 @@
     commit     the admittance and the reference advance only on a tick that moved; where
                the bounds held the end effector back (primary_stuck), the admittance
                state advances by the motion achieved, not the one asked (no wind-up)
-    command    plant.command(u); the tick is logged; plant.step()
+    command    plant.command(u); the tick is logged (a simulator's truth with it, then
+               its step: :mod:`wmm_qp.runtime.simulation`)
 
 What the tick does when something goes wrong, all decided in :meth:`Pipeline._control`:
 
@@ -40,13 +41,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from wmm_qp.control.admittance import AdmittanceFilter, AdmittanceState
-from wmm_qp.control.feae import Feae
 from wmm_qp.control.reference import EndEffectorReference
 from wmm_qp.control.status import (
     FALLBACK,
@@ -69,7 +70,6 @@ from wmm_qp.runtime.guard import (
     SensorGuard,
 )
 from wmm_qp.runtime.handle_watchdog import HandleWatchdog, watchdog_acts
-from wmm_qp.sim.truth_clearance import TruthClearance
 
 if TYPE_CHECKING:
     from wmm_qp.task import Task
@@ -120,14 +120,12 @@ class Pipeline:
         parts = build_parts(task, robot_true, plant=plant, backend=backend)
         self.robot, self.plant, self.observer = parts.robot, parts.plant, parts.observer
         self.controller, self.injector = parts.controller, parts.injector
-        self.feae = Feae(self.robot, task.feae)
         self.admittance = AdmittanceFilter(task.admittance, self.dt)
         self.support = (
             SupportMode(task.support, task.admittance, self.dt, self.robot.params.tau_lim_nm)
             if task.support.enabled and task.admittance.enabled and self.controller is not None
             else None
         )
-        self.clearance = TruthClearance(robot_true.params, task.obstacles)
         gains = task.controller
         self.reference = EndEffectorReference(self.robot, gains.K_x, gains.K_rot)
         q0 = np.asarray(task.q0, dtype=float)
@@ -157,12 +155,17 @@ class Pipeline:
         self._stop_pending: dict | None = None  # tripped this tick: its time comes at the log
 
     # ---- the tick --------------------------------------------------------------------
-    def tick(self, i: int, log: RunLog) -> None:
-        """Control tick ``i``, logged, and the plant advanced one period."""
+    def tick(self, i: int, log: RunLog, truth: Callable[[int, dict], None] | None = None) -> None:
+        """Control tick ``i``: read, control, command, and the row logged. ``truth(i,
+        data)`` writes the row's ground truth before it is committed (a simulated robot's,
+        :class:`wmm_qp.runtime.simulation.Simulation`, which then steps the physics)."""
         t0 = time.perf_counter()
         r, est, step, injected = self.control_tick(i)
         tick_us = (time.perf_counter() - t0) * 1e6
-        self._log(log, i, i * self.dt, r, est, step, injected, tick_us)
+        self._log(log, i, r, est, step, injected, tick_us)
+        if truth is not None:
+            truth(i, log.data)
+        log.commit()
         if self._stop_pending is not None:  # the stop's time: the row's, the plant's clock
             self._stop_pending["t_s"] = float(log.data["t_s"][i])
             self.safety_stops.append(self._stop_pending)
@@ -170,7 +173,6 @@ class Pipeline:
             self._stop_pending = None
         elif self.safety_stops and not est.held and self.safety_stops[-1]["released_s"] is None:
             self.safety_stops[-1]["released_s"] = float(log.data["t_s"][i])
-        self.plant.step()
 
     def control_tick(self, i: int) -> tuple[SensorReading, Estimate, ControlStep, int]:
         """Everything of tick ``i`` up to the command sent (what ``tick_time_us`` times):
@@ -344,13 +346,10 @@ class Pipeline:
         self.x_d = step.x_d
         self.good_ticks += 1
 
-    # ---- the log (before the plant moves: the row is the state the tick saw) -----------
-    def _log(self, log: RunLog, i, t, r, est: Estimate, step: ControlStep, injected, tick_us):
+    # ---- the log: what the controller saw and did (a simulator adds its truth) ---------
+    def _log(self, log: RunLog, i, r, est: Estimate, step: ControlStep, injected, tick_us):
         d = log.data
-        tr = self.plant.truth()
-        # the tick's instant on the plant's clock: the controller's i dt, moved by the
-        # sampling jitter alone (zero mean, never drifting), at which the forces act
-        d["t_s"][i] = tr.t_s if math.isfinite(tr.t_s) else t
+        d["t_s"][i] = i * self.dt  # the loop's clock; a simulator's truth gives its own
         d["q_meas"][i] = r.q
         d["x_d_m"][i] = step.x_d
         d["dx_r"][i] = step.dx_r
@@ -363,30 +362,14 @@ class Pipeline:
         d["fault_injected"][i] = injected
         d["fault_handled"][i] = est.handled | step.handled
         d["bound_excess"][i] = step.excess
-        d["q"][i] = tr.q
-        d["dq"][i] = tr.dq
-        if tr.contact_force_n is not None:
-            d["contact_force_n"][i] = tr.contact_force_n
         if self.observer is not None:
             d["tau_m_nm"][i] = r.tau_m_nm
-            d["tau_applied_nm"][i] = tr.tau_applied_nm
-            d["saturated"][i] = tr.saturated
-            d["f_true_world_n"][i] = tr.f_ext_world_n
-            d["f_payload_world_n"][i] = tr.f_payload_world_n
             d["f_est_world_n"][i] = est.f_est
             d["f_adm_world_n"][i] = est.f_adm
             d["residual"][i] = est.residual
             d["estimate_held"][i] = est.held
-        d["x_ee_m"][i] = self.robot_true.fk(tr.q)[0]
-        # the controller did not evaluate FEAE: the log still shows it
-        d["feae_h"][i] = step.feae_h if np.isfinite(step.feae_h) else self.feae.value(tr.q)
-        # gravity-related ||W_tau g|| on FEAE's own model (Fig. 6b), not the loaded torque
-        d["tau_w_norm"][i] = self.feae.gravity_torque_norm(tr.q)
-        d["clearance_m"][i], d["self_clearance_m"][i], d["closest_pair_m"][i] = (
-            self.clearance.measure(tr.q)
-        )
+        d["feae_h"][i] = step.feae_h  # NaN where the controller did not evaluate FEAE
         d["support_mode"][i] = self.support is not None and self.support.on
         if self.watchdog is not None:
             d["handle_watchdog"][i] = self.watchdog.held
             d["handle_sink_m"][i] = self.watchdog.sink_m
-        log.commit()

@@ -33,6 +33,7 @@ from wmm_qp.robot import RobotModel
 from wmm_qp.runtime.handle_watchdog import watchdog_acts
 from wmm_qp.runtime.heap import frozen_heap
 from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.runtime.simulation import Simulation
 from wmm_qp.signals import SIGNALS as _SIGNALS
 from wmm_qp.signals import StopRequest as _StopRequest
 from wmm_qp.sim.plant_model import contact_part_names
@@ -208,80 +209,93 @@ def run_task(
     # module's import or initialisation would break it (an ImportError, not an interrupt)
     with _StopRequest().installed() as stop:
         robot = robot or RobotModel(task.robot_file)
-        pipe = Pipeline(task, robot)
+        sim = Simulation(Pipeline(task, robot))
         if external_force is not None:
             from wmm_qp.runtime.external_force import with_external_force
 
-            with_external_force(pipe.plant, external_force)
-        observer_kind = task.observer.kind if pipe.observer is not None else None
+            with_external_force(sim.plant, external_force)
+        observer_kind = task.observer.kind if sim.pipe.observer is not None else None
         log = RunLog(capacity=task.n_ticks, meta=run_meta(task, robot, observer_kind))
         try:
             if rrd_path is not None and stop.signum is None:
-                from wmm_qp.records.recording import Recorder
-
-                recorder = Recorder(
-                    rrd_path,
-                    robot,
-                    log.meta,
-                    overwrite=overwrite,
-                    unique=unique,
-                    protected=run_inputs(task),
-                    live=live,
-                )
+                recorder = _recorder(task, robot, log, rrd_path, overwrite, unique, live)
                 rrd_path = recorder.path
             # a tick is short: the loop stops at the next one; should one hang, a second
             # signal ends it at once (the log keeps the ticks before it)
             stop.second_interrupts = True
             with frozen_heap():
-                interrupted = _run_ticks(pipe, log, recorder, stop, progress, tick_hooks)
+                interrupted = _run_ticks(sim, log, recorder, stop, progress, tick_hooks)
         except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
             interrupted = True
         except Exception as exc:  # noqa: BLE001 - closed like an interruption, then re-raised
             interrupted, failure = True, exc
             log.meta["error"] = f"{type(exc).__name__}: {exc}"
     log.meta["interrupted"] = interrupted
-    recording_error = None
+    sim.complete(log)
     with _signals_deferred():  # a second Ctrl-C must not cut the closing of the file
         metrics = compute_metrics(log)
-        if recorder is not None:
-            recorder.append(log, recorder.rows_appended, log.n)
-            recorder.close(metrics, interrupted=interrupted)
-            release(recorder.path)  # no longer a live run's file
-            recording_error = recorder.failure and recorder.failure.reason
-            if log.n == 0:  # stopped before its first tick: nothing to keep
-                recorder.path.unlink(missing_ok=True)
-                rrd_path = None
+        recording_error, kept = _close_recording(recorder, log, metrics, interrupted)
     if failure is not None:
         raise failure
     return RunResult(
         log=log,
         metrics=metrics,
-        rrd_path=rrd_path if recorder is not None else None,
+        rrd_path=rrd_path if kept else None,
         interrupted=interrupted,
         recording_error=recording_error,
     )
 
 
+def _recorder(task: Task, robot: RobotModel, log: RunLog, rrd_path, overwrite, unique, live):
+    """The run's recording, created exclusively (the run's input files protected)."""
+    from wmm_qp.records.recording import Recorder
+
+    return Recorder(
+        rrd_path,
+        robot,
+        log.meta,
+        overwrite=overwrite,
+        unique=unique,
+        protected=run_inputs(task),
+        live=live,
+    )
+
+
+def _close_recording(recorder, log: RunLog, metrics: dict, interrupted: bool):
+    """The last rows and the metrics into the recording, closed; returns why it stopped
+    short (None: it did not) and whether a file is kept (none for a run stopped before
+    its first tick)."""
+    if recorder is None:
+        return None, False
+    recorder.append(log, recorder.rows_appended, log.n)
+    recorder.close(metrics, interrupted=interrupted)
+    release(recorder.path)  # no longer a live run's file
+    if log.n == 0:  # stopped before its first tick: nothing to keep
+        recorder.path.unlink(missing_ok=True)
+    return recorder.failure and recorder.failure.reason, log.n > 0
+
+
 def _run_ticks(
-    pipe: Pipeline, log: RunLog, recorder, stop: _StopRequest, progress, hooks=()
+    sim: Simulation, log: RunLog, recorder, stop: _StopRequest, progress, hooks=()
 ) -> bool:
     """Tick until the end, a stop request (returns True) or a diverged plant."""
-    task = pipe.task
+    task = sim.pipe.task
     flush_every = max(1, int(round(FLUSH_PERIOD_S / task.control_dt_s)))
     for i in range(task.n_ticks):
         if stop.signum is not None:
             return True
         try:
-            pipe.tick(i, log)
+            sim.tick(i, log)
         except PlantDivergedError as exc:  # the row of that tick is logged; stop there
             log.meta["plant_diverged_s"] = exc.t_s
-            forces = pipe.task.forces
+            forces = task.forces
             f_then = forces.force_at(exc.t_s) if len(forces) else None
             on_bodies = {b: forces.force_on(exc.t_s, b) for b in forces.bodies}
-            log.meta["plant_diverged_cause"] = divergence_cause(pipe.robot_true, log, f_then,
+            log.meta["plant_diverged_cause"] = divergence_cause(sim.robot_true, log, f_then,
                                                                 on_bodies)  # fmt: skip
             return False
         if recorder is not None and log.n - recorder.rows_appended >= flush_every:
+            sim.complete(log)
             recorder.append(log, recorder.rows_appended, log.n)
         if progress is not None:
             progress(i + 1, task.n_ticks)

@@ -1,5 +1,6 @@
-"""The simulated robot (MuJoCo) behind a read-state / send-command interface, the realism
-knobs, the forces on the handle, and the kinematic and replay plants.
+"""The simulated robot (MuJoCo) behind the interface a real robot's driver has (read,
+command), plus what only a simulator gives (step, truth); the realism knobs, the forces on
+the handle, and the kinematic and replay plants.
 
 plant = make_plant(task)            # or make_plant(robot=..., q0=..., plant_cfg=..., ...)
 plant.reset(q0); r = plant.read(); plant.command(u); plant.step(); plant.truth()
@@ -11,8 +12,9 @@ __getattr__, __all__ = lazy(
     __name__,
     {
         "FrictionParams": "wmm_qp.robot.friction",
-        "Plant": "wmm_qp.robot.interface",
-        "PlantTruth": "wmm_qp.robot.interface",
+        "Plant": "wmm_qp.sim.plant",
+        "PlantTruth": "wmm_qp.sim.plant",
+        "RobotDriver": "wmm_qp.robot.interface",
         "SensorReading": "wmm_qp.robot.interface",
         "PlantConfig": "wmm_qp.sim.config",
         "RealismConfig": "wmm_qp.sim.config",

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmm_qp.robot.interface import Plant, PlantTruth, SensorReading
+from wmm_qp.robot.interface import SensorReading
+from wmm_qp.sim.plant import Plant, PlantTruth
 
 
 class KinematicPlant(Plant):
@@ -17,7 +18,7 @@ class KinematicPlant(Plant):
         if not (np.isfinite(control_dt_s) and control_dt_s > 0):
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
         self.robot = robot
-        self.control_dt_s = float(control_dt_s)
+        self.period_s = float(control_dt_s)
         self._nan_arm = np.full(robot.n_arm, np.nan)
         self._nan3 = np.full(3, np.nan)
         self.reset(q0)
@@ -42,9 +43,9 @@ class KinematicPlant(Plant):
         self.dq = self.robot.wheel_to_joint_velocity(u, self.q)
 
     def step(self) -> None:
-        self.q = self.q + self.dq * self.control_dt_s
+        self.q = self.q + self.dq * self.period_s
         self.ticks += 1
-        self.t_s = self.ticks * self.control_dt_s
+        self.t_s = self.ticks * self.period_s
 
     def truth(self) -> PlantTruth:
         nan3, nan_arm = self._nan3, self._nan_arm

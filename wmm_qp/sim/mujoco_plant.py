@@ -13,9 +13,10 @@ from wmm_qp.compiled import B1, BV, F8, M, V, kernel
 from wmm_qp.errors import PlantDivergedError
 from wmm_qp.robot import N_ARM, N_BASE, N_WHEELS, RobotModel
 from wmm_qp.robot.friction import FrictionParams
-from wmm_qp.robot.interface import Plant, PlantTruth, SensorReading
+from wmm_qp.robot.interface import SensorReading
 from wmm_qp.sim.config import PlantConfig, RealismConfig
 from wmm_qp.sim.forces import ForceSchedule
+from wmm_qp.sim.plant import Plant, PlantTruth
 from wmm_qp.sim.plant_model import N_CONTACT_PARTS, plant_model
 from wmm_qp.sim.realism import STREAM_JITTER, STREAM_SENSORS, realism_rng
 
@@ -87,39 +88,54 @@ class MujocoPlant(Plant):
         self.forces = forces or ForceSchedule()
         if not (np.isfinite(control_dt_s) and control_dt_s > 0):
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.control_dt_s = float(control_dt_s)
-        # k physics steps of h = T / k per control period T, h at most [plant] physics_dt_s:
-        # the plant's clock is the controller's (a task file's h divides T already)
-        h = float(self.cfg.physics_dt_s)
-        self.substeps = max(1, math.ceil(self.control_dt_s / h * (1.0 - 1e-9)))
-        k = self.substeps
-        self.physics_dt_s = h if abs(k * h - self.control_dt_s) <= 1e-12 else self.control_dt_s / k
-        # the jitter's offset of a tick's instant, in whole steps, at most this far either
-        # way: every tick then lasts at least one step (the ticks keep their order)
-        self._jitter_max_steps = (k - 1) // 2
-
+        self.period_s = float(control_dt_s)
+        self._set_clock()
         # our own, with the obstacles and the contact filter (we edit friction and damping)
         self.model, self._contact_part, self.contact_parts = plant_model(robot, obstacles)
         self.model.opt.timestep = self.physics_dt_s
         if not _can_touch(self.model):  # collision detection could only ever find nothing
             self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        self.data = mujoco.MjData(self.model)
+        self.friction = FrictionParams.from_config(self.cfg) if self.cfg.friction else None
+        self._init_servo()
+        self._init_state()
+        self._init_views()
+        self.ticks = 0
+        self.t_s = 0.0
+        self.reset(q0)
+
+    def _set_clock(self) -> None:
+        """k physics steps of h = T / k per control period T, h at most [plant]
+        physics_dt_s: the plant's clock is the controller's (a task file's h divides T
+        already)."""
+        h = float(self.cfg.physics_dt_s)
+        self.substeps = k = max(1, math.ceil(self.period_s / h * (1.0 - 1e-9)))
+        self.physics_dt_s = h if abs(k * h - self.period_s) <= 1e-12 else self.period_s / k
+        # the jitter's offset of a tick's instant, in whole steps, at most this far either
+        # way: every tick then lasts at least one step (the ticks keep their order)
+        self._jitter_max_steps = (k - 1) // 2
+
+    def _init_servo(self) -> None:
+        """The arm servo's gains and limits, and the rows of ``_gains`` its kernels take."""
         self._fv = (
             np.asarray(self.cfg.friction_fv_nm_s_rad) if self.cfg.friction else np.zeros(N_ARM)
         )
-        self.data = mujoco.MjData(self.model)
-        self.friction = FrictionParams.from_config(self.cfg) if self.cfg.friction else None
-
         self.kp = np.asarray(self.cfg.servo_kp_nm_rad, dtype=float)
         self.kd = np.asarray(self.cfg.servo_kd_nm_s_rad, dtype=float)
         self.ki = np.asarray(self.cfg.servo_ki_nm_rad_s, dtype=float)
-        self._e_int = np.zeros(N_ARM)
-        self.tau_lim_nm = np.asarray(robot.params.tau_lim_nm, dtype=float)
-        handle = robot.params.handle_body
-        self._handle_id = self.model.body(handle).id
+        self.tau_lim_nm = np.asarray(self.robot.params.tau_lim_nm, dtype=float)
+        self._damping_free = self._fv + self.kd  # the joint damping of an unsaturated joint
+        self._damping_is_free = False  # dof_damping holds _damping_free (first step: no)
+        self._gains = np.array(
+            [self.kp, self.ki, self.kd, self.tau_lim_nm, self._fv, self._damping_free]
+        )
 
+    def _init_state(self) -> None:
+        """The servo's, the drive's and the tick's own state (reset sets it)."""
+        self._e_int = np.zeros(N_ARM)
         self._u = np.zeros(N_WHEELS + N_ARM)
         self._u_wheels = np.zeros(N_WHEELS)  # the wheels' actual speeds (rad/s)
-        self._wheel_accel = float(robot.params.wheel_accel_max_rad_s2)
+        self._wheel_accel = float(self.robot.params.wheel_accel_max_rad_s2)
         self._q_ref = np.zeros(N_ARM)
         self._tau = np.zeros(N_ARM)
         self._sat_tick = np.zeros(N_ARM, dtype=bool)
@@ -134,9 +150,16 @@ class MujocoPlant(Plant):
         self._e_int_b = np.zeros(N_BASE)  # the base drive's integral (m, m, rad)
         self._v_ref_prev = np.zeros(N_BASE)  # the drive's last velocity reference
         self._f_base_max = np.array([self.cfg.base_force_max_n, self.cfg.base_torque_max_nm])
-        # Per-step constants and kept views (MjData / MjModel arrays never move; the
-        # plant owns both): the physics step is many small operations around one mj_step.
+        self._base = copy.copy(self.robot.base)  # its own last-heading cache
+        self._wheel_step = self._wheel_accel * self.physics_dt_s
+        self._half_dt = 0.5 * self.physics_dt_s
+
+    def _init_views(self) -> None:
+        """Kept views of MjData / MjModel arrays (they never move; the plant owns both):
+        the physics step is many small operations around one mj_step."""
         d, m = self.data, self.model
+        handle = self.robot.params.handle_body
+        self._handle_id = m.body(handle).id
         self._qpos, self._qvel = d.qpos, d.qvel
         self._qpos_b, self._qpos_m = d.qpos[:N_BASE], d.qpos[N_BASE:]
         self._qvel_b, self._qvel_m = d.qvel[:N_BASE], d.qvel[N_BASE:]
@@ -156,19 +179,8 @@ class MujocoPlant(Plant):
         )
         self._handle_named = handle in self.forces.bodies  # segments naming the handle
         self._u_b, self._u_m = self._u[:N_WHEELS], self._u[N_WHEELS:]
-        self._base = copy.copy(robot.base)  # its own last-heading cache
-        self._wheel_step = self._wheel_accel * self.physics_dt_s
-        self._half_dt = 0.5 * self.physics_dt_s
-        self._damping_free = self._fv + self.kd  # the joint damping of an unsaturated joint
-        self._damping_is_free = False  # dof_damping holds _damping_free (first step: no)
-        self._gains = np.array(
-            [self.kp, self.ki, self.kd, self.tau_lim_nm, self._fv, self._damping_free]
-        )
-        self.ticks = 0
-        self.t_s = 0.0
-        self.reset(q0)
 
-    # ---- Plant interface -----------------------------------------------------------
+    # ---- the robot's interface, and the simulator's ------------------------------------
     def reset(self, q0: np.ndarray) -> None:
         q0 = np.asarray(q0, dtype=float)
         if q0.shape != (N_BASE + N_ARM,) or not np.all(np.isfinite(q0)):

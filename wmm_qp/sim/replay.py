@@ -9,7 +9,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from wmm_qp.robot.interface import Plant, PlantTruth, SensorReading
+from wmm_qp.robot.interface import SensorReading
+from wmm_qp.sim.plant import Plant, PlantTruth
 
 
 class ReplayPlant(Plant):
@@ -25,8 +26,10 @@ class ReplayPlant(Plant):
         if truths is not None and len(truths) != len(readings):
             raise ValueError("truths must match the readings one for one")
         self.readings, self.truths = list(readings), truths
-        period = readings[-1].t_s - readings[0].t_s
-        self._lap_s = period + (period / max(len(readings) - 1, 1) if len(readings) > 1 else 1.0)
+        span = readings[-1].t_s - readings[0].t_s
+        # the readings' mean spacing (s): the period they were taken at
+        self.period_s = span / (len(readings) - 1) if len(readings) > 1 else 1.0
+        self._lap_s = span + self.period_s
         n_arm = readings[0].tau_m_nm.size
         self.saturation_ticks = np.zeros(n_arm, dtype=int)
         self.reset(readings[0].q)
