@@ -82,6 +82,7 @@ def _pipeline_with_forearm_push(robot, on_forearm: bool, force_n=(40.0, 0.0, 0.0
             ramp = min(1.0, max(0.0, (t - 1.5) / 0.3))
             pipe.plant.data.xfrc_applied[forearm, :3] = ramp * np.asarray(force_n)
         sim.tick(i, log)
+    sim.complete(log)
     return log
 
 
