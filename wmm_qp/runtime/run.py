@@ -202,34 +202,14 @@ def run_task(
     """
     ticks_from = f"duration_s {task.duration_s:g} / control_dt_s {task.control_dt_s:g}"
     check_log_fits(task.n_ticks, ticks_from)
-    recorder = None
-    interrupted = False
-    failure: Exception | None = None
     # from here a signal only sets stop.signum, set-up included: one landing in a compiled
     # module's import or initialisation would break it (an ImportError, not an interrupt)
     with _StopRequest().installed() as stop:
-        robot = robot or RobotModel(task.robot_file)
-        sim = Simulation(Pipeline(task, robot))
-        if external_force is not None:
-            from wmm_qp.runtime.external_force import with_external_force
-
-            with_external_force(sim.plant, external_force)
-        observer_kind = task.observer.kind if sim.pipe.observer is not None else None
-        log = RunLog(capacity=task.n_ticks, meta=run_meta(task, robot, observer_kind))
-        try:
-            if rrd_path is not None and stop.signum is None:
-                recorder = _recorder(task, robot, log, rrd_path, overwrite, unique, live)
-                rrd_path = recorder.path
-            # a tick is short: the loop stops at the next one; should one hang, a second
-            # signal ends it at once (the log keeps the ticks before it)
-            stop.second_interrupts = True
-            with frozen_heap():
-                interrupted = _run_ticks(sim, log, recorder, stop, progress, tick_hooks)
-        except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
-            interrupted = True
-        except Exception as exc:  # noqa: BLE001 - closed like an interruption, then re-raised
-            interrupted, failure = True, exc
-            log.meta["error"] = f"{type(exc).__name__}: {exc}"
+        sim, log = _simulation(task, robot or RobotModel(task.robot_file), external_force)
+        recording = {"overwrite": overwrite, "unique": unique, "live": live}
+        recorder, interrupted, failure = _ticks_recorded(
+            sim, log, stop, rrd_path, recording, progress, tick_hooks
+        )
     log.meta["interrupted"] = interrupted
     sim.complete(log)
     with _signals_deferred():  # a second Ctrl-C must not cut the closing of the file
@@ -240,10 +220,42 @@ def run_task(
     return RunResult(
         log=log,
         metrics=metrics,
-        rrd_path=rrd_path if kept else None,
+        rrd_path=recorder.path if kept else None,
         interrupted=interrupted,
         recording_error=recording_error,
     )
+
+
+def _simulation(task: Task, robot: RobotModel, external_force) -> tuple[Simulation, RunLog]:
+    """The run's simulation (its pipeline on the task's plant) and its empty log."""
+    sim = Simulation(Pipeline(task, robot))
+    if external_force is not None:
+        from wmm_qp.runtime.external_force import with_external_force
+
+        with_external_force(sim.plant, external_force)
+    observer_kind = task.observer.kind if sim.pipe.observer is not None else None
+    return sim, RunLog(capacity=task.n_ticks, meta=run_meta(task, robot, observer_kind))
+
+
+def _ticks_recorded(sim: Simulation, log: RunLog, stop: _StopRequest, rrd_path, recording,
+                    progress, hooks):  # fmt: skip
+    """The recording opened (unless a signal came first) and the ticks run; returns the
+    recorder (None: none), whether the run was interrupted and the exception that stopped
+    it (None: none; the log's meta has its ``error``)."""
+    recorder = None
+    try:
+        if rrd_path is not None and stop.signum is None:
+            recorder = _recorder(sim.pipe.task, sim.robot_true, log, rrd_path, **recording)
+        # a tick is short: the loop stops at the next one; should one hang, a second
+        # signal ends it at once (the log keeps the ticks before it)
+        stop.second_interrupts = True
+        with frozen_heap():
+            return recorder, _run_ticks(sim, log, recorder, stop, progress, hooks), None
+    except KeyboardInterrupt:  # outside the main thread's handler (e.g. in a worker)
+        return recorder, True, None
+    except Exception as exc:  # noqa: BLE001 - closed like an interruption, then re-raised
+        log.meta["error"] = f"{type(exc).__name__}: {exc}"
+        return recorder, True, exc
 
 
 def _recorder(task: Task, robot: RobotModel, log: RunLog, rrd_path, overwrite, unique, live):
