@@ -109,7 +109,10 @@ class ControlStep:
 
 class Pipeline:
     """One run's objects, built once, and the control tick (:meth:`tick`). ``plant``,
-    ``backend``: use these instead of the ones the task describes."""
+    ``backend``: use these instead of the ones the task describes; ``plant`` is any
+    :class:`~wmm_qp.robot.interface.RobotDriver` (a real robot's driver: the loop only
+    reads and commands it) or a simulator, which :class:`~wmm_qp.runtime.simulation.
+    Simulation` steps between the ticks."""
 
     def __init__(self, task: Task, robot_true: RobotModel, *, plant=None, backend=None) -> None:
         from wmm_qp.runtime.build import build_parts
