@@ -10,18 +10,9 @@ import numpy as np
 import pytest
 
 from wmm_qp.control.objectives import JointCentring
-from wmm_qp.control.stack import (
-    Constraint,
-    Inequalities,
-    Names,
-    Objective,
-    default_stack,
-    lookup,
-    parse_stack,
-    register_constraint,
-    register_objective,
-    unregister,
-)
+from wmm_qp.control.registry import lookup, register_constraint, register_objective, unregister
+from wmm_qp.control.stack import Constraint, Inequalities, Names, Objective
+from wmm_qp.control.stack_spec import default_stack, parse_stack
 from wmm_qp.errors import TaskFileError, UnknownChoiceError
 from wmm_qp.options import option
 from wmm_qp.paths import TASKS_DIR

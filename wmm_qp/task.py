@@ -1,6 +1,9 @@
 """Task files: what the robot is asked to do, with which forces, gains and controller.
 
-A task file is TOML (documented in tasks/README.md). Top-level keys:
+A task file describes an experiment (a run: the robot, where it starts, the forces on it,
+the options of every part). It is not a task in mink's sense (an objective of the
+controller's stack, :mod:`wmm_qp.control.stack`): those are a task file's ``[stack]``
+levels. A task file is TOML (documented in tasks/README.md). Top-level keys:
 
     name, description            strings (name defaults to the file's stem)
     mode                         "closed_loop" (default) | "kinematic" | "hold"
@@ -18,16 +21,18 @@ hold exactly the options of their config classes; ``[[forces]]`` is a list of fo
 segments; ``[[obstacles]]`` the surroundings (:class:`wmm_qp.robot.obstacle.Obstacle`);
 ``[stack]``
 (optional) declares the controller's stack of objectives and constraints
-(:mod:`wmm_qp.control.stack.spec`; without it, the default stack that [controller]
+(:mod:`wmm_qp.control.stack_spec`; without it, the default stack that [controller]
 describes). Every error is a one-line :class:`TaskFileError` naming the file and the
 dotted key.
 
-A scene that cannot be is refused as well (:func:`check_scene`): an obstacle that
-overlaps the robot where it starts (its name and how deep), a start outside a joint's
-limits, forces beyond what the robot file says the arm can carry (``OVERLOAD_FACTOR``
-times ``[arm] rated_support_load_n``) unless ``allow_overload``. Sizes are bounded
-before anything is read: the task file (``MAX_TASK_BYTES``), a csv force profile
-(``MAX_CSV_BYTES``).
+Reading a task file loads no solver, no robot model (MuJoCo, pinocchio) and no numeric
+kernel: what needs them is checked where the run is built
+(:func:`wmm_qp.runtime.task_check.check_task`, also ``wmm-qp run --check``): the
+solver is installed, the stack's options, a force's body, a start within the joints'
+limits and clear of every obstacle. Forces beyond what the robot file says the arm can
+carry (``OVERLOAD_FACTOR`` times ``[arm] rated_support_load_n``) are refused here unless
+``allow_overload``. Sizes are bounded before anything is read: the task file
+(``MAX_TASK_BYTES``), a csv force profile (``wmm_qp.task_tables.MAX_CSV_BYTES``).
 """
 
 from __future__ import annotations
@@ -41,35 +46,27 @@ from typing import Any
 import numpy as np
 
 from wmm_qp import tomlfile
-from wmm_qp.control.admittance import AdmittanceConfig
+from wmm_qp.control.admittance_config import AdmittanceConfig
 from wmm_qp.control.config import ControllerConfig
-from wmm_qp.control.feae import FeaeConfig
-from wmm_qp.control.stack.spec import STACK_SHORTHANDS, StackSpec, parse_stack
-from wmm_qp.control.support import SupportConfig
-from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError, WmmError
+from wmm_qp.control.feae_config import FeaeConfig
+from wmm_qp.control.stack_spec import STACK_SHORTHANDS, StackSpec, parse_stack
+from wmm_qp.control.support_config import SupportConfig
+from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError
 from wmm_qp.estimation.config import ObserverConfig
-from wmm_qp.faults.config import FaultConfig
-from wmm_qp.options import PHYSICAL_RANGES, coerce, from_table
-from wmm_qp.robot import DEFAULT_ROBOT, RobotParams
+from wmm_qp.faults.config import WINDOWS, FaultConfig
+from wmm_qp.options import coerce, from_table
+from wmm_qp.paths import DEFAULT_ROBOT
 from wmm_qp.robot.obstacle import Obstacle
-from wmm_qp.runtime.handle_watchdog import WatchdogConfig
+from wmm_qp.robot.params import RobotParams
+from wmm_qp.runtime.watchdog_config import WatchdogConfig
 from wmm_qp.sim.config import PlantConfig, RealismConfig
-from wmm_qp.sim.forces import (
-    FORCE_KINDS,
-    FORCE_SHAPES,
-    HANDLE,
-    SWEEPS,
-    ForceSchedule,
-    ForceSegment,
-)
-from wmm_qp.sim.recorded_force import RecordedForce
+from wmm_qp.sim.forces import ForceSchedule, ForceSegment
+from wmm_qp.task_tables import MAX_DURATION_S, parse_forces, parse_obstacles
 
 MODES = ("closed_loop", "kinematic", "hold")
 CONTROL_DT_MAX_S = 0.1  # a 10 Hz loop: the admittance and observer are discretised at it
 PHYSICS_DT_MIN_S = 1e-5
-MAX_DURATION_S = 86400.0  # a day of simulated time (and the memory check, records/memory.py)
 MAX_TASK_BYTES = 1_000_000  # the shipped task files are 1-4 kB
-MAX_CSV_BYTES = 16_000_000  # about 400,000 samples
 # a scene's forces may reach this many times the robot file's rated support load (the
 # load the arm carries in use): beyond it no user, payload or fall is meant, and the
 # joints would saturate and the plant diverge; allow_overload = true runs it anyway
@@ -98,24 +95,6 @@ TOP_LEVEL = (
     "stack",
     "allow_overload",
 )
-_FORCE_UNITS = {"start_s": "s", "end_s": "s", "ramp_s": "s", "force_world_n": "N",
-                "offset_world_n": "N", "frequency_hz": "Hz", "frequency_end_hz": "Hz",
-                "phase_deg": "deg"}  # fmt: skip
-_FORCE_KEYS = {
-    "start_s": 0.0,
-    "end_s": 0.0,
-    "ramp_s": 0.0,
-    "kind": "user",
-    "shape": "trapezoid",
-    "force_world_n": (0.0, 0.0, 0.0),
-    "frequency_hz": 0.0,
-    "frequency_end_hz": 0.0,
-    "phase_deg": 0.0,
-    "offset_world_n": (0.0, 0.0, 0.0),
-    "sweep": "linear",
-    "file": "",
-    "body": "",
-}
 
 
 @dataclass(frozen=True)
@@ -166,8 +145,6 @@ class Task:
                 table = {k: list(v) if isinstance(v, tuple) else v for k, v in current.items()}
                 table.update(value)
                 changes[key] = from_table(SECTIONS[key], table, path=where, prefix=key)
-                if key == "controller":
-                    _check_solver(changes[key].solver, where)
             elif key in {f.name for f in dataclasses.fields(self)}:
                 changes[key] = value
             else:
@@ -224,8 +201,6 @@ def _holds_a_tick(window: tuple, dt: float, n: int) -> bool:
 
 
 def _check_fault_windows(task: Task, where: object) -> None:
-    from wmm_qp.faults.config import WINDOWS
-
     f = task.faults
     windows = {name: getattr(f, name) for name in WINDOWS if getattr(f, name)}
     if f.tau_spike_nm != 0.0:
@@ -244,17 +219,6 @@ def _check_fault_windows(task: Task, where: object) -> None:
                                 "a hold task runs no controller: it would never fire")  # fmt: skip
 
 
-def _check_solver(name: str, path: object) -> None:
-    """The ``[controller] solver`` must be an installed backend (``wmm-qp solvers``)."""
-    from wmm_qp.control.qp import available_solvers
-
-    choices = available_solvers()
-    if name not in choices:
-        valid = ", ".join(choices)
-        reason = f"unknown QP solver {name!r}; valid choices: {valid}"
-        raise TaskFileError(path, "controller.solver", reason)
-
-
 def _number(data: dict, key: str, path: Path, default: float, hi: float) -> float:
     """A positive number of seconds at most ``hi``."""
 
@@ -271,160 +235,8 @@ def _string(data: dict, key: str, path: Path, default: str) -> str:
     return value
 
 
-def _forces(raw: Any, path: Path, robot: RobotParams) -> tuple[ForceSchedule, tuple[Path, ...]]:
-    """The schedule of ``[[forces]]`` and the files its csv segments read."""
-    segments, files = [], []
-    bodies: tuple[str, ...] | None = None  # the arm's bodies, read once if a segment names one
-    for prefix, entry in _entries(raw, path, "forces", tuple(_FORCE_KEYS), ("start_s",)):
-        values = {}
-        for key, default in _FORCE_KEYS.items():
-            if key not in entry:
-                continue
-
-            def fail(reason: str, where: str = f"{prefix}.{key}") -> None:
-                raise TaskFileError(path, where, reason)
-
-            meta = {
-                "length": 3,
-                "unit": _FORCE_UNITS.get(key, ""),
-                "nonnegative": key in ("start_s", "ramp_s", "end_s"),
-                "choices": {"kind": FORCE_KINDS, "shape": FORCE_SHAPES, "sweep": SWEEPS}.get(key),
-            }
-            values[key] = coerce(entry[key], default, meta, fail)
-        shape = values.get("shape", "trapezoid")
-        if shape == "csv":
-            _recorded(values, entry, path, prefix)
-            files.append(values.pop("source"))
-        else:
-            for key in ("end_s", "force_world_n"):
-                if key not in entry:
-                    raise TaskFileError(path, f"{prefix}.{key}", "missing")
-            if "file" in entry:
-                raise TaskFileError(path, f"{prefix}.file", f"not used by shape {shape!r}")
-        if "ramp_s" not in values:
-            values["ramp_s"] = min(0.5, (values["end_s"] - values["start_s"]) / 2)
-        body = values.pop("body", HANDLE)
-        if body not in (HANDLE, robot.handle_body):
-            bodies = bodies or _arm_bodies(robot)
-            if body not in bodies:
-                raise TaskFileError(path, f"{prefix}.body", f"unknown body {body!r}; valid"
-                                    f" choices: {', '.join(bodies)}")  # fmt: skip
-            values["body"] = body
-        try:
-            seg = ForceSegment(**values)
-            seg.validate()
-        except ValueError as exc:
-            key, _, reason = str(exc).partition(": ")
-            raise TaskFileError(path, f"{prefix}.{key}", reason) from exc
-        segments.append(seg)
-    return ForceSchedule(segments), tuple(dict.fromkeys(files))
-
-
-def _recorded(values: dict, entry: dict, path: Path, prefix: str) -> None:
-    """A csv segment's recorded force into ``values``: the file relative to the task
-    file, ``end_s`` at its last sample unless given, and its peak as the segment's force."""
-    if "file" not in entry:
-        raise TaskFileError(
-            path, f"{prefix}.file", "missing (a csv segment reads its force from it)"
-        )
-    if "force_world_n" in entry:
-        raise TaskFileError(path, f"{prefix}.force_world_n", "not used by shape 'csv' (the file"
-                            " gives the force)")  # fmt: skip
-    name = values.pop("file")
-    csv = path.parent / name
-    try:
-        size = csv.stat().st_size if csv.is_file() else 0
-        if size > MAX_CSV_BYTES:
-            raise ValueError(f"{size:,} bytes, more than a force profile's {MAX_CSV_BYTES:,}")
-        rec = RecordedForce.from_csv(csv)
-    except ValueError as exc:
-        raise TaskFileError(path, f"{prefix}.file", f"{name}: {exc}") from exc
-    except OSError as exc:  # a name too long, a file that cannot be read
-        raise TaskFileError(path, f"{prefix}.file", f"{name}: {exc.strerror or exc}") from exc
-    peak = float(np.abs(rec.forces_world_n).max())
-    if rec.end_s > MAX_DURATION_S or peak > PHYSICAL_RANGES["N"]:
-        what = (f"its last sample at {rec.end_s:g} s is past {MAX_DURATION_S:g} s"
-                if rec.end_s > MAX_DURATION_S else f"a force of {peak:g} N is past"
-                f" +-{PHYSICAL_RANGES['N']:g} N")  # fmt: skip
-        raise TaskFileError(path, f"{prefix}.file", f"{name}: {what} (tasks/README.md, Ranges)")
-    values["recording"] = rec
-    values["source"] = csv.resolve()
-    values.setdefault("end_s", values["start_s"] + rec.end_s)
-    values["force_world_n"] = rec.peak_world_n()
-    values.setdefault("ramp_s", 0.0)
-
-
-def _arm_bodies(robot: RobotParams) -> tuple[str, ...]:
-    """The names of the bodies the arm's joints move (where a force can act: the base is
-    kinematic), from the robot's model file."""
-    m = _mj_model(robot.mjcf_path)
-    arm = {m.joint(name).id for name in robot.arm_joints}
-    out = []
-    for b in range(1, m.nbody):
-        chain, moved = b, False
-        while chain > 0 and not moved:
-            adr, n = m.body_jntadr[chain], m.body_jntnum[chain]
-            moved = any(j in arm for j in range(adr, adr + n))
-            chain = m.body_parentid[chain]
-        if moved:
-            out.append(m.body(b).name)
-    return tuple(out)
-
-
-_OBSTACLE_KEYS = ("name", "shape", "pos_m", "size_m", "rpy_deg", "normal")
-
-
-def _entries(raw: Any, path: Path, section: str, keys, required) -> list[tuple[str, dict]]:
-    """The tables of an array of tables ``[[section]]``: (dotted prefix, table) each, with
-    unknown and missing keys refused in one line."""
-    if raw is None:
-        return []
-    if not isinstance(raw, list):
-        raise TaskFileError(path, section, f"must be an array of tables ([[{section}]])")
-    out = []
-    for i, entry in enumerate(raw):
-        prefix = f"{section}[{i}]"
-        if not isinstance(entry, dict):
-            raise TaskFileError(path, prefix, "must be a table")
-        for key in entry:
-            if key not in keys:
-                valid = ", ".join(keys)
-                raise TaskFileError(path, f"{prefix}.{key}", f"unknown key; valid keys: {valid}")
-        for key in required:
-            if key not in entry:
-                raise TaskFileError(path, f"{prefix}.{key}", "missing")
-        out.append((prefix, entry))
-    return out
-
-
-def _obstacles(raw: Any, path: Path) -> tuple[Obstacle, ...]:
-    out: list[Obstacle] = []
-    for i, (prefix, entry) in enumerate(
-        _entries(raw, path, "obstacles", _OBSTACLE_KEYS, ("shape", "pos_m"))
-    ):
-        values = {k: tuple(v) if isinstance(v, list) else v for k, v in entry.items()}
-        for key, unit in (("pos_m", "m"), ("size_m", "m"), ("rpy_deg", "deg"), ("normal", "")):
-            if key in entry:  # numbers within their physical range; Obstacle checks shapes
-
-                def fail(reason: str, where: str = f"{prefix}.{key}") -> None:
-                    raise TaskFileError(path, where, reason)
-
-                values[key] = coerce(entry[key], (0.0,), {"length": None, "unit": unit}, fail)
-        values.setdefault("name", f"{entry['shape']}_{i}")
-        try:
-            ob = Obstacle(**values)
-        except (TypeError, ValueError) as exc:
-            raise TaskFileError(path, prefix, str(exc)) from exc
-        if any(o.name == ob.name for o in out):
-            raise TaskFileError(path, f"{prefix}.name", f"{ob.name!r} is named twice")
-        out.append(ob)
-    return tuple(out)
-
-
-def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task:
-    """Read and validate a task file; ``top_level`` replaces top-level keys of the file
-    before it is validated (``wmm-qp run --set duration_s=5``), checked as the file's."""
-    path = Path(path)
+def _read_table(path: Path) -> dict[str, Any]:
+    """The task file's TOML table, its size bounded first; one line for what is wrong."""
     try:
         if not path.is_file():
             raise TaskFileError(path, None, "task file not found")
@@ -432,39 +244,52 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
         if size > MAX_TASK_BYTES:
             raise TaskFileError(path, None, f"{size:,} bytes, more than a task file's"
                                 f" {MAX_TASK_BYTES:,}")  # fmt: skip
-        data = tomlfile.loads(path.read_text())
+        return tomlfile.loads(path.read_text())
     except OSError as exc:  # a name too long, no permission
         raise TaskFileError(path, None, f"cannot read it: {exc.strerror or exc}") from exc
     except UnicodeDecodeError as exc:
         raise TaskFileError(path, None, "not a text file") from exc
     except tomlfile.TOMLDecodeError as exc:
         raise TaskFileError(path, None, f"not valid TOML: {exc}") from exc
-    data.update(top_level or {})
-    for key in data:
-        if key not in TOP_LEVEL and key not in SECTIONS:
-            valid = ", ".join(sorted(TOP_LEVEL + tuple(SECTIONS)))
-            raise TaskFileError(path, key, f"unknown key; valid keys: {valid}")
 
+
+def _robot_and_q0(data: dict, path: Path) -> tuple[Path, RobotParams, np.ndarray]:
+    """The robot file (relative to the task file), its parameters, and the start ``q0``:
+    10 numbers or the name of one of the robot file's configurations."""
     robot_rel = _string(data, "robot", path, "")
     robot_file = (path.parent / robot_rel).resolve() if robot_rel else DEFAULT_ROBOT
     try:
         robot_params = RobotParams.load(robot_file)
     except RobotFileError as exc:
         raise TaskFileError(path, "robot", str(exc)) from exc
-
     q0_raw = data.get("q0", "q0")
     if isinstance(q0_raw, str):
         try:
-            q0 = robot_params.configuration(q0_raw)
+            return robot_file, robot_params, robot_params.configuration(q0_raw)
         except UnknownChoiceError as exc:
             raise TaskFileError(path, "q0", str(exc)) from exc
-    else:
 
-        def fail(reason: str) -> None:
-            raise TaskFileError(path, "q0", reason)
+    def fail(reason: str) -> None:
+        raise TaskFileError(path, "q0", reason)
 
-        q0 = np.asarray(coerce(q0_raw, (0.0,) * 10, {"length": 10, "unit": "m"}, fail))
+    q0 = np.asarray(coerce(q0_raw, (0.0,) * 10, {"length": 10, "unit": "m"}, fail))
+    return robot_file, robot_params, q0
 
+
+def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task:
+    """Read and validate a task file (an experiment: robot, start, forces, options);
+    ``top_level`` replaces top-level keys of the file before it is validated (``wmm-qp
+    run --set duration_s=5``), checked as the file's. What needs the robot's model is
+    checked where the run is built (:func:`wmm_qp.runtime.task_check.check_task`):
+    reading a task file loads no model, solver or kernel."""
+    path = Path(path)
+    data = _read_table(path)
+    data.update(top_level or {})
+    for key in data:
+        if key not in TOP_LEVEL and key not in SECTIONS:
+            valid = ", ".join(sorted(TOP_LEVEL + tuple(SECTIONS)))
+            raise TaskFileError(path, key, f"unknown key; valid keys: {valid}")
+    robot_file, robot_params, q0 = _robot_and_q0(data, path)
     stack = None
     if "stack" in data:
         _refuse_shorthands(data.get("controller"), path)
@@ -476,31 +301,28 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
         name: from_table(cls, data.get(name), path=path, prefix=name)
         for name, cls in SECTIONS.items()
     }
-    _check_solver(sections["controller"].solver, path)
-    duration = _number(data, "duration_s", path, 10.0, MAX_DURATION_S)
-    control_dt = _number(data, "control_dt_s", path, 0.01, MAX_DURATION_S)
     allow_overload = data.get("allow_overload", False)
     if not isinstance(allow_overload, bool):
         reason = f"must be true or false, got {allow_overload!r}"
         raise TaskFileError(path, "allow_overload", reason)
-    forces, inputs = _forces(data.get("forces"), path, robot_params)
+    forces, inputs = parse_forces(data.get("forces"), path, robot_params)
     task = Task(
         name=_string(data, "name", path, path.stem),
         description=_string(data, "description", path, ""),
         path=path,
         robot_file=robot_file,
         q0=q0,
-        duration_s=duration,
-        control_dt_s=control_dt,
+        duration_s=_number(data, "duration_s", path, 10.0, MAX_DURATION_S),
+        control_dt_s=_number(data, "control_dt_s", path, 0.01, MAX_DURATION_S),
         mode=mode,
         forces=forces,
         stack=stack,
-        obstacles=_obstacles(data.get("obstacles"), path),
+        obstacles=parse_obstacles(data.get("obstacles"), path),
         allow_overload=allow_overload,
         inputs=inputs,
         **sections,
     )
-    check_scene(task, robot_params)
+    check_overload(task, robot_params)
     return task
 
 
@@ -535,81 +357,23 @@ def overload_ratio(task: Task, rated_n: float | None) -> float | None:
     return peak_load_n(task.forces)[0] / rated_n
 
 
-def check_scene(task: Task, robot: RobotParams) -> None:
-    """Refuse a scene that cannot be, before anything runs (TaskFileError, one line): a
-    start outside a joint's limits, an obstacle that overlaps the robot at its start (its
-    name and how deep), forces beyond OVERLOAD_FACTOR times the robot file's
-    ``rated_support_load_n`` unless the task allows an overload."""
-    where = task.path or "<overrides>"
-    model = _mj_model(robot.mjcf_path)
-    for k, name in enumerate((*robot.base_joints, *robot.arm_joints)):
-        try:
-            j = model.joint(name).id
-        except KeyError:
-            continue  # the robot model's own check names it
-        lo, hi = model.jnt_range[j]
-        if model.jnt_limited[j] and not (lo - 1e-9 <= task.q0[k] <= hi + 1e-9):
-            raise TaskFileError(where, "q0", f"entry {k} ({name}) is {task.q0[k]:g}, outside"
-                                f" its limits [{lo:g}, {hi:g}]: no robot starts there")  # fmt: skip
+def check_overload(task: Task, robot: RobotParams) -> None:
+    """Refuse forces beyond OVERLOAD_FACTOR times the robot file's
+    ``rated_support_load_n`` unless the task allows an overload (TaskFileError, one
+    line)."""
     rated = robot.rated_support_load_n
     ratio = overload_ratio(task, rated)
-    if ratio is not None and ratio > OVERLOAD_FACTOR and not task.allow_overload:
-        peak, i = peak_load_n(task.forces)
-        raise TaskFileError(
-            where,
-            f"forces[{i}]",
-            f"{peak:.4g} N on the robot at once is {ratio:.3g} times the arm's rated support"
-            f" load ({rated:g} N, [arm] rated_support_load_n of {robot.path.name}); a scene"
-            f" may reach {OVERLOAD_FACTOR:g} times it ({OVERLOAD_FACTOR * rated:g} N): set"
-            " allow_overload = true to run it as an overload experiment",
-        )
-    if task.obstacles:
-        _check_start_clear(task, robot, where)
-
-
-def _check_start_clear(task: Task, robot: RobotParams, where: object) -> None:
-    from wmm_qp.robot.clearance import ClearanceScene
-
-    try:
-        scene = ClearanceScene(robot, task.obstacles, margin_m=0.0, self_margin_m=0.0)
-    except WmmError as exc:
-        raise TaskFileError(where, "obstacles", str(exc)) from exc
-    c = scene.contacts(task.q0)
-    hits = [i for i in range(len(c)) if not c.is_feature[i] and c.dist_m[i] < 0.0]
-    if not hits:
+    if ratio is None or ratio <= OVERLOAD_FACTOR or task.allow_overload:
         return
-    worst: dict[str, tuple[float, str]] = {}
-    for i in hits:
-        robot_geom, obstacle = scene.pair_name(c, i).split("|")
-        depth = -float(c.dist_m[i])
-        if depth > worst.get(obstacle, (0.0, ""))[0]:
-            worst[obstacle] = (depth, robot_geom)
-    names = [o.name for o in task.obstacles]
-    name = max(worst, key=lambda n: worst[n][0])
-    depth, geom = worst[name]
-    others = f" (and {len(worst) - 1} more obstacles)" if len(worst) > 1 else ""
-    raise TaskFileError(where, f"obstacles[{names.index(name)}]",
-                        f"{name!r} overlaps the robot at its start: {geom} is {depth:.3g} m"
-                        f" inside it{others}; no robot starts there")  # fmt: skip
-
-
-_MJ_MODELS: dict[tuple[str, float], Any] = {}
-
-
-def _mj_model(mjcf: Path):
-    """The robot's MuJoCo model (joint limits, bodies), loaded once per file version."""
-    import mujoco
-
-    try:
-        key = (str(mjcf), mjcf.stat().st_mtime)
-    except OSError as exc:
-        raise RobotFileError(mjcf, "model file not found") from exc
-    if key not in _MJ_MODELS:
-        try:
-            _MJ_MODELS[key] = mujoco.MjModel.from_xml_path(str(mjcf))
-        except ValueError as exc:
-            raise RobotFileError(mjcf, f"MuJoCo cannot load it: {exc}") from exc
-    return _MJ_MODELS[key]
+    peak, i = peak_load_n(task.forces)
+    raise TaskFileError(
+        task.path or "<overrides>",
+        f"forces[{i}]",
+        f"{peak:.4g} N on the robot at once is {ratio:.3g} times the arm's rated support"
+        f" load ({rated:g} N, [arm] rated_support_load_n of {robot.path.name}); a scene"
+        f" may reach {OVERLOAD_FACTOR:g} times it ({OVERLOAD_FACTOR * rated:g} N): set"
+        " allow_overload = true to run it as an overload experiment",
+    )
 
 
 def _refuse_shorthands(controller: Any, path: Path) -> None:
@@ -625,15 +389,6 @@ def _refuse_shorthands(controller: Any, path: Path) -> None:
                 "configures the default stack; with [stack] declared, set it in the block"
                 " of the stack's element instead (see tasks/README.md, [stack])",
             )
-
-
-def as_task(task: Task | str | Path | None, default: str | Path) -> Task:
-    """A Task as given, or loaded from a path (``default`` when None)."""
-    if task is None:
-        return load_task(default)
-    if isinstance(task, (str, Path)):
-        return load_task(task)
-    return task
 
 
 def _option_rows(cls: type) -> list[str]:
@@ -658,13 +413,14 @@ def options_markdown() -> str:
     import dataclasses as dc
     import sys
 
-    from wmm_qp.control.stack.registry import BUILTIN_CONSTRAINTS, BUILTIN_OBJECTIVES
+    from wmm_qp.control.registry import BUILTIN_CONSTRAINTS, BUILTIN_OBJECTIVES, lookup
 
     out = []
     for name, cls in SECTIONS.items():
         out += [f"### `[{name}]`", "", *_option_rows(cls), ""]
     for kind, table in (("objective", BUILTIN_OBJECTIVES), ("constraint", BUILTIN_CONSTRAINTS)):
-        for name, cls in table.items():
+        for name in table:
+            cls = lookup(kind, name)
             doc = (sys.modules[cls.__module__].__doc__ or "").strip().splitlines()[0]
             out += [f"#### {kind} `{name}`", "", doc.replace("|", "\\|"), ""]
             if dc.fields(cls.Options):

@@ -331,7 +331,7 @@ def peer_stack(kind: str):
     """The peers' problem as a stack: the end effector, then ||dq||^2 (one weighted level
     for wqp), with joint position, joint speed and wheel-speed bounds."""
     from wmm_qp.control.config import ControllerConfig
-    from wmm_qp.control.stack import ElementSpec, StackSpec, default_stack
+    from wmm_qp.control.stack_spec import ElementSpec, StackSpec, default_stack
 
     d = default_stack(ControllerConfig())
     ee, feae = ElementSpec("ee_velocity", "ee_velocity"), ElementSpec("feae", "feae")

@@ -118,6 +118,8 @@ def _setting(item: str) -> tuple[str, str, object]:
 
 
 def load_task_with_overrides(args: argparse.Namespace):
+    """The task file with the command line's options, checked as a run checks it."""
+    from wmm_qp.runtime.task_check import check_task
     from wmm_qp.task import load_task
 
     controller: dict = {}
@@ -136,7 +138,7 @@ def load_task_with_overrides(args: argparse.Namespace):
         if not np.isfinite(args.duration) or args.duration <= 0:
             raise WmmError(f"--duration must be a positive number of seconds, got {args.duration}")
         overrides["duration_s"] = float(args.duration)
-    return task.with_overrides(**overrides) if overrides else task
+    return check_task(task.with_overrides(**overrides) if overrides else task)
 
 
 def _progress_bar(description: str, quiet: bool):
@@ -423,6 +425,7 @@ def _compare_plan(args: argparse.Namespace, base) -> list[tuple[str, object]]:
     from wmm_qp.control.config import CONTROLLERS
     from wmm_qp.errors import UnknownChoiceError
     from wmm_qp.records.memory import check_log_fits
+    from wmm_qp.runtime.task_check import check_task
 
     controllers = [c.strip() for c in args.controllers.split(",")]
     solvers = [s.strip() for s in args.solvers.split(",")] if args.solvers is not None else [None]
@@ -438,7 +441,7 @@ def _compare_plan(args: argparse.Namespace, base) -> list[tuple[str, object]]:
     for controller in dict.fromkeys(controllers):
         for solver in dict.fromkeys(solvers) if controller != "pinv" else [None]:
             overrides = {"kind": controller} | ({"solver": solver} if solver else {})
-            task = base.with_overrides(controller=overrides)  # validates the solver
+            task = check_task(base.with_overrides(controller=overrides))  # the solver
             label = controller + (f"/{task.controller.solver}" if controller != "pinv" else "")
             plan.append((label, task))
     check_log_fits(base.n_ticks, f"duration_s {base.duration_s:g} / control_dt_s"
@@ -765,6 +768,7 @@ def _silence(*streams) -> None:
 
 _SIMULATION = (
     "wmm_qp.task",
+    "wmm_qp.runtime.task_check",
     "wmm_qp.control.qp.registry",  # a task's solver is checked against it (qpsolvers)
     "wmm_qp.runtime.run",
     "wmm_qp.records.recording",

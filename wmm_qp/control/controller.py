@@ -19,14 +19,8 @@ import numpy as np
 from wmm_qp.compiled import F8, V, kernel
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
-from wmm_qp.control.stack import (
-    BoundAssembler,
-    BoundSet,
-    BuildContext,
-    StackSpec,
-    build_stack,
-    default_stack,
-)
+from wmm_qp.control.stack import BoundAssembler, BoundSet, BuildContext
+from wmm_qp.control.stack_spec import StackSpec, build_stack, default_stack
 from wmm_qp.control.state import Kinematics, TickState
 from wmm_qp.control.status import FALLBACK
 

@@ -9,19 +9,17 @@ configured; what the tick does about a fault, injected or not, is the pipeline's
 (:mod:`wmm_qp.runtime.pipeline`, with the reading guard of :mod:`wmm_qp.runtime.guard`).
 """
 
-from __future__ import annotations
+from wmm_qp.lazy import lazy
 
-from wmm_qp.faults.backend import FaultyBackend, InjectedSolverError
-from wmm_qp.faults.config import SOLVER_EXCEPTIONS, FaultConfig
-from wmm_qp.faults.injector import FAULT_BITS, FaultInjector
-from wmm_qp.faults.plant import FaultyPlant
-
-__all__ = [
-    "FAULT_BITS",
-    "SOLVER_EXCEPTIONS",
-    "FaultConfig",
-    "FaultInjector",
-    "FaultyBackend",
-    "FaultyPlant",
-    "InjectedSolverError",
-]
+__getattr__, __all__ = lazy(
+    __name__,
+    {
+        "FaultyBackend": "wmm_qp.faults.backend",
+        "InjectedSolverError": "wmm_qp.faults.backend",
+        "SOLVER_EXCEPTIONS": "wmm_qp.faults.config",
+        "FaultConfig": "wmm_qp.faults.config",
+        "FAULT_BITS": "wmm_qp.faults.injector",
+        "FaultInjector": "wmm_qp.faults.injector",
+        "FaultyPlant": "wmm_qp.faults.plant",
+    },
+)

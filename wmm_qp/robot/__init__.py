@@ -8,11 +8,11 @@ __getattr__, __all__ = lazy(
     {
         "DEFAULT_ROBOT": "wmm_qp.paths",
         "ROBOTS_DIR": "wmm_qp.paths",
-        "N_ARM": "wmm_qp.robot.model",
-        "N_BASE": "wmm_qp.robot.model",
-        "N_WHEELS": "wmm_qp.robot.model",
+        "N_ARM": "wmm_qp.robot.params",
+        "N_BASE": "wmm_qp.robot.params",
+        "N_WHEELS": "wmm_qp.robot.params",
         "RobotModel": "wmm_qp.robot.model",
-        "RobotParams": "wmm_qp.robot.model",
+        "RobotParams": "wmm_qp.robot.params",
         "load_robot": "wmm_qp.robot.model",
     },
 )

@@ -33,6 +33,7 @@ from wmm_qp.robot import RobotModel
 from wmm_qp.runtime.handle_watchdog import watchdog_acts
 from wmm_qp.runtime.heap import frozen_heap
 from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.runtime.task_check import check_task
 from wmm_qp.signals import SIGNALS as _SIGNALS
 from wmm_qp.signals import StopRequest as _StopRequest
 from wmm_qp.sim.plant_model import contact_part_names
@@ -123,7 +124,7 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
 def _stack_table(task: Task) -> dict[str, Any] | None:
     if task.mode == "hold":
         return None
-    from wmm_qp.control.stack import default_stack
+    from wmm_qp.control.stack_spec import default_stack
 
     return (task.stack or default_stack(task.controller)).as_table()
 
@@ -201,6 +202,7 @@ def run_task(
     """
     ticks_from = f"duration_s {task.duration_s:g} / control_dt_s {task.control_dt_s:g}"
     check_log_fits(task.n_ticks, ticks_from)
+    task = check_task(task)
     recorder = None
     interrupted = False
     failure: Exception | None = None

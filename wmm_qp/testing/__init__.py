@@ -23,7 +23,7 @@ import numpy as np
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.controller import Controller, ControlOutput
 from wmm_qp.control.feae import FeaeConfig
-from wmm_qp.control.stack import StackSpec
+from wmm_qp.control.stack_spec import StackSpec
 
 DT_S = 0.01
 
@@ -48,7 +48,7 @@ def make(
     ``collision`` constraint); ``options``: [controller] options, validated like a task
     file's."""
     from wmm_qp.control.factory import make_controller
-    from wmm_qp.control.stack import parse_stack
+    from wmm_qp.control.stack_spec import parse_stack
     from wmm_qp.options import from_table
     from wmm_qp.robot import RobotModel
 

@@ -1,9 +1,11 @@
 """The stack: objectives in strict levels, constraints on every level.
 
-    from wmm_qp.control.stack import Stack, Objective, Constraint, register_objective
+    from wmm_qp.control.stack import Stack, Objective, Constraint
 
 Names are imported on first use: the interfaces (``objective``, ``constraint``) import
-nothing of the built-in elements, which import the interfaces.
+nothing of the built-in elements, which import the interfaces. The stack as data and the
+registry of types by name sit above the elements: :mod:`wmm_qp.control.stack_spec`,
+:mod:`wmm_qp.control.registry` (both exported by :mod:`wmm_qp.control`).
 """
 
 from wmm_qp.lazy import lazy
@@ -23,16 +25,6 @@ __getattr__, __all__ = lazy(
         "NoOptions": "wmm_qp.control.stack.objective",
         "Objective": "wmm_qp.control.stack.objective",
         "BuildContext": "wmm_qp.control.stack.context",
-        "available": "wmm_qp.control.stack.registry",
-        "lookup": "wmm_qp.control.stack.registry",
-        "register_constraint": "wmm_qp.control.stack.registry",
-        "register_objective": "wmm_qp.control.stack.registry",
-        "unregister": "wmm_qp.control.stack.registry",
-        "ElementSpec": "wmm_qp.control.stack.spec",
-        "StackSpec": "wmm_qp.control.stack.spec",
-        "build_stack": "wmm_qp.control.stack.spec",
-        "default_stack": "wmm_qp.control.stack.spec",
-        "parse_stack": "wmm_qp.control.stack.spec",
         "Stack": "wmm_qp.control.stack.stack",
     },
 )

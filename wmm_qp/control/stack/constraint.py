@@ -18,7 +18,7 @@ hold (``softening``):
   down is always possible and the QP stays feasible.
 
 To add one: subclass :class:`Constraint`, implement ``compute`` and ``names``, and
-register it (:func:`wmm_qp.control.stack.register_constraint`, or the
+register it (:func:`wmm_qp.control.register_constraint`, or the
 ``wmm_qp.constraints`` entry-point group). A constraint of the same shape every tick
 may subclass :class:`~wmm_qp.control.stack.fixed_shape.FixedShapeConstraint` instead
 and implement ``write``: it then writes in place into the stack's stacked bounds.

@@ -9,7 +9,7 @@ sum_i w_i ||A_i dq - b_i||^2. The number of rows may change from tick to tick (z
 objective asks nothing now).
 
 To add one: subclass :class:`Objective`, implement ``rows``, and register it by name
-(:func:`wmm_qp.control.stack.register_objective`, or the ``wmm_qp.objectives``
+(:func:`wmm_qp.control.register_objective`, or the ``wmm_qp.objectives``
 entry-point group) so a task file can name it. Its ``Options`` dataclass (fields made
 with :func:`wmm_qp.options.option`) lists the parameters a task file may set; the
 registry validates them and calls ``from_params``.

@@ -12,7 +12,7 @@ one-level stack is a weighted QP. Build one from Python::
         constraints=[JointPositionLimit(robot), JointSpeedLimit(robot)],
     )
 
-or from a task file's ``[stack]`` table (:mod:`wmm_qp.control.stack.spec`).
+or from a task file's ``[stack]`` table (:mod:`wmm_qp.control.stack_spec`).
 """
 
 from __future__ import annotations

@@ -11,64 +11,53 @@ a type of your own available:
       [project.entry-points."wmm_qp.objectives"]
       base_heading = "my_package.heading:BaseHeading"
 
-An unknown name is answered with the list of every type that is available.
+An unknown name is answered with the list of every type that is available. The registry
+sits above the elements: it names the built-in ones by module and imports one when it is
+looked up; the elements import only their interfaces (:mod:`wmm_qp.control.stack`).
 """
 
 from __future__ import annotations
 
+import importlib
 from importlib import metadata
 
-from wmm_qp.control.constraints import (
-    AccelerationTorqueLimit,
-    CollisionAvoidance,
-    JointAccelerationLimit,
-    JointPositionLimit,
-    JointSpeedLimit,
-    LoadEnvelope,
-    TorqueLimit,
-    WheelAccelerationLimit,
-    WheelSpeedLimit,
-)
-from wmm_qp.control.objectives import (
-    EndEffectorVelocity,
-    FeaeClimb,
-    FeaeVelocity,
-    JointCentring,
-    Posture,
-    TorqueHeadroom,
-)
 from wmm_qp.control.stack.constraint import Constraint
-from wmm_qp.control.stack.context import BuildContext  # noqa: F401 - a name of this module
 from wmm_qp.control.stack.objective import Objective
 from wmm_qp.errors import UnknownChoiceError, WmmError
 
 OBJECTIVE_GROUP = "wmm_qp.objectives"
 CONSTRAINT_GROUP = "wmm_qp.constraints"
 
-BUILTIN_OBJECTIVES: dict[str, type[Objective]] = {
-    "ee_velocity": EndEffectorVelocity,
-    "feae": FeaeVelocity,
-    "feae_climb": FeaeClimb,
-    "torque_headroom": TorqueHeadroom,
-    "posture": Posture,
-    "joint_centring": JointCentring,
+# "module:Class" of each built-in type: imported when a stack is built, so that reading a
+# task file's [stack] loads no element's code (and no numeric kernel)
+BUILTIN_OBJECTIVES: dict[str, str] = {
+    "ee_velocity": "wmm_qp.control.objectives.end_effector_velocity:EndEffectorVelocity",
+    "feae": "wmm_qp.control.objectives.feae:FeaeVelocity",
+    "feae_climb": "wmm_qp.control.objectives.feae:FeaeClimb",
+    "torque_headroom": "wmm_qp.control.objectives.torque_headroom:TorqueHeadroom",
+    "posture": "wmm_qp.control.objectives.posture:Posture",
+    "joint_centring": "wmm_qp.control.objectives.joint_centring:JointCentring",
 }
-BUILTIN_CONSTRAINTS: dict[str, type[Constraint]] = {
-    "joint_position": JointPositionLimit,
-    "joint_speed": JointSpeedLimit,
-    "wheel_speed": WheelSpeedLimit,
-    "torque": TorqueLimit,
-    "acceleration_torque": AccelerationTorqueLimit,
-    "joint_acceleration": JointAccelerationLimit,
-    "load_envelope": LoadEnvelope,
-    "wheel_acceleration": WheelAccelerationLimit,
-    "collision": CollisionAvoidance,
+BUILTIN_CONSTRAINTS: dict[str, str] = {
+    "joint_position": "wmm_qp.control.constraints.joint_position:JointPositionLimit",
+    "joint_speed": "wmm_qp.control.constraints.joint_speed:JointSpeedLimit",
+    "wheel_speed": "wmm_qp.control.constraints.wheel_speed:WheelSpeedLimit",
+    "torque": "wmm_qp.control.constraints.torque:TorqueLimit",
+    "acceleration_torque": "wmm_qp.control.constraints.acceleration_torque:AccelerationTorqueLimit",
+    "joint_acceleration": "wmm_qp.control.constraints.joint_acceleration:JointAccelerationLimit",
+    "load_envelope": "wmm_qp.control.constraints.load_envelope:LoadEnvelope",
+    "wheel_acceleration": "wmm_qp.control.constraints.wheel_acceleration:WheelAccelerationLimit",
+    "collision": "wmm_qp.control.constraints.collision:CollisionAvoidance",
 }
 _REGISTERED: dict[str, dict[str, type]] = {"objective": {}, "constraint": {}}
-_KINDS = {
-    "objective": (Objective, BUILTIN_OBJECTIVES, OBJECTIVE_GROUP),
-    "constraint": (Constraint, BUILTIN_CONSTRAINTS, CONSTRAINT_GROUP),
-}
+_BUILTIN = {"objective": BUILTIN_OBJECTIVES, "constraint": BUILTIN_CONSTRAINTS}
+_GROUPS = {"objective": OBJECTIVE_GROUP, "constraint": CONSTRAINT_GROUP}
+_BASES: dict[str, type] = {"objective": Objective, "constraint": Constraint}
+
+
+def _builtin(kind: str, name: str) -> type:
+    module, _, cls = _BUILTIN[kind][name].partition(":")
+    return getattr(importlib.import_module(module), cls)
 
 
 def register_objective(name: str, cls: type[Objective], *, replace: bool = False) -> None:
@@ -88,7 +77,7 @@ def unregister(name: str) -> None:
 
 
 def _register(kind: str, name: str, cls: type, replace: bool) -> None:
-    base, builtin, _ = _KINDS[kind]
+    base, builtin = _BASES[kind], _BUILTIN[kind]
     if not (isinstance(cls, type) and issubclass(cls, base)):
         raise TypeError(f"{kind} {name!r}: {cls!r} is not a subclass of {base.__name__}")
     if not name.isidentifier():
@@ -99,21 +88,21 @@ def _register(kind: str, name: str, cls: type, replace: bool) -> None:
 
 
 def _entry_points(kind: str) -> dict[str, metadata.EntryPoint]:
-    group = _KINDS[kind][2]
+    group = _GROUPS[kind]
     return {ep.name: ep for ep in metadata.entry_points(group=group)}
 
 
 def available(kind: str) -> list[str]:
     """Every type name of ``kind`` ("objective" or "constraint") that a task may use."""
-    _, builtin, _ = _KINDS[kind]
+    builtin = _BUILTIN[kind]
     return sorted(set(builtin) | set(_REGISTERED[kind]) | set(_entry_points(kind)))
 
 
 def lookup(kind: str, name: str) -> type:
     """The class registered as ``name``; UnknownChoiceError listing every available one."""
-    base, builtin, group = _KINDS[kind]
-    if name in builtin:
-        return builtin[name]
+    base, group = _BASES[kind], _GROUPS[kind]
+    if name in _BUILTIN[kind]:
+        return _builtin(kind, name)
     if name in _REGISTERED[kind]:
         return _REGISTERED[kind][name]
     ep = _entry_points(kind).get(name)

@@ -17,19 +17,25 @@ The table reads like a problem description (CartesI/O's ``stack`` and ``constrai
 Each name is an objective (in ``levels``) or a constraint (in ``constraints``), once.
 Its block ``[stack.<name>]`` is optional and holds ``type``, ``weight`` (objectives) and
 the type's options; what a block leaves out takes the type's defaults.
+
+Parsing (:func:`parse_stack`) checks the table's shape and the type names and loads no
+element's code; the options are checked against each type's ``Options`` where the stack
+is built (:func:`resolve_stack`, which imports the types).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from wmm_qp.control.stack.context import BuildContext
-from wmm_qp.control.stack.registry import lookup
-from wmm_qp.control.stack.stack import Stack
+from wmm_qp.control.registry import available, lookup
 from wmm_qp.errors import TaskFileError, UnknownChoiceError, WmmError
 from wmm_qp.options import from_table
+
+if TYPE_CHECKING:
+    from wmm_qp.control.stack.context import BuildContext
+    from wmm_qp.control.stack.stack import Stack
 
 # [controller] options that configure the default stack's elements: with a declared
 # [stack] they belong in its blocks, and [controller] refuses them
@@ -150,6 +156,8 @@ def _names(value: Any, key: str, path: object) -> list[str]:
 
 
 def _element(kind: str, name: str, block: Any, path: object) -> ElementSpec:
+    """One element's block: its type among the available names, its weight, and its
+    options as written (checked by :func:`resolve_stack`)."""
     where = f"stack.{name}"
     if block is None:
         block = {}
@@ -158,29 +166,50 @@ def _element(kind: str, name: str, block: Any, path: object) -> ElementSpec:
     type_name = block.get("type", name)
     if not isinstance(type_name, str):
         raise TaskFileError(path, f"{where}.type", f"must be a string, got {type_name!r}")
-    try:
-        cls = lookup(kind, type_name)
-    except UnknownChoiceError as exc:
-        raise TaskFileError(path, f"{where}.type" if "type" in block else where, str(exc)) from exc
-    except WmmError as exc:
-        raise TaskFileError(path, where, str(exc)) from exc
-    own = {f.name for f in dataclasses.fields(cls.Options)}
-    extra = ("type", "weight") if kind == "objective" else ("type",)
-    for key in block:
-        if key not in own and key not in extra:
-            valid = ", ".join(sorted(own | set(extra)))
-            raise TaskFileError(path, f"{where}.{key}", f"unknown key; valid keys: {valid}")
+    choices = available(kind)
+    if type_name not in choices:
+        reason = str(UnknownChoiceError(f"{kind} type", type_name, choices))
+        raise TaskFileError(path, f"{where}.type" if "type" in block else where, reason)
     weight = None
-    if "weight" in block:
+    if "weight" in block and kind == "objective":
         weight = block["weight"]
         number = isinstance(weight, (int, float)) and not isinstance(weight, bool)
         if not (number and 0 < weight < float("inf")):
             reason = f"must be a positive finite number, got {weight!r}"
             raise TaskFileError(path, f"{where}.weight", reason)
-    options = {k: v for k, v in block.items() if k in own}
-    params = dataclasses.asdict(from_table(cls.Options, options, path=path, prefix=where))
-    weight = None if weight is None else float(weight)
-    return ElementSpec(name, type_name, {k: params[k] for k in options}, weight)
+        weight = float(weight)
+    params = {k: v for k, v in block.items() if k not in ("type", "weight")}
+    if kind == "constraint" and "weight" in block:
+        params["weight"] = block["weight"]  # refused by resolve_stack as an unknown key
+    return ElementSpec(name, type_name, params, weight)
+
+
+def _resolved(kind: str, e: ElementSpec, path: object) -> ElementSpec:
+    """The element with its options checked against its type's ``Options`` (one-line
+    TaskFileError naming the key) and converted as the type declares them."""
+    where = f"stack.{e.name}"
+    try:
+        cls = lookup(kind, e.type)
+    except WmmError as exc:
+        raise TaskFileError(path, where, str(exc)) from exc
+    own = {f.name for f in dataclasses.fields(cls.Options)}
+    for key in e.params:
+        if key not in own:
+            extra = ("type", "weight") if kind == "objective" else ("type",)
+            valid = ", ".join(sorted(own | set(extra)))
+            raise TaskFileError(path, f"{where}.{key}", f"unknown key; valid keys: {valid}")
+    params = dataclasses.asdict(from_table(cls.Options, dict(e.params), path=path, prefix=where))
+    return dataclasses.replace(e, params={k: params[k] for k in e.params})
+
+
+def resolve_stack(spec: StackSpec, path: object) -> StackSpec:
+    """``spec`` with every element's options checked and converted by its type (imports
+    the types: where a run is built, or ``wmm-qp run --check``)."""
+    return dataclasses.replace(
+        spec,
+        levels=tuple(tuple(_resolved("objective", e, path) for e in lv) for lv in spec.levels),
+        constraints=tuple(_resolved("constraint", e, path) for e in spec.constraints),
+    )
 
 
 def parse_stack(table: Any, path: object) -> StackSpec:
@@ -215,7 +244,12 @@ def parse_stack(table: Any, path: object) -> StackSpec:
 
 
 def build_stack(spec: StackSpec, ctx: BuildContext) -> Stack:
-    """The stack's objects for the context's robot."""
+    """The stack's objects for the context's robot (a declared stack's options checked
+    as :func:`resolve_stack` does)."""
+    from wmm_qp.control.stack.stack import Stack
+
+    if spec.declared:
+        spec = resolve_stack(spec, "<stack>")
 
     def make(kind: str, e: ElementSpec):
         cls = lookup(kind, e.type)
