@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from wmm_qp.control import ControllerConfig, make_controller
 from wmm_qp.control.feae import FeaeConfig
-from wmm_qp.control.status import STATUS_NAMES
 from wmm_qp.errors import UnknownChoiceError
+from wmm_qp.status import STATUS_NAMES
 from wmm_qp.testing import make
 
 DT = 0.01

@@ -204,7 +204,7 @@ def test_a_safety_stop_is_said_aloud_with_its_figures_and_is_no_qp_failure(capsy
 
 
 def test_a_push_on_the_forearm_stops_the_robot_on_the_residual_of_a_joint(robot):
-    from wmm_qp.control.status import STATUS_CODES
+    from wmm_qp.status import STATUS_CODES
 
     log = _pipeline_with_forearm_push(robot, on_forearm=True)
     stops = log.meta["safety_stops"]

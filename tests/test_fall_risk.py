@@ -158,7 +158,7 @@ def test_handle_drop_is_the_sink_below_the_admittances_step_response():
 
 
 def test_a_handle_held_by_the_watchdog_is_not_a_drop_when_the_hand_lightens():
-    from wmm_qp.control.status import STATUS_CODES
+    from wmm_qp.status import STATUS_CODES
 
     dt, n = 0.01, 600
     t = np.arange(n) * dt

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wmm_qp.control.status import STATUS_CODES
 from wmm_qp.errors import TaskFileError
 from wmm_qp.faults import FAULT_BITS, FaultConfig, FaultInjector
 from wmm_qp.records.metrics import BOUND_TOL
@@ -20,6 +19,7 @@ from wmm_qp.runtime.guard import (
 )
 from wmm_qp.runtime.run import run_task
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
+from wmm_qp.status import STATUS_CODES
 from wmm_qp.task import load_task
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks"

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from wmm_qp.errors import TaskFileError
+from wmm_qp.runtime.task_check import check_task
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 from wmm_qp.sim.recorded_force import RecordedForce
 from wmm_qp.task import load_task
@@ -28,8 +29,8 @@ def _task(tmp_path: Path, forces: str, csv: str | None = None) -> Path:
 
 
 def _error(tmp_path: Path, forces: str, csv: str | None = None) -> str:
-    with pytest.raises(TaskFileError) as exc:
-        load_task(_task(tmp_path, forces, csv))
+    with pytest.raises(TaskFileError) as exc:  # reading the file, or its checks (a body)
+        check_task(load_task(_task(tmp_path, forces, csv)))
     msg = str(exc.value)
     assert "\n" not in msg
     return msg

@@ -12,8 +12,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from wmm_qp.control.status import FALLBACK, SAFETY_STOP, WATCHDOG_HOLD, status_code
 from wmm_qp.runtime.run import run_task
+from wmm_qp.status import FALLBACK, SAFETY_STOP, WATCHDOG_HOLD, status_code
 from wmm_qp.task import load_task
 
 _TASK = """

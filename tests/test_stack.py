@@ -18,6 +18,7 @@ from wmm_qp.options import option
 from wmm_qp.paths import TASKS_DIR
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.runtime.pipeline import Pipeline
+from wmm_qp.runtime.task_check import check_task
 from wmm_qp.task import load_task
 from wmm_qp.testing import command_at, make
 
@@ -215,8 +216,8 @@ def test_an_unknown_type_is_refused_with_every_available_one(tmp_path):
 )  # fmt: skip
 def test_a_bad_stack_table_gets_a_one_line_error_naming_the_key(tmp_path, body, key):
     path = _write(tmp_path, "[stack]\n" + body + "\n")
-    with pytest.raises(TaskFileError) as err:
-        load_task(path)
+    with pytest.raises(TaskFileError) as err:  # the options: where the run is built
+        check_task(load_task(path))
     assert f": {key}:" in str(err.value) and "\n" not in str(err.value)
 
 

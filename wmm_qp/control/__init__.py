@@ -6,7 +6,7 @@ backends, FEAE, the admittance filter and the end-effector reference.
     ctrl = make_controller(cfg, feae_cfg, robot, dt_s)      # or with stack=StackSpec
     out = ctrl.step(q, dx_r, f_ext_world_n)                 # ControlOutput
 
-The submodules are imported when first used (``wmm_qp.control.status`` alone loads no
+The submodules are imported when first used (``wmm_qp.control.config`` alone loads no
 solver, no robot model).
 """
 

@@ -19,9 +19,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wmm_qp.admittance_step import admittance_step
 from wmm_qp.compiled import F8, V, kernel
 from wmm_qp.control.admittance_config import AdmittanceConfig
-from wmm_qp.control.admittance_step import admittance_step
 
 
 class AdmittanceState(NamedTuple):

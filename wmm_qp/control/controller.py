@@ -22,7 +22,7 @@ from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
 from wmm_qp.control.stack import BoundAssembler, BoundSet, BuildContext
 from wmm_qp.control.stack_spec import StackSpec, build_stack, default_stack
 from wmm_qp.control.state import Kinematics, TickState
-from wmm_qp.control.status import FALLBACK
+from wmm_qp.status import FALLBACK
 
 
 @dataclass
@@ -31,7 +31,7 @@ class ControlOutput:
 
     u: (11) wheel-space command [w_fl, w_fr, w_bl, w_br (rad/s), dq_1..dq_7 (rad/s)].
     dq: (10) the generalized velocity it realises [dx_b, dy_b (m/s), dtheta_b, dq_m].
-    status: a name of :mod:`wmm_qp.control.status`. active_bounds: names of the bounds
+    status: a name of :mod:`wmm_qp.status`. active_bounds: names of the bounds
     active at the solution (for pinv: the broken ones). feae_h: H (eq. 29) at q.
     primary_residual: the first level's ||A dq - b|| (the end effector's ||J dq - dx_r||).
     primary_forced_error: the first objective's error A dq* - b that the bounds force (dq*
@@ -165,7 +165,7 @@ class Controller(abc.ABC):
         f_ext_world_n: np.ndarray,
         tau_m_nm: np.ndarray | None = None,
     ) -> ControlOutput:
-        """The command for this tick; always finite (statuses: wmm_qp.control.status).
+        """The command for this tick; always finite (statuses: wmm_qp.status).
         ``tau_m_nm``: the arm's measured joint torques (7, Nm), where the robot gives them
         (the acceleration-torque bound then starts from what the servo applies now)."""
         t0 = time.perf_counter()

@@ -51,8 +51,8 @@ from wmm_qp.control.qp import HardConstraints, QpBackend, make_backend
 from wmm_qp.control.qp.daqp_direct import DaqpDirectBackend
 from wmm_qp.control.qp.levels import least_squares
 from wmm_qp.control.stack import BoundSet
-from wmm_qp.control.status import FALLBACK, OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED
 from wmm_qp.errors import LevelFailedError, SolverError, WmmError
+from wmm_qp.status import FALLBACK, OK, PRIMARY_STUCK, RECOVERING, SECONDARY_FAILED
 
 _FEASIBILITY_TOL = 1e-6  # rad/s on the box rows, rad/s or Nm on the others
 

@@ -13,7 +13,7 @@ import numpy as np
 from wmm_qp.control.config import velocity_weights
 from wmm_qp.control.controller import Controller, Decision
 from wmm_qp.control.stack import BoundSet
-from wmm_qp.control.status import BOUNDS_VIOLATED, OK
+from wmm_qp.status import BOUNDS_VIOLATED, OK
 
 
 class PinvController(Controller):

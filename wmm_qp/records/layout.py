@@ -23,11 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wmm_qp.control.status import STATUSES
-from wmm_qp.control.status import legend as status_legend
 from wmm_qp.records.plot_frames import Frame, frame
 from wmm_qp.records.rrd import RUNLOG, SIM_TIME, SUMMARY_TABLE_PATH, rrb
 from wmm_qp.records.series import AXES, SOLVE_WINDOW_S, Envelope, Style
+from wmm_qp.status import STATUSES
+from wmm_qp.status import legend as status_legend
 
 CAMERA_PATH = "/world/camera"
 MAP_PATH = "/map"

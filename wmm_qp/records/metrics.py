@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from wmm_qp.control.status import STATUS_CODES
 from wmm_qp.records.frequency_response import sine_response
 from wmm_qp.records.runlog import RunLog
+from wmm_qp.status import STATUS_CODES
 
 METRIC_KEYS = (
     "task",
@@ -357,7 +357,7 @@ def predicted_handle_z(log: RunLog) -> np.ndarray | None:
     if not (np.isfinite(f_z).all() and np.isfinite(z).all()):
         return None
     # the admittance's own step, uncompiled: reading a recording loads no compiler
-    from wmm_qp.control.admittance_step import admittance_step
+    from wmm_qp.admittance_step import admittance_step
 
     m_d, b_d, k_d = (np.asarray(g, dtype=float) for g in gains)
     dt = float(meta["control_dt_s"])

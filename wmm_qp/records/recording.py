@@ -49,7 +49,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wmm_qp.control.status import STATUS_CODES
 from wmm_qp.errors import RecordingError, WmmError
 from wmm_qp.records.columns import SCALARS as _SCALARS
 from wmm_qp.records.columns import ColumnFactory, column_spec
@@ -83,6 +82,7 @@ from wmm_qp.records.scene import ARROW_MIN_DRAWN_M, ARROW_MIN_N, FORCE_M_PER_N, 
 from wmm_qp.records.screenshots import screenshot_recording
 from wmm_qp.records.series import JOINT_COLORS, DisplaySeries
 from wmm_qp.records.series import styles as series_styles
+from wmm_qp.status import STATUS_CODES
 
 if TYPE_CHECKING:
     from wmm_qp.robot import RobotModel

@@ -50,7 +50,7 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     "u_cmd": (11, "rad/s", "wheel-space command [w_fl, w_fr, w_bl, w_br, dq_1..dq_7]"),
     "feae_h": (1, "-", "FEAE objective H (eq. 29) at q"),
     "tau_w_norm": (1, "Nm", "gravity-related ||W_tau g(q_m)|| on FEAE's model (Fig. 6b)"),
-    "status": (1, "code", "controller status code (wmm_qp.control.status.STATUSES)"),
+    "status": (1, "code", "controller status code (wmm_qp.status.STATUSES)"),
     "active_bounds": (1, "count", "bounds active in the QP solution"),
     "solve_time_us": (1, "us", "QP solve time (all levels)"),
     "tick_time_us": (1, "us", "wall time of the whole control tick"),

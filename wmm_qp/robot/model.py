@@ -31,6 +31,7 @@ _log_config = mujoco.MjLogConfig.get()
 _log_config.logto_file = False
 _log_config.set()
 
+
 class RobotModel:
     """The robot: MuJoCo model, pinocchio model (from the same MJCF) and the kinematics.
 

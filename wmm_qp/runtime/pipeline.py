@@ -48,14 +48,6 @@ import numpy as np
 from wmm_qp.control.admittance import AdmittanceFilter, AdmittanceState
 from wmm_qp.control.feae import Feae
 from wmm_qp.control.reference import EndEffectorReference
-from wmm_qp.control.status import (
-    FALLBACK,
-    OK,
-    PRIMARY_STUCK,
-    SAFETY_STOP,
-    WATCHDOG_HOLD,
-    status_code,
-)
 from wmm_qp.control.support import SupportMode
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
@@ -70,6 +62,14 @@ from wmm_qp.runtime.guard import (
 )
 from wmm_qp.runtime.handle_watchdog import HandleWatchdog, watchdog_acts
 from wmm_qp.sim.truth_clearance import TruthClearance
+from wmm_qp.status import (
+    FALLBACK,
+    OK,
+    PRIMARY_STUCK,
+    SAFETY_STOP,
+    WATCHDOG_HOLD,
+    status_code,
+)
 
 if TYPE_CHECKING:
     from wmm_qp.task import Task
