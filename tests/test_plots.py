@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from sample_runs import kinematic_runlog
 
-from wmm_qp.records.plots import render_figures, write_figures
+from wmm_qp.records.plots import render_figures
 from wmm_qp.records.runlog import RunLog
 
 MIN_PNG_BYTES = 20_000  # a drawn figure with axes, lines and labels; an empty canvas is ~5 kB
@@ -17,8 +17,8 @@ def sample(robot):
     return kinematic_runlog(robot, n_ticks=600)
 
 
-def test_write_figures_draws_the_papers_figures_as_png(sample, tmp_path):
-    paths = write_figures(sample, tmp_path)
+def test_the_papers_figures_are_drawn_as_png(sample, tmp_path):
+    paths = render_figures(sample, tmp_path).written
     names = sorted(p.name for p in paths)
     assert names == [
         "fig11_joint_torques.png",
@@ -45,7 +45,7 @@ def test_force_estimate_figure_is_skipped_when_no_observer_ran(robot, tmp_path):
 def test_feae_run_gets_the_fig10_name(sample, tmp_path):
     meta = dict(sample.meta, feae={"enabled": True, "delta": [0.0, 0.0, 1.0]})
     with_feae = RunLog.from_columns({k: sample[k] for k in sample.data}, meta)
-    names = {p.name for p in write_figures(with_feae, tmp_path)}
+    names = {p.name for p in render_figures(with_feae, tmp_path).written}
     assert "fig10_force_displacement.png" in names
     assert "fig9_force_displacement.png" not in names
 

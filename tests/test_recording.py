@@ -71,7 +71,9 @@ def test_every_column_and_the_meta_read_back_bit_identical(written, sample):
     assert contents.runlog.n == sample.n
     assert np.isnan(contents.runlog["f_est_world_n"][100:110]).all()
     _assert_prefix_equal(sample, contents.runlog, sample.n)
-    assert contents.runlog.meta_json() == json.dumps(json.loads(sample.meta_json()), sort_keys=True)
+    assert json.dumps(contents.runlog.meta, sort_keys=True) == json.dumps(
+        sample.meta, sort_keys=True
+    )
 
 
 def test_closed_recording_is_complete_and_carries_the_summary(written):

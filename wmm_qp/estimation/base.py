@@ -98,11 +98,6 @@ class ForceObserver(ABC):
         """Whether the tare has been taken."""
         return self.tare.taken
 
-    @property
-    def tau_offset_nm(self) -> np.ndarray:
-        """The tare subtracted from tau_d (7, Nm; zero until taken)."""
-        return self.tare.offset_nm
-
     def update(self, r: SensorReading) -> ForceEstimate:
         """One observer step with the reading of this tick; returns the estimate."""
         dt = self.dt_s

@@ -50,10 +50,6 @@ class CameraPose:
     rotation: np.ndarray
     top_view: bool
 
-    @property
-    def distance_m(self) -> float:
-        return float(np.linalg.norm(self.target_m - self.eye_m))
-
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors (or rows of them): np.cross costs 60 us a call at this size."""

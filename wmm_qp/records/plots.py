@@ -239,8 +239,3 @@ def render_figures(
             result.skipped[name] = got
             log.info("skipped %s: %s", name, got)
     return result
-
-
-def write_figures(runlog: RunLog, out_dir: str | Path) -> list[Path]:
-    """The PNG files written (see :func:`render_figures` for the skipped ones and why)."""
-    return render_figures(runlog, out_dir).written

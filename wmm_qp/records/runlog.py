@@ -9,7 +9,6 @@ Columns (name: width, unit). Frames are the world frame unless the name says oth
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -145,6 +144,3 @@ class RunLog:
                 log.data[name][:] = np.asarray(values, dtype=float).reshape(log.data[name].shape)
         log.n = n
         return log
-
-    def meta_json(self) -> str:
-        return json.dumps(self.meta, sort_keys=True)
