@@ -34,6 +34,8 @@ class ControlOutput:
     status: a name of :mod:`wmm_qp.status`. active_bounds: names of the bounds
     active at the solution (for pinv: the broken ones). feae_h: H (eq. 29) at q.
     primary_residual: the first level's ||A dq - b|| (the end effector's ||J dq - dx_r||).
+    solve_time_s: the wall time of the whole ``step`` (state, bounds, every level's QP,
+    FEAE), not the QP alone.
     primary_forced_error: the first objective's error A dq* - b that the bounds force (dq*
     the best within them for it alone) where its level weighs it against others (wqp),
     else None (the command's own error is the bounds': a lone first objective).

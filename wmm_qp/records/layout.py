@@ -3,11 +3,11 @@
 Left: the robot in 3-D (the camera of :mod:`wmm_qp.records.camera`, logged as the pinhole
 ``CAMERA_PATH`` that the view tracks: it follows the base and never looks through an
 obstacle), beside it a top-down map for a task with surroundings, and under them the
-run's summary, status, solve time, active bounds and estimate check. Middle: the force
-per axis and the estimate's error. Right: the motion (the clearance with its safety
-distance first where there are obstacles, the handle's height and speed, the paths, the
-support mode), the joints (torque ratios, ranges, wheels, torques) and FEAE. Every plot
-spans the whole run.
+run's summary, status, the controller's step time, active bounds and estimate check.
+Middle: the force per axis and the estimate's error. Right: the motion (the clearance
+with its safety distance first where there are obstacles, the handle's height and speed,
+the paths, the support mode), the joints (torque ratios, ranges, wheels, torques) and
+FEAE. Every plot spans the whole run.
 
 A run's file gets this layout twice: when it opens (axes scaled by the viewer while the
 data arrive, for a live viewer) and at its close with each plot's axis and legend corner
@@ -126,7 +126,8 @@ class Layout:
         p["status"] = Plot(f"status ({status_legend()})", (f"{RUNLOG}/status",), (), RUN_PX,
                            fixed=(0.0, top))  # fmt: skip
         e = "/plots/solve_time_ms"
-        p["solve"] = Plot(f"solve time, rolling {SOLVE_WINDOW_S:g} s median and max (ms)", (e,),
+        title = f"controller step time, rolling {SOLVE_WINDOW_S:g} s median and max (ms)"
+        p["solve"] = Plot(title, (e,),
                           self._names(e), RUN_PX, min_span=1.2 * dt_ms,
                           top_quantile=0.99)  # fmt: skip
         e = f"{RUNLOG}/active_bounds"

@@ -51,7 +51,13 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     "tau_w_norm": (1, "Nm", "gravity-related ||W_tau g(q_m)|| on FEAE's model (Fig. 6b)"),
     "status": (1, "code", "controller status code (wmm_qp.status.STATUSES)"),
     "active_bounds": (1, "count", "bounds active in the QP solution"),
-    "solve_time_us": (1, "us", "QP solve time (all levels)"),
+    # the name is the recordings' (kept so that old ones read); it times more than the QP
+    "solve_time_us": (
+        1,
+        "us",
+        "wall time of the controller's whole step: the tick's state,"
+        " the bounds, the QP of every level (or eq. 2), FEAE and the command",
+    ),
     "tick_time_us": (1, "us", "wall time of the whole control tick"),
     "nan_command": (1, "bool", "the controller produced a non-finite command (replaced)"),
     "fault_injected": (1, "bits", "[faults] active this tick (wmm_qp.faults.FAULT_BITS)"),
