@@ -257,75 +257,25 @@ def fit_stiffness_z(log: RunLog) -> float | None:
 def compute_metrics(log: RunLog) -> dict[str, Any]:
     """Every metric of ``METRIC_KEYS`` (plus ``segments`` and ``interrupted``)."""
     meta = log.meta
-    n = log.n
     m: dict[str, Any] = dict.fromkeys(METRIC_KEYS)
     m["task"] = meta.get("task")
     m["controller"] = meta.get("controller")
     m["solver"] = meta.get("solver")
-    m["duration_s"] = float(n * meta.get("control_dt_s", 0.0))
+    m["duration_s"] = float(log.n * meta.get("control_dt_s", 0.0))
     m["interrupted"] = bool(meta.get("interrupted", False))
     m["plant_diverged_s"] = meta.get("plant_diverged_s")  # None: the plant stayed stable
     m["overload_ratio"] = meta.get("overload_ratio")  # None: no overload experiment
-    if n == 0:
+    if log.n == 0:
         m["segments"] = []
         return m
-
-    f_est, f_true = log["f_est_world_n"], log["f_true_world_n"]
-    if meta.get("observer") and _finite(f_est) and _finite(f_true):
-        err = f_est - f_true
-        m["force_error_max_n"] = [float(v) for v in np.max(np.abs(err), axis=0)]
-        m["force_error_rms_n"] = [float(v) for v in np.sqrt(np.mean(err**2, axis=0))]
-
-    k_z = fit_stiffness_z(log)
-    k_d = meta.get("K_d")
-    if k_z is not None:
-        m["stiffness_z_n_per_m"] = k_z
-        if k_d and k_d[2] > 0:
-            m["stiffness_z_error_pct"] = float(100.0 * abs(k_z - k_d[2]) / k_d[2])
-
+    m.update(_force_metrics(log))
     m["feae_h_start"], m["feae_h_end"] = _first_last(log["feae_h"])
     m["tau_w_norm_start"], m["tau_w_norm_end"] = _first_last(log["tau_w_norm"])
-
-    tau = log["tau_applied_nm"]
-    if _finite(tau):
-        tau_lim = np.asarray(meta["tau_lim_nm"], dtype=float)
-        m["torque_saturation_ticks"] = int(np.any(log["saturated"] > 0.5, axis=1).sum())
-        m["max_torque_ratio"] = float(np.max(np.abs(tau) / tau_lim))
-
-    q = log["q"]
-    lo = np.array([-np.inf if v is None else v for v in meta["q_lower"]]) - JOINT_LIMIT_TOL
-    hi = np.array([np.inf if v is None else v for v in meta["q_upper"]]) + JOINT_LIMIT_TOL
-    m["joint_limit_violations"] = int(np.any((q < lo) | (q > hi), axis=1).sum())
-
-    drift = np.linalg.norm(log["x_ee_m"] - log["x_d_m"], axis=1)
-    if np.isfinite(drift).any():
-        m["ee_drift_max_m"] = _float(np.nanmax(drift))
-
-    status = log["status"]
-    m["primary_task_stuck_ticks"] = int(np.sum(status == STATUS_CODES["primary_stuck"]))
-    m["fallback_ticks"] = int(np.sum(status == STATUS_CODES["fallback"]))
-    # a QP failed: the whole hierarchy (fallback sent) or its secondary level alone
-    m["qp_failures"] = int(np.sum(status == STATUS_CODES["secondary_failed"])) + m["fallback_ticks"]
-    m["nan_commands"] = int(np.sum(log["nan_command"] > 0.5))
-
-    # faults; absent columns (older recordings) read as NaN and count nothing
-    m["fault_ticks"] = int(np.sum(log["fault_injected"] > 0.5))
-    handled = np.nan_to_num(log["fault_handled"], nan=0.0).astype(int)
-    m["readings_refused"] = int(np.sum((handled & 7) > 0))
-    m["controller_exceptions"] = int(np.sum((handled & 8) > 0))
-    m["estimates_withheld"] = int(np.sum((handled & 16) > 0))
-    m["observer_exceptions"] = int(np.sum((handled & 32) > 0))
+    m.update(_arm_metrics(log))
+    m.update(_status_metrics(log))
     m.update(_estimate_check_metrics(log))
     m.update(_watchdog_metrics(log))
-    excess = log["bound_excess"]
-    if np.isfinite(excess).any():
-        m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))
-        # of those, the commands the controller computed itself (not a fallback's or a
-        # hold's safe command)
-        own = (status != STATUS_CODES["fallback"]) & (status != STATUS_CODES["safety_stop"])
-        m["own_command_bound_violations"] = int(np.sum((excess > BOUND_TOL) & own))
-        m["max_bound_excess"] = _float(np.nanmax(excess))
-
+    m.update(_bound_metrics(log))
     tick = log["tick_time_us"]
     tick = tick[np.isfinite(tick)]
     if tick.size:
@@ -335,6 +285,74 @@ def compute_metrics(log: RunLog) -> dict[str, Any]:
     m["handle_drop_m"] = handle_drop_m(log)
     m.update(_contact_metrics(log))
     m["segments"] = segment_summaries(log)
+    return m
+
+
+def _force_metrics(log: RunLog) -> dict[str, Any]:
+    """The estimate's error against the true force, and the vertical stiffness."""
+    m: dict[str, Any] = {}
+    f_est, f_true = log["f_est_world_n"], log["f_true_world_n"]
+    if log.meta.get("observer") and _finite(f_est) and _finite(f_true):
+        err = f_est - f_true
+        m["force_error_max_n"] = [float(v) for v in np.max(np.abs(err), axis=0)]
+        m["force_error_rms_n"] = [float(v) for v in np.sqrt(np.mean(err**2, axis=0))]
+    k_z = fit_stiffness_z(log)
+    k_d = log.meta.get("K_d")
+    if k_z is not None:
+        m["stiffness_z_n_per_m"] = k_z
+        if k_d and k_d[2] > 0:
+            m["stiffness_z_error_pct"] = float(100.0 * abs(k_z - k_d[2]) / k_d[2])
+    return m
+
+
+def _arm_metrics(log: RunLog) -> dict[str, Any]:
+    """The torques against their limits, the joints against theirs, the end effector's
+    drift from its reference."""
+    meta, m = log.meta, {}
+    tau = log["tau_applied_nm"]
+    if _finite(tau):
+        tau_lim = np.asarray(meta["tau_lim_nm"], dtype=float)
+        m["torque_saturation_ticks"] = int(np.any(log["saturated"] > 0.5, axis=1).sum())
+        m["max_torque_ratio"] = float(np.max(np.abs(tau) / tau_lim))
+    q = log["q"]
+    lo = np.array([-np.inf if v is None else v for v in meta["q_lower"]]) - JOINT_LIMIT_TOL
+    hi = np.array([np.inf if v is None else v for v in meta["q_upper"]]) + JOINT_LIMIT_TOL
+    m["joint_limit_violations"] = int(np.any((q < lo) | (q > hi), axis=1).sum())
+    drift = np.linalg.norm(log["x_ee_m"] - log["x_d_m"], axis=1)
+    if np.isfinite(drift).any():
+        m["ee_drift_max_m"] = _float(np.nanmax(drift))
+    return m
+
+
+def _status_metrics(log: RunLog) -> dict[str, Any]:
+    """The ticks of each controller status, the NaN commands and the faults; absent
+    columns (older recordings) read as NaN and count nothing."""
+    status, m = log["status"], {}
+    m["primary_task_stuck_ticks"] = int(np.sum(status == STATUS_CODES["primary_stuck"]))
+    m["fallback_ticks"] = int(np.sum(status == STATUS_CODES["fallback"]))
+    # a QP failed: the whole hierarchy (fallback sent) or its secondary level alone
+    m["qp_failures"] = int(np.sum(status == STATUS_CODES["secondary_failed"])) + m["fallback_ticks"]
+    m["nan_commands"] = int(np.sum(log["nan_command"] > 0.5))
+    m["fault_ticks"] = int(np.sum(log["fault_injected"] > 0.5))
+    handled = np.nan_to_num(log["fault_handled"], nan=0.0).astype(int)
+    m["readings_refused"] = int(np.sum((handled & 7) > 0))
+    m["controller_exceptions"] = int(np.sum((handled & 8) > 0))
+    m["estimates_withheld"] = int(np.sum((handled & 16) > 0))
+    m["observer_exceptions"] = int(np.sum((handled & 32) > 0))
+    return m
+
+
+def _bound_metrics(log: RunLog) -> dict[str, Any]:
+    """How often and how far the commands broke the bounds of their tick."""
+    m: dict[str, Any] = {}
+    excess, status = log["bound_excess"], log["status"]
+    if np.isfinite(excess).any():
+        m["command_bound_violations"] = int(np.sum(excess > BOUND_TOL))
+        # of those, the commands the controller computed itself (not a fallback's or a
+        # hold's safe command)
+        own = (status != STATUS_CODES["fallback"]) & (status != STATUS_CODES["safety_stop"])
+        m["own_command_bound_violations"] = int(np.sum((excess > BOUND_TOL) & own))
+        m["max_bound_excess"] = _float(np.nanmax(excess))
     return m
 
 

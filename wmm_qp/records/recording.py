@@ -259,51 +259,15 @@ class Recorder:
         self.path = Path(path)
         self.failure: RecordingError | None = None  # why the file stopped short, if it did
         self.rows_on_disk = 0  # rows [0, rows_on_disk) are in the file
-        self.robot = robot
-        self._model = robot.mj_model
-        if self._model.nq != robot.nq:
-            raise RecordingError(
-                self.path, f"MuJoCo model has nq={self._model.nq}, expected {robot.nq}"
-            )
-        self._tau_lim = np.asarray(robot.params.tau_lim_nm, dtype=float)
         self._closed = False
-        self._col = ColumnFactory()
-        self._series = DisplaySeries(meta, self._tau_lim, robot.q_lower, robot.q_upper,
-                                     robot.n_arm, _safety_m(meta))  # fmt: skip
-        styles = series_styles(robot.n_arm)
-        self._layout = Layout(meta, styles, SCENE_NAME, _runlog_names())
-        self._styles = styles
         self._runlog: RunLog | None = None  # the log handed over (its data frame the layout)
-
+        self._views(robot, meta)
         # an explicit id: rerun's default is one id per process, which would merge the
         # recordings of a `compare` run into one when opened together
         recording_id = str(uuid.uuid4())
         self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-        self.path = create_exclusive(
-            self.path, overwrite=overwrite, unique=unique, protected=protected
-        )
-        self._relay = FileRelay(self.path)
-        # the file gets its one layout at close, framed by the data: a viewer takes a file's
-        # last default layout, and `rerun rrd optimize` reorders a file's layouts, so a
-        # first one could come last and win; a file cut short opens on rerun's own layout
-        self.rec.save(self._relay.sink_path)
-        layout = self._layout.blueprint()
-        # the live stream is a second stream of the same recording id, so a viewer that is
-        # slow or gone never holds back the file's flushes
-        self.live_url: str | None = None
-        self._live = None
-        if live is not None:
-            try:
-                self._live, self.live_url = _open_live(live, recording_id, layout)
-            except RecordingError:  # no stream: leave no file behind either
-                self._close_sink()
-                self.path.unlink(missing_ok=True)
-                raise
-        self._out = _Tee([self.rec] if self._live is None else [self.rec, self._live])
-        name = " / ".join(str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k))
-        if name:
-            for rec in self._out.streams:
-                rec.send_recording_name(name)
+        self._open_file(overwrite, unique, protected)
+        self._open_streams(live, recording_id, meta)
         # kept by reference: the loop may complete the meta (e.g. "interrupted") before
         # close(), which logs it again; the reader prefers that final version
         self._meta = meta
@@ -315,6 +279,54 @@ class Recorder:
             self._close_sink()
             self.path.unlink(missing_ok=True)
             raise self.failure
+
+    def _views(self, robot: RobotModel, meta: dict[str, Any]) -> None:
+        """The robot's model, the plots' series and the layout the recording opens on."""
+        self.robot = robot
+        self._model = robot.mj_model
+        if self._model.nq != robot.nq:
+            raise RecordingError(
+                self.path, f"MuJoCo model has nq={self._model.nq}, expected {robot.nq}"
+            )
+        self._tau_lim = np.asarray(robot.params.tau_lim_nm, dtype=float)
+        self._col = ColumnFactory()
+        self._series = DisplaySeries(meta, self._tau_lim, robot.q_lower, robot.q_upper,
+                                     robot.n_arm, _safety_m(meta))  # fmt: skip
+        styles = series_styles(robot.n_arm)
+        self._layout = Layout(meta, styles, SCENE_NAME, _runlog_names())
+        self._styles = styles
+
+    def _open_file(self, overwrite: bool, unique: bool, protected: tuple) -> None:
+        """The file, created exclusively, and the stream's sink writing to it."""
+        self.path = create_exclusive(
+            self.path, overwrite=overwrite, unique=unique, protected=protected
+        )
+        self._relay = FileRelay(self.path)
+        # the file gets its one layout at close, framed by the data: a viewer takes a file's
+        # last default layout, and `rerun rrd optimize` reorders a file's layouts, so a
+        # first one could come last and win; a file cut short opens on rerun's own layout
+        self.rec.save(self._relay.sink_path)
+
+    def _open_streams(self, live: LiveStream | None, recording_id: str, meta: dict) -> None:
+        """The streams every entity goes to: the file's, and a live viewer's if asked for
+        (without a live stream, no file is left behind either)."""
+        layout = self._layout.blueprint()
+        # the live stream is a second stream of the same recording id, so a viewer that is
+        # slow or gone never holds back the file's flushes
+        self.live_url: str | None = None
+        self._live = None
+        if live is not None:
+            try:
+                self._live, self.live_url = _open_live(live, recording_id, layout)
+            except RecordingError:
+                self._close_sink()
+                self.path.unlink(missing_ok=True)
+                raise
+        self._out = _Tee([self.rec] if self._live is None else [self.rec, self._live])
+        name = " / ".join(str(meta[k]) for k in ("task", "controller", "solver") if meta.get(k))
+        if name:
+            for rec in self._out.streams:
+                rec.send_recording_name(name)
 
     # ---- static ------------------------------------------------------------------
     def _log_static(self, meta: dict[str, Any]) -> None:

@@ -38,6 +38,17 @@ from wmm_qp.records.camera import SceneCamera, cross3
 from wmm_qp.records.columns import ColumnFactory
 from wmm_qp.records.labels import Item, Picture, place_labels
 from wmm_qp.records.layout import CAMERA_PATH, MAP_PATH
+from wmm_qp.records.mj_geometry import (
+    SOLID,
+    arm_joint_bodies,
+    base_body,
+    body_path,
+    floor_z,
+    footprint,
+    geom_archetype,
+    quat_xyzw,
+    rotation_to_quat_xyzw,
+)
 from wmm_qp.records.rrd import SIM_TIME, TICK, rr
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.records.series import (
@@ -52,8 +63,6 @@ from wmm_qp.records.series import (
 )
 
 if TYPE_CHECKING:
-    import mujoco
-
     from wmm_qp.robot import RobotModel
 
 VIS_RATE_HZ = 30.0
@@ -73,109 +82,8 @@ HELD_COLOR = (230, 40, 40)
 WATCHDOG_COLOR = (150, 30, 200)
 FAULT_COLOR = (255, 110, 60)
 GRID_COLOR = (70, 70, 70)
-SOLID = rr.components.FillMode.Solid
 LABELS = "/world/labels"
 ARROWS = ("push", "estimate", "payload")
-
-
-def quat_xyzw(q_wxyz: np.ndarray) -> np.ndarray:
-    """MuJoCo quaternions are (w, x, y, z); rerun's are (x, y, z, w)."""
-    return np.asarray(q_wxyz)[..., [1, 2, 3, 0]]
-
-
-def _rotation_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
-    import mujoco
-
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
-    return quat_xyzw(q)
-
-
-def _geom_archetype(model: mujoco.MjModel, g: int) -> Any | None:
-    """A rerun primitive for MuJoCo geom ``g`` in the geom's own frame (None if unsupported)."""
-    import mujoco
-
-    size = model.geom_size[g]
-    rgba = (np.clip(model.geom_rgba[g], 0.0, 1.0) * 255).astype(np.uint8)
-    kind = model.geom_type[g]
-    G = mujoco.mjtGeom
-    if kind == G.mjGEOM_BOX:
-        return rr.Boxes3D(half_sizes=[size], colors=[rgba], fill_mode=SOLID)
-    if kind == G.mjGEOM_PLANE:
-        # a plane of half-extent size[0] x size[1] (0 means infinite in MuJoCo: draw 5 m)
-        hx, hy = (s if s > 0 else 5.0 for s in size[:2])
-        return rr.Boxes3D(half_sizes=[(hx, hy, 0.0005)], centers=[(0, 0, -0.0005)],
-                          colors=[rgba], fill_mode=SOLID)  # fmt: skip
-    if kind == G.mjGEOM_CAPSULE:
-        # MuJoCo: centred, half-length size[1] along z; rerun: from the origin along +z
-        return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]],
-                             translations=[(0, 0, -size[1])], colors=[rgba])  # fmt: skip
-    if kind == G.mjGEOM_CYLINDER:
-        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba],
-                              fill_mode=SOLID)  # fmt: skip
-    if kind == G.mjGEOM_SPHERE:
-        return rr.Ellipsoids3D(half_sizes=[(size[0],) * 3], colors=[rgba], fill_mode=SOLID)
-    if kind == G.mjGEOM_ELLIPSOID:
-        return rr.Ellipsoids3D(half_sizes=[size], colors=[rgba], fill_mode=SOLID)
-    return None
-
-
-def body_path(model: mujoco.MjModel, b: int) -> str:
-    return "/world" if b == 0 else f"/world/robot/{model.body(b).name or f'body_{b}'}"
-
-
-def base_body(model: mujoco.MjModel) -> int:
-    """The body the base's heading joint (qpos index 2) moves: the whole base."""
-    j = int(np.flatnonzero(model.jnt_qposadr == 2)[0])
-    return int(model.jnt_bodyid[j])
-
-
-def _arm_joint_bodies(model: mujoco.MjModel, n_arm: int) -> list[int]:
-    """The body each arm joint moves (joint i: the i-th of the last ``n_arm`` qpos)."""
-    first = model.nq - n_arm
-    return [int(model.jnt_bodyid[np.flatnonzero(model.jnt_qposadr == first + i)[0]])
-            for i in range(n_arm)]  # fmt: skip
-
-
-def _footprint(model: mujoco.MjModel, base: int) -> np.ndarray:
-    """The base's outline from above in its own frame: the box around its geoms and its
-    wheels' (x, y; a closed rectangle)."""
-    import mujoco
-
-    bodies = {base} | {b for b in range(model.nbody) if model.body_parentid[b] == base
-                       and not model.body_jntnum[b]}  # fmt: skip
-    corners = []
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    R_b, p_b = data.xmat[base].reshape(3, 3), data.xpos[base]
-    for g in range(model.ngeom):
-        if model.geom_bodyid[g] not in bodies:
-            continue
-        s = model.geom_size[g]
-        half = (np.array([s[0], s[0], s[1]]) if model.geom_type[g] in (
-            mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE) else s[:3])  # fmt: skip
-        R_g, p_g = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                for sz in (-1, 1):
-                    w = p_g + R_g @ (half * (sx, sy, sz))
-                    corners.append(R_b.T @ (w - p_b))
-    c = np.array(corners)[:, :2]
-    lo, hi = c.min(axis=0), c.max(axis=0)
-    return np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]],
-                     [lo[0], lo[1]]])  # fmt: skip
-
-
-def _floor_z(model: mujoco.MjModel) -> float:
-    """The height of the world's floor plane (0 without one)."""
-    import mujoco
-
-    planes = [
-        g
-        for g in range(model.ngeom)
-        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE and model.geom_bodyid[g] == 0
-    ]
-    return float(min(model.geom_pos[g][2] for g in planes)) if planes else 0.0  # fmt: skip
 
 
 def _fault_text(bits: int) -> str:
@@ -197,6 +105,41 @@ def arrow_length(f_n: np.ndarray) -> np.ndarray:
     return v
 
 
+def _arrows(data: dict, ticks, grip: np.ndarray, poses) -> tuple[dict, dict, dict]:
+    """The push, estimate and payload arrows per display frame: their origins, drawn
+    vectors and labels. The push ends at the grip, the estimate starts there, the payload
+    hangs beside it, across the view."""
+    f_true, f_pay = data["f_true_world_n"][ticks], data["f_payload_world_n"][ticks]
+    f_push = f_true - np.nan_to_num(f_pay)
+    mag = {"push": f_push, "estimate": data["f_est_world_n"][ticks], "payload": f_pay}
+    v = {name: arrow_length(f) for name, f in mag.items()}
+    origins = {"push": grip - v["push"], "estimate": grip.copy(), "payload": grip.copy()}
+    for k, pose in enumerate(poses):
+        if np.linalg.norm(v["payload"][k]) > 0:
+            side = cross3(pose.rotation[:, 2], v["payload"][k])
+            side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-9 else (
+                pose.rotation[:, 0])  # fmt: skip
+            origins["payload"][k] = grip[k] + PAYLOAD_BESIDE_M * side
+    texts = {
+        name: [f"{name} {np.linalg.norm(np.nan_to_num(mag[name][k])):.1f} N"
+               if np.linalg.norm(v[name][k]) > 0 else "" for k in range(len(grip))]
+        for name in ARROWS
+    }  # fmt: skip
+    return origins, v, texts
+
+
+def _clearance_texts(pair: np.ndarray, clearance: np.ndarray) -> list[str]:
+    """The closest pair's label per frame: its distance ("collision" below zero), "" where
+    no pair is within reach."""
+    out = []
+    for k in range(len(pair)):
+        c = clearance[k]
+        word = "collision" if np.isfinite(c) and c < 0 else "clearance"
+        text = f"{word} {100 * c:.1f} cm" if np.isfinite(c) else word
+        out.append(text if np.isfinite(pair[k]).all() else "")
+    return out
+
+
 class Scene:
     """The 3-D scene and the map of one recording: ``log_static(meta)`` once, then
     ``append(runlog, start, stop)`` per batch (every stream of ``out`` gets the same)."""
@@ -212,9 +155,9 @@ class Scene:
         self.handle_body = m.body(robot.params.handle_body).id
         self.ee_body = m.body(robot.params.ee_frame).id
         self.base_body = base_body(m)
-        self.arm_bodies = _arm_joint_bodies(m, robot.n_arm)
-        self.floor_z = _floor_z(m)
-        self.footprint = _footprint(m, self.base_body)
+        self.arm_bodies = arm_joint_bodies(m, robot.n_arm)
+        self.floor_z = floor_z(m)
+        self.footprint = footprint(m, self.base_body)
         self.has_map = bool(meta.get("obstacles"))
         self.camera = SceneCamera(meta.get("obstacles"), aspect=aspect)
         self.posed = sorted({int(b) for b in m.geom_bodyid if b != 0}
@@ -297,7 +240,7 @@ class Scene:
         m = self.model
         used = set()
         for g in range(m.ngeom):
-            arche = _geom_archetype(m, g)
+            arche = geom_archetype(m, g)
             if arche is None:
                 continue
             b = int(m.geom_bodyid[g])
@@ -370,7 +313,7 @@ class Scene:
         send(CAMERA_PATH, indexes=idx, columns=[
             col("Transform3D:translation", np.array([p.eye_m for p in poses])),
             col("Transform3D:quaternion",
-                np.array([_rotation_to_quat_xyzw(p.rotation) for p in poses]))])  # fmt: skip
+                np.array([rotation_to_quat_xyzw(p.rotation) for p in poses]))])  # fmt: skip
         self._send_forces(runlog, ticks, idx, frames, poses)
         self._send_ellipsoid(ticks, t_s, frames, q_all[rows])
         self._send_saturation(runlog, ticks, idx, frames["joints"])
@@ -413,80 +356,54 @@ class Scene:
     def _send_forces(self, runlog: RunLog, ticks, idx, frames, poses) -> None:
         """The three force arrows and the closest pair, with their labels placed apart."""
         data = runlog.data
-        f_true, f_pay = data["f_true_world_n"][ticks], data["f_payload_world_n"][ticks]
-        f_push = f_true - np.nan_to_num(f_pay)
-        f_est = data["f_est_world_n"][ticks]
-        grip = frames["handle"] + ANCHOR_ABOVE_M
-        v = {"push": arrow_length(f_push), "estimate": arrow_length(f_est),
-             "payload": arrow_length(f_pay)}  # fmt: skip
-        mag = {"push": f_push, "estimate": f_est, "payload": f_pay}
-        n = len(ticks)
-        origins = {"push": grip - v["push"], "estimate": grip.copy(), "payload": grip.copy()}
+        origins, v, texts = _arrows(data, ticks, frames["handle"] + ANCHOR_ABOVE_M, poses)
         pair = data["closest_pair_m"][ticks]
-        clearance = data["clearance_m"][ticks]
-        anchors = {k: np.full((n, 3), np.nan) for k in (*ARROWS, "clearance")}
-        texts: dict[str, list[str]] = {k: [""] * n for k in (*ARROWS, "clearance")}
+        texts["clearance"] = _clearance_texts(pair, data["clearance_m"][ticks])
         marker_on = {c: np.nan_to_num(data[c][ticks], nan=0.0) > 0.5
                      for c in ("support_mode", "estimate_held", "handle_watchdog")}  # fmt: skip
-        marker_anchor = {c: np.full((n, 3), np.nan) for c in (*marker_on, "fault")}
         faults = np.nan_to_num(data["fault_injected"][ticks], nan=0.0).astype(int)
         texts["fault"] = [_fault_text(b) for b in faults]
-        for k in range(n):
-            pose = poses[k]
-            fwd = pose.rotation[:, 2]
-            if np.linalg.norm(v["payload"][k]) > 0:  # beside the estimate, across the view
-                side = cross3(fwd, v["payload"][k])
-                side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-9 else (
-                    pose.rotation[:, 0])  # fmt: skip
-                origins["payload"][k] = grip[k] + PAYLOAD_BESIDE_M * side
-            items, keys = [], []
-            for name in ARROWS:
-                if np.linalg.norm(v[name][k]) > 0:
-                    texts[name][k] = f"{name} {np.linalg.norm(np.nan_to_num(mag[name][k])):.1f} N"
-                    items.append(Item(origins[name][k], origins[name][k] + v[name][k],
-                                      texts[name][k]))  # fmt: skip
-                    keys.append(name)
-            if np.isfinite(pair[k]).all():
-                c = clearance[k]
-                word = "collision" if np.isfinite(c) and c < 0 else "clearance"
-                texts["clearance"][k] = f"{word} {100 * c:.1f} cm" if np.isfinite(c) else word
-                items.append(Item(pair[k, :3], pair[k, 3:], texts["clearance"][k]))
-                keys.append("clearance")
-            for c, on in marker_on.items():
-                if on[k]:
-                    items.append(Item(frames["handle"][k], None, c))
-                    keys.append(c)
-            if faults[k]:
-                items.append(Item(frames["base"][k], None, texts["fault"][k]))
-                keys.append("fault")
-            picture = Picture(pose, self.camera.fov_y_rad)
-            for key, at in zip(keys, place_labels(picture, items), strict=True):
-                (marker_anchor if key in marker_anchor else anchors)[key][k] = at
+        shown = {name: np.linalg.norm(v[name], axis=1) > 0 for name in ARROWS}
+        shown["clearance"] = np.isfinite(pair).all(axis=1)
+        shown.update(marker_on, fault=faults > 0)
+        at = {name: origins[name] for name in ARROWS} | {"clearance": pair[:, :3]}
+        at |= dict.fromkeys(marker_on, frames["handle"]) | {"fault": frames["base"]}
+        to = {name: origins[name] + v[name] for name in ARROWS} | {"clearance": pair[:, 3:]}
+        anchors = self._label_anchors(poses, shown, at, to, texts)
         for name in ARROWS:
-            shown = (np.linalg.norm(v[name], axis=1) > 0).astype(int)
-            self._send_shown(
-                f"/world/forces/{name}",
-                idx,
-                shown,
-                [("Arrows3D:origins", origins[name]), ("Arrows3D:vectors", v[name])],
-            )
-            self._send_labels(name, idx, shown, anchors[name], texts[name])
-        shown = np.isfinite(pair).all(axis=1).astype(int)
-        self._send_shown(
-            "/world/clearance/closest",
-            idx,
-            shown,
-            [("Arrows3D:origins", pair[:, :3]), ("Arrows3D:vectors", pair[:, 3:] - pair[:, :3])],
-        )
-        self._send_labels("clearance", idx, shown, anchors["clearance"], texts["clearance"])
-        for c, on in marker_on.items():
-            self._send_shown(f"/world/{c}", idx, on.astype(int),
-                             [("Points3D:positions", frames["handle"])])  # fmt: skip
-            self._send_shown(f"{LABELS}/{c}", idx, on.astype(int),
-                             [("Points3D:positions", marker_anchor[c])])  # fmt: skip
-        on = (faults > 0).astype(int)
+            on = shown[name].astype(int)
+            fields = [("Arrows3D:origins", origins[name]), ("Arrows3D:vectors", v[name])]
+            self._send_shown(f"/world/forces/{name}", idx, on, fields)
+            self._send_labels(name, idx, on, anchors[name], texts[name])
+        on = shown["clearance"].astype(int)
+        fields = [
+            ("Arrows3D:origins", pair[:, :3]),
+            ("Arrows3D:vectors", pair[:, 3:] - pair[:, :3]),
+        ]
+        self._send_shown("/world/clearance/closest", idx, on, fields)
+        self._send_labels("clearance", idx, on, anchors["clearance"], texts["clearance"])
+        for c in marker_on:
+            on = shown[c].astype(int)
+            self._send_shown(f"/world/{c}", idx, on, [("Points3D:positions", frames["handle"])])
+            self._send_shown(f"{LABELS}/{c}", idx, on, [("Points3D:positions", anchors[c])])
+        on = shown["fault"].astype(int)
         self._send_shown("/world/fault", idx, on, [("Points3D:positions", frames["base"])])
-        self._send_labels("fault", idx, on, marker_anchor["fault"], texts["fault"])
+        self._send_labels("fault", idx, on, anchors["fault"], texts["fault"])
+
+    def _label_anchors(self, poses, shown: dict, at: dict, to: dict, texts: dict) -> dict:
+        """Per display frame, where each shown item's label goes (NaN where not shown):
+        placed apart as the frame's camera sees them (an arrow or a segment from ``at`` to
+        ``to``, a marker at ``at``; a marker's text is its name)."""
+        n = len(poses)
+        anchors = {key: np.full((n, 3), np.nan) for key in shown}
+        for k in range(n):
+            keys = [key for key in shown if shown[key][k]]
+            items = [Item(at[key][k], to[key][k] if key in to else None,
+                          texts[key][k] if key in texts else key) for key in keys]  # fmt: skip
+            picture = Picture(poses[k], self.camera.fov_y_rad)
+            for key, where in zip(keys, place_labels(picture, items), strict=True):
+                anchors[key][k] = where
+        return anchors
 
     def _send_shown(self, entity: str, idx, shown: np.ndarray, fields) -> None:
         """Per display frame one instance where ``shown``, none (cleared) elsewhere; not
@@ -533,7 +450,7 @@ class Scene:
                 axes[:, 0] = -axes[:, 0]
             center[i] = frames["handle"][r] + ANCHOR_ABOVE_M - ell.center_n * FORCE_M_PER_N
             half[i] = ell.radii_n * FORCE_M_PER_N
-            quat[i] = _rotation_to_quat_xyzw(axes)
+            quat[i] = rotation_to_quat_xyzw(axes)
         idx = [rr.TimeColumn(SIM_TIME, duration=t_s[rows]),
                rr.TimeColumn(TICK, sequence=ticks[rows].astype(np.int64))]  # fmt: skip
         self.out.send_columns("/world/force_ellipsoid", indexes=idx, columns=[
