@@ -134,7 +134,9 @@ class Task:
     def with_overrides(self, **sections: dict[str, Any] | Any) -> Task:
         """A copy with top-level fields replaced, or section options updated from a dict:
         ``task.with_overrides(controller={"kind": "pinv"}, duration_s=5.0)``. Section
-        values are validated like the file's."""
+        values are validated like the file's; what needs the robot's model or the
+        solvers (the solver's name among them) where the run is built
+        (:func:`wmm_qp.runtime.task_check.check_task`)."""
         changes: dict[str, Any] = {}
         where = self.path or "<overrides>"
         for key, value in sections.items():

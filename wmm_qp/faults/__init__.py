@@ -7,6 +7,9 @@
 The run's parts (:mod:`wmm_qp.runtime.build`) are wrapped only when a fault is
 configured; what the tick does about a fault, injected or not, is the pipeline's
 (:mod:`wmm_qp.runtime.pipeline`, with the reading guard of :mod:`wmm_qp.runtime.guard`).
+
+The names are imported on first use: reading a task's ``[faults]``
+(:mod:`wmm_qp.faults.config`) loads no solver wrapper.
 """
 
 from wmm_qp.lazy import lazy
