@@ -13,7 +13,6 @@ __getattr__, __all__ = lazy(
         "QpProblem": "wmm_qp.control.qp.problem",
         "DEFAULT_SOLVER": "wmm_qp.control.qp.registry",
         "available_solvers": "wmm_qp.control.qp.registry",
-        "describe_solvers": "wmm_qp.control.qp.registry",
         "make_backend": "wmm_qp.control.qp.registry",
     },
 )

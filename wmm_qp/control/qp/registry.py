@@ -36,17 +36,6 @@ def available_solvers() -> list[str]:
     return names
 
 
-def describe_solvers() -> list[tuple[str, str]]:
-    """(name, how it is called) for ``wmm-qp solvers``."""
-    out = []
-    for name in available_solvers():
-        if name in DIRECT_BACKENDS:
-            out.append((name, "direct: " + (DIRECT_BACKENDS[name][1].__doc__ or "").strip()))
-        else:
-            out.append((name, f"qpsolvers solver {QPSOLVERS_BACKENDS[name][0]!r}"))
-    return out
-
-
 def make_backend(name: str) -> QpBackend:
     """The backend called ``name``; UnknownChoiceError listing the installed ones."""
     choices = available_solvers()

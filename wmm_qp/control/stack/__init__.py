@@ -15,7 +15,6 @@ __getattr__, __all__ = lazy(
     {
         "BoundAssembler": "wmm_qp.control.stack.bounds",
         "BoundSet": "wmm_qp.control.stack.bounds",
-        "reachable_previous": "wmm_qp.control.stack.bounds",
         "ADMIT_PREVIOUS": "wmm_qp.control.stack.constraint",
         "NO_WORSE": "wmm_qp.control.stack.constraint",
         "Constraint": "wmm_qp.control.stack.constraint",

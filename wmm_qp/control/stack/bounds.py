@@ -8,7 +8,7 @@ Assembly, in the stack's constraint order:
    entry), rows stacked; a row broken at the current q (h < 0) is softened to 0 and
    listed in ``violated`` (``h_raw`` keeps the unsoftened right side);
 2. if the stack has ``ADMIT_PREVIOUS`` constraints: the reachable previous command
-   d_ref (:func:`reachable_previous`), the rows of step 1 widened to admit it where the
+   d_ref (``_reachable``), the rows of step 1 widened to admit it where the
    base's part alone breaks them, then each ``ADMIT_PREVIOUS`` box and row widened to
    admit it too.
 
@@ -143,21 +143,6 @@ def _active(dq, lb, ub, G, h):  # pragma: no cover - compiled
     return up[:ku], lo[:kl], rows[:kr]
 
 
-def reachable_previous(
-    dq_prev: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, h: np.ndarray, n_base: int
-) -> np.ndarray:
-    """A point near the previous command that the other bounds allow: d = clip(dq_prev),
-    its base part scaled by the largest a_b in [0, 1] that the base's own rows (wheel
-    speeds) allow, then its arm part by the largest a_a in [0, 1] that the remaining rows
-    allow with the base at a_b d_b. A row that the base's part alone breaks (a torque
-    row's small yaw term under a horizontal force) is then widened by that much
-    (:class:`BoundAssembler`): the wheels cannot change faster than their acceleration
-    bound anyway, so the arm's torque row gives way, not the wheel rows."""
-    d = np.empty(lb.shape[0])
-    _reachable(np.ascontiguousarray(dq_prev, dtype=float), lb, ub, G, h, n_base, d)
-    return d
-
-
 @numba.njit(cache=True)
 def _has_arm_column(G, j, nb) -> bool:  # pragma: no cover - compiled
     """Whether row j of G has a nonzero entry past the base's nb columns (without the
@@ -170,6 +155,13 @@ def _has_arm_column(G, j, nb) -> bool:  # pragma: no cover - compiled
 
 @kernel((V, V, V, M, V, I8, V))
 def _reachable(dq_prev, lb, ub, G, h, nb, d) -> None:  # pragma: no cover - compiled
+    """Into d, a point near the previous command that the other bounds allow: d = clip(dq_prev),
+    its base part scaled by the largest a_b in [0, 1] that the base's own rows (wheel
+    speeds) allow, then its arm part by the largest a_a in [0, 1] that the remaining rows
+    allow with the base at a_b d_b. A row that the base's part alone breaks (a torque
+    row's small yaw term under a horizontal force) is then widened by that much
+    (:class:`BoundAssembler`): the wheels cannot change faster than their acceleration
+    bound anyway, so the arm's torque row gives way, not the wheel rows."""
     n, m = lb.shape[0], G.shape[0]
     for i in range(n):
         d[i] = min(max(dq_prev[i], lb[i]), ub[i])

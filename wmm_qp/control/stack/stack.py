@@ -49,12 +49,6 @@ class Stack:
         self.constraints = list(constraints)
         self.needs_load_rate = any(o.needs_load_rate for level in levels for o in level)
 
-    @property
-    def primary(self) -> Objective:
-        """The stack's first objective (the end effector's twist in the default stack):
-        the one a ``primary_stuck`` status is about."""
-        return self.levels[0][0]
-
     def level_rows(self, state) -> tuple[list[LeastSquaresLevel], tuple[np.ndarray, np.ndarray]]:
         """Each level's rows at ``state``, levels with no rows this tick left out, and the
         primary objective's own rows (A, b).
