@@ -104,6 +104,31 @@ def test_the_library_imports_no_application_and_the_estimator_not_the_simulator(
                 assert not node.module.startswith(APPLICATIONS), (path, node.module)
 
 
+def test_the_registry_sits_above_the_elements_it_names():
+    below = ("control/stack/", "control/objectives/", "control/constraints/")
+    for path, tree in _modules():
+        if not str(path.relative_to(PACKAGE)).startswith(below):
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                assert node.module not in (
+                    "wmm_qp.control.registry",
+                    "wmm_qp.control.stack_spec",
+                ), path
+    code = (
+        "from wmm_qp.control.registry import available, lookup\n"
+        "assert 'joint_centring' in available('objective')"
+    )
+    loaded = _wmm_modules_after(code)
+    assert not {
+        m
+        for m in loaded
+        if m.startswith(("wmm_qp.control.objectives", "wmm_qp.control.constraints"))
+    }
+    looked_up = _wmm_modules_after(code + "\nlookup('objective', 'joint_centring')")
+    assert "wmm_qp.control.objectives.joint_centring" in looked_up
+
+
 def test_no_module_reads_a_private_name_of_another_module():
     for path, tree in _modules():
         for node in ast.walk(tree):

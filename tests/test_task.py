@@ -1,4 +1,5 @@
-"""Task files are validated on load: every error is one line naming the file and key."""
+"""Task files are validated on load (every error one line naming the file and key), and
+what needs the robot's model or the solvers where the run is built."""
 
 from __future__ import annotations
 
@@ -117,3 +118,24 @@ def test_every_reproduction_row_has_a_check_that_can_fail_and_pinv_reports_no_ba
     for e in EXPERIMENTS:
         m = results[e.key].metrics
         assert (m["solver"] is None) == (m["controller"] in ("pinv", None)), e.key  # None: hold
+
+
+def test_what_needs_the_robots_model_is_checked_where_the_run_is_built(tmp_path):
+    from wmm_qp.runtime import run_task
+    from wmm_qp.runtime.task_check import check_task
+
+    q0 = "q0 = [0.0, 0.0, 0.0, 0.0, 3.0, 0.0, 1.57, 0.0, -0.52, 0.0]"
+    path = _write(tmp_path, GOOD.replace('q0 = "q0"', q0).replace('kind = "hqp"',
+                  'kind = "hqp"\nsolver = "gurobi"'))  # fmt: skip
+    task = load_task(path)  # read: no model, no solver
+    assert task.controller.solver == "gurobi" and task.q0[4] == 3.0
+    with pytest.raises(TaskFileError, match=r"q0: entry 4 \(joint_2\) is 3, outside"):
+        check_task(task)
+    rrd = tmp_path / "run.rrd"
+    with pytest.raises(TaskFileError, match="q0: entry 4"):
+        run_task(task, rrd_path=rrd)
+    assert not rrd.exists()  # refused before anything is written
+    fixed = task.with_overrides(q0=np.zeros(10))
+    with pytest.raises(TaskFileError, match="controller.solver: unknown QP solver 'gurobi'"):
+        check_task(fixed)
+    assert check_task(fixed.with_overrides(controller={"solver": "daqp-hier"})).q0[4] == 0.0
