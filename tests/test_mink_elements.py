@@ -189,8 +189,8 @@ def _stack_file(tmp_path, block: str) -> str:
     ("block", "message"),
     [
         ('type = "mink.PostureTsk"\ncost = 1.0',
-         r"stack\.posture\.type: unknown mink task 'mink\.PostureTsk'; valid choices: "
-         r"mink\.AxisAlignTask, .*mink\.FrameTask, .*mink\.PostureTask"),
+         r"stack\.posture\.type: unknown objective type 'mink\.PostureTsk'; valid choices: "
+         r"ee_velocity, .*mink\.AxisAlignTask, .*mink\.FrameTask, .*mink\.PostureTask"),
         ('type = "mink.PostureTask"\ncosts = 1.0',
          r"stack\.posture\.costs: unknown key; valid keys: cost, gain, lm_damping, "
          r"target_configuration, type, weight"),
@@ -206,10 +206,11 @@ def _stack_file(tmp_path, block: str) -> str:
     ],
 )  # fmt: skip
 def test_a_bad_mink_element_in_a_task_file_is_a_one_line_error(tmp_path, block, message):
+    from wmm_qp.runtime.task_check import check_task
     from wmm_qp.task import load_task
 
-    with pytest.raises(TaskFileError, match=message) as info:
-        load_task(_stack_file(tmp_path, block))
+    with pytest.raises(TaskFileError, match=message) as info:  # as a run checks it
+        check_task(load_task(_stack_file(tmp_path, block)))
     assert "\n" not in str(info.value)
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmm_qp.control.status import FALLBACK, status_code
+from wmm_qp.status import FALLBACK, status_code
 from wmm_qp.paths import TASKS_DIR
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot.interface import RobotDriver, SensorReading

@@ -133,8 +133,8 @@ def coerce(value: Any, default: Any, meta: dict, fail) -> Any:
         _check_number(_float(value, fail), meta, fail)
         return int(value)
     if isinstance(default, float):
-        if meta.get("or_array") and isinstance(value, list):
-            return coerce(value, (), {**meta, "length": None}, fail)
+        if meta.get("or_array") and isinstance(value, (list, tuple)):
+            return coerce(list(value), (), {**meta, "length": None}, fail)
         if not _is_number(value):
             fail(f"must be a number, got {value!r}")
         _check_number(_float(value, fail), meta, fail)

@@ -36,6 +36,7 @@ from wmm_qp.signals import CommandSignals, StopRequest
 
 _SIMULATION = (
     "wmm_qp.task",
+    "wmm_qp.runtime.task_check",
     "wmm_qp.control.qp.registry",  # a task's solver is checked against it (qpsolvers)
     "wmm_qp.runtime.run",
     "wmm_qp.records.recording",

@@ -32,6 +32,7 @@ def _compare_plan(args: argparse.Namespace, base) -> list[tuple[str, object]]:
     from wmm_qp.control.config import CONTROLLERS
     from wmm_qp.errors import UnknownChoiceError
     from wmm_qp.records.memory import check_log_fits
+    from wmm_qp.runtime.task_check import check_task
 
     controllers = [c.strip() for c in args.controllers.split(",")]
     solvers = [s.strip() for s in args.solvers.split(",")] if args.solvers is not None else [None]
@@ -47,7 +48,7 @@ def _compare_plan(args: argparse.Namespace, base) -> list[tuple[str, object]]:
     for controller in dict.fromkeys(controllers):
         for solver in dict.fromkeys(solvers) if controller != "pinv" else [None]:
             overrides = {"kind": controller} | ({"solver": solver} if solver else {})
-            task = base.with_overrides(controller=overrides)  # validates the solver
+            task = check_task(base.with_overrides(controller=overrides))  # the solver
             label = controller + (f"/{task.controller.solver}" if controller != "pinv" else "")
             plan.append((label, task))
     check_log_fits(base.n_ticks, f"duration_s {base.duration_s:g} / control_dt_s"

@@ -81,8 +81,8 @@ def _setting(item: str) -> tuple[str, str, object]:
 
 def load_task_with_overrides(args: argparse.Namespace):
     """The task file of ``args.task`` with the command line's --controller, --solver,
-    --set and --duration over it, checked as the file's options."""
-
+    --set and --duration over it, checked as a run checks it."""
+    from wmm_qp.runtime.task_check import check_task
     from wmm_qp.task import load_task
 
     controller: dict = {}
@@ -101,7 +101,7 @@ def load_task_with_overrides(args: argparse.Namespace):
         if not np.isfinite(args.duration) or args.duration <= 0:
             raise WmmError(f"--duration must be a positive number of seconds, got {args.duration}")
         overrides["duration_s"] = float(args.duration)
-    return task.with_overrides(**overrides) if overrides else task
+    return check_task(task.with_overrides(**overrides) if overrides else task)
 
 
 def progress_bar(description: str, quiet: bool):

@@ -6,7 +6,7 @@ backends, FEAE, the admittance filter and the end-effector reference.
     ctrl = make_controller(cfg, feae_cfg, robot, dt_s)      # or with stack=StackSpec
     out = ctrl.step(q, dx_r, f_ext_world_n)                 # ControlOutput
 
-The submodules are imported when first used (``wmm_qp.control.status`` alone loads no
+The submodules are imported when first used (``wmm_qp.control.config`` alone loads no
 solver, no robot model).
 """
 
@@ -23,5 +23,16 @@ __getattr__, __all__ = lazy(
         "PinvController": "wmm_qp.control.pinv",
         "make_controller": "wmm_qp.control.factory",
         "TickState": "wmm_qp.control.state",
+        "available": "wmm_qp.control.registry",
+        "lookup": "wmm_qp.control.registry",
+        "register_constraint": "wmm_qp.control.registry",
+        "register_objective": "wmm_qp.control.registry",
+        "unregister": "wmm_qp.control.registry",
+        "ElementSpec": "wmm_qp.control.stack_spec",
+        "StackSpec": "wmm_qp.control.stack_spec",
+        "build_stack": "wmm_qp.control.stack_spec",
+        "default_stack": "wmm_qp.control.stack_spec",
+        "parse_stack": "wmm_qp.control.stack_spec",
+        "resolve_stack": "wmm_qp.control.stack_spec",
     },
 )

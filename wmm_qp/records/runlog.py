@@ -9,7 +9,6 @@ Columns (name: width, unit). Frames are the world frame unless the name says oth
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -50,9 +49,15 @@ COLUMNS: dict[str, tuple[int, str, str]] = {
     "u_cmd": (11, "rad/s", "wheel-space command [w_fl, w_fr, w_bl, w_br, dq_1..dq_7]"),
     "feae_h": (1, "-", "FEAE objective H (eq. 29) at q"),
     "tau_w_norm": (1, "Nm", "gravity-related ||W_tau g(q_m)|| on FEAE's model (Fig. 6b)"),
-    "status": (1, "code", "controller status code (wmm_qp.control.status.STATUSES)"),
+    "status": (1, "code", "controller status code (wmm_qp.status.STATUSES)"),
     "active_bounds": (1, "count", "bounds active in the QP solution"),
-    "solve_time_us": (1, "us", "QP solve time (all levels)"),
+    # the name is the recordings' (kept so that old ones read); it times more than the QP
+    "solve_time_us": (
+        1,
+        "us",
+        "wall time of the controller's whole step: the tick's state,"
+        " the bounds, the QP of every level (or eq. 2), FEAE and the command",
+    ),
     "tick_time_us": (1, "us", "wall time of the whole control tick"),
     "nan_command": (1, "bool", "the controller produced a non-finite command (replaced)"),
     "fault_injected": (1, "bits", "[faults] active this tick (wmm_qp.faults.FAULT_BITS)"),
@@ -145,6 +150,3 @@ class RunLog:
                 log.data[name][:] = np.asarray(values, dtype=float).reshape(log.data[name].shape)
         log.n = n
         return log
-
-    def meta_json(self) -> str:
-        return json.dumps(self.meta, sort_keys=True)

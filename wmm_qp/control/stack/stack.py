@@ -12,7 +12,7 @@ one-level stack is a weighted QP. Build one from Python::
         constraints=[JointPositionLimit(robot), JointSpeedLimit(robot)],
     )
 
-or from a task file's ``[stack]`` table (:mod:`wmm_qp.control.stack.spec`).
+or from a task file's ``[stack]`` table (:mod:`wmm_qp.control.stack_spec`).
 """
 
 from __future__ import annotations
@@ -48,12 +48,6 @@ class Stack:
         self.levels = levels
         self.constraints = list(constraints)
         self.needs_load_rate = any(o.needs_load_rate for level in levels for o in level)
-
-    @property
-    def primary(self) -> Objective:
-        """The stack's first objective (the end effector's twist in the default stack):
-        the one a ``primary_stuck`` status is about."""
-        return self.levels[0][0]
 
     def level_rows(self, state) -> tuple[list[LeastSquaresLevel], tuple[np.ndarray, np.ndarray]]:
         """Each level's rows at ``state``, levels with no rows this tick left out, and the

@@ -35,13 +35,15 @@ import functools
 import inspect
 import math
 from collections.abc import Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wmm_qp.control.objectives.mink_task import MinkTask
 from wmm_qp.errors import UnknownChoiceError, WmmError
 from wmm_qp.options import option
+
+if TYPE_CHECKING:
+    from wmm_qp.control.objectives.mink_task import MinkTask
 
 MINK_PREFIX = "mink."
 FRAME_TYPES = ("body", "geom", "site")
@@ -62,6 +64,7 @@ def mink_type(kind: str, name: str) -> type:
     are the class's arguments (and a task's target). UnknownChoiceError listing the mink
     classes of ``kind``; WmmError for a class a task file cannot give the arguments of."""
     from wmm_qp.control.constraints.mink_limit import MinkLimit
+    from wmm_qp.control.objectives.mink_task import MinkTask
 
     classes = _mink_classes(kind)
     cls = classes.get(name.removeprefix(MINK_PREFIX))
