@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmm_qp.status import FALLBACK, status_code
 from wmm_qp.paths import TASKS_DIR
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot.interface import RobotDriver, SensorReading
@@ -15,6 +14,7 @@ from wmm_qp.runtime.guard import STALE
 from wmm_qp.runtime.pipeline import Pipeline
 from wmm_qp.runtime.simulation import Simulation
 from wmm_qp.sim import make_plant
+from wmm_qp.status import FALLBACK, status_code
 from wmm_qp.task import load_task
 
 TICKS = 150
