@@ -175,15 +175,33 @@ def from_table(cls: type[T], table: Any, *, path: object, prefix: str) -> T:
             raise TaskFileError(path, key, reason)
 
         kwargs[name] = coerce(table[name], f.default, dict(f.metadata), fail)
-    obj = cls(**kwargs)
-    check = getattr(obj, "validate", None)
-    if check is not None:  # cross-field rules: raise ValueError("key: reason")
-        try:
+    try:
+        obj = cls(**kwargs)
+        check = getattr(obj, "validate", None)
+        if check is not None:  # cross-field rules: raise ValueError("key: reason")
             check()
-        except ValueError as exc:
-            k, _, reason = str(exc).partition(": ")
-            raise TaskFileError(path, f"{prefix}.{k}" if reason else prefix, reason or k) from exc
+    except ValueError as exc:
+        k, _, reason = str(exc).partition(": ")
+        raise TaskFileError(path, f"{prefix}.{k}" if reason else prefix, reason or k) from exc
     return obj
+
+
+class CheckedOptions:
+    """A mixin for an element's ``Options`` dataclass: every field is checked against its
+    rules when the options are made (from Python as from a task file), and then the
+    cross-field rules of its ``validate`` if it has one; a ValueError "field: reason"
+    otherwise."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+
+            def fail(reason: str, name: str = f.name) -> None:
+                raise ValueError(f"{name}: {reason}")
+
+            coerce(getattr(self, f.name), f.default, dict(f.metadata), fail)
+        check = getattr(self, "validate", None)
+        if check is not None:  # cross-field rules
+            check()
 
 
 def describe(cls: type) -> list[tuple[str, Any, str, str]]:

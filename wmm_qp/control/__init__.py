@@ -22,6 +22,8 @@ __getattr__, __all__ = lazy(
         "StackController": "wmm_qp.control.hqp",
         "PinvController": "wmm_qp.control.pinv",
         "make_controller": "wmm_qp.control.factory",
-        "TickState": "wmm_qp.control.state",
+        "Configuration": "wmm_qp.control.configuration",
+        "StackSolution": "wmm_qp.control.solve",
+        "solve_stack": "wmm_qp.control.solve",
     },
 )

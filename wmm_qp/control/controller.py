@@ -1,5 +1,6 @@
 """The controller interface and what every redundancy-resolution controller shares: the
-tick's state, the stack's bounds, FEAE's schedule, the load-rate filter, the output.
+tick's configuration, FEAE's schedule, the load-rate filter, the previous command, the
+output.
 
     out = controller.step(q, dx_r, f_ext_world_n)   # one tick: ControlOutput
     out = controller.brake()                       # a tick without a trusted reading
@@ -19,15 +20,9 @@ import numpy as np
 from wmm_qp.compiled import F8, V, kernel
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
-from wmm_qp.control.stack import (
-    BoundAssembler,
-    BoundSet,
-    BuildContext,
-    StackSpec,
-    build_stack,
-    default_stack,
-)
-from wmm_qp.control.state import Kinematics, TickState
+from wmm_qp.control.configuration import Configuration, Kinematics
+from wmm_qp.control.solve import StackSolution
+from wmm_qp.control.stack import BoundSet, BuildContext, StackSpec, build_stack, default_stack
 from wmm_qp.control.status import FALLBACK
 
 
@@ -59,25 +54,6 @@ class ControlOutput:
     bound_excess: float = math.nan
     bounds: BoundSet | None = None
     primary_forced_error: np.ndarray | None = None
-
-
-@dataclass
-class Decision:
-    """What a controller's solve decided: the command, its status, the bounds it kept."""
-
-    dq: np.ndarray
-    status: str
-    bounds: BoundSet
-    failed: bool = False
-    residual: float | None = None  # the primary residual when the solve computed it
-    active: tuple[str, ...] = ()
-    excess: float | None = None  # bounds.excess(dq) when the solve computed it
-    forced: np.ndarray | None = None  # the primary's error the bounds force (hqp's)
-
-
-def norm(x: np.ndarray) -> float:
-    """||x|| of a real vector, as np.linalg.norm computes it (sqrt of x . x)."""
-    return math.sqrt(x @ x)  # IEEE sqrt: np.sqrt's result
 
 
 class LoadRate:
@@ -146,11 +122,11 @@ class Controller(abc.ABC):
             raise ValueError(f"dt_s must be positive and finite, got {dt_s!r}")
         self.cfg, self.feae_cfg, self.robot, self.dt_s = cfg, feae, robot, float(dt_s)
         self.spec = stack if stack is not None else default_stack(cfg)
-        ctx = BuildContext(robot, self.dt_s, cfg, feae, tuple(obstacles))
-        self.stack = build_stack(self.spec, ctx)
-        self.assembler = BoundAssembler(self.stack.constraints, robot.nq, robot.n_base)
-        self.kinematics = Kinematics(robot)
         self.feae = FeaeSchedule(Feae(robot, feae), self.dt_s)
+        ctx = BuildContext(robot, self.dt_s, cfg, self.feae, tuple(obstacles))
+        self.stack = build_stack(self.spec, ctx)
+        self.assembler = self.stack.assembler(robot)
+        self.kinematics = Kinematics(robot)
         self.load_rate = (
             LoadRate(cfg.torque_load_rate_filter_s, self.dt_s) if self._needs_load_rate() else None
         )
@@ -158,10 +134,11 @@ class Controller(abc.ABC):
         # the previous command's wheel speeds; None: derive them from dq_prev at this q
         self.wheel_speed_prev_rad_s: np.ndarray | None = np.zeros(robot.n_wheels)
         self.counts: Counter = Counter()  # status -> ticks
-        self.state: TickState | None = None  # the last tick's state (for brake)
+        self.configuration: Configuration | None = None  # the last tick's (for brake)
+        self.dx_r_world = np.zeros(6)  # the last tick's reference twist
 
     def _needs_load_rate(self) -> bool:
-        return self.stack.needs_load_rate or self.assembler.needs_load_rate
+        return self.stack.objectives_need_load_rate or self.stack.constraints_need_load_rate
 
     # ---- per tick ------------------------------------------------------------------
     def step(
@@ -182,41 +159,41 @@ class Controller(abc.ABC):
         # that overflows, |x| ~ 1e308: no robot's state, and the safe side)
         if not math.isfinite(q.sum() + dx_r.sum() + f.sum()):
             return self.brake()  # within the rate bounds of the last state, never a jump
-        state = self.state_at(q, dx_r, f, tau_m_nm)
-        decision = self._solve(state, self.assembler.assemble(state))
+        configuration = self.configuration_at(q, dx_r, f, tau_m_nm)
+        decision = self._solve(configuration)
         self.feae.observe(decision.dq)
-        return self._output(decision.dq, q, decision, t0, state)
+        return self._output(decision.dq, q, decision, t0)
 
-    def state_at(
+    def configuration_at(
         self, q: np.ndarray, dx_r: np.ndarray, f: np.ndarray, tau_m_nm: np.ndarray | None = None
-    ) -> TickState:
-        """This tick's state at q with the reference twist dx_r, the force f and the
-        measured torques (or None); becomes the controller's last state (advances the
-        load-rate filter)."""
+    ) -> Configuration:
+        """This tick's configuration at q, moving at the previous command, with the force
+        f and the measured torques (or None), and the reference twist dx_r as the target
+        of the objectives that follow it; becomes the controller's last configuration
+        (advances the load-rate filter)."""
         rate = self.load_rate.update(f) if self.load_rate is not None else None
-        self.state = TickState(
+        self.dx_r_world = dx_r
+        self.stack.set_reference(dx_r)
+        self.configuration = Configuration(
             self.kinematics,
             q,
-            f,
-            dt_s=self.dt_s,
-            dx_r_world=dx_r,
+            self.dq_prev,
+            f_ext_world_n=f,
             f_rate_world_n_s=rate,
-            dq_prev=self.dq_prev,
-            wheel_speed_prev_rad_s=self.wheel_speed_prev_rad_s,
-            feae_source=self.feae.evaluate,
+            wheel_speed_rad_s=self.wheel_speed_prev_rad_s,
             tau_m_nm=tau_m_nm,
         )
-        return self.state
+        return self.configuration
 
-    def decide(self, state: TickState) -> Decision:
-        """The command this controller would give at ``state`` (any controller's), with
-        nothing of it kept: no previous command, no FEAE schedule, no counts. For
-        comparing stacks at one and the same tick."""
-        return self._solve(state, self.assembler.assemble(state))
+    def decide(self, configuration: Configuration) -> StackSolution:
+        """The command this controller would give at ``configuration`` (with the targets
+        its stack has now), with nothing of it kept: no previous command, no FEAE
+        schedule, no counts. For comparing stacks at one and the same tick."""
+        return self._solve(configuration)
 
     @abc.abstractmethod
-    def _solve(self, state: TickState, bounds: BoundSet) -> Decision:
-        """The command at this state within these bounds."""
+    def _solve(self, configuration: Configuration) -> StackSolution:
+        """The command at this configuration."""
 
     def brake(
         self,
@@ -234,16 +211,18 @@ class Controller(abc.ABC):
         kept the joints moving for as long as the hold lasted."""
         t0 = time.perf_counter()
         if q is not None and math.isfinite(float(np.sum(q))):
-            f = self.state.f_ext_world_n if self.state is not None else np.zeros(3)
+            last = self.configuration
+            f = last.f_ext_world_n if last is not None else np.zeros(3)
             if f_ext_world_n is not None and math.isfinite(float(np.sum(f_ext_world_n))):
                 f = f_ext_world_n
-            self.state_at(np.asarray(q, float), np.zeros(6), np.asarray(f, float), tau_m_nm)
-        elif self.state is None:
-            self.state_at(self.robot.q0, np.zeros(6), np.zeros(3))
-        state = self.state.with_previous(self.dq_prev, self.wheel_speed_prev_rad_s)
-        bounds = self.assembler.assemble(state)
+            self.configuration_at(np.asarray(q, float), np.zeros(6), np.asarray(f, float),
+                                  tau_m_nm)  # fmt: skip
+        elif self.configuration is None:
+            self.configuration_at(self.robot.q0, np.zeros(6), np.zeros(3))
+        c = self.configuration.with_velocity(self.dq_prev, self.wheel_speed_prev_rad_s)
+        bounds = self.stack.bounds(c, self.dt_s)
         dq = bounds.braking_command()
-        return self._output(dq, state.q, Decision(dq, FALLBACK, bounds), t0)
+        return self._output(dq, c.q, StackSolution(dq, FALLBACK, bounds), t0)
 
     def reset(self, dq_prev: np.ndarray | None = None) -> None:
         """Forget warm starts, counters, FEAE's schedule and the load-rate filter; the
@@ -254,27 +233,20 @@ class Controller(abc.ABC):
         self.feae.reset()
         self.dq_prev = np.zeros(self.robot.nq) if dq_prev is None else np.array(dq_prev, float)
         self.wheel_speed_prev_rad_s = None
-        self.state = None
+        self.configuration = None
 
     # ---- shared helpers ------------------------------------------------------------
     @staticmethod
-    def _excess(decision: Decision, dq: np.ndarray) -> float:
+    def _excess(decision: StackSolution, dq: np.ndarray) -> float:
         if decision.excess is not None:
             return decision.excess
         return decision.bounds.excess(dq) if decision.bounds is not None else math.nan
 
-    def _output(
-        self, dq, q, decision: Decision, t0: float, state: TickState | None = None
-    ) -> ControlOutput:
+    def _output(self, dq, q, decision: StackSolution, t0: float) -> ControlOutput:
         self.dq_prev = np.array(dq, dtype=float)
         u = self.robot.joint_to_wheel_velocity(dq, q)
         self.wheel_speed_prev_rad_s = u[: self.robot.n_wheels].copy()
-        if decision.residual is not None:
-            residual = decision.residual
-        elif state is not None:
-            residual = norm(state.J @ dq - state.dx_r_world)
-        else:
-            residual = 0.0
+        residual = decision.residual if decision.residual is not None else 0.0
         self.counts[decision.status] += 1
         if decision.failed:
             self.counts["qp_failures"] += 1

@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from wmm_qp.control.config import velocity_weights
-from wmm_qp.control.controller import Controller, Decision
-from wmm_qp.control.stack import BoundSet
+from wmm_qp.control.controller import Controller
+from wmm_qp.control.objectives.feae import feae_at
+from wmm_qp.control.solve import StackSolution, norm
 from wmm_qp.control.status import BOUNDS_VIOLATED, OK
 
 
@@ -33,15 +34,18 @@ class PinvController(Controller):
         self._weighted = not (self.joint_weight == 1.0).all()
 
     def _needs_load_rate(self) -> bool:
-        return self.assembler.needs_load_rate  # no objective is solved
+        return self.stack.constraints_need_load_rate  # no objective is solved
 
-    def _solve(self, state, bounds: BoundSet) -> Decision:
-        J, dq_n = state.J, state.dq_n
+    def _solve(self, configuration) -> StackSolution:
+        bounds = self.stack.bounds(configuration, self.dt_s)
+        J, dq_n = configuration.J, feae_at(configuration, self.feae)[1]
         if not self._weighted:
             J_pinv = np.linalg.pinv(J)
         else:
             JWi = J / self.joint_weight  # J W^-1
             J_pinv = JWi.T @ np.linalg.pinv(JWi @ J.T)
-        dq = J_pinv @ (state.dx_r_world - J @ dq_n) + dq_n  # = J+ dx_r + (I - J+ J) dq_N
+        dx_r = self.dx_r_world
+        dq = J_pinv @ (dx_r - J @ dq_n) + dq_n  # = J+ dx_r + (I - J+ J) dq_N
         broken = bounds.broken(dq)
-        return Decision(dq, BOUNDS_VIOLATED if broken else OK, bounds, active=broken)
+        status = BOUNDS_VIOLATED if broken else OK
+        return StackSolution(dq, status, bounds, active=broken, residual=norm(J @ dq - dx_r))

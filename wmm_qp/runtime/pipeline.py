@@ -319,7 +319,7 @@ class Pipeline:
         if forced is not None:
             shortfall = forced[:3]
         else:
-            shortfall = self.controller.state.J[:3] @ dq - dx_r[:3]
+            shortfall = self.controller.configuration.J[:3] @ dq - dx_r[:3]
         dx_e = adm_next.dx_e_m_s + shortfall
         return AdmittanceState(self.adm_state.x_e_m + self.dt * dx_e, dx_e)
 

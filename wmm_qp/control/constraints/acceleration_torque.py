@@ -10,7 +10,7 @@ configuration q_home (robot.q0): K_v,i = M_ii(q_home) / T_a, whatever q is now. 
     tau_i(now) ~ tau_i(before) + K_v,i (dq_i - dq_prev,i),
 
 tau_i(before) the torque the servo applies at the start of the tick: the measured one
-where the robot gives it (``TickState.tau_servo_nm``), which holds the servo's lag (with
+where the robot gives it (``Configuration.tau_servo_nm``), which holds the servo's lag (with
 its time constant the joint has not yet reached dq_prev, and the torque of that
 acceleration is still applied; the quasi-static tau_s does not see it, and a bound
 taken from tau_s let consecutive steps add up past the limit), else tau_s(q).
@@ -55,12 +55,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.compiled import B1, I8, V, kernel
-from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Names
-from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
-from wmm_qp.options import option
+from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint, Inequalities, Names
+from wmm_qp.options import CheckedOptions, option
 
 
-class AccelerationTorqueLimit(FixedShapeConstraint):
+class AccelerationTorqueLimit(Constraint):
     """|tau_i + K_v,i (dq_i - dq_prev,i)| bounded on the seven arm joints, as a box on
     the arm entries of dq (K_v is diagonal):
 
@@ -68,10 +67,9 @@ class AccelerationTorqueLimit(FixedShapeConstraint):
         tau_i) / K_v,i;  the base entries are free."""
 
     softening = ADMIT_PREVIOUS
-    has_box = True
 
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         margin: float = option(
             1.0, "acceleration-torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0
         )
@@ -80,14 +78,11 @@ class AccelerationTorqueLimit(FixedShapeConstraint):
             positive=True,
         )  # fmt: skip
 
-    def __init__(self, robot, margin: float = 1.0, time_constant_s: float = 0.011) -> None:
+    def __init__(self, robot, options: Options | None = None) -> None:
         super().__init__(robot.nq)
-        if not 0 < margin <= 1:
-            raise ValueError(f"margin must be in (0, 1], got {margin!r}")
-        if not (np.isfinite(time_constant_s) and time_constant_s > 0):
-            raise ValueError(f"time_constant_s must be positive, got {time_constant_s!r}")
-        self.margin = float(margin)
-        self.time_constant_s = float(time_constant_s)
+        self.options = options = options or self.Options()
+        self.margin = float(options.margin)
+        self.time_constant_s = float(options.time_constant_s)
         self.n_base = robot.n_base
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
         self.k_v = np.diag(robot.mass_matrix(robot.q0[robot.n_base :])) / self.time_constant_s
@@ -97,9 +92,11 @@ class AccelerationTorqueLimit(FixedShapeConstraint):
     def names(self) -> Names:
         return Names(box=self._names)
 
-    def write(self, state, lb, ub, G, h) -> None:
-        _box(state.dq_prev, state.tau_servo_nm, self.tau_max_nm, self._tau_lim_nm, self.k_v,
-             self.margin < 1.0, self.n_base, lb, ub)  # fmt: skip
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        out = self.output(out)
+        _box(configuration.dq, configuration.tau_servo_nm, self.tau_max_nm, self._tau_lim_nm,
+             self.k_v, self.margin < 1.0, self.n_base, out.lb, out.ub)  # fmt: skip
+        return out
 
 
 @kernel((V, V, V, V, V, B1, I8, V, V))

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
-from wmm_qp.options import option
+from wmm_qp.options import CheckedOptions, option
 from wmm_qp.robot.clearance import ClearanceScene
 
 
@@ -32,7 +32,7 @@ class CollisionAvoidance(Constraint):
     """
 
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         safety_m: float = option(
             0.05, "robot-obstacle distance the damper stops at", unit="m", nonnegative=True
         )
@@ -55,29 +55,21 @@ class CollisionAvoidance(Constraint):
             unit="m/s", nonnegative=True,
         )  # fmt: skip
 
-    def __init__(
-        self,
-        robot,
-        obstacles=(),
-        safety_m: float = 0.05,
-        influence_m: float = 0.30,
-        gain_m_s: float = 0.25,
-        self_collision: bool = True,
-        self_safety_m: float = 0.02,
-        self_influence_m: float = 0.08,
-        recovery_m_s: float = 0.0,
-    ) -> None:
+        def validate(self) -> None:
+            for pre in ("", "self_"):
+                d_s, d_i = getattr(self, f"{pre}safety_m"), getattr(self, f"{pre}influence_m")
+                if not d_s < d_i:
+                    raise ValueError(f"{pre}safety_m: must be below {pre}influence_m, got"
+                                     f" {d_s!r} >= {d_i!r}")  # fmt: skip
+
+    varying_rows = True
+
+    def __init__(self, robot, obstacles=(), options: Options | None = None) -> None:
         super().__init__()
-        for name, d_s, d_i in (("", safety_m, influence_m),
-                               ("self_", self_safety_m, self_influence_m)):  # fmt: skip
-            if not (np.isfinite(d_s) and np.isfinite(d_i) and 0 <= d_s < d_i):
-                raise ValueError(
-                    f"need 0 <= {name}safety_m < {name}influence_m, got {d_s!r}, {d_i!r}"
-                )
-        if not (np.isfinite(gain_m_s) and gain_m_s > 0):
-            raise ValueError(f"gain_m_s must be positive, got {gain_m_s!r}")
-        if not (np.isfinite(recovery_m_s) and recovery_m_s >= 0):
-            raise ValueError(f"recovery_m_s must be >= 0, got {recovery_m_s!r}")
+        self.options = o = options or self.Options()
+        gain_m_s, recovery_m_s = o.gain_m_s, o.recovery_m_s
+        safety_m, influence_m, self_collision = o.safety_m, o.influence_m, o.self_collision
+        self_safety_m, self_influence_m = o.self_safety_m, o.self_influence_m
         self.gain_m_s, self.recovery_m_s = float(gain_m_s), float(recovery_m_s)
         self.scene = ClearanceScene(
             robot.params, obstacles, influence_m, self_influence_m if self_collision else 0.0
@@ -88,13 +80,13 @@ class CollisionAvoidance(Constraint):
 
     @classmethod
     def from_params(cls, ctx, **params) -> CollisionAvoidance:
-        return cls(ctx.robot, ctx.obstacles, **params)
+        return cls(ctx.robot, ctx.obstacles, cls.Options(**params))
 
     def names(self) -> Names:
         return Names()  # the rows are the close pairs of the tick (Inequalities.row_names)
 
-    def compute(self, state) -> Inequalities:
-        c = self.scene.contacts(state.q)
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        c = self.scene.contacts(configuration.q)
         self.last_contacts = c
         if not len(c):
             return Inequalities()

@@ -26,12 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.compiled import F8, I8, V, kernel
-from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Names
-from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
-from wmm_qp.options import option
+from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint, Inequalities, Names
+from wmm_qp.options import CheckedOptions, option
 
 
-class JointAccelerationLimit(FixedShapeConstraint):
+class JointAccelerationLimit(Constraint):
     """|dq_i - c_i| <= s ddq_max,i dt on the seven arm joints, as a box (c = dq_prev
     clipped to the speed limits).
 
@@ -42,19 +41,17 @@ class JointAccelerationLimit(FixedShapeConstraint):
 
     softening = ADMIT_PREVIOUS
     actuator_limit = True
-    has_box = True
-
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         scale: float = option(
             1.0, "joint acceleration bound as a fraction of the robot file's ddq_max_rad_s2",
             lo=1e-6, hi=1.0,
         )  # fmt: skip
 
-    def __init__(self, robot, scale: float = 1.0) -> None:
+    def __init__(self, robot, options: Options | None = None) -> None:
         super().__init__(robot.nq)
-        if not 0 < scale <= 1:
-            raise ValueError(f"scale must be in (0, 1], got {scale!r}")
+        self.options = options = options or self.Options()
+        scale = options.scale
         self.n_base = robot.n_base
         self.ddq_max_rad_s2 = float(scale) * np.asarray(robot.params.ddq_max_rad_s2, float)
         self.dq_max_rad_s = np.asarray(robot.params.dq_max_rad_s, float)
@@ -63,9 +60,11 @@ class JointAccelerationLimit(FixedShapeConstraint):
     def names(self) -> Names:
         return Names(box=self._names)
 
-    def write(self, state, lb, ub, G, h) -> None:
-        _box(state.dq_prev, self.ddq_max_rad_s2, self.dq_max_rad_s, state.dt_s, self.n_base,
-             lb, ub)  # fmt: skip
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        out = self.output(out)
+        _box(configuration.dq, self.ddq_max_rad_s2, self.dq_max_rad_s, dt, self.n_base, out.lb,
+             out.ub)  # fmt: skip
+        return out
 
 
 @kernel((V, V, V, F8, I8, V, V))

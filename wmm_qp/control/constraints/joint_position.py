@@ -7,12 +7,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.compiled import F8, V, kernel
-from wmm_qp.control.stack.constraint import Names
-from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
-from wmm_qp.options import option
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.options import CheckedOptions, option
 
 
-class JointPositionLimit(FixedShapeConstraint):
+class JointPositionLimit(Constraint):
     """For each limited joint i, with q_hi = q_upper - margin, q_lo = q_lower + margin:
 
         max(0, gain (q_hi - q_i) / dt)  >=  dq_i  >=  min(0, gain (q_lo - q_i) / dt)
@@ -29,10 +28,8 @@ class JointPositionLimit(FixedShapeConstraint):
     the base are unbounded.
     """
 
-    has_box = True
-
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         margin_rad: float = option(
             0.08, "joints stay this far inside their position limits", unit="rad",
             nonnegative=True,
@@ -41,14 +38,11 @@ class JointPositionLimit(FixedShapeConstraint):
             0.5, "fraction of the distance to a position bound one tick may use", lo=1e-6, hi=1.0
         )
 
-    def __init__(self, robot, margin_rad: float = 0.08, gain: float = 0.5) -> None:
+    def __init__(self, robot, options: Options | None = None) -> None:
         super().__init__(robot.nq)
-        if not (np.isfinite(margin_rad) and margin_rad >= 0):
-            raise ValueError(f"margin_rad must be >= 0, got {margin_rad!r}")
-        if not 0 < gain <= 1:
-            raise ValueError(f"gain must be in (0, 1], got {gain!r}")
-        self.gain = float(gain)
-        self.margin_rad = float(margin_rad)
+        self.options = options = options or self.Options()
+        self.gain = float(options.gain)
+        margin_rad = self.margin_rad = float(options.margin_rad)
         self.q_hi = robot.q_upper - margin_rad
         self.q_lo = robot.q_lower + margin_rad
         self._names = tuple(f"{n}_position" for n in robot.joint_names)
@@ -58,8 +52,11 @@ class JointPositionLimit(FixedShapeConstraint):
     def names(self) -> Names:
         return Names(box=self._names)
 
-    def write(self, state, lb, ub, G, h) -> None:
-        _box(state.q, self.q_lo, self.q_hi, self.gain, state.dt_s, self.ddq_max_rad_s2, lb, ub)
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        out = self.output(out)
+        _box(configuration.q, self.q_lo, self.q_hi, self.gain, dt, self.ddq_max_rad_s2, out.lb,
+             out.ub)  # fmt: skip
+        return out
 
 
 @kernel((V, V, V, F8, F8, V, V, V))

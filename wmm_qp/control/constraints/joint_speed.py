@@ -6,25 +6,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmm_qp.control.stack.constraint import Names
-from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
-from wmm_qp.options import option
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.options import CheckedOptions, option
 
 
-class JointSpeedLimit(FixedShapeConstraint):
+class JointSpeedLimit(Constraint):
     """-s dq_max <= dq_m <= s dq_max on the seven arm joints (s = ``scale``); the base is
     left to the wheels."""
 
-    has_box = True
-
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         scale: float = option(1.0, "fraction of the robot's joint speed limits", lo=1e-6, hi=1.0)
 
-    def __init__(self, robot, scale: float = 1.0) -> None:
+    def __init__(self, robot, options: Options | None = None) -> None:
         super().__init__(robot.nq)
-        if not 0 < scale <= 1:
-            raise ValueError(f"scale must be in (0, 1], got {scale!r}")
+        self.options = options = options or self.Options()
+        scale = options.scale
         self._ub = np.full(robot.nq, np.inf)
         self._ub[robot.n_base :] = scale * np.asarray(robot.params.dq_max_rad_s, dtype=float)
         self._lb = -self._ub
@@ -33,6 +30,8 @@ class JointSpeedLimit(FixedShapeConstraint):
     def names(self) -> Names:
         return Names(box=self._names)
 
-    def write(self, state, lb, ub, G, h) -> None:
-        lb[:] = self._lb
-        ub[:] = self._ub
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        out = self.output(out)
+        out.lb[:] = self._lb
+        out.ub[:] = self._ub
+        return out

@@ -33,12 +33,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.control.constraints.torque import torque_rows
-from wmm_qp.control.stack.constraint import Names
-from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
-from wmm_qp.options import option
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.options import CheckedOptions, option
 
 
-class LoadEnvelope(FixedShapeConstraint):
+class LoadEnvelope(Constraint):
     """|tau_env(q) + (d tau_env/dq) T dq| <= s tau_lim on the seven arm joints (14 rows),
     tau_env the static torque with the rated support load added (module docstring).
 
@@ -50,7 +49,7 @@ class LoadEnvelope(FixedShapeConstraint):
     """
 
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         margin: float = option(
             0.9, "rated-load torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0
         )
@@ -63,18 +62,13 @@ class LoadEnvelope(FixedShapeConstraint):
             nonnegative=True,
         )  # fmt: skip
 
-    def __init__(
-        self, robot, margin: float = 0.9, horizon_s: float = 0.5, load_n: float = 0.0
-    ) -> None:
+    def __init__(self, robot, options: Options | None = None) -> None:
         n_arm = len(robot.params.arm_joints)
-        super().__init__(robot.nq, 2 * n_arm)
-        if not 0 < margin <= 1:
-            raise ValueError(f"margin must be in (0, 1], got {margin!r}")
-        if not (np.isfinite(horizon_s) and horizon_s >= 0):
-            raise ValueError(f"horizon_s must be >= 0 and finite, got {horizon_s!r}")
-        self.margin = float(margin)
-        self.horizon_s = float(horizon_s)
-        self.load_n = float(load_n or robot.params.rated_support_load_n)
+        super().__init__(robot.nq)
+        self.options = options = options or self.Options()
+        self.margin = float(options.margin)
+        self.horizon_s = float(options.horizon_s)
+        self.load_n = float(options.load_n or robot.params.rated_support_load_n)
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
         self._joints = tuple(robot.params.arm_joints)
         self._f_env = np.zeros(3)
@@ -92,10 +86,12 @@ class LoadEnvelope(FixedShapeConstraint):
         f[2] = min(f[2], -self.load_n)
         return f
 
-    def write(self, state, lb, ub, G, h) -> None:
-        f = self.enveloping_force(state.f_ext_world_n)
-        tau, dtau = state.static_torque_at(f)
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        out = self.output(out)
+        f = self.enveloping_force(configuration.f_ext_world_n)
+        tau, dtau = configuration.static_torque_at(f)
         # the torque bound's rows at f_env, without a load rate; a broken row held at 0
-        torque_rows(dtau, tau, self._no_rate, max(self.horizon_s, state.dt_s), self.tau_max_nm,
-                    G, h)  # fmt: skip
-        np.maximum(h, 0.0, out=h)
+        torque_rows(dtau, tau, self._no_rate, max(self.horizon_s, dt), self.tau_max_nm, out.G,
+                    out.h)  # fmt: skip
+        np.maximum(out.h, 0.0, out=out.h)
+        return out

@@ -12,7 +12,7 @@ which must lie in [-s tau_lim, s tau_lim] (s = ``margin``, tau_lim = robot.param
     +(d tau_s/dq) T dq <=  s tau_lim - tau_s(q) - max(r, 0) T
     -(d tau_s/dq) T dq <=  s tau_lim + tau_s(q) + min(r, 0) T
 
-tau_s(q) is taken as the torque the arm holds now (``TickState.tau_held_nm``): where the
+tau_s(q) is taken as the torque the arm holds now (``Configuration.tau_held_nm``): where the
 robot measures its joint torques, the larger in magnitude of the model's and the
 measured one, joint by joint. The estimate reaches a sudden load at the observer's
 20 1/s; in between, the joint carries more than the model says (a stumble onto the
@@ -43,16 +43,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.compiled import F8, M, V, kernel
-from wmm_qp.control.stack.constraint import Names
-from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
-from wmm_qp.options import option
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.options import CheckedOptions, option
 
 
-class TorqueLimit(FixedShapeConstraint):
+class TorqueLimit(Constraint):
     """Linearised static-torque bound on the seven arm joints (14 rows)."""
 
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         margin: float = option(0.95, "torque bound as a fraction of tau_lim", lo=1e-6, hi=1.0)
         horizon_s: float = option(
             0.0, "look-ahead T of tau_s(q + dq T, f + df T); below one control tick it is one"
@@ -60,18 +59,13 @@ class TorqueLimit(FixedShapeConstraint):
         )  # fmt: skip
         load_rate: bool = option(False, "also extrapolate the load at its estimated rate")
 
-    def __init__(
-        self, robot, margin: float = 0.95, horizon_s: float = 0.0, load_rate: bool = False
-    ) -> None:
+    def __init__(self, robot, options: Options | None = None) -> None:
         n_arm = len(robot.params.arm_joints)
-        super().__init__(robot.nq, 2 * n_arm)
-        if not 0 < margin <= 1:
-            raise ValueError(f"margin must be in (0, 1], got {margin!r}")
-        if not (np.isfinite(horizon_s) and horizon_s >= 0):
-            raise ValueError(f"horizon_s must be >= 0 and finite, got {horizon_s!r}")
-        self.margin = float(margin)
-        self.horizon_s = float(horizon_s)
-        self.needs_load_rate = bool(load_rate)
+        super().__init__(robot.nq)
+        self.options = options = options or self.Options()
+        self.margin = float(options.margin)
+        self.horizon_s = float(options.horizon_s)
+        self.needs_load_rate = bool(options.load_rate)
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
         self._joints = tuple(robot.params.arm_joints)
         self._no_rate = np.zeros(n_arm)
@@ -81,10 +75,13 @@ class TorqueLimit(FixedShapeConstraint):
             rows=tuple(f"{n}_torque_{s}" for s in ("upper", "lower") for n in self._joints)
         )
 
-    def write(self, state, lb, ub, G, h) -> None:
-        T = max(self.horizon_s, state.dt_s)
-        rate = state.tau_s_rate_nm_s if self.needs_load_rate else self._no_rate
-        torque_rows(state.dtau_s_dq, state.tau_held_nm, rate, T, self.tau_max_nm, G, h)
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        out = self.output(out)
+        c = configuration
+        rate = c.tau_s_rate_nm_s if self.needs_load_rate else self._no_rate
+        torque_rows(c.dtau_s_dq, c.tau_held_nm, rate, max(self.horizon_s, dt), self.tau_max_nm,
+                    out.G, out.h)  # fmt: skip
+        return out
 
 
 @kernel((M, V, V, F8, V, M, V))

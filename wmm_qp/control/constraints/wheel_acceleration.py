@@ -23,12 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.control.constraints.wheel_speed import WHEELS, wheel_rows
-from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Names
-from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
-from wmm_qp.options import option
+from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint, Inequalities, Names
+from wmm_qp.options import CheckedOptions, option
 
 
-class WheelAccelerationLimit(FixedShapeConstraint):
+class WheelAccelerationLimit(Constraint):
     """|B dq_b - u_prev| <= a_max dt on the four wheels (8 rows).
 
     Args:
@@ -39,15 +38,16 @@ class WheelAccelerationLimit(FixedShapeConstraint):
     softening = ADMIT_PREVIOUS
 
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         accel_max_rad_s2: float = option(
             0.0, "wheel acceleration limit; 0 = the robot file's wheel_accel_max_rad_s2",
             unit="rad/s^2", nonnegative=True,
         )  # fmt: skip
 
-    def __init__(self, robot, accel_max_rad_s2: float | None = None) -> None:
-        super().__init__(robot.nq, 8)
-        a = accel_max_rad_s2 or robot.params.wheel_accel_max_rad_s2
+    def __init__(self, robot, options: Options | None = None) -> None:
+        super().__init__(robot.nq)
+        self.options = options = options or self.Options()
+        a = options.accel_max_rad_s2 or robot.params.wheel_accel_max_rad_s2
         if not (np.isfinite(a) and a > 0):
             raise ValueError(f"accel_max_rad_s2 must be positive and finite, got {a!r}")
         self.n_base = robot.n_base
@@ -56,6 +56,8 @@ class WheelAccelerationLimit(FixedShapeConstraint):
     def names(self) -> Names:
         return Names(rows=tuple(f"{w}_accel_{s}" for s in ("upper", "lower") for w in WHEELS))
 
-    def write(self, state, lb, ub, G, h) -> None:
-        step = self.accel_max_rad_s2 * state.dt_s
-        wheel_rows(state.wheel_matrix, step, state.wheel_speed_prev_rad_s, G, h)
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        out = self.output(out)
+        step = self.accel_max_rad_s2 * dt
+        wheel_rows(configuration.wheel_matrix, step, configuration.wheel_speed_rad_s, out.G, out.h)
+        return out

@@ -7,14 +7,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.compiled import F8, M, V, kernel
-from wmm_qp.control.stack.constraint import Names
-from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
-from wmm_qp.options import option
+from wmm_qp.control.stack.constraint import Constraint, Inequalities, Names
+from wmm_qp.options import CheckedOptions, option
 
 WHEELS = ("w_fl", "w_fr", "w_bl", "w_br")
 
 
-class WheelSpeedLimit(FixedShapeConstraint):
+class WheelSpeedLimit(Constraint):
     """u_b = B dq_b, B = J_B^+ J_I(theta_b)^T (4x3: the wheel speeds realising dq_b, eq. 31),
 
         -s w_max <= u_b <= s w_max  (rad/s, robot.params.wheel_speed_max_rad_s, s = scale),
@@ -23,13 +22,13 @@ class WheelSpeedLimit(FixedShapeConstraint):
     """
 
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         scale: float = option(1.0, "fraction of the robot's wheel speed limit", lo=1e-6, hi=1.0)
 
-    def __init__(self, robot, scale: float = 1.0) -> None:
-        super().__init__(robot.nq, 8)
-        if not 0 < scale <= 1:
-            raise ValueError(f"scale must be in (0, 1], got {scale!r}")
+    def __init__(self, robot, options: Options | None = None) -> None:
+        super().__init__(robot.nq)
+        self.options = options = options or self.Options()
+        scale = options.scale
         self.n_base = robot.n_base
         self.w_max = scale * float(robot.params.wheel_speed_max_rad_s)
         self._no_shift = np.zeros(4)
@@ -37,8 +36,10 @@ class WheelSpeedLimit(FixedShapeConstraint):
     def names(self) -> Names:
         return Names(rows=tuple(f"{w}_speed_{s}" for s in ("upper", "lower") for w in WHEELS))
 
-    def write(self, state, lb, ub, G, h) -> None:
-        wheel_rows(state.wheel_matrix, self.w_max, self._no_shift, G, h)
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        out = self.output(out)
+        wheel_rows(configuration.wheel_matrix, self.w_max, self._no_shift, out.G, out.h)
+        return out
 
 
 @kernel((M, F8, V, M, V))

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.control.stack.objective import Objective
-from wmm_qp.options import option
+from wmm_qp.options import CheckedOptions, option
 
 
 class JointCentring(Objective):
@@ -19,15 +19,14 @@ class JointCentring(Objective):
     a joint with a short range is not sacrificed for one with a long range."""
 
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         gain: float = option(1.0, "rate K at which the joints approach mid-range", unit="1/s",
                              positive=True)  # fmt: skip
 
-    def __init__(self, robot, gain: float = 1.0, weight: float = 1.0) -> None:
+    def __init__(self, robot, options: Options | None = None, weight: float | None = None):
         super().__init__(weight)
-        if not (np.isfinite(gain) and gain > 0):
-            raise ValueError(f"gain must be positive, got {gain!r}")
-        self.gain = float(gain)
+        self.options = options or self.Options()
+        self.gain = float(self.options.gain)
         limited = np.flatnonzero(np.isfinite(robot.q_lower) & np.isfinite(robot.q_upper))
         self.joints = limited
         self.mid = 0.5 * (robot.q_lower[limited] + robot.q_upper[limited])
@@ -35,9 +34,9 @@ class JointCentring(Objective):
         self._A = np.zeros((limited.size, robot.nq))
         self._A[np.arange(limited.size), limited] = self._inv_r
 
-    def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
-        return self._A, self.gain * (self.mid - state.q[self.joints]) * self._inv_r
+    def rows(self, configuration) -> tuple[np.ndarray, np.ndarray]:
+        return self._A, self.gain * (self.mid - configuration.q[self.joints]) * self._inv_r
 
-    def error(self, q: np.ndarray) -> float:
+    def distance(self, q: np.ndarray) -> float:
         """||(q_i - m_i) / r_i|| over the limited joints: how far from centred (-)."""
         return float(np.linalg.norm((np.asarray(q)[self.joints] - self.mid) * self._inv_r))

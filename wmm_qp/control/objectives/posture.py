@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm_qp.control.stack.objective import Objective
-from wmm_qp.options import option
+from wmm_qp.options import CheckedOptions, option
 
 
 class Posture(Objective):
@@ -17,18 +17,16 @@ class Posture(Objective):
     joint's error is wrapped to (-pi, pi], the short way round."""
 
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         gain: float = option(1.0, "rate K at which the joints approach q_ref", unit="1/s",
                              positive=True)  # fmt: skip
         configuration: str = option("q0", "the robot file's configuration to approach")
 
-    def __init__(
-        self, robot, gain: float = 1.0, configuration: str = "q0", weight: float = 1.0
-    ) -> None:
+    def __init__(self, robot, options: Options | None = None, weight: float | None = None):
         super().__init__(weight)
-        if not (np.isfinite(gain) and gain > 0):
-            raise ValueError(f"gain must be positive, got {gain!r}")
-        self.gain = float(gain)
+        self.options = options or self.Options()
+        self.gain = float(self.options.gain)
+        configuration = self.options.configuration
         nb = robot.n_base
         self.q_ref = robot.params.configuration(configuration)[nb:]
         self._continuous = ~np.isfinite(robot.q_upper[nb:])
@@ -36,8 +34,8 @@ class Posture(Objective):
         self._A = np.zeros((robot.n_arm, robot.nq))
         self._A[:, nb:] = np.eye(robot.n_arm)
 
-    def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
-        e = self.q_ref - state.q[self._nb :]
+    def rows(self, configuration) -> tuple[np.ndarray, np.ndarray]:
+        e = self.q_ref - configuration.q[self._nb :]
         c = self._continuous
         e[c] = np.mod(e[c] + np.pi, 2.0 * np.pi) - np.pi
         return self._A, self.gain * e

@@ -39,7 +39,7 @@ import numpy as np
 
 from wmm_qp.compiled import F8, M, V, kernel
 from wmm_qp.control.stack.objective import Objective
-from wmm_qp.options import option
+from wmm_qp.options import CheckedOptions, option
 
 
 class TorqueHeadroom(Objective):
@@ -48,7 +48,7 @@ class TorqueHeadroom(Objective):
     needs_load_rate = True
 
     @dataclass(frozen=True)
-    class Options:
+    class Options(CheckedOptions):
         margin: float = option(
             0.85, "predicted torque kept below this fraction of tau_lim", lo=1e-6, hi=1.0
         )
@@ -60,29 +60,18 @@ class TorqueHeadroom(Objective):
             " estimate only", unit="N", nonnegative=True,
         )  # fmt: skip
 
-    def __init__(
-        self,
-        robot,
-        margin: float = 0.85,
-        horizon_s: float = 0.5,
-        rated_load_n: float = 0.0,
-        weight: float = 1.0,
-    ) -> None:
+    def __init__(self, robot, options: Options | None = None, weight: float | None = None):
         super().__init__(weight)
-        if not 0 < margin <= 1:
-            raise ValueError(f"margin must be in (0, 1], got {margin!r}")
-        if not (np.isfinite(horizon_s) and horizon_s > 0):
-            raise ValueError(f"horizon_s must be positive, got {horizon_s!r}")
-        if not (np.isfinite(rated_load_n) and rated_load_n >= 0):
-            raise ValueError(f"rated_load_n must be >= 0 and finite, got {rated_load_n!r}")
-        self.margin = float(margin)
-        self.horizon_s = float(horizon_s)
-        self.rated_load_n = float(rated_load_n)
+        self.options = o = options or self.Options()
+        self.margin = float(o.margin)
+        self.horizon_s = float(o.horizon_s)
+        self.rated_load_n = float(o.rated_load_n)
         self.tau_max_nm = self.margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
         self._empty = (np.zeros((0, robot.nq)), np.zeros(0))
 
-    def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
+    def rows(self, configuration) -> tuple[np.ndarray, np.ndarray]:
         """(A, b): A (k x 10), b (k, Nm); k = 0 when every joint has headroom."""
+        state = configuration
         tau = state.tau_s_nm
         f = state.f_ext_world_n
         rated = self.rated_load_n > 0 and f[2] > -self.rated_load_n

@@ -19,7 +19,6 @@ __getattr__, __all__ = lazy(
         "Constraint": "wmm_qp.control.stack.constraint",
         "Inequalities": "wmm_qp.control.stack.constraint",
         "Names": "wmm_qp.control.stack.constraint",
-        "FixedShapeConstraint": "wmm_qp.control.stack.fixed_shape",
         "NoOptions": "wmm_qp.control.stack.objective",
         "Objective": "wmm_qp.control.stack.objective",
         "BuildContext": "wmm_qp.control.stack.context",

@@ -26,8 +26,7 @@ import numba
 import numpy as np
 
 from wmm_qp.compiled import B1, I8, M, V, kernel
-from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint
-from wmm_qp.control.stack.fixed_shape import FixedShapeConstraint
+from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint, Inequalities
 from wmm_qp.control.stack.unloading import unloaded
 
 _ACTIVE_TOL = 1e-7
@@ -263,11 +262,11 @@ class BoundAssembler:
     """Assembles a stack's constraints into a :class:`BoundSet` each tick (the arithmetic
     of the module docstring's steps in one compiled call).
 
-    A :class:`~wmm_qp.control.stack.fixed_shape.FixedShapeConstraint` writes its box and
-    rows into its own slices of stacked buffers, given to it once (each tick copies the
-    buffers out once, so a BoundSet never changes afterwards); any other constraint's
-    ``compute`` is spliced in at its place in the order (a free side of its box as
-    +-inf). Its arrays are copied: a constraint may reuse its buffers."""
+    A constraint of a fixed shape computes its box and rows into its own slices of
+    stacked buffers (``compute``'s ``out``, made once; each tick copies the buffers out
+    once, so a BoundSet never changes afterwards); a ``varying_rows`` one's bounds are
+    spliced in at its place in the order (a free side of its box as +-inf). Its arrays
+    are copied: a constraint may reuse its buffers."""
 
     def __init__(self, constraints: list[Constraint], nq: int, n_base: int) -> None:
         self.constraints = list(constraints)
@@ -278,12 +277,13 @@ class BoundAssembler:
         self._n_soft = len(soft)
         self._with_rate = bool(rate)
         self.needs_load_rate = any(c.needs_load_rate for c in self.constraints)
-        self._stack_buffers([c for c in parts if isinstance(c, FixedShapeConstraint)])
+        shapes = {id(c): (bool(n.box), len(n.rows)) for c in parts for n in (c.names(),)}
+        self._stack_buffers([shapes[id(c)] for c in parts if not c.varying_rows])
         self._inf = np.full(nq, math.inf)
         self._neg_inf = -self._inf
         # per constraint in order: (constraint, its names, its buffer views or None)
         self._parts: list[tuple] = []
-        self._writes: list[tuple] = []  # (write, lb, ub, G, h) of the fixed-shape ones
+        self._writes: list[tuple] = []  # (compute, out) of the fixed-shape ones
         self._others: list[int] = []  # the indices in _parts of the others
         self._hard: list[tuple] = []  # (lb, ub) views of the actuators' boxes
         kb = kr = 0
@@ -293,21 +293,22 @@ class BoundAssembler:
             names = c.names()
             if k == self._n_soft:
                 n_soft_boxes, n_soft_rows = kb, kr
-            if not isinstance(c, FixedShapeConstraint):
+            if c.varying_rows:
                 self._parts.append((c, names, None))
                 self._others.append(k)
                 continue
             lb = ub = G = h = None
-            if c.has_box:
+            has_box, n_rows = shapes[id(c)]
+            if has_box:
                 lb, ub = self._lbs[kb], self._ubs[kb]
                 box_names.append(names.box)
                 kb += 1
-            if c.n_rows:
-                G, h = self._G[kr : kr + c.n_rows], self._h[kr : kr + c.n_rows]
+            if n_rows:
+                G, h = self._G[kr : kr + n_rows], self._h[kr : kr + n_rows]
                 row_names += names.rows
-                kr += c.n_rows
-            self._writes.append((c.write, lb, ub, G, h))
-            if c.actuator_limit and c.has_box:
+                kr += n_rows
+            self._writes.append((c.compute, Inequalities(lb, ub, G, h)))
+            if c.actuator_limit and has_box:
                 self._hard.append((lb, ub))
             self._parts.append((c, names, (lb, ub, G, h)))
         if not self._with_rate:
@@ -326,16 +327,18 @@ class BoundAssembler:
         return (np.max([b[0] for b in self._hard], axis=0),
                 np.min([b[1] for b in self._hard], axis=0))  # fmt: skip
 
-    def _stack_buffers(self, fixed: list[FixedShapeConstraint]) -> None:
-        """The stacked boxes and rows the fixed-shape constraints write into."""
-        n_boxes, n_rows, nq = sum(c.has_box for c in fixed), sum(c.n_rows for c in fixed), self.nq
+    def _stack_buffers(self, shapes: list[tuple[bool, int]]) -> None:
+        """The stacked boxes and rows the fixed-shape constraints ((has a box, rows) each)
+        write into."""
+        n_boxes, n_rows, nq = sum(b for b, _ in shapes), sum(n for _, n in shapes), self.nq
         self._lbs, self._ubs = np.full((n_boxes, nq), -math.inf), np.full((n_boxes, nq), math.inf)
         self._G, self._h = np.zeros((n_rows, nq)), np.zeros(n_rows)
 
-    def assemble(self, state) -> BoundSet:
-        for write, lb, ub, G, h in self._writes:
-            write(state, lb, ub, G, h)
-        given = [(k, self._parts[k][0].compute(state)) for k in self._others]
+    def assemble(self, configuration, dt: float) -> BoundSet:
+        """The bounds at ``configuration`` over the control period ``dt`` (s)."""
+        for compute, out in self._writes:
+            compute(configuration, dt, out)
+        given = [(k, self._parts[k][0].compute(configuration, dt)) for k in self._others]
         given = [(k, i) for k, i in given if _gives(i)]
         if given:
             lbs, ubs, G, h_raw, layout = self._spliced(dict(given))
@@ -343,7 +346,7 @@ class BoundAssembler:
             lbs, ubs = self._lbs.copy(), self._ubs.copy()
             G, h_raw, layout = self._G.copy(), self._h.copy(), self._fixed_layout
         n_soft_boxes, n_soft_rows, box_names, row_names = layout
-        dq_prev = np.ascontiguousarray(state.dq_prev, dtype=float)
+        dq_prev = np.ascontiguousarray(configuration.dq, dtype=float)
         hard_lo, hard_hi = self._actuator_box()
         lb, ub, h, violated, d_ref = _assemble(lbs, ubs, n_soft_boxes, G, h_raw, n_soft_rows,
                                                dq_prev, self.n_base, self._with_rate, hard_lo,

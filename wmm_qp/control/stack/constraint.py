@@ -1,6 +1,6 @@
 """The constraint interface: what holds on every level of the stack.
 
-A constraint gives, at a tick's state, a box and/or rows on the velocity dq (10, m/s and
+A constraint gives, at a tick's configuration, a box and/or rows on the velocity dq (10, m/s and
 rad/s)
 
     lb <= dq <= ub,        G dq <= h,
@@ -17,11 +17,13 @@ hold (``softening``):
   ``NO_WORSE`` constraints allow it (the reachable previous command), so that slowing
   down is always possible and the QP stays feasible.
 
-To add one: subclass :class:`Constraint`, implement ``compute`` and ``names``, and
+To add one: subclass :class:`Constraint`, implement ``names`` and ``compute``, and
 register it (:func:`wmm_qp.control.stack.register_constraint`, or the
-``wmm_qp.constraints`` entry-point group). A constraint of the same shape every tick
-may subclass :class:`~wmm_qp.control.stack.fixed_shape.FixedShapeConstraint` instead
-and implement ``write``: it then writes in place into the stack's stacked bounds.
+``wmm_qp.constraints`` entry-point group). ``compute`` writes into the ``out`` it is given
+(the assembler's slices of the stack's stacked bounds, kept for the controller's life:
+a tick builds no per-constraint array) or, without one, into new arrays
+(:meth:`Constraint.output`); a constraint whose rows vary from tick to tick
+(``varying_rows``: the clearance pairs) is never given one.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from wmm_qp.control.stack.objective import NoOptions
 
 if TYPE_CHECKING:
     from wmm_qp.control.stack.context import BuildContext
-    from wmm_qp.control.state import TickState
+    from wmm_qp.control.configuration import Configuration
 
 NO_WORSE = "no_worse"
 ADMIT_PREVIOUS = "admit_previous"
@@ -65,32 +67,56 @@ class Names:
 
 
 class Constraint(abc.ABC):
-    """A box and/or rows on dq, with their names and their softening."""
+    """A box and/or rows on dq, with their names and their softening.
+
+    Args:
+        nq: the length of dq (for :meth:`output`'s arrays; 0 for a ``varying_rows`` one).
+    """
 
     Options: ClassVar[type] = NoOptions
     softening: ClassVar[str] = NO_WORSE
-    #: whether ``compute`` reads ``state.tau_s_rate_nm_s``
-    needs_load_rate: ClassVar[bool] = False
+    #: whether ``compute`` reads ``configuration.tau_s_rate_nm_s``
+    needs_load_rate: bool = False
     #: an ``ADMIT_PREVIOUS`` box of what the actuators can do in a tick (the joints'
     #: acceleration): the reachable previous command stays inside it and the ``NO_WORSE``
-    #: bounds are widened to admit it instead (fixed-shape constraints only)
+    #: bounds are widened to admit it instead
     actuator_limit: ClassVar[bool] = False
+    #: whether the number of rows changes from tick to tick (their names are then
+    #: ``Inequalities.row_names``); otherwise the shape is the one ``names()`` gives: a
+    #: box where it names the box entries, one row per row name
+    varying_rows: ClassVar[bool] = False
 
-    def __init__(self) -> None:
+    def __init__(self, nq: int = 0) -> None:
         self.name = type(self).__name__
-
-    @abc.abstractmethod
-    def compute(self, state: TickState) -> Inequalities:
-        """This tick's box and rows, before softening."""
+        self.nq = int(nq)
 
     @abc.abstractmethod
     def names(self) -> Names:
         """Names of the box entries ('<joint>_position', ...) and of the rows."""
 
+    @abc.abstractmethod
+    def compute(
+        self, configuration: Configuration, dt: float, out: Inequalities | None = None
+    ) -> Inequalities:
+        """This tick's box and rows (dt: the control period, s), before softening, written
+        into ``out`` where given (entries of its G that are zero at every tick may be left
+        alone: G starts at zero), else into :meth:`output`'s new arrays."""
+
+    def output(self, out: Inequalities | None) -> Inequalities:
+        """``out``, or new arrays of the shape :meth:`names` gives."""
+        if out is not None:
+            return out
+        names, out = self.names(), Inequalities()
+        if names.box:
+            out.lb, out.ub = np.empty(self.nq), np.empty(self.nq)
+        if names.rows:
+            out.G, out.h = np.zeros((len(names.rows), self.nq)), np.empty(len(names.rows))
+        return out
+
     @classmethod
     def from_params(cls, ctx: BuildContext, **params) -> Constraint:
-        """The constraint a task file describes (params checked against ``Options``)."""
-        return cls(ctx.robot, **params)
+        """The constraint a task file describes (``params``: its ``Options``' fields)."""
+        return cls(ctx.robot, cls.Options(**params))
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"

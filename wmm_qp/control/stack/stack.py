@@ -4,11 +4,11 @@
     level k:  the same over the dq that keep every level above at its optimum
     every level: lb <= dq <= ub, G dq <= h                 (the constraints)
 
-solved strictly (lexicographically) by :class:`wmm_qp.control.hqp.StackController`; a
+solved strictly (lexicographically) by :func:`wmm_qp.control.solve.solve_stack`; a
 one-level stack is a weighted QP. Build one from Python::
 
     stack = Stack(
-        levels=[[EndEffectorVelocity()], [FeaeVelocity(robot)], [JointCentring(robot)]],
+        levels=[[EndEffectorVelocity(robot)], [FeaeVelocity(robot)], [JointCentring(robot)]],
         constraints=[JointPositionLimit(robot), JointSpeedLimit(robot)],
     )
 
@@ -23,6 +23,7 @@ import numpy as np
 
 from wmm_qp.compiled import F8, M, V, kernel
 from wmm_qp.control.qp.problem import LeastSquaresLevel
+from wmm_qp.control.stack.bounds import BoundAssembler, BoundSet
 from wmm_qp.control.stack.constraint import Constraint
 from wmm_qp.control.stack.objective import Objective
 
@@ -47,7 +48,28 @@ class Stack:
             raise ValueError(f"names must be unique in a stack: {', '.join(dup)}")
         self.levels = levels
         self.constraints = list(constraints)
-        self.needs_load_rate = any(o.needs_load_rate for level in levels for o in level)
+        #: whether an objective, or a constraint, reads the load's rate
+        self.objectives_need_load_rate = any(o.needs_load_rate for lv in levels for o in lv)
+        self.constraints_need_load_rate = any(c.needs_load_rate for c in constraints)
+        self.reference_followers = [o for lv in levels for o in lv if o.follows_reference]
+        self._assembler: BoundAssembler | None = None
+
+    def assembler(self, robot) -> BoundAssembler:
+        """The stack's bound assembler for ``robot`` (made on first use, then kept: its
+        buffers are the constraints' ``out``)."""
+        if self._assembler is None:
+            self._assembler = BoundAssembler(self.constraints, robot.nq, robot.n_base)
+        return self._assembler
+
+    def bounds(self, configuration, dt: float) -> BoundSet:
+        """Every constraint's bounds at ``configuration`` over ``dt`` (s), assembled."""
+        return self.assembler(configuration.robot).assemble(configuration, dt)
+
+    def set_reference(self, dx_r_world: np.ndarray) -> None:
+        """The admittance's reference twist (6, world, m/s and rad/s) as the target of
+        every objective that follows it."""
+        for objective in self.reference_followers:
+            objective.set_target(dx_r_world)
 
     @property
     def primary(self) -> Objective:
@@ -55,8 +77,10 @@ class Stack:
         the one a ``primary_stuck`` status is about."""
         return self.levels[0][0]
 
-    def level_rows(self, state) -> tuple[list[LeastSquaresLevel], tuple[np.ndarray, np.ndarray]]:
-        """Each level's rows at ``state``, levels with no rows this tick left out, and the
+    def level_rows(
+        self, configuration
+    ) -> tuple[list[LeastSquaresLevel], tuple[np.ndarray, np.ndarray]]:
+        """Each level's rows at ``configuration``, levels with no rows this tick left out, and the
         primary objective's own rows (A, b).
 
         A level with several objectives that have rows stacks sqrt(w_i) A_i and
@@ -67,7 +91,7 @@ class Stack:
         for k, level in enumerate(self.levels):
             parts = []
             for obj in level:
-                A, b = obj.rows(state)
+                A, b = obj.rows(configuration)
                 if primary is None:
                     primary = (A, b)
                 if A.shape[0]:

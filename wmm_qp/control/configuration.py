@@ -1,12 +1,12 @@
-"""The state a control tick is computed from: the robot's kinematic and static state at the
-measured q with the estimated force, and the tick's inputs (the reference twist, the
-previous command).
+"""The configuration a control tick is computed from: the robot at the measured q, moving
+at the previous command, with the estimated force on its end effector.
 
-A :class:`TickState` is made once per tick by the controller and read by every objective
-and constraint of the stack; none of them writes into it. Each derived quantity (the
-Jacobian, the static torque and its derivative, FEAE's value and gradient) is computed
-the first time something reads it and kept for the tick, so a quantity nobody reads
-costs nothing.
+A :class:`Configuration` is made once per tick by the controller and read by every
+objective and constraint of the stack; none of them writes into it. What an element
+needs of the tick's other inputs (the admittance's reference twist) it is given by the
+controller (``set_target``), not through the configuration. Each derived quantity (any
+frame's Jacobian, the static torque and its derivative) is computed the first time
+something reads it and kept for the tick, so a quantity nobody reads costs nothing.
 
 Conventions: q = [x_b, y_b, theta_b, q_1..q_7]; J (6 x 10) is [linear; angular] in the
 world frame at the end-effector origin (pinocchio's LOCAL_WORLD_ALIGNED), dx = J dq;
@@ -22,10 +22,8 @@ import numpy as np
 import pinocchio as pin
 
 from wmm_qp.compiled import M, V, kernel
+from wmm_qp.errors import UnknownChoiceError
 from wmm_qp.robot.model import N_BASE
-
-FeaeSource = Callable[[np.ndarray, np.ndarray], tuple[object, np.ndarray]]
-
 
 class cached_property:  # noqa: N801 - reads like functools' (which takes a lock per read)
     """Computed on first read, then a plain attribute of the instance."""
@@ -42,30 +40,49 @@ class cached_property:  # noqa: N801 - reads like functools' (which takes a lock
 
 
 class Kinematics:
-    """A controller's pinocchio work area: its model's data and the end-effector frame.
+    """A controller's pinocchio work area: its model's data and its frames.
 
-    TickStates of one controller share it; a state copies out of it what it keeps."""
+    Configurations of one controller share it; a configuration copies out of it what it
+    keeps."""
 
     def __init__(self, robot) -> None:
         self.robot = robot
         self.model = robot.pin_model
         self.data = robot.pin_model.createData()
         self.frame_id = robot.ee_frame_id
+        self.ee_frame = robot.pin_model.frames[self.frame_id].name
         self.joint_id = robot.pin_model.frames[self.frame_id].parentJoint
         self.nq = robot.nq
         self._fext = [pin.Force.Zero() for _ in range(robot.pin_model.njoints)]
         self._zero_force = pin.Force.Zero()  # pinocchio copies each force it is given
         self._p_x_f = np.empty(3)
-        # the data's placements of the end-effector frame and its joint, by reference (an
+        # per frame id: the data's placements of the frame and its joint, by reference (an
         # index into pinocchio's vectors costs more than the copy)
-        self._oMf = self.data.oMf[self.frame_id]
-        self._oMi = self.data.oMi[self.joint_id]
+        self._placements: dict[int, tuple] = {}
 
-    def jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
-        """(J (6x10), end-effector position (m), placement of its joint) at q."""
-        m, d, fid = self.model, self.data, self.frame_id
-        J = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)
-        return J, self._oMf.translation.copy(), self._oMi.copy()
+    def frame_id_of(self, frame: str | None) -> int:
+        """The model's id of ``frame`` (None: the end effector); UnknownChoiceError
+        listing the frames otherwise."""
+        if frame is None or frame == self.ee_frame:
+            return self.frame_id
+        if not self.model.existFrame(frame):
+            names = sorted(f.name for f in self.model.frames)
+            raise UnknownChoiceError("frame", frame, names)
+        return self.model.getFrameId(frame)
+
+    def jacobian(self, q: np.ndarray, fid: int) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
+        """(J (6x10), the frame's position (m, world), placement of its joint) at q; the
+        frame's rotation at q is then :meth:`frame_rotation`, until another call."""
+        views = self._placements.get(fid)
+        if views is None:
+            joint = self.model.frames[fid].parentJoint
+            views = self._placements[fid] = (self.data.oMf[fid], self.data.oMi[joint])
+        J = pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        return J, views[0].translation.copy(), views[1].copy()
+
+    def frame_rotation(self, fid: int) -> np.ndarray:
+        """The frame's rotation (3x3, world <- frame) at the q of the last ``jacobian``."""
+        return self.data.oMf[fid].rotation.copy()
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """g(q) (10): the generalized gravity force."""
@@ -111,81 +128,101 @@ def _world_force_term(dtau, J, f, out):  # pragma: no cover - compiled
             out[i - N_BASE, k] = dtau[i, k] - (t0 * J[3, k] + t1 * J[4, k] + t2 * J[5, k])
 
 
-class TickState:
-    """One tick's state (read-only for the stack).
+class Configuration:
+    """The robot at one tick, as every objective and constraint reads it (read-only).
 
-    Inputs: ``q`` (10, measured), ``f_ext_world_n`` (3, the estimate the controller
-    uses), ``f_rate_world_n_s`` (3, its filtered rate; zero unless estimated),
-    ``dx_r_world`` (6, the reference twist of eq. 3, m/s and rad/s), ``dq_prev`` (10, the
-    previous command), ``wheel_speed_prev_rad_s`` (4, its wheel speeds), ``dt_s``,
-    ``tau_m_nm`` (7, the measured arm torques, or None).
+    Given: ``q`` (10, measured), ``dq`` (10, the previous command: the velocity the robot
+    is moving at), ``wheel_speed_rad_s`` (4, that command's wheel speeds; None: B dq_b at
+    this heading), ``f_ext_world_n`` (3, the estimated force on the robot at the end
+    effector, which every static-torque query holds), ``f_rate_world_n_s`` (3, its
+    filtered rate; None where not estimated), ``tau_m_nm`` (7, the measured arm torques,
+    or None).
 
-    Derived, on first read: ``J``, ``p_ee_world_m``, ``tau_s_nm`` (7, the quasi-static
-    arm torque g(q) - J_m^T f_ext), ``tau_s_rate_nm_s`` (7, -J_m^T df_ext/dt at fixed q),
-    ``dtau_s_dq`` (7x10, f_ext fixed in the world), ``feae`` (FeaeValue or None) and
-    ``dq_n`` (10, FEAE's eq. 30 velocity, zero without FEAE), ``wheel_matrix`` (4x3,
-    u_b = B dq_b at this heading)."""
+    Queries, each computed on first use and kept for the tick: any frame's Jacobian,
+    position and rotation (:meth:`frame_jacobian`, :meth:`frame_position_world_m`,
+    :meth:`frame_rotation`; None: the end effector), the static torque tau_s (7, g(q) -
+    J_m^T f_ext), its rate (-J_m^T df_ext/dt at fixed q), its derivative d tau_s/dq (7x10,
+    f_ext fixed in the world), the wheel matrix (4x3, u_b = B dq_b), and what an element
+    derives itself (:meth:`cached`)."""
 
     def __init__(
         self,
         kinematics: Kinematics,
         q: np.ndarray,
-        f_ext_world_n: np.ndarray,
+        dq: np.ndarray | None = None,
         *,
-        dt_s: float,
-        dx_r_world: np.ndarray | None = None,
+        f_ext_world_n: np.ndarray | None = None,
         f_rate_world_n_s: np.ndarray | None = None,
-        dq_prev: np.ndarray | None = None,
-        wheel_speed_prev_rad_s: np.ndarray | None = None,
-        feae_source: FeaeSource | None = None,
+        wheel_speed_rad_s: np.ndarray | None = None,
         tau_m_nm: np.ndarray | None = None,
     ) -> None:
         self.kinematics = kinematics
         self.robot = kinematics.robot
         self.q = q
-        self.f_ext_world_n = f_ext_world_n
-        self.dt_s = dt_s
-        nq = kinematics.nq
-        self.dx_r_world = np.zeros(6) if dx_r_world is None else dx_r_world
+        self.dq = np.zeros(kinematics.nq) if dq is None else dq
+        self.f_ext_world_n = np.zeros(3) if f_ext_world_n is None else f_ext_world_n
         self.f_rate_world_n_s = f_rate_world_n_s
-        self.dq_prev = np.zeros(nq) if dq_prev is None else dq_prev
-        self._wheel_prev = wheel_speed_prev_rad_s
-        self._feae_source = feae_source
+        self._wheel = wheel_speed_rad_s
         self.tau_m_nm = tau_m_nm
+        self._frames: dict[int, tuple] = {}  # id: (J, position, joint placement, rotation)
+        self._cache: dict = {}
 
-    def with_previous(
-        self, dq_prev: np.ndarray, wheel_speed_prev_rad_s: np.ndarray | None
-    ) -> TickState:
-        """The same state (its computed quantities kept) with another previous command."""
+    def with_velocity(self, dq: np.ndarray, wheel_speed_rad_s: np.ndarray | None) -> Configuration:
+        """The same configuration (its computed quantities kept) at another velocity."""
         other = copy.copy(self)
-        other.dq_prev = dq_prev
-        other._wheel_prev = wheel_speed_prev_rad_s
-        other.__dict__.pop("wheel_speed_prev_rad_s", None)
+        other.dq = dq
+        other._wheel = wheel_speed_rad_s
+        other.__dict__.pop("wheel_speed_rad_s", None)
         return other
 
-    # ---- kinematics ----------------------------------------------------------------
-    @cached_property
-    def _placement(self) -> tuple[np.ndarray, np.ndarray, pin.SE3]:
-        return self.kinematics.jacobian(self.q)
+    def cached(self, key: object, compute: Callable[[], object]) -> object:
+        """``compute()``, once per configuration and ``key`` (an element's own derived
+        quantity shared by the elements that read it, e.g. FEAE's value)."""
+        try:
+            return self._cache[key]
+        except KeyError:
+            value = self._cache[key] = compute()
+            return value
+
+    # ---- frames --------------------------------------------------------------------
+    def _frame(self, frame: str | None) -> tuple:
+        kin = self.kinematics
+        fid = kin.frame_id_of(frame)
+        found = self._frames.get(fid)
+        if found is None:
+            # the rotation is read now: the work area is shared with other configurations
+            J, p, oMj = kin.jacobian(self.q, fid)
+            found = self._frames[fid] = (J, p, oMj, kin.frame_rotation(fid))
+        return found
+
+    def frame_jacobian(self, frame: str | None = None) -> np.ndarray:
+        """J (6x10): [linear; angular] twist of ``frame`` in the world frame at its origin
+        (pinocchio's LOCAL_WORLD_ALIGNED), dx = J dq."""
+        return self._frame(frame)[0]
+
+    def frame_position_world_m(self, frame: str | None = None) -> np.ndarray:
+        """The origin of ``frame`` (3, m, world)."""
+        return self._frame(frame)[1]
+
+    def frame_rotation(self, frame: str | None = None) -> np.ndarray:
+        """The rotation of ``frame`` (3x3, world <- frame)."""
+        return self._frame(frame)[3]
 
     @cached_property
     def J(self) -> np.ndarray:
-        return self._placement[0]
-
-    @cached_property
-    def p_ee_world_m(self) -> np.ndarray:
-        return self._placement[1]
+        """The end effector's Jacobian (``frame_jacobian()``)."""
+        return self._frame(None)[0]
 
     @cached_property
     def wheel_matrix(self) -> np.ndarray:
         return self.robot.wheel_matrix(float(self.q[2]))
 
     @cached_property
-    def wheel_speed_prev_rad_s(self) -> np.ndarray:
-        """The previous command's wheel speeds (given, or B dq_prev,b at this heading)."""
-        if self._wheel_prev is not None:
-            return self._wheel_prev
-        return self.wheel_matrix @ self.dq_prev[:N_BASE]
+    def wheel_speed_rad_s(self) -> np.ndarray:
+        """The previous command's wheel speeds (given, or B dq_b at this heading)."""
+        if self._wheel is not None:
+            return self._wheel
+        return self.wheel_matrix @ self.dq[:N_BASE]
 
     # ---- statics -------------------------------------------------------------------
     @cached_property
@@ -232,23 +269,5 @@ class TickState:
         return tau, (self._dtau_at(f) if derivative else None)
 
     def _dtau_at(self, f: np.ndarray) -> np.ndarray:
-        J, p, oMj = self._placement
+        J, p, oMj, _ = self._frame(None)
         return self.kinematics.static_torque_derivative(self.q, f, J, p, oMj)
-
-    # ---- FEAE ----------------------------------------------------------------------
-    @cached_property
-    def _feae(self) -> tuple[object, np.ndarray]:
-        if self._feae_source is None:
-            return None, np.zeros(self.kinematics.nq)
-        return self._feae_source(self.q, self.J)
-
-    @property
-    def feae(self):
-        """FEAE at q (a :class:`~wmm_qp.control.feae.FeaeValue`), None without FEAE."""
-        return self._feae[0]
-
-    @property
-    def dq_n(self) -> np.ndarray:
-        """dq_N = k_N [0; grad H] (10, rad/s; eq. 30, bounded near a pole of H:
-        ``Feae.step_velocity``), zero where FEAE does not climb."""
-        return self._feae[1]
