@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
         direction = rng.normal(size=3)
         f = rng.uniform(0.0, 40.0) * direction / np.linalg.norm(direction)
         ctrl.reset(rng.uniform(-1.0, 1.0, size=robot.nq) * np.r_[0.5, 0.5, np.ones(8)])
-        b = ctrl.assembler.assemble(ctrl.state_at(q, np.zeros(6), f))
+        b = ctrl.assembler.assemble(ctrl.configuration_at(q, np.zeros(6), f), ctrl.dt_s)
         if not b.violated.size:
             continue
         broken += 1

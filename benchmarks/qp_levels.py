@@ -53,7 +53,7 @@ def _draws(n: int, seed: int, robot) -> list[tuple[np.ndarray, np.ndarray, np.nd
 
 def _level_values(ctrl, dq: np.ndarray) -> tuple[float, float]:
     """(the primary residual, the second level's objective) at dq for ctrl's last state."""
-    levels, (A1, b1) = ctrl.stack.level_rows(ctrl.state)
+    levels, (A1, b1) = ctrl.stack.level_rows(ctrl.configuration)
     r1 = float(np.linalg.norm(A1 @ dq - b1))
     second = [lv for lv in levels if lv.index == 1]
     r2 = float(np.sum((second[0].A @ dq - second[0].b) ** 2)) if second else 0.0

@@ -142,7 +142,7 @@ def test_the_constraint_keeps_the_rate_a_finite_difference_allows_in_an_independ
     q = robot.q0.copy()
     q[0] = 0.2  # the handle's grip 7 cm from the wall: inside the influence distance
     twist = np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0])  # straight at the wall
-    state = ctrl.state_at(q, twist, np.zeros(3))
+    state = ctrl.configuration_at(q, twist, np.zeros(3))
     decision = ctrl.decide(state)
     contacts = coll.scene.contacts(q)
     assert decision.active and len(contacts)
@@ -174,7 +174,7 @@ def test_the_constraint_keeps_the_rate_a_finite_difference_allows_in_an_independ
     )
     # and going straight on would have broken the damper: the constraint did the work
     free = make("hqp", robot=robot, solver="daqp-hier", stack={"levels": [["ee_velocity"]]})
-    dq_free = free.decide(free.state_at(q, twist, np.zeros(3))).dq
+    dq_free = free.decide(free.configuration_at(q, twist, np.zeros(3))).dq
     assert (np.array(rows) @ dq_free - np.array(h)).max() > 1e-3
 
 
@@ -201,8 +201,8 @@ def test_obstacles_in_a_task_file_are_validated_with_one_line_errors(tmp_path):
 
 
 def test_the_constraint_refuses_safety_distances_that_are_not_below_the_influence(robot):
-    with pytest.raises(ValueError, match="safety_m < influence_m"):
-        CollisionAvoidance(robot, OBSTACLES, safety_m=0.3, influence_m=0.3)
+    with pytest.raises(ValueError, match="safety_m: must be below influence_m"):
+        CollisionAvoidance.Options(safety_m=0.3, influence_m=0.3)
 
 
 def test_a_recording_shows_the_obstacles_and_the_closest_pair_within_reach(tmp_path):

@@ -23,8 +23,8 @@ def _ctrl(robot, kind, **kw):
 
 def _state(ctrl, q, f=(0.0, 0.0, 0.0), dq_prev=None):
     """The controller's tick state at q with the force f (and a previous command)."""
-    state = ctrl.state_at(np.asarray(q, float), np.zeros(6), np.asarray(f, float))
-    return state if dq_prev is None else state.with_previous(dq_prev, None)
+    state = ctrl.configuration_at(np.asarray(q, float), np.zeros(6), np.asarray(f, float))
+    return state if dq_prev is None else state.with_velocity(dq_prev, None)
 
 
 def _objective(ctrl, name):
@@ -228,7 +228,7 @@ def test_the_brake_never_loads_a_torque_row_that_q_already_breaks(robot):
         f = rng.uniform(0.0, 40.0) * direction / np.linalg.norm(direction)
         dq_prev = rng.uniform(-1.0, 1.0, size=robot.nq) * np.r_[0.5, 0.5, np.ones(8)]
         ctrl.reset(dq_prev)
-        b = ctrl.assembler.assemble(ctrl.state_at(q, np.zeros(6), f))
+        b = ctrl.assembler.assemble(ctrl.configuration_at(q, np.zeros(6), f), DT)
         if not b.violated.size:
             continue
         broken += 1
@@ -258,7 +258,7 @@ def test_the_brake_keeps_the_joints_acceleration_and_loads_a_broken_row_no_more_
         f = rng.uniform(0.0, 40.0) * direction / np.linalg.norm(direction)
         dq_prev = rng.uniform(-1.0, 1.0, size=robot.nq) * np.r_[0.5, 0.5, np.ones(8)]
         ctrl.reset(dq_prev)
-        b = ctrl.assembler.assemble(ctrl.state_at(q, np.zeros(6), f))
+        b = ctrl.assembler.assemble(ctrl.configuration_at(q, np.zeros(6), f), DT)
         brake = b.braking_command()
         assert np.all(np.abs(brake - dq_prev)[3:] <= step + 1e-9)
         assert b.excess(brake) <= 1e-9
@@ -315,7 +315,7 @@ def _ramp_tick(robot_model, **cfg):
     ctrl.load_rate.rate_n_s = np.array(_RAMP_RATE)
     ctrl.load_rate._f_last = np.array(_RAMP_F_LAST)
     out = ctrl.step(np.array(_RAMP_Q), np.array(_RAMP_DX_R), np.array(_RAMP_F))
-    A, b = _objective(ctrl, "torque_headroom").rows(ctrl.state)
+    A, b = _objective(ctrl, "torque_headroom").rows(ctrl.configuration)
     return out, A, b
 
 
@@ -472,8 +472,8 @@ def test_with_a_rated_load_the_headroom_task_reconfigures_at_q0_before_any_load(
 
     ctrl = _ctrl(robot, "hqp")
     c = _state(ctrl, robot.q0)
-    plain = TorqueHeadroom(robot, 0.85, 0.5)
-    rated = TorqueHeadroom(robot, 0.85, 0.5, rated_load_n=30.0)
+    plain = TorqueHeadroom(robot)
+    rated = TorqueHeadroom(robot, TorqueHeadroom.Options(rated_load_n=30.0))
     assert plain.rows(c)[0].shape[0] == 0  # q0 holds its own weight with headroom
     A, b = rated.rows(c)
     assert A.shape[0] >= 1  # but not 30 N more: joint 2 asks to come down
@@ -495,9 +495,9 @@ def test_past_its_margin_a_joint_may_still_brake_with_half_its_room_to_the_real_
     lim, tau = robot.params.tau_lim_nm, c.tau_s_nm
     j, i = 1, 0  # joint 2 past the 0.8 margin, joint 1 well inside it
     assert -lim[j] < tau[j] < -0.8 * lim[j] and abs(tau[i]) < 0.8 * lim[i]
-    limit = AccelerationTorqueLimit(robot, margin=0.8)
+    limit = AccelerationTorqueLimit(robot, AccelerationTorqueLimit.Options(margin=0.8))
     k = limit.k_v
-    box = limit.compute(c)
+    box = limit.compute(c, DT)
     lo, hi = box.lb, box.ub
     room = abs(tau[j]) + 0.5 * (lim[j] - abs(tau[j]))
     # slowing joint 2 down asks more negative torque: allowed up to half the way to -tau_lim
@@ -506,5 +506,5 @@ def test_past_its_margin_a_joint_may_still_brake_with_half_its_room_to_the_real_
     assert lo[3 + j] < 0.15
     # a joint inside its margin keeps s tau_lim, and s = 1 is the plain box
     np.testing.assert_allclose(hi[3 + i], (0.8 * lim[i] - tau[i]) / k[i])
-    hi1 = AccelerationTorqueLimit(robot, margin=1.0).compute(c).ub
+    hi1 = AccelerationTorqueLimit(robot).compute(c, DT).ub
     np.testing.assert_allclose(hi1[3 + j], 0.15 + (lim[j] - tau[j]) / k[j])

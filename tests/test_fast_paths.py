@@ -12,6 +12,7 @@ from conftest import random_configuration
 
 from wmm_qp.control.constraints import AccelerationTorqueLimit, JointPositionLimit
 from wmm_qp.control.feae import Feae, FeaeConfig
+from wmm_qp.control.objectives.feae import feae_at
 from wmm_qp.testing import make
 
 DT = 0.001
@@ -29,7 +30,7 @@ def test_lazy_static_torque_derivative_equals_the_eager_np_cross_formula(robot):
     for _ in range(20):
         q = random_configuration(robot, rng)
         f = rng.normal(0, 20, 3)
-        c = ctrl.state_at(q, np.zeros(6), f)
+        c = ctrl.configuration_at(q, np.zeros(6), f)
         # the plain formula, in the order of calls the state makes them
         J = pin.computeFrameJacobian(m, d, q, robot.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
         pin.computeGeneralizedGravity(m, d, q)
@@ -59,15 +60,15 @@ def test_feae_given_the_configurations_jacobian_equals_its_own_evaluation(robot)
 
 def test_feae_gradient_is_skipped_only_where_nothing_reads_it(robot):
     q = robot.q0
-    off = make("wqp", robot=robot, feae={"enabled": False}, dt_s=DT).state_at(
-        q, np.zeros(6), np.zeros(3)
-    )
-    assert not off.feae.grad_qm.any()  # not computed: dq_N is zero anyway
-    assert np.isfinite(off.feae.h)  # H is still there for the log
-    assert not off.dq_n.any()
-    on = make("wqp", robot=robot, dt_s=DT).state_at(q, np.zeros(6), np.zeros(3))
-    assert np.array_equal(on.feae.grad_qm, Feae(robot, FeaeConfig()).evaluate(q).grad_qm)
-    assert on.feae.h == off.feae.h
+    ctrl_off = make("wqp", robot=robot, feae={"enabled": False}, dt_s=DT)
+    off, dq_n_off = feae_at(ctrl_off.configuration_at(q, np.zeros(6), np.zeros(3)), ctrl_off.feae)
+    assert not off.grad_qm.any()  # not computed: dq_N is zero anyway
+    assert np.isfinite(off.h)  # H is still there for the log
+    assert not dq_n_off.any()
+    ctrl_on = make("wqp", robot=robot, dt_s=DT)
+    on, _ = feae_at(ctrl_on.configuration_at(q, np.zeros(6), np.zeros(3)), ctrl_on.feae)
+    assert np.array_equal(on.grad_qm, Feae(robot, FeaeConfig()).evaluate(q).grad_qm)
+    assert on.h == off.h
 
 
 def _plain_active(b, dq, box_owner_names):
@@ -123,12 +124,12 @@ def test_active_bounds_equal_the_masked_implementation_with_infinite_entries():
 
 
 def test_position_bounds_on_whole_vectors_equal_the_masked_ones(robot):
-    lim = JointPositionLimit(robot, 0.08, 0.5)
+    lim = JointPositionLimit(robot)
     rng = np.random.default_rng(6)
     up, lo = np.isfinite(robot.q_upper), np.isfinite(robot.q_lower)
     for _ in range(50):
         q = random_configuration(robot, rng) + rng.normal(0, 0.5, robot.nq)
-        box = lim.compute(SimpleNamespace(q=q, dt_s=DT))
+        box = lim.compute(SimpleNamespace(q=q), DT)
         ub_old, lb_old = np.full(robot.nq, np.inf), np.full(robot.nq, -np.inf)
         ub_old[up] = np.maximum(0.0, lim.gain * (lim.q_hi[up] - q[up]) / DT)
         lb_old[lo] = np.minimum(0.0, lim.gain * (lim.q_lo[lo] - q[lo]) / DT)
@@ -283,20 +284,21 @@ def test_feae_gradient_every_n_ticks_holds_dq_n_between_and_keeps_h_current(robo
     q = robot.q0.copy()
     for k in range(9):
         q = q + rng.normal(0, 0.01, robot.nq)
-        a, b = (
-            every.state_at(q, np.zeros(6), np.zeros(3)),
-            each.state_at(q, np.zeros(6), np.zeros(3)),
-        )
-        assert a.feae.h == b.feae.h  # H is this tick's
+        (va, a), (vb, b) = _feae(every, q), _feae(each, q)
+        assert va.h == vb.h  # H is this tick's
         if k % 3 == 0:  # a computing tick: the very numbers of every-tick FEAE
-            assert np.array_equal(a.dq_n, b.dq_n)
-            held = a.dq_n.copy()
+            assert np.array_equal(a, b)
+            held = a.copy()
         else:  # held from the last computing tick, not this q's
-            assert np.array_equal(a.dq_n, held)
-            assert not np.array_equal(a.dq_n, b.dq_n)
+            assert np.array_equal(a, held)
+            assert not np.array_equal(a, b)
     every.reset()
-    a = every.state_at(q, np.zeros(6), np.zeros(3))
-    assert np.array_equal(a.dq_n, each.state_at(q, np.zeros(6), np.zeros(3)).dq_n)
+    assert np.array_equal(_feae(every, q)[1], _feae(each, q)[1])
+
+
+def _feae(ctrl, q):
+    """(FEAE's value, dq_N) at the controller's configuration at q."""
+    return feae_at(ctrl.configuration_at(q, np.zeros(6), np.zeros(3)), ctrl.feae)
 
 
 def _old_physics_step(plant) -> None:
@@ -444,12 +446,12 @@ def test_acceleration_torque_box_equals_the_plain_formula_bit_for_bit(robot):
     rng = np.random.default_rng(8)
     lim = np.asarray(robot.params.tau_lim_nm, dtype=float)
     for margin in (1.0, 0.8):
-        c = AccelerationTorqueLimit(robot, margin=margin)
+        c = AccelerationTorqueLimit(robot, AccelerationTorqueLimit.Options(margin=margin))
         for _ in range(50):
             tau = rng.normal(0.0, 0.7, 7) * lim  # some past s tau_lim, some past tau_lim
             dq_prev = rng.normal(0.0, 0.3, robot.nq)
-            state = SimpleNamespace(dq_prev=dq_prev, tau_servo_nm=tau)
-            box = c.compute(state)
+            state = SimpleNamespace(dq=dq_prev, tau_servo_nm=tau)
+            box = c.compute(state, DT)
             room = margin * lim
             a = np.abs(tau)
             if margin < 1.0:

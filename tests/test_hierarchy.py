@@ -183,7 +183,7 @@ def test_the_default_backend_solves_every_random_feasible_tick_at_an_independent
         out = command_at(ctrl, q, rng.uniform(-0.1, 0.1, size=6), f)
         assert not out.qp_failed and out.status != "fallback"
         statuses.add(out.status)
-        levels, _ = ctrl.stack.level_rows(ctrl.state)
+        levels, _ = ctrl.stack.level_rows(ctrl.configuration)
         r1_ref, f2_ref = _reference_levels(levels, out.bounds)
         assert out.primary_residual == pytest.approx(r1_ref, abs=1e-6)
         assert (out.status == "primary_stuck") == (r1_ref > ctrl.cfg.stuck_tol + 1e-6)

@@ -73,7 +73,8 @@ def test_the_ticks_functions_are_short():
         "control/pinv.py",
         "control/stack/bounds.py",
         "control/stack/stack.py",
-        "control/state.py",
+        "control/configuration.py",
+        "control/solve.py",
     ]
     for rel in tick_path:
         tree = ast.parse((PACKAGE / rel).read_text())

@@ -89,7 +89,7 @@ def test_the_load_envelope_rows_are_the_static_torque_with_the_rated_load_and_ho
     robot,
 ):
     from wmm_qp.control.constraints import LoadEnvelope
-    from wmm_qp.control.state import Kinematics, TickState
+    from wmm_qp.control.configuration import Configuration, Kinematics
 
     env = LoadEnvelope(robot)
     assert env.load_n == robot.params.rated_support_load_n > 0
@@ -100,8 +100,8 @@ def test_the_load_envelope_rows_are_the_static_torque_with_the_rated_load_and_ho
              ("q0", (0.0, 0.0, 0.0), True))  # fmt: skip
     for name, f, beyond in cases:
         q = robot.params.configuration(name)
-        state = TickState(kin, q, np.asarray(f, float), dt_s=0.01)
-        ineq = env.compute(state)
+        state = Configuration(kin, q, f_ext_world_n=np.asarray(f, float))
+        ineq = env.compute(state, 0.01)
         # the same torque from the model's own gravity and Jacobian at the enveloping force
         f_env = np.array([f[0], f[1], min(f[2], -env.load_n)])
         tau = (kin.gravity(q) - state.J[:3].T @ f_env)[3:]
@@ -122,7 +122,7 @@ def test_the_joint_acceleration_box_is_about_the_previous_command_within_the_spe
     rng = np.random.default_rng(3)
     for _ in range(50):
         dq_prev = rng.normal(0.0, 2.0, robot.nq)  # some beyond the speed limits (eq. 2)
-        box = c.compute(SimpleNamespace(dq_prev=dq_prev, dt_s=0.01))
+        box = c.compute(SimpleNamespace(dq=dq_prev), 0.01)
         centre = np.clip(dq_prev[3:], -dq_max, dq_max)
         np.testing.assert_allclose(box.lb[3:], centre - step)
         np.testing.assert_allclose(box.ub[3:], centre + step)

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from wmm_qp.control import ControllerConfig, make_controller
 from wmm_qp.control.feae import FeaeConfig
+from wmm_qp.control.objectives.feae import feae_at
 
 DT = 0.01
 TOL = 1e-6
@@ -83,8 +84,8 @@ def test_qp_commands_are_finite_and_inside_every_bound(robot, data, kind):
     # worse than now on a joint already beyond it
     lim = cfg.torque_margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
     tau = _static_torque(robot, q, f_ext)
-    np.testing.assert_allclose(ctrl.state.tau_s_nm, tau, atol=1e-9)
-    tau_next = tau + ctrl.state.dtau_s_dq @ dq * DT
+    np.testing.assert_allclose(ctrl.configuration.tau_s_nm, tau, atol=1e-9)
+    tau_next = tau + ctrl.configuration.dtau_s_dq @ dq * DT
     allowed = np.where(np.abs(tau) > lim, np.abs(tau) + RECOVERY_ROOM_NM, lim)
     assert np.all(np.abs(tau_next) <= allowed + TOL), (out.status, tau, tau_next, lim)
 
@@ -109,7 +110,7 @@ def test_weighted_qp_approaches_eq2_within_its_weight_bound_when_nothing_is_acti
     dx_r = _vector(draw, 6, 0.01)  # small: from rest, the per-tick change bounds stay idle
     out = ctrl.step(q, dx_r, np.zeros(3))
     assume(out.status == "ok" and not out.active_bounds)
-    dq_n = ctrl.state.dq_n
+    dq_n = feae_at(ctrl.configuration, ctrl.feae)[1]
     w = ctrl.cfg.wqp_task_weight
     bound = np.linalg.norm(dx_r - J @ dq_n) / (1.0 + w * sigma**2)
     assert np.linalg.norm(J @ out.dq - dx_r) <= bound * (1 + 1e-6) + 1e-9

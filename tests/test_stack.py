@@ -10,11 +10,14 @@ import numpy as np
 import pytest
 
 from wmm_qp.control.objectives import JointCentring
+from wmm_qp.control.qp import make_backend
+from wmm_qp.control.solve import solve_stack
 from wmm_qp.control.stack import (
     Constraint,
     Inequalities,
     Names,
     Objective,
+    Stack,
     default_stack,
     lookup,
     parse_stack,
@@ -88,19 +91,19 @@ def test_a_declared_stack_equal_to_the_default_gives_the_same_commands(robot):
 
 def test_the_three_level_task_keeps_the_first_two_levels_and_centres_the_joints(robot):
     task = load_task(THREE).with_overrides(duration_s=6.0)
-    spec = task.stack
-    two = make("hqp", robot=robot, solver="daqp-hier",
-               stack={"levels": [["ee_velocity"], ["feae_climb"]],
-                      "constraints": [c.name for c in spec.constraints]})  # fmt: skip
     pipe = Pipeline(task, robot)
     three = pipe.controller
+    # the same objects without the third level, solved at the very same configurations
+    two = Stack(three.stack.levels[:2], three.stack.constraints)
+    backend = make_backend("daqp-hier")
     centring = next(o for o in three.stack.levels[2])
     log = RunLog(capacity=task.n_ticks)
     compared = improved = 0
     for i in range(task.n_ticks):
         pipe.tick(i, log)
-        state = three.state
-        d3, d2 = three.decide(state), two.decide(state)
+        state = three.configuration
+        d3 = three.decide(state)
+        d2 = solve_stack(state, two, three.dt_s, backend, three.cfg)
         if "fallback" in (d3.status, d2.status):
             continue
         levels, _ = three.stack.level_rows(state)
@@ -116,7 +119,7 @@ def test_the_three_level_task_keeps_the_first_two_levels_and_centres_the_joints(
     assert compared > 0.95 * task.n_ticks
     assert improved > 0.5 * compared  # where the null space allows it, it does
     q = log["q"]
-    start, end = centring.error(q[0]), centring.error(q[-1])
+    start, end = centring.distance(q[0]), centring.distance(q[-1])
     without = Pipeline(
         task.with_overrides(
             stack={"levels": [["ee_velocity"], ["feae_climb"]], "constraints": ["joint_position"]}
@@ -129,7 +132,7 @@ def test_the_three_level_task_keeps_the_first_two_levels_and_centres_the_joints(
     # the joints come towards mid-range (FEAE's climb pulls them too: level 2 wins), which
     # they do not without level 3
     assert end < 0.95 * start
-    assert end < 0.9 * centring.error(log2["q"][-1])
+    assert end < 0.9 * centring.distance(log2["q"][-1])
 
 
 class _Heading(Objective):
@@ -139,9 +142,9 @@ class _Heading(Objective):
     class Options:
         gain: float = option(1.0, "yaw rate per rad of heading", unit="1/s", positive=True)
 
-    def __init__(self, robot, gain: float = 1.0, weight: float = 1.0) -> None:
+    def __init__(self, robot, options=None, weight=None) -> None:
         super().__init__(weight)
-        self.gain = gain
+        self.gain = (options or self.Options()).gain
 
     def rows(self, state):
         A = np.zeros((1, state.q.size))
@@ -158,7 +161,7 @@ class _Slow(Constraint):
         self._ub[0] = 0.01
         self._names = tuple(f"{n}_slow" for n in robot.joint_names)
 
-    def compute(self, state):
+    def compute(self, state, dt, out=None):
         return Inequalities(lb=-self._ub, ub=self._ub)
 
     def names(self):
@@ -258,11 +261,11 @@ def test_a_python_stack_with_joint_centring_centres_where_the_null_space_allows(
     q = robot.q0.copy()
     ref.reset(q)
     centring = JointCentring(robot)
-    before = centring.error(q)
+    before = centring.distance(q)
     for _ in range(200):  # hold the end effector, the joints move toward mid-range
         out = ctrl.step(q, ref.twist(q), np.zeros(3))
         q = q + out.dq * 0.01
-    assert centring.error(q) < 0.8 * before
+    assert centring.distance(q) < 0.8 * before
     assert np.linalg.norm(robot.fk(q)[0] - ref.x_d_m) < 1e-3
 
 

@@ -114,18 +114,19 @@ def solve_stack(
     if residual > settings.stuck_tol:
         forced = _forced_error(configuration, stack, levels[0], primary, bounds, settings)
     held_back = residual if forced is None else norm(forced)
-    if held_back > settings.stuck_tol:
-        status = PRIMARY_STUCK
-    elif recovering:
-        status = RECOVERING
-    elif not lowest_ok:
-        status = SECONDARY_FAILED
-    else:
-        status = OK
+    status = _status(held_back > settings.stuck_tol, recovering, lowest_ok)
     return StackSolution(
         dq, status, bounds, residual=residual, active=bounds.active(dq), excess=excess,
         forced=forced, levels=_level_status(n_levels, levels, kept),
     )  # fmt: skip
+
+
+def _status(stuck: bool, recovering: bool, lowest_ok: bool) -> str:
+    if stuck:
+        return PRIMARY_STUCK
+    if recovering:
+        return RECOVERING
+    return OK if lowest_ok else SECONDARY_FAILED
 
 
 def _fallback(dq: np.ndarray, bounds: BoundSet, n_levels: int) -> StackSolution:

@@ -274,13 +274,11 @@ class BoundAssembler:
         soft = [c for c in self.constraints if c.softening != ADMIT_PREVIOUS]
         rate = [c for c in self.constraints if c.softening == ADMIT_PREVIOUS]
         parts = soft + rate  # the NO_WORSE ones first
-        self._n_soft = len(soft)
-        self._with_rate = bool(rate)
+        self._n_soft, self._with_rate = len(soft), bool(rate)
         self.needs_load_rate = any(c.needs_load_rate for c in self.constraints)
         shapes = {id(c): (bool(n.box), len(n.rows)) for c in parts for n in (c.names(),)}
         self._stack_buffers([shapes[id(c)] for c in parts if not c.varying_rows])
-        self._inf = np.full(nq, math.inf)
-        self._neg_inf = -self._inf
+        self._inf, self._neg_inf = np.full(nq, math.inf), np.full(nq, -math.inf)
         # per constraint in order: (constraint, its names, its buffer views or None)
         self._parts: list[tuple] = []
         self._writes: list[tuple] = []  # (compute, out) of the fixed-shape ones
@@ -337,7 +335,9 @@ class BoundAssembler:
     def assemble(self, configuration, dt: float) -> BoundSet:
         """The bounds at ``configuration`` over the control period ``dt`` (s)."""
         for compute, out in self._writes:
-            compute(configuration, dt, out)
+            got = compute(configuration, dt, out)
+            if got is not out:  # new arrays (a constraint that does not write into out)
+                _copy_into(got, out)
         given = [(k, self._parts[k][0].compute(configuration, dt)) for k in self._others]
         given = [(k, i) for k, i in given if _gives(i)]
         if given:
@@ -392,6 +392,13 @@ class BoundAssembler:
         rows = (np.concatenate(Gs), np.concatenate(hs)) if Gs else (none, np.zeros(0))
         layout = (n_soft_boxes, n_soft_rows, tuple(box_names), tuple(row_names))
         return (*box, *rows, layout)
+
+
+def _copy_into(got: Inequalities, out: Inequalities) -> None:
+    for name in ("lb", "ub", "G", "h"):
+        buffer = getattr(out, name)
+        if buffer is not None:
+            buffer[...] = getattr(got, name)
 
 
 def _gives(ineq) -> bool:

@@ -22,8 +22,9 @@ register it (:func:`wmm_qp.control.stack.register_constraint`, or the
 ``wmm_qp.constraints`` entry-point group). ``compute`` writes into the ``out`` it is given
 (the assembler's slices of the stack's stacked bounds, kept for the controller's life:
 a tick builds no per-constraint array) or, without one, into new arrays
-(:meth:`Constraint.output`); a constraint whose rows vary from tick to tick
-(``varying_rows``: the clearance pairs) is never given one.
+(:meth:`Constraint.output`); one that returns new arrays all the same is copied into
+``out``. A constraint whose rows vary from tick to tick (``varying_rows``: the clearance
+pairs) is never given one.
 """
 
 from __future__ import annotations
@@ -115,7 +116,10 @@ class Constraint(abc.ABC):
 
     @classmethod
     def from_params(cls, ctx: BuildContext, **params) -> Constraint:
-        """The constraint a task file describes (``params``: its ``Options``' fields)."""
+        """The constraint a task file describes: ``cls(robot, Options(**params))``, or
+        ``cls(robot)`` for a type without options."""
+        if cls.Options is NoOptions:
+            return cls(ctx.robot)
         return cls(ctx.robot, cls.Options(**params))
 
     def __repr__(self) -> str:

@@ -72,7 +72,10 @@ class Objective(abc.ABC):
     def from_params(
         cls, ctx: BuildContext, weight: float | None = None, **params
     ) -> Objective:
-        """The objective a task file describes (``params``: its ``Options``' fields)."""
+        """The objective a task file describes: ``cls(robot, Options(**params),
+        weight=weight)``, or ``cls(robot, weight=weight)`` for a type without options."""
+        if cls.Options is NoOptions:
+            return cls(ctx.robot, weight=weight)
         return cls(ctx.robot, cls.Options(**params), weight=weight)
 
     def __repr__(self) -> str:
