@@ -240,7 +240,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         options = {} if a.paper_weights else dict(OPTIONS)
         if a.rated:
-            options.update(rated_load_n=30.0, accel_torque_margin=0.8)
+            blocks = {"torque_headroom": {"rated_load_n": 30.0},
+                      "acceleration_torque": {"margin": 0.8}}  # fmt: skip
+            options.update(stack=blocks)
         trajectory(a.ticks, solvers, a.follow, options, a.ramp)
     return 0
 

@@ -1,9 +1,9 @@
 """Every shipped task run on an old commit and on the working tree: are the logs the same bits?
 
 Each task file in ``tasks/`` (the campaign base tasks and the live task excepted: they are
-not experiments of their own) is run with ``wmm-qp run TASK --json`` once on the old
-commit's tree (``git archive``, ``PYTHONPATH`` on it) and once on the working tree, two at a
-time. Both recordings are read back and every run-log column is compared bit for bit,
+not experiments of their own, but may be named) is run with ``wmm-qp run TASK --json`` once
+on the old commit's tree (``git archive``, ``PYTHONPATH`` on it, its own copy of the task
+file) and once on the working tree, two at a time. Both recordings are read back and every run-log column is compared bit for bit,
 except the wall-clock ones (``solve_time_us``, ``tick_time_us``). Printed per task:
 ``same`` or the columns that differ with their largest absolute difference; the exit code
 is 1 when any task differs.
@@ -34,7 +34,8 @@ def shipped_tasks() -> list[str]:
 
 def run(tree: Path, task: str, rrd: Path, controller: str | None) -> int:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    cmd = [sys.executable, "-m", "wmm_qp", "run", str(ROOT / "tasks" / task)]
+    # each tree's own task file: a task whose options moved is the same task at both
+    cmd = [sys.executable, "-m", "wmm_qp", "run", str(tree / "tasks" / task)]
     cmd += ["--rrd", str(rrd), "--overwrite", "--quiet", "--json"]
     if controller:
         cmd += ["--controller", controller]

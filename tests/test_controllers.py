@@ -219,7 +219,7 @@ def test_the_brake_never_loads_a_torque_row_that_q_already_breaks(robot):
     from wmm_qp.testing import random_configuration
 
     ctrl = _ctrl(robot, "hqp", feae={"enabled": True, "k_N": 5.0}, arm_velocity_weight=100.0,
-                 joint_accel_bound=False)  # fmt: skip
+                 stack={"joint_acceleration": {"enabled": False}})  # fmt: skip
     rng = np.random.default_rng(0)
     broken = loaded_along_d_ref = 0
     for _ in range(700):
@@ -327,9 +327,11 @@ def test_an_unreachable_headroom_target_moves_the_weak_joints_little_when_damped
     weak = [2, 3, 5]  # the base's yaw, joint 1, joint 3: ~0 leverage on joint 2's torque
     # undamped (and without the wheel- and joint-acceleration bounds): the level maximises
     # A dq over the bounds, a vertex: the weak joints run at their bounds, the base spins
-    out, A, b = _ramp_tick(
-        model, headroom_damping=0.0, wheel_accel_bound=False, joint_accel_bound=False
-    )
+    levels = [["ee_velocity"], ["torque_headroom"], ["feae"]]
+    constraints = ["joint_position", "joint_speed", "wheel_speed", "torque", "load_envelope",
+                   "acceleration_torque", "collision"]  # fmt: skip
+    undamped = {"levels": levels, "constraints": constraints, "torque": {"load_rate": True}}
+    out, A, b = _ramp_tick(model, stack=undamped)
     assert A.shape[0] == 1 and A @ out.dq < b  # the target is out of reach
     assert abs(out.dq[2]) > 0.5 and np.max(np.abs(out.u[:4])) > 5.0
     # the defaults: damped level, wheel-acceleration bound

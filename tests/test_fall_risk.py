@@ -185,8 +185,13 @@ def test_each_family_runs_on_its_own_base_task_unless_one_is_given():
     assert given.base_task == str(FAMILY_TASKS["safety"])
     # the fall-risk cane is rated for the family's heaviest lean
     fall = load_task(FALL.base_task)
-    assert fall.controller.rated_load_n >= 80.0
-    assert load_task(FAMILY_TASKS["safety"]).controller.rated_load_n == 30.0
+    assert _rated_load_n(fall) >= 80.0
+    assert _rated_load_n(load_task(FAMILY_TASKS["safety"])) == 30.0
+
+
+def _rated_load_n(task) -> float:
+    """The rated load the task's default stack gives its headroom task."""
+    return next(b.params["rated_load_n"] for b in task.stack.blocks if b.name == "torque_headroom")
 
 
 def test_an_unknown_family_exits_2_with_one_line(capsys):

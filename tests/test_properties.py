@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from wmm_qp.control import ControllerConfig, make_controller
 from wmm_qp.control.feae import FeaeConfig
 from wmm_qp.control.objectives.feae import feae_at
+from wmm_qp.testing import make
 
 DT = 0.01
 TOL = 1e-6
@@ -52,14 +53,12 @@ def _static_torque(robot, q, f_ext):
 @given(data=st.data(), kind=st.sampled_from(["hqp", "wqp"]))
 def test_qp_commands_are_finite_and_inside_every_bound(robot, data, kind):
     draw = data.draw
-    cfg = ControllerConfig(
-        kind=kind,
-        speed_scale=draw(st.floats(0.2, 1.0)),
-        torque_margin=draw(st.floats(0.5, 1.0)),
-        joint_limit_margin_rad=draw(st.floats(0.0, 0.2)),
-        joint_limit_gain=draw(st.floats(0.1, 1.0)),
-    )
-    ctrl = make_controller(cfg, FeaeConfig(), robot, DT)
+    s, torque_margin = draw(st.floats(0.2, 1.0)), draw(st.floats(0.5, 1.0))
+    m, gain = draw(st.floats(0.0, 0.2)), draw(st.floats(0.1, 1.0))
+    blocks = {"joint_speed": {"scale": s}, "wheel_speed": {"scale": s},
+              "torque": {"margin": torque_margin},
+              "joint_position": {"margin_rad": m, "gain": gain}}  # fmt: skip
+    ctrl = make(kind, robot=robot, dt_s=DT, stack=blocks)
     q = _configuration(robot, draw)
     dx_r = _vector(draw, 6, 1.0)
     f_ext = _vector(draw, 3, 60.0)
@@ -67,13 +66,11 @@ def test_qp_commands_are_finite_and_inside_every_bound(robot, data, kind):
     dq, u = out.dq, out.u
     assert np.all(np.isfinite(dq)) and np.all(np.isfinite(u)), out.status
 
-    s = cfg.speed_scale
     assert np.all(np.abs(dq[3:]) <= s * np.asarray(robot.params.dq_max_rad_s) + TOL)
     assert np.all(np.abs(u[:4]) <= s * robot.params.wheel_speed_max_rad_s + TOL)
     np.testing.assert_allclose(u, robot.joint_to_wheel_velocity(dq, q), atol=1e-12)
 
     # position: one tick never crosses the margin-reduced limit, nor goes further past it
-    m = cfg.joint_limit_margin_rad
     up, lo = np.isfinite(robot.q_upper), np.isfinite(robot.q_lower)
     hi_pos = robot.q_upper[up] - m
     lo_pos = robot.q_lower[lo] + m
@@ -82,7 +79,7 @@ def test_qp_commands_are_finite_and_inside_every_bound(robot, data, kind):
 
     # torque: the linearised static torque after the tick inside +-margin tau_lim, or no
     # worse than now on a joint already beyond it
-    lim = cfg.torque_margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
+    lim = torque_margin * np.asarray(robot.params.tau_lim_nm, dtype=float)
     tau = _static_torque(robot, q, f_ext)
     np.testing.assert_allclose(ctrl.configuration.tau_s_nm, tau, atol=1e-9)
     tau_next = tau + ctrl.configuration.dtau_s_dq @ dq * DT
@@ -111,6 +108,6 @@ def test_weighted_qp_approaches_eq2_within_its_weight_bound_when_nothing_is_acti
     out = ctrl.step(q, dx_r, np.zeros(3))
     assume(out.status == "ok" and not out.active_bounds)
     dq_n = feae_at(ctrl.configuration, ctrl.feae)[1]
-    w = ctrl.cfg.wqp_task_weight
+    w = ctrl.stack.primary.weight
     bound = np.linalg.norm(dx_r - J @ dq_n) / (1.0 + w * sigma**2)
     assert np.linalg.norm(J @ out.dq - dx_r) <= bound * (1 + 1e-6) + 1e-9

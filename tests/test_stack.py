@@ -42,15 +42,15 @@ def _write(tmp_path, body: str):
     return path
 
 
-def test_the_default_stack_is_the_one_the_controller_options_describe():
-    from wmm_qp.control.config import ControllerConfig
+def test_the_default_stack_is_the_kinds_and_its_blocks_set_take_out_or_weigh_its_elements():
+    from wmm_qp.control.stack.spec import HEADROOM_DAMPING
 
-    spec = default_stack(ControllerConfig())
+    spec = default_stack("hqp")
     assert [[e.name for e in lv] for lv in spec.levels] == [
         ["ee_velocity"],
         ["torque_headroom", "feae"],
     ]
-    assert spec.levels[1][1].weight == ControllerConfig().headroom_damping
+    assert spec.levels[1][1].weight == HEADROOM_DAMPING
     assert [c.name for c in spec.constraints] == [
         "joint_position",
         "joint_speed",
@@ -62,13 +62,15 @@ def test_the_default_stack_is_the_one_the_controller_options_describe():
         "wheel_acceleration",
         "collision",
     ]
-    assert "collision" not in [
-        c.name for c in default_stack(ControllerConfig(collision=False)).constraints
-    ]
-    undamped = default_stack(ControllerConfig(headroom_damping=0.0))
-    assert len(undamped.levels) == 3  # the headroom as a level of its own
-    wqp = default_stack(ControllerConfig(kind="wqp"))
-    assert len(wqp.levels) == 1 and wqp.levels[0][0].weight == ControllerConfig().wqp_task_weight
+    blocks = parse_stack({"collision": {"enabled": False}, "torque": {"margin": 0.9},
+                          "feae": {"weight": 2.0}}, "<test>").blocks  # fmt: skip
+    given = default_stack("hqp", blocks)
+    assert "collision" not in [c.name for c in given.constraints]
+    torque = next(c for c in given.constraints if c.name == "torque")
+    assert torque.params == {"load_rate": True, "margin": 0.9}
+    assert given.levels[1][1].weight == 2.0
+    wqp = default_stack("wqp")
+    assert len(wqp.levels) == 1 and wqp.levels[0][0].weight is None  # its type's, 1e4
 
 
 def test_a_declared_stack_equal_to_the_default_gives_the_same_commands(robot):
@@ -232,16 +234,18 @@ def test_a_bad_stack_table_gets_a_one_line_error_naming_the_key(tmp_path, body, 
     assert f": {key}:" in str(err.value) and "\n" not in str(err.value)
 
 
-def test_with_a_declared_stack_the_controller_refuses_its_shorthands(tmp_path):
-    path = _write(tmp_path, """
-        [controller]
-        torque_margin = 0.9
-        [stack]
-        levels = [["ee_velocity"], ["feae"]]
-        constraints = ["torque"]
-    """)  # fmt: skip
-    with pytest.raises(TaskFileError, match=r"controller\.torque_margin: .*\[stack\]"):
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [("torque_margin = 0.9", "[stack.torque] margin"),
+     ("rated_load_n = 30.0", "[stack.torque_headroom] rated_load_n"),
+     ("collision = false", "[stack.collision] enabled")],
+)  # fmt: skip
+def test_an_option_that_moved_to_the_stack_is_refused_with_its_new_name(tmp_path, old, new):
+    path = _write(tmp_path, f"[controller]\n{old}\n")
+    with pytest.raises(TaskFileError) as err:
         load_task(path)
+    assert f"moved to the stack: set {new}" in str(err.value)
+    assert "\n" not in str(err.value)
 
 
 def test_wqp_refuses_a_stack_of_several_levels(robot):

@@ -17,9 +17,9 @@ Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults] 
 hold exactly the options of their config classes; ``[[forces]]`` is a list of force
 segments; ``[[obstacles]]`` the surroundings (:class:`wmm_qp.robot.obstacle.Obstacle`);
 ``[stack]``
-(optional) declares the controller's stack of objectives and constraints
-(:mod:`wmm_qp.control.stack.spec`; without it, the default stack that [controller]
-describes). Every error is a one-line :class:`TaskFileError` naming the file and the
+(optional) declares the controller's stack of objectives and constraints, or without
+``levels`` sets the options of the default stack's elements
+(:mod:`wmm_qp.control.stack.spec`). Every error is a one-line :class:`TaskFileError` naming the file and the
 dotted key.
 
 A scene that cannot be is refused as well (:func:`check_scene`): an obstacle that
@@ -44,7 +44,7 @@ from wmm_qp import tomlfile
 from wmm_qp.control.admittance import AdmittanceConfig
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import FeaeConfig
-from wmm_qp.control.stack.spec import STACK_SHORTHANDS, StackSpec, parse_stack
+from wmm_qp.control.stack.spec import StackSpec, parse_stack, refuse_moved
 from wmm_qp.control.support import SupportConfig
 from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError, WmmError
 from wmm_qp.estimation.config import ObserverConfig
@@ -140,7 +140,7 @@ class Task:
     support: SupportConfig = field(default_factory=SupportConfig)
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     forces: ForceSchedule = field(default_factory=ForceSchedule)
-    stack: StackSpec | None = None  # None: the default stack of the [controller] options
+    stack: StackSpec | None = None  # None: the default stack of the controller's kind
     obstacles: tuple[Obstacle, ...] = ()  # the surroundings, world frame
     allow_overload: bool = False  # forces beyond OVERLOAD_FACTOR x the rated load run
     inputs: tuple[Path, ...] = ()  # the files the task names besides the robot's (csv forces)
@@ -162,6 +162,8 @@ class Task:
             if key == "stack" and isinstance(value, dict):
                 changes[key] = parse_stack(value, where)
             elif key in SECTIONS and isinstance(value, dict):
+                if key == "controller":
+                    refuse_moved(value, where)
                 current = dataclasses.asdict(getattr(self, key))
                 table = {k: list(v) if isinstance(v, tuple) else v for k, v in current.items()}
                 table.update(value)
@@ -465,10 +467,8 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
 
         q0 = np.asarray(coerce(q0_raw, (0.0,) * 10, {"length": 10, "unit": "m"}, fail))
 
-    stack = None
-    if "stack" in data:
-        _refuse_shorthands(data.get("controller"), path)
-        stack = parse_stack(data["stack"], path)
+    refuse_moved(data.get("controller"), path)
+    stack = parse_stack(data["stack"], path) if "stack" in data else None
     mode = _string(data, "mode", path, "closed_loop")
     if mode not in MODES:
         raise TaskFileError(path, "mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
@@ -610,21 +610,6 @@ def _mj_model(mjcf: Path):
         except ValueError as exc:
             raise RobotFileError(mjcf, f"MuJoCo cannot load it: {exc}") from exc
     return _MJ_MODELS[key]
-
-
-def _refuse_shorthands(controller: Any, path: Path) -> None:
-    """With a declared [stack], the options that configure the default stack's elements
-    belong in the stack's blocks: one place for each setting."""
-    if not isinstance(controller, dict):
-        return
-    for key in controller:
-        if key in STACK_SHORTHANDS:
-            raise TaskFileError(
-                path,
-                f"controller.{key}",
-                "configures the default stack; with [stack] declared, set it in the block"
-                " of the stack's element instead (see tasks/README.md, [stack])",
-            )
 
 
 def as_task(task: Task | str | Path | None, default: str | Path) -> Task:

@@ -330,13 +330,13 @@ def _targets(workload: list[Scenario], robot) -> list[tuple[np.ndarray, Any]]:
 def peer_stack(kind: str):
     """The peers' problem as a stack: the end effector, then ||dq||^2 (one weighted level
     for wqp), with joint position, joint speed and wheel-speed bounds."""
-    from wmm_qp.control.config import ControllerConfig
+    from wmm_qp.control.config import EE_SHARED_LEVEL_WEIGHT
     from wmm_qp.control.stack import ElementSpec, StackSpec, default_stack
 
-    d = default_stack(ControllerConfig())
+    d = default_stack("hqp")
     ee, feae = ElementSpec("ee_velocity", "ee_velocity"), ElementSpec("feae", "feae")
     if kind == "wqp":
-        levels = ((dataclasses.replace(ee, weight=ControllerConfig().wqp_task_weight), feae),)
+        levels = ((dataclasses.replace(ee, weight=EE_SHARED_LEVEL_WEIGHT), feae),)
     else:
         levels = ((ee,), (feae,))
     return StackSpec(levels, d.constraints[:3])

@@ -22,7 +22,7 @@ from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
 from wmm_qp.control.configuration import Configuration, Kinematics
 from wmm_qp.control.solve import StackSolution
-from wmm_qp.control.stack import BoundSet, BuildContext, StackSpec, build_stack, default_stack
+from wmm_qp.control.stack import BoundSet, BuildContext, StackSpec, build_stack, stack_for
 from wmm_qp.control.status import FALLBACK
 
 
@@ -102,7 +102,8 @@ class Controller(abc.ABC):
         feae: the [feae] options (FEAE's dq_N, eq. 30, is what the FEAE objective reads).
         robot: the controller's RobotModel (may differ from the plant's).
         dt_s: control period (s); position bounds are velocity bounds over it.
-        stack: the stack to solve (default: the one the [controller] options describe).
+        stack: the stack to solve (default: the default stack of ``cfg.kind``; an
+            undeclared StackSpec: that one with its blocks).
         obstacles: the surroundings (:class:`wmm_qp.robot.clearance.Obstacle`), for the
             collision constraint.
     """
@@ -121,7 +122,7 @@ class Controller(abc.ABC):
         if not (np.isfinite(dt_s) and dt_s > 0):
             raise ValueError(f"dt_s must be positive and finite, got {dt_s!r}")
         self.cfg, self.feae_cfg, self.robot, self.dt_s = cfg, feae, robot, float(dt_s)
-        self.spec = stack if stack is not None else default_stack(cfg)
+        self.spec = stack_for(stack, cfg.kind)
         self.feae = FeaeSchedule(Feae(robot, feae), self.dt_s)
         ctx = BuildContext(robot, self.dt_s, cfg, self.feae, tuple(obstacles))
         self.stack = build_stack(self.spec, ctx)

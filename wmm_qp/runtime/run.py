@@ -123,9 +123,9 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
 def _stack_table(task: Task) -> dict[str, Any] | None:
     if task.mode == "hold":
         return None
-    from wmm_qp.control.stack import default_stack
+    from wmm_qp.control.stack import stack_for
 
-    return (task.stack or default_stack(task.controller)).as_table()
+    return stack_for(task.stack, task.controller.kind).as_table()
 
 
 def run_inputs(task: Task) -> tuple[Path | None, ...]:

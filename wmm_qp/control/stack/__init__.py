@@ -31,6 +31,7 @@ __getattr__, __all__ = lazy(
         "StackSpec": "wmm_qp.control.stack.spec",
         "build_stack": "wmm_qp.control.stack.spec",
         "default_stack": "wmm_qp.control.stack.spec",
+        "stack_for": "wmm_qp.control.stack.spec",
         "parse_stack": "wmm_qp.control.stack.spec",
         "Stack": "wmm_qp.control.stack.stack",
     },

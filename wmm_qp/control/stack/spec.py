@@ -1,5 +1,5 @@
-"""A stack as data: parsed from a task file's ``[stack]`` table, or the default one made
-from the ``[controller]`` options, and built into objects for a robot.
+"""A stack as data: parsed from a task file's ``[stack]`` table, or the default stack of
+the controller's kind, and built into objects for a robot.
 
 The table reads like a problem description (CartesI/O's ``stack`` and ``constraints``)::
 
@@ -17,6 +17,12 @@ The table reads like a problem description (CartesI/O's ``stack`` and ``constrai
 Each name is an objective (in ``levels``) or a constraint (in ``constraints``), once.
 Its block ``[stack.<name>]`` is optional and holds ``type``, ``weight`` (objectives) and
 the type's options; what a block leaves out takes the type's defaults.
+
+Without ``levels`` the stack is the default one of the controller's kind
+(:func:`default_stack`), and the blocks set its elements' options by the same names
+(``[stack.torque] margin = 0.9``), their weights, or take one out (``enabled = false``).
+Each option is defined once, in its element's ``Options``; the ``[controller]`` names
+that once configured the default stack are refused with the new name (``MOVED``).
 """
 
 from __future__ import annotations
@@ -31,28 +37,49 @@ from wmm_qp.control.stack.stack import Stack
 from wmm_qp.errors import TaskFileError, UnknownChoiceError, WmmError
 from wmm_qp.options import from_table
 
-# [controller] options that configure the default stack's elements: with a declared
-# [stack] they belong in its blocks, and [controller] refuses them
-STACK_SHORTHANDS = (
-    "joint_limit_margin_rad",
-    "joint_limit_gain",
-    "torque_margin",
-    "torque_bound",
-    "torque_horizon_s",
-    "torque_load_rate",
-    "rated_load_n",
-    "headroom_task",
-    "headroom_margin",
-    "headroom_horizon_s",
-    "headroom_damping",
-    "wqp_headroom_weight",
-    "wqp_task_weight",
-    "accel_torque_time_s",
-    "accel_torque_margin",
-    "wheel_accel_bound",
-    "speed_scale",
-    "collision",
-)
+# the default stack's elements (each named as its type), in their order
+DEFAULT_OBJECTIVES = ("ee_velocity", "torque_headroom", "feae")
+DEFAULT_CONSTRAINTS = (
+    "joint_position", "joint_speed", "wheel_speed", "torque", "load_envelope",
+    "acceleration_torque", "joint_acceleration", "wheel_acceleration", "collision",
+)  # fmt: skip
+# [controller] options of earlier versions: where each is set now
+_LEVELS_3 = 'declare levels = [["ee_velocity"], ["torque_headroom"], ["feae"]]'
+MOVED = {
+    "joint_limit_margin_rad": "[stack.joint_position] margin_rad",
+    "joint_limit_gain": "[stack.joint_position] gain",
+    "torque_margin": "[stack.torque] margin",
+    "torque_bound": "[stack.torque] enabled (and [stack.load_envelope] enabled)",
+    "torque_horizon_s": "[stack.torque] horizon_s",
+    "torque_load_rate": "[stack.torque] load_rate",
+    "rated_load_n": "[stack.torque_headroom] rated_load_n",
+    "headroom_task": "[stack.torque_headroom] enabled",
+    "headroom_margin": "[stack.torque_headroom] margin",
+    "headroom_horizon_s": "[stack.torque_headroom] horizon_s",
+    "headroom_damping": f"[stack.feae] weight (0, a level of its own: {_LEVELS_3})",
+    "wqp_headroom_weight": "[stack.torque_headroom] weight",
+    "wqp_task_weight": "[stack.ee_velocity] weight",
+    "accel_torque_time_s": "[stack.acceleration_torque] time_constant_s (0: enabled = false)",
+    "accel_torque_margin": "[stack.acceleration_torque] margin",
+    "load_envelope": "[stack.load_envelope] enabled",
+    "joint_accel_bound": "[stack.joint_acceleration] enabled",
+    "wheel_accel_bound": "[stack.wheel_acceleration] enabled",
+    "collision": "[stack.collision] enabled",
+    "speed_scale": "[stack.joint_speed] scale and [stack.wheel_speed] scale",
+}
+# the default stack's own settings (the stack's, not its elements' defaults)
+HEADROOM_DAMPING = 3.0  # FEAE's weight beside the torque headroom in hqp's second level
+WQP_HEADROOM_WEIGHT = 1e2  # the headroom's weight in wqp's level (Nm^-2 s^2 against FEAE's 1)
+
+
+def refuse_moved(controller: Any, path: object) -> None:
+    """A ``[controller]`` table naming an option that moved to the stack: a one-line
+    TaskFileError with the new name."""
+    if isinstance(controller, dict):
+        for key in controller:
+            if key in MOVED:
+                reason = f"moved to the stack: set {MOVED[key]} (tasks/README.md, [stack])"
+                raise TaskFileError(path, f"controller.{key}", reason)
 
 
 @dataclass(frozen=True)
@@ -63,15 +90,19 @@ class ElementSpec:
     type: str
     params: dict[str, Any] = field(default_factory=dict)
     weight: float | None = None  # an objective's; None: its type's ``default_weight``
+    enabled: bool = True  # False: a block that takes a default element out
 
 
 @dataclass(frozen=True)
 class StackSpec:
-    """Levels of objectives and the constraints, as data (``declared``: from [stack])."""
+    """Levels of objectives and the constraints, as data (``declared``: from [stack]
+    ``levels``); an undeclared one is the default stack of a controller's kind with
+    ``blocks`` (options, weights, ``enabled``) applied (:func:`stack_for`)."""
 
     levels: tuple[tuple[ElementSpec, ...], ...]
     constraints: tuple[ElementSpec, ...]
     declared: bool = False
+    blocks: tuple[ElementSpec, ...] = ()
 
     def as_table(self) -> dict[str, Any]:
         """A JSON/TOML-able description (the run's metadata, the recording)."""
@@ -92,55 +123,45 @@ def _weight(e: ElementSpec) -> float:
     return lookup("objective", e.type).default_weight if e.weight is None else e.weight
 
 
-def default_stack(cfg) -> StackSpec:
-    """Today's hqp (or wqp) from the [controller] options: level 1 the end-effector
-    twist, level 2 the torque headroom damped by FEAE (or FEAE alone), and the joint
-    position, speed, wheel speed, torque, acceleration-torque, joint- and wheel-acceleration and
-    collision bounds as the options switch them on."""
-    headroom = ElementSpec(
-        "torque_headroom",
-        "torque_headroom",
-        {
-            "margin": cfg.headroom_margin,
-            "horizon_s": cfg.headroom_horizon_s,
-            "rated_load_n": cfg.rated_load_n,
-        },
-    )
-    ee, feae = ElementSpec("ee_velocity", "ee_velocity"), ElementSpec("feae", "feae")
-    if cfg.kind == "wqp":
-        level = [dataclasses.replace(ee, weight=cfg.wqp_task_weight)]
-        if cfg.headroom_task:
-            level.append(dataclasses.replace(headroom, weight=cfg.wqp_headroom_weight))
-        levels = (tuple(level + [feae]),)
-    elif not cfg.headroom_task:
-        levels = ((ee,), (feae,))
-    elif cfg.headroom_damping == 0.0:
-        levels = ((ee,), (headroom,), (feae,))
+def default_stack(kind: str, blocks: tuple[ElementSpec, ...] = ()) -> StackSpec:
+    """Today's hqp (or wqp) for the controller ``kind``: level 1 the end-effector twist,
+    level 2 the torque headroom damped by FEAE (wqp: one level of the three), and the
+    joint position, speed, wheel speed, torque, load envelope, acceleration-torque,
+    joint- and wheel-acceleration and collision bounds; ``blocks`` set their options and
+    weights or take them out. The torque bound extrapolates the load at its rate
+    wherever the headroom task estimates it (unless its block says otherwise)."""
+    given = {b.name: b for b in blocks}
+    on = {n for n in DEFAULT_OBJECTIVES + DEFAULT_CONSTRAINTS if given.get(n, _ON).enabled}
+    headroom = "torque_headroom" in on
+    weights = {"torque_headroom": WQP_HEADROOM_WEIGHT} if kind == "wqp" else {}
+    if kind != "wqp" and headroom:
+        weights["feae"] = HEADROOM_DAMPING
+    rate = headroom and kind != "pinv"
+    params = {"torque": {"load_rate": rate}}
+
+    def element(name: str) -> ElementSpec:
+        block = given.get(name, _ON)
+        weight = block.weight if block.weight is not None else weights.get(name)
+        return ElementSpec(name, name, {**params.get(name, {}), **block.params}, weight)
+
+    objectives = [element(n) for n in DEFAULT_OBJECTIVES if n in on]
+    if kind == "wqp" or len(objectives) < 2:
+        levels = (tuple(objectives),)
     else:
-        levels = ((ee,), (headroom, dataclasses.replace(feae, weight=cfg.headroom_damping)))
-    pos = {"margin_rad": cfg.joint_limit_margin_rad, "gain": cfg.joint_limit_gain}
-    constraints = [
-        ElementSpec("joint_position", "joint_position", pos),
-        ElementSpec("joint_speed", "joint_speed", {"scale": cfg.speed_scale}),
-        ElementSpec("wheel_speed", "wheel_speed", {"scale": cfg.speed_scale}),
-    ]
-    if cfg.torque_bound:
-        # the bound extrapolates the load at its rate wherever the rate is estimated
-        rate = cfg.torque_load_rate or (cfg.headroom_task and cfg.kind != "pinv")
-        torque = {"margin": cfg.torque_margin, "horizon_s": cfg.torque_horizon_s, "load_rate": rate}
-        constraints.append(ElementSpec("torque", "torque", torque))
-        if cfg.load_envelope:
-            constraints.append(ElementSpec("load_envelope", "load_envelope"))
-    if cfg.accel_torque_time_s > 0:
-        accel = {"margin": cfg.accel_torque_margin, "time_constant_s": cfg.accel_torque_time_s}
-        constraints.append(ElementSpec("acceleration_torque", "acceleration_torque", accel))
-    if cfg.joint_accel_bound:
-        constraints.append(ElementSpec("joint_acceleration", "joint_acceleration"))
-    if cfg.wheel_accel_bound:
-        constraints.append(ElementSpec("wheel_acceleration", "wheel_acceleration"))
-    if cfg.collision:
-        constraints.append(ElementSpec("collision", "collision"))
-    return StackSpec(levels, tuple(constraints))
+        levels = ((objectives[0],), tuple(objectives[1:]))
+    constraints = tuple(element(n) for n in DEFAULT_CONSTRAINTS if n in on)
+    return StackSpec(levels, constraints, blocks=tuple(blocks))
+
+
+_ON = ElementSpec("", "")
+
+
+def stack_for(spec: StackSpec | None, kind: str) -> StackSpec:
+    """The stack a controller of ``kind`` solves: a declared one as it is, else the
+    default one with the spec's blocks."""
+    if spec is not None and spec.declared:
+        return spec
+    return default_stack(kind, spec.blocks if spec is not None else ())
 
 
 def _names(value: Any, key: str, path: object) -> list[str]:
@@ -149,12 +170,17 @@ def _names(value: Any, key: str, path: object) -> list[str]:
     return list(value)
 
 
-def _element(kind: str, name: str, block: Any, path: object) -> ElementSpec:
+def _element(kind: str, name: str, block: Any, path: object, default: bool = False) -> ElementSpec:
+    """One element's block; ``default``: a block of the default stack (``enabled`` is a
+    key, ``type`` is not)."""
     where = f"stack.{name}"
     if block is None:
         block = {}
     if not isinstance(block, dict):
         raise TaskFileError(path, where, "must be a table")
+    if default and "type" in block:
+        raise TaskFileError(path, f"{where}.type", "the default stack's elements keep their"
+                            " types (declare levels and constraints for others)")  # fmt: skip
     type_name = block.get("type", name)
     if not isinstance(type_name, str):
         raise TaskFileError(path, f"{where}.type", f"must be a string, got {type_name!r}")
@@ -166,6 +192,7 @@ def _element(kind: str, name: str, block: Any, path: object) -> ElementSpec:
         raise TaskFileError(path, where, str(exc)) from exc
     own = {f.name for f in dataclasses.fields(cls.Options)}
     extra = ("type", "weight") if kind == "objective" else ("type",)
+    extra += ("enabled",) if default else ()
     for key in block:
         if key not in own and key not in extra:
             valid = ", ".join(sorted(own | set(extra)))
@@ -177,10 +204,30 @@ def _element(kind: str, name: str, block: Any, path: object) -> ElementSpec:
         if not (number and 0 < weight < float("inf")):
             reason = f"must be a positive finite number, got {weight!r}"
             raise TaskFileError(path, f"{where}.weight", reason)
+    enabled = block.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise TaskFileError(path, f"{where}.enabled", f"must be true or false, got {enabled!r}")
     options = {k: v for k, v in block.items() if k in own}
     params = dataclasses.asdict(from_table(cls.Options, options, path=path, prefix=where))
     weight = None if weight is None else float(weight)
-    return ElementSpec(name, type_name, {k: params[k] for k in options}, weight)
+    return ElementSpec(name, type_name, {k: params[k] for k in options}, weight, enabled)
+
+
+def _default_blocks(table: dict, path: object) -> StackSpec:
+    """A ``[stack]`` table without levels: blocks for the default stack's elements."""
+    for key in table:
+        if key == "constraints":
+            raise TaskFileError(path, "stack.constraints", "needs levels (without them the"
+                                " stack is the default one; its blocks set its elements)")  # fmt: skip
+        if key not in DEFAULT_OBJECTIVES + DEFAULT_CONSTRAINTS:
+            valid = ", ".join(("levels",) + DEFAULT_OBJECTIVES + DEFAULT_CONSTRAINTS)
+            raise TaskFileError(path, f"stack.{key}", f"not an element of the default stack;"
+                                f" valid keys: {valid}")  # fmt: skip
+    blocks = tuple(
+        _element("objective" if n in DEFAULT_OBJECTIVES else "constraint", n, b, path, True)
+        for n, b in table.items()
+    )
+    return StackSpec((), (), blocks=blocks)
 
 
 def parse_stack(table: Any, path: object) -> StackSpec:
@@ -188,7 +235,7 @@ def parse_stack(table: Any, path: object) -> StackSpec:
     if not isinstance(table, dict):
         raise TaskFileError(path, "stack", "must be a table")
     if "levels" not in table:
-        raise TaskFileError(path, "stack.levels", "missing (an array of levels, each an array)")
+        return _default_blocks(table, path)
     raw = table["levels"]
     if not isinstance(raw, list) or not raw:
         raise TaskFileError(path, "stack.levels", "must be a non-empty array of levels")
