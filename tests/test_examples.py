@@ -100,3 +100,40 @@ def test_the_user_side_tests_pass_on_the_installed_package(installed_example):
     )
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     assert "3 passed" in run.stdout
+
+
+PARKING = PROJECT_DIR / "examples" / "handle_parking"
+
+
+@pytest.fixture
+def handle_pose(monkeypatch):
+    """examples/handle_parking's objective, registered from Python as a user would."""
+    from wmm_qp.control.stack import register_objective, unregister
+
+    monkeypatch.syspath_prepend(str(PARKING))
+    from wmm_handle_parking import HandlePose
+
+    register_objective("handle_pose", HandlePose)
+    yield HandlePose
+    unregister("handle_pose")
+
+
+def test_a_new_objective_on_any_frame_is_one_file_of_at_most_forty_lines():
+    assert len((PARKING / "wmm_handle_parking.py").read_text().splitlines()) <= 40
+
+
+def test_the_parking_objective_brings_the_handle_frame_to_its_task_file_target(handle_pose):
+    from wmm_qp.task import load_task
+    from wmm_qp.testing import make
+
+    ctrl = make("hqp", solver="daqp-hier", stack=load_task(PARKING / "park.toml").stack)
+    park = ctrl.stack.levels[0][0]
+    assert isinstance(park, handle_pose) and park.options.position_world_m == (0.7, 0.1, 0.75)
+    q, dt = ctrl.robot.params.configuration("q_feae"), ctrl.dt_s
+    for _ in range(400):  # the kinematic robot: q follows the command exactly
+        out = ctrl.step(q, np.zeros(6), np.zeros(3))
+        assert out.status in ("ok", "primary_stuck") and not out.qp_failed
+        q = q + out.dq * dt
+    c = ctrl.configuration_at(q, np.zeros(6), np.zeros(3))
+    assert np.linalg.norm(c.frame_position_world_m("handle") - [0.7, 0.1, 0.75]) < 1e-3
+    assert np.linalg.norm(c.frame_rotation("handle") - np.eye(3)) < 1e-2

@@ -280,3 +280,57 @@ def test_parse_stack_keeps_only_the_options_given():
     assert (e.name, e.type, e.params, e.weight) == ("c", "joint_centring", {"gain": 2.0}, 4.0)
     assert spec.as_table()["levels"][1][0] == {"name": "c", "type": "joint_centring",
                                                "gain": 2.0, "weight": 4.0}  # fmt: skip
+
+
+def test_solve_stack_at_the_controllers_configuration_gives_its_command(robot):
+    ctrl = make("hqp", robot=robot, solver="daqp-hier")
+    rng = np.random.default_rng(5)
+    statuses = set()
+    for _ in range(20):
+        q = robot.params.configuration("q_feae") + rng.normal(0, 0.05, robot.nq)
+        dx_r, f = rng.normal(0, 0.05, 6), np.array([0.0, 0.0, -rng.uniform(0, 40)])
+        ctrl.reset()
+        out = ctrl.step(q, dx_r, f)
+        # the configuration the tick read, the stack with the target it was given
+        sol = solve_stack(ctrl.configuration, ctrl.stack, ctrl.dt_s, make_backend("daqp-hier"))
+        assert np.array_equal(sol.dq, out.dq) and sol.status == out.status
+        assert len(sol.levels) == len(ctrl.stack.levels)
+        if sol.status == "ok":
+            assert set(sol.levels) <= {"solved", "empty"} and sol.levels[0] == "solved"
+        statuses.add(out.status)
+    assert "ok" in statuses
+
+
+def _element_of(ctrl, name):
+    every = [o for lv in ctrl.stack.levels for o in lv] + ctrl.stack.constraints
+    return next((e for e in every if e.name == name), None)
+
+
+@pytest.mark.parametrize(
+    ("body", "name", "check"),
+    [  # an option of the default stack's element, its weight, its removal
+     ("[stack.torque]\nmargin = 0.9", "torque", lambda e: e.margin == 0.9),
+     ("[stack.feae]\nweight = 2.0", "feae", lambda e: e.weight == 2.0),
+     ("[stack.collision]\nenabled = false", "collision", lambda e: e is None),
+     # an option of a declared stack's element, by its type's name
+     ('[stack]\nlevels = [["ee_velocity"], ["centre"]]\n[stack.centre]\ntype = "joint_centring"'
+      "\ngain = 2.0", "centre", lambda e: e.gain == 2.0)],
+)  # fmt: skip
+def test_an_elements_option_set_in_a_task_file_reaches_the_element(tmp_path, robot, body, name,
+                                                                   check):  # fmt: skip
+    task = load_task(_write(tmp_path, "duration_s = 0.5\n" + body + "\n"))
+    ctrl = make("hqp", robot=robot, stack=task.stack)
+    assert check(_element_of(ctrl, name))
+
+
+def test_an_elements_options_from_python_are_checked_as_a_task_files_are(tmp_path, robot):
+    from wmm_qp.control.constraints import TorqueLimit
+
+    lim = TorqueLimit(robot, TorqueLimit.Options(margin=0.9))
+    task = load_task(_write(tmp_path, "duration_s = 0.5\n[stack.torque]\nmargin = 0.9\n"))
+    from_file = _element_of(make("hqp", robot=robot, stack=task.stack), "torque")
+    assert np.array_equal(lim.tau_max_nm, from_file.tau_max_nm)
+    with pytest.raises(ValueError, match="margin: must be <= 1.0"):
+        TorqueLimit.Options(margin=1.5)
+    with pytest.raises(TaskFileError, match=r"stack\.torque\.margin: must be <= 1\.0"):
+        load_task(_write(tmp_path, "duration_s = 0.5\n[stack.torque]\nmargin = 1.5\n"))

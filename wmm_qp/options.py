@@ -198,7 +198,9 @@ class CheckedOptions:
             def fail(reason: str, name: str = f.name) -> None:
                 raise ValueError(f"{name}: {reason}")
 
-            coerce(getattr(self, f.name), f.default, dict(f.metadata), fail)
+            value = getattr(self, f.name)
+            value = list(value) if isinstance(value, tuple) else value  # as TOML gives it
+            coerce(value, f.default, dict(f.metadata), fail)
         check = getattr(self, "validate", None)
         if check is not None:  # cross-field rules
             check()
