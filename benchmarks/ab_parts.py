@@ -31,8 +31,8 @@ from wmm_qp_old.control.constraints import AccelerationTorqueLimit as OldAccel
 from wmm_qp_old.robot import RobotModel as OldRobotModel
 from wmm_qp_old.sim import MujocoPlant as OldPlant
 
+import wmm_qp.control.configuration as new_state
 import wmm_qp.control.feae as new_feae
-import wmm_qp.control.state as new_state
 from wmm_qp.control.constraints import AccelerationTorqueLimit as NewAccel
 from wmm_qp.robot import RobotModel
 from wmm_qp.sim import MujocoPlant
@@ -43,11 +43,12 @@ rng = np.random.default_rng(0)
 qs = [new.q0 + np.r_[rng.normal(0, 0.1, 3), rng.normal(0, 0.2, 7)] for _ in range(200)]
 fs = [rng.normal(0, 20, 3) for _ in qs]
 kin_new, kin_old = new_state.Kinematics(new), old_state.Kinematics(old)
-placements = [kin_new.jacobian(q) for q in qs]
+placements = [kin_new.jacobian(q, kin_new.frame_id) for q in qs]
 feae_new, feae_old = new_feae.Feae(new), old_feae.Feae(old)
-accel_new, accel_old = NewAccel(new, margin=0.8), OldAccel(old, margin=0.8)
+accel_new, accel_old = NewAccel(new, NewAccel.Options(margin=0.8)), OldAccel(old, margin=0.8)
 states = [
-    types.SimpleNamespace(dq_prev=rng.normal(0, 0.3, 10), tau_s_nm=rng.normal(0, 20, 7)) for _ in qs
+    types.SimpleNamespace(dq_prev=dq, dq=dq, tau_servo_nm=rng.normal(0, 20, 7))
+    for dq in (rng.normal(0, 0.3, 10) for _ in qs)
 ]
 plant_new, plant_old = MujocoPlant(new, new.q0), OldPlant(old, old.q0)
 # wheel and joint commands, a few of them saturating the servo
@@ -70,7 +71,7 @@ parts = {
     ),
     "AccelerationTorqueLimit.compute": (
         lambda k: accel_old.compute(states[k]),
-        lambda k: accel_new.compute(states[k]),
+        lambda k: accel_new.compute(states[k], 0.01),
     ),
     "MujocoPlant._physics_step": (
         lambda k: plant_step(plant_old, k),

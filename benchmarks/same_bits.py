@@ -3,8 +3,9 @@
 Each task file in ``tasks/`` (the campaign base tasks and the live task excepted: they are
 not experiments of their own, but may be named) is run with ``wmm-qp run TASK --json`` once
 on the old commit's tree (``git archive``, ``PYTHONPATH`` on it, its own copy of the task
-file) and once on the working tree, two at a time. Both recordings are read back and every run-log column is compared bit for bit,
-except the wall-clock ones (``solve_time_us``, ``tick_time_us``). Printed per task:
+file) and once on the working tree, two at a time. Both recordings are read back and
+every run-log column is compared bit for bit, except the wall-clock ones
+(``solve_time_us``, ``tick_time_us``). Printed per task:
 ``same`` or the columns that differ with their largest absolute difference; the exit code
 is 1 when any task differs.
 

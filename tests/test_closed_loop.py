@@ -139,8 +139,10 @@ def test_a_rated_load_readies_the_arm_from_q0_so_a_quick_28n_payload_does_not_sa
         q0=robot.params.configuration("q0"),
         duration_s=4.0,
         forces=load,
-        stack={"torque_headroom": {"rated_load_n": rated_load_n},
-               "acceleration_torque": {"margin": 0.8}},
+        stack={
+            "torque_headroom": {"rated_load_n": rated_load_n},
+            "acceleration_torque": {"margin": 0.8},
+        },
     )
     m = run_task(task, robot=robot).metrics
     if rated_load_n:

@@ -6,6 +6,7 @@ the same bounds as stacking each constraint's ``compute`` into new arrays (also 
 import numpy as np
 import pytest
 
+from wmm_qp.control.configuration import Configuration, Kinematics
 from wmm_qp.control.constraints import (
     AccelerationTorqueLimit,
     JointPositionLimit,
@@ -16,7 +17,6 @@ from wmm_qp.control.constraints import (
 )
 from wmm_qp.control.stack import BoundAssembler, Inequalities, Names
 from wmm_qp.control.stack.constraint import ADMIT_PREVIOUS, Constraint
-from wmm_qp.control.configuration import Configuration, Kinematics
 from wmm_qp.testing import random_configuration
 
 DT = 0.01

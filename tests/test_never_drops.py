@@ -88,8 +88,8 @@ def test_a_low_obstacle_stops_the_handle_without_a_jump_or_a_saturated_joint(
 def test_the_load_envelope_rows_are_the_static_torque_with_the_rated_load_and_hold_a_broken_row(
     robot,
 ):
-    from wmm_qp.control.constraints import LoadEnvelope
     from wmm_qp.control.configuration import Configuration, Kinematics
+    from wmm_qp.control.constraints import LoadEnvelope
 
     env = LoadEnvelope(robot)
     assert env.load_n == robot.params.rated_support_load_n > 0

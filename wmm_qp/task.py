@@ -19,8 +19,8 @@ segments; ``[[obstacles]]`` the surroundings (:class:`wmm_qp.robot.obstacle.Obst
 ``[stack]``
 (optional) declares the controller's stack of objectives and constraints, or without
 ``levels`` sets the options of the default stack's elements
-(:mod:`wmm_qp.control.stack.spec`). Every error is a one-line :class:`TaskFileError` naming the file and the
-dotted key.
+(:mod:`wmm_qp.control.stack.spec`). Every error is a one-line :class:`TaskFileError`
+naming the file and the dotted key.
 
 A scene that cannot be is refused as well (:func:`check_scene`): an obstacle that
 overlaps the robot where it starts (its name and how deep), a start outside a joint's

@@ -25,6 +25,7 @@ from wmm_qp.compiled import M, V, kernel
 from wmm_qp.errors import UnknownChoiceError
 from wmm_qp.robot.model import N_BASE
 
+
 class cached_property:  # noqa: N801 - reads like functools' (which takes a lock per read)
     """Computed on first read, then a plain attribute of the instance."""
 

@@ -19,8 +19,8 @@ import numpy as np
 
 from wmm_qp.compiled import F8, V, kernel
 from wmm_qp.control.config import ControllerConfig
-from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
 from wmm_qp.control.configuration import Configuration, Kinematics
+from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
 from wmm_qp.control.solve import StackSolution
 from wmm_qp.control.stack import BoundSet, BuildContext, StackSpec, build_stack, stack_for
 from wmm_qp.control.status import FALLBACK

@@ -192,9 +192,7 @@ def _forced_error(configuration, stack: Stack, level, primary, bounds: BoundSet,
         _forced_backend = DaqpDirectBackend()
     hard = HardConstraints(bounds.G, bounds.h, bounds.lb, bounds.ub)
     try:
-        dq_alone = least_squares(
-            _forced_backend, A1, b1, hard, settings.regularisation, "alone"
-        )
+        dq_alone = least_squares(_forced_backend, A1, b1, hard, settings.regularisation, "alone")
     except SolverError:
         return None
     return stack.primary.error(configuration, dq_alone)

@@ -41,6 +41,7 @@ class JointAccelerationLimit(Constraint):
 
     softening = ADMIT_PREVIOUS
     actuator_limit = True
+
     @dataclass(frozen=True)
     class Options(CheckedOptions):
         scale: float = option(

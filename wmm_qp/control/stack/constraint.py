@@ -38,8 +38,8 @@ import numpy as np
 from wmm_qp.control.stack.objective import NoOptions
 
 if TYPE_CHECKING:
-    from wmm_qp.control.stack.context import BuildContext
     from wmm_qp.control.configuration import Configuration
+    from wmm_qp.control.stack.context import BuildContext
 
 NO_WORSE = "no_worse"
 ADMIT_PREVIOUS = "admit_previous"

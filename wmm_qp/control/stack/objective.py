@@ -28,8 +28,8 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 if TYPE_CHECKING:
-    from wmm_qp.control.stack.context import BuildContext
     from wmm_qp.control.configuration import Configuration
+    from wmm_qp.control.stack.context import BuildContext
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,9 +69,7 @@ class Objective(abc.ABC):
         return A @ dq - b
 
     @classmethod
-    def from_params(
-        cls, ctx: BuildContext, weight: float | None = None, **params
-    ) -> Objective:
+    def from_params(cls, ctx: BuildContext, weight: float | None = None, **params) -> Objective:
         """The objective a task file describes: ``cls(robot, Options(**params),
         weight=weight)``, or ``cls(robot, weight=weight)`` for a type without options."""
         if cls.Options is NoOptions:

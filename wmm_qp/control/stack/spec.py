@@ -217,8 +217,8 @@ def _default_blocks(table: dict, path: object) -> StackSpec:
     """A ``[stack]`` table without levels: blocks for the default stack's elements."""
     for key in table:
         if key == "constraints":
-            raise TaskFileError(path, "stack.constraints", "needs levels (without them the"
-                                " stack is the default one; its blocks set its elements)")  # fmt: skip
+            reason = "needs levels (without, the stack is the default one: blocks set it)"
+            raise TaskFileError(path, "stack.constraints", reason)
         if key not in DEFAULT_OBJECTIVES + DEFAULT_CONSTRAINTS:
             valid = ", ".join(("levels",) + DEFAULT_OBJECTIVES + DEFAULT_CONSTRAINTS)
             raise TaskFileError(path, f"stack.{key}", f"not an element of the default stack;"
