@@ -11,6 +11,7 @@ from wmm_qp.control import ControllerConfig, make_controller
 from wmm_qp.control.feae import FeaeConfig
 from wmm_qp.control.qp import QpProblem, available_solvers, make_backend
 from wmm_qp.control.qp.proxsuite_dense import ProxsuiteDenseBackend
+from wmm_qp.control.stack import parse_stack
 from wmm_qp.errors import SolverError, UnknownChoiceError
 
 SOLVERS = available_solvers()
@@ -90,11 +91,10 @@ def test_every_backend_gives_the_same_hqp_command_with_bounds_active(robot):
     # The load envelope is off: q0 breaks its rows (held at 0), and with every arm joint
     # at its acceleration box the first level's optimum is a degenerate vertex on which
     # qpsolvers' proxsuite reports no solution (the others agree; RELIABILITY.md)
-    cfg = {"load_envelope": False}
+    no_envelope = parse_stack({"load_envelope": {"enabled": False}}, "<test>")
     for name in (s for s in SOLVERS if s != "daqp-hier"):
-        ctrl = make_controller(
-            ControllerConfig(kind="hqp", solver=name, **cfg), FeaeConfig(), robot, 0.01
-        )
+        cfg = ControllerConfig(kind="hqp", solver=name)
+        ctrl = make_controller(cfg, FeaeConfig(), robot, 0.01, stack=no_envelope)
         out = ctrl.step(q, dx_r, np.zeros(3))
         assert out.status == "primary_stuck", name
         outs[name] = out.dq

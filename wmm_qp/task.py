@@ -44,7 +44,7 @@ from wmm_qp import tomlfile
 from wmm_qp.control.admittance import AdmittanceConfig
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae import FeaeConfig
-from wmm_qp.control.stack.spec import StackSpec, parse_stack, refuse_moved
+from wmm_qp.control.stack.spec import StackSpec, parse_stack, refuse_moved, with_blocks
 from wmm_qp.control.support import SupportConfig
 from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError, WmmError
 from wmm_qp.estimation.config import ObserverConfig
@@ -155,12 +155,13 @@ class Task:
     def with_overrides(self, **sections: dict[str, Any] | Any) -> Task:
         """A copy with top-level fields replaced, or section options updated from a dict:
         ``task.with_overrides(controller={"kind": "pinv"}, duration_s=5.0)``. Section
-        values are validated like the file's."""
+        values are validated like the file's. A ``stack`` dict with levels replaces the
+        stack; one without updates the default stack's blocks."""
         changes: dict[str, Any] = {}
         where = self.path or "<overrides>"
         for key, value in sections.items():
             if key == "stack" and isinstance(value, dict):
-                changes[key] = parse_stack(value, where)
+                changes[key] = with_blocks(self.stack, parse_stack(value, where))
             elif key in SECTIONS and isinstance(value, dict):
                 if key == "controller":
                     refuse_moved(value, where)

@@ -156,6 +156,21 @@ def default_stack(kind: str, blocks: tuple[ElementSpec, ...] = ()) -> StackSpec:
 _ON = ElementSpec("", "")
 
 
+def with_blocks(spec: StackSpec | None, given: StackSpec) -> StackSpec:
+    """``given`` over ``spec``: a declared one replaces it; blocks for the default stack
+    update its blocks, element by element (options merged, weight and enabled replaced)."""
+    if given.declared or spec is None or spec.declared:
+        return given
+    merged = {b.name: b for b in spec.blocks}
+    for b in given.blocks:
+        old = merged.get(b.name)
+        if old is not None:
+            weight = b.weight if b.weight is not None else old.weight
+            b = dataclasses.replace(b, params={**old.params, **b.params}, weight=weight)
+        merged[b.name] = b
+    return StackSpec((), (), blocks=tuple(merged.values()))
+
+
 def stack_for(spec: StackSpec | None, kind: str) -> StackSpec:
     """The stack a controller of ``kind`` solves: a declared one as it is, else the
     default one with the spec's blocks."""
