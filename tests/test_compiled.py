@@ -82,7 +82,7 @@ def test_no_kernel_is_compiled_or_loaded_during_a_run(counts):
 def test_the_tick_kernels_are_compiled_at_import(counts):
     declared = counts["declared"]
     for name in (
-        "wmm_qp.control.hqp._clipped",
+        "wmm_qp.control.solve._clipped",
         "wmm_qp.control.feae._feae_terms",
         "wmm_qp.control.qp.levels._on_free_directions",
         "wmm_qp.estimation.ndob._ndob_step",

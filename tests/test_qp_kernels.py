@@ -161,7 +161,7 @@ def test_stacked_weighted_rows_equal_np_vstack():
 
 
 def test_the_clipped_command_and_its_worst_row_equal_the_numpy_formula():
-    from wmm_qp.control.hqp import _clipped
+    from wmm_qp.control.solve import _clipped
 
     for m_g in (0, 9):
         hard = _random_hard(m_g=m_g)

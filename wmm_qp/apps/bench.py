@@ -373,15 +373,16 @@ class PeerProblem(Candidate):
 
 def mink_params(robot, solver: str) -> dict:
     """``MinkTick``'s parameters from the controller's defaults (JSON-ready)."""
-    from wmm_qp.control.config import ControllerConfig
+    from wmm_qp.control.config import EE_SHARED_LEVEL_WEIGHT, ControllerConfig
+    from wmm_qp.control.constraints import JointPositionLimit
 
-    cfg = ControllerConfig()
+    cfg, limit = ControllerConfig(), JointPositionLimit.Options()
     return {
         "dt_s": CONTROL_DT_S,
         "K_x": cfg.K_x,
-        "w_task": cfg.wqp_task_weight,
-        "limit_gain": cfg.joint_limit_gain,
-        "limit_margin_rad": cfg.joint_limit_margin_rad,
+        "w_task": EE_SHARED_LEVEL_WEIGHT,
+        "limit_gain": limit.gain,
+        "limit_margin_rad": limit.margin_rad,
         "dq_max": {
             k: float(v)
             for k, v in zip(robot.params.arm_joints, robot.params.dq_max_rad_s, strict=True)

@@ -6,11 +6,11 @@ on the controller's configuration, with the backend it keeps (its warm starts).
 
     min  w ||J dq - dx_r||^2 + w_h ||A_h dq - b_h||^2 + (dq - dq_N)^T W (dq - dq_N)
 
-(w = ``wqp_task_weight``, w_h = ``wqp_headroom_weight``). With no bound active its
-minimiser is (w J^T J + W)^-1 (w J^T dx_r + W dq_N): it tends to eq. 2 as w grows; its
-end-effector error J dq - dx_r = -(I + w J W^-1 J^T)^-1 (dx_r - J dq_N) is of order
-1/(w sigma_min^2) relative (sigma_min: J's smallest singular value), about 1e-4..1e-3 here
-with w = 1e4. The strict hqp has no such error.
+(w = ``[stack.ee_velocity] weight``, 1e4; w_h = ``[stack.torque_headroom] weight``, 100).
+With no bound active its minimiser is (w J^T J + W)^-1 (w J^T dx_r + W dq_N): it tends
+to eq. 2 as w grows; its end-effector error J dq - dx_r = -(I + w J W^-1 J^T)^-1 (dx_r -
+J dq_N) is of order 1/(w sigma_min^2) relative (sigma_min: J's smallest singular value),
+about 1e-4..1e-3 here with w = 1e4. The strict hqp has no such error.
 """
 
 from __future__ import annotations
