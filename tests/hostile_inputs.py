@@ -3,8 +3,8 @@ each run through the command line in this process, with its outcome classified.
 
 A case passes when the command either refuses it in one ``error:`` line that names the
 file or the ``--set`` item (exit 2), or runs it cleanly (exit 0, or 1 with its one line
-saying the simulated robot diverged); a traceback, any other exit code, more lines, or a
-case that outlasts ``CASE_TIMEOUT_S`` fails. Everything is drawn from one seed.
+saying the simulated robot diverged, or 5 with the safety stop's lines); a traceback, any
+other exit code, more lines, or a case that outlasts ``CASE_TIMEOUT_S`` fails. Everything is drawn from one seed.
 
 ``python tests/hostile_inputs.py --cases 2000 --seed 1`` prints a summary (RELIABILITY.md).
 """
@@ -207,6 +207,9 @@ def _judge(rc: int | None, lines: list[str], task: Path, case: Case) -> str | No
     if rc == 1:
         ok = len(lines) == 1 and "diverged" in lines[0]
         return None if ok else "exit 1 without the one line of a diverged robot"
+    if rc == 5:  # a safety stop held the robot (an implausible force): its closing line
+        ok = any(ln.startswith("run ended after") and "safety stop" in ln for ln in lines)
+        return None if ok else "exit 5 without the safety stop's closing line"
     if rc != 2:
         return f"exit {rc}"
     if len(lines) != 1:
