@@ -4,7 +4,8 @@ each run through the command line in this process, with its outcome classified.
 A case passes when the command either refuses it in one ``error:`` line that names the
 file or the ``--set`` item (exit 2), or runs it cleanly (exit 0, or 1 with its one line
 saying the simulated robot diverged, or 5 with the safety stop's lines); a traceback, any
-other exit code, more lines, or a case that outlasts ``CASE_TIMEOUT_S`` fails. Everything is drawn from one seed.
+other exit code, more lines, or a case that outlasts ``CASE_TIMEOUT_S`` fails. Everything
+is drawn from one seed.
 
 ``python tests/hostile_inputs.py --cases 2000 --seed 1`` prints a summary (RELIABILITY.md).
 """
