@@ -39,7 +39,7 @@ def _hand(model, q, offset_m, **costs) -> mink.FrameTask:
 
 
 def _level(robot, tasks) -> list[MinkTask]:
-    return [MinkTask(robot, t, name=f"task{i}") for i, t in enumerate(tasks)]
+    return [MinkTask(robot, t, dt_s=DT_S, name=f"task{i}") for i, t in enumerate(tasks)]
 
 
 @pytest.mark.parametrize("solver", ["daqp-hier", "proxsuite"])
@@ -67,7 +67,7 @@ def test_a_level_of_mink_tasks_gives_the_command_of_mink_solve_ik(wmm_robot, mod
 
 
 def _residual(objective: MinkTask, ctrl, q, dq) -> float:
-    A, b = objective.rows(ctrl.state_at(q, np.zeros(6), np.zeros(3)))
+    A, b = objective.rows(ctrl.configuration_at(q, np.zeros(6), np.zeros(3)))
     return float(np.linalg.norm(A @ dq - b))
 
 
@@ -77,10 +77,10 @@ def test_a_strict_frame_task_keeps_its_optimum_under_a_posture_task(wmm_robot, m
     q = wmm_robot.q0.copy()
     frame = _hand(model, q, [0.02, 0.0, -0.02], position_cost=1.0, orientation_cost=1.0,
                   gain=0.05)  # fmt: skip
-    hand = MinkTask(wmm_robot, frame)
+    hand = MinkTask(wmm_robot, frame, dt_s=DT_S)
     target = mink.PostureTask(model, cost=[0.0] * 3 + [1.0] * 7, gain=0.01)
     target.set_target(wmm_robot.params.configuration("q_feae"))
-    posture = MinkTask(wmm_robot, target)
+    posture = MinkTask(wmm_robot, target, dt_s=DT_S)
     bounds = [JointSpeedLimit(wmm_robot), WheelSpeedLimit(wmm_robot)]
     alone = make("hqp", stack=Stack([[hand]], bounds))
     strict = make("hqp", stack=Stack([[hand], [posture]], bounds))
@@ -118,7 +118,7 @@ def test_mink_collision_limit_keeps_the_handle_off_the_chassis(wmm_robot, model)
                                                  minimum_distance_from_collisions=0.02,
                                                  collision_detection_distance=0.1)  # fmt: skip
             constraints.append(MinkLimit(wmm_robot, limit))
-        ctrl = make("hqp", stack=Stack([[MinkTask(wmm_robot, hand)]], constraints))
+        ctrl = make("hqp", stack=Stack([[MinkTask(wmm_robot, hand, dt_s=DT_S)]], constraints))
         q, d_min = wmm_robot.q0.copy(), np.inf
         for _ in range(300):
             q = q + ctrl.step(q, np.zeros(6), np.zeros(3)).dq * DT_S
@@ -155,9 +155,9 @@ def test_a_mink_model_of_other_joints_is_refused_with_the_joints_it_needs(wmm_ro
     with pytest.raises(WmmError, match="base_x, base_y, base_yaw, joint_1.*this one has j"):
         MinkLimit(wmm_robot, mink.ConfigurationLimit(other))
     with pytest.raises(WmmError, match="base_x, base_y, base_yaw, joint_1.*this one has j"):
-        MinkTask(wmm_robot, mink.PostureTask(other, cost=1.0), model=other)
+        MinkTask(wmm_robot, mink.PostureTask(other, cost=1.0), dt_s=DT_S, model=other)
     with pytest.raises(TypeError, match="not a mink task"):
-        MinkTask(wmm_robot, JointSpeedLimit(wmm_robot))
+        MinkTask(wmm_robot, JointSpeedLimit(wmm_robot), dt_s=DT_S)
 
 
 def test_the_example_task_names_mink_elements_and_runs_closed_loop(wmm_robot):

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 
 from wmm_qp.control.objectives import JointCentring
+from wmm_qp.control.qp import make_backend
 from wmm_qp.control.registry import lookup, register_constraint, register_objective, unregister
-from wmm_qp.control.stack import Constraint, Inequalities, Names, Objective
+from wmm_qp.control.solve import solve_stack
+from wmm_qp.control.stack import Constraint, Inequalities, Names, Objective, Stack
 from wmm_qp.control.stack_spec import default_stack, parse_stack
 from wmm_qp.errors import TaskFileError, UnknownChoiceError
 from wmm_qp.options import option
@@ -32,15 +34,15 @@ def _write(tmp_path, body: str):
     return path
 
 
-def test_the_default_stack_is_the_one_the_controller_options_describe():
-    from wmm_qp.control.config import ControllerConfig
+def test_the_default_stack_is_the_kinds_and_its_blocks_set_take_out_or_weigh_its_elements():
+    from wmm_qp.control.stack_spec import HEADROOM_DAMPING
 
-    spec = default_stack(ControllerConfig())
+    spec = default_stack("hqp")
     assert [[e.name for e in lv] for lv in spec.levels] == [
         ["ee_velocity"],
         ["torque_headroom", "feae"],
     ]
-    assert spec.levels[1][1].weight == ControllerConfig().headroom_damping
+    assert spec.levels[1][1].weight == HEADROOM_DAMPING
     assert [c.name for c in spec.constraints] == [
         "joint_position",
         "joint_speed",
@@ -52,13 +54,15 @@ def test_the_default_stack_is_the_one_the_controller_options_describe():
         "wheel_acceleration",
         "collision",
     ]
-    assert "collision" not in [
-        c.name for c in default_stack(ControllerConfig(collision=False)).constraints
-    ]
-    undamped = default_stack(ControllerConfig(headroom_damping=0.0))
-    assert len(undamped.levels) == 3  # the headroom as a level of its own
-    wqp = default_stack(ControllerConfig(kind="wqp"))
-    assert len(wqp.levels) == 1 and wqp.levels[0][0].weight == ControllerConfig().wqp_task_weight
+    blocks = parse_stack({"collision": {"enabled": False}, "torque": {"margin": 0.9},
+                          "feae": {"weight": 2.0}}, "<test>").blocks  # fmt: skip
+    given = default_stack("hqp", blocks)
+    assert "collision" not in [c.name for c in given.constraints]
+    torque = next(c for c in given.constraints if c.name == "torque")
+    assert torque.params == {"load_rate": True, "margin": 0.9}
+    assert given.levels[1][1].weight == 2.0
+    wqp = default_stack("wqp")
+    assert len(wqp.levels) == 1 and wqp.levels[0][0].weight is None  # its type's, 1e4
 
 
 def test_a_declared_stack_equal_to_the_default_gives_the_same_commands(robot):
@@ -81,20 +85,20 @@ def test_a_declared_stack_equal_to_the_default_gives_the_same_commands(robot):
 
 def test_the_three_level_task_keeps_the_first_two_levels_and_centres_the_joints(robot):
     task = load_task(THREE).with_overrides(duration_s=6.0)
-    spec = task.stack
-    two = make("hqp", robot=robot, solver="daqp-hier",
-               stack={"levels": [["ee_velocity"], ["feae_climb"]],
-                      "constraints": [c.name for c in spec.constraints]})  # fmt: skip
     pipe = Pipeline(task, robot)
     sim = Simulation(pipe)
     three = pipe.controller
+    # the same objects without the third level, solved at the very same configurations
+    two = Stack(three.stack.levels[:2], three.stack.constraints)
+    backend = make_backend("daqp-hier")
     centring = next(o for o in three.stack.levels[2])
     log = RunLog(capacity=task.n_ticks)
     compared = improved = 0
     for i in range(task.n_ticks):
         sim.tick(i, log)
-        state = three.state
-        d3, d2 = three.decide(state), two.decide(state)
+        state = three.configuration
+        d3 = three.decide(state)
+        d2 = solve_stack(state, two, three.dt_s, backend, three.cfg)
         if "fallback" in (d3.status, d2.status):
             continue
         levels, _ = three.stack.level_rows(state)
@@ -110,7 +114,7 @@ def test_the_three_level_task_keeps_the_first_two_levels_and_centres_the_joints(
     assert compared > 0.95 * task.n_ticks
     assert improved > 0.5 * compared  # where the null space allows it, it does
     q = log["q"]
-    start, end = centring.error(q[0]), centring.error(q[-1])
+    start, end = centring.distance(q[0]), centring.distance(q[-1])
     without = Simulation(
         Pipeline(
             task.with_overrides(
@@ -126,7 +130,7 @@ def test_the_three_level_task_keeps_the_first_two_levels_and_centres_the_joints(
     # the joints come towards mid-range (FEAE's climb pulls them too: level 2 wins), which
     # they do not without level 3
     assert end < 0.95 * start
-    assert end < 0.9 * centring.error(log2["q"][-1])
+    assert end < 0.9 * centring.distance(log2["q"][-1])
 
 
 class _Heading(Objective):
@@ -136,9 +140,9 @@ class _Heading(Objective):
     class Options:
         gain: float = option(1.0, "yaw rate per rad of heading", unit="1/s", positive=True)
 
-    def __init__(self, robot, gain: float = 1.0, weight: float = 1.0) -> None:
+    def __init__(self, robot, options=None, weight=None) -> None:
         super().__init__(weight)
-        self.gain = gain
+        self.gain = (options or self.Options()).gain
 
     def rows(self, state):
         A = np.zeros((1, state.q.size))
@@ -155,7 +159,7 @@ class _Slow(Constraint):
         self._ub[0] = 0.01
         self._names = tuple(f"{n}_slow" for n in robot.joint_names)
 
-    def compute(self, state):
+    def compute(self, state, dt, out=None):
         return Inequalities(lb=-self._ub, ub=self._ub)
 
     def names(self):
@@ -226,16 +230,18 @@ def test_a_bad_stack_table_gets_a_one_line_error_naming_the_key(tmp_path, body, 
     assert f": {key}:" in str(err.value) and "\n" not in str(err.value)
 
 
-def test_with_a_declared_stack_the_controller_refuses_its_shorthands(tmp_path):
-    path = _write(tmp_path, """
-        [controller]
-        torque_margin = 0.9
-        [stack]
-        levels = [["ee_velocity"], ["feae"]]
-        constraints = ["torque"]
-    """)  # fmt: skip
-    with pytest.raises(TaskFileError, match=r"controller\.torque_margin: .*\[stack\]"):
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [("torque_margin = 0.9", "[stack.torque] margin"),
+     ("rated_load_n = 30.0", "[stack.torque_headroom] rated_load_n"),
+     ("collision = false", "[stack.collision] enabled")],
+)  # fmt: skip
+def test_an_option_that_moved_to_the_stack_is_refused_with_its_new_name(tmp_path, old, new):
+    path = _write(tmp_path, f"[controller]\n{old}\n")
+    with pytest.raises(TaskFileError) as err:
         load_task(path)
+    assert f"moved to the stack: set {new}" in str(err.value)
+    assert "\n" not in str(err.value)
 
 
 def test_wqp_refuses_a_stack_of_several_levels(robot):
@@ -255,11 +261,11 @@ def test_a_python_stack_with_joint_centring_centres_where_the_null_space_allows(
     q = robot.q0.copy()
     ref.reset(q)
     centring = JointCentring(robot)
-    before = centring.error(q)
+    before = centring.distance(q)
     for _ in range(200):  # hold the end effector, the joints move toward mid-range
         out = ctrl.step(q, ref.twist(q), np.zeros(3))
         q = q + out.dq * 0.01
-    assert centring.error(q) < 0.8 * before
+    assert centring.distance(q) < 0.8 * before
     assert np.linalg.norm(robot.fk(q)[0] - ref.x_d_m) < 1e-3
 
 
@@ -270,3 +276,57 @@ def test_parse_stack_keeps_only_the_options_given():
     assert (e.name, e.type, e.params, e.weight) == ("c", "joint_centring", {"gain": 2.0}, 4.0)
     assert spec.as_table()["levels"][1][0] == {"name": "c", "type": "joint_centring",
                                                "gain": 2.0, "weight": 4.0}  # fmt: skip
+
+
+def test_solve_stack_at_the_controllers_configuration_gives_its_command(robot):
+    ctrl = make("hqp", robot=robot, solver="daqp-hier")
+    rng = np.random.default_rng(5)
+    statuses = set()
+    for _ in range(20):
+        q = robot.params.configuration("q_feae") + rng.normal(0, 0.05, robot.nq)
+        dx_r, f = rng.normal(0, 0.05, 6), np.array([0.0, 0.0, -rng.uniform(0, 40)])
+        ctrl.reset()
+        out = ctrl.step(q, dx_r, f)
+        # the configuration the tick read, the stack with the target it was given
+        sol = solve_stack(ctrl.configuration, ctrl.stack, ctrl.dt_s, make_backend("daqp-hier"))
+        assert np.array_equal(sol.dq, out.dq) and sol.status == out.status
+        assert len(sol.levels) == len(ctrl.stack.levels)
+        if sol.status == "ok":
+            assert set(sol.levels) <= {"solved", "empty"} and sol.levels[0] == "solved"
+        statuses.add(out.status)
+    assert "ok" in statuses
+
+
+def _element_of(ctrl, name):
+    every = [o for lv in ctrl.stack.levels for o in lv] + ctrl.stack.constraints
+    return next((e for e in every if e.name == name), None)
+
+
+@pytest.mark.parametrize(
+    ("body", "name", "check"),
+    [  # an option of the default stack's element, its weight, its removal
+     ("[stack.torque]\nmargin = 0.9", "torque", lambda e: e.margin == 0.9),
+     ("[stack.feae]\nweight = 2.0", "feae", lambda e: e.weight == 2.0),
+     ("[stack.collision]\nenabled = false", "collision", lambda e: e is None),
+     # an option of a declared stack's element, by its type's name
+     ('[stack]\nlevels = [["ee_velocity"], ["centre"]]\n[stack.centre]\ntype = "joint_centring"'
+      "\ngain = 2.0", "centre", lambda e: e.gain == 2.0)],
+)  # fmt: skip
+def test_an_elements_option_set_in_a_task_file_reaches_the_element(tmp_path, robot, body, name,
+                                                                   check):  # fmt: skip
+    task = load_task(_write(tmp_path, "duration_s = 0.5\n" + body + "\n"))
+    ctrl = make("hqp", robot=robot, stack=task.stack)
+    assert check(_element_of(ctrl, name))
+
+
+def test_an_elements_options_from_python_are_checked_as_a_task_files_are(tmp_path, robot):
+    from wmm_qp.control.constraints import TorqueLimit
+
+    lim = TorqueLimit(robot, TorqueLimit.Options(margin=0.9))
+    task = load_task(_write(tmp_path, "duration_s = 0.5\n[stack.torque]\nmargin = 0.9\n"))
+    from_file = _element_of(make("hqp", robot=robot, stack=task.stack), "torque")
+    assert np.array_equal(lim.tau_max_nm, from_file.tau_max_nm)
+    with pytest.raises(ValueError, match="margin: must be <= 1.0"):
+        TorqueLimit.Options(margin=1.5)
+    with pytest.raises(TaskFileError, match=r"stack\.torque\.margin: must be <= 1\.0"):
+        check_task(load_task(_write(tmp_path, "duration_s = 0.5\n[stack.torque]\nmargin = 1.5\n")))

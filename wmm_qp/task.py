@@ -20,10 +20,10 @@ Tables ``[controller] [feae] [admittance] [observer] [plant] [realism] [faults] 
 hold exactly the options of their config classes; ``[[forces]]`` is a list of force
 segments; ``[[obstacles]]`` the surroundings (:class:`wmm_qp.robot.obstacle.Obstacle`);
 ``[stack]``
-(optional) declares the controller's stack of objectives and constraints
-(:mod:`wmm_qp.control.stack_spec`; without it, the default stack that [controller]
-describes). Every error is a one-line :class:`TaskFileError` naming the file and the
-dotted key.
+(optional) declares the controller's stack of objectives and constraints, or without
+``levels`` sets the options of the default stack's elements
+(:mod:`wmm_qp.control.stack_spec`). Every error is a one-line :class:`TaskFileError`
+naming the file and the dotted key.
 
 Reading a task file loads no solver, no robot model (MuJoCo, pinocchio) and no numeric
 kernel: what needs them is checked where the run is built
@@ -49,7 +49,7 @@ from wmm_qp import tomlfile
 from wmm_qp.control.admittance_config import AdmittanceConfig
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.feae_config import FeaeConfig
-from wmm_qp.control.stack_spec import STACK_SHORTHANDS, StackSpec, parse_stack
+from wmm_qp.control.stack_spec import StackSpec, parse_stack, refuse_moved, with_blocks
 from wmm_qp.control.support_config import SupportConfig
 from wmm_qp.errors import RobotFileError, TaskFileError, UnknownChoiceError
 from wmm_qp.estimation.config import ObserverConfig
@@ -119,7 +119,7 @@ class Task:
     support: SupportConfig = field(default_factory=SupportConfig)
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     forces: ForceSchedule = field(default_factory=ForceSchedule)
-    stack: StackSpec | None = None  # None: the default stack of the [controller] options
+    stack: StackSpec | None = None  # None: the default stack of the controller's kind
     obstacles: tuple[Obstacle, ...] = ()  # the surroundings, world frame
     allow_overload: bool = False  # forces beyond OVERLOAD_FACTOR x the rated load run
     inputs: tuple[Path, ...] = ()  # the files the task names besides the robot's (csv forces)
@@ -136,13 +136,16 @@ class Task:
         ``task.with_overrides(controller={"kind": "pinv"}, duration_s=5.0)``. Section
         values are validated like the file's; what needs the robot's model or the
         solvers (the solver's name among them) where the run is built
-        (:func:`wmm_qp.runtime.task_check.check_task`)."""
+        (:func:`wmm_qp.runtime.task_check.check_task`). A ``stack`` dict with levels
+        replaces the stack; one without updates the default stack's blocks."""
         changes: dict[str, Any] = {}
         where = self.path or "<overrides>"
         for key, value in sections.items():
             if key == "stack" and isinstance(value, dict):
-                changes[key] = parse_stack(value, where)
+                changes[key] = with_blocks(self.stack, parse_stack(value, where))
             elif key in SECTIONS and isinstance(value, dict):
+                if key == "controller":
+                    refuse_moved(value, where)
                 current = dataclasses.asdict(getattr(self, key))
                 table = {k: list(v) if isinstance(v, tuple) else v for k, v in current.items()}
                 table.update(value)
@@ -292,10 +295,8 @@ def load_task(path: str | Path, top_level: dict[str, Any] | None = None) -> Task
             valid = ", ".join(sorted(TOP_LEVEL + tuple(SECTIONS)))
             raise TaskFileError(path, key, f"unknown key; valid keys: {valid}")
     robot_file, robot_params, q0 = _robot_and_q0(data, path)
-    stack = None
-    if "stack" in data:
-        _refuse_shorthands(data.get("controller"), path)
-        stack = parse_stack(data["stack"], path)
+    refuse_moved(data.get("controller"), path)
+    stack = parse_stack(data["stack"], path) if "stack" in data else None
     mode = _string(data, "mode", path, "closed_loop")
     if mode not in MODES:
         raise TaskFileError(path, "mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
@@ -376,21 +377,6 @@ def check_overload(task: Task, robot: RobotParams) -> None:
         f" may reach {OVERLOAD_FACTOR:g} times it ({OVERLOAD_FACTOR * rated:g} N): set"
         " allow_overload = true to run it as an overload experiment",
     )
-
-
-def _refuse_shorthands(controller: Any, path: Path) -> None:
-    """With a declared [stack], the options that configure the default stack's elements
-    belong in the stack's blocks: one place for each setting."""
-    if not isinstance(controller, dict):
-        return
-    for key in controller:
-        if key in STACK_SHORTHANDS:
-            raise TaskFileError(
-                path,
-                f"controller.{key}",
-                "configures the default stack; with [stack] declared, set it in the block"
-                " of the stack's element instead (see tasks/README.md, [stack])",
-            )
 
 
 def _option_rows(cls: type) -> list[str]:

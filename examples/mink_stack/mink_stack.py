@@ -25,6 +25,7 @@ from wmm_qp.robot import RobotModel
 from wmm_qp.testing import make
 
 ARM_ONLY = [0.0, 0.0, 0.0] + [1.0] * 7  # a posture cost on the arm's joints, not the base
+DT_S = 0.01  # the control period (s): mink's step
 
 
 def main(duration_s: float = 3.0) -> tuple[float, float]:
@@ -45,14 +46,14 @@ def main(duration_s: float = 3.0) -> tuple[float, float]:
     )
 
     stack = Stack(
-        levels=[[MinkTask(robot, hand)], [MinkTask(robot, posture)]],
+        levels=[[MinkTask(robot, hand, dt_s=DT_S)], [MinkTask(robot, posture, dt_s=DT_S)]],
         constraints=[
             MinkLimit(robot, mink.ConfigurationLimit(model)),
             MinkLimit(robot, self_clear),
             JointSpeedLimit(robot),
         ],
     )
-    ctrl = make("hqp", solver="daqp-hier", stack=stack)
+    ctrl = make("hqp", solver="daqp-hier", stack=stack, dt_s=DT_S)
     configuration = mink.Configuration(model)
     for tick in range(int(round(duration_s / ctrl.dt_s)) + 1):
         configuration.update(q)

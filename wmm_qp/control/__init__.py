@@ -22,7 +22,6 @@ __getattr__, __all__ = lazy(
         "StackController": "wmm_qp.control.hqp",
         "PinvController": "wmm_qp.control.pinv",
         "make_controller": "wmm_qp.control.factory",
-        "TickState": "wmm_qp.control.state",
         "available": "wmm_qp.control.registry",
         "lookup": "wmm_qp.control.registry",
         "register_constraint": "wmm_qp.control.registry",
@@ -34,5 +33,9 @@ __getattr__, __all__ = lazy(
         "default_stack": "wmm_qp.control.stack_spec",
         "parse_stack": "wmm_qp.control.stack_spec",
         "resolve_stack": "wmm_qp.control.stack_spec",
+        "stack_for": "wmm_qp.control.stack_spec",
+        "Configuration": "wmm_qp.control.configuration",
+        "StackSolution": "wmm_qp.control.solve",
+        "solve_stack": "wmm_qp.control.solve",
     },
 )

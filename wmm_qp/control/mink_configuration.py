@@ -1,4 +1,4 @@
-"""Our tick's state as a ``mink.Configuration``: the one place the stack's mink elements
+"""A tick's configuration as a ``mink.Configuration``: the one place the stack's mink elements
 (:mod:`wmm_qp.control.objectives.mink_task`, :mod:`wmm_qp.control.constraints.mink_limit`)
 read the robot from.
 
@@ -26,8 +26,6 @@ from wmm_qp.robot.clearance import add_obstacles
 
 if TYPE_CHECKING:
     import mink
-
-    from wmm_qp.control.state import TickState
 
 _COLLIDES = 1  # contype and conaffinity of the geoms a mink collision limit may pair
 _SLIDE_OR_HINGE = (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE))
@@ -82,11 +80,11 @@ class MinkConfiguration:
             model = getattr(mink_object, "model", None)
         return cls(model if model is not None else mink_model(robot), robot)
 
-    def at(self, state: TickState) -> mink.Configuration:
-        """The configuration at ``state.q``."""
-        if not np.array_equal(state.q, self._q):
-            self.configuration.update(state.q)
-            self._q = np.array(state.q, dtype=float)
+    def at(self, q: np.ndarray) -> mink.Configuration:
+        """The configuration at the tick's q (10: m, m, rad, rad ...), updated when it moved."""
+        if not np.array_equal(q, self._q):
+            self.configuration.update(q)
+            self._q = np.array(q, dtype=float)
         return self.configuration
 
     def at_q(self, q: np.ndarray) -> mink.Configuration:

@@ -207,14 +207,14 @@ def _as_value_errors() -> Iterator[None]:
         raise ValueError(" ".join(str(exc).split())) from exc
 
 
-def _build_task(cls, ctx, weight: float = 1.0, **params) -> MinkTask:
+def _build_task(cls, ctx, weight: float | None = None, **params) -> MinkTask:
     kwargs, model = _mink_arguments(cls, ctx, params)
     options = cls.Options(**params)
     with _as_value_errors():
         task = cls.mink_class(**kwargs)
         if hasattr(task, "set_dt"):  # a task of mink's step in seconds: the control period
             task.set_dt(ctx.dt_s)
-        element = cls(ctx.robot, task, weight=weight, model=model)
+        element = cls(ctx.robot, task, dt_s=ctx.dt_s, weight=weight, model=model)
         if hasattr(task, "set_target_from_configuration"):
             q = _configuration(ctx.robot, options.target_configuration)
             task.set_target_from_configuration(element.configuration.at_q(q))

@@ -168,13 +168,13 @@ class ProbedPipelineTick(PipelineTick):
 def peer_stack(kind: str):
     """The peers' problem as a stack: the end effector, then ||dq||^2 (one weighted level
     for wqp), with joint position, joint speed and wheel-speed bounds."""
-    from wmm_qp.control.config import ControllerConfig
+    from wmm_qp.control.config import EE_SHARED_LEVEL_WEIGHT
     from wmm_qp.control.stack_spec import ElementSpec, StackSpec, default_stack
 
-    d = default_stack(ControllerConfig())
+    d = default_stack("hqp")
     ee, feae = ElementSpec("ee_velocity", "ee_velocity"), ElementSpec("feae", "feae")
     if kind == "wqp":
-        levels = ((dataclasses.replace(ee, weight=ControllerConfig().wqp_task_weight), feae),)
+        levels = ((dataclasses.replace(ee, weight=EE_SHARED_LEVEL_WEIGHT), feae),)
     else:
         levels = ((ee,), (feae,))
     return StackSpec(levels, d.constraints[:3])
@@ -211,15 +211,16 @@ class PeerProblem(Candidate):
 
 def mink_params(robot, solver: str) -> dict:
     """``MinkTick``'s parameters from the controller's defaults (JSON-ready)."""
-    from wmm_qp.control.config import ControllerConfig
+    from wmm_qp.control.config import EE_SHARED_LEVEL_WEIGHT, ControllerConfig
+    from wmm_qp.control.constraints import JointPositionLimit
 
-    cfg = ControllerConfig()
+    cfg, limit = ControllerConfig(), JointPositionLimit.Options()
     return {
         "dt_s": CONTROL_DT_S,
         "K_x": cfg.K_x,
-        "w_task": cfg.wqp_task_weight,
-        "limit_gain": cfg.joint_limit_gain,
-        "limit_margin_rad": cfg.joint_limit_margin_rad,
+        "w_task": EE_SHARED_LEVEL_WEIGHT,
+        "limit_gain": limit.gain,
+        "limit_margin_rad": limit.margin_rad,
         "dq_max": {
             k: float(v)
             for k, v in zip(robot.params.arm_joints, robot.params.dq_max_rad_s, strict=True)

@@ -33,6 +33,7 @@ class MinkLimit(Constraint):
 
     #: the mink class of a task-file element type (``type = "mink.ConfigurationLimit"``)
     mink_class: ClassVar[type | None] = None
+    varying_rows: ClassVar[bool] = True  # a collision pair's row only while in range
 
     def __init__(self, robot, limit: Any, model=None, name: str | None = None) -> None:
         super().__init__()
@@ -48,18 +49,17 @@ class MinkLimit(Constraint):
     def names(self) -> Names:
         return Names()  # the rows are the tick's (Inequalities.row_names)
 
-    def compute(self, state) -> Inequalities:
-        configuration = self.configuration.at(state)
-        G, h = self.limit.compute_qp_inequalities(configuration, state.dt_s)
+    def compute(self, configuration, dt: float, out: Inequalities | None = None) -> Inequalities:
+        G, h = self.limit.compute_qp_inequalities(self.configuration.at(configuration.q), dt)
         finite = np.isfinite(h) if G is not None else None  # out-of-range pairs: h = inf
         if finite is None or not finite.any():
             return Inequalities()
         if len(self._row_names) != len(h) or self._row_names[:1] != (f"{self.name}[0]",):
             self._row_names = tuple(f"{self.name}[{i}]" for i in range(len(h)))
         if finite.all():
-            return Inequalities(G=G, h=h / state.dt_s, row_names=self._row_names)
+            return Inequalities(G=G, h=h / dt, row_names=self._row_names)
         names = tuple(self._row_names[i] for i in np.flatnonzero(finite))
-        return Inequalities(G=G[finite], h=h[finite] / state.dt_s, row_names=names)
+        return Inequalities(G=G[finite], h=h[finite] / dt, row_names=names)
 
     def __repr__(self) -> str:
         return f"MinkLimit(name={self.name!r}, limit={type(self.limit).__name__})"

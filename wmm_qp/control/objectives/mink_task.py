@@ -30,39 +30,50 @@ class MinkTask(Objective):
     (weights 1) is ``mink.solve_ik``'s problem; its ``damping`` d is one more task,
     ``mink.DampingTask(model, cost=sqrt(d))``.
 
-    ``task``: the mink task object (its target may be changed between ticks);
-    ``model``: the MuJoCo model its configuration is of (default: the task's own
-    ``model`` if it has one, else :func:`~wmm_qp.control.mink_configuration.mink_model`);
-    ``name``: its name in the stack (default: the mink class's, e.g. ``FrameTask``).
+    ``task``: the mink task object (its target may be changed between ticks); ``dt_s``:
+    the control period (s), mink's step (``solve_ik``'s ``dt``); ``model``: the MuJoCo
+    model its configuration is of (default: the task's own ``model`` if it has one, else
+    :func:`~wmm_qp.control.mink_configuration.mink_model`); ``name``: its name in the
+    stack (default: the mink class's, e.g. ``FrameTask``).
     """
 
     #: the mink class of a task-file element type (``type = "mink.FrameTask"``)
     mink_class: ClassVar[type | None] = None
 
     def __init__(
-        self, robot, task: Any, weight: float = 1.0, model=None, name: str | None = None
+        self,
+        robot,
+        task: Any,
+        *,
+        dt_s: float,
+        weight: float | None = None,
+        model=None,
+        name: str | None = None,
     ) -> None:
         super().__init__(weight)
         from mink.tasks import BaseTask
 
         if not isinstance(task, BaseTask):
             raise TypeError(f"{task!r} is not a mink task (mink.tasks.BaseTask)")
+        if not (isinstance(dt_s, (int, float)) and 0.0 < dt_s < float("inf")):
+            raise ValueError(f"dt_s must be a positive period in seconds, got {dt_s!r}")
+        self.dt_s = float(dt_s)
         self.configuration = MinkConfiguration.of(task, robot, model)
         self.task = task
         self.name = name or type(task).__name__
         self._eye = np.eye(robot.nq)
 
-    def rows(self, state) -> tuple[np.ndarray, np.ndarray]:
-        configuration = self.configuration.at(state)
-        residual = self.task.compute_qp_residual(configuration)
+    def rows(self, configuration) -> tuple[np.ndarray, np.ndarray]:
+        at = self.configuration.at(configuration.q)
+        residual = self.task.compute_qp_residual(at)
         if residual is None:
-            H, c = self.task.compute_qp_objective(configuration)
-            return _square_root_rows(H, c, state.dt_s)
+            H, c = self.task.compute_qp_objective(at)
+            return _square_root_rows(H, c, self.dt_s)
         WJ, We, mu = residual
         if mu <= 0.0:
-            return WJ, We / state.dt_s
+            return WJ, We / self.dt_s
         A = np.vstack([WJ, np.sqrt(mu) * self._eye])
-        return A, np.concatenate([We / state.dt_s, np.zeros(len(self._eye))])
+        return A, np.concatenate([We / self.dt_s, np.zeros(len(self._eye))])
 
     def __repr__(self) -> str:
         task = type(self.task).__name__
