@@ -3,6 +3,8 @@ command as mink's solve_ik, strict levels, a collision limit that holds, task fi
 
 from __future__ import annotations
 
+import re
+
 import mink
 import mujoco
 import numpy as np
@@ -252,3 +254,23 @@ def test_a_frame_task_from_a_task_file_targets_the_pose_it_gives(tmp_path, model
     q0 = mink.Configuration(model, ctrl.robot.q0)
     pose = q0.get_transform_frame_to_world("end_effector", "body")  # the orientation at q0
     np.testing.assert_allclose(target.rotation().wxyz, pose.rotation().wxyz, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("block", "message"),
+    [
+        ('type = "mink.PostureTask"\ncost = [1.0, 1.0, 1.0]',
+         r"'posture' \(mink\.PostureTask\): .*\(3,\)"),
+        ('type = "mink.FrameTask"\nframe_name = "no_such_body"\nframe_type = "body"\n'
+         "position_cost = 1.0\norientation_cost = 1.0",
+         r"'posture' \(mink\.FrameTask\): .*no_such_body"),
+    ],
+)  # fmt: skip
+def test_run_check_refuses_what_only_the_model_can_tell_in_one_line(tmp_path, capsys, block,
+                                                                    message):  # fmt: skip
+    from wmm_qp.apps.cli import main
+
+    assert main(["run", str(_stack_file(tmp_path, block)), "--check"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert re.search(message, err) and "\n" not in err, err
+    assert not list(tmp_path.glob("*.rrd"))

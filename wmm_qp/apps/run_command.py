@@ -151,7 +151,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``wmm-qp run``: the task run and recorded, its metrics printed."""
     task = load_task_with_overrides(args)
     rrd, unique = rrd_target(args, task)
-    if getattr(args, "check", False):  # validated: nothing more to do
+    if getattr(args, "check", False):  # validated once its controller is built
+        from wmm_qp.runtime.task_check import check_build
+
+        check_build(task)
         return EXIT_OK
     live, hooks = live_target(args), pacing(args, task)
     last_lines()

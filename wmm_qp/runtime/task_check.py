@@ -137,3 +137,17 @@ def _mj_model(mjcf: Path):
         except ValueError as exc:
             raise RobotFileError(mjcf, f"MuJoCo cannot load it: {exc}") from exc
     return _MJ_MODELS[key]
+
+
+def check_build(task: Task) -> None:
+    """``task``'s controller built on its robot's model, for ``wmm-qp run --check``: what
+    only the built stack can tell (a stack element's frame the model has not, a cost of the
+    wrong length) refused as the run would refuse it (WmmError naming the element)."""
+    if task.mode == "hold":
+        return
+    from wmm_qp.control.factory import make_controller
+    from wmm_qp.robot import RobotModel
+
+    robot = RobotModel(task.robot_file)
+    make_controller(task.controller, task.feae, robot, task.control_dt_s, stack=task.stack,
+                    obstacles=task.obstacles)  # fmt: skip
