@@ -274,3 +274,35 @@ def test_run_check_refuses_what_only_the_model_can_tell_in_one_line(tmp_path, ca
     err = capsys.readouterr().err.strip()
     assert re.search(message, err) and "\n" not in err, err
     assert not list(tmp_path.glob("*.rrd"))
+
+
+def test_a_stack_built_in_python_runs_closed_loop_and_is_recorded_by_its_names(
+    wmm_robot, model, tmp_path
+):
+    """The admittance's end-effector twist over mink's PostureTask, mink's self-collision
+    limit and our bounds, built in Python and run on the simulated robot like a task file's."""
+    from wmm_qp.control.constraints import JointPositionLimit, JointSpeedLimit, WheelSpeedLimit
+    from wmm_qp.control.objectives import EndEffectorVelocity
+    from wmm_qp.records.reader import read_recording_contents
+    from wmm_qp.runtime.run import run_task
+    from wmm_qp.task import load_task
+
+    task = load_task(EXAMPLE / "mink_cane.toml").with_overrides(duration_s=4.0)
+    posture = mink.PostureTask(model, cost=[0.0] * 3 + [1.0] * 7, gain=0.005)
+    posture.set_target(wmm_robot.params.configuration("q_feae"))
+    pairs = [([a], [b]) for a, b in wmm_robot.params.self_pairs]
+    clear = mink.CollisionAvoidanceLimit(model, pairs, minimum_distance_from_collisions=0.02)
+    stack = Stack(
+        [[EndEffectorVelocity(wmm_robot)], [MinkTask(wmm_robot, posture, dt_s=task.control_dt_s)]],
+        [JointPositionLimit(wmm_robot), JointSpeedLimit(wmm_robot), WheelSpeedLimit(wmm_robot),
+         MinkLimit(wmm_robot, clear)],
+    )  # fmt: skip
+    result = run_task(task.with_overrides(stack=stack), rrd_path=tmp_path / "python_stack.rrd")
+    m, log = result.metrics, result.log
+    assert m["nan_commands"] == 0 and m["fallback_ticks"] == 0
+    arm = log["q"][:, 3:] - wmm_robot.params.configuration("q_feae")[3:]
+    assert np.linalg.norm(arm[-1]) < 0.8 * np.linalg.norm(arm[0])  # toward q_feae
+    stack_meta = read_recording_contents(result.rrd_path).runlog.meta["stack"]
+    names = [[e["name"] for e in lv] for lv in stack_meta["levels"]]
+    assert names == [["EndEffectorVelocity"], ["PostureTask"]]
+    assert stack_meta["constraints"][-1]["type"] == "MinkLimit"

@@ -41,7 +41,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -62,6 +62,9 @@ from wmm_qp.runtime.watchdog_config import WatchdogConfig
 from wmm_qp.sim.config import PlantConfig, RealismConfig
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 from wmm_qp.task_tables import MAX_DURATION_S, parse_forces, parse_obstacles
+
+if TYPE_CHECKING:
+    from wmm_qp.control.stack import Stack
 
 MODES = ("closed_loop", "kinematic", "hold")
 CONTROL_DT_MAX_S = 0.1  # a 10 Hz loop: the admittance and observer are discretised at it
@@ -119,7 +122,9 @@ class Task:
     support: SupportConfig = field(default_factory=SupportConfig)
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     forces: ForceSchedule = field(default_factory=ForceSchedule)
-    stack: StackSpec | None = None  # None: the default stack of the controller's kind
+    # None: the default stack of the controller's kind; or a Stack built in Python
+    # (``task.with_overrides(stack=Stack(...))``: mink's tasks and limits, say)
+    stack: StackSpec | Stack | None = None
     obstacles: tuple[Obstacle, ...] = ()  # the surroundings, world frame
     allow_overload: bool = False  # forces beyond OVERLOAD_FACTOR x the rated load run
     inputs: tuple[Path, ...] = ()  # the files the task names besides the robot's (csv forces)

@@ -125,8 +125,10 @@ def run_meta(task: Task, robot: RobotModel, observer_kind: str | None) -> dict[s
 def _stack_table(task: Task) -> dict[str, Any] | None:
     if task.mode == "hold":
         return None
-    from wmm_qp.control.stack_spec import stack_for
+    from wmm_qp.control.stack_spec import StackSpec, stack_for
 
+    if task.stack is not None and not isinstance(task.stack, StackSpec):
+        return task.stack.as_table()  # a Stack built in Python
     return stack_for(task.stack, task.controller.kind).as_table()
 
 

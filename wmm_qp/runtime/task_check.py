@@ -33,9 +33,9 @@ def check_task(task: Task) -> Task:
     if task.obstacles:
         _check_start_clear(task, robot, where)
     _check_solver(task.controller.solver, where)
-    if task.stack is not None:
-        from wmm_qp.control.stack_spec import resolve_stack
+    from wmm_qp.control.stack_spec import StackSpec, resolve_stack
 
+    if isinstance(task.stack, StackSpec):  # a Stack built in Python is checked as it is made
         task = dataclasses.replace(task, stack=resolve_stack(task.stack, where))
     return task
 

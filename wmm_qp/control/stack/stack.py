@@ -111,11 +111,19 @@ class Stack:
             out.append(LeastSquaresLevel(A, b, name, k))
         return out, primary
 
-    def describe(self) -> dict:
-        """The stack as data: level names and weights, constraint names."""
+    def as_table(self) -> dict:
+        """A JSON-able description of a stack built in Python (the run's metadata, the
+        recording), as :meth:`StackSpec.as_table` gives a declared one's: each element's
+        name and class, an objective's weight."""
+
+        def one(e, objective: bool) -> dict:
+            d = {"name": e.name, "type": type(e).__name__}
+            return d | ({"weight": e.weight} if objective else {})
+
         return {
-            "levels": [[{"name": o.name, "weight": o.weight} for o in lv] for lv in self.levels],
-            "constraints": [c.name for c in self.constraints],
+            "levels": [[one(o, True) for o in lv] for lv in self.levels],
+            "constraints": [one(c, False) for c in self.constraints],
+            "declared": True,
         }
 
 
