@@ -8,7 +8,7 @@ import pytest
 from conftest import random_configuration
 
 from wmm_qp.control.feae import Feae, FeaeConfig, force_ellipsoid
-from wmm_qp.control.reference import EndEffectorReference
+from wmm_qp.control.objectives import EndEffectorVelocity
 
 
 @pytest.fixture(scope="module")
@@ -119,15 +119,15 @@ def test_force_ellipsoid_centre_is_where_the_motors_carry_no_gravity(robot):
     assert np.linalg.norm(jm @ tau) < 1e-9
 
 
-def test_reference_is_eq3_and_turns_back_to_the_held_orientation(robot):
-    ref = EndEffectorReference(robot, K_x=10.0, K_rot=4.0)
-    ref.reset(robot.q0)
+def test_the_end_effector_objective_forms_eq3_and_turns_back_to_the_held_orientation(robot):
+    ref = EndEffectorVelocity(robot, EndEffectorVelocity.Options(K_x=10.0, K_rot=4.0))
     x0, R0 = robot.fk(robot.q0)
+    ref.set_target(x0, R0, np.array([0.0, 0.01, 0.0]))
     q = robot.q0.copy()
     q[3] += 0.05
     q[9] += 0.1
     x, R = robot.fk(q)
-    tw = ref.twist(q, dx_d_m_s=np.array([0.0, 0.01, 0.0]))
+    tw = ref.twist_at(x, R)
     np.testing.assert_allclose(tw[:3], np.array([0.0, 0.01, 0.0]) + 10.0 * (x0 - x))
     # a small step along w brings R closer to R0
     R_next = pin.exp3(tw[3:] * 0.01) @ R

@@ -9,7 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from wmm_qp.control.objectives import JointCentring
+from wmm_qp.control.objectives import EndEffectorVelocity, JointCentring
 from wmm_qp.control.qp import make_backend
 from wmm_qp.control.registry import lookup, register_constraint, register_objective, unregister
 from wmm_qp.control.solve import solve_stack
@@ -234,7 +234,9 @@ def test_a_bad_stack_table_gets_a_one_line_error_naming_the_key(tmp_path, body, 
     ("old", "new"),
     [("torque_margin = 0.9", "[stack.torque] margin"),
      ("rated_load_n = 30.0", "[stack.torque_headroom] rated_load_n"),
-     ("collision = false", "[stack.collision] enabled")],
+     ("collision = false", "[stack.collision] enabled"),
+     ("K_x = 5.0", "[stack.ee_velocity] K_x"),
+     ("K_rot = 5.0", "[stack.ee_velocity] K_rot")],
 )  # fmt: skip
 def test_an_option_that_moved_to_the_stack_is_refused_with_its_new_name(tmp_path, old, new):
     path = _write(tmp_path, f"[controller]\n{old}\n")
@@ -255,18 +257,17 @@ def test_a_python_stack_with_joint_centring_centres_where_the_null_space_allows(
     ctrl = make("hqp", robot=robot, solver="proxsuite",
                 stack={"levels": [["ee_velocity"], ["joint_centring"]],
                        "constraints": ["joint_position", "joint_speed"]})  # fmt: skip
-    from wmm_qp.control.reference import EndEffectorReference
-
-    ref = EndEffectorReference(robot, 10.0, 10.0)
+    ref = EndEffectorVelocity(robot)
     q = robot.q0.copy()
-    ref.reset(q)
+    x_d, R_d = robot.fk(q)
+    ref.set_target(x_d, R_d)
     centring = JointCentring(robot)
     before = centring.distance(q)
     for _ in range(200):  # hold the end effector, the joints move toward mid-range
-        out = ctrl.step(q, ref.twist(q), np.zeros(3))
+        out = ctrl.step(q, ref.twist_at(*robot.fk(q)), np.zeros(3))
         q = q + out.dq * 0.01
     assert centring.distance(q) < 0.8 * before
-    assert np.linalg.norm(robot.fk(q)[0] - ref.x_d_m) < 1e-3
+    assert np.linalg.norm(robot.fk(q)[0] - x_d) < 1e-3
 
 
 def test_parse_stack_keeps_only_the_options_given():
@@ -330,3 +331,15 @@ def test_an_elements_options_from_python_are_checked_as_a_task_files_are(tmp_pat
         TorqueLimit.Options(margin=1.5)
     with pytest.raises(TaskFileError, match=r"stack\.torque\.margin: must be <= 1\.0"):
         check_task(load_task(_write(tmp_path, "duration_s = 0.5\n[stack.torque]\nmargin = 1.5\n")))
+
+
+def test_the_runs_eq3_takes_the_gains_of_the_stacks_end_effector_objective(tmp_path, robot):
+    text = (TASKS_DIR / "feae_reconfiguration.toml").read_text()
+    path = tmp_path / "t.toml"
+    path.write_text(text.replace("K_x = 10.0", "K_x = 4.0").replace("K_rot = 10.0", "K_rot = 2.0"))
+    pipe = Pipeline(load_task(path), robot)
+    ee = pipe.controller.stack.levels[0][0]
+    assert pipe.reference is ee and (ee.K_x, ee.K_rot) == (4.0, 2.0)
+    x0, R0 = robot.fk(robot.q0)
+    ee.set_target(x0 + np.array([0.0, 0.0, 0.01]), R0)
+    np.testing.assert_allclose(ee.twist_at(x0, R0), [0, 0, 4.0 * 0.01, 0, 0, 0], atol=1e-12)

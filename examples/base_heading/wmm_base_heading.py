@@ -27,7 +27,7 @@ class BaseHeading(Objective):
         self._A[0, 2] = 1.0  # q = [x_b, y_b, theta_b, q_1..q_7]
         self.lead = np.zeros(6)
 
-    def set_target(self, twist_world):
+    def set_twist(self, twist_world):
         self.lead = twist_world
 
     def rows(self, configuration):

@@ -1,6 +1,6 @@
 """The control library: the stack (objectives in strict levels, constraints on all), the
 controllers that solve it (``hqp``, ``wqp``) and the paper's baseline (``pinv``), the QP
-backends, FEAE, the admittance filter and the end-effector reference.
+backends, FEAE and the admittance filter.
 
     from wmm_qp.control import make_controller
     ctrl = make_controller(cfg, feae_cfg, robot, dt_s)      # or with stack=StackSpec

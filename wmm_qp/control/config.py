@@ -1,5 +1,5 @@
 """The ``[controller]`` table of a task file: the controller-wide settings (kind, solver,
-gains of eq. 3, regularisation, recovery, stuck tolerance, the load-rate filter, the
+regularisation, recovery, stuck tolerance, the load-rate filter, the
 joint-velocity weights). The stack's elements keep their own options (``[stack.<name>]``,
 :mod:`wmm_qp.control.stack_spec`); the names that once configured them here are refused
 with the new one (``MOVED`` there).
@@ -22,8 +22,6 @@ EE_SHARED_LEVEL_WEIGHT = 1e4
 class ControllerConfig:
     kind: str = option("hqp", "redundancy resolution", choices=CONTROLLERS)
     solver: str = option("daqp-hier", "QP backend (see `wmm-qp solvers`)")
-    K_x: float = option(10.0, "closed-loop gain of eq. 3, position", unit="1/s", positive=True)
-    K_rot: float = option(10.0, "orientation hold gain", unit="1/s", positive=True)
     torque_load_rate_filter_s: float = option(
         0.3, "time constant of the filtered derivative that estimates df_ext/dt",
         unit="s", positive=True,

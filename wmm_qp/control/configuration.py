@@ -4,7 +4,7 @@ at the previous command, with the estimated force on its end effector.
 A :class:`Configuration` is made once per tick by the controller and read by every
 objective and constraint of the stack; none of them writes into it. What an element
 needs of the tick's other inputs (the admittance's reference twist) it is given by the
-controller (``set_target``), not through the configuration. Each derived quantity (any
+controller (``set_twist``), not through the configuration. Each derived quantity (any
 frame's Jacobian, the static torque and its derivative) is computed the first time
 something reads it and kept for the tick, so a quantity nobody reads costs nothing.
 

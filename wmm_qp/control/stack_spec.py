@@ -72,6 +72,8 @@ MOVED = {
     "wheel_accel_bound": "[stack.wheel_acceleration] enabled",
     "collision": "[stack.collision] enabled",
     "speed_scale": "[stack.joint_speed] scale and [stack.wheel_speed] scale",
+    "K_x": "[stack.ee_velocity] K_x",
+    "K_rot": "[stack.ee_velocity] K_rot",
 }
 # the default stack's own settings (the stack's, not its elements' defaults)
 HEADROOM_DAMPING = 3.0  # FEAE's weight beside the torque headroom in hqp's second level

@@ -48,7 +48,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from wmm_qp.control.admittance import AdmittanceFilter, AdmittanceState
-from wmm_qp.control.reference import EndEffectorReference
+from wmm_qp.control.objectives.end_effector_velocity import EndEffectorVelocity
 from wmm_qp.control.support import SupportMode
 from wmm_qp.records.runlog import RunLog
 from wmm_qp.robot import RobotModel
@@ -107,6 +107,17 @@ class ControlStep:
     handled: int = 0
 
 
+def reference_objective(controller, robot) -> EndEffectorVelocity:
+    """The objective whose gains form the run's eq. 3: the end-effector objective of the
+    controller's stack, else (a stack without one, or no controller) one with the
+    default gains."""
+    stack = getattr(controller, "stack", None)
+    for objective in stack.reference_followers if stack is not None else ():
+        if isinstance(objective, EndEffectorVelocity):
+            return objective
+    return EndEffectorVelocity(robot)
+
+
 class Pipeline:
     """One run's objects, built once, and the control tick (:meth:`tick`). ``plant``,
     ``backend``: use these instead of the ones the task describes; ``plant`` is any
@@ -129,11 +140,9 @@ class Pipeline:
             if task.support.enabled and task.admittance.enabled and self.controller is not None
             else None
         )
-        gains = task.controller
-        self.reference = EndEffectorReference(self.robot, gains.K_x, gains.K_rot)
+        self.reference = reference_objective(self.controller, self.robot)
         q0 = np.asarray(task.q0, dtype=float)
-        self.x_d0, _ = self.robot.fk(q0)
-        self.reference.reset(q0)
+        self.x_d0, self.R_d0 = self.robot.fk(q0)
         self.dx_user = np.asarray(task.admittance.user_velocity_m_s, dtype=float)
         self.follows = task.admittance.enabled and self.controller is not None
         self.guard = SensorGuard(robot_true.params.tau_lim_nm)
@@ -269,7 +278,8 @@ class Pipeline:
         x_d = self._desired(adm_next)
         if self.controller is None:  # hold mode: the servo holds, nothing follows
             return ControlStep(self.u_zero, OK, x_d, np.zeros(6), False, adm_next)
-        dx_r = self.reference.twist(q, x_d, self.dx_user + adm_next.dx_e_m_s)
+        self.reference.set_target(x_d, self.R_d0, self.dx_user + adm_next.dx_e_m_s)
+        dx_r = self.reference.twist_at(*self.robot.fk(q))
         try:
             out = self.controller.step(q, dx_r, est.f_est if raw_ok else est.f_adm, tau_m_nm)
         except Exception:  # noqa: BLE001 - any controller failure: brake

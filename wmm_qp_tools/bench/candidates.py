@@ -134,7 +134,7 @@ class ProbedPipelineTick(PipelineTick):
             c = pipe.controller
             p.wrap(pipe, "_estimate", "observer")
             p.wrap(pipe.admittance, "next", "admittance_reference")
-            p.wrap(pipe.reference, "twist", "admittance_reference")
+            p.wrap(pipe.reference, "twist_at", "admittance_reference")
             p.wrap(c.kinematics, "jacobian", "kinematics")
             p.wrap(c.kinematics, "gravity", "kinematics")
             p.wrap(c.kinematics, "static_torque_derivative", "torque_derivative")
@@ -186,7 +186,7 @@ class PeerProblem(Candidate):
 
     def __init__(self, name, group, robot, targets, kind: str, solver: str) -> None:
         super().__init__(name, group)
-        from wmm_qp.control.reference import EndEffectorReference
+        from wmm_qp.control.objectives import EndEffectorVelocity
         from wmm_qp.testing import make
 
         self.targets = targets
@@ -198,12 +198,14 @@ class PeerProblem(Candidate):
             feae={"enabled": False},
             dt_s=CONTROL_DT_S,
         )
-        self.reference = EndEffectorReference(robot, 10.0, 10.0)
+        self.reference = EndEffectorVelocity(robot)
+        self.robot = robot
         self.f0 = np.zeros(3)
 
     def run(self, k: int) -> None:
         q, (x_d, R_d) = self.targets[k % len(self.targets)]
-        dx_r = self.reference.twist(q, x_d, R_d=R_d)
+        self.reference.set_target(x_d, R_d)
+        dx_r = self.reference.twist_at(*self.robot.fk(q))
         step = self.controller.step(q, dx_r, self.f0)
         self.count(step.status)
         self.dq = step.dq
@@ -211,10 +213,11 @@ class PeerProblem(Candidate):
 
 def mink_params(robot, solver: str) -> dict:
     """``MinkTick``'s parameters from the controller's defaults (JSON-ready)."""
-    from wmm_qp.control.config import EE_SHARED_LEVEL_WEIGHT, ControllerConfig
+    from wmm_qp.control.config import EE_SHARED_LEVEL_WEIGHT
     from wmm_qp.control.constraints import JointPositionLimit
+    from wmm_qp.control.objectives import EndEffectorVelocity
 
-    cfg, limit = ControllerConfig(), JointPositionLimit.Options()
+    cfg, limit = EndEffectorVelocity.Options(), JointPositionLimit.Options()
     return {
         "dt_s": CONTROL_DT_S,
         "K_x": cfg.K_x,

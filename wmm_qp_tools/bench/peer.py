@@ -113,15 +113,20 @@ class RemoteTick(Candidate):
 
 def peer_problem_file(path: Path, robot, targets) -> dict[str, np.ndarray]:
     """Write the peers' problem (``peer_script.write_problem``); returns its ticks."""
-    from wmm_qp.control.reference import EndEffectorReference
+    from wmm_qp.control.objectives import EndEffectorVelocity
     from wmm_qp_tools.bench.peer_script import write_problem
 
-    reference = EndEffectorReference(robot, 10.0, 10.0)  # as PeerProblem's
+    reference = EndEffectorVelocity(robot)  # as PeerProblem's
+
+    def twist(q, x_d, R_d):
+        reference.set_target(x_d, R_d)
+        return reference.twist_at(*robot.fk(q))
+
     ticks = {
         "q": np.array([q for q, _ in targets]),
         "x_d": np.array([x for _, (x, _) in targets]),
         "R_d": np.array([R for _, (_, R) in targets]),
-        "dx_r": np.array([reference.twist(q, x, R_d=R) for q, (x, R) in targets]),
+        "dx_r": np.array([twist(q, x, R) for q, (x, R) in targets]),
     }
     params = mink_params(robot, "daqp")
     write_problem(path, str(robot.params.mjcf_path), robot.params.ee_frame, robot.q0, ticks, params)

@@ -8,7 +8,7 @@ and a weight that sets its share of the level it sits in: a level minimises
 sum_i w_i ||A_i dq - b_i||^2. The number of rows may change from tick to tick (zero: the
 objective asks nothing now). An objective owns its targets and gains: what the tick
 brings besides the configuration (the admittance's reference twist) it is given by the
-controller before the solve (``set_target``, for an objective that ``follows_reference``).
+controller before the solve (``set_twist``, for an objective that ``follows_reference``).
 
 To add one: subclass :class:`Objective`, implement ``rows``, and register it by name
 (:func:`wmm_qp.control.register_objective`, or the ``wmm_qp.objectives``
@@ -48,7 +48,7 @@ class Objective(abc.ABC):
     #: the load's rate)
     needs_load_rate: ClassVar[bool] = False
     #: whether the controller gives it the admittance's reference twist each tick
-    #: (``set_target(dx_r_world)``, 6: m/s and rad/s, world, at the end effector)
+    #: (``set_twist(dx_r_world)``, 6: m/s and rad/s, world, at the end effector)
     follows_reference: bool = False
 
     def __init__(self, weight: float | None = None) -> None:
@@ -75,6 +75,13 @@ class Objective(abc.ABC):
         if cls.Options is NoOptions:
             return cls(ctx.robot, weight=weight)
         return cls(ctx.robot, cls.Options(**params), weight=weight)
+
+    def set_twist(self, twist_world: np.ndarray) -> None:
+        """The admittance's reference twist (6, world, m/s and rad/s) this tick; an
+        objective that ``follows_reference`` defines it."""
+        raise NotImplementedError(
+            f"{self.name} follows the reference: it must define set_twist(twist_world)"
+        )
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, weight={self.weight:g})"

@@ -52,6 +52,9 @@ class Stack:
         self.objectives_need_load_rate = any(o.needs_load_rate for lv in levels for o in lv)
         self.constraints_need_load_rate = any(c.needs_load_rate for c in constraints)
         self.reference_followers = [o for lv in levels for o in lv if o.follows_reference]
+        for o in self.reference_followers:
+            if type(o).set_twist is Objective.set_twist:
+                raise TypeError(f"{o.name} follows the reference: define set_twist(twist_world)")
         self._assembler: BoundAssembler | None = None
 
     def assembler(self, robot) -> BoundAssembler:
@@ -69,7 +72,7 @@ class Stack:
         """The admittance's reference twist (6, world, m/s and rad/s) as the target of
         every objective that follows it."""
         for objective in self.reference_followers:
-            objective.set_target(dx_r_world)
+            objective.set_twist(dx_r_world)
 
     @property
     def primary(self) -> Objective:
