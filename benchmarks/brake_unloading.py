@@ -26,7 +26,12 @@ def main(argv: list[str] | None = None) -> int:
     from wmm_qp.testing import make, random_configuration
 
     robot = RobotModel()
-    ctrl = make("hqp", robot=robot, feae={"enabled": True, "k_N": 5.0}, arm_velocity_weight=100.0)
+    ctrl = make(
+        "hqp",
+        robot=robot,
+        feae={"enabled": True, "k_N": 5.0},
+        stack={"feae": {"arm_velocity_weight": 100.0}},
+    )
     rng = np.random.default_rng(a.seed)
     broken = 0
     loaded = {"along d_ref": [0, 0.0], "brake": [0, 0.0]}

@@ -51,8 +51,8 @@ def one(scene: str, collision: bool, controller: str = "hqp") -> dict:
         duration_s=DURATION_S,
         forces=forces,
         obstacles=(obstacle,),
-        controller={"kind": controller, "base_yaw_weight": 1e4},
-        stack={"collision": {"enabled": collision}},
+        controller={"kind": controller},
+        stack={"collision": {"enabled": collision}, "feae": {"base_yaw_weight": 1e4}},
     )
     res = run_task(task)
     log, m = res.log, res.metrics

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-OPTIONS = {"arm_velocity_weight": 100.0}
+OPTIONS = {"stack": {"feae": {"arm_velocity_weight": 100.0}}}
 FEAE = {"enabled": True, "k_N": 5.0}
 
 
@@ -238,11 +238,11 @@ def main(argv: list[str] | None = None) -> int:
     if a.what == "samples":
         samples(a.n, a.seed, solvers)
     else:
-        options = {} if a.paper_weights else dict(OPTIONS)
+        blocks = {} if a.paper_weights else dict(OPTIONS["stack"])
         if a.rated:
-            blocks = {"torque_headroom": {"rated_load_n": 30.0},
-                      "acceleration_torque": {"margin": 0.8}}  # fmt: skip
-            options.update(stack=blocks)
+            blocks |= {"torque_headroom": {"rated_load_n": 30.0},
+                       "acceleration_torque": {"margin": 0.8}}  # fmt: skip
+        options = {"stack": blocks}
         trajectory(a.ticks, solvers, a.follow, options, a.ramp)
     return 0
 

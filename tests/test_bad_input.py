@@ -87,7 +87,7 @@ def test_set_overrides_one_option_and_refuses_a_bad_one_in_one_line(tmp_path, ca
     import json
 
     rc, cap, _, out = _run(tmp_path, capsys, GOOD, "--set", "support.enabled=false",
-                           "--set", "controller.base_yaw_weight=1e4")  # fmt: skip
+                           "--set", "stack.feae.base_yaw_weight=1e4")  # fmt: skip
     assert rc == 0
     out.unlink()
     assert json.loads(cap.out)["support_mode_triggers"] is None  # the mode was off
@@ -95,7 +95,7 @@ def test_set_overrides_one_option_and_refuses_a_bad_one_in_one_line(tmp_path, ca
                        ("colour=1", "top-level keys: name"), ("control_dt_s=0.5", "control_dt_s"),
                        ("q0='q_nowhere'", "q_feae"),
                        ("support.colour=1", "support.colour"),
-                       ("controller.base_yaw_weight=-1", "base_yaw_weight")):  # fmt: skip
+                       ("stack.feae.base_yaw_weight=-1", "base_yaw_weight")):  # fmt: skip
         rc, cap, _, out = _run(tmp_path, capsys, GOOD, "--set", bad)
         assert rc == 2 and words in cap.err and cap.err.count("\n") == 1
         assert not out.exists()

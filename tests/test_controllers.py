@@ -218,8 +218,9 @@ def test_the_brake_never_loads_a_torque_row_that_q_already_breaks(robot):
     broken row cannot stop within a tick: the next test)."""
     from wmm_qp.testing import random_configuration
 
-    ctrl = _ctrl(robot, "hqp", feae={"enabled": True, "k_N": 5.0}, arm_velocity_weight=100.0,
-                 stack={"joint_acceleration": {"enabled": False}})  # fmt: skip
+    ctrl = _ctrl(robot, "hqp", feae={"enabled": True, "k_N": 5.0},
+                 stack={"joint_acceleration": {"enabled": False},
+                        "feae": {"arm_velocity_weight": 100.0}})  # fmt: skip
     rng = np.random.default_rng(0)
     broken = loaded_along_d_ref = 0
     for _ in range(700):
@@ -248,7 +249,8 @@ def test_the_brake_keeps_the_joints_acceleration_and_loads_a_broken_row_no_more_
     loads a row that q breaks no more than slowing down along the previous command."""
     from wmm_qp.testing import random_configuration
 
-    ctrl = _ctrl(robot, "hqp", feae={"enabled": True, "k_N": 5.0}, arm_velocity_weight=100.0)
+    ctrl = _ctrl(robot, "hqp", feae={"enabled": True, "k_N": 5.0},
+                 stack={"feae": {"arm_velocity_weight": 100.0}})  # fmt: skip
     step = np.asarray(robot.params.ddq_max_rad_s2) * DT
     rng = np.random.default_rng(0)
     broken = 0

@@ -254,7 +254,7 @@ def test_an_elbow_that_meets_a_shelf_stops_the_robot_within_a_fifth_of_a_second(
     push = ForceSchedule([ForceSegment(0.5, 3.0, (12.0, 0.0, 0.0), ramp_s=0.5)])
     task = load_task(TASKS_DIR / "campaign.toml").with_overrides(
         duration_s=3.0, forces=push, obstacles=(shelf,),
-        controller={"base_yaw_weight": 1e4}, stack={"collision": {"enabled": False}},
+        stack={"collision": {"enabled": False}, "feae": {"base_yaw_weight": 1e4}},
     )  # fmt: skip
     result = run_task(task, robot=robot)
     m, log = result.metrics, result.log

@@ -173,7 +173,7 @@ def test_the_default_backend_solves_every_random_feasible_tick_at_an_independent
     from wmm_qp.testing import command_at, make, random_configuration
 
     ctrl = make("hqp", robot=robot, solver=DEFAULT_SOLVER, feae={"enabled": True, "k_N": 5.0},
-                arm_velocity_weight=100.0)  # fmt: skip
+                stack={"feae": {"arm_velocity_weight": 100.0}})  # fmt: skip
     rng = np.random.default_rng(1)
     statuses = set()
     for _ in range(200):

@@ -25,9 +25,11 @@ control_dt_s = 0.01
 
 [controller]
 kind = "hqp"
+solver = "daqp-hier"
+
+[stack.feae]
 arm_velocity_weight = 100.0
 base_yaw_weight = 10000.0
-solver = "daqp-hier"
 
 [feae]
 enabled = true

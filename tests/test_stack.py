@@ -236,7 +236,8 @@ def test_a_bad_stack_table_gets_a_one_line_error_naming_the_key(tmp_path, body, 
      ("rated_load_n = 30.0", "[stack.torque_headroom] rated_load_n"),
      ("collision = false", "[stack.collision] enabled"),
      ("K_x = 5.0", "[stack.ee_velocity] K_x"),
-     ("K_rot = 5.0", "[stack.ee_velocity] K_rot")],
+     ("K_rot = 5.0", "[stack.ee_velocity] K_rot"),
+     ("base_yaw_weight = 1e4", "[stack.feae] base_yaw_weight")],
 )  # fmt: skip
 def test_an_option_that_moved_to_the_stack_is_refused_with_its_new_name(tmp_path, old, new):
     path = _write(tmp_path, f"[controller]\n{old}\n")

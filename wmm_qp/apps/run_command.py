@@ -54,7 +54,8 @@ def rrd_target(args: argparse.Namespace, task) -> tuple[Path | None, bool]:
 
 def _setting(item: str) -> tuple[str, str, object]:
     """(section, key, value) of a ``--set SECTION.KEY=VALUE`` (the value in TOML syntax);
-    section "" for a top-level key (``--set control_dt_s=0.002``)."""
+    section "" for a top-level key (``--set control_dt_s=0.002``); a stack element's
+    option is ``stack.NAME.KEY`` (key "NAME.KEY")."""
     from wmm_qp import tomlfile
     from wmm_qp.task import SECTIONS, TOP_LEVEL
 
@@ -67,8 +68,12 @@ def _setting(item: str) -> tuple[str, str, object]:
             f"--set {item!r}: expected SECTION.KEY=VALUE or KEY=VALUE, e.g."
             f" support.enabled=false or duration_s=5; top-level keys: {', '.join(TOP_LEVEL)}"
         )
-    elif section not in SECTIONS:
-        valid = ", ".join(SECTIONS)
+    elif section == "stack" and "." not in key.strip(" ."):
+        raise WmmError(
+            f"--set {item!r}: expected stack.NAME.KEY=VALUE, e.g. stack.torque.margin=0.9"
+        )
+    elif section not in SECTIONS and section != "stack":
+        valid = ", ".join([*SECTIONS, "stack"])
         raise WmmError(f"--set {item!r}: unknown section {section!r}; valid: {valid}")
     try:
         value = tomlfile.loads(f"v = {text.strip()}")["v"]
@@ -93,7 +98,11 @@ def load_task_with_overrides(args: argparse.Namespace):
     overrides: dict = {}
     for item in getattr(args, "set", None) or ():
         section, key, value = _setting(item)
-        overrides.setdefault(section, {})[key] = value
+        if section == "stack":  # stack.NAME.KEY: the option KEY of the element NAME
+            name, _, key = key.partition(".")
+            overrides.setdefault("stack", {}).setdefault(name, {})[key] = value
+        else:
+            overrides.setdefault(section, {})[key] = value
     task = load_task(args.task, top_level=overrides.pop("", None))
     if controller:
         overrides["controller"] = {**overrides.get("controller", {}), **controller}
@@ -221,7 +230,7 @@ def run_options(p: argparse.ArgumentParser, json_help: str) -> None:
         action="append",
         metavar="[SECTION.]KEY=VALUE",
         help="override one option of the task file, e.g. --set support.enabled=false"
-        " --set controller.base_yaw_weight=1e4 --set control_dt_s=0.002 (repeatable; the"
+        " --set stack.feae.base_yaw_weight=1e4 --set control_dt_s=0.002 (repeatable; the"
         " value in TOML syntax, checked as the file's)",
     )
     p.add_argument("--no-rrd", action="store_true", help="do not record")

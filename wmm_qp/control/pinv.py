@@ -1,8 +1,8 @@
 """The baseline: eq. 2, dq = J+ dx_r + (I - J+ J) dq_N, with dq_N from eq. 30.
 
-With joint-velocity weights other than 1 (``arm_velocity_weight``, ``base_yaw_weight``)
-the pseudoinverse is the weighted one, J+_W = W^-1 J^T (J W^-1 J^T)^-1, W =
-diag(1, 1, w_yaw, w, ..., w): the minimiser of
+With joint-velocity weights other than 1 (the stack's FEAE objective's: ``[stack.feae]
+arm_velocity_weight``, ``base_yaw_weight``) the pseudoinverse is the weighted one,
+J+_W = W^-1 J^T (J W^-1 J^T)^-1, W = diag(1, 1, w_yaw, w, ..., w): the minimiser of
 (dq - dq_N)^T W (dq - dq_N) subject to J dq = dx_r, as in the stack's FEAE objective.
 """
 
@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmm_qp.control.config import velocity_weights
 from wmm_qp.control.controller import Controller
-from wmm_qp.control.objectives.feae import feae_at
+from wmm_qp.control.objectives.feae import FeaeVelocity, feae_at
 from wmm_qp.control.solve import StackSolution, norm
 from wmm_qp.status import BOUNDS_VIOLATED, OK
 
@@ -30,7 +29,11 @@ class PinvController(Controller):
         self, cfg, feae, robot, dt_s: float, stack=None, backend=None, obstacles=()
     ) -> None:
         super().__init__(cfg, feae, robot, dt_s, stack, obstacles)
-        self.joint_weight = velocity_weights(cfg, robot)
+        feae_objectives = [o for lv in self.stack.levels for o in lv if isinstance(o, FeaeVelocity)]
+        # W is the FEAE objective's (none in the stack: eq. 2's unweighted J+)
+        self.joint_weight = (
+            feae_objectives[0].joint_weights if feae_objectives else np.ones(robot.nq)
+        )
         self._weighted = not (self.joint_weight == 1.0).all()
 
     def _needs_load_rate(self) -> bool:

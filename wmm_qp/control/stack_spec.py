@@ -74,6 +74,8 @@ MOVED = {
     "speed_scale": "[stack.joint_speed] scale and [stack.wheel_speed] scale",
     "K_x": "[stack.ee_velocity] K_x",
     "K_rot": "[stack.ee_velocity] K_rot",
+    "arm_velocity_weight": "[stack.feae] arm_velocity_weight",
+    "base_yaw_weight": "[stack.feae] base_yaw_weight",
 }
 # the default stack's own settings (the stack's, not its elements' defaults)
 HEADROOM_DAMPING = 3.0  # FEAE's weight beside the torque headroom in hqp's second level

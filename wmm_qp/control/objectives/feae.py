@@ -14,10 +14,12 @@ to H, leaving the rest of the end effector's null space to the levels below it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from wmm_qp.control.config import velocity_weights
 from wmm_qp.control.stack.objective import Objective
+from wmm_qp.options import CheckedOptions, option
 
 
 def feae_at(configuration, schedule) -> tuple[object, np.ndarray]:
@@ -32,27 +34,47 @@ def feae_at(configuration, schedule) -> tuple[object, np.ndarray]:
 
 
 class FeaeVelocity(Objective):
-    """sqrt(W) dq = sqrt(W) dq_N (10 rows). W = diag(1, 1, w_yaw, w, ..., w) weighs the
-    arm's joint velocities and the base's yaw rate against the base's translation
-    (:func:`wmm_qp.control.config.velocity_weights`; all 1 is eq. 2); dq_N is eq. 30's
-    velocity from the FEAE schedule it is given (:func:`feae_at`; none: zero)."""
+    """sqrt(W) dq = sqrt(W) dq_N (10 rows). W = diag(1, 1, w_yaw, w_arm, ..., w_arm)
+    weighs the arm's joint velocities and the base's yaw rate against the base's
+    translation (``joint_weights``, from its options; all 1 is eq. 2; pinv's weighted
+    pseudoinverse reads the same); dq_N is eq. 30's velocity from the FEAE schedule it is
+    given (:func:`feae_at`; none: zero)."""
+
+    @dataclass(frozen=True)
+    class Options(CheckedOptions):
+        arm_velocity_weight: float = option(
+            1.0,
+            "weight of the arm joints' velocities against the base's (and in eq. 2 as a"
+            " weighted pseudoinverse): > 1 puts the end effector's motion on the base, so"
+            " the arm does not creep while the user leads; 1 is the paper's eq. 2",
+            positive=True,
+        )
+        base_yaw_weight: float = option(
+            1.0,
+            "weight of the base's yaw rate in the same places: >> arm_velocity_weight keeps"
+            " the heading, so that the base gets round an obstacle by moving sideways rather"
+            " than by pivoting about the handle; 1 is the paper's eq. 2",
+            positive=True,
+        )
 
     def __init__(
-        self, robot, joint_weights: np.ndarray | None = None, weight: float | None = None,
+        self, robot, options: Options | None = None, weight: float | None = None,
         schedule=None,
     ) -> None:  # fmt: skip
         super().__init__(weight)
-        w = np.ones(robot.nq) if joint_weights is None else np.asarray(joint_weights, float)
-        if w.shape != (robot.nq,) or not (np.isfinite(w).all() and (w > 0).all()):
-            raise ValueError(f"joint_weights must be {robot.nq} positive numbers")
+        self.options = options or self.Options()
+        w = np.ones(robot.nq)
+        w[robot.n_base - 1] = self.options.base_yaw_weight
+        w[robot.n_base :] = self.options.arm_velocity_weight
+        #: W's diagonal (10): diag(1, 1, w_yaw, w_arm, ..., w_arm)
+        self.joint_weights = w
         self.schedule = schedule
         self._sqrt_w = np.sqrt(w)
         self._A = np.diag(self._sqrt_w)
 
     @classmethod
     def from_params(cls, ctx, weight: float | None = None, **params) -> FeaeVelocity:
-        weights = velocity_weights(ctx.controller, ctx.robot)
-        return cls(ctx.robot, weights, weight=weight, schedule=ctx.feae_schedule)
+        return cls(ctx.robot, cls.Options(**params), weight=weight, schedule=ctx.feae_schedule)
 
     def rows(self, configuration) -> tuple[np.ndarray, np.ndarray]:
         return self._A, self._sqrt_w * feae_at(configuration, self.schedule)[1]
