@@ -31,8 +31,11 @@ def _default_sigint() -> None:
 
 
 def _start(argv: list[str], cwd: Path | None = None) -> subprocess.Popen:
-    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    started_s = time.time()
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=cwd, preexec_fn=_default_sigint)  # fmt: skip
+    proc.started_s = started_s
+    return proc
 
 
 def _wait_for(predicate, proc: subprocess.Popen) -> None:
@@ -147,32 +150,34 @@ def recording(tmp_path_factory):
     return rrd
 
 
-def _scratch_of(pid: int) -> list[str]:
-    """Temporary folders of process ``pid``: ours, or the reading server's own."""
-    tmp = tempfile.gettempdir()
-    return glob.glob(f"{tmp}/wmm-qp-read-{pid}-*") + glob.glob(f"{tmp}/rerun-data-{pid}-*")
+def _scratch_of(proc: subprocess.Popen) -> list[str]:
+    """Temporary folders of process ``proc``: ours, or the reading server's own (made
+    since it started: a folder an earlier process of the same pid left is not its)."""
+    tmp, pid = tempfile.gettempdir(), proc.pid
+    found = glob.glob(f"{tmp}/wmm-qp-read-{pid}-*") + glob.glob(f"{tmp}/rerun-data-{pid}-*")
+    return [f for f in found if os.path.getmtime(f) >= proc.started_s - 1.0]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_during_inspect_ends_in_one_line_and_leaves_no_temporary_folder(recording, sig):
     proc = _start(CLI + ["inspect", str(recording), "--json"])
-    _wait_for(lambda: _scratch_of(proc.pid), proc)  # the reading server is up
+    _wait_for(lambda: _scratch_of(proc), proc)  # the reading server is up
     proc.send_signal(sig)
     rc, _, err = _ended_quietly(proc)
     assert rc == 130, err
     assert "DataFusion" not in err
-    assert not _scratch_of(proc.pid)
+    assert not _scratch_of(proc)
 
 
 def test_inspect_killed_hard_leaves_folders_that_the_next_inspect_removes(recording):
     proc = _start(CLI + ["inspect", str(recording), "--json"])
-    _wait_for(lambda: _scratch_of(proc.pid), proc)
+    _wait_for(lambda: _scratch_of(proc), proc)
     proc.kill()
     proc.wait()
     after = subprocess.run(CLI + ["inspect", str(recording), "--json"], capture_output=True,
                            text=True, timeout=WAIT_S)  # fmt: skip
     assert after.returncode == 0, after.stderr
-    assert not _scratch_of(proc.pid)
+    assert not _scratch_of(proc)
 
 
 def _closed_pipe() -> int:
