@@ -1,6 +1,7 @@
 """The controller interface and what every redundancy-resolution controller shares: the
-tick's configuration, FEAE's schedule, the load-rate filter, the previous command, the
-output.
+tick's configuration, the load-rate filter, the previous command, the output. What an
+element keeps between ticks (FEAE's schedule) is the element's; the controller shows it
+each command sent (``Stack.observe``) and resets it with the run.
 
     out = controller.step(q, dx_r, f_ext_world_n)   # one tick: ControlOutput
     out = controller.brake()                       # a tick without a trusted reading
@@ -20,7 +21,8 @@ import numpy as np
 from wmm_qp.compiled import F8, V, kernel
 from wmm_qp.control.config import ControllerConfig
 from wmm_qp.control.configuration import Configuration, Kinematics
-from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
+from wmm_qp.control.feae_config import FeaeConfig
+from wmm_qp.control.objectives.feae import FeaeObjective
 from wmm_qp.control.solve import StackSolution
 from wmm_qp.control.stack import BoundSet, BuildContext, Stack
 from wmm_qp.control.stack_spec import StackSpec, build_stack, stack_for
@@ -102,7 +104,8 @@ class Controller(abc.ABC):
 
     Args:
         cfg: the [controller] options.
-        feae: the [feae] options (FEAE's dq_N, eq. 30, is what the FEAE objective reads).
+        feae: the [feae] options: what the stack's FEAE objectives measure (H, eq. 29)
+            and climb (dq_N, eq. 30).
         robot: the controller's RobotModel (may differ from the plant's).
         dt_s: control period (s); position bounds are velocity bounds over it.
         stack: the stack to solve: a StackSpec (default: the default stack of
@@ -126,13 +129,16 @@ class Controller(abc.ABC):
         if not (np.isfinite(dt_s) and dt_s > 0):
             raise ValueError(f"dt_s must be positive and finite, got {dt_s!r}")
         self.cfg, self.feae_cfg, self.robot, self.dt_s = cfg, feae, robot, float(dt_s)
-        self.feae = FeaeSchedule(Feae(robot, feae), self.dt_s)
         if isinstance(stack, Stack):  # built in Python (e.g. of mink tasks and limits)
             self.spec, self.stack = None, stack
         else:
             self.spec = stack_for(stack, cfg.kind)
-            ctx = BuildContext(robot, self.dt_s, cfg, self.feae, tuple(obstacles))
+            ctx = BuildContext(robot, self.dt_s, cfg, feae, tuple(obstacles))
             self.stack = build_stack(self.spec, ctx)
+        feae_objectives = self.stack.find(FeaeObjective)
+        #: the FEAE schedule whose H the output reports (the stack's first FEAE
+        #: objective's; None: the stack has none, H is not evaluated)
+        self.feae = feae_objectives[0].schedule if feae_objectives else None
         self.assembler = self.stack.assembler(robot)
         self.kinematics = Kinematics(robot)
         self.load_rate = (
@@ -169,7 +175,7 @@ class Controller(abc.ABC):
             return self.brake()  # within the rate bounds of the last state, never a jump
         configuration = self.configuration_at(q, dx_r, f, tau_m_nm)
         decision = self._solve(configuration)
-        self.feae.observe(decision.dq)
+        self._observe(configuration, decision.dq)
         return self._output(decision.dq, q, decision, t0)
 
     def configuration_at(
@@ -202,6 +208,10 @@ class Controller(abc.ABC):
     @abc.abstractmethod
     def _solve(self, configuration: Configuration) -> StackSolution:
         """The command at this configuration."""
+
+    def _observe(self, configuration: Configuration, dq: np.ndarray) -> None:
+        """The command sent, shown to what keeps memory between ticks."""
+        self.stack.observe(configuration, dq, self.dt_s)
 
     def brake(
         self,
@@ -238,7 +248,7 @@ class Controller(abc.ABC):
         self.counts.clear()
         if self.load_rate is not None:
             self.load_rate.reset()
-        self.feae.reset()
+        self.stack.reset()
         self.dq_prev = np.zeros(self.robot.nq) if dq_prev is None else np.array(dq_prev, float)
         self.wheel_speed_prev_rad_s = None
         self.configuration = None
@@ -258,7 +268,7 @@ class Controller(abc.ABC):
         self.counts[decision.status] += 1
         if decision.failed:
             self.counts["qp_failures"] += 1
-        value = self.feae.value
+        value = self.feae.value if self.feae is not None else None
         bounds = decision.bounds
         return ControlOutput(
             u=u,

@@ -396,11 +396,13 @@ class FeaeSchedule:
       ``converged_hold_s`` (its constrained optimum: the arm then stays still instead of
       creeping), and wakes when H falls ``resume_drop`` below where it idled.
 
-    ``evaluate(q, J)`` gives this tick's (FeaeValue, dq_N); ``observe(dq)`` takes the
-    command that was sent. Only this object keeps FEAE's memory between ticks."""
+    ``evaluate(q, J)`` gives this tick's (FeaeValue, dq_N); ``observe(dq, dt_s)`` takes
+    the command that was sent, once per evaluation (a second call for the same one changes
+    nothing: the objectives that share a schedule may each pass it on). Only this object
+    keeps FEAE's memory between ticks."""
 
-    def __init__(self, feae: Feae, dt_s: float) -> None:
-        self.feae, self.cfg, self.dt_s = feae, feae.cfg, float(dt_s)
+    def __init__(self, feae: Feae) -> None:
+        self.feae, self.cfg = feae, feae.cfg
         self.nv = feae.nv
         cfg = self.cfg
         # the gradient only where something reads it: dq_N (k_N > 0) or the convergence test
@@ -413,6 +415,7 @@ class FeaeSchedule:
         self._held: tuple[FeaeValue, np.ndarray] | None = None
         self._age = 0
         self.value: FeaeValue | None = None
+        self._observed: FeaeValue | None = None
 
     def evaluate(self, q: np.ndarray, J: np.ndarray) -> tuple[FeaeValue, np.ndarray]:
         gradient = self._want and not self.idle
@@ -433,11 +436,15 @@ class FeaeSchedule:
         self.value = value
         return value, dq_n
 
-    def observe(self, dq: np.ndarray) -> None:
-        """The command sent this tick: advances the convergence test."""
+    def observe(self, dq: np.ndarray, dt_s: float) -> None:
+        """The command sent this tick (10) over the control period ``dt_s`` (s): advances
+        the convergence test, once per evaluation."""
         cfg, value = self.cfg, self.value
         if cfg.converged_rate_per_s <= 0 or not cfg.enabled or value is None:
             return
+        if value is self._observed:
+            return
+        self._observed = value
         h = value.h
         if self.idle:
             if h < self._h_idle * (1.0 - cfg.resume_drop):
@@ -445,9 +452,9 @@ class FeaeSchedule:
             return
         rate = float(value.grad_qm @ dq[N_BASE:]) / max(abs(h), 1e-12)
         # the per-tick rate is noisy (sensor noise moves dq): low-pass it over the hold time
-        a = self.dt_s / (cfg.converged_hold_s + self.dt_s)
+        a = dt_s / (cfg.converged_hold_s + dt_s)
         self._rate_f = rate if self._slow_s == 0.0 else self._rate_f + a * (rate - self._rate_f)
-        self._slow_s += self.dt_s
+        self._slow_s += dt_s
         if self._slow_s >= cfg.converged_hold_s and self._rate_f < cfg.converged_rate_per_s:
             self.idle, self._h_idle = True, h
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from wmm_qp.control.controller import Controller
+from wmm_qp.control.feae import Feae, FeaeSchedule
 from wmm_qp.control.objectives.feae import FeaeVelocity, feae_at
 from wmm_qp.control.solve import StackSolution, norm
 from wmm_qp.status import BOUNDS_VIOLATED, OK
@@ -29,7 +30,12 @@ class PinvController(Controller):
         self, cfg, feae, robot, dt_s: float, stack=None, backend=None, obstacles=()
     ) -> None:
         super().__init__(cfg, feae, robot, dt_s, stack, obstacles)
-        feae_objectives = [o for lv in self.stack.levels for o in lv if isinstance(o, FeaeVelocity)]
+        feae_objectives = self.stack.find(FeaeVelocity)
+        # eq. 2's dq_N whatever the stack holds: the [feae] options' own where it has no
+        # FEAE objective
+        self._own_feae = self.feae is None
+        if self._own_feae:
+            self.feae = FeaeSchedule(Feae(robot, feae))
         # W is the FEAE objective's (none in the stack: eq. 2's unweighted J+)
         self.joint_weight = (
             feae_objectives[0].joint_weights if feae_objectives else np.ones(robot.nq)
@@ -38,6 +44,16 @@ class PinvController(Controller):
 
     def _needs_load_rate(self) -> bool:
         return self.stack.constraints_need_load_rate  # no objective is solved
+
+    def _observe(self, configuration, dq) -> None:
+        super()._observe(configuration, dq)
+        if self._own_feae:
+            self.feae.observe(dq, self.dt_s)
+
+    def reset(self, dq_prev=None) -> None:
+        super().reset(dq_prev)
+        if self._own_feae:
+            self.feae.reset()
 
     def _solve(self, configuration) -> StackSolution:
         bounds = self.stack.bounds(configuration, self.dt_s)

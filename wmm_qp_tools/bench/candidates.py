@@ -138,7 +138,8 @@ class ProbedPipelineTick(PipelineTick):
             p.wrap(c.kinematics, "jacobian", "kinematics")
             p.wrap(c.kinematics, "gravity", "kinematics")
             p.wrap(c.kinematics, "static_torque_derivative", "torque_derivative")
-            p.wrap(c.feae, "evaluate", "feae")
+            if c.feae is not None:  # a stack without FEAE
+                p.wrap(c.feae, "evaluate", "feae")
             p.wrap(c.assembler, "assemble", "bounds")
             p.wrap(c.stack, "level_rows", "objectives")
             p.wrap(c.backend, "solve_hierarchy", "solve")

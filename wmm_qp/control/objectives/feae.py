@@ -24,8 +24,8 @@ from wmm_qp.options import CheckedOptions, option
 
 def feae_at(configuration, schedule) -> tuple[object, np.ndarray]:
     """(FEAE's value at the configuration (a :class:`~wmm_qp.control.feae.FeaeValue`, None
-    while off), dq_N (10, rad/s; eq. 30, zero where FEAE does not climb)) from the
-    controller's FEAE schedule, evaluated once per configuration whoever asks first."""
+    without a schedule), dq_N (10, rad/s; eq. 30, zero where FEAE does not climb)) from a
+    FEAE schedule, evaluated once per configuration whoever asks first."""
     if schedule is None:
         return None, np.zeros(configuration.robot.nq)
     return configuration.cached(
@@ -33,12 +33,42 @@ def feae_at(configuration, schedule) -> tuple[object, np.ndarray]:
     )
 
 
-class FeaeVelocity(Objective):
+class FeaeObjective(Objective):
+    """What FEAE's objectives share: the measure H of eq. 29 (``feae``, a
+    :class:`~wmm_qp.control.feae.Feae`: the force ellipsoid of the arm's torque limits) and
+    its schedule (``schedule``: when the gradient is computed, when FEAE idles), which
+    they own and keep between ticks (``observe``, ``reset``).
+
+    Made with the [feae] options ``feae`` (a :class:`~wmm_qp.control.feae_config.
+    FeaeConfig`; None: the paper's Table 1), or with another FEAE objective's
+    ``schedule``, shared (one evaluation per tick for both)."""
+
+    def __init__(self, robot, weight: float | None = None, feae=None, schedule=None) -> None:
+        super().__init__(weight)
+        if schedule is None:
+            from wmm_qp.control.feae import Feae, FeaeConfig, FeaeSchedule
+
+            schedule = FeaeSchedule(Feae(robot, feae if feae is not None else FeaeConfig()))
+        #: when grad H is computed and when FEAE idles; ``schedule.feae``: H itself
+        self.schedule = schedule
+        self.feae = schedule.feae
+
+    def dq_n(self, configuration) -> np.ndarray:
+        """eq. 30's dq_N (10, rad/s) at the configuration (zero where FEAE does not climb)."""
+        return feae_at(configuration, self.schedule)[1]
+
+    def observe(self, configuration, dq: np.ndarray, dt: float) -> None:
+        self.schedule.observe(dq, dt)
+
+    def reset(self) -> None:
+        self.schedule.reset()
+
+
+class FeaeVelocity(FeaeObjective):
     """sqrt(W) dq = sqrt(W) dq_N (10 rows). W = diag(1, 1, w_yaw, w_arm, ..., w_arm)
     weighs the arm's joint velocities and the base's yaw rate against the base's
     translation (``joint_weights``, from its options; all 1 is eq. 2; pinv's weighted
-    pseudoinverse reads the same); dq_N is eq. 30's velocity from the FEAE schedule it is
-    given (:func:`feae_at`; none: zero)."""
+    pseudoinverse reads the same); dq_N is eq. 30's velocity (:meth:`dq_n`)."""
 
     @dataclass(frozen=True)
     class Options(CheckedOptions):
@@ -59,41 +89,37 @@ class FeaeVelocity(Objective):
 
     def __init__(
         self, robot, options: Options | None = None, weight: float | None = None,
-        schedule=None,
+        feae=None, schedule=None,
     ) -> None:  # fmt: skip
-        super().__init__(weight)
+        super().__init__(robot, weight, feae, schedule)
         self.options = options or self.Options()
         w = np.ones(robot.nq)
         w[robot.n_base - 1] = self.options.base_yaw_weight
         w[robot.n_base :] = self.options.arm_velocity_weight
         #: W's diagonal (10): diag(1, 1, w_yaw, w_arm, ..., w_arm)
         self.joint_weights = w
-        self.schedule = schedule
         self._sqrt_w = np.sqrt(w)
         self._A = np.diag(self._sqrt_w)
 
     @classmethod
     def from_params(cls, ctx, weight: float | None = None, **params) -> FeaeVelocity:
-        return cls(ctx.robot, cls.Options(**params), weight=weight, schedule=ctx.feae_schedule)
+        options = cls.Options(**params)
+        return cls(ctx.robot, options, weight=weight, schedule=ctx.feae_schedule())
 
     def rows(self, configuration) -> tuple[np.ndarray, np.ndarray]:
-        return self._A, self._sqrt_w * feae_at(configuration, self.schedule)[1]
+        return self._A, self._sqrt_w * self.dq_n(configuration)
 
 
-class FeaeClimb(Objective):
+class FeaeClimb(FeaeObjective):
     """dq_N^T dq = ||dq_N||^2 (one row, (rad/s)^2); no rows while dq_N = 0 (FEAE off, idle
     at its optimum, or at a singularity)."""
 
-    def __init__(self, robot=None, weight: float | None = None, schedule=None) -> None:
-        super().__init__(weight)
-        self.schedule = schedule
-
     @classmethod
     def from_params(cls, ctx, weight: float | None = None, **params) -> FeaeClimb:
-        return cls(ctx.robot, weight=weight, schedule=ctx.feae_schedule)
+        return cls(ctx.robot, weight=weight, schedule=ctx.feae_schedule())
 
     def rows(self, configuration) -> tuple[np.ndarray, np.ndarray]:
-        dq_n = feae_at(configuration, self.schedule)[1]
+        dq_n = self.dq_n(configuration)
         s = float(dq_n @ dq_n)
         if s == 0.0:
             return np.zeros((0, dq_n.size)), np.zeros(0)

@@ -9,6 +9,8 @@ sum_i w_i ||A_i dq - b_i||^2. The number of rows may change from tick to tick (z
 objective asks nothing now). An objective owns its targets and gains: what the tick
 brings besides the configuration (the admittance's reference twist) it is given by the
 controller before the solve (``set_twist``, for an objective that ``follows_reference``).
+An objective with memory between ticks (FEAE's schedule) is shown the command sent after
+each solve (``observe``) and told when a run starts again (``reset``).
 
 To add one: subclass :class:`Objective`, implement ``rows``, and register it by name
 (:func:`wmm_qp.control.register_objective`, or the ``wmm_qp.objectives``
@@ -75,6 +77,14 @@ class Objective(abc.ABC):
         if cls.Options is NoOptions:
             return cls(ctx.robot, weight=weight)
         return cls(ctx.robot, cls.Options(**params), weight=weight)
+
+    def observe(self, configuration: Configuration, dq: np.ndarray, dt: float) -> None:  # noqa: B027
+        """After the solve: the command sent at ``configuration`` (dq, 10) over the control
+        period ``dt`` (s). For an objective that keeps memory between ticks (FEAE's
+        schedule); nothing by default."""
+
+    def reset(self) -> None:  # noqa: B027 - an optional hook
+        """Forget what was kept between ticks (a new run); nothing by default."""
 
     def set_twist(self, twist_world: np.ndarray) -> None:
         """The admittance's reference twist (6, world, m/s and rad/s) this tick; an

@@ -55,6 +55,11 @@ class Stack:
         for o in self.reference_followers:
             if type(o).set_twist is Objective.set_twist:
                 raise TypeError(f"{o.name} follows the reference: define set_twist(twist_world)")
+        # the objectives that keep memory between ticks (observe, reset)
+        self._stateful = [
+            o for lv in levels for o in lv
+            if type(o).observe is not Objective.observe or type(o).reset is not Objective.reset
+        ]  # fmt: skip
         self._assembler: BoundAssembler | None = None
 
     def assembler(self, robot) -> BoundAssembler:
@@ -73,6 +78,21 @@ class Stack:
         every objective that follows it."""
         for objective in self.reference_followers:
             objective.set_twist(dx_r_world)
+
+    def observe(self, configuration, dq: np.ndarray, dt: float) -> None:
+        """The command sent at ``configuration`` (dq, 10) over ``dt`` (s), shown to every
+        objective that keeps memory between ticks."""
+        for objective in self._stateful:
+            objective.observe(configuration, dq, dt)
+
+    def reset(self) -> None:
+        """Every objective forgets what it kept between ticks."""
+        for objective in self._stateful:
+            objective.reset()
+
+    def find(self, kind: type) -> list:
+        """The stack's objectives of type ``kind`` (subclasses too), in level order."""
+        return [o for lv in self.levels for o in lv if isinstance(o, kind)]
 
     @property
     def primary(self) -> Objective:
