@@ -344,3 +344,20 @@ def test_the_runs_eq3_takes_the_gains_of_the_stacks_end_effector_objective(tmp_p
     x0, R0 = robot.fk(robot.q0)
     ee.set_target(x0 + np.array([0.0, 0.0, 0.01]), R0)
     np.testing.assert_allclose(ee.twist_at(x0, R0), [0, 0, 4.0 * 0.01, 0, 0, 0], atol=1e-12)
+
+
+def test_a_stack_spec_made_in_python_with_levels_is_solved_as_given(robot):
+    from wmm_qp.control.stack_spec import ElementSpec, StackSpec
+
+    spec = StackSpec(
+        ((ElementSpec("ee_velocity", "ee_velocity"),), (ElementSpec("feae", "feae"),)),
+        (ElementSpec("joint_position", "joint_position"),),
+    )
+    ctrl = make("hqp", robot=robot, stack=spec)
+    assert [[o.name for o in lv] for lv in ctrl.stack.levels] == [["ee_velocity"], ["feae"]]
+    assert [c.name for c in ctrl.stack.constraints] == ["joint_position"]
+    # levels left out: the default stack with the blocks
+    blocks = parse_stack({"collision": {"enabled": False}}, "<test>")
+    assert not blocks.declared
+    names = [c.name for c in make("hqp", robot=robot, stack=blocks).stack.constraints]
+    assert "torque" in names and "collision" not in names

@@ -105,14 +105,19 @@ class ElementSpec:
 
 @dataclass(frozen=True)
 class StackSpec:
-    """Levels of objectives and the constraints, as data (``declared``: from [stack]
-    ``levels``); an undeclared one is the default stack of a controller's kind with
+    """Levels of objectives and the constraints, as data. ``declared`` (default: whether
+    there are levels): solved as it is (a [stack] with ``levels``, a spec made in
+    Python); an undeclared one is the default stack of a controller's kind with
     ``blocks`` (options, weights, ``enabled``) applied (:func:`stack_for`)."""
 
     levels: tuple[tuple[ElementSpec, ...], ...]
     constraints: tuple[ElementSpec, ...]
-    declared: bool = False
+    declared: bool | None = None
     blocks: tuple[ElementSpec, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.declared is None:
+            object.__setattr__(self, "declared", bool(self.levels))
 
     def as_table(self) -> dict[str, Any]:
         """A JSON/TOML-able description (the run's metadata, the recording)."""
@@ -160,7 +165,7 @@ def default_stack(kind: str, blocks: tuple[ElementSpec, ...] = ()) -> StackSpec:
     else:
         levels = ((objectives[0],), tuple(objectives[1:]))
     constraints = tuple(element(n) for n in DEFAULT_CONSTRAINTS if n in on)
-    return StackSpec(levels, constraints, blocks=tuple(blocks))
+    return StackSpec(levels, constraints, declared=False, blocks=tuple(blocks))
 
 
 _ON = ElementSpec("", "")
