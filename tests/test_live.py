@@ -4,11 +4,15 @@ robot at the handle) driven by a scripted mouse drag instead of the viewer's."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from wmm_qp.apps.live import run_live, scripted_drag
 from wmm_qp.paths import TASKS_DIR
+from wmm_qp.records.reader import read_recording_contents
 from wmm_qp.records.recording import read_recording
 from wmm_qp.robot import RobotModel
 from wmm_qp.task import load_task
@@ -127,3 +131,65 @@ def test_live_under_a_display_ends_with_exit_0_and_a_whole_recording(tmp_path):
     assert done.stderr.strip().splitlines()[-1].startswith("recording: ")
     back = read_recording(rrd)
     assert back.n == 250 and np.max(back["f_true_world_n"][:, 1]) > 5.0  # the drag pushed
+    # the process left with os._exit (its viewer never freed): the file was closed before
+    contents = read_recording_contents(rrd)
+    assert contents.complete and not contents.interrupted
+    assert contents.runlog["t_s"][-1] == pytest.approx(2.49)  # the last tick, at the end
+    printed = json.loads(done.stdout)  # the metrics printed are those the file closed on
+    assert contents.summary["duration_s"] == printed["duration_s"] == pytest.approx(2.5)
+
+
+class _Freed:
+    """Says on stderr when it is freed."""
+
+    def __del__(self) -> None:
+        import sys
+
+        print("freed", file=sys.stderr, flush=True)
+
+
+def test_what_a_command_keeps_to_the_exit_is_freed_by_an_in_process_main(monkeypatch):
+    import weakref
+
+    from wmm_qp.apps import cli, live, session
+
+    refs = []
+
+    def fake_live(args) -> int:  # keeps a thing, as cmd_live keeps its viewer
+        thing = _Freed()
+        refs.append(weakref.ref(thing))
+        session.keep_to_exit(thing)
+        return 0
+
+    monkeypatch.setattr(live, "cmd_live", fake_live)
+    assert cli.main(["live", str(TASKS_DIR / "live.toml"), "--no-rrd"]) == 0
+    assert refs and refs[0]() is None and session.kept == []
+
+
+def test_what_a_command_keeps_to_the_exit_is_never_freed_by_the_console_script():
+    """The process ends with the command's code without freeing what it kept (cmd_live's
+    viewer: its scene took 0.1 s to free, more under load, after the last line)."""
+    import subprocess
+    import sys
+
+    script = f"""
+import sys
+from wmm_qp.apps import cli, live, session
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+from test_live import _Freed
+
+def fake_live(args):
+    kept, local = _Freed(), _Freed()
+    session.keep_to_exit(kept)
+    print("returning", file=sys.stderr, flush=True)
+    return 3
+
+live.cmd_live = fake_live
+cli.main(["live", {str(TASKS_DIR / "live.toml")!r}, "--no-rrd"], process=True)
+print("not reached", file=sys.stderr)
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+    assert done.returncode == 3, done.stderr[-800:]
+    # the local is freed as the command returns, the kept one never; nothing runs after
+    assert done.stderr.splitlines() == ["returning", "freed"], done.stderr[-800:]

@@ -181,8 +181,9 @@ def main(argv: list[str] | None = None, *, process: bool = False) -> int:
             if process:
                 signals.leaving(code)
                 _flush_all()
-                os._exit(code)
+                os._exit(code)  # what the command kept (session.keep_to_exit) never freed
             session.command_signals = outer
+            session.kept.clear()
     return code
 
 

@@ -229,7 +229,7 @@ def cmd_live(args: argparse.Namespace) -> int:
         rrd_target,
         run_outcome,
     )
-    from wmm_qp.apps.session import say
+    from wmm_qp.apps.session import keep_to_exit, say
     from wmm_qp.robot import RobotModel
 
     task = load_task_with_overrides(args)
@@ -241,6 +241,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     force = PerturbationForce(robot.mj_model, args.max_force)
     force.pose(np.asarray(task.q0, dtype=float), np.zeros(robot.mj_model.nv))
     viewer, drawer = _open_viewer(robot.mj_model, force.data)  # it draws the display copy
+    keep_to_exit(viewer)  # its scene (100000 geoms) took 0.1-1 s to free after the last line
     lock = viewer.lock if hasattr(viewer, "lock") else nullcontext
     say("drag the handle: double-click it, then Ctrl + right mouse; close the window to stop")
 

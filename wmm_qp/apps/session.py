@@ -51,6 +51,17 @@ def silence(*streams) -> None:
 # the handler of the command that runs (cli.main sets it)
 command_signals: CommandSignals | None = None
 
+# what the command that runs leaves to its end (keep_to_exit); cli.main drops it
+kept: list[object] = []
+
+
+def keep_to_exit(*objects: object) -> None:
+    """Hold ``objects`` until the command has returned: where freeing one is only work
+    before the process exits (MuJoCo's viewer: its 100000-geom scene, 0.1 s of munmap,
+    more under load), the console script leaves with ``os._exit`` without freeing it; an
+    in-process ``cli.main`` frees it once the command has returned."""
+    kept.extend(objects)
+
 
 def last_lines() -> CommandSignals | StopRequest:
     """Called before a run: from then on the command's first signal is only noted (the run
