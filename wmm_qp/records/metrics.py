@@ -382,16 +382,20 @@ def predicted_handle_z(log: RunLog) -> np.ndarray | None:
     den = m_d / dt + b_d + k_d * dt
     holds = [STATUS_CODES[s] for s in ("fallback", "watchdog_hold", "safety_stop")]
     held = np.isin(log["status"], holds) | (log["nan_command"] > 0.5)
+    # a blind start's planned bend (meta ``ready_move_s``) comes before anyone is followed:
+    # the prediction starts where it leaves the handle
+    start = int(np.searchsorted(log["t_s"], meta.get("ready_move_s") or 0.0))
+    start = min(start, log.n - 1)
     x_e, dx_e, f = np.zeros(3), np.zeros(3), np.zeros(3)
     x, v = np.empty(3), np.empty(3)
     z_pred = np.empty(log.n)
-    z_pred[0] = z[0]
-    for i in range(1, log.n):
+    z_pred[: start + 1] = z[: start + 1]
+    for i in range(start + 1, log.n):
         if not held[i - 1]:
             f[2] = f_z[i - 1]
             admittance_step(m_d, k_d, den, dt, math.inf, x_e, dx_e, f, x, v)
             x_e, dx_e = x.copy(), v.copy()
-        z_pred[i] = z[0] + x_e[2]
+        z_pred[i] = z[start] + x_e[2]
     return z_pred
 
 

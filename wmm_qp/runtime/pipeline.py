@@ -165,6 +165,10 @@ class Pipeline:
         # the tick's figures when it tripped, the time it released
         self.safety_stops: list[dict] = []
         self._stop_pending: dict | None = None  # tripped this tick: its time comes at the log
+        # a blind start (the straight arm): the arm bends out before anyone is followed
+        from wmm_qp.runtime.ready_move import ReadyPhase
+
+        self.ready = ReadyPhase.for_run(self.controller, q0, self.dt) if self.follows else None
 
     # ---- the tick --------------------------------------------------------------------
     def tick(self, i: int, log: RunLog, truth: Callable[[int, dict], None] | None = None) -> None:
@@ -201,14 +205,37 @@ class Pipeline:
             est = Estimate(self.f_est_last, self.f_zero, refused, held=held)
         else:
             est = self._estimate(r, t)
-            if self.watchdog is not None:
+            if self.watchdog is not None and self.ready is None:
                 self._watch(r.q, est)
-        step = self._control(r.q, refused, est, r.tau_m_nm)
+        if self.ready is not None and not refused and not est.held:
+            step = self._ready_step(r.q, est, r.tau_m_nm)
+        else:
+            step = self._control(r.q, refused, est, r.tau_m_nm)
         self._commit(step)
         if self.watchdog is not None and not step.hold:
             self.watchdog.advance(est.f_adm)
         self.plant.command(step.u)
         return r, est, step, injected
+
+    def _ready_step(self, q: np.ndarray, est: Estimate, tau_m_nm) -> ControlStep:
+        """A tick of the start's reconfiguration (the reference frozen: a hold); on its
+        last, the admittance, the watchdog and the support mode start from the pose it
+        reached, and the run's controller from its last command."""
+        f = est.f_est if est.f_est is not None else self.f_zero
+        out = self.ready.command(q, f, tau_m_nm)
+        x, R = self.robot.fk(q)
+        if self.ready.done:
+            self.controller.reset(self.ready.controller.dq_prev)
+            self.x_d0, self.R_d0 = self.robot.fk(q + out.dq * self.dt)
+            self.adm_state = AdmittanceState.rest()
+            self.x_d = self.x_d0.copy()
+            if self.watchdog is not None:
+                self.watchdog.rebase(self.adm_state)
+            if self.support is not None:
+                self.support.reanchor(self.adm_state)
+            self.ready = None
+        return ControlStep(out.u, out.status, x, np.zeros(6), True, n_active=len(out.active_bounds),
+                           solve_us=out.solve_time_s * 1e6, excess=out.bound_excess)  # fmt: skip
 
     def _watch(self, q: np.ndarray, est: Estimate) -> None:
         """The handle watchdog's check of this reading; where it releases (the user let

@@ -238,7 +238,10 @@ def _simulation(task: Task, robot: RobotModel, external_force) -> tuple[Simulati
 
         with_external_force(sim.plant, external_force)
     observer_kind = task.observer.kind if sim.pipe.observer is not None else None
-    return sim, RunLog(capacity=task.n_ticks, meta=run_meta(task, robot, observer_kind))
+    meta = run_meta(task, robot, observer_kind)
+    if sim.pipe.ready is not None:  # a blind start: the arm bends out first, for this long
+        meta["ready_move_s"] = sim.pipe.ready.move.duration_s
+    return sim, RunLog(capacity=task.n_ticks, meta=meta)
 
 
 def _ticks_recorded(sim: Simulation, log: RunLog, stop: _StopRequest, rrd_path, recording,
