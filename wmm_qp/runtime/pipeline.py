@@ -222,8 +222,13 @@ class Pipeline:
         last, the admittance, the watchdog and the support mode start from the pose it
         reached, and the run's controller from its last command."""
         f = est.f_est if est.f_est is not None else self.f_zero
-        out = self.ready.command(q, f, tau_m_nm)
-        x, R = self.robot.fk(q)
+        try:
+            out = self.ready.command(q, f, tau_m_nm)
+        except Exception:  # noqa: BLE001 - as any controller failure: brake
+            return self._hold(FALLBACK, np.zeros(6), CONTROLLER_RAISED)
+        if not math.isfinite(out.u.sum()):
+            return dataclasses.replace(self._hold(FALLBACK, np.zeros(6)), nan_command=True)
+        x, _ = self.robot.fk(q)
         if self.ready.done:
             self.controller.reset(self.ready.controller.dq_prev)
             self.x_d0, self.R_d0 = self.robot.fk(q + out.dq * self.dt)
@@ -370,9 +375,11 @@ class Pipeline:
         none or it fails), the reference frozen. ``reading``: (q, f, tau_m) of a trusted
         reading, at which the brake is computed (else at the controller's last state)."""
         u, excess = self.u_zero, math.nan
-        if self.controller is not None:
+        # during the start's reconfiguration its own controller knows the last command
+        ctrl = self.ready.controller if self.ready is not None else self.controller
+        if ctrl is not None:
             try:
-                out = self.controller.brake(*(reading or ()))
+                out = ctrl.brake(*(reading or ()))
                 if np.isfinite(out.u).all():
                     u, excess = out.u, out.bound_excess
             except Exception:  # noqa: BLE001 - a controller that cannot brake: zero
