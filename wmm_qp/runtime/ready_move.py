@@ -148,7 +148,9 @@ class ReadyPhase:
         hold = EndEffectorVelocity(robot)
         stack = Stack([[self.path], [hold]], list(controller.stack.constraints))
         cfg = dataclasses.replace(controller.cfg, kind="hqp")
-        self.controller = make_controller(cfg, controller.feae_cfg, robot, dt_s, stack=stack)
+        # the run's backend (the faults a campaign injects into it reach this phase too)
+        self.controller = make_controller(cfg, controller.feae_cfg, robot, dt_s, stack=stack,
+                                          backend=controller.backend)  # fmt: skip
 
     @classmethod
     def for_run(cls, controller, q0: np.ndarray, dt_s: float) -> ReadyPhase | None:
