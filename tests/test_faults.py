@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wmm_qp.control.objectives import EndEffectorVelocity
 from wmm_qp.errors import TaskFileError
 from wmm_qp.faults import FAULT_BITS, FaultConfig, FaultInjector
 from wmm_qp.records.metrics import BOUND_TOL
@@ -21,6 +22,7 @@ from wmm_qp.runtime.run import run_task
 from wmm_qp.sim.forces import ForceSchedule, ForceSegment
 from wmm_qp.status import STATUS_CODES
 from wmm_qp.task import load_task
+from wmm_qp.testing import make
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks"
 DURATION_S = 1.2
@@ -178,15 +180,32 @@ def test_at_the_stretched_singularity_the_damped_estimate_stays_bounded(base, ro
     assert m["torque_saturation_ticks"] == 0
 
 
-def test_from_the_stretched_pose_feae_holds_the_arm_still_without_saturating_a_joint(base, robot):
+def test_at_the_stretched_pose_feae_holds_the_arm_still(base, robot):
     # H has a pole there (H1 = 1/|W J_m^T a|^2, 2e6 at q = 0): eq. 30 unbounded asked
     # 4e11 rad/s, and the QP sent joints 5 and 7 from one speed bound to the other tick
     # by tick while the servo's joint 1/3 counter-rotation rang at the torque limits
-    result = _run(base.with_overrides(q0=np.zeros(10)), robot)
+    ctrl = make("hqp", robot=robot, stack=base.stack, feae=base.feae)
+    q, x_d = np.zeros(robot.nq), robot.fk(np.zeros(robot.nq))
+    ee = EndEffectorVelocity(robot)
+    ee.set_target(*x_d)
+    dq_prev = np.zeros(robot.nq)
+    for _ in range(300):
+        out = ctrl.step(q, ee.twist_at(*robot.fk(q)), np.zeros(3))
+        assert out.status != "fallback"
+        assert np.abs(out.dq - dq_prev).max() < 0.05  # rad/s per tick (unbounded: 2.4)
+        q, dq_prev = q + out.dq * ctrl.dt_s, out.dq
+    assert np.abs(q[3:]).max() < 0.01  # H's supremum: FEAE keeps the arm straight
+
+
+def test_from_the_stretched_pose_the_run_bends_out_smoothly_without_saturating_a_joint(base, robot):
+    # the start's planned bend (runtime/ready_move.py) before the admittance follows
+    result = _run(base.with_overrides(q0=np.zeros(10), duration_s=3.0), robot)
     m, u_arm = result.metrics, result.log["u_cmd"][:, 4:]
     assert m["torque_saturation_ticks"] == 0 and m["fallback_ticks"] == 0
-    assert np.abs(np.diff(u_arm, axis=0)).max() < 0.05  # rad/s per tick (unbounded: 2.4)
-    assert np.abs(result.log["q"][:, 3:]).max() < 0.01  # H's supremum: the arm stays straight
+    assert np.abs(np.diff(u_arm, axis=0)).max() < 0.05  # rad/s per tick
+    assert result.log.meta["ready_move_s"] < 2.5
+    bent = result.log["t_s"] >= result.log.meta["ready_move_s"]
+    assert np.abs(result.log["q"][bent, 6]).min() > 0.5  # joint 4 bent, and it stays so
 
 
 def test_joints_at_their_limits_stay_inside_them_with_qp_controllers(base, robot):
