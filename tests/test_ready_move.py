@@ -95,3 +95,17 @@ def test_from_a_straight_arm_the_cane_bends_out_then_follows_a_sideways_push(rob
     late = (t >= 5.0) & (t <= 6.9)
     v_y = np.polyfit(t[late], log["x_ee_m"][late, 1], 1)[0]
     assert v_y == pytest.approx(PUSH_N / 200.0, rel=rel)
+
+
+def test_a_blind_start_is_said_in_one_line(capsys):
+    from wmm_qp.apps import cli
+
+    task = str(TASKS_DIR / "admittance_feae.toml")
+    rc = cli.main(["run", task, "--set", "q0=[0,0,0,0,0,0,0,0,0,0]", "--duration", "0.5",
+                   "--no-rrd", "--quiet", "--json"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 0
+    (line,) = [s for s in err.splitlines() if s.startswith("start: ")]
+    assert "bends out first" in line and " s, the handle goes down" in line
+    cli.main(["run", task, "--duration", "0.2", "--no-rrd", "--quiet", "--json"])
+    assert "start: " not in capsys.readouterr().err  # q_feae: nothing to say

@@ -1,6 +1,7 @@
 """The safety stops said aloud: a tick hook that prints one line on stderr when the
 estimate check stops the robot (what tripped, on which joint or axis, the figure and its
-limit) and one when it lets the robot go again."""
+limit) and one when it lets the robot go again; and, at a blind start, that the arm bends
+out first (the robot moves before anyone pushes it)."""
 
 from __future__ import annotations
 
@@ -19,8 +20,16 @@ class SafetyStopLines:
         self.say = say
         self._said = 0  # stops announced
         self._released = 0  # stops whose release was announced
+        self._start_said = False
 
     def __call__(self, i: int, log: RunLog) -> None:  # noqa: ARG002 - the hook's signature
+        if not self._start_said:
+            self._start_said = True
+            ready_s = log.meta.get("ready_move_s")
+            if ready_s:
+                self.say(f"start: the arm is straight, where its joints feel neither a sideways"
+                         f" push nor a payload; it bends out first ({ready_s:.1f} s, the handle"
+                         f" goes down), then follows")  # fmt: skip
         stops = log.meta.get("safety_stops")
         if not stops:
             return
