@@ -12,6 +12,7 @@ layout's screenshot kept as ``/tmp/serve_web_<tree>_<i>.png``; per tree the coun
 median.
 """
 
+import contextlib
 import os
 import re
 import statistics
@@ -28,15 +29,19 @@ from wmm_qp.records.chromium import wait_for_layout  # noqa: E402
 WAIT_S = 120.0
 
 
-def one(tree: Path, i: int) -> float | None:
-    port, web = 9960 + i % 20, 9560 + i % 20
+@contextlib.contextmanager
+def streaming_run(tree: Path, port: int, web_port: int):
+    """``wmm-qp run --serve-web --realtime`` of admittance_feae from ``tree``: yields the
+    URL the moment it is printed (RuntimeError if none comes within 180 s); the run is
+    stopped on exit."""
     with tempfile.TemporaryDirectory() as tmp:
         err_path = Path(tmp) / "err"
         with err_path.open("w") as err:
             run = subprocess.Popen([sys.executable, "-m", "wmm_qp.apps.entry", "run",
                                     "tasks/admittance_feae.toml", "--serve-web", "--realtime",
                                     "--duration", "62", "--port", str(port), "--web-port",
-                                    str(web), "--rrd", f"{tmp}/run.rrd", "--quiet", "--json"],
+                                    str(web_port), "--rrd", f"{tmp}/run.rrd", "--quiet",
+                                    "--json"],
                                    cwd=tree, stdout=subprocess.DEVNULL, stderr=err,
                                    env={**os.environ, "RERUN_ANALYTICS": "false"})  # fmt: skip
         try:
@@ -48,12 +53,17 @@ def one(tree: Path, i: int) -> float | None:
                 time.sleep(0.1)
             if url is None:
                 raise RuntimeError(f"{tree}: no URL printed")
-            took, png = wait_for_layout(url, WAIT_S)
-            Path(f"/tmp/serve_web_{tree.name}_{i}.png").write_bytes(png)
-            return took
+            yield url
         finally:
             run.terminate()
             run.wait(60)
+
+
+def one(tree: Path, i: int) -> float | None:
+    with streaming_run(tree, 9960 + i % 20, 9560 + i % 20) as url:
+        took, png = wait_for_layout(url, WAIT_S)
+        Path(f"/tmp/serve_web_{tree.name}_{i}.png").write_bytes(png)
+        return took
 
 
 def main() -> None:

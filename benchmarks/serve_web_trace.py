@@ -15,18 +15,16 @@ process spent executing WebGL; the busiest threads. The trace is kept as
 """
 
 import json
-import os
-import re
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 from urllib.parse import urlsplit
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from serve_web_browser import streaming_run  # noqa: E402
+
 from wmm_qp.records.chromium import (  # noqa: E402
     LAYOUT_COLOURS,
     HeadlessPage,
@@ -38,41 +36,21 @@ WAIT_S = 60.0
 
 
 def one(tree: Path, i: int) -> None:
-    port, web = 9940 + i % 20, 9540 + i % 20
-    with tempfile.TemporaryDirectory() as tmp:
-        err_path = Path(tmp) / "err"
-        with err_path.open("w") as err:
-            run = subprocess.Popen([sys.executable, "-m", "wmm_qp.apps.entry", "run",
-                                    "tasks/admittance_feae.toml", "--serve-web", "--realtime",
-                                    "--duration", "62", "--port", str(port), "--web-port",
-                                    str(web), "--rrd", f"{tmp}/run.rrd", "--quiet", "--json"],
-                                   cwd=tree, stdout=subprocess.DEVNULL, stderr=err,
-                                   env={**os.environ, "RERUN_ANALYTICS": "false"})  # fmt: skip
+    with streaming_run(tree, 9940 + i % 20, 9540 + i % 20) as url:
+        t0 = time.monotonic()
+        page = HeadlessPage(url, timeout_s=WAIT_S)
+        shots: list[tuple[float, int]] = []
         try:
-            url = None
-            while url is None and run.poll() is None:
-                m = re.search(r"^web viewer: (\S+)", err_path.read_text(), re.M)
-                url = m.group(1) if m else None
-                time.sleep(0.1)
-            if url is None:
-                raise RuntimeError(f"{tree}: no URL printed")
-            t0 = time.monotonic()
-            page = HeadlessPage(url, timeout_s=WAIT_S)
-            shots: list[tuple[float, int]] = []
-            try:
-                page.start_trace()
-                while time.monotonic() - t0 < WAIT_S:
-                    time.sleep(1.0)
-                    n = colours(page.screenshot())
-                    shots.append((time.monotonic() - t0, n))
-                    if n >= LAYOUT_COLOURS:
-                        break
-                events = page.stop_trace()
-            finally:
-                page.close()
+            page.start_trace()
+            while time.monotonic() - t0 < WAIT_S:
+                time.sleep(1.0)
+                n = colours(page.screenshot())
+                shots.append((time.monotonic() - t0, n))
+                if n >= LAYOUT_COLOURS:
+                    break
+            events = page.stop_trace()
         finally:
-            run.terminate()
-            run.wait(60)
+            page.close()
     Path(f"/tmp/serve_web_trace_{i}.json").write_text(json.dumps(events))
     report(trace_summary(events, t0 * 1e6), shots)
 
