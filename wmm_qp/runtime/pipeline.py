@@ -62,6 +62,7 @@ from wmm_qp.runtime.guard import (
     SensorGuard,
 )
 from wmm_qp.runtime.handle_watchdog import HandleWatchdog, watchdog_acts
+from wmm_qp.runtime.ready_move import ReadyPhase
 from wmm_qp.status import (
     FALLBACK,
     OK,
@@ -166,8 +167,6 @@ class Pipeline:
         self.safety_stops: list[dict] = []
         self._stop_pending: dict | None = None  # tripped this tick: its time comes at the log
         # a blind start (the straight arm): the arm bends out before anyone is followed
-        from wmm_qp.runtime.ready_move import ReadyPhase
-
         self.ready = ReadyPhase.for_run(self.controller, q0, self.dt) if self.follows else None
 
     # ---- the tick --------------------------------------------------------------------
