@@ -86,3 +86,74 @@ def test_pinv_is_measured_not_held_and_a_run_that_ends_held_says_why():
     assert np.nanmax(m.log["handle_sink_m"]) > 0.2  # it fell: measured all the same
     reason = m.metrics["held_at_end"]
     assert reason.startswith("held by the estimate check") and "past the range" in reason
+
+
+def _moving_controller(handle_down_m_s: float, seed: int):
+    """The fall-risk family's controller at q_feae after a command that lowers the handle
+    at ``handle_down_m_s`` while the arm moves at about 1 rad/s in the end effector's
+    null space (the arm reconfiguring under a load it cannot yet carry)."""
+    from wmm_qp.robot import RobotModel
+    from wmm_qp.runtime.build import build_parts
+
+    task = load_task("tasks/campaign_fall_risk.toml")
+    robot = RobotModel(task.robot_file)
+    ctrl = build_parts(task, robot).controller
+    q = np.asarray(task.q0, dtype=float)
+    J = robot.jacobian(q)
+    null = np.linalg.svd(J)[2][6:].T  # 10 x 4
+    dq_null = null @ np.random.default_rng(seed).normal(size=4)
+    dq_null *= 1.0 / np.abs(dq_null[3:]).max()
+    dq_down = np.linalg.pinv(J) @ np.array([0.0, 0.0, -handle_down_m_s, 0.0, 0.0, 0.0])
+    ctrl.dq_prev = dq_null + dq_down
+    ctrl.wheel_speed_prev_rad_s = None
+    return ctrl, robot, q, J
+
+
+@pytest.mark.parametrize(("down", "seed"), [(0.3, 0), (0.3, 1), (0.2, 2), (0.4, 3)])
+def test_each_tick_of_the_hold_moves_the_handle_less_than_a_brake_along_the_last_command(
+    down, seed
+):
+    # 60 held ticks, the joints moved by their command (the servo followed); at each, the
+    # brake from the same state for comparison. The vertical counts 10 times in the
+    # handle's level (the end effector objective's vertical_weight).
+    from wmm_qp.runtime.handle_hold import HandleHold
+
+    ctrl, robot, q, _ = _moving_controller(down, seed)
+    hold = HandleHold(ctrl, DT)
+    hold.start(q, ctrl)
+    inner, f, w = hold.controller, np.array([0.0, 0.0, -60.0]), np.array([1, 1, 10, 1, 1, 1])
+    speeds = [np.abs(inner.dq_prev[3:]).max()]
+    for _ in range(60):
+        J = robot.jacobian(q)
+        before = (inner.dq_prev.copy(), inner.wheel_speed_prev_rad_s)
+        braked = inner.brake(q, f)
+        inner.dq_prev, inner.wheel_speed_prev_rad_s = before
+        held = hold.command(q, f)
+        assert held.bound_excess <= 1e-6  # inside every bound (acceleration, torque, ...)
+        assert np.linalg.norm(w * (J @ held.dq)) <= np.linalg.norm(w * (J @ braked.dq)) + 1e-6
+        speeds.append(np.abs(held.dq[3:]).max())
+        q = q + DT * held.dq
+    assert np.all(np.diff(speeds) <= 1e-3)  # the fastest joint never sped up
+    assert speeds[-1] < 0.5 * speeds[0]
+
+
+@pytest.mark.parametrize("index", [467, 269])
+def test_a_watchdog_hold_in_a_heavy_stumble_stops_the_sink_and_brings_the_arm_to_rest(index):
+    # fall-risk scenarios (seed 0) whose stumble (about 100 N) the arm, rated for 80 N,
+    # cannot carry as it comes: the handle gives way and the watchdog trips while the arm
+    # reconfigures at up to 1.4 rad/s. Braked along the last command the handle sank on
+    # 5-9 cm after the trip.
+    from wmm_qp.apps.campaign import CampaignSpec, base_and_robot, make_scenario
+
+    spec = CampaignSpec(runs=500, seed=0, family="fall_risk")
+    base, robot = base_and_robot("tasks/campaign_fall_risk.toml")
+    task, _ = make_scenario(spec, index, base, robot)
+    task = task.with_overrides(stack={"torque_headroom": {"rated_load_n": 80.0}})
+    log = run_task(task, robot=robot).log
+    held = log["handle_watchdog"] > 0.5
+    assert held.any()
+    trip = int(np.argmax(held))
+    end = trip + int(np.argmin(held[trip:])) if not held[trip:].all() else log.n
+    z = log["x_ee_m"][trip:end, 2]
+    assert z[0] - z.min() < 0.03
+    assert np.abs(log["dq"][end - 50 : end, 3:]).max() < 0.03  # at rest, held stiff

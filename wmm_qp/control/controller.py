@@ -242,6 +242,13 @@ class Controller(abc.ABC):
         dq = bounds.braking_command()
         return self._output(dq, c.q, StackSolution(dq, FALLBACK, bounds), t0)
 
+    def take_over(self, other: Controller) -> None:
+        """Go on from ``other``'s last command (the rate bounds start from it), keeping
+        this controller's own memory (FEAE's schedule, counts, the load-rate filter)."""
+        self.dq_prev = other.dq_prev.copy()
+        w = other.wheel_speed_prev_rad_s
+        self.wheel_speed_prev_rad_s = None if w is None else w.copy()
+
     def reset(self, dq_prev: np.ndarray | None = None) -> None:
         """Forget warm starts, counters, FEAE's schedule and the load-rate filter; the
         previous command becomes ``dq_prev`` (10; default: at rest)."""

@@ -18,14 +18,15 @@ What the tick does when something goes wrong, all decided in :meth:`Pipeline._co
 | reading refused (non-finite, stale, implausible) | braking command         | frozen    |
 | observer raised / estimate implausible (0.5 s)   | the controller's (*)    | runs      |
 | estimate check tripped (until released)          | braking command         | frozen    |
-| handle watchdog tripped (until the user lets go)  | braking command (**)    | frozen    |
+| handle watchdog tripped (until the user lets go)  | the hold's command (**) | frozen    |
 | controller raised                                | braking command         | frozen    |
 | controller's own fallback (QP failed)            | its safe command        | frozen    |
 | non-finite command                               | braking command         | frozen    |
 
 (*) with zero force into the admittance: the handle holds its pose.
-(**) status ``watchdog_hold``; released, the admittance takes up from where the handle is
-(:mod:`wmm_qp.runtime.handle_watchdog`).
+(**) status ``watchdog_hold``: the handle stopped, the joints brought to rest
+(:mod:`wmm_qp.runtime.handle_hold`; pinv: the braking command); released, the admittance
+takes up from where the handle is (:mod:`wmm_qp.runtime.handle_watchdog`).
 
 "Frozen": the admittance state and the reference's clock keep their values, so when the
 robot moves again the desired motion resumes where it stopped, without a catch-up jump.
@@ -61,6 +62,7 @@ from wmm_qp.runtime.guard import (
     OBSERVER_RAISED,
     SensorGuard,
 )
+from wmm_qp.runtime.handle_hold import HandleHold
 from wmm_qp.runtime.handle_watchdog import HandleWatchdog, watchdog_acts
 from wmm_qp.runtime.ready_move import ReadyPhase
 from wmm_qp.status import (
@@ -168,6 +170,9 @@ class Pipeline:
         self._stop_pending: dict | None = None  # tripped this tick: its time comes at the log
         # a blind start (the straight arm): the arm bends out before anyone is followed
         self.ready = ReadyPhase.for_run(self.controller, q0, self.dt) if self.follows else None
+        self.handle_hold = (
+            HandleHold.for_run(self.controller, self.dt) if self.watchdog is not None else None
+        )
 
     # ---- the tick --------------------------------------------------------------------
     def tick(self, i: int, log: RunLog, truth: Callable[[int, dict], None] | None = None) -> None:
@@ -301,7 +306,9 @@ class Pipeline:
             # past its limit made the brake keep the previous command for the whole stop
             return self._hold(SAFETY_STOP, np.zeros(6), ESTIMATE_HELD, (q, None, None))
         if self.watchdog is not None and self.watchdog.held:
-            return self._hold(WATCHDOG_HOLD, np.zeros(6), 0, (q, est.f_est, tau_m_nm))
+            return self._watchdog_hold(q, est, tau_m_nm)
+        if self.handle_hold is not None and self.handle_hold.active:
+            self.handle_hold.hand_back(self.controller)
         # the torque bounds need the load the arm carries, deadband or not (the deadband is
         # the admittance's, sec. 4.3): the raw estimate unless it was withheld
         raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
@@ -337,6 +344,25 @@ class Pipeline:
             feae_h=out.feae_h,
             excess=out.bound_excess,
         )
+
+    def _watchdog_hold(self, q: np.ndarray, est: Estimate, tau_m_nm) -> ControlStep:
+        """A tick of the watchdog's hold: the handle kept where it was when it tripped
+        while the joints come to rest (:mod:`wmm_qp.runtime.handle_hold`); pinv brakes."""
+        hold = self.handle_hold
+        if hold is None:
+            return self._hold(WATCHDOG_HOLD, np.zeros(6), 0, (q, est.f_est, tau_m_nm))
+        if not hold.active:
+            hold.start(q, self.controller)
+        f = est.f_est if est.f_est is not None else self.f_zero
+        try:
+            out = hold.command(q, f, tau_m_nm)
+        except Exception:  # noqa: BLE001 - as any controller failure: brake
+            return self._hold(FALLBACK, np.zeros(6), CONTROLLER_RAISED)
+        if not math.isfinite(out.u.sum()):
+            return dataclasses.replace(self._hold(FALLBACK, np.zeros(6)), nan_command=True)
+        return ControlStep(out.u, WATCHDOG_HOLD, self.x_d, np.zeros(6), True,
+                           n_active=len(out.active_bounds), solve_us=out.solve_time_s * 1e6,
+                           excess=out.bound_excess)  # fmt: skip
 
     def _admittance_next(self, est: Estimate, raw_ok: bool, tau_m_nm) -> AdmittanceState:
         """The admittance's next state: the support mode's (which watches the raw
@@ -374,8 +400,13 @@ class Pipeline:
         none or it fails), the reference frozen. ``reading``: (q, f, tau_m) of a trusted
         reading, at which the brake is computed (else at the controller's last state)."""
         u, excess = self.u_zero, math.nan
-        # during the start's reconfiguration its own controller knows the last command
-        ctrl = self.ready.controller if self.ready is not None else self.controller
+        # during the start's reconfiguration or the watchdog's hold, their own controller
+        # knows the last command
+        ctrl = self.controller
+        if self.ready is not None:
+            ctrl = self.ready.controller
+        elif self.handle_hold is not None and self.handle_hold.active:
+            ctrl = self.handle_hold.controller
         if ctrl is not None:
             try:
                 out = ctrl.brake(*(reading or ()))
