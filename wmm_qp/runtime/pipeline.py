@@ -305,10 +305,8 @@ class Pipeline:
             # nor brake on the torque readings it doubts: a biased sensor read as a joint
             # past its limit made the brake keep the previous command for the whole stop
             return self._hold(SAFETY_STOP, np.zeros(6), ESTIMATE_HELD, (q, None, None))
-        if self.watchdog is not None and self.watchdog.held:
-            return self._watchdog_hold(q, est, tau_m_nm)
-        if self.handle_hold is not None and self.handle_hold.active:
-            self.handle_hold.hand_back(self.controller)
+        if (held := self._watchdog_hold(q, est, tau_m_nm)) is not None:
+            return held
         # the torque bounds need the load the arm carries, deadband or not (the deadband is
         # the admittance's, sec. 4.3): the raw estimate unless it was withheld
         raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
@@ -345,10 +343,15 @@ class Pipeline:
             excess=out.bound_excess,
         )
 
-    def _watchdog_hold(self, q: np.ndarray, est: Estimate, tau_m_nm) -> ControlStep:
-        """A tick of the watchdog's hold: the handle kept where it was when it tripped
-        while the joints come to rest (:mod:`wmm_qp.runtime.handle_hold`); pinv brakes."""
+    def _watchdog_hold(self, q: np.ndarray, est: Estimate, tau_m_nm) -> ControlStep | None:
+        """A tick of the watchdog's hold: the handle stopped while the joints come to
+        rest (:mod:`wmm_qp.runtime.handle_hold`; pinv brakes). None where the watchdog
+        does not hold (a hold that just ended hands its last command back)."""
         hold = self.handle_hold
+        if self.watchdog is None or not self.watchdog.held:
+            if hold is not None and hold.active:
+                hold.hand_back(self.controller)
+            return None
         if hold is None:
             return self._hold(WATCHDOG_HOLD, np.zeros(6), 0, (q, est.f_est, tau_m_nm))
         if not hold.active:
