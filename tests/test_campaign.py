@@ -82,6 +82,31 @@ def test_the_command_prints_the_table_as_json(capsys):
     assert out["table"]["counts"]["nan_commands"]["total"] == 0
 
 
+def test_one_scenario_rerun_alone_gives_the_campaigns_row_and_a_recording(
+    capsys, tmp_path, one_worker
+):
+    from wmm_qp.records.reader import read_recording_contents
+
+    rrd = tmp_path / "scenario.rrd"
+    rc = cli.main(["campaign", "--seed", "3", "--duration", "1.0", "--scenario", "2",
+                   "--rrd", str(rrd), "--json", "--quiet"])  # fmt: skip
+    assert rc == 0
+    row = json.loads(capsys.readouterr().out)
+    assert row == next(r for r in one_worker["runs"] if r["index"] == 2)
+    contents = read_recording_contents(rrd)
+    assert contents.complete and contents.runlog.n == 100  # 1 s at 100 Hz
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [(["--scenario", "-1"], "--scenario"), (["--scenario", "1", "--runs", "3"], "--runs")],
+)
+def test_a_bad_scenario_option_exits_2_with_one_line(capsys, argv, match):
+    rc = cli.main(["campaign", "--quiet", "--duration", "0.2", *argv])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and match in err and "\n" not in err
+
+
 @pytest.mark.parametrize(
     ("argv", "match"),
     [

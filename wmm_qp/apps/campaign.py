@@ -224,7 +224,12 @@ def run_scenario(spec: CampaignSpec, index: int) -> dict[str, Any]:
         return row
     if result.interrupted:
         raise KeyboardInterrupt
-    metrics = result.metrics
+    return scenario_row(row, result.metrics)
+
+
+def scenario_row(desc: dict[str, Any], metrics: dict[str, Any]) -> dict[str, Any]:
+    """A scenario's row: its description with the run's deterministic metrics."""
+    row = dict(desc)
     row.update({k: metrics.get(k) for k in ROW_METRICS})
     row["plant_diverged"] = int(metrics.get("plant_diverged_s") is not None)
     # the check has nothing to catch where no torque sensor was faulted

@@ -12,11 +12,14 @@ from wmm_qp.apps.campaign import (
     COUNT_ROWS,
     FAMILY_TASKS,
     KIND_COLUMNS,
+    MAX_RUNS,
     STARTUP_S,
     CampaignSpec,
     base_and_robot,
     check_spec,
+    make_scenario,
     run_campaign,
+    scenario_row,
     usable_cores,
 )
 from wmm_qp.apps.campaign_fall_risk import CORNER_S, FALL_RISK_S
@@ -55,6 +58,13 @@ def add_campaign_args(p) -> None:
     p.add_argument("--resume", metavar="FILE",
                    help="continue the campaign of this rows file (its options; the missing"
                    " runs are run and appended)")  # fmt: skip
+    p.add_argument("--scenario", type=int, metavar="K",
+                   help="run only scenario K of this campaign (a rows file's index), recorded,"
+                   " and print its row: a failed run looked at in the viewer")  # fmt: skip
+    p.add_argument("--rrd", metavar="FILE",
+                   help="with --scenario: the recording (default: a new"
+                   " logs/campaign_<family>_seed<S>_scenario<K>_<time>.rrd)")  # fmt: skip
+    p.add_argument("--overwrite", action="store_true", help="with --rrd: replace FILE")
     p.add_argument("--json", action="store_true", help="print the table and every run as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -124,7 +134,7 @@ def _campaign_rows(args):
     import time
 
     from wmm_qp.apps.campaign_rows import RowsFile
-    from wmm_qp.records.output import check_folder, check_output, safe_stem
+    from wmm_qp.records.output import check_folder, check_output
 
     if args.workers < 1:
         raise WmmError(f"--workers must be at least 1, got {args.workers}")
@@ -147,6 +157,27 @@ def _campaign_rows(args):
             rows.close()
             raise
         return rows
+    spec = _new_spec(args)
+    from wmm_qp.runtime.run import run_inputs
+
+    inputs = run_inputs(base_and_robot(spec.base_task)[0])
+    if args.out is not None:
+        check_output(args.out, protected=inputs)
+        return RowsFile.create(args.out, spec)
+    check_folder("logs")
+    name = f"campaign_{_who(spec)}_seed{spec.seed}_{time.strftime('%Y%m%d-%H%M%S')}.jsonl"
+    return RowsFile.create(Path("logs") / name, spec, unique=True)
+
+
+def _who(spec: CampaignSpec) -> str:
+    from wmm_qp.records.output import safe_stem
+
+    who = safe_stem(spec.controller or Path(spec.base_task).stem)
+    return who if spec.family == "safety" else f"{spec.family}_{who}"
+
+
+def _new_spec(args, workers: int | None = None) -> CampaignSpec:
+    """The spec of a new campaign from the command line, validated."""
     spec = CampaignSpec(
         runs=200 if args.runs is None else args.runs,
         seed=0 if args.seed is None else args.seed,
@@ -161,19 +192,53 @@ def _campaign_rows(args):
 
         if args.controller not in CONTROLLERS:
             raise UnknownChoiceError("controller", args.controller, CONTROLLERS)
-    check_spec(spec, args.workers)  # a bad base task fails before the rows file is made
+    # a bad base task fails before the rows file is made
+    check_spec(spec, args.workers if workers is None else workers)
+    return spec
+
+
+def _one_scenario(args) -> int:
+    """``wmm-qp campaign --scenario K``: scenario K of the campaign the options describe,
+    run alone with a recording; its row printed (the campaign's row for K)."""
+    import json
+    import time
+
+    from wmm_qp.apps.run_command import run_outcome, run_with_progress
+    from wmm_qp.apps.session import last_lines
+    from wmm_qp.apps.terminal import summary_table
+    from wmm_qp.records.output import check_folder, check_output
     from wmm_qp.runtime.run import run_inputs
 
-    inputs = run_inputs(base_and_robot(spec.base_task)[0])
-    if args.out is not None:
-        check_output(args.out, protected=inputs)
-        return RowsFile.create(args.out, spec)
-    check_folder("logs")
-    who = safe_stem(spec.controller or Path(spec.base_task).stem)
-    if spec.family != "safety":
-        who = f"{spec.family}_{who}"
-    name = f"campaign_{who}_seed{spec.seed}_{time.strftime('%Y%m%d-%H%M%S')}.jsonl"
-    return RowsFile.create(Path("logs") / name, spec, unique=True)
+    given = [f"--{o}" for o in ("runs", "resume", "out", "ray") if getattr(args, o) is not None]
+    if given:
+        raise WmmError(f"--scenario runs one scenario; drop {', '.join(given)}")
+    if not 0 <= args.scenario < MAX_RUNS:
+        raise WmmError(f"--scenario must be in [0, {MAX_RUNS}), got {args.scenario}")
+    spec = _new_spec(args, workers=1)
+    base, robot = base_and_robot(spec.base_task)
+    task, desc = make_scenario(spec, args.scenario, base, robot)
+    if args.rrd is not None:
+        rrd = check_output(args.rrd, overwrite=args.overwrite, protected=run_inputs(task))
+    else:
+        check_folder("logs")
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        name = f"campaign_{_who(spec)}_seed{spec.seed}_scenario{args.scenario}_{stamp}.rrd"
+        rrd = Path("logs") / name
+    last_lines()
+    label = f"scenario {args.scenario}"
+    result = run_with_progress(task, rrd, f"{label} ({desc.get('kind', desc.get('fault'))})",
+                               args.quiet, overwrite=args.overwrite, unique=args.rrd is None,
+                               robot=robot)  # fmt: skip
+    row = scenario_row(desc, result.metrics)
+    if args.json:
+        print(json.dumps(row))
+    else:
+        from rich.console import Console
+
+        drawn = ", ".join(f"{k} {v}" for k, v in desc.items() if k != "index")
+        print(f"{label} of the {spec.family} family, seed {spec.seed}: {drawn}")
+        Console().print(summary_table(result.metrics, f"{label} ({row['controller']})"))
+    return run_outcome("campaign", result, label)
 
 
 def _finite_number(v: Any) -> bool:
@@ -217,6 +282,8 @@ def cmd_campaign(args) -> int:
 
     from wmm_qp.apps.session import last_lines, say
 
+    if args.scenario is not None:
+        return _one_scenario(args)
     rows = _campaign_rows(args)
     if rows.damaged:
         lines = ", ".join(f"{n} ({why})" for n, why in rows.damaged[:3])
