@@ -157,3 +157,25 @@ def test_a_watchdog_hold_in_a_heavy_stumble_stops_the_sink_and_brings_the_arm_to
     z = log["x_ee_m"][trip:end, 2]
     assert z[0] - z.min() < 0.03
     assert np.abs(log["dq"][end - 50 : end, 3:]).max() < 0.03  # at rest, held stiff
+
+
+@pytest.mark.parametrize("index", [245, 353])
+def test_after_a_stumble_held_by_both_the_watchdog_and_the_support_mode_let_go_frees_both(
+    index,
+):
+    # fall-risk runs (seed 0): a 71-78 N stumble from q0 on the 110 N cane trips the
+    # watchdog with the support mode on; the user lets go at 8.5 s. The support mode's
+    # release (below 20 N for 1 s) counts down during the hold too: it had waited for the
+    # watchdog's release, and both runs ended held.
+    from wmm_qp.apps.campaign import CampaignSpec, base_and_robot, make_scenario
+
+    base, robot = base_and_robot("tasks/campaign_fall_risk.toml")
+    task, _ = make_scenario(CampaignSpec(runs=500, seed=0, family="fall_risk"), index, base, robot)
+    result = run_task(task, robot=robot)
+    log = result.log
+    held, support = log["handle_watchdog"] > 0.5, log["support_mode"] > 0.5
+    assert held.any() and (held & support).any()
+    released = np.flatnonzero(held)[-1] + 1
+    assert released < log.n and not held[released:].any()
+    assert not support[released:].any()
+    assert result.metrics["held_at_end"] is None

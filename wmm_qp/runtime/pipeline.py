@@ -356,6 +356,9 @@ class Pipeline:
             return self._hold(WATCHDOG_HOLD, np.zeros(6), 0, (q, est.f_est, tau_m_nm))
         if not hold.active:
             hold.start(q, self.controller)
+        if self.support is not None:  # its release counts down while the watchdog holds
+            raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
+            self.support.observe(est.f_est if raw_ok else None, self.adm_state, tau_m_nm)
         f = est.f_est if est.f_est is not None else self.f_zero
         try:
             out = hold.command(q, f, tau_m_nm)
