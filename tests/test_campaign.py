@@ -95,16 +95,35 @@ def test_one_scenario_rerun_alone_gives_the_campaigns_row_and_a_recording(
     assert row == next(r for r in one_worker["runs"] if r["index"] == 2)
     contents = read_recording_contents(rrd)
     assert contents.complete and contents.runlog.n == 100  # 1 s at 100 Hz
+    # the same scenario of a campaign's rows file: its options, not the command line's
+    rows = tmp_path / "rows.jsonl"
+    assert cli.main(["campaign", "--runs", "1", "--seed", "3", "--duration", "1.0",
+                     "--workers", "1", "--out", str(rows), "--json", "--quiet"]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert cli.main(["campaign", "--rows", str(rows), "--scenario", "2", "--rrd",
+                     str(rrd), "--overwrite", "--json", "--quiet"]) == 0  # fmt: skip
+    assert json.loads(capsys.readouterr().out) == row
 
 
 @pytest.mark.parametrize(
     ("argv", "match"),
-    [(["--scenario", "-1"], "--scenario"), (["--scenario", "1", "--runs", "3"], "--runs")],
+    [
+        (["--scenario", "-1"], "--scenario"),
+        (["--scenario", "1", "--runs", "3"], "--runs"),
+        (["--scenario", "1", "--rows", "r.jsonl", "--seed", "2"], "--seed, --duration"),
+        (["--rrd", "x.rrd"], "--scenario"),
+    ],
 )
 def test_a_bad_scenario_option_exits_2_with_one_line(capsys, argv, match):
     rc = cli.main(["campaign", "--quiet", "--duration", "0.2", *argv])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and match in err and "\n" not in err
+
+
+def test_a_scenario_of_a_missing_rows_file_exits_2_with_one_line(capsys, tmp_path):
+    rc = cli.main(["campaign", "--scenario", "1", "--rows", str(tmp_path / "none.jsonl")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "no such file" in err and "\n" not in err
 
 
 @pytest.mark.parametrize(

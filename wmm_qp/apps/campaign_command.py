@@ -61,6 +61,11 @@ def add_campaign_args(p) -> None:
     p.add_argument("--scenario", type=int, metavar="K",
                    help="run only scenario K of this campaign (a rows file's index), recorded,"
                    " and print its row: a failed run looked at in the viewer")  # fmt: skip
+    p.add_argument(
+        "--rows",
+        metavar="FILE",
+        help="with --scenario: the campaign of this rows file (its options)",
+    )
     p.add_argument("--rrd", metavar="FILE",
                    help="with --scenario: the recording (default: a new"
                    " logs/campaign_<family>_seed<S>_scenario<K>_<time>.rrd)")  # fmt: skip
@@ -212,9 +217,20 @@ def _one_scenario(args) -> int:
     given = [f"--{o}" for o in ("runs", "resume", "out", "ray") if getattr(args, o) is not None]
     if given:
         raise WmmError(f"--scenario runs one scenario; drop {', '.join(given)}")
+    if args.rows is not None:  # the rows file's options, not the command line's
+        given = [f"--{o}" for o in SPEC_OPTIONS if getattr(args, o) is not None]
+        if given:
+            raise WmmError(f"--rows takes the campaign's options from its rows file; drop"
+                           f" {', '.join(given)}")  # fmt: skip
     if not 0 <= args.scenario < MAX_RUNS:
         raise WmmError(f"--scenario must be in [0, {MAX_RUNS}), got {args.scenario}")
-    spec = _new_spec(args, workers=1)
+    if args.rows is not None:
+        from wmm_qp.apps.campaign_rows import RowsFile
+
+        spec = RowsFile.read_spec(args.rows, CampaignSpec)
+        check_spec(spec, 1)
+    else:
+        spec = _new_spec(args, workers=1)
     base, robot = base_and_robot(spec.base_task)
     task, desc = make_scenario(spec, args.scenario, base, robot)
     if args.rrd is not None:
@@ -284,6 +300,9 @@ def cmd_campaign(args) -> int:
 
     if args.scenario is not None:
         return _one_scenario(args)
+    alone = [f"--{o}" for o in ("rows", "rrd") if getattr(args, o) is not None]
+    if alone or args.overwrite:
+        raise WmmError(f"{', '.join(alone) or '--overwrite'} goes with --scenario K")
     rows = _campaign_rows(args)
     if rows.damaged:
         lines = ", ".join(f"{n} ({why})" for n, why in rows.damaged[:3])

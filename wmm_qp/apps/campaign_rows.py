@@ -82,6 +82,16 @@ class RowsFile:
             release(path)
             raise
 
+    @classmethod
+    def read_spec(cls, path: str | Path, spec_type):
+        """The spec of a rows file (its header checked as ``resume`` checks it), the file
+        neither locked nor changed."""
+        path = Path(path)
+        if not path.is_file():
+            raise WmmError(f"{path}: cannot read the rows file: no such file")
+        with path.open("rb") as fh:
+            return cls._header(path, fh.readline(MAX_LINE_BYTES), spec_type)
+
     @staticmethod
     def _header(path: Path, line: bytes, spec_type):
         try:
