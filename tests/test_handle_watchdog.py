@@ -120,7 +120,7 @@ def test_each_tick_of_the_hold_moves_the_handle_less_than_a_brake_along_the_last
 
     ctrl, robot, q, _ = _moving_controller(down, seed)
     hold = HandleHold(ctrl, DT)
-    hold.start(q, ctrl)
+    hold.start(ctrl)
     inner, f, w = hold.controller, np.array([0.0, 0.0, -60.0]), np.array([1, 1, 10, 1, 1, 1])
     speeds = [np.abs(inner.dq_prev[3:]).max()]
     for _ in range(60):

@@ -67,8 +67,8 @@ def add_campaign_args(p) -> None:
         help="with --scenario: the campaign of this rows file (its options)",
     )
     p.add_argument("--rrd", metavar="FILE",
-                   help="with --scenario: the recording (default: a new"
-                   " logs/campaign_<family>_seed<S>_scenario<K>_<time>.rrd)")  # fmt: skip
+                   help="with --scenario: the recording (default: a new logs/campaign_"
+                   "<family>_<controller>_seed<S>_scenario<K>_<time>.rrd)")  # fmt: skip
     p.add_argument("--overwrite", action="store_true", help="with --rrd: replace FILE")
     p.add_argument("--json", action="store_true", help="print the table and every run as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -217,16 +217,15 @@ def _one_scenario(args) -> int:
     given = [f"--{o}" for o in ("runs", "resume", "out", "ray") if getattr(args, o) is not None]
     if given:
         raise WmmError(f"--scenario runs one scenario; drop {', '.join(given)}")
+    if not 0 <= args.scenario < MAX_RUNS:
+        raise WmmError(f"--scenario must be in [0, {MAX_RUNS}), got {args.scenario}")
     if args.rows is not None:  # the rows file's options, not the command line's
+        from wmm_qp.apps.campaign_rows import RowsFile
+
         given = [f"--{o}" for o in SPEC_OPTIONS if getattr(args, o) is not None]
         if given:
             raise WmmError(f"--rows takes the campaign's options from its rows file; drop"
                            f" {', '.join(given)}")  # fmt: skip
-    if not 0 <= args.scenario < MAX_RUNS:
-        raise WmmError(f"--scenario must be in [0, {MAX_RUNS}), got {args.scenario}")
-    if args.rows is not None:
-        from wmm_qp.apps.campaign_rows import RowsFile
-
         spec = RowsFile.read_spec(args.rows, CampaignSpec)
         check_spec(spec, 1)
     else:

@@ -39,6 +39,14 @@ def _task_digest(path: str) -> str | None:
         return None
 
 
+def _existing(path: str | Path) -> Path:
+    """``path`` as a Path; WmmError (one line) where no such file is there."""
+    path = Path(path)
+    if not path.is_file():
+        raise WmmError(f"{path}: cannot read the rows file: no such file")
+    return path
+
+
 class RowsFile:
     """An open rows file: :meth:`append` one finished row at a time."""
 
@@ -67,9 +75,7 @@ class RowsFile:
         """The rows file of an interrupted campaign, its spec and finished rows, locked for
         this process; a row cut short at the end is removed, a damaged one reported.
         ``row_problem(row)``: why a parsed row is not one of this campaign's (or None)."""
-        path = Path(path)
-        if not path.is_file():
-            raise WmmError(f"{path}: cannot read the rows file: no such file")
+        path = _existing(path)
         hold(path, BUSY)
         try:
             with path.open("rb") as fh:
@@ -86,9 +92,7 @@ class RowsFile:
     def read_spec(cls, path: str | Path, spec_type):
         """The spec of a rows file (its header checked as ``resume`` checks it), the file
         neither locked nor changed."""
-        path = Path(path)
-        if not path.is_file():
-            raise WmmError(f"{path}: cannot read the rows file: no such file")
+        path = _existing(path)
         with path.open("rb") as fh:
             return cls._header(path, fh.readline(MAX_LINE_BYTES), spec_type)
 

@@ -31,7 +31,7 @@ _SPEED_TOL_RAD_S = 1e-3  # rad/s: the solver's noise on a joint at rest
 
 
 class HandleHold:
-    """``start(q, controller)`` when the watchdog trips; ``command(q, f, tau_m)`` on each
+    """``start(controller)`` when the watchdog trips; ``command(q, f, tau_m)`` on each
     held tick; ``hand_back(controller)`` when it releases (the run's controller goes on
     from the hold's last command)."""
 
@@ -60,8 +60,8 @@ class HandleHold:
             return None
         return cls(controller, dt_s)
 
-    def start(self, q: np.ndarray, controller) -> None:
-        """The hold begins at ``q``, after ``controller``'s last command."""
+    def start(self, controller) -> None:
+        """The hold begins after ``controller``'s last command."""
         self.controller.take_over(controller)
         self.active = True
 

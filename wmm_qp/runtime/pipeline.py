@@ -90,6 +90,14 @@ class Estimate:
     residual: float = math.nan
     held: bool = False
 
+    @property
+    def f_raw(self) -> np.ndarray | None:
+        """The raw estimate unless it was withheld (none, or implausible): what the torque
+        bounds carry and the support mode watches, deadband or not."""
+        if self.f_est is None or self.handled & FORCE_IMPLAUSIBLE:
+            return None
+        return self.f_est
+
 
 @dataclass
 class ControlStep:
@@ -225,15 +233,9 @@ class Pipeline:
         """A tick of the start's reconfiguration (the reference frozen: a hold); on its
         last, the admittance, the watchdog and the support mode start from the pose it
         reached, and the run's controller from its last command."""
-        f = est.f_est if est.f_est is not None else self.f_zero
-        try:
-            out = self.ready.command(q, f, tau_m_nm)
-        except Exception:  # noqa: BLE001 - as any controller failure: brake
-            return self._hold(FALLBACK, np.zeros(6), CONTROLLER_RAISED)
-        if not math.isfinite(out.u.sum()):
-            return dataclasses.replace(self._hold(FALLBACK, np.zeros(6)), nan_command=True)
         x, _ = self.robot.fk(q)
-        if self.ready.done:
+        step, out = self._phase_step(self.ready.command, q, est, tau_m_nm, x)
+        if out is not None and self.ready.done:
             self.controller.reset(self.ready.controller.dq_prev)
             self.x_d0, self.R_d0 = self.robot.fk(q + out.dq * self.dt)
             self.adm_state = AdmittanceState.rest()
@@ -243,8 +245,7 @@ class Pipeline:
             if self.support is not None:
                 self.support.reanchor(self.adm_state)
             self.ready = None
-        return ControlStep(out.u, out.status, x, np.zeros(6), True, n_active=len(out.active_bounds),
-                           solve_us=out.solve_time_s * 1e6, excess=out.bound_excess)  # fmt: skip
+        return step
 
     def _watch(self, q: np.ndarray, est: Estimate) -> None:
         """The handle watchdog's check of this reading; where it releases (the user let
@@ -252,7 +253,7 @@ class Pipeline:
         watchdog and the support mode's spring start from there."""
         x, _ = self.robot.fk(q)
         nominal = self.x_d0 + self.dx_user * (self.good_ticks * self.dt)
-        f = est.f_adm if not est.handled & FORCE_IMPLAUSIBLE else None
+        f = None if est.handled & FORCE_IMPLAUSIBLE else est.f_adm
         if self.watchdog.check(float(x[2]), float(nominal[2]), f):
             self.adm_state = AdmittanceState(x - nominal, np.zeros(3))
             self.x_d = x
@@ -307,17 +308,17 @@ class Pipeline:
             return self._hold(SAFETY_STOP, np.zeros(6), ESTIMATE_HELD, (q, None, None))
         if (held := self._watchdog_hold(q, est, tau_m_nm)) is not None:
             return held
-        # the torque bounds need the load the arm carries, deadband or not (the deadband is
-        # the admittance's, sec. 4.3): the raw estimate unless it was withheld
-        raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
-        adm_next = self._admittance_next(est, raw_ok, tau_m_nm)
+        adm_next = self._admittance_next(est, tau_m_nm)
         x_d = self._desired(adm_next)
         if self.controller is None:  # hold mode: the servo holds, nothing follows
             return ControlStep(self.u_zero, OK, x_d, np.zeros(6), False, adm_next)
         self.reference.set_target(x_d, self.R_d0, self.dx_user + adm_next.dx_e_m_s)
         dx_r = self.reference.twist_at(*self.robot.fk(q))
         try:
-            out = self.controller.step(q, dx_r, est.f_est if raw_ok else est.f_adm, tau_m_nm)
+            # the torque bounds need the load the arm carries, deadband or not (the
+            # deadband is the admittance's, sec. 4.3)
+            f = est.f_raw if est.f_raw is not None else est.f_adm
+            out = self.controller.step(q, dx_r, f, tau_m_nm)
         except Exception:  # noqa: BLE001 - any controller failure: brake
             return self._hold(FALLBACK, dx_r, CONTROLLER_RAISED)
         # never send NaN: hold still instead (one sum: NaN or inf anywhere makes it
@@ -355,28 +356,35 @@ class Pipeline:
         if hold is None:
             return self._hold(WATCHDOG_HOLD, np.zeros(6), 0, (q, est.f_est, tau_m_nm))
         if not hold.active:
-            hold.start(q, self.controller)
+            hold.start(self.controller)
         if self.support is not None:  # its release counts down while the watchdog holds
-            raw_ok = est.f_est is not None and not est.handled & FORCE_IMPLAUSIBLE
-            self.support.observe(est.f_est if raw_ok else None, self.adm_state, tau_m_nm)
+            self.support.observe(est.f_raw, self.adm_state, tau_m_nm)
+        return self._phase_step(hold.command, q, est, tau_m_nm, self.x_d, WATCHDOG_HOLD)[0]
+
+    def _phase_step(self, command, q, est: Estimate, tau_m_nm, x_d, status=None):
+        """(the held tick of a phase with a controller of its own, its output) with
+        ``command(q, f, tau_m)`` (the start's reconfiguration, the watchdog's hold),
+        ``status`` its status (None: the output's); where it raises or gives a non-finite
+        command, the braking command instead and output None."""
         f = est.f_est if est.f_est is not None else self.f_zero
         try:
-            out = hold.command(q, f, tau_m_nm)
+            out = command(q, f, tau_m_nm)
         except Exception:  # noqa: BLE001 - as any controller failure: brake
-            return self._hold(FALLBACK, np.zeros(6), CONTROLLER_RAISED)
+            return self._hold(FALLBACK, np.zeros(6), CONTROLLER_RAISED), None
         if not math.isfinite(out.u.sum()):
-            return dataclasses.replace(self._hold(FALLBACK, np.zeros(6)), nan_command=True)
-        return ControlStep(out.u, WATCHDOG_HOLD, self.x_d, np.zeros(6), True,
+            return dataclasses.replace(self._hold(FALLBACK, np.zeros(6)), nan_command=True), None
+        step = ControlStep(out.u, status or out.status, x_d, np.zeros(6), True,
                            n_active=len(out.active_bounds), solve_us=out.solve_time_s * 1e6,
                            excess=out.bound_excess)  # fmt: skip
+        return step, out
 
-    def _admittance_next(self, est: Estimate, raw_ok: bool, tau_m_nm) -> AdmittanceState:
+    def _admittance_next(self, est: Estimate, tau_m_nm) -> AdmittanceState:
         """The admittance's next state: the support mode's (which watches the raw
         estimate and the measured torques) where the task has one, else the compliant
         filter's."""
         if self.support is None:
             return self.admittance.next(self.adm_state, est.f_adm)
-        self.support.observe(est.f_est if raw_ok else None, self.adm_state, tau_m_nm)
+        self.support.observe(est.f_raw, self.adm_state, tau_m_nm)
         return self.support.next(self.adm_state, est.f_adm)
 
     def _desired(self, adm: AdmittanceState) -> np.ndarray:
